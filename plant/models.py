@@ -1,0 +1,69 @@
+"""Registry of the systems: model name -> symbolic model for a parameter set.
+
+``get_model(name, params)`` returns the (cached) :class:`~plant.symbolic.SymbolicModel`
+whose structure fits ``params`` (damping convention, friction law ...). Other model
+families register themselves with :func:`register_model`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from plant.errors import ModelError
+from plant.lever import LeverOptions, cached_lever_model
+from plant.params import BrakeParams
+from plant.symbolic import SymbolicModel
+
+__all__ = ["MODEL_NAMES", "get_model", "lever_options", "register_model"]
+
+ModelBuilder = Callable[[BrakeParams], SymbolicModel]
+
+_REGISTRY: dict[str, ModelBuilder] = {}
+
+
+def lever_options(params: BrakeParams, lateral_friction: bool | None = None) -> LeverOptions:
+    """Structural options of a lever model taken from ``params``.
+
+    Lateral friction is included when ``kappa > 0`` unless ``lateral_friction`` says
+    otherwise.
+    """
+    if lateral_friction is None:
+        lateral_friction = params.kappa > 0.0
+    return LeverOptions(
+        damping_convention=params.damping_convention,
+        friction_law=params.friction_law,
+        mu_level=params.mu_level,
+        lateral_friction=lateral_friction,
+    )
+
+
+def register_model(name: str, builder: ModelBuilder) -> None:
+    """Register a model family under ``name``."""
+    _REGISTRY[name] = builder
+
+
+def _chapter3(name: str) -> ModelBuilder:
+    def build(params: BrakeParams) -> SymbolicModel:
+        return cached_lever_model(name, lever_options(params))
+
+    return build
+
+
+for _name in ("single", "double-series", "double-parallel"):
+    register_model(_name, _chapter3(_name))
+
+MODEL_NAMES = _REGISTRY.keys()
+"""Names of the registered models (a live view)."""
+
+
+def get_model(name: str, params: BrakeParams | None = None) -> SymbolicModel:
+    """Return the symbolic model ``name`` built for the structure of ``params``.
+
+    Raises
+    ------
+    ModelError
+        If ``name`` is not a registered model.
+    """
+    if name not in _REGISTRY:
+        raise ModelError(f"model {name!r} is unknown; expected one of {', '.join(_REGISTRY)}")
+    return _REGISTRY[name](params or BrakeParams())

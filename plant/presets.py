@@ -1,0 +1,49 @@
+"""Named parameter presets that reproduce the thesis tables.
+
+- ``thesis-ch4``: Table 4.1 read as fixed in seed/NOTES.md (I_MG,0 = m_MG a^2 with
+  m_MG = 100 kg; R_m,fe = R_m,0; z_0 = 0 so s(0) = 0.1 mm; printed damping convention;
+  c_x, d_x from 2 c_x b^2 = c_rot, 2 d_x b^2 = d_rot; linear friction law; no lateral
+  friction).
+- ``thesis-ch5``: the chapter-4 lever with the electrical and magnetic parameters of
+  Tables 5.1 + 5.3 (G = 1500 1/Ohm, u_src = 120 V, A = 0.0036 m^2, R_m,0 = 380 000 A/(V s),
+  D = 0.01, mean friction fit (2.3), F_cyl = 3000 N per magnet, regularised |v|).
+"""
+
+from __future__ import annotations
+
+from plant.errors import ParameterError
+from plant.params import BrakeParams
+
+__all__ = ["PRESETS", "preset"]
+
+PRESETS: dict[str, BrakeParams] = {
+    "thesis-ch4": BrakeParams(),
+    "thesis-ch5": BrakeParams(
+        G=1500.0,
+        u_src=120.0,
+        A=0.0036,
+        R_m0=380_000.0,
+        D=0.01,
+        friction_law="fit",
+        mu_level="mean",
+        F_cyl=3000.0,
+        v_eps=0.05,
+        v=20.0 / 3.6,
+    ),
+}
+
+
+def preset(name: str) -> BrakeParams:
+    """Return the named preset.
+
+    Raises
+    ------
+    ParameterError
+        If ``name`` is not a preset; the message lists the valid ones.
+    """
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ParameterError(
+            f"preset {name!r} is unknown; expected one of {', '.join(PRESETS)}"
+        ) from None
