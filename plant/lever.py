@@ -120,7 +120,6 @@ def build_lever_model(
 
     M, K, Dm = frame.matrices(P, options.damping_convention)
     a, l = P["a"], P["l"]
-    mu0A = P["mu0"] * P["A"]
 
     # Magnetic circuits: gap, reluctance, forces.
     y_gap = [l * alpha[j] for j in range(n)]

@@ -1,0 +1,48 @@
+"""The ``mtbctl`` command line.
+
+Commands live in :mod:`mtbctl.commands`, one module per command group, each with a
+``register(app)`` function; this module only assembles them and turns the plant's typed
+errors into a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from mtbctl.common import err_console
+from plant.errors import ModelError, ParameterError, SteadyStateError
+
+__all__ = ["COMMAND_MODULES", "app", "main"]
+
+app = typer.Typer(
+    name="mtbctl",
+    help="Magnetic track brake plant, stability analysis, simulation and active damping.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+
+@app.callback()
+def _root() -> None:
+    """Magnetic track brake plant, stability analysis, simulation and active damping."""
+
+
+COMMAND_MODULES: tuple[str, ...] = ("params",)
+"""Modules under mtbctl.commands whose ``register(app)`` adds commands."""
+
+for _mod in COMMAND_MODULES:
+    importlib.import_module(f"mtbctl.commands.{_mod}").register(app)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script."""
+    try:
+        app(args=argv, standalone_mode=True)
+    except (ParameterError, ModelError, SteadyStateError, FileExistsError) as exc:
+        err_console.print(f"[bold red]error:[/] {exc}")
+        sys.exit(2)
