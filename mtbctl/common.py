@@ -18,19 +18,25 @@ import typer
 from rich.console import Console
 
 from mtbctl.io import to_jsonable
+from plant.errors import ParameterError
+from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
 from plant.models import get_model
 from plant.params import BrakeParams
 from plant.presets import PRESETS, preset
 from plant.symbolic import SymbolicModel
+from plant.units import kmh_to_ms
 
 __all__ = [
     "ConfigOpt",
+    "DesignOpt",
     "JsonOpt",
     "ModelOpt",
+    "MuLevelOpt",
     "OutOpt",
     "PlotOpt",
     "PresetOpt",
     "SetOpt",
+    "SpeedOpt",
     "console",
     "emit",
     "resolve_plant",
@@ -55,21 +61,63 @@ ConfigOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")]
 PlotOpt = Annotated[Path | None, typer.Option("--plot", help="Write a plot to this PNG file.")]
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output directory.")]
+DesignOpt = Annotated[
+    str | None, typer.Option("--design", help="Passive design variant (original, d1, d2, d3 ...).")
+]
+SpeedOpt = Annotated[
+    float | None, typer.Option("--speed-kmh", help="Vehicle speed in km/h (sets v).")
+]
+MuLevelOpt = Annotated[
+    str | None,
+    typer.Option("--mu-level", help="Friction characteristic (2.3): high, mean or low; "
+                 "mu and k_mu follow from it at the speed."),
+]
 
 
 def resolve_params(
-    preset_name: str, sets: list[str] | None, config: Path | None
+    preset_name: str,
+    sets: list[str] | None,
+    config: Path | None,
+    speed_kmh: float | None = None,
+    mu_level: str | None = None,
 ) -> BrakeParams:
-    """Preset, then config file, then ``--set`` overrides."""
-    return preset(preset_name).with_overrides(sets or (), config)
+    """Preset, then config file, then ``--set`` overrides, then speed and friction level.
+
+    ``speed_kmh`` sets ``v``. ``mu_level`` selects the fit (2.3): with the linear law the
+    friction coefficient ``mu_G`` and slope ``k_mu`` are taken from the fit at ``v``;
+    with the fit law it sets ``mu_level``.
+    """
+    params = preset(preset_name).with_overrides(sets or (), config)
+    if speed_kmh is not None:
+        params = params.replace(v=kmh_to_ms(speed_kmh))
+    if mu_level is not None:
+        if mu_level not in MU_FIT_LEVELS:
+            raise ParameterError(
+                f"--mu-level {mu_level!r} is unknown; expected one of {', '.join(MU_FIT_LEVELS)}"
+            )
+        if params.friction_law == "linear":
+            params = params.replace(
+                mu_level=mu_level,
+                mu_G=float(mu_fit(params.v, mu_level)),
+                k_mu=float(mu_fit_slope(params.v, mu_level)),
+            )
+        else:
+            params = params.replace(mu_level=mu_level)
+    return params
 
 
 def resolve_plant(
-    model_name: str, preset_name: str, sets: list[str] | None, config: Path | None
+    model_name: str,
+    preset_name: str,
+    sets: list[str] | None,
+    config: Path | None,
+    design: str | None = None,
+    speed_kmh: float | None = None,
+    mu_level: str | None = None,
 ) -> tuple[SymbolicModel, BrakeParams]:
     """Return the model and parameter set the common options describe."""
-    params = resolve_params(preset_name, sets, config)
-    return get_model(model_name, params), params
+    params = resolve_params(preset_name, sets, config, speed_kmh, mu_level)
+    return get_model(model_name, params, design=design or "original"), params
 
 
 def emit(data: Any, as_json: bool, show: Callable[[Any], None]) -> None:

@@ -16,7 +16,8 @@ from plant.symbolic import SymbolicModel
 
 __all__ = ["MODEL_NAMES", "get_model", "lever_options", "register_model"]
 
-ModelBuilder = Callable[[BrakeParams], SymbolicModel]
+ModelBuilder = Callable[[BrakeParams, str], SymbolicModel]
+"""Builds a model for a parameter set and a design name (see :mod:`plant.designs`)."""
 
 _REGISTRY: dict[str, ModelBuilder] = {}
 
@@ -43,7 +44,12 @@ def register_model(name: str, builder: ModelBuilder) -> None:
 
 
 def _chapter3(name: str) -> ModelBuilder:
-    def build(params: BrakeParams) -> SymbolicModel:
+    def build(params: BrakeParams, design: str) -> SymbolicModel:
+        if design != "original":
+            raise ModelError(
+                f"model {name!r} has no design variants (got --design {design!r}); change "
+                "its parameters instead (e.g. --set C_rot=1.2, --set a=0.1)"
+            )
         return cached_lever_model(name, lever_options(params))
 
     return build
@@ -56,8 +62,13 @@ MODEL_NAMES = _REGISTRY.keys()
 """Names of the registered models (a live view)."""
 
 
-def get_model(name: str, params: BrakeParams | None = None) -> SymbolicModel:
+def get_model(
+    name: str, params: BrakeParams | None = None, design: str = "original"
+) -> SymbolicModel:
     """Return the symbolic model ``name`` built for the structure of ``params``.
+
+    ``design`` names a passive variant (:data:`plant.designs.DESIGNS`) for the model
+    families that have them.
 
     Raises
     ------
@@ -66,4 +77,4 @@ def get_model(name: str, params: BrakeParams | None = None) -> SymbolicModel:
     """
     if name not in _REGISTRY:
         raise ModelError(f"model {name!r} is unknown; expected one of {', '.join(_REGISTRY)}")
-    return _REGISTRY[name](params or BrakeParams())
+    return _REGISTRY[name](params or BrakeParams(), design)

@@ -5,7 +5,17 @@ from __future__ import annotations
 import typer
 from rich.table import Table
 
-from mtbctl.common import ConfigOpt, JsonOpt, PresetOpt, SetOpt, console, emit, resolve_params
+from mtbctl.common import (
+    ConfigOpt,
+    JsonOpt,
+    MuLevelOpt,
+    PresetOpt,
+    SetOpt,
+    SpeedOpt,
+    console,
+    emit,
+    resolve_params,
+)
 from plant.params import CHOICE_FIELDS, FIELD_SPECS
 
 
@@ -17,10 +27,12 @@ def register(app: typer.Typer) -> None:
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
         config: ConfigOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
     ) -> None:
         """Show the parameters (after overrides) with units, ranges and derived values."""
-        p = resolve_params(preset, set_, config)
+        p = resolve_params(preset, set_, config, speed_kmh, mu_level)
         data = {"preset": preset, "params": p.to_dict(), "derived": p.derived_dict()}
 
         def show(d):
