@@ -1,0 +1,375 @@
+"""Periodic orbits (limit cycles): detection, Newton shooting, Floquet multipliers.
+
+A run from rest (or any start) is simulated until it settles; the period and a point
+of the orbit are read from the upward crossings of the mean of ``omega``. The orbit is
+then converged by single shooting on (x0, T): the casadi CVODES integrator of the
+time-scaled DAE (:class:`plant.simulate.TimeScaledDae`) gives x(T; x0) and, by forward
+sensitivities (AD through the integrator), the monodromy matrix dx(T)/dx0 and
+dx(T)/dT = f(x(T)) exactly. Newton solves
+
+    x(T; x0) - x0 = 0,    f(x_ref)^T (x0 - x_ref) = 0   (phase condition)
+
+with the bordered Jacobian [[M - I, f(x(T))], [f(x_ref)^T, 0]]. The Floquet
+multipliers are the eigenvalues of the monodromy matrix M at the solution; one of them
+is the trivial 1 (shift along the orbit); the orbit is stable if all others lie inside
+the unit circle.
+
+Reported per state and output (thesis 4.3.1, Figs. 4.5-4.7): amplitude = half
+peak-to-peak, mean, and the phase of the first harmonic relative to ``alpha``
+(positive = leads alpha).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from plant.errors import ModelError
+from plant.params import BrakeParams
+from plant.schedules import Schedule, step
+from plant.simulate import SimResult, Simulator
+from plant.symbolic import SymbolicModel
+
+__all__ = [
+    "LimitCycle",
+    "LimitCycleError",
+    "converge_orbit",
+    "estimate_period",
+    "find_limit_cycle",
+    "orbit_from_guess",
+]
+
+
+class LimitCycleError(RuntimeError):
+    """No periodic orbit was found (the run settles to a steady state, diverges, or
+    Newton shooting does not converge)."""
+
+
+@dataclass
+class LimitCycle:
+    """A converged periodic orbit.
+
+    Attributes
+    ----------
+    model_name : str
+        The model.
+    x0 : numpy.ndarray
+        A point of the orbit (SI units).
+    period : float
+        Period T (s).
+    t : numpy.ndarray
+        Times over one period (s), ``n + 1`` points from 0 to T.
+    x, y : numpy.ndarray
+        States and all outputs on ``t``.
+    state_names, output_names : tuple of str
+        Names.
+    units : dict of str to str
+        Units.
+    floquet : numpy.ndarray
+        Floquet multipliers (complex), sorted by modulus, descending.
+    residual : float
+        Scaled max-norm of x(T) - x0 at the solution.
+    iterations : int
+        Newton iterations.
+    u : numpy.ndarray
+        Constant inputs.
+    p : numpy.ndarray
+        Packed parameters.
+    info : dict
+        Tolerances and the start simulation's settings.
+    """
+
+    model_name: str
+    x0: np.ndarray
+    period: float
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    state_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    units: dict[str, str]
+    floquet: np.ndarray
+    residual: float
+    iterations: int
+    u: np.ndarray
+    p: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    @property
+    def frequency(self) -> float:
+        """Frequency 1/T (Hz)."""
+        return 1.0 / self.period
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """History of a state or output over one period."""
+        if name in self.state_names:
+            return self.x[:, self.state_names.index(name)]
+        if name in self.output_names:
+            return self.y[:, self.output_names.index(name)]
+        raise KeyError(f"{name!r} is not a state or output; available: "
+                       f"{', '.join((*self.state_names, *self.output_names))}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """States and outputs."""
+        return (*self.state_names, *self.output_names)
+
+    @property
+    def amplitude(self) -> dict[str, float]:
+        """Half peak-to-peak of every state and output."""
+        return {n: 0.5 * float(np.ptp(self[n])) for n in self.names}
+
+    @property
+    def mean(self) -> dict[str, float]:
+        """Mean over one period of every state and output (trapezoidal)."""
+        return {n: float(np.trapezoid(self[n], self.t) / self.period) for n in self.names}
+
+    def harmonic(self, name: str) -> complex:
+        """Complex first-harmonic coefficient of ``name`` (exp(i w t) convention)."""
+        v = self[name][:-1]
+        k = np.arange(v.size)
+        return complex(2.0 / v.size * np.sum(v * np.exp(-2j * np.pi * k / v.size)))
+
+    def phase_deg(self, reference: str | None = None) -> dict[str, float]:
+        """Phase of the first harmonic relative to ``reference`` (default the first
+        magnet's alpha) in degrees, wrapped to (-180, 180]; positive = leads."""
+        ref = reference or self.state_names[0]
+        c_ref = self.harmonic(ref)
+        out = {}
+        for n in self.names:
+            c = self.harmonic(n)
+            if abs(c) < 1e-14 * (1.0 + abs(self.mean[n])):
+                continue
+            d = np.degrees(np.angle(c / c_ref))
+            out[n] = float(d if d > -180.0 else d + 360.0)
+        return out
+
+    @property
+    def nontrivial_multipliers(self) -> np.ndarray:
+        """Floquet multipliers without the trivial one (closest to 1)."""
+        k = int(np.argmin(np.abs(self.floquet - 1.0)))
+        return np.delete(self.floquet, k)
+
+    @property
+    def stable(self) -> bool:
+        """All non-trivial Floquet multipliers inside the unit circle."""
+        return bool(np.all(np.abs(self.nontrivial_multipliers) < 1.0))
+
+    def summary(self) -> dict:
+        """The stable JSON of ``mtbctl limitcycle`` (docs/readme/timedomain.md)."""
+        return {
+            "model": self.model_name,
+            "frequency_hz": self.frequency,
+            "period_s": self.period,
+            "amplitude": self.amplitude,
+            "mean": self.mean,
+            "phase_deg": self.phase_deg(),
+            "floquet_multipliers": [{"re": float(m.real), "im": float(m.imag),
+                                     "abs": float(abs(m))} for m in self.floquet],
+            "stable": self.stable,
+            "residual": self.residual,
+            "iterations": self.iterations,
+        }
+
+
+def estimate_period(res: SimResult, signal: str | None = None, n_periods: int = 6
+                    ) -> tuple[float, float, np.ndarray]:
+    """Period, time and state of the last upward mean crossing of ``signal``.
+
+    Parameters
+    ----------
+    res : SimResult
+        A simulation that has (nearly) settled on an orbit.
+    signal : str, optional
+        State used for the crossings (default: the second state, ``omega``).
+    n_periods : int
+        Number of last periods averaged.
+
+    Returns
+    -------
+    period, t_cross, x_cross
+    """
+    name = signal or res.state_names[1]
+    v = res[name]
+    tail = res.t >= res.t[-1] - 0.5 * (res.t[-1] - res.t[0])
+    v0 = v - np.mean(v[tail])
+    k = np.nonzero((v0[:-1] < 0) & (v0[1:] >= 0))[0]
+    if k.size < 3:
+        raise LimitCycleError(
+            f"the simulation shows fewer than 3 oscillations of {name!r}; it does not "
+            "settle on a periodic orbit (stable steady state?)"
+        )
+    frac = -v0[k] / (v0[k + 1] - v0[k])
+    tc = res.t[k] + frac * (res.t[k + 1] - res.t[k])
+    periods = np.diff(tc)[-n_periods:]
+    j = k[-1]
+    return float(np.mean(periods)), float(res.t[j]), res.x[j].copy()
+
+
+class _Shooter:
+    """Compiled shooting map (x0, T) -> (x(T), dx(T)/d(x0, T)) for constant inputs."""
+
+    def __init__(self, model: SymbolicModel, params: BrakeParams, rtol: float, atol: float,
+                 u: np.ndarray | None = None) -> None:
+        sim = Simulator(model, params, rtol=rtol, atol=atol)
+        if u is not None:
+            sim.u_hold = np.atleast_1d(np.asarray(u, dtype=float))
+        self.sim = sim
+        F = sim.integrator()
+        x0 = ca.MX.sym("x0", model.n_states)
+        T = ca.MX.sym("T")
+        q = ca.vertcat(0.0, T, ca.DM(sim.u_hold), ca.DM(sim.p))
+        xf = F(x0=x0, p=q)["xf"]
+        z = ca.vertcat(x0, T)
+        self.fn = ca.Function("shoot", [x0, T], [xf, ca.jacobian(xf, z)])
+
+    def __call__(self, x0: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+        xf, J = self.fn(x0, T)
+        return np.asarray(xf).ravel(), np.asarray(J)
+
+
+def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarray,
+                   T_guess: float, *, rtol: float = 1e-10, atol: float = 1e-12,
+                   tol: float = 1e-10, max_iter: int = 30, n_points: int = 2000,
+                   u: np.ndarray | None = None, shooter: _Shooter | None = None
+                   ) -> LimitCycle:
+    """Newton shooting on (x0, T) from a guess; see the module docstring.
+
+    Parameters
+    ----------
+    model, params : SymbolicModel, BrakeParams
+        The autonomous system (constant inputs ``u`` or ``params.u_src``).
+    x_guess, T_guess : array, float
+        Start point on (or near) the orbit and period (s).
+    rtol, atol : float
+        Integrator tolerances.
+    tol : float
+        Convergence: scaled max-norm of the Newton step and of x(T) - x0.
+    max_iter : int
+        Newton iterations.
+    n_points : int
+        Samples over the period for amplitudes, means and phases.
+    u : array, optional
+        Constant inputs (default ``params.u_src``).
+
+    Raises
+    ------
+    LimitCycleError
+        If Newton does not converge or the orbit collapses onto the steady state.
+    """
+    sh = shooter or _Shooter(model, params, rtol, atol, u)
+    sim = sh.sim
+    n = model.n_states
+    x = np.asarray(x_guess, dtype=float).copy()
+    T = float(T_guess)
+    x_ref = x.copy()
+    f_ref = sim.model.rhs(x_ref, sim.u_hold, sim.p)
+    scale = None
+    res_norm = np.inf
+    for it in range(1, max_iter + 1):
+        xf, J = sh(x, T)
+        if scale is None:
+            # Scale of each state: its excursion along a first pass over the guess.
+            X = _orbit_samples(sim, x, T, 200)
+            scale = np.maximum(np.ptp(X, axis=0), 1e-9 * (np.abs(X).max(axis=0) + 1e-12))
+        Mmat = J[:, :n]
+        fT = J[:, n]
+        r = np.r_[xf - x, f_ref @ (x - x_ref)]
+        Jb = np.zeros((n + 1, n + 1))
+        Jb[:n, :n] = Mmat - np.eye(n)
+        Jb[:n, n] = fT
+        Jb[n, :n] = f_ref
+        S = np.r_[scale, T]  # column scaling for conditioning
+        try:
+            dz = -S * np.linalg.solve(Jb * S[None, :], r)
+        except np.linalg.LinAlgError as exc:
+            raise LimitCycleError(f"singular shooting Jacobian at iteration {it}") from exc
+        lam = 1.0
+        if abs(dz[n]) > 0.2 * T:  # keep the period positive and the step local
+            lam = 0.2 * T / abs(dz[n])
+        x = x + lam * dz[:n]
+        T = T + lam * dz[n]
+        res_norm = float(np.max(np.abs(r[:n]) / scale))
+        step_norm = float(np.max(np.abs(dz[:n]) / scale))
+        if step_norm < tol and res_norm < max(tol, 1e-8):
+            break
+    else:
+        raise LimitCycleError(f"Newton shooting did not converge in {max_iter} iterations "
+                              f"(scaled residual {res_norm:.3g})")
+    xf, J = sh(x, T)
+    res_norm = float(np.max(np.abs(xf - x) / scale))
+    t = np.linspace(0.0, T, n_points + 1)
+    X = _orbit_samples(sim, x, T, n_points)
+    if np.max(np.ptp(X, axis=0) / np.maximum(scale, 1e-300)) < 1e-6:
+        raise LimitCycleError("the orbit collapsed onto the steady state (zero amplitude)")
+    U = np.tile(sim.u_hold, (t.size, 1))
+    Y = sim.outputs(t, X, U)
+    floq = np.linalg.eigvals(J[:, :n])
+    floq = floq[np.argsort(-np.abs(floq))]
+    return LimitCycle(
+        model_name=model.name, x0=x, period=T, t=t, x=X, y=Y,
+        state_names=model.state_names, output_names=model.output_names,
+        units=dict(model.units), floquet=floq, residual=res_norm, iterations=it,
+        u=sim.u_hold.copy(), p=sim.p.copy(), info={"rtol": sim.rtol, "atol": sim.atol},
+    )
+
+
+def _orbit_samples(sim: Simulator, x0: np.ndarray, T: float, n: int) -> np.ndarray:
+    F = sim.integrator(np.linspace(0.0, 1.0, n + 1)[1:])
+    r = F(x0=x0, p=sim.dae.pack_q(0.0, T, sim.u_hold, sim.p))
+    return np.vstack([x0[None, :], np.asarray(r["xf"]).T])
+
+
+def orbit_from_guess(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarray,
+                     T_guess: float, **kwargs) -> LimitCycle:
+    """Alias of :func:`converge_orbit` for continuation code."""
+    return converge_orbit(model, params, x_guess, T_guess, **kwargs)
+
+
+def find_limit_cycle(model: SymbolicModel, params: BrakeParams, *, t_end: float = 10.0,
+                     u_step: Schedule | None = None, x0=None, rtol: float = 1e-10,
+                     atol: float = 1e-12, sim_rtol: float = 1e-8, n_points: int = 2000,
+                     ) -> tuple[LimitCycle, SimResult]:
+    """Simulate from rest (voltage step at 0.3 s as in Fig. 4.5), then converge the orbit.
+
+    Parameters
+    ----------
+    model, params : SymbolicModel, BrakeParams
+        System; the orbit is converged at the constant input ``params.u_src``.
+    t_end : float
+        Length of the start simulation (s); NOTES.md: >= 8 s for Table 4.1.
+    u_step : Schedule, optional
+        Input schedule of the start run (default: 0 -> u_src at 0.3 s).
+    x0 : array, optional
+        Start state (default rest; double models get a 1e-4 rad asymmetric nudge so
+        that the asymmetric mode is excited).
+    rtol, atol : float
+        Shooting integrator tolerances.
+    sim_rtol : float
+        Start simulation relative tolerance.
+    n_points : int
+        Samples over the period.
+
+    Returns
+    -------
+    (LimitCycle, SimResult)
+    """
+    if model.n_inputs != 1:
+        raise ModelError("find_limit_cycle expects a model with one input (u_src)")
+    sched = u_step or step(0.3, 0.0, params.u_src)
+    if x0 is None:
+        x0 = np.zeros(model.n_states)
+        if len(model.magnet_states) > 1:
+            x0[model.magnet_states[0][0]] = 1e-4
+            x0[model.magnet_states[1][0]] = -1e-4
+    sim = Simulator(model, params, inputs={model.input_names[0]: sched}, rtol=sim_rtol,
+                    atol=sim_rtol * 1e-2)
+    res = sim.run(t_end, x0, dt_out=2.5e-4)
+    if not np.all(np.isfinite(res.x)):
+        raise LimitCycleError("the start simulation diverged")
+    T, _, x_c = estimate_period(res)
+    lc = converge_orbit(model, params, x_c, T, rtol=rtol, atol=atol, n_points=n_points)
+    lc.info.update(start_t_end=t_end)
+    return lc, res
