@@ -232,9 +232,9 @@ class _Shooter:
 
 def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarray,
                    T_guess: float, *, rtol: float = 1e-10, atol: float = 1e-12,
-                   tol: float = 1e-10, max_iter: int = 30, n_points: int = 2000,
-                   u: np.ndarray | None = None, shooter: _Shooter | None = None
-                   ) -> LimitCycle:
+                   tol: float = 1e-9, max_iter: int = 30, n_points: int = 2000,
+                   u: np.ndarray | None = None, shooter: _Shooter | None = None,
+                   verbose: bool = False) -> LimitCycle:
     """Newton shooting on (x0, T) from a guess; see the module docstring.
 
     Parameters
@@ -246,13 +246,17 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
     rtol, atol : float
         Integrator tolerances.
     tol : float
-        Convergence: scaled max-norm of the Newton step and of x(T) - x0.
+        Convergence: max-norm of x(T) - x0 or of the Newton step, each scaled by the
+        states' peak-to-peak on the orbit (the integrator's noise floor with the default
+        tolerances is about 1e-10).
     max_iter : int
         Newton iterations.
     n_points : int
         Samples over the period for amplitudes, means and phases.
     u : array, optional
         Constant inputs (default ``params.u_src``).
+    verbose : bool
+        Print the Newton history.
 
     Raises
     ------
@@ -277,6 +281,9 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
         Mmat = J[:, :n]
         fT = J[:, n]
         r = np.r_[xf - x, f_ref @ (x - x_ref)]
+        res_norm = float(np.max(np.abs(r[:n]) / scale))
+        if res_norm < tol and it > 1:
+            break  # at the integrator's noise floor: x(T) = x0 to tol of the amplitude
         Jb = np.zeros((n + 1, n + 1))
         Jb[:n, :n] = Mmat - np.eye(n)
         Jb[:n, n] = fT
@@ -291,9 +298,10 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
             lam = 0.2 * T / abs(dz[n])
         x = x + lam * dz[:n]
         T = T + lam * dz[n]
-        res_norm = float(np.max(np.abs(r[:n]) / scale))
         step_norm = float(np.max(np.abs(dz[:n]) / scale))
-        if step_norm < tol and res_norm < max(tol, 1e-8):
+        if verbose:
+            print(f"shooting it {it}: residual {res_norm:.3e} step {step_norm:.3e} T {T:.6g}")
+        if step_norm < tol:
             break
     else:
         raise LimitCycleError(f"Newton shooting did not converge in {max_iter} iterations "
