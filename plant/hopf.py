@@ -18,9 +18,10 @@ Beyond the thesis (it lists the nonlinear analysis as future work, 7.2):
   l1 < 0: supercritical (a small stable limit cycle is born on the unstable side);
   l1 > 0: subcritical (an unstable cycle exists on the stable side).
 - **Branch**: starting on the normal-form prediction x = x_eq + 2 r Re(q e^{iwt}),
-  r = sqrt(-beta / (w l1)) near the Hopf point (Kuznetsov's l1 = Re c1 / w), the periodic orbit is converged by Newton
-  shooting (:func:`plant.limit_cycle.converge_orbit`) and continued in the parameter
-  with a secant predictor; the parameter steps are quadratic in the distance from the
+  r = sqrt(-beta / (w l1)) near the Hopf point (Kuznetsov's l1 = Re c1 / w), the
+  periodic orbit is converged by Newton shooting
+  (:func:`plant.limit_cycle.converge_orbit`) and continued in the parameter with a
+  secant predictor; the parameter steps are quadratic in the distance from the
   Hopf point so the amplitude steps are about even. Stability from the Floquet
   multipliers.
 
