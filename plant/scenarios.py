@@ -1,0 +1,367 @@
+"""Braking scenarios: speed falling to standstill, mu(v), brake on/off, evaluation.
+
+A :class:`BrakingScenario` describes a manoeuvre: a speed profile (constant
+deceleration from ``v0`` to standstill, or any user :class:`~plant.schedules.Schedule`),
+the friction characteristic (2.3) at level high/mean/low (the model is built with
+``friction_law="fit"``, so mu and its slope k_mu follow the instantaneous sliding
+speed), brake activation (voltage step at ``t_on``) and deactivation (below ``v_off``,
+e.g. 10 km/h as in the field tests, or at ``t_off``), and the regularisation speed
+``v_eps`` of |v| near standstill (:func:`plant.friction.speed_magnitude`).
+
+:func:`run_braking` simulates it; the evaluation functions work on any
+:class:`~plant.simulate.SimResult` with a scheduled ``v`` (so an active-control
+harness can reuse them on closed-loop runs):
+
+- :func:`speed_windows`: RMS and PSD of the brake force over 1 km/h speed windows
+  (the analogue of Figs. 2.7-2.9),
+- :func:`equivalent_brake_force`: (1.17)-(1.19),
+- :func:`braking_metrics`: F_B vibration RMS and peak-to-peak, time with lost stop
+  contact (F_B < 0: the stop can only push), F_B,eq, stopping distance, actuator
+  effort,
+- :func:`critical_speed`: where the steady state loses stability along the speed with
+  mu and k_mu from the fit (the intersection of Fig. 4.4(e)), from the linearisation,
+  and :func:`vibration_onset_speed`, the same read off a simulation (the minimum of the
+  vibration envelope, where the quasi-static growth rate Re(lambda) changes sign).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plant.errors import ParameterError
+from plant.hopf import find_hopf_points
+from plant.models import get_model
+from plant.params import BrakeParams
+from plant.schedules import Schedule, ramp_to_zero
+from plant.simulate import SimResult, Simulator
+from plant.symbolic import SymbolicModel
+from plant.units import kmh_to_ms, ms_to_kmh
+
+__all__ = [
+    "BrakingResult",
+    "BrakingScenario",
+    "braking_metrics",
+    "critical_speed",
+    "equivalent_brake_force",
+    "run_braking",
+    "scenario_params",
+    "speed_windows",
+    "vibration",
+    "vibration_onset_speed",
+]
+
+
+@dataclass(frozen=True)
+class BrakingScenario:
+    """A braking manoeuvre (SI units).
+
+    Attributes
+    ----------
+    v0 : float
+        Initial speed (m/s). Default 60 km/h.
+    decel : float
+        Constant deceleration (m/s^2) when no ``profile`` is given. Default 1.0.
+    profile : Schedule or None
+        User speed profile v(t) (m/s), replaces v0/decel.
+    mu_level : {"high", "mean", "low"}
+        Friction characteristic (2.3), Table 2.2.
+    t_on : float
+        Brake activation: source voltage switched on (s).
+    v_off : float or None
+        Brake deactivation below this speed (m/s), e.g. 10 km/h; None: stays on.
+    t_off : float or None
+        Brake deactivation time (s); overrides ``v_off``.
+    t_end : float or None
+        End of the simulation (s); default 0.5 s after standstill or deactivation.
+    v_eps : float
+        Regularisation speed of |v| near standstill (m/s).
+    u_on : float or None
+        Source voltage while active (V); default ``params.u_src``.
+    asym_nudge : float
+        Initial opposite deflection of the magnets of a double model (rad), so that the
+        asymmetric mode is excited.
+    dt_out : float
+        Output interval (s).
+    rtol : float
+        Relative integration tolerance.
+    """
+
+    v0: float = kmh_to_ms(60.0)
+    decel: float = 1.0
+    profile: Schedule | None = None
+    mu_level: str = "mean"
+    t_on: float = 0.3
+    v_off: float | None = kmh_to_ms(10.0)
+    t_off: float | None = None
+    t_end: float | None = None
+    v_eps: float = 0.05
+    u_on: float | None = None
+    asym_nudge: float = 1e-4
+    dt_out: float = 5e-4
+    rtol: float = 1e-7
+
+    def speed_profile(self) -> Schedule:
+        """v(t) as a schedule."""
+        if self.profile is not None:
+            return self.profile
+        return ramp_to_zero(self.v0, self.decel)
+
+    def stop_time(self) -> float:
+        """First time the speed profile reaches zero (s), or its last breakpoint."""
+        prof = self.speed_profile()
+        t = np.linspace(0.0, prof.times[-1], 20_001)
+        v = prof(t)
+        k = np.nonzero(v <= 0.0)[0]
+        return float(t[k[0]]) if k.size else float(prof.times[-1])
+
+    def off_time(self) -> float | None:
+        """Deactivation time (s) from ``t_off`` or the first pass below ``v_off``."""
+        if self.t_off is not None:
+            return self.t_off
+        if self.v_off is None:
+            return None
+        prof = self.speed_profile()
+        t_stop = self.stop_time()
+        t = np.linspace(self.t_on, max(t_stop, self.t_on + 1e-6), 200_001)
+        k = np.nonzero(prof(t) < self.v_off)[0]
+        return float(t[k[0]]) if k.size else None
+
+    def end_time(self) -> float:
+        """End of the simulation (s)."""
+        if self.t_end is not None:
+            return self.t_end
+        t_off = self.off_time()
+        return (t_off if t_off is not None else self.stop_time()) + 0.5
+
+
+@dataclass
+class BrakingResult:
+    """A simulated braking manoeuvre with its evaluation."""
+
+    scenario: BrakingScenario
+    sim: SimResult
+    params: BrakeParams
+    t_on: float
+    t_off: float | None
+    metrics: dict[str, float]
+    windows: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON of ``mtbctl brake``."""
+        w = self.windows
+        return {
+            "model": self.sim.model_name,
+            "t_on_s": self.t_on, "t_off_s": self.t_off,
+            "metrics": self.metrics,
+            "windows": {"v_kmh": w.get("v_kmh", np.array([])).tolist(),
+                        "rms_N": w.get("rms", np.array([])).tolist(),
+                        "mean_N": w.get("mean", np.array([])).tolist(),
+                        "peak_frequency_hz": w.get("peak_frequency_hz",
+                                                   np.array([])).tolist()},
+        }
+
+
+def scenario_params(params: BrakeParams, scenario: BrakingScenario) -> BrakeParams:
+    """Parameters of the manoeuvre: friction fit (2.3) at the level, regularised |v|."""
+    return params.replace(friction_law="fit", mu_level=scenario.mu_level,
+                          v_eps=scenario.v_eps, v=float(scenario.speed_profile()(0.0)))
+
+
+def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: BrakingScenario,
+                controller=None, design: str = "original") -> BrakingResult:
+    """Simulate ``scenario`` with ``model`` (name or a fit-law model) and evaluate it.
+
+    Parameters
+    ----------
+    model : str or SymbolicModel
+        Model name (``single``, ``double-series`` ...) or a model built with the fit law.
+    params : BrakeParams
+        Base parameters (friction law, level, v and v_eps are set by the scenario).
+    scenario : BrakingScenario
+        The manoeuvre.
+    controller : Controller, optional
+        Closed loop (its output replaces the voltage schedule).
+    design : str
+        Passive design variant for model names.
+    """
+    p = scenario_params(params, scenario)
+    m = get_model(model, p, design) if isinstance(model, str) else model
+    if m.info.get("options") is not None and m.info["options"].friction_law != "fit":
+        raise ParameterError("braking scenarios need a model built with friction_law='fit' "
+                             "(mu follows the speed); pass a model name instead")
+    u_on = p.u_src if scenario.u_on is None else scenario.u_on
+    t_off = scenario.off_time()
+    if t_off is not None and t_off <= scenario.t_on:
+        raise ParameterError(f"brake deactivation at {t_off:.3g} s is not after activation "
+                             f"at {scenario.t_on:.3g} s")
+    times = [min(0.0, scenario.t_on - 1.0), scenario.t_on]
+    vals = [0.0, u_on]
+    if t_off is not None:
+        times.append(t_off)
+        vals.append(0.0)
+    u_sched = Schedule(tuple(times), tuple(vals))
+    sim = Simulator(m, p, inputs={m.input_names[0]: u_sched},
+                    param_schedules={"v": scenario.speed_profile()},
+                    rtol=scenario.rtol, atol=scenario.rtol * 1e-3)
+    x0 = np.zeros(m.n_states)
+    if len(m.magnet_states) > 1:
+        x0[m.magnet_states[0][0]] = scenario.asym_nudge
+        x0[m.magnet_states[1][0]] = -scenario.asym_nudge
+    res = sim.run(scenario.end_time(), x0, dt_out=scenario.dt_out, controller=controller)
+    metrics = braking_metrics(res, scenario.t_on, t_off)
+    windows = speed_windows(res, t_start=scenario.t_on, t_end=t_off)
+    return BrakingResult(scenario, res, p, scenario.t_on, t_off, metrics, windows)
+
+
+def vibration(t: np.ndarray, signal: np.ndarray, window_s: float = 0.2) -> np.ndarray:
+    """``signal`` minus its centred moving average over ``window_s`` (s): the vibration
+    part (5 periods at 25 Hz with the default)."""
+    dt = float(np.median(np.diff(t)))
+    n = max(1, int(round(window_s / dt)))
+    kern = np.ones(n) / n
+    pad = np.pad(signal, (n // 2, n - 1 - n // 2), mode="edge")
+    return signal - np.convolve(pad, kern, mode="valid")
+
+
+def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: float = 1.0,
+                  t_start: float | None = None, t_end: float | None = None) -> dict:
+    """RMS, mean and PSD of ``signal`` over speed windows (Figs. 2.7-2.9 analogue).
+
+    Parameters
+    ----------
+    res : SimResult
+        A run with a scheduled ``v``.
+    signal : str or numpy.ndarray
+        Column name (default the brake force F_B) or a signal on ``res.t`` (e.g. the
+        asymmetric deflection alpha_A - alpha_B of a double model).
+    width_kmh : float
+        Window width (km/h).
+    t_start, t_end : float, optional
+        Only samples in this time range (brake active).
+
+    Returns
+    -------
+    dict
+        ``v_kmh`` (window centres), ``rms`` (RMS of the vibration part), ``mean``,
+        ``freq_hz`` and ``psd`` (n_windows x n_freq, unit^2/Hz, periodogram with Hann
+        window on a common grid), ``peak_frequency_hz``.
+    """
+    from scipy.signal import periodogram
+
+    if "v" not in res.params:
+        raise ParameterError("speed_windows needs a run with a scheduled speed 'v'")
+    t, v = res.t, ms_to_kmh(res.params["v"])
+    s = res[signal] if isinstance(signal, str) else np.asarray(signal, dtype=float)
+    k = np.ones(t.size, dtype=bool)
+    if t_start is not None:
+        k &= t >= t_start
+    if t_end is not None:
+        k &= t <= t_end
+    vib = vibration(t, s)
+    edges = np.arange(np.floor(v[k].min() / width_kmh) * width_kmh,
+                      v[k].max() + width_kmh, width_kmh) if k.any() else np.array([])
+    fs = 1.0 / float(np.median(np.diff(t)))
+    f_grid = np.arange(0.0, 200.0 + 1e-9, 1.0)
+    out = {"v_kmh": [], "rms": [], "mean": [], "psd": [], "peak_frequency_hz": []}
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        w = k & (v >= lo) & (v < hi)
+        if w.sum() < 32:
+            continue
+        f, P = periodogram(s[w] - s[w].mean(), fs=fs, window="hann", detrend="linear")
+        Pg = np.interp(f_grid, f, P)
+        out["v_kmh"].append(0.5 * (lo + hi))
+        out["rms"].append(float(np.sqrt(np.mean(vib[w] ** 2))))
+        out["mean"].append(float(s[w].mean()))
+        out["psd"].append(Pg)
+        out["peak_frequency_hz"].append(float(f[1:][np.argmax(P[1:])]) if f.size > 1
+                                        else 0.0)
+    res_d = {key: np.asarray(val) for key, val in out.items()}
+    res_d["freq_hz"] = f_grid
+    res_d["signal"] = signal if isinstance(signal, str) else "custom"
+    return res_d
+
+
+def equivalent_brake_force(res: SimResult, t_on: float, t_off: float | None = None,
+                           signal: str = "F_B") -> float:
+    """Equivalent brake force (1.17)-(1.19): W = int F_B v dt / int v dt over the time of
+    brake application [t_on, t_off] (N)."""
+    t_off = res.t[-1] if t_off is None else t_off
+    k = (res.t >= t_on) & (res.t <= t_off)
+    v = res.params["v"][k] if "v" in res.params else np.full(k.sum(), np.nan)
+    dist = np.trapezoid(v, res.t[k])
+    if not dist > 0:
+        return float("nan")
+    return float(np.trapezoid(res[signal][k] * v, res.t[k]) / dist)
+
+
+def braking_metrics(res: SimResult, t_on: float, t_off: float | None = None,
+                    signal: str = "F_B") -> dict[str, float]:
+    """Evaluation metrics of a braking run (shared with the active-control harness).
+
+    Returns
+    -------
+    dict
+        ``F_B_vibration_rms`` (N), ``F_B_peak_to_peak`` (N, of the vibration part),
+        ``lost_contact_time`` (s with F_B < 0), ``F_B_eq`` (N, (1.19)),
+        ``stopping_distance`` (m from t_on to standstill), ``source_energy`` (J, int
+        u i dt), ``u_rms`` (V) and ``max_abs_alpha`` (rad).
+    """
+    t_end = res.t[-1] if t_off is None else t_off
+    k = (res.t >= t_on) & (res.t <= t_end)
+    vib = vibration(res.t, res[signal])[k]
+    tk = res.t[k]
+    fb = res[signal][k]
+    lost = float(np.trapezoid((fb < 0).astype(float), tk))
+    v = res.params.get("v")
+    dist = float(np.trapezoid(v[res.t >= t_on], res.t[res.t >= t_on])) if v is not None \
+        else float("nan")
+    src = float(np.trapezoid(res["P_el_src"][k], tk)) if "P_el_src" in res.output_names \
+        else float("nan")
+    u = res.u[k, 0]
+    alpha_cols = [i for i, n in enumerate(res.state_names) if n.startswith("alpha")]
+    return {
+        "F_B_vibration_rms": float(np.sqrt(np.mean(vib**2))),
+        "F_B_peak_to_peak": float(np.ptp(vib)),
+        "lost_contact_time": lost,
+        "F_B_eq": equivalent_brake_force(res, t_on, t_end, signal),
+        "stopping_distance": dist,
+        "source_energy": src,
+        "u_rms": float(np.sqrt(np.mean(u**2))),
+        "max_abs_alpha": float(np.abs(res.x[k][:, alpha_cols]).max()),
+    }
+
+
+def critical_speed(model: str | SymbolicModel, params: BrakeParams, mu_level: str = "mean",
+                   lo_kmh: float = 1.0, hi_kmh: float = 150.0, n_scan: int = 60,
+                   design: str = "original") -> dict:
+    """Speeds where the steady state changes stability along v (fit (2.3) for mu, k_mu).
+
+    Returns
+    -------
+    dict
+        ``crossings_kmh`` (all Hopf speeds, ascending), ``critical_kmh`` (the highest:
+        below it the brake vibrates), ``v_kmh`` and ``max_real_part`` (the scan).
+    """
+    p = params.replace(friction_law="fit", mu_level=mu_level)
+    m = get_model(model, p, design) if isinstance(model, str) else model
+    values, re, roots = find_hopf_points(m, p, "v", kmh_to_ms(lo_kmh), kmh_to_ms(hi_kmh),
+                                         n_scan)
+    cross = sorted(ms_to_kmh(v) for v, _ in roots)
+    return {"crossings_kmh": cross, "critical_kmh": cross[-1] if cross else None,
+            "v_kmh": ms_to_kmh(values), "max_real_part": re}
+
+
+def vibration_onset_speed(res: SimResult, t_on: float, t_off: float | None = None,
+                          signal: str | np.ndarray = "F_B", width_kmh: float = 1.0) -> float:
+    """Speed (km/h) of the minimum of the windowed vibration RMS after activation.
+
+    While the speed falls slowly, the vibration envelope decays where Re(lambda) < 0
+    and grows where it is > 0; its minimum marks the crossing, to be compared with
+    :func:`critical_speed`.
+    """
+    w = speed_windows(res, signal, width_kmh, t_start=t_on + 0.5, t_end=t_off)
+    if w["rms"].size == 0:
+        return float("nan")
+    return float(w["v_kmh"][int(np.argmin(w["rms"]))])
