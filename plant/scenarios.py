@@ -26,6 +26,7 @@ harness can reuse them on closed-loop runs):
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -219,7 +220,7 @@ def vibration(t: np.ndarray, signal: np.ndarray, window_s: float = 0.2) -> np.nd
     """``signal`` minus its centred moving average over ``window_s`` (s): the vibration
     part (5 periods at 25 Hz with the default)."""
     dt = float(np.median(np.diff(t)))
-    n = max(1, int(round(window_s / dt)))
+    n = max(1, round(window_s / dt))
     kern = np.ones(n) / n
     pad = np.pad(signal, (n // 2, n - 1 - n // 2), mode="edge")
     return signal - np.convolve(pad, kern, mode="valid")
@@ -265,7 +266,7 @@ def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: f
     fs = 1.0 / float(np.median(np.diff(t)))
     f_grid = np.arange(0.0, 200.0 + 1e-9, 1.0)
     out = {"v_kmh": [], "rms": [], "mean": [], "psd": [], "peak_frequency_hz": []}
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         w = k & (v >= lo) & (v < hi)
         if w.sum() < 32:
             continue
