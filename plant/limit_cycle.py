@@ -118,8 +118,10 @@ class LimitCycle:
 
     @property
     def amplitude(self) -> dict[str, float]:
-        """Half peak-to-peak of every state and output."""
-        return {n: 0.5 * float(np.ptp(self[n])) for n in self.names}
+        """Half peak-to-peak of every state and output (peaks refined by a parabola
+        through the three samples around each extremum of the periodic samples)."""
+        return {n: 0.5 * (_extremum(self[n][:-1], 1) - _extremum(self[n][:-1], -1))
+                for n in self.names}
 
     @property
     def mean(self) -> dict[str, float]:
@@ -172,6 +174,16 @@ class LimitCycle:
             "residual": self.residual,
             "iterations": self.iterations,
         }
+
+
+def _extremum(v: np.ndarray, sign: int) -> float:
+    """Maximum (sign 1) or minimum (-1) of periodic samples, parabola-refined."""
+    w = sign * v
+    k = int(np.argmax(w))
+    a, b, c = w[k - 1], w[k], w[(k + 1) % w.size]
+    den = a - 2 * b + c
+    peak = b - 0.125 * (c - a) ** 2 / den if den < 0 else b
+    return float(sign * peak)
 
 
 def estimate_period(res: SimResult, signal: str | None = None, n_periods: int = 6

@@ -1,0 +1,352 @@
+"""Time-domain commands: ``simulate``, ``brake``, ``limitcycle``, ``energy``, ``hopf``.
+
+Each takes the common options (``--model``, ``--preset``, ``--set``, ``--config``,
+``--design``, ``--speed-kmh``, ``--mu-level``, ``--json``, ``--plot``, ``--out``) and
+prints a rich table or stable JSON (keys documented in docs/readme/timedomain.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.progress import Progress
+from rich.table import Table
+
+from mtbctl.common import (
+    ConfigOpt,
+    DesignOpt,
+    JsonOpt,
+    ModelOpt,
+    MuLevelOpt,
+    OutOpt,
+    PlotOpt,
+    PresetOpt,
+    SetOpt,
+    SpeedOpt,
+    console,
+    emit,
+    resolve_params,
+    resolve_plant,
+)
+from mtbctl.io import atomic_write_json
+from plant.energy import BALANCES, energy_balance
+from plant.errors import ParameterError
+from plant.hopf import hopf_analysis
+from plant.limit_cycle import find_limit_cycle
+from plant.scenarios import BrakingScenario, critical_speed, run_braking
+from plant.schedules import Schedule, step
+from plant.simulate import simulate
+from plant.units import kmh_to_ms
+
+__all__ = ["register"]
+
+TEndOpt = Annotated[float, typer.Option("--t-end", help="Simulated time (s).")]
+RtolOpt = Annotated[float, typer.Option("--rtol", help="Relative integration tolerance.")]
+
+
+def _limit_cycle(model, params, t_end, rtol):
+    with console.status("simulating from rest and converging the limit cycle ...") \
+            if not console.is_dumb_terminal else _Null():
+        return find_limit_cycle(model, params, t_end=t_end, rtol=rtol, atol=rtol * 1e-2)
+
+
+class _Null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+def _read_profile(path: Path) -> Schedule:
+    """Speed profile from a CSV file with columns t (s), v (km/h)."""
+    try:
+        data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"--profile {path}: cannot read a two-column CSV "
+                             f"(t in s, v in km/h): {exc}") from None
+    if data.shape[1] < 2:
+        raise ParameterError(f"--profile {path}: expected columns t (s), v (km/h)")
+    return Schedule(tuple(data[:, 0]), tuple(kmh_to_ms(data[:, 1])), kind="linear")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the time-domain commands to ``app``."""
+
+    @app.command("simulate")
+    def simulate_cmd(
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        t_end: TEndOpt = 10.0,
+        step_time: Annotated[float, typer.Option(
+            "--step-time", help="Time of the voltage step 0 -> u_src (s), Fig. 4.5.")] = 0.3,
+        dt_out: Annotated[float, typer.Option("--dt-out", help="Output interval (s).")] = 5e-4,
+        rtol: RtolOpt = 1e-8,
+        method: Annotated[str, typer.Option(
+            "--method", help="cvodes, idas, LSODA, BDF or Radau.")] = "cvodes",
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Integrate the model from rest with a voltage step (thesis Fig. 4.5)."""
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        x0 = np.zeros(m.n_states)
+        if len(m.magnet_states) > 1:
+            x0[m.magnet_states[0][0]], x0[m.magnet_states[1][0]] = 1e-4, -1e-4
+        res = simulate(m, p, t_end, inputs={m.input_names[0]: step(step_time, 0.0, p.u_src)},
+                       x0=x0, dt_out=dt_out, rtol=rtol, atol=rtol * 1e-2, method=method)
+        last = res.window(max(res.t[0], t_end - 1.0))
+        names = [*m.state_names, "F_B", *[n for n in ("F_R", "F_Ay", "i") if n in
+                                          m.output_names]]
+        data = {
+            "model": m.name, "t_end_s": t_end, "n_samples": int(res.t.size),
+            "final_state": dict(zip(m.state_names, res.x[-1].tolist())),
+            "last_second": {n: {"mean": float(np.mean(last[n])),
+                                "half_peak_to_peak": float(0.5 * np.ptp(last[n]))}
+                            for n in names},
+            "integrator": {k: res.info[k] for k in ("method", "rtol", "atol", "wall_s")},
+            "files": {},
+        }
+        if out is not None:
+            data["files"]["csv"] = str(res.save_csv(Path(out) / "simulation.csv"))
+            data["files"]["npz"] = str(res.save_npz(Path(out) / "simulation.npz"))
+        if plot is not None:
+            from mtbctl.plots_timedomain import plot_time_history
+
+            data["files"]["plot"] = str(plot_time_history(res, plot))
+
+        def show(d):
+            t = Table(title=f"{d['model']}: last second of {d['t_end_s']:g} s "
+                            f"({d['integrator']['method']}, {d['integrator']['wall_s']:.2f} s)")
+            for c in ("signal", "mean", "half peak-to-peak", "unit"):
+                t.add_column(c)
+            for n, v in d["last_second"].items():
+                t.add_row(n, f"{v['mean']:.6g}", f"{v['half_peak_to_peak']:.6g}",
+                          m.units.get(n, ""))
+            console.print(t)
+            for k, f in d["files"].items():
+                console.print(f"{k}: {f}")
+
+        emit(data, json_, show)
+
+    @app.command("brake")
+    def brake_cmd(
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        mu_level: MuLevelOpt = None,
+        v0_kmh: Annotated[float, typer.Option("--v0-kmh", help="Initial speed (km/h).")] = 60.0,
+        decel: Annotated[float, typer.Option(
+            "--decel", help="Constant deceleration (m/s^2).")] = 1.0,
+        profile: Annotated[Path | None, typer.Option(
+            "--profile", help="CSV speed profile: t (s), v (km/h); replaces v0/decel.")
+        ] = None,
+        t_on: Annotated[float, typer.Option("--t-on", help="Brake activation (s).")] = 0.3,
+        v_off_kmh: Annotated[float | None, typer.Option(
+            "--v-off-kmh", help="Deactivate below this speed (km/h); <= 0: stays on.")
+        ] = 10.0,
+        v_eps: Annotated[float, typer.Option(
+            "--v-eps", help="Friction regularisation speed near standstill (m/s).")] = 0.05,
+        rtol: RtolOpt = 1e-7,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
+        p = resolve_params(preset, set_, config)
+        sc = BrakingScenario(
+            v0=kmh_to_ms(v0_kmh), decel=decel,
+            profile=_read_profile(profile) if profile else None,
+            mu_level=mu_level or "mean", t_on=t_on,
+            v_off=kmh_to_ms(v_off_kmh) if v_off_kmh and v_off_kmh > 0 else None,
+            v_eps=v_eps, rtol=rtol,
+        )
+        br = run_braking(model, p, sc, design=design or "original")
+        cs = critical_speed(model, p, sc.mu_level, design=design or "original")
+        data = br.summary()
+        data["critical_speed_kmh"] = cs["critical_kmh"]
+        data["hopf_speeds_kmh"] = cs["crossings_kmh"]
+        data["files"] = {}
+        if out is not None:
+            data["files"]["csv"] = str(br.sim.save_csv(Path(out) / "braking.csv"))
+            data["files"]["npz"] = str(br.sim.save_npz(Path(out) / "braking.npz"))
+            data["files"]["json"] = str(atomic_write_json(Path(out) / "braking.json", data))
+        if plot is not None:
+            from mtbctl.plots_timedomain import plot_braking
+
+            data["files"]["plot"] = str(plot_braking(br, plot))
+
+        def show(d):
+            t = Table(title=f"{d['model']}: braking (mu {sc.mu_level}), critical speed "
+                            f"{d['critical_speed_kmh'] or float('nan'):.1f} km/h")
+            t.add_column("metric")
+            t.add_column("value")
+            for k, v in d["metrics"].items():
+                t.add_row(k, f"{v:.6g}")
+            console.print(t)
+            w = d["windows"]
+            if w["v_kmh"]:
+                t2 = Table(title="F_B vibration over 1 km/h windows (every 5th)")
+                for c in ("v (km/h)", "RMS (N)", "mean (N)", "peak f (Hz)"):
+                    t2.add_column(c)
+                for k in range(0, len(w["v_kmh"]), 5):
+                    t2.add_row(f"{w['v_kmh'][k]:.1f}", f"{w['rms_N'][k]:.3g}",
+                               f"{w['mean_N'][k]:.5g}", f"{w['peak_frequency_hz'][k]:.1f}")
+                console.print(t2)
+
+        emit(data, json_, show)
+
+    @app.command("limitcycle")
+    def limitcycle_cmd(
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        t_end: TEndOpt = 10.0,
+        rtol: RtolOpt = 1e-10,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Converge the limit cycle (shooting), its amplitudes, phases, Floquet multipliers."""
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        lc, res = _limit_cycle(m, p, t_end, rtol)
+        data = lc.summary()
+        if out is not None:
+            atomic_write_json(Path(out) / "limitcycle.json", data)
+        if plot is not None:
+            from mtbctl.plots_timedomain import plot_phase_portrait
+
+            plot_phase_portrait(lc, plot, res)
+
+        def show(d):
+            t = Table(title=f"{d['model']}: limit cycle {d['frequency_hz']:.4g} Hz, "
+                            f"T = {d['period_s'] * 1e3:.4g} ms, "
+                            f"{'stable' if d['stable'] else 'unstable'}")
+            for c in ("name", "amplitude", "mean", "phase vs alpha (deg)", "unit"):
+                t.add_column(c)
+            for n, a in d["amplitude"].items():
+                ph = d["phase_deg"].get(n)
+                t.add_row(n, f"{a:.6g}", f"{d['mean'][n]:.6g}",
+                          "" if ph is None else f"{ph:.1f}", m.units.get(n, ""))
+            console.print(t)
+            console.print("Floquet multipliers |mu|: " + ", ".join(
+                f"{f['abs']:.6f}" for f in d["floquet_multipliers"]))
+
+        emit(data, json_, show)
+
+    @app.command("energy")
+    def energy_cmd(
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        t_end: TEndOpt = 10.0,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Energy balance (4.21)-(4.34) over one period of the limit cycle."""
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        lc, _ = _limit_cycle(m, p, t_end, 1e-10)
+        eb = energy_balance(m, p, lc)
+        data = eb.summary()
+        if out is not None:
+            atomic_write_json(Path(out) / "energy.json", data)
+        if plot is not None:
+            from mtbctl.plots_timedomain import plot_energy_bars
+
+            plot_energy_bars(eb, plot)
+
+        def show(d):
+            t = Table(title=f"{d['model']}: energy per period ({d['period_s'] * 1e3:.4g} ms), "
+                            "J, positive into the subsystem named")
+            t.add_column("term")
+            t.add_column("J")
+            for n, v in d["terms"].items():
+                t.add_row(n, f"{v:.6g}")
+            console.print(t)
+            t2 = Table(title="balances (residual without storage terms)")
+            for c in ("balance", "terms", "residual (J)", "relative"):
+                t2.add_column(c)
+            for b, r in d["balances"].items():
+                t2.add_row(b, " ".join(f"{'+' if s > 0 else '-'}{n}"
+                                       for n, s in BALANCES[b].items()),
+                           f"{r:.3e}", f"{d['relative_residuals'][b]:.2e}")
+            console.print(t2)
+
+        emit(data, json_, show)
+
+    @app.command("hopf")
+    def hopf_cmd(
+        param: Annotated[str, typer.Option("--param", help="Parameter to vary (SI units).")
+                         ] = "C_rot",
+        range_: Annotated[tuple[float, float], typer.Option(
+            "--range", help="LO HI of the parameter (SI units).")] = (0.9, 2.0),
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.")] = 41,
+        n_branch: Annotated[int, typer.Option(
+            "--n-branch", help="Orbits on the periodic branch (0: none).")] = 12,
+        amplitude_of: Annotated[str | None, typer.Option(
+            "--amplitude-of", help="State/output whose half p-p is the amplitude.")] = None,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Hopf points along a parameter, Lyapunov coefficient, periodic branch."""
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        lo, hi = range_
+        with Progress(console=console, transient=True, disable=json_) as prog:
+            task = prog.add_task("continuing the periodic branch", total=n_branch)
+            hr = hopf_analysis(m, p, param, lo, hi, n_scan=n_scan, n_branch=n_branch,
+                               amplitude_of=amplitude_of,
+                               progress=lambda k: prog.update(task, completed=k + 1))
+        data = hr.summary()
+        if out is not None:
+            atomic_write_json(Path(out) / "hopf.json", data)
+        if plot is not None:
+            from mtbctl.plots_timedomain import plot_bifurcation
+
+            plot_bifurcation(hr, plot)
+
+        def show(d):
+            t = Table(title=f"{d['model']}: Hopf points along {d['param']}")
+            for c in ("value", "frequency (Hz)", "l1", "type", "dRe/dparam"):
+                t.add_column(c)
+            for pt in d["points"]:
+                t.add_row(f"{pt['value']:.8g}", f"{pt['frequency_hz']:.4g}",
+                          f"{pt['lyapunov_coefficient']:.4g}", pt["type"],
+                          f"{pt['crossing_speed']:.4g}")
+            console.print(t)
+            if d["branch"]:
+                t2 = Table(title=f"periodic branch (amplitude of {d['amplitude_of']})")
+                for c in ("parameter", "amplitude", "period (ms)", "stable"):
+                    t2.add_column(c)
+                for b in d["branch"]:
+                    t2.add_row(f"{b['parameter']:.6g}", f"{b['amplitude']:.6g}",
+                               f"{b['period'] * 1e3:.5g}", str(b["stable"]))
+                console.print(t2)
+
+        emit(data, json_, show)
