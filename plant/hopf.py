@@ -307,7 +307,10 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
     branch: list[BranchPoint] = []
     orbits: list[LimitCycle] = []
     guesses: list[tuple[float, np.ndarray, float]] = []
-    for k, val in enumerate(values):
+    targets = [float(v) for v in values]
+    n_done, n_fail = 0, 0
+    while targets:
+        val = targets[0]
         pk = with_param(params, hopf.param, val)
         op = _steady(model, pk, hopf.x_eq)
         if len(guesses) >= 2:
@@ -326,25 +329,25 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
                     f"no cycle predicted at {hopf.param} = {val:g} on this side of the "
                     f"{hopf.type} Hopf point (beta = {beta:.3g}, l1 = {l1:.3g})")
             xg = op.x + 2 * r * np.real(hopf.q)
-            Tg = 2 * np.pi / (2 * np.pi * hopf.frequency_hz)
-        lc = None
-        for _ in range(3):  # retry from the last orbit with a shorter secant step
-            try:
-                lc = converge_orbit(model, pk, xg, Tg, rtol=rtol, atol=atol, n_points=600)
-                break
-            except LimitCycleError:
-                if not guesses:
-                    break
-                xg = 0.5 * (xg + guesses[-1][1])
-                Tg = 0.5 * (Tg + guesses[-1][2])
-        if lc is None:
-            break
+            Tg = 1.0 / hopf.frequency_hz
+        try:
+            lc = converge_orbit(model, pk, xg, Tg, rtol=rtol, atol=atol, n_points=600)
+        except LimitCycleError:
+            n_fail += 1
+            if not guesses or n_fail > 6:
+                break  # fold or end of the branch: report what was converged
+            targets.insert(0, 0.5 * (guesses[-1][0] + val))  # halve the step
+            continue
+        n_fail = 0
+        targets.pop(0)
         orbits.append(lc)
         guesses.append((val, lc.x0, lc.period))
         mult = float(np.max(np.abs(lc.nontrivial_multipliers)))
         branch.append(BranchPoint(float(val), lc.amplitude[name], lc.period, lc.stable, mult))
-        if progress is not None:
-            progress(k)
+        if val in values:
+            n_done += 1
+            if progress is not None:
+                progress(n_done - 1)
     return branch, orbits
 
 

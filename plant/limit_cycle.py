@@ -258,9 +258,10 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
     rtol, atol : float
         Integrator tolerances.
     tol : float
-        Convergence: max-norm of x(T) - x0 or of the Newton step, each scaled by the
-        states' peak-to-peak on the orbit (the integrator's noise floor with the default
-        tolerances is about 1e-10).
+        Convergence: |x(T) - x0| below ``tol`` times each state's peak-to-peak on the
+        orbit, or below the integrator's noise floor 100 (rtol |x| + atol) (small
+        orbits near a Hopf point, where a Floquet multiplier approaches 1 and the
+        Newton step is ill-conditioned), or a Newton step below ``tol``.
     max_iter : int
         Newton iterations.
     n_points : int
@@ -294,8 +295,10 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
         fT = J[:, n]
         r = np.r_[xf - x, f_ref @ (x - x_ref)]
         res_norm = float(np.max(np.abs(r[:n]) / scale))
-        if res_norm < tol and it > 1:
-            break  # at the integrator's noise floor: x(T) = x0 to tol of the amplitude
+        # Integrator noise floor of x(T) per state: ~ 100 (rtol |x| + atol).
+        noise = 100.0 * (sim.rtol * np.abs(xf) + sim.atol)
+        if it > 1 and np.all(np.abs(r[:n]) <= np.maximum(tol * scale, noise)):
+            break  # x(T) = x0 to tol of the amplitude, or to the integrator's accuracy
         Jb = np.zeros((n + 1, n + 1))
         Jb[:n, :n] = Mmat - np.eye(n)
         Jb[:n, n] = fT

@@ -212,6 +212,11 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
         x0[m.magnet_states[1][0]] = -scenario.asym_nudge
     res = sim.run(scenario.end_time(), x0, dt_out=scenario.dt_out, controller=controller)
     metrics = braking_metrics(res, scenario.t_on, t_off)
+    # Stopping distance from activation to standstill on the prescribed profile (the
+    # run itself may end earlier, after deactivation).
+    t_stop = scenario.stop_time()
+    tt = np.linspace(scenario.t_on, max(t_stop, scenario.t_on), 20_001)
+    metrics["stopping_distance"] = float(np.trapezoid(scenario.speed_profile()(tt), tt))
     windows = speed_windows(res, t_start=scenario.t_on, t_end=t_off)
     return BrakingResult(scenario, res, p, scenario.t_on, t_off, metrics, windows)
 
@@ -306,7 +311,8 @@ def braking_metrics(res: SimResult, t_on: float, t_off: float | None = None,
     dict
         ``F_B_vibration_rms`` (N), ``F_B_peak_to_peak`` (N, of the vibration part),
         ``lost_contact_time`` (s with F_B < 0), ``F_B_eq`` (N, (1.19)),
-        ``stopping_distance`` (m from t_on to standstill), ``source_energy`` (J, int
+        ``stopping_distance`` (m covered after t_on within the run; :func:`run_braking`
+        replaces it by the distance to standstill on the profile), ``source_energy`` (J, int
         u i dt), ``u_rms`` (V) and ``max_abs_alpha`` (rad).
     """
     t_end = res.t[-1] if t_off is None else t_off

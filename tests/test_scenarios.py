@@ -1,0 +1,104 @@
+"""Tests of plant.scenarios: braking manoeuvres, critical speeds, evaluation metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plant.errors import ParameterError
+from plant.params import BrakeParams
+from plant.scenarios import (
+    BrakingScenario,
+    critical_speed,
+    equivalent_brake_force,
+    run_braking,
+    speed_windows,
+    vibration_onset_speed,
+)
+from plant.simulate import SimResult
+from plant.units import kmh_to_ms
+
+
+@pytest.fixture(scope="module")
+def single_run():
+    p = BrakeParams()
+    return run_braking("single", p, BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0)), p
+
+
+def test_scenario_times():
+    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0, v_off=kmh_to_ms(10.0))
+    assert sc.stop_time() == pytest.approx(kmh_to_ms(60.0), rel=1e-3)
+    assert sc.off_time() == pytest.approx(kmh_to_ms(50.0), rel=1e-4)
+    assert sc.end_time() == pytest.approx(sc.off_time() + 0.5)
+
+
+def test_single_stable_at_high_speed_vibrates_below_critical(single_run):
+    """Mean mu (Table 2.2): stable at high speed, self-excited below the critical speed,
+    which lies where Re(lambda) of the linearisation along v crosses zero (Fig. 4.4(e))."""
+    br, p = single_run
+    v_c = critical_speed("single", p, "mean")["critical_kmh"]
+    assert 20.0 < v_c < 30.0
+    w = br.windows
+    hi = (w["v_kmh"] > v_c + 10) & (w["v_kmh"] < 50)
+    lo = (w["v_kmh"] < v_c - 10)
+    # Above: the activation transient decays as the speed falls; below: growth.
+    assert np.all(np.diff(w["rms"][hi]) > 0)  # windows ascending in v: decays in time
+    assert w["rms"][lo].max() > 100 * w["rms"][hi].min()
+    # Peak of the PSD near the 25 Hz of the limit cycle (NOTES.md)
+    assert w["peak_frequency_hz"][lo].mean() == pytest.approx(25.0, abs=2.0)
+
+
+def test_simulated_onset_matches_critical_speed(single_run):
+    br, p = single_run
+    v_c = critical_speed("single", p, "mean")["critical_kmh"]
+    assert vibration_onset_speed(br.sim, br.t_on, br.t_off) == pytest.approx(v_c, abs=2.0)
+
+
+def test_series_asymmetric_mode_loses_stability_at_higher_speed():
+    """Thesis 4.4: series wiring amplifies the asymmetric mode (factor 1 + 2e), so it
+    loses stability at a higher speed than the parallel double model; checked in the
+    simulation via the asymmetric deflection alpha_A - alpha_B."""
+    p = BrakeParams()
+    v_s = critical_speed("double-series", p)["critical_kmh"]
+    v_p = critical_speed("double-parallel", p)["critical_kmh"]
+    v_1 = critical_speed("single", p)["critical_kmh"]
+    assert v_s > v_p + 10.0
+    assert v_p == pytest.approx(v_1, abs=1e-6)  # parallel = two single models (NOTES.md)
+    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=0.5)
+    br = run_braking("double-series", p, sc)
+    asym = br.sim["alpha_A"] - br.sim["alpha_B"]
+    assert vibration_onset_speed(br.sim, br.t_on, br.t_off, signal=asym) == \
+        pytest.approx(v_s, abs=2.0)
+
+
+def test_equivalent_brake_force_definition():
+    """(1.17)-(1.19) on a synthetic run: F_B,eq = int F v dt / int v dt."""
+    t = np.linspace(0.0, 10.0, 1001)
+    v = 10.0 - t
+    F = 1000.0 + 10.0 * t
+    res = SimResult("x", t, np.zeros((t.size, 1)), np.zeros((t.size, 1)), F[:, None],
+                    ("a",), ("u",), ("F_B",), {}, {"v": v})
+    exact = (1000 * 50 + 10 * (10 * 50 - 1000 / 3)) / 50.0
+    assert equivalent_brake_force(res, 0.0, 10.0) == pytest.approx(exact, rel=1e-4)
+
+
+def test_metrics_and_windows(single_run):
+    br, _ = single_run
+    m = br.metrics
+    for key in ("F_B_vibration_rms", "F_B_peak_to_peak", "lost_contact_time", "F_B_eq",
+                "stopping_distance", "source_energy", "u_rms", "max_abs_alpha"):
+        assert np.isfinite(m[key])
+    # v0^2 / (2 a) for 60 km/h at 1 m/s^2, from activation at 0.3 s
+    v0 = kmh_to_ms(60.0)
+    assert m["stopping_distance"] == pytest.approx(v0**2 / 2 - (v0 * 0.3 - 0.045), rel=1e-3)
+    assert m["F_B_eq"] > 0
+    w = speed_windows(br.sim, t_start=br.t_on, t_end=br.t_off)
+    assert np.all(np.diff(w["v_kmh"]) == pytest.approx(1.0))
+    assert w["psd"].shape == (w["v_kmh"].size, w["freq_hz"].size)
+    # brake off below 10 km/h: no voltage after t_off
+    assert np.all(br.sim["u_src"][br.sim.t > br.t_off + 1e-9] == 0.0)
+
+
+def test_bad_scenarios():
+    with pytest.raises(ParameterError, match="not after activation"):
+        run_braking("single", BrakeParams(), BrakingScenario(t_on=5.0, t_off=1.0))
