@@ -128,13 +128,20 @@ def plot_bifurcation(hr: HopfResult, path: str | Path) -> Path:
         v = np.array([b.parameter for b in hr.branch])
         amp = np.array([b.amplitude for b in hr.branch])
         st = np.array([b.stable for b in hr.branch])
+        if hr.points:
+            v = np.r_[hr.points[0].value, v]
+            amp = np.r_[0.0, amp]
+            st = np.r_[st[0], st]
         ax2.plot(v, amp, "-", color="0.6", lw=0.8)
         ax2.plot(v[st], amp[st], "o", color="tab:blue", label="stable cycle")
         ax2.plot(v[~st], amp[~st], "o", mfc="none", color="tab:red", label="unstable cycle")
-        ax2.legend(fontsize=8)
-    ax2.axhline(0, color="k", lw=0.8)
+    stable_eq = np.where(hr.real_parts < 0, 0.0, np.nan)
+    unstable_eq = np.where(hr.real_parts >= 0, 0.0, np.nan)
+    ax2.plot(hr.values, stable_eq, "k-", lw=2, label="stable steady state")
+    ax2.plot(hr.values, unstable_eq, "k--", lw=1, label="unstable steady state")
     ax2.set_xlabel(hr.param)
     ax2.set_ylabel(f"amplitude of {hr.amplitude_of}")
+    ax2.legend(fontsize=8)
     ax2.grid(alpha=0.3)
     ax1.set_title(f"{hr.model_name}: bifurcation diagram along {hr.param}")
     return save(fig, path)
