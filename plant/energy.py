@@ -138,7 +138,7 @@ def energy_balance(model: SymbolicModel, params: BrakeParams, lc: LimitCycle, *,
     quad = ca.vertcat(*[model.y[i] for i in idx])
     F = sim.integrator(quad=quad, opts={"quad_err_con": True})
     r = F(x0=lc.x0, p=sim.dae.pack_q(0.0, lc.period, sim.u_hold, sim.p))
-    E = np.asarray(r["qf"]).ravel()
+    E = r["qf"].full().ravel()
     terms = {"E_" + n[2:]: float(e) for n, e in zip(names, E)}
     return EnergyBalance(terms=terms, balances=_balances(terms), period=lc.period,
                          model_name=model.name)

@@ -342,7 +342,7 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
 def _orbit_samples(sim: Simulator, x0: np.ndarray, T: float, n: int) -> np.ndarray:
     F = sim.integrator(np.linspace(0.0, 1.0, n + 1)[1:])
     r = F(x0=x0, p=sim.dae.pack_q(0.0, T, sim.u_hold, sim.p))
-    return np.vstack([x0[None, :], np.asarray(r["xf"]).T])
+    return np.vstack([x0[None, :], r["xf"].full().T])
 
 
 def orbit_from_guess(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarray,

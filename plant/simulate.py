@@ -197,8 +197,9 @@ class SimResult:
         States, shape (n, n_x).
     u : numpy.ndarray
         Inputs, shape (n, n_u).
-    y : numpy.ndarray
-        All model outputs (forces, currents, power terms ...), shape (n, n_y).
+    y_data : numpy.ndarray or None
+        All model outputs (forces, currents, power terms ...), shape (n, n_y); ``None``
+        until first used (then computed by ``y_fn``), see :attr:`y`.
     state_names, input_names, output_names : tuple of str
         Column names.
     units : dict of str to str
@@ -215,7 +216,7 @@ class SimResult:
     t: np.ndarray
     x: np.ndarray
     u: np.ndarray
-    y: np.ndarray
+    y_data: np.ndarray | None
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     output_names: tuple[str, ...]
@@ -223,6 +224,18 @@ class SimResult:
     params: dict[str, np.ndarray] = field(default_factory=dict)
     events: list[tuple[str, float]] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    y_fn: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = \
+        field(default=None, repr=False)
+
+    @property
+    def y(self) -> np.ndarray:
+        """All outputs (n, n_y), evaluated on first access (a run that only needs the
+        states does not pay for the 20-40 outputs)."""
+        if self.y_data is None:
+            if self.y_fn is None:
+                raise ValueError("this result has no outputs")
+            self.y_data = self.y_fn(self.t, self.x, self.u)
+        return self.y_data
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -248,10 +261,11 @@ class SimResult:
         """The part of the result with ``t_start <= t <= t_end``."""
         k = (self.t >= t_start) & (self.t <= t_end)
         return SimResult(
-            self.model_name, self.t[k], self.x[k], self.u[k], self.y[k], self.state_names,
-            self.input_names, self.output_names, self.units,
+            self.model_name, self.t[k], self.x[k], self.u[k],
+            None if self.y_data is None and self.y_fn is not None else self.y[k],
+            self.state_names, self.input_names, self.output_names, self.units,
             {n: v[k] for n, v in self.params.items()},
-            [e for e in self.events if t_start <= e[1] <= t_end], dict(self.info),
+            [e for e in self.events if t_start <= e[1] <= t_end], dict(self.info), self.y_fn,
         )
 
     def matrix(self, names: Sequence[str] | None = None) -> tuple[list[str], np.ndarray]:
@@ -351,15 +365,19 @@ class Simulator:
         """State after integrating from ``x0`` at ``t0`` over ``T`` seconds."""
         u = self.u_hold if u_hold is None else np.atleast_1d(u_hold)
         r = self.step(x0=x0, p=self.dae.pack_q(t0, T, u, self.p))
-        return np.asarray(r["xf"]).ravel()
+        return r["xf"].full().ravel()
 
     def outputs(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """All outputs on a trajectory (n x n_y), with scheduled parameters applied."""
         n = t.size
-        if n not in self._h_map:
-            self._h_map[n] = self.model.h.map(n)
+        if n == 0:
+            return np.zeros((0, len(self.model.outputs)))
+        if not self.dae.param_schedules:
+            # constant parameters: casadi evaluates the columns of x, u in one call
+            return self.model.h(x.T, u.T, self.p).full().reshape(-1, n).T \
+                if n > 1 else np.asarray(self.model.h(x[0], u[0], self.p)).T
         P = self.dae.p_at(t, self.p)
-        return np.asarray(self._h_map[n](x.T, u.T, P.T)).T
+        return self.model.h(x.T, u.T, P.T).full().reshape(-1, n).T
 
     # --- runs ---------------------------------------------------------------------------
     def run(self, t_end: float, x0=None, *, t_start: float = 0.0, dt_out: float = 5e-4,
@@ -407,8 +425,7 @@ class Simulator:
         else:
             t, x = self._run_segments(t_start, t_end, x0, dt_out)
             u = self.dae.u_at(t, self.u_hold)
-        y = self.outputs(t, x, u)
-        res = self._result(t, x, u, y)
+        res = self._result(t, x, u, None)
         if events:
             res = self._apply_events(res, events, controller)
         res.info.update(
@@ -428,7 +445,7 @@ class Simulator:
                 params[nm] = P[:, PARAM_NAMES.index(nm)]
                 units[nm] = FIELD_SPECS[nm].unit if nm in FIELD_SPECS else "-"
         return SimResult(m.name, t, x, u, y, m.state_names, m.input_names, m.output_names,
-                         units, params)
+                         units, params, y_fn=self.outputs)
 
     def _grid(self, t_start: float, t_end: float, dt: float) -> np.ndarray:
         n = int(np.floor((t_end - t_start) / dt + 1e-9))
@@ -448,7 +465,7 @@ class Simulator:
             taus = np.r_[(local - a) / (b - a), 1.0]
             F = self.integrator(taus)
             r = F(x0=x, p=self.dae.pack_q(a, b - a, self.u_hold, self.p))
-            X = np.asarray(r["xf"]).T
+            X = r["xf"].full().T
             x = X[-1]
             keep = X[:-1] if not np.any(np.abs(t_out - b) < 1e-12) else X
             xs.append(keep)
