@@ -313,12 +313,16 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
         val = targets[0]
         pk = with_param(params, hopf.param, val)
         op = _steady(model, pk, hopf.x_eq)
+        # Predictor in s = sqrt(|param - hopf|), in which the branch is ~linear near the
+        # Hopf point; deviations from the steady state at each parameter value.
+        s_new = np.sqrt(abs(val - hopf.value))
         if len(guesses) >= 2:
-            (v1, x1, T1), (v2, x2, T2) = guesses[-2], guesses[-1]
-            th = (val - v2) / (v2 - v1)
-            xg, Tg = x2 + th * (x2 - x1), T2 + th * (T2 - T1)
+            (s1, d1, T1), (s2, d2, T2) = guesses[-2], guesses[-1]
+            th = (s_new - s2) / (s2 - s1)
+            xg, Tg = op.x + d2 + th * (d2 - d1), T2 + th * (T2 - T1)
         elif len(guesses) == 1:
-            xg, Tg = guesses[-1][1], guesses[-1][2]
+            s1, d1, T1 = guesses[-1]
+            xg, Tg = op.x + d1 * s_new / s1, T1
         else:
             l1 = hopf.lyapunov_coefficient
             beta = hopf.crossing_speed * (val - hopf.value)
@@ -328,7 +332,11 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
                 raise LimitCycleError(
                     f"no cycle predicted at {hopf.param} = {val:g} on this side of the "
                     f"{hopf.type} Hopf point (beta = {beta:.3g}, l1 = {l1:.3g})")
-            xg = op.x + 2 * r * np.real(hopf.q)
+            q = hopf.q
+            omegas = [i for i, nm in enumerate(model.state_names) if nm.startswith("omega")]
+            if omegas and abs(q[omegas[0]]) > 0:  # start on the section omega = 0
+                q = q * 1j * np.conj(q[omegas[0]]) / abs(q[omegas[0]])
+            xg = op.x + 2 * r * np.real(q)
             Tg = 1.0 / hopf.frequency_hz
         try:
             lc = converge_orbit(model, pk, xg, Tg, rtol=rtol, atol=atol, n_points=600)
@@ -336,12 +344,13 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
             n_fail += 1
             if not guesses or n_fail > 6:
                 break  # fold or end of the branch: report what was converged
-            targets.insert(0, 0.5 * (guesses[-1][0] + val))  # halve the step
+            v_last = hopf.value + np.sign(val - hopf.value) * guesses[-1][0] ** 2
+            targets.insert(0, 0.5 * (v_last + val))  # halve the step
             continue
         n_fail = 0
         targets.pop(0)
         orbits.append(lc)
-        guesses.append((val, lc.x0, lc.period))
+        guesses.append((s_new, lc.x0 - op.x, lc.period))
         mult = float(np.max(np.abs(lc.nontrivial_multipliers)))
         branch.append(BranchPoint(float(val), lc.amplitude[name], lc.period, lc.stable, mult))
         if val in values:

@@ -7,9 +7,14 @@ time-scaled DAE (:class:`plant.simulate.TimeScaledDae`) gives x(T; x0) and, by f
 sensitivities (AD through the integrator), the monodromy matrix dx(T)/dx0 and
 dx(T)/dT = f(x(T)) exactly. Newton solves
 
-    x(T; x0) - x0 = 0,    f(x_ref)^T (x0 - x_ref) = 0   (phase condition)
+    x(T; x0) - x0 = 0,    c^T (x0 - x_ref) = 0   (phase condition)
 
-with the bordered Jacobian [[M - I, f(x(T))], [f(x_ref)^T, 0]]. The Floquet
+with the bordered Jacobian [[M - I, f(x(T))], [c^T, 0]]. The phase condition is the
+Poincare section omega_1(0) = 0 (c = e_omega, x_ref = 0 there: on a periodic orbit the
+mean of omega = d alpha/dt is exactly zero, so every orbit crosses it, and the point on
+the section does not drift along the orbit during continuation); models without an
+``omega`` state use the hyperplane through the guess normal to the flow,
+c = f(x_guess). The Floquet
 multipliers are the eigenvalues of the monodromy matrix M at the solution; one of them
 is the trivial 1 (shift along the orbit); the orbit is stable if all others lie inside
 the unit circle.
@@ -238,8 +243,13 @@ class _Shooter:
         self.fn = ca.Function("shoot", [x0, T], [xf, ca.jacobian(xf, z)])
 
     def __call__(self, x0: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
-        xf, J = self.fn(x0, T)
-        return np.asarray(xf).ravel(), np.asarray(J)
+        if not (np.all(np.isfinite(x0)) and np.isfinite(T) and T > 0):
+            raise LimitCycleError(f"shooting left the valid range (T = {T:.3g} s)")
+        try:
+            xf, J = self.fn(x0, T)
+        except RuntimeError as exc:  # CVODES failure (too much work, step size ...)
+            raise LimitCycleError(f"integration over one period failed: {exc}") from None
+        return xf.full().ravel(), J.full()
 
 
 def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarray,
@@ -282,7 +292,13 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
     x = np.asarray(x_guess, dtype=float).copy()
     T = float(T_guess)
     x_ref = x.copy()
-    f_ref = sim.model.rhs(x_ref, sim.u_hold, sim.p)
+    omegas = [i for i, nm in enumerate(model.state_names) if nm.startswith("omega")]
+    if omegas:
+        f_ref = np.zeros(n)
+        f_ref[omegas[0]] = 1.0
+        x_ref[omegas[0]] = 0.0
+    else:
+        f_ref = sim.model.rhs(x_ref, sim.u_hold, sim.p)
     scale = None
     res_norm = np.inf
     for it in range(1, max_iter + 1):
@@ -325,7 +341,7 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
     res_norm = float(np.max(np.abs(xf - x) / scale))
     t = np.linspace(0.0, T, n_points + 1)
     X = _orbit_samples(sim, x, T, n_points)
-    if np.max(np.ptp(X, axis=0) / np.maximum(scale, 1e-300)) < 1e-6:
+    if np.max(np.ptp(X, axis=0) / np.maximum(scale, 1e-300)) < 1e-3:
         raise LimitCycleError("the orbit collapsed onto the steady state (zero amplitude)")
     U = np.tile(sim.u_hold, (t.size, 1))
     Y = sim.outputs(t, X, U)
@@ -341,7 +357,10 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
 
 def _orbit_samples(sim: Simulator, x0: np.ndarray, T: float, n: int) -> np.ndarray:
     F = sim.integrator(np.linspace(0.0, 1.0, n + 1)[1:])
-    r = F(x0=x0, p=sim.dae.pack_q(0.0, T, sim.u_hold, sim.p))
+    try:
+        r = F(x0=x0, p=sim.dae.pack_q(0.0, T, sim.u_hold, sim.p))
+    except RuntimeError as exc:
+        raise LimitCycleError(f"integration over one period failed: {exc}") from None
     return np.vstack([x0[None, :], r["xf"].full().T])
 
 

@@ -178,7 +178,8 @@ class TimeScaledDae:
 
 
 def _cvodes_opts(rtol: float, atol: float, extra: Mapping | None = None) -> dict:
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
+            "disable_internal_warnings": True}
     opts.update(extra or {})
     return opts
 
