@@ -140,6 +140,7 @@ class HopfResult:
     amplitude_of: str
     model_name: str
     orbits: list[LimitCycle] = field(default_factory=list, repr=False)
+    branch_end: str = ""
 
     def summary(self) -> dict:
         """The stable JSON of ``mtbctl hopf``."""
@@ -147,6 +148,7 @@ class HopfResult:
                 "amplitude_of": self.amplitude_of,
                 "points": [p.summary() for p in self.points],
                 "branch": [b.summary() for b in self.branch],
+                "branch_end": self.branch_end,
                 "scan": {"values": self.values.tolist(),
                          "max_real_part": self.real_parts.tolist()}}
 
@@ -298,7 +300,8 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
 
     Returns
     -------
-    branch, orbits
+    branch, orbits, end_reason
+        Converged branch points, their orbits and why the continuation ended.
     """
     name = amplitude_of or model.state_names[0]
     d_total = end - hopf.value
@@ -309,6 +312,7 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
     guesses: list[tuple[float, np.ndarray, float]] = []
     targets = [float(v) for v in values]
     n_done, n_fail = 0, 0
+    end_reason = "reached the end of the range"
     while targets:
         val = targets[0]
         pk = with_param(params, hopf.param, val)
@@ -340,11 +344,17 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
             Tg = 1.0 / hopf.frequency_hz
         try:
             lc = converge_orbit(model, pk, xg, Tg, rtol=rtol, atol=atol, n_points=600)
-        except LimitCycleError:
+        except LimitCycleError as exc:
             n_fail += 1
-            if not guesses or n_fail > 6:
-                break  # fold or end of the branch: report what was converged
-            v_last = hopf.value + np.sign(val - hopf.value) * guesses[-1][0] ** 2
+            v_last = hopf.value + np.sign(val - hopf.value) * (
+                guesses[-1][0] ** 2 if guesses else 0.0)
+            if not guesses or n_fail > 6 or abs(val - v_last) < 1e-4 * abs(d_total):
+                # fold, grazing (e.g. the sliding speed reaching zero) or end of the
+                # branch: report what was converged and why it stopped
+                last = str(exc).strip().splitlines()[-1] if str(exc).strip() else "failed"
+                end_reason = (f"stopped at {hopf.param} = {val:.6g} (last converged "
+                              f"{v_last:.6g}): {last[-160:]}")
+                break
             targets.insert(0, 0.5 * (v_last + val))  # halve the step
             continue
         n_fail = 0
@@ -357,7 +367,7 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
             n_done += 1
             if progress is not None:
                 progress(n_done - 1)
-    return branch, orbits
+    return branch, orbits, end_reason
 
 
 def hopf_analysis(model: SymbolicModel, params: BrakeParams, name: str, lo: float,
@@ -382,13 +392,15 @@ def hopf_analysis(model: SymbolicModel, params: BrakeParams, name: str, lo: floa
                                 "supercritical" if l1 < 0 else "subcritical", slope, op.x, q))
     branch: list[BranchPoint] = []
     orbits: list[LimitCycle] = []
+    end_reason = "no branch computed"
     if points and n_branch > 0:
         h = points[0]
         if branch_to is None:
             # Cycle exists where beta / l1 < 0.
             side = -np.sign(h.lyapunov_coefficient) * np.sign(h.crossing_speed)
             branch_to = hi if side > 0 else lo
-        branch, orbits = continue_branch(model, params, h, branch_to, n_branch,
-                                         amplitude_of, progress=progress)
+        branch, orbits, end_reason = continue_branch(model, params, h, branch_to, n_branch,
+                                                     amplitude_of, progress=progress)
     return HopfResult(name, values, re, points, branch,
-                      amplitude_of or model.state_names[0], model.name, orbits)
+                      amplitude_of or model.state_names[0], model.name, orbits,
+                      branch_end=end_reason)

@@ -179,7 +179,7 @@ class TimeScaledDae:
 
 def _cvodes_opts(rtol: float, atol: float, extra: Mapping | None = None) -> dict:
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
-            "disable_internal_warnings": True}
+            "disable_internal_warnings": True, "show_eval_warnings": False}
     opts.update(extra or {})
     return opts
 
