@@ -161,8 +161,19 @@ class LimitCycle:
 
     @property
     def stable(self) -> bool:
-        """All non-trivial Floquet multipliers inside the unit circle."""
+        """All non-trivial Floquet multipliers inside the unit circle (asymptotic
+        orbital stability)."""
         return bool(np.all(np.abs(self.nontrivial_multipliers) < 1.0))
+
+    @property
+    def neutral_multipliers(self) -> int:
+        """Number of non-trivial multipliers on the unit circle (| |mu| - 1 | < 1e-6).
+
+        Non-zero e.g. for the parallel double model with the default coupling, which is
+        two uncoupled copies of the single model: the relative phase of the two cycles
+        is neutral, so the orbit is stable but not asymptotically stable.
+        """
+        return int(np.sum(np.abs(np.abs(self.nontrivial_multipliers) - 1.0) < 1e-6))
 
     def summary(self) -> dict:
         """The stable JSON of ``mtbctl limitcycle`` (docs/readme/timedomain.md)."""
@@ -176,6 +187,7 @@ class LimitCycle:
             "floquet_multipliers": [{"re": float(m.real), "im": float(m.imag),
                                      "abs": float(abs(m))} for m in self.floquet],
             "stable": self.stable,
+            "neutral_multipliers": self.neutral_multipliers,
             "residual": self.residual,
             "iterations": self.iterations,
         }

@@ -92,3 +92,15 @@ def test_double_series_limit_cycle_is_asymmetric():
     assert lc.stable
     c_a, c_b = lc.harmonic("alpha_A"), lc.harmonic("alpha_B")
     assert abs(c_a + c_b) < 0.05 * abs(c_a)  # opposite phase in mirrored coordinates
+
+
+def test_parallel_double_model_has_a_neutral_relative_phase():
+    """With 2 c_x b^2 = c_rot the parallel double model is two uncoupled single models
+    (NOTES.md): same cycle as the single model, plus a neutral multiplier (relative
+    phase of the two magnets)."""
+    p = BrakeParams()
+    m = get_model("double-parallel", p)
+    lc, _ = find_limit_cycle(m, p, t_end=10.0)
+    assert lc.neutral_multipliers == 1
+    assert lc.amplitude["alpha_A"] == pytest.approx(0.02454, rel=1e-3)
+    assert lc.frequency == pytest.approx(25.35, abs=0.05)
