@@ -227,6 +227,8 @@ class SimResult:
     info: dict = field(default_factory=dict)
     y_fn: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = \
         field(default=None, repr=False)
+    col_fn: Callable[..., np.ndarray] | None = field(default=None, repr=False)
+    _cols: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
     def y(self) -> np.ndarray:
@@ -252,6 +254,11 @@ class SimResult:
         if name in self.input_names:
             return self.u[:, self.input_names.index(name)]
         if name in self.output_names:
+            if self.y_data is None and self.col_fn is not None:
+                # one output without evaluating all of them
+                if name not in self._cols:
+                    self._cols[name] = self.col_fn(name, self.t, self.x, self.u)
+                return self._cols[name]
             return self.y[:, self.output_names.index(name)]
         if name in self.params:
             return self.params[name]
@@ -267,6 +274,7 @@ class SimResult:
             self.state_names, self.input_names, self.output_names, self.units,
             {n: v[k] for n, v in self.params.items()},
             [e for e in self.events if t_start <= e[1] <= t_end], dict(self.info), self.y_fn,
+            self.col_fn,
         )
 
     def matrix(self, names: Sequence[str] | None = None) -> tuple[list[str], np.ndarray]:
@@ -343,7 +351,8 @@ class Simulator:
         self.u_hold = u_hold
         self.dae = TimeScaledDae(model, sched, param_schedules)
         self._step: ca.Function | None = None
-        self._h_map: dict[int, ca.Function] = {}
+        self._h_t: ca.Function | None = None
+        self._h_map: dict = {}
 
     # --- compiled pieces ----------------------------------------------------------------
     def integrator(self, grid: Sequence[float] | None = None, quad: ca.SX | None = None,
@@ -368,17 +377,45 @@ class Simulator:
         r = self.step(x0=x0, p=self.dae.pack_q(t0, T, u, self.p))
         return r["xf"].full().ravel()
 
+    @property
+    def output_fn(self) -> ca.Function:
+        """``(x, u, t) -> y`` with this run's parameters folded in as constants and the
+        scheduled ones as expressions of ``t`` (small, fast to evaluate on a grid)."""
+        if self._h_t is None:
+            m = self.model
+            t = ca.SX.sym("t")
+            p_t = ca.vertcat(*[
+                self.dae.param_schedules[nm].expr(t) if nm in self.dae.param_schedules
+                else ca.SX(float(self.p[k])) for k, nm in enumerate(PARAM_NAMES)
+            ])
+            y = ca.substitute(m.y, m.p, p_t)
+            self._h_t = ca.Function("h_t", [m.x, m.u, t], [y])
+        return self._h_t
+
+    def output_column(self, name: str, t: np.ndarray, x: np.ndarray, u: np.ndarray
+                      ) -> np.ndarray:
+        """One output on a trajectory (n,), evaluated alone."""
+        key = ("col", name)
+        if key not in self._h_map:
+            m = self.model
+            k = m.output_index([name])[0]
+            h = self.output_fn
+            x_s, u_s, t_s = (ca.SX.sym(nm, *h.size_in(i)) for i, nm in
+                             enumerate(("x", "u", "t")))
+            self._h_map[key] = ca.Function("h_col", [x_s, u_s, t_s],
+                                           [h(x_s, u_s, t_s)[k]])
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return self._h_map[key](np.atleast_2d(x).T, np.atleast_2d(u).T,
+                                t[None, :]).full().ravel()
+
     def outputs(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """All outputs on a trajectory (n x n_y), with scheduled parameters applied."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
         if n == 0:
             return np.zeros((0, len(self.model.outputs)))
-        if not self.dae.param_schedules:
-            # constant parameters: casadi evaluates the columns of x, u in one call
-            return self.model.h(x.T, u.T, self.p).full().reshape(-1, n).T \
-                if n > 1 else np.asarray(self.model.h(x[0], u[0], self.p)).T
-        P = self.dae.p_at(t, self.p)
-        return self.model.h(x.T, u.T, P.T).full().reshape(-1, n).T
+        Y = self.output_fn(np.atleast_2d(x).T, np.atleast_2d(u).T, t[None, :]).full()
+        return Y.reshape(-1, n).T
 
     # --- runs ---------------------------------------------------------------------------
     def run(self, t_end: float, x0=None, *, t_start: float = 0.0, dt_out: float = 5e-4,
@@ -446,7 +483,7 @@ class Simulator:
                 params[nm] = P[:, PARAM_NAMES.index(nm)]
                 units[nm] = FIELD_SPECS[nm].unit if nm in FIELD_SPECS else "-"
         return SimResult(m.name, t, x, u, y, m.state_names, m.input_names, m.output_names,
-                         units, params, y_fn=self.outputs)
+                         units, params, y_fn=self.outputs, col_fn=self.output_column)
 
     def _grid(self, t_start: float, t_end: float, dt: float) -> np.ndarray:
         n = int(np.floor((t_end - t_start) / dt + 1e-9))
