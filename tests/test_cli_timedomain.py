@@ -73,3 +73,13 @@ def test_bad_input_exit_code():
     with pytest.raises(SystemExit) as exc:
         main(["hopf", "--param", "friction_law", "--range", "0", "1", "--json"])
     assert exc.value.code == 2
+
+
+def test_brake_user_profile(tmp_path):
+    prof = tmp_path / "v.csv"
+    prof.write_text("# t (s), v (km/h)\n0,30\n2,30\n10,0\n")
+    d = _json(["brake", "--profile", str(prof), "--v-off-kmh", "0"])
+    assert d["t_off_s"] is None
+    # distance to standstill on the profile: 30 km/h for 1.7 s, then a ramp over 8 s
+    assert d["metrics"]["stopping_distance"] == pytest.approx(30 / 3.6 * (1.7 + 4.0),
+                                                              rel=1e-3)

@@ -192,7 +192,8 @@ def case_braking():
     edges = sorted(e for e in set(edges) if e <= T)
     x0 = ref.sim.x[0]
     return _compare("double-series braking 60 km/h -> 10 km/h off", T, ours,
-                    lambda rtol: _baseline(fun, edges, x0, ref.sim.t, rtol), ref.sim.x)
+                    lambda rtol: _baseline(fun, edges, x0, ref.sim.t, rtol), ref.sim.x,
+                    label="incl. F_B, metrics and speed windows")
 
 
 def _interp_wall(rows, err):
@@ -206,7 +207,7 @@ def _interp_wall(rows, err):
     return float(np.exp(lw[k - 1] + slope * (np.log(err) - le[k - 1])))
 
 
-def _compare(name, T, ours, run_baseline, ref_x):
+def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs"):
     rows = []
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         method, wall, x = run_baseline(rtol)
@@ -221,10 +222,10 @@ def _compare(name, T, ours, run_baseline, ref_x):
         wb = _interp_wall(rows, e)
         ratios.append((rtol, wb / w_states, wb / w_all))
         print(f"  ours CVODES rtol {rtol:.0e}: {T / w_states:8.1f} sim-s/s states only, "
-              f"{T / w_all:8.1f} with all outputs (error {e:.2e}); baseline at that error "
+              f"{T / w_all:8.1f} {label} (error {e:.2e}); baseline at that error "
               f"{T / wb:6.2f} sim-s/s -> {wb / w_states:.1f}x / {wb / w_all:.1f}x")
     r = ratios[1][2]
-    print(f"speed-up at equal accuracy (ours rtol 1e-8 incl. outputs): {r:.1f}x "
+    print(f"speed-up at equal accuracy (ours rtol 1e-8, {label}): {r:.1f}x "
           f"{'(target >= 10x met)' if r >= 10 else '(below the 10x target)'}")
     return r
 
