@@ -46,8 +46,9 @@ DESIGNS: dict[str, Design] = {
     "original": Design("original", "Original design: diagonal pairs A+D, B+C in series (3.3.2)"),
     "d1": Design("d1", "Design 1: frame stiffness +20 % at equal mass (6.1)",
                  stiffness_factor=1.2),
-    "d2": Design("d2", "Design 2: stops repositioned outwards, smaller lateral lever a (6.1)",
-                 lever_factor=0.5),
+    "d2": Design("d2", "Design 2: stops repositioned outwards, lateral lever a halved (6.1, "
+                 "Fig. 6.1; factor 0.5 assumed, the four-magnet lever is stable at the "
+                 "calibrated kappa for factors <= 0.7)", lever_factor=0.5),
     "d3": Design("d3", "Design 3: lengthwise pairs A+B, C+D in series (6.1)", netlist="d3"),
     "parallel": Design("parallel", "All four coils in parallel (reference)",
                        netlist="parallel4"),

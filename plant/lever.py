@@ -25,6 +25,7 @@ follow the momentum balance.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -86,6 +87,8 @@ def build_lever_model(
     netlist: Netlist,
     options: LeverOptions = LeverOptions(),
     magnet_names: tuple[str, ...] | None = None,
+    param_map: Callable[[dict[str, ca.SX]], dict[str, ca.SX]] | None = None,
+    info: Mapping[str, object] | None = None,
 ) -> SymbolicModel:
     """Build the symbolic lever model of ``frame`` wired by ``netlist``.
 
@@ -101,6 +104,12 @@ def build_lever_model(
         Structural options.
     magnet_names : tuple of str, optional
         Suffixes of the magnets' names; default ``""`` for one magnet, A, B, ... else.
+    param_map : callable, optional
+        Maps the name -> symbol dict of the parameter vector to the expressions the
+        model uses (e.g. a design's factor on ``a``); the parameter vector itself is
+        unchanged, so ``pack_params`` still applies.
+    info : mapping, optional
+        Extra metadata merged into ``SymbolicModel.info``.
 
     Returns
     -------
@@ -110,6 +119,8 @@ def build_lever_model(
     netlist.validate(n)
     sfx = magnet_names or _suffixes(n)
     p, P = param_symbols()
+    if param_map is not None:
+        P = param_map(dict(P))
     u = ca.SX.sym("u_src")
 
     alpha = [ca.SX.sym(_name("alpha", s)) for s in sfx]
@@ -213,7 +224,7 @@ def build_lever_model(
         state_names=state_names, input_names=("u_src",), units=units, guess=guess,
         magnet_states=tuple(tuple(3 * j + k for k in range(3)) for j in range(n)),
         magnet_names=sfx,
-        info={"netlist": netlist.name, "options": options, "family": "lever"},
+        info={"netlist": netlist.name, "options": options, "family": "lever", **(info or {})},
     )
 
 

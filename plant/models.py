@@ -58,6 +58,15 @@ def _chapter3(name: str) -> ModelBuilder:
 for _name in ("single", "double-series", "double-parallel"):
     register_model(_name, _chapter3(_name))
 
+
+def _four_magnet_lever(params: BrakeParams, design: str) -> SymbolicModel:
+    from plant.lever4 import four_magnet_lever_model
+
+    return four_magnet_lever_model(params, design)
+
+
+register_model("four-magnet-lever", _four_magnet_lever)
+
 MODEL_NAMES = _REGISTRY.keys()
 """Names of the registered models (a live view)."""
 

@@ -7,6 +7,9 @@
 - ``thesis-ch5``: the chapter-4 lever with the electrical and magnetic parameters of
   Tables 5.1 + 5.3 (G = 1500 1/Ohm, u_src = 120 V, A = 0.0036 m^2, R_m,0 = 380 000 A/(V s),
   D = 0.01, mean friction fit (2.3), F_cyl = 3000 N per magnet, regularised |v|).
+- ``thesis-ch5-lever4``: ``thesis-ch5`` with the lateral-friction share kappa = 0.15
+  calibrated for the four-magnet lever model against the Fig. 5.3 window
+  (docs/readme/lever4.md).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ PRESETS: dict[str, BrakeParams] = {
         v=20.0 / 3.6,
     ),
 }
+PRESETS["thesis-ch5-lever4"] = PRESETS["thesis-ch5"].replace(kappa=0.15)
 
 
 def preset(name: str) -> BrakeParams:

@@ -1,0 +1,312 @@
+"""Tests of the four-magnet lever model, its modal frame and the symmetry analysis.
+
+Exact structural properties (DESIGN.md §6, "What a reduced four-magnet study found")
+are checked to 1e-9 relative; they are identities of the model, so any change of the
+physics that breaks the symmetry or the wiring logic fails them.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from plant.designs import Design
+from plant.electrical import netlist_by_name
+from plant.errors import ModelError, ParameterError
+from plant.lever import LeverOptions, build_lever_model
+from plant.lever4 import FrameParams, four_magnet_lever_model, four_magnet_patterns
+from plant.lever4_map import BatchLinearizer, pattern_map
+from plant.linearize import linear_matrices
+from plant.modal_frame import ModalFrame
+from plant.models import get_model
+from plant.operating_point import find_steady_state
+from plant.params import BrakeParams
+from plant.presets import preset
+from plant.symbolic import param_symbols
+from plant.symmetry import block_eigvals, decompose, label_modes, pattern_matrix
+
+warnings.simplefilter("ignore", FutureWarning)
+
+REL = 1e-9
+CH5 = preset("thesis-ch5-lever4").replace(v_eps=0.0)
+DOUBLE_PATTERNS = {"sym": (1, 1), "asym": (1, -1)}
+
+
+def _A(model, params):
+    return linear_matrices(model, find_steady_state(model, params)).A
+
+
+def _sorted(ev):
+    ev = np.asarray(ev)
+    return ev[np.lexsort((ev.imag, np.round(ev.real, 6)))]
+
+
+def _assert_same_eigs(a, b, rel=REL):
+    a, b = _sorted(a), _sorted(b)
+    assert a.shape == b.shape
+    scale = max(np.abs(a).max(), np.abs(b).max())
+    assert np.abs(a - b).max() <= rel * scale, (a, b)
+
+
+def _equal_frame(params: BrakeParams) -> FrameParams:
+    """All four frame modes at the quarter model's frequency sqrt(c_rot / I)."""
+    f = math.sqrt(params.c_rot / params.I_MG0) / (2 * math.pi)
+    return FrameParams(f, f, f, f, lever_ref=params.a)
+
+
+# --- with all frame modes at one frequency and constant mu, k_mu (thesis-ch4) -------------
+CH4 = BrakeParams()  # Table 4.1: linear friction law, kappa = 0
+
+
+def test_equal_frequencies_parallel_every_pattern_is_the_single_model():
+    single = np.linalg.eigvals(_A(get_model("single", CH4), CH4))
+    model = four_magnet_lever_model(CH4, "parallel", _equal_frame(CH4))
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info["patterns"])
+    assert dec.coupling < 1e-12
+    for ev in dec.eigenvalues.values():
+        _assert_same_eigs(ev, single)
+    # Table 4.1 at C_rot = 1: a complex pair with positive real part (NOTES.md: unstable)
+    assert single.real.max() > 0
+
+
+def test_equal_frequencies_original_wiring_amplifies_opposed_series_pairs():
+    single = np.linalg.eigvals(_A(get_model("single", CH4), CH4))
+    dmodel = get_model("double-series", CH4)
+    ddec = decompose(_A(dmodel, CH4), dmodel.magnet_states, DOUBLE_PATTERNS)
+    _assert_same_eigs(ddec.eigenvalues["sym"], single)  # (4.35): symmetric mode = single
+    model = four_magnet_lever_model(CH4, "original", _equal_frame(CH4))
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info["patterns"])
+    # A+D, B+C in series: in asym1 (+,-,-,+) and sym1 (+,+,+,+) the loop partners move
+    # alike (parallel-like); in asym2 (+,+,-,-) and sym2 (+,-,+,-) they move oppositely.
+    for name in ("asym1", "sym1"):
+        _assert_same_eigs(dec.eigenvalues[name], single)
+    for name in ("asym2", "sym2"):
+        _assert_same_eigs(dec.eigenvalues[name], ddec.eigenvalues["asym"])
+    # the series amplification (1 + 2e) makes the asymmetric double mode less stable
+    assert ddec.eigenvalues["asym"].real.max() > single.real.max()
+
+
+def test_equal_frequencies_design3_amplifies_the_lengthwise_opposed_patterns():
+    dmodel = get_model("double-series", CH4)
+    ddec = decompose(_A(dmodel, CH4), dmodel.magnet_states, DOUBLE_PATTERNS)
+    model = four_magnet_lever_model(CH4, "d3", _equal_frame(CH4))
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info["patterns"])
+    for name in ("asym1", "sym2"):  # A, B opposite
+        _assert_same_eigs(dec.eigenvalues[name], ddec.eigenvalues["asym"])
+    for name in ("sym1", "asym2"):
+        _assert_same_eigs(dec.eigenvalues[name], ddec.eigenvalues["sym"])
+
+
+# --- wiring designs at the chapter-5 parameter set -----------------------------------------
+@pytest.mark.parametrize("sym_shape", ["inphase", "counterphase"])
+@pytest.mark.parametrize("speed_kmh", [60.0, 20.0, 5.0])
+def test_design3_keeps_symmetric_modes_and_its_asym2_is_all_parallel(sym_shape, speed_kmh):
+    frame = FrameParams(sym_shape=sym_shape)
+    p = CH5.replace(v=speed_kmh / 3.6)
+    dec = {}
+    for d in ("original", "d3", "parallel"):
+        m = four_magnet_lever_model(p, d, frame)
+        dec[d] = decompose(_A(m, p), m.magnet_states, m.info["patterns"])
+        assert dec[d].coupling < 1e-12
+    for name, pattern in frame.patterns.items():
+        if pattern[0] == pattern[2] and pattern[1] == pattern[3]:  # left/right symmetric
+            _assert_same_eigs(dec["d3"].eigenvalues[name], dec["original"].eigenvalues[name])
+    _assert_same_eigs(dec["d3"].eigenvalues["asym2"], dec["parallel"].eigenvalues["asym2"])
+    # and Design 3 lowers the 2nd asymmetric real part (thesis Fig. 6.9)
+    assert (dec["d3"].eigenvalues["asym2"].real.max()
+            < dec["original"].eigenvalues["asym2"].real.max())
+
+
+@pytest.mark.parametrize("design", ["original", "d1", "d2", "d3", "parallel"])
+def test_decomposition_reproduces_full_eigenvalues(design):
+    m = four_magnet_lever_model(CH5, design)
+    A = _A(m, CH5)
+    assert A.shape == (12, 12)
+    dec = decompose(A, m.magnet_states, m.info["patterns"])
+    _assert_same_eigs(np.concatenate(list(dec.eigenvalues.values())), np.linalg.eigvals(A))
+    stacked = block_eigvals(A[None], m.magnet_states, m.info["patterns"])[0]
+    for k, name in enumerate(dec.eigenvalues):
+        _assert_same_eigs(stacked[k], dec.eigenvalues[name])
+    w, V = np.linalg.eig(A)
+    labels, part = label_modes(V, m.magnet_states, m.info["patterns"])
+    assert part.max(axis=1).min() > 1 - 1e-9  # every mode lives in one pattern
+    for lam, lab in zip(w, labels):
+        assert np.min(np.abs(dec.eigenvalues[lab] - lam)) <= REL * np.abs(w).max()
+
+
+def test_frequencies_with_magnets_on_are_raised_by_magnetic_centring():
+    # DESIGN.md §6: frame-only 8/18/28 Hz become about 14-17/21-24/30-32 Hz
+    m = four_magnet_lever_model(CH5)
+    dec = decompose(_A(m, CH5), m.magnet_states, m.info["patterns"])
+    f = {k: np.abs(ev.imag).max() / (2 * np.pi) for k, ev in dec.eigenvalues.items()}
+    assert 14 <= f["asym1"] <= 17.5
+    assert 21 <= f["sym1"] <= 24
+    assert 30 <= f["asym2"] <= 32.5
+
+
+# --- lateral friction -------------------------------------------------------------------------
+def _asym2_re(kappa, speeds_kmh):
+    m = four_magnet_lever_model(CH5)
+    lin = BatchLinearizer(m)
+    pm = pattern_map(lin, CH5, kappa=[kappa], v=np.asarray(speeds_kmh) / 3.6)
+    assert np.nanmax(pm.residual) < 1e-8
+    return pm.re[0, :, pm.patterns.index("asym2")]
+
+
+def test_without_lateral_friction_asym2_rises_monotonically_as_speed_falls():
+    speeds = np.linspace(100.0, 1.0, 60)  # falling speed
+    re = _asym2_re(0.0, speeds)
+    assert np.all(np.diff(re) > 0)
+
+
+@pytest.mark.parametrize("kappa", [0.05, 0.15, 1.0])
+def test_with_lateral_friction_asym2_falls_again_at_low_speed(kappa):
+    speeds = np.linspace(100.0, 1.0, 100)
+    re = _asym2_re(kappa, speeds)
+    i10 = int(np.argmin(np.abs(speeds - 10.0)))
+    # below 10 km/h the pair is damped ever more strongly as the speed falls (until it
+    # becomes overdamped at kappa = 1); Re at 1 km/h below the value at 10 km/h
+    assert re[-1] < re[i10] <= re.max()
+    assert np.all(np.diff(re[i10:-5]) < 0)
+    assert re[-1] < 0  # l^2 kappa mu F_N / v dominates near standstill
+
+
+def test_lateral_friction_linearises_to_l2_kappa_mu_FN_over_v():
+    p0 = preset("thesis-ch5").replace(v_eps=0.0, v=3.0)
+    single0 = get_model("single", p0)
+    p1 = p0.replace(kappa=0.4)
+    single1 = get_model("single", p1)
+    op0, op1 = find_steady_state(single0, p0), find_steady_state(single1, p1)
+    np.testing.assert_allclose(op1.x, op0.x, rtol=1e-12)  # no effect on the steady state
+    A0, A1 = linear_matrices(single0, op0).A, linear_matrices(single1, op1).A
+    mu, F_N = op1.outputs["mu"], op1.outputs["F_N"]
+    expected = -(p1.l ** 2) * p1.kappa * mu * F_N / p1.v / p1.I_MG0
+    assert abs((A1[1, 1] - A0[1, 1]) - expected) <= REL * abs(expected)
+    A1[1, 1] = A0[1, 1]
+    np.testing.assert_allclose(A1, A0, rtol=1e-10, atol=1e-12)
+
+
+# --- N = 2 and N = 1 of the same builder ----------------------------------------------------
+@pytest.mark.parametrize("wiring", ["series", "parallel"])
+def test_n2_modal_frame_reproduces_the_double_model(wiring):
+    p = CH4
+    f = math.sqrt(p.c_rot / p.I_MG0) / (2 * math.pi)
+    ref = get_model(f"double-{wiring}", p)
+    modal = build_lever_model(
+        "double-modal", ModalFrame([(1, 1), (1, -1)], [f, f]), netlist_by_name(wiring),
+        LeverOptions(),
+    )
+    A_ref, A_mod = _A(ref, p), _A(modal, p)
+    np.testing.assert_allclose(A_mod, A_ref, rtol=REL, atol=REL * np.abs(A_ref).max())
+    _assert_same_eigs(np.linalg.eigvals(A_mod), np.linalg.eigvals(A_ref))
+
+
+def test_n2_modal_frame_with_unequal_modes_equals_double_model_with_c_x():
+    p = CH4
+    f_sym, f_asym = 23.0, 31.0
+    k_asym = p.I_MG0 * (2 * math.pi * f_asym) ** 2
+    d_asym = 2.0 * (2 * math.pi * f_asym) * p.D  # printed convention (3.2)
+    f_sym = math.sqrt(p.c_rot / p.I_MG0) / (2 * math.pi)  # the symmetric stiffness is c_rot
+    q = p.replace(c_x=k_asym / (2 * p.b ** 2), d_x=d_asym / (2 * p.b ** 2))
+    ref = get_model("double-series", q)
+    modal = build_lever_model(
+        "double-modal", ModalFrame([(1, 1), (1, -1)], [f_sym, f_asym]),
+        netlist_by_name("series"), LeverOptions(),
+    )
+    _assert_same_eigs(np.linalg.eigvals(_A(modal, q)), np.linalg.eigvals(_A(ref, q)))
+
+
+def test_n1_modal_frame_is_the_single_model():
+    p = CH4
+    f = math.sqrt(p.c_rot / p.I_MG0) / (2 * math.pi)
+    modal = build_lever_model("single-modal", ModalFrame([(1,)], [f]),
+                              netlist_by_name("single"), LeverOptions())
+    _assert_same_eigs(np.linalg.eigvals(_A(modal, p)),
+                      np.linalg.eigvals(_A(get_model("single", p), p)))
+
+
+# --- modal synthesis, designs, validation -----------------------------------------------------
+def _frame_numeric(frame, params):
+    p, P = param_symbols()
+    M, K, D = frame.matrices(P, params.damping_convention)
+    from plant.symbolic import pack_params
+
+    fn = ca.Function("mkd", [p], [M, K, D])
+    return [np.asarray(x) for x in fn(pack_params(params))]
+
+
+def test_modal_synthesis_reproduces_frame_frequencies_and_d1_scales_them():
+    fp = FrameParams()
+    M, K, _ = _frame_numeric(fp.frame(), CH5)
+    w = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real)) / (2 * np.pi)
+    np.testing.assert_allclose(w, [8.0, 18.0, 28.0, 40.0], rtol=1e-12)
+    M1, K1, _ = _frame_numeric(fp.frame(stiffness_factor=1.2), CH5)
+    np.testing.assert_allclose(M1, M, rtol=0)  # equal mass
+    np.testing.assert_allclose(K1, 1.2 * K, rtol=1e-14)
+    # the mode shapes are the patterns: K psi = k psi
+    for name, pat in fp.patterns.items():
+        s = np.asarray(pat, float)
+        k = CH5.m_MG * fp.lever_ref ** 2 * (2 * np.pi * fp.frequencies_hz[name]) ** 2
+        np.testing.assert_allclose(K @ s, k * s, rtol=1e-12)
+
+
+def test_design2_shortens_the_lever_inside_the_model():
+    m0 = four_magnet_lever_model(CH5, "original")
+    m2 = get_model("four-magnet-lever", CH5, design="d2")
+    assert m2.info["lever_factor"] == 0.5
+    dec0 = decompose(_A(m0, CH5), m0.magnet_states, m0.info["patterns"])
+    dec2 = decompose(_A(m2, CH5), m2.magnet_states, m2.info["patterns"])
+    for name in dec0.eigenvalues:  # smaller inertia at the same frame stiffness
+        assert (np.abs(dec2.eigenvalues[name].imag).max()
+                > np.abs(dec0.eigenvalues[name].imag).max())
+        assert dec2.eigenvalues[name].real.max() < 0  # Design 2 stable (thesis Fig. 6.8)
+
+
+def test_registry_and_names():
+    m = get_model("four-magnet-lever", CH5, design="d3")
+    assert m.info["netlist"] == "d3"
+    assert m.state_names[:3] == ("alpha_A", "omega_A", "phi_A")
+    assert {"i_AB", "i_CD", "F_B", "F_B_D"} <= set(m.output_names)
+    assert get_model("four-magnet-lever", CH5).info["netlist"] == "original"
+    assert "i_AD" in get_model("four-magnet-lever", CH5).output_names
+    assert list(four_magnet_patterns("counterphase")) == ["asym1", "sym1", "asym2", "sym2"]
+    assert four_magnet_patterns("counterphase")["sym1"] == (1, -1, 1, -1)
+
+
+def test_bad_inputs_raise_typed_errors():
+    with pytest.raises(ParameterError, match="f_asym2"):
+        FrameParams(f_asym2=-28.0)
+    with pytest.raises(ParameterError, match="sym_shape"):
+        FrameParams(sym_shape="diagonal")
+    with pytest.raises(ModelError, match="not orthogonal"):
+        ModalFrame([(1, 1), (1, 0)], [8.0, 18.0])
+    with pytest.raises(ModelError, match="one frequency per mode"):
+        ModalFrame([(1, 1), (1, -1)], [8.0])
+    with pytest.raises(ModelError, match="not orthogonal"):
+        pattern_matrix({"a": (1, 1, 1, 1), "b": (1, 1, 1, -1), "c": (1, 0, 0, 0),
+                        "d": (0, 1, 0, 0)})
+    with pytest.raises(ModelError, match="design"):
+        four_magnet_lever_model(CH5, "d9")
+    with pytest.raises(ModelError, match="stiffness_factor"):
+        four_magnet_lever_model(CH5, Design("x", "x", stiffness_factor=0.0))
+
+
+# --- batch path -------------------------------------------------------------------------------
+def test_batch_linearizer_equals_pointwise_steady_state_and_jacobian():
+    m = four_magnet_lever_model(CH5, "original")
+    lin = BatchLinearizer(m)
+    speeds = np.array([80.0, 20.0, 3.0]) / 3.6
+    from plant.lever4_map import param_matrix
+
+    res = lin(param_matrix(CH5, v=speeds), CH5.u_src)
+    for k, v in enumerate(speeds):
+        p = CH5.replace(v=float(v))
+        op = find_steady_state(m, p)
+        np.testing.assert_allclose(res.x[k], op.x, rtol=1e-10, atol=1e-14)
+        A = linear_matrices(m, op).A
+        np.testing.assert_allclose(res.A[k], A, rtol=1e-9, atol=1e-9 * np.abs(A).max())
+    assert res.residual.max() < 1e-8
