@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import NamedTuple
 
 import casadi as ca
@@ -30,7 +32,7 @@ import numpy as np
 
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
-from plant.symmetry import block_eigvals
+from plant.symmetry import block_eigvals, symmetry_transform
 
 __all__ = [
     "BatchLinearizer",
@@ -99,7 +101,8 @@ class BatchLinearizer:
     jit : bool
         Compile the function to C (falls back to the virtual machine on failure).
     threads : int
-        Threads of ``Function.map`` (1 = serial).
+        Threads (1 = serial); the columns are split into one mapped call per thread
+        (casadi releases the GIL during evaluation).
     tol : float
         Residual (max |f|) above which a point is marked as failed.
     """
@@ -137,20 +140,28 @@ class BatchLinearizer:
 
     def _mapped(self, n: int) -> ca.Function:
         if n not in self._maps:
-            self._maps[n] = (
-                self._fn.map(n, "thread", self.threads) if self.threads > 1
-                else self._fn.map(n)
-            )
+            self._maps[n] = self._fn.map(n)
         return self._maps[n]
+
+    def _evaluate(self, U: np.ndarray, P: np.ndarray):
+        n = P.shape[1]
+        k = min(self.threads, n)
+        if k <= 1:
+            return [np.asarray(v) for v in self._mapped(n)(U, P)]
+        # casadi releases the GIL while it evaluates: one mapped call per thread
+        edges = np.linspace(0, n, k + 1).astype(int)
+        chunks = [(U[:, a:b], P[:, a:b]) for a, b in pairwise(edges) if b > a]
+        with ThreadPoolExecutor(len(chunks)) as ex:
+            parts = list(ex.map(lambda c: self._mapped(c[1].shape[1])(*c), chunks))
+        return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(3)]
 
     def __call__(self, P: np.ndarray, u: float | np.ndarray) -> BatchResult:
         """Evaluate at the columns of ``P`` (n_p, N) with input(s) ``u`` (V)."""
-        P = np.asarray(P, dtype=float)
+        P = np.ascontiguousarray(P, dtype=float)
         n = P.shape[1]
-        U = np.broadcast_to(np.asarray(u, dtype=float).reshape(-1, 1)
-                            if np.ndim(u) else np.full((1, 1), float(u)),
-                            (self.model.n_inputs, n))
-        xs, res, Af = self._mapped(n)(np.ascontiguousarray(U), P)
+        U = np.ascontiguousarray(np.broadcast_to(
+            np.asarray(u, dtype=float).reshape(-1, 1), (self.model.n_inputs, n)))
+        xs, res, Af = self._evaluate(U, P)
         ns = self.model.n_states
         x = np.asarray(xs).T
         res = np.asarray(res).ravel()
@@ -185,6 +196,7 @@ def pattern_map(
     lin: BatchLinearizer,
     base: BrakeParams,
     patterns: Mapping[str, Sequence[float]] | None = None,
+    method: str = "blocks",
     **axes: np.ndarray,
 ) -> PatternMap:
     """Per-pattern leading eigenvalues over a grid of named parameters.
@@ -197,6 +209,10 @@ def pattern_map(
         Parameters of every point.
     patterns : dict of str to sign vector, optional
         Default: ``lin.model.info["patterns"]``.
+    method : {"blocks", "full"}
+        ``blocks``: eigenvalues of the per-pattern quarter models (exact for symmetric
+        models); ``full``: eigenvalues and eigenvectors of the full matrices, each
+        eigenvalue assigned to the pattern of its eigenvector (works without symmetry).
     **axes : array_like
         Grid axes, e.g. ``v=speeds, kappa=kappas``; the grid is their outer product in
         the given order (first axis slowest).
@@ -205,13 +221,19 @@ def pattern_map(
     -------
     PatternMap
     """
+    if method not in ("blocks", "full"):
+        raise ValueError(f"pattern_map: method {method!r}; expected 'blocks' or 'full'")
     pats = patterns or lin.model.info["patterns"]
     names = list(axes)
     grids = np.meshgrid(*[np.asarray(axes[k], dtype=float) for k in names], indexing="ij")
     shape = grids[0].shape
     P = param_matrix(base, **{k: g.ravel() for k, g in zip(names, grids, strict=True)})
     res = lin(P, base.u_src)
-    ev = block_eigvals(np.nan_to_num(res.A), lin.model.magnet_states, pats)
+    A = np.nan_to_num(res.A)
+    if method == "blocks":
+        ev = block_eigvals(A, lin.model.magnet_states, pats)
+    else:
+        ev = _full_eigs_by_pattern(A, lin.model.magnet_states, pats)
     i = np.argmax(ev.real, axis=-1)
     lead = np.take_along_axis(ev, i[..., None], axis=-1)[..., 0]
     re = lead.real
@@ -222,3 +244,30 @@ def pattern_map(
         (np.abs(lead.imag) / (2 * np.pi)).reshape(*shape, len(pats)),
         tuple(pats), res.residual.reshape(shape),
     )
+
+
+def _full_eigs_by_pattern(A, magnet_states, patterns) -> np.ndarray:
+    """(N, n_pat, m) eigenvalues of full matrices grouped by their eigenvectors' pattern.
+
+    A pattern that gets fewer than m eigenvalues is padded with -inf.
+    """
+    w, V = np.linalg.eig(A)
+    T = symmetry_transform(magnet_states, patterns, A.shape[-1])
+    n_pat, m = len(patterns), len(magnet_states[0])
+    Q = np.abs(T @ V) ** 2  # (N, n, n): rows pattern coordinates, columns modes
+    weight = Q.reshape(*Q.shape[:-2], n_pat, m, Q.shape[-1]).sum(axis=-2)
+    label = np.argmax(weight, axis=-2)  # (N, n)
+    out = np.full((*A.shape[:-2], n_pat, m), -np.inf + 0j)
+    order = np.argsort(label, axis=-1, kind="stable")
+    w_sorted = np.take_along_axis(w, order, axis=-1)
+    l_sorted = np.take_along_axis(label, order, axis=-1)
+    for k in range(n_pat):
+        sel = l_sorted == k
+        cnt = sel.sum(axis=-1)
+        for j in range(m):
+            has = cnt > j
+            first = np.argmax(sel, axis=-1) + j
+            first = np.minimum(first, w.shape[-1] - 1)
+            val = np.take_along_axis(w_sorted, first[..., None], axis=-1)[..., 0]
+            out[..., k, j] = np.where(has, val, -np.inf)
+    return out

@@ -35,6 +35,8 @@ __all__ = [
     "Decomposition",
     "block_eigvals",
     "decompose",
+    "decompose_model",
+    "default_patterns",
     "label_modes",
     "pattern_matrix",
     "symmetry_transform",
@@ -231,3 +233,42 @@ def label_modes(
     w = w / np.maximum(w.sum(axis=1, keepdims=True), 1e-300)
     names = list(patterns)
     return [names[i] for i in np.argmax(w, axis=1)], w
+
+
+def default_patterns(model) -> dict[str, tuple[int, ...]]:
+    """Sign patterns of a model: ``model.info["patterns"]`` or the n = 1, 2 defaults.
+
+    Single model: ``single`` (+); double models: ``sym`` (+,+) and ``asym`` (+,-) in the
+    mirrored convention of (3.4)/(3.5).
+
+    Raises
+    ------
+    ModelError
+        For a model with more magnets and no patterns in its info.
+    """
+    if "patterns" in model.info:
+        return dict(model.info["patterns"])
+    n = len(model.magnet_states)
+    if n == 1:
+        return {"single": (1,)}
+    if n == 2:
+        return {"sym": (1, 1), "asym": (1, -1)}
+    raise ModelError(f"model {model.name!r} has {n} magnets and no sign patterns in its info")
+
+
+def decompose_model(model, op, patterns: Patterns | None = None) -> Decomposition:
+    """Decompose the linearisation of ``model`` at the operating point ``op``.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A multi-magnet model with ``magnet_states``.
+    op : OperatingPoint
+        Steady state (see :func:`plant.operating_point.find_steady_state`).
+    patterns : dict of str to sign vector, optional
+        Default: :func:`default_patterns`.
+    """
+    from plant.linearize import linear_matrices
+
+    A = linear_matrices(model, op).A
+    return decompose(A, model.magnet_states, patterns or default_patterns(model))

@@ -310,3 +310,13 @@ def test_batch_linearizer_equals_pointwise_steady_state_and_jacobian():
         A = linear_matrices(m, op).A
         np.testing.assert_allclose(res.A[k], A, rtol=1e-9, atol=1e-9 * np.abs(A).max())
     assert res.residual.max() < 1e-8
+
+
+def test_pattern_map_blocks_equal_full_eigenvalue_labelling():
+    m = four_magnet_lever_model(CH5, "original")
+    lin = BatchLinearizer(m, threads=2)
+    kw = {"kappa": [0.0, 0.15, 1.0], "v": np.array([90.0, 30.0, 8.0, 2.0]) / 3.6}
+    a = pattern_map(lin, CH5, **kw)
+    b = pattern_map(lin, CH5, method="full", **kw)
+    np.testing.assert_allclose(a.re, b.re, rtol=1e-8, atol=1e-8)
+    assert a.re.shape == (3, 4, 4) and a.patterns == ("asym1", "sym1", "asym2", "sym2")
