@@ -1,0 +1,142 @@
+"""Automatic labelling of frame modes from the magnets' lateral motion.
+
+Sign convention ("each side's own sign convention", DESIGN.md §6): the lateral motion of
+magnet j is taken at its *outward endpiece* j1 (the end at the track rod, which carries a
+magnetic circuit and the dominant lateral slip of the 28 Hz mode) and counted positive
+*outward* from the track centre, i.e. ``s = (y_A1, y_B1, −y_C1, −y_D1)`` with global y to
+the left. (Measured at the centroids instead, the racking mode and the thesis' 2nd
+asymmetric mode — front and rear track rods bent oppositely, Fig. 2.13 — would both read
+(+,−,−,+); at j1 they read (+,−,−,+) and (+,+,−,−) as the lever model says.) The
+symmetry test uses j1 and the centroids together. Then
+
+- ``asym`` (left/right asymmetric, both sides move the same global way): s_C ≈ −s_A,
+  s_D ≈ −s_B;
+- ``sym`` (mirror symmetric about the track centre plane): s_C ≈ s_A, s_D ≈ s_B;
+- pattern (+,−,−,+) (front and rear opposite) is the 1st asymmetric mode ``asym1``
+  (the racking mode of the frame); pattern (+,+,−,−) (front = rear) is the 2nd
+  asymmetric ``asym2`` if the frame deforms, and the ``lateral`` rigid-body mode if the
+  frame's strain energy is a small share of the mode's potential energy;
+- further asymmetric modes are ``asym3``, ``asym4``, … and symmetric modes ``sym1``,
+  ``sym2``, … in order of frequency; modes with little magnet lateral motion or no clear
+  symmetry are ``other``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ModeInfo", "label_modes", "lateral_pattern"]
+
+
+@dataclass(frozen=True)
+class ModeInfo:
+    """One labelled mode.
+
+    Attributes
+    ----------
+    label : str
+        ``lateral``, ``asym1``, ``sym1``, ``asym2``, …, or ``other``.
+    freq_hz : float
+        Undamped natural frequency (Hz).
+    pattern : tuple of float
+        Own-convention lateral magnet motion (s_A, s_B, s_C, s_D), max |s| = 1.
+    lateral_share : float
+        Share of the kinetic energy in the magnets' lateral translation (−).
+    strain_share : float
+        Share of the potential energy stored in the frame (vs the supports) (−).
+    index : int
+        Index of the mode in the input ordering.
+    """
+
+    label: str
+    freq_hz: float
+    pattern: tuple[float, float, float, float]
+    lateral_share: float
+    strain_share: float
+    index: int
+
+
+def lateral_pattern(y_global: np.ndarray) -> np.ndarray:
+    """Own-side pattern ``(y_A, y_B, −y_C, −y_D)`` from global lateral motions (A, B, C, D)."""
+    y = np.asarray(y_global, float)
+    if y.shape[0] != 4:
+        raise ValueError(f"y_global must have 4 rows (A, B, C, D), got shape {y.shape}")
+    return y * np.array([1.0, 1.0, -1.0, -1.0]).reshape((4,) + (1,) * (y.ndim - 1))
+
+
+def label_modes(
+    freq_hz: np.ndarray,
+    y_magnets: np.ndarray,
+    y_centroids: np.ndarray,
+    lateral_share: np.ndarray,
+    strain_share: np.ndarray,
+    *,
+    min_lateral_share: float = 0.02,
+    symmetry_tol: float = 0.35,
+    rigid_strain_share: float = 0.25,
+) -> list[ModeInfo]:
+    """Label modes from the magnets' lateral motion.
+
+    Parameters
+    ----------
+    freq_hz : numpy.ndarray
+        Frequencies (Hz), shape (n,).
+    y_magnets : numpy.ndarray
+        Global lateral displacement of the outward endpieces A1, B1, C1, D1, shape (4, n).
+    y_centroids : numpy.ndarray
+        Global lateral displacement of the magnet centroids, shape (4, n).
+    lateral_share : numpy.ndarray
+        Kinetic-energy share of magnet lateral translation per mode, shape (n,).
+    strain_share : numpy.ndarray
+        Frame strain-energy share of the potential energy per mode, shape (n,).
+    min_lateral_share : float
+        Below this share a mode is ``other``.
+    symmetry_tol : float
+        Relative residual allowed for the left/right symmetry test.
+    rigid_strain_share : float
+        A (+,+,−,−) mode below this strain share is the ``lateral`` rigid-body mode.
+
+    Returns
+    -------
+    list of ModeInfo
+        In order of increasing frequency.
+    """
+    f = np.asarray(freq_hz, float)
+    s_all = lateral_pattern(np.asarray(y_magnets, float))
+    c_all = lateral_pattern(np.asarray(y_centroids, float))
+    order = np.argsort(f)
+    out: list[ModeInfo] = []
+    have_lateral = have_a1 = have_a2 = False
+    n_asym_extra, n_sym = 2, 0
+    for i in order:
+        s = s_all[:, i]
+        smax = np.max(np.abs(s))
+        pat = tuple(float(v) for v in (s / smax if smax > 0 else s))
+        label = "other"
+        if lateral_share[i] >= min_lateral_share and smax > 0:
+            c = c_all[:, i]
+            sl, sr = np.r_[s[:2], c[:2]], np.r_[s[2:], c[2:]]
+            nrm = np.linalg.norm(np.r_[s, c])
+            asym_res = np.linalg.norm(sl + sr) / nrm
+            sym_res = np.linalg.norm(sl - sr) / nrm
+            if asym_res < symmetry_tol and asym_res < sym_res:
+                ref = pat if max(abs(pat[0]), abs(pat[1])) > 0.2 * np.max(np.abs(c)) / smax \
+                    else tuple(c / np.max(np.abs(c)))
+                same = ref[0] * ref[1] > 0
+                if same and not have_lateral and strain_share[i] < rigid_strain_share:
+                    label, have_lateral = "lateral", True
+                elif same and not have_a2:
+                    label, have_a2 = "asym2", True
+                elif not same and not have_a1:
+                    label, have_a1 = "asym1", True
+                else:
+                    n_asym_extra += 1
+                    label = f"asym{n_asym_extra}"
+            elif sym_res < symmetry_tol:
+                n_sym += 1
+                label = f"sym{n_sym}"
+        out.append(ModeInfo(label, float(f[i]), pat, float(lateral_share[i]),
+                            float(strain_share[i]), int(i)))
+    return out

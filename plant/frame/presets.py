@@ -1,0 +1,154 @@
+"""Frame presets and the section-property tuning against the braking-state modes.
+
+Preset ``thesis-ch5``: geometry of :class:`~plant.frame.geometry.FrameGeometry` (sources
+in its docstring), braking-state supports of
+:class:`~plant.frame.supports.BrakingSupports` (magnetic centring from Table 5.1), modal
+damping D = 0.01 (Table 5.3) and section properties tuned by :func:`tune_sections`
+towards the measured / FE modes of thesis 2.3 and 5.2: 1st asymmetric ≈ 8 Hz, 1st
+symmetric ≈ 18 Hz, 2nd asymmetric ≈ 28 Hz, besides the lateral rigid-body mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from plant.frame.assembly import assemble_frame
+from plant.frame.geometry import FrameGeometry, FrameSections, Section
+from plant.frame.reduction import full_modes
+from plant.frame.supports import BrakingSupports
+
+__all__ = ["PRESETS", "TARGETS_HZ", "FramePreset", "braking_state_modes", "tune_sections"]
+
+#: Braking-state target frequencies (Hz), thesis 2.3 (8 and 28 Hz measured on the shaker,
+#: 28 Hz in service), 5.2 / Fig. 5.2 (mode order), 18 Hz from DESIGN.md §6.
+TARGETS_HZ: dict[str, float] = {"asym1": 8.0, "sym1": 18.0, "asym2": 28.0}
+
+#: Tunable section fields, "member.field".
+TUNABLE: tuple[str, ...] = ("rod.Iz", "beam.Iz", "rod.J", "beam.J", "rod.Iy", "beam.Iy")
+
+
+#: Starting sections of the tuning (steel; beam ≈ 18.8 kg/m, rod ≈ 9.4 kg/m; assumed).
+START_SECTIONS = FrameSections(
+    beam=Section(A=2.4e-3, Iy=1.28e-6, Iz=1.8e-7, J=5.0e-7),
+    rod=Section(A=1.2e-3, Iy=3.6e-7, Iz=4.0e-8, J=1.4e-7),
+)
+
+#: Tuned sections of preset ``thesis-ch5``, obtained with
+#: ``tune_sections(FramePreset("start", sections=START_SECTIONS),
+#: params=("rod.Iz", "beam.Iz", "rod.J", "beam.Iy"), weights={"asym1": 0.3})``
+#: (bounds factor 4, braking-state supports of :class:`BrakingSupports`), rounded to three
+#: digits; reached (unreduced model): lateral 9.89 Hz, asym1 11.3 Hz (target 8, missed:
+#: magnetic centring floor, NOTES.md), sym1 18.2 Hz, asym2 27.5 Hz.
+#: ``experiments/frame/tune_frame.py`` re-runs the tuning and prints the table.
+THESIS_CH5_SECTIONS = FrameSections(
+    beam=Section(A=2.4e-3, Iy=3.02e-6, Iz=3.42e-7, J=5.0e-7),
+    rod=Section(A=1.2e-3, Iy=3.6e-7, Iz=4.03e-8, J=8.44e-8),
+)
+
+
+@dataclass(frozen=True)
+class FramePreset:
+    """Complete structural description of one frame variant.
+
+    Attributes
+    ----------
+    name : str
+        Preset name.
+    geometry : FrameGeometry
+        Geometry.
+    sections : FrameSections
+        Member sections.
+    supports : BrakingSupports
+        Linear braking-state supports used for tuning and mode tables.
+    damping_ratio : float
+        Modal damping ratio D of the elastic modes (−), Table 5.3: 0.01.
+    """
+
+    name: str
+    geometry: FrameGeometry = field(default_factory=FrameGeometry)
+    sections: FrameSections = field(default_factory=lambda: THESIS_CH5_SECTIONS)
+    supports: BrakingSupports = field(default_factory=BrakingSupports)
+    damping_ratio: float = 0.01
+
+
+def _with_values(sections: FrameSections, values: Mapping[str, float]) -> FrameSections:
+    new = {"beam": sections.beam, "rod": sections.rod}
+    for key, v in values.items():
+        member, fld = key.split(".")
+        if member not in new or fld not in ("A", "Iy", "Iz", "J"):
+            raise ValueError(f"tunable parameter {key!r} must be one of {TUNABLE}")
+        new[member] = replace(new[member], **{fld: float(v)})
+    return replace(sections, beam=new["beam"], rod=new["rod"])
+
+
+def braking_state_modes(preset: FramePreset, n: int = 12) -> list:
+    """Labelled braking-state modes (unreduced model) of a preset."""
+    model = assemble_frame(preset.geometry, preset.sections)
+    return full_modes(model, preset.supports.springs(), n)
+
+
+def tune_sections(
+    preset: FramePreset,
+    params: Sequence[str] = ("rod.Iz", "beam.Iz", "rod.J", "beam.Iy"),
+    targets: Mapping[str, float] = TARGETS_HZ,
+    bounds_factor: float = 4.0,
+    weights: Mapping[str, float] | None = None,
+) -> tuple[FramePreset, dict[str, float], dict[str, float]]:
+    """Tune section parameters so the braking-state modes approach the targets.
+
+    Least squares (``scipy.optimize.least_squares``, trust-region reflective) on
+    ``log(f_label / f_target)`` over ``log`` of the chosen section values, each bounded to
+    ``[x0/bounds_factor, x0·bounds_factor]`` around the preset's values (keeps them
+    physical: areas, hence masses, are not tuned).
+
+    Parameters
+    ----------
+    preset : FramePreset
+        Starting preset.
+    params : sequence of str
+        Section fields to tune, from :data:`TUNABLE`.
+    targets : mapping of str to float
+        Mode label → target frequency (Hz).
+    bounds_factor : float
+        Allowed change factor of each parameter, > 1. The default 4 keeps the track-rod
+        in-plane ``Iz`` ≥ 1e-8 m⁴ (a 120 mm × 10 mm flat bar of the rod's area), i.e.
+        excludes mechanism-like rods.
+    weights : mapping of str to float, optional
+        Residual weights per label (default 1; ``asym1`` cannot reach 8 Hz, see NOTES.md,
+        so the preset was tuned with weight 0.3 on it).
+
+    Returns
+    -------
+    (FramePreset, dict, dict)
+        Tuned preset, tuned parameter values, reached frequencies per label (Hz).
+    """
+    if not bounds_factor > 1.0:
+        raise ValueError(f"bounds_factor = {bounds_factor!r} must be > 1")
+    x0 = np.log([getattr(getattr(preset.sections, p.split(".")[0]), p.split(".")[1])
+                 for p in params])
+    labels = list(targets)
+
+    def freqs(x: np.ndarray) -> dict[str, float]:
+        secs = _with_values(preset.sections, dict(zip(params, np.exp(x))))
+        modes = braking_state_modes(replace(preset, sections=secs), 16)
+        return {m.label: m.freq_hz for m in modes}
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        got = freqs(x)
+        w = weights or {}
+        return np.array([w.get(lab, 1.0) * np.log(got.get(lab, 10 * targets[lab]) / targets[lab])
+                         for lab in labels])
+
+    lb = x0 - np.log(bounds_factor)
+    ub = x0 + np.log(bounds_factor)
+    sol = least_squares(resid, x0, bounds=(lb, ub), diff_step=1e-3, xtol=1e-6, max_nfev=200)
+    values = dict(zip(params, np.exp(sol.x).tolist()))
+    tuned = replace(preset, sections=_with_values(preset.sections, values))
+    return tuned, values, freqs(sol.x)
+
+
+PRESETS: dict[str, FramePreset] = {"thesis-ch5": FramePreset("thesis-ch5")}
