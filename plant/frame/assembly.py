@@ -24,6 +24,7 @@ Velocities follow from the same matrices (the maps are constant).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -181,7 +182,7 @@ class _Builder:
         for k in range(1, n_el):
             ids.append(self.node(f"{prefix}{k}", tuple(pi + (pj - pi) * k / n_el)))
         ids.append(j)
-        for a, b in zip(ids[:-1], ids[1:]):
+        for a, b in itertools.pairwise(ids):
             self.elements.append((a, b, sec, group))
         return ids
 
@@ -221,7 +222,7 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
         }
         ids = {name: b.node(name, (x, y, hm)) for name, x in stations.items()}
         chain = sorted(set(ids.values()), key=lambda i: -fs * b.xyz[i][0])
-        for a, c in zip(chain[:-1], chain[1:]):
+        for a, c in itertools.pairwise(chain):
             b.elements.append((a, c, s.magnet, "magnet"))
         magnet_nodes[j] = ids[f"{j}_c"]
         end_nodes[j] = ids[f"{j}_end"]
@@ -249,7 +250,7 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
             key[yb] = b.node(f"rod_{rod}_y{yb:+.3f}", (x, yb, g.rod_height))
         b.elements.append((end_nodes[jl], key[ry], s.bracket, "bracket"))
         b.elements.append((end_nodes[jr], key[-ry], s.bracket, "bracket"))
-        for k, (y0, y1) in enumerate(zip(breaks[:-1], breaks[1:])):
+        for k, (y0, y1) in enumerate(itertools.pairwise(breaks)):
             b.line(key[y0], key[y1], g.n_rod_segment_elements, s.rod, "rod", f"rod_{rod}_{k}_")
         points[f"rod_{rod}_mid"] = (key[0.0], np.zeros(3))
         if rod == "front":

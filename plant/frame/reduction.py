@@ -42,9 +42,10 @@ __all__ = [
 ]
 
 #: Default Craig–Bampton boundary coordinates: (point, direction).
-DEFAULT_BOUNDARY: tuple[tuple[str, str], ...] = tuple(
-    (f"{j}{c}", d) for j in MAGNETS for c in ("1", "2", "ZG") for d in ("y", "z")
-) + (("stop_A", "x"), ("stop_A", "y"), ("stop_C", "x"), ("stop_C", "y"))
+DEFAULT_BOUNDARY: tuple[tuple[str, str], ...] = (
+    *((f"{j}{c}", d) for j in MAGNETS for c in ("1", "2", "ZG") for d in ("y", "z")),
+    ("stop_A", "x"), ("stop_A", "y"), ("stop_C", "x"), ("stop_C", "y"),
+)
 
 _BASES = ("free-interface", "craig-bampton")
 
