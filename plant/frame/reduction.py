@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from plant.frame._validate import check_range
-from plant.frame.assembly import FrameModel, massless_condensation
+from plant.frame.assembly import FrameModel, massless_condensation, rigid_body_modes
 from plant.frame.geometry import MAGNETS
 from plant.frame.modes import ModeInfo, label_modes
 from plant.frame.supports import support_stiffness
@@ -140,6 +140,12 @@ def _reduce_cached(
     else:
         Cb = np.vstack([model.direction_map(p, d) for p, d in boundary])
         nb = Cb.shape[0]
+        if np.linalg.matrix_rank(Cb @ rigid_body_modes(model), tol=1e-9) < 6 or \
+                np.linalg.matrix_rank(Cb, tol=1e-9) < nb:
+            raise ValueError(
+                "craig-bampton boundary does not fix the rigid-body motions of the frame or "
+                "contains dependent coordinates; add x/y/z coordinates at separate points"
+            )
         kkt = np.block([[K, Cb.T], [Cb, np.zeros((nb, nb))]])
         rhs = np.vstack([np.zeros((K.shape[0], nb)), np.eye(nb)])
         try:
