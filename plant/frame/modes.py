@@ -18,7 +18,12 @@ symmetry test uses j1 and the centroids together. Then
   frame's strain energy is a small share of the mode's potential energy;
 - further asymmetric modes are ``asym3``, ``asym4``, … and symmetric modes ``sym1``,
   ``sym2``, … in order of frequency; modes with little magnet lateral motion or no clear
-  symmetry are ``other``.
+  symmetry are ``other``, and so are unrestrained rigid-body modes (f < 0.05 Hz).
+
+The labels are designed for the braking state (lateral rigid-body mode pinned by the
+magnetic centring, stops closed in x). With the front corners held laterally (thesis 2.3
+FE conditions) the racking mode has j1 ≈ 0 at the front magnets and its label is not
+reliable.
 """
 
 from __future__ import annotations
@@ -115,7 +120,7 @@ def label_modes(
         smax = np.max(np.abs(s))
         pat = tuple(float(v) for v in (s / smax if smax > 0 else s))
         label = "other"
-        if lateral_share[i] >= min_lateral_share and smax > 0:
+        if f[i] >= 0.05 and lateral_share[i] >= min_lateral_share and smax > 0:
             c = c_all[:, i]
             sl, sr = np.r_[s[:2], c[:2]], np.r_[s[2:], c[2:]]
             nrm = np.linalg.norm(np.r_[s, c])
