@@ -16,9 +16,9 @@ import matplotlib
 import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from plant.frame import (  # noqa: E402
+from plant.frame import (
     PRESETS,
     BrakingSupports,
     assemble_frame,
@@ -26,9 +26,9 @@ from plant.frame import (  # noqa: E402
     full_modes,
     tune_sections,
 )
-from plant.frame.assembly import massless_condensation  # noqa: E402
-from plant.frame.presets import START_SECTIONS, FramePreset  # noqa: E402
-from plant.frame.supports import support_stiffness  # noqa: E402
+from plant.frame.assembly import massless_condensation
+from plant.frame.presets import START_SECTIONS, FramePreset
+from plant.frame.supports import support_stiffness
 
 
 def _table(title: str, modes: list) -> None:
