@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import matplotlib
 import numpy as np
@@ -24,6 +25,7 @@ from plant.frame import (
     assemble_frame,
     convergence_study,
     full_modes,
+    magnetic_centring_stiffness,
     tune_sections,
 )
 from plant.frame.assembly import massless_condensation
@@ -104,6 +106,14 @@ def main() -> None:
                   f" {r['f_sym1']:8.3f} {r['f_asym2']:8.3f} {r['max_rel_change']:8.4f}"
                   f" {r['max_rel_err']:8.4f}")
         print(f"  ({time.perf_counter() - t0:.2f} s)")
+    print("\nsensitivity: endpiece air gap z (lowers the flux and the centring stiffness)")
+    print(f"{'z (mm)':>7} {'k_c (N/m)':>10} {'lateral':>8} {'asym1':>8} {'sym1':>8} {'asym2':>8}")
+    for z in (0.0, 0.2, 0.47, 1.0):
+        kc = magnetic_centring_stiffness(z=z * 1e-3)
+        got = {m.label: m.freq_hz for m in full_modes(
+            model, replace(preset.supports, k_centring=kc).springs(), 8)}
+        print(f"{z:7.2f} {kc:10.4g} " + " ".join(
+            f"{got.get(k, float('nan')):8.2f}" for k in ("lateral", "asym1", "sym1", "asym2")))
     _plot(model, braking, args.png)
 
 

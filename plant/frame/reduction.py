@@ -96,6 +96,10 @@ class ReducedFrame:
         """6 × n_q map from q (or q̇) to ``[u; θ]`` (or velocities) of a named point."""
         return self.model.point_map(name) @ self.Phi
 
+    def point_maps(self, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """``{name: point_map(name)}`` for several points (6 × n_q each)."""
+        return {n: self.point_map(n) for n in names}
+
     def direction_map(self, name: str, direction: str | np.ndarray) -> np.ndarray:
         """Row (n_q,) mapping q to the displacement of a point along a direction."""
         return self.model.direction_map(name, direction) @ self.Phi

@@ -62,3 +62,27 @@ def test_bad_reduction_inputs(model):
         reduce_frame(model, boundary=(("Z1", "y"),))
     with pytest.raises(ValueError, match="rigid-body"):
         reduce_frame(model, boundary=(("A1", "y"),))
+
+
+def test_point_maps_work_symbolically_in_casadi(model):
+    ca = pytest.importorskip("casadi")
+    red = reduce_frame(model, n_modes=8)
+    q = ca.SX.sym("q", red.n_q)
+    maps = red.point_maps(["A1", "stop_C"])
+    u_a1 = ca.mtimes(ca.DM(maps["A1"]), q)
+    f = ca.Function("u", [q], [u_a1[1]])
+    qv = np.linspace(-1.0, 1.0, red.n_q)
+    assert float(f(qv)) == pytest.approx(red.direction_map("A1", "y") @ qv)
+    assert maps["stop_C"].shape == (6, red.n_q)
+
+
+@pytest.mark.parametrize("stop_lever", [0.0, 0.05])
+def test_design2_stop_position_moves_stop_points(stop_lever):
+    from dataclasses import replace
+
+    g = replace(P.geometry, stop_lever=stop_lever)
+    m = assemble_frame(g, P.sections)
+    node, off = m.points["stop_A"]
+    assert (m.node_xyz[node] + off)[1] == pytest.approx(g.rail_y - stop_lever)
+    labels = [x.label for x in supported_modes(reduce_frame(m), P.supports.springs(), 6)]
+    assert {"lateral", "asym1", "sym1"} <= set(labels)
