@@ -52,6 +52,7 @@ from plant.symbolic import SymbolicModel
 
 __all__ = [
     "FOUR_MAGNETS",
+    "KAPPA_CALIBRATED",
     "KAPPA_OPTIONS",
     "MODEL_NAME",
     "PATTERNS",
@@ -85,8 +86,13 @@ KAPPA_OPTIONS: dict[str, float] = {
 }
 """Named lateral-friction shares: none (kappa = 0, lateral friction neglected as in
 chapter 4), full (kappa = 1, the whole normal force carries lateral Coulomb friction at
-the lever tip) and calibrated (the default, chosen from the Fig. 5.3 window; see
-docs/readme/lever4.md)."""
+the lever tip) and calibrated (the default of preset ``thesis-ch5-lever4``, chosen for the
+default ``inphase`` frame from the Fig. 5.3 window by
+experiments/lever4/calibrate_kappa.py; see docs/readme/lever4.md)."""
+
+KAPPA_CALIBRATED: dict[str, float] = {"inphase": 0.15, "counterphase": 0.11}
+"""Calibrated kappa per shape variant of the 1st symmetric mode (Fig. 5.3 window:
+inphase 0.145-0.155 by the two scores, counterphase 0.110)."""
 
 
 def four_magnet_patterns(sym_shape: str = "inphase") -> dict[str, tuple[int, ...]]:

@@ -59,13 +59,19 @@ for _name in ("single", "double-series", "double-parallel"):
     register_model(_name, _chapter3(_name))
 
 
-def _four_magnet_lever(params: BrakeParams, design: str) -> SymbolicModel:
-    from plant.lever4 import four_magnet_lever_model
+def _four_magnet_lever(sym_shape: str) -> ModelBuilder:
+    def build(params: BrakeParams, design: str) -> SymbolicModel:
+        from plant.lever4 import FrameParams, four_magnet_lever_model
 
-    return four_magnet_lever_model(params, design)
+        return four_magnet_lever_model(params, design, FrameParams(sym_shape=sym_shape))
+
+    return build
 
 
-register_model("four-magnet-lever", _four_magnet_lever)
+# The reduced four-magnet lever model (plant.lever4); the -counterphase variant has the
+# 1st symmetric mode (+,-,+,-) instead of (+,+,+,+).
+register_model("four-magnet-lever", _four_magnet_lever("inphase"))
+register_model("four-magnet-lever-counterphase", _four_magnet_lever("counterphase"))
 
 MODEL_NAMES = _REGISTRY.keys()
 """Names of the registered models (a live view)."""

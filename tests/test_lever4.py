@@ -320,3 +320,41 @@ def test_pattern_map_blocks_equal_full_eigenvalue_labelling():
     b = pattern_map(lin, CH5, method="full", **kw)
     np.testing.assert_allclose(a.re, b.re, rtol=1e-8, atol=1e-8)
     assert a.re.shape == (3, 4, 4) and a.patterns == ("asym1", "sym1", "asym2", "sym2")
+
+
+# --- model identities shared with the other lever models ---------------------------------------
+BALANCES = {
+    "mechanical": (["P_mech_B", "P_mech_R", "P_mech_diss", "P_mech_ls", "P_mech_kin",
+                    "P_mech_pot"], []),
+    "magnetic": (["P_mag_fe", "P_mag_ls", "P_mag_eddy"], ["P_el_coil", "P_mech_ls"]),
+    "electrical": (["P_el_src", "P_el_R", "P_el_coil"], []),
+}
+
+
+@pytest.mark.parametrize("design", ["original", "d2", "d3"])
+def test_power_balances_hold_with_the_modal_frame(design):
+    """Energy balance (4.21)-(4.34) per subsystem closes at any state: the synthesised
+    K and D_m enter the equations of motion and the power terms consistently."""
+    from plant.symbolic import pack_params
+
+    model = four_magnet_lever_model(CH5, design)
+    p = pack_params(CH5.replace(kappa=0.3))
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rng.normal(size=12) * np.tile([3e-3, 0.5, 2e-3], 4)
+        x[2::3] += 6e-3
+        y = model.output_values(x, [rng.uniform(50, 150)], p)
+        for plus, minus in BALANCES.values():
+            total = sum(y[n] for n in plus) - sum(y[n] for n in minus)
+            scale = max(abs(y[n]) for n in plus + minus)
+            assert abs(total) <= 1e-9 * scale
+
+
+def test_named_statespace_and_counterphase_registration():
+    from plant.linearize import linearize
+
+    m = get_model("four-magnet-lever-counterphase", CH5, design="d3")
+    assert m.info["patterns"]["sym1"] == (1, -1, 1, -1)
+    sys = linearize(m, find_steady_state(m, CH5))
+    assert sys.state_labels == list(m.state_names) and sys.nstates == 12
+    assert {"F_B", "i_AB", "i_CD"} <= set(sys.output_labels)
