@@ -60,6 +60,16 @@ def main() -> None:
     rate_base = 1.0 / t_base
     print(f"baseline pointwise (find_steady_state + AD Jacobian + eigvals): "
           f"{rate_base:10.0f} points/s")
+    ops = [find_steady_state(model, base.replace(v=v, kappa=k)) for v, k in sample]
+
+    def lin_only():
+        for op in ops:
+            np.linalg.eigvals(linear_matrices(model, op).A)
+
+    lin_only()
+    t_lin = _timed(lin_only, 3) / len(ops)
+    print(f"pointwise linearisation + eigvals at a known steady state: "
+          f"{t_lin * 1e6:8.1f} us per point")
 
     rows = []
     t0 = time.perf_counter()
@@ -72,7 +82,7 @@ def main() -> None:
                 def run(lin=lin, method=method):
                     return pattern_map(lin, base, method=method, kappa=kappas, v=speeds)
                 pm = run()
-                dt = _timed(run)
+                dt = _timed(run, 5)
                 rows.append((f"{label}, {th} thread(s), {method} eigvals", n / dt,
                              float(np.nanmax(pm.residual))))
     print(f"(jit compile of two functions: {t_compile:.1f} s, once per model and process)")

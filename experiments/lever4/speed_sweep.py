@@ -1,7 +1,8 @@
 """Re(lambda) against speed for every design of the four-magnet lever model.
 
 For each design (original, d1, d2, d3, parallel) and each lateral-friction share
-(calibrated default kappa = 0.15, kappa = 0, kappa = 1) the leading eigenvalue of every
+(calibrated default kappa = 0.15 for the ``inphase`` frame, 0.11 for ``counterphase``;
+kappa = 0; kappa = 1) the leading eigenvalue of every
 sign-pattern mode (asym1, sym1, asym2, sym2) is computed over 1-120 km/h with the
 chapter-5 parameter set (preset ``thesis-ch5-lever4``, mean mu fit (2.3); v_eps = 0, the
 exact Coulomb law, since linearisations are taken at v > 0). Writes, into ``--out``
@@ -12,7 +13,8 @@ exact Coulomb law, since linearisations are taken at v > 0). Writes, into ``--ou
 - ``unstable_bands.csv`` / ``unstable_bands.json``: the speed bands (km/h) where each
   mode of each design is unstable, per kappa.
 
-Run: ``python experiments/lever4/speed_sweep.py [--out DIR]``. Compare thesis Fig. 5.3
+Run: ``python experiments/lever4/speed_sweep.py [--sym-shape counterphase] [--out DIR]``.
+Compare thesis Fig. 5.3
 (original: Re(lambda_4) > 0 below ~70 km/h, peak ~20 km/h, < 0 below ~10 km/h) and
 Figs. 6.6-6.9 (designs).
 """
@@ -32,7 +34,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from mtbctl.io import atomic_savefig, atomic_write_json, atomic_write_text
-from plant.lever4 import KAPPA_OPTIONS, four_magnet_lever_model
+from plant.lever4 import KAPPA_CALIBRATED, SYM_SHAPES, FrameParams, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.presets import preset
 from plant.units import kmh_to_ms
@@ -40,8 +42,11 @@ from plant.units import kmh_to_ms
 warnings.simplefilter("ignore", FutureWarning)
 
 DESIGNS = ("original", "d1", "d2", "d3", "parallel")
-KAPPAS = {"default": KAPPA_OPTIONS["calibrated"], "none": KAPPA_OPTIONS["none"],
-          "full": KAPPA_OPTIONS["full"]}
+
+
+def kappas_for(sym_shape: str) -> dict[str, float]:
+    """The three lateral-friction shares of the study: calibrated default, none, full."""
+    return {"default": KAPPA_CALIBRATED[sym_shape], "none": 0.0, "full": 1.0}
 
 
 def unstable_bands(speeds: np.ndarray, re: np.ndarray) -> list[tuple[float, float]]:
@@ -61,16 +66,18 @@ def unstable_bands(speeds: np.ndarray, re: np.ndarray) -> list[tuple[float, floa
     return bands
 
 
-def run(out: Path) -> dict:
+def run(out: Path, sym_shape: str = "inphase") -> dict:
     """Compute and write everything; return the band table."""
+    KAPPAS = kappas_for(sym_shape)
     base = preset("thesis-ch5-lever4").replace(v_eps=0.0)
+    frame = FrameParams(sym_shape=sym_shape)
     speeds_kmh = np.linspace(1.0, 120.0, 477)
     kap = np.array(list(KAPPAS.values()))
-    result: dict = {"preset": "thesis-ch5-lever4", "v_eps": 0.0,
+    result: dict = {"preset": "thesis-ch5-lever4", "v_eps": 0.0, "sym_shape": sym_shape,
                     "speed_range_kmh": [1.0, 120.0], "kappa": KAPPAS, "bands": {}}
     band_rows = []
     for design in DESIGNS:
-        model = four_magnet_lever_model(base, design)
+        model = four_magnet_lever_model(base, design, frame)
         pm = pattern_map(BatchLinearizer(model, threads=2), base, kappa=kap,
                          v=kmh_to_ms(speeds_kmh))
         if np.nanmax(pm.residual) > 1e-8:
@@ -124,10 +131,15 @@ def run(out: Path) -> dict:
 def main() -> None:
     """Command-line entry."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output directory (default results/ or results/counterphase/)")
+    ap.add_argument("--sym-shape", choices=SYM_SHAPES, default="inphase")
     args = ap.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
-    res = run(args.out)
+    out = args.out or Path(__file__).parent / "results" / (
+        "" if args.sym_shape == "inphase" else args.sym_shape)
+    out.mkdir(parents=True, exist_ok=True)
+    res = run(out, args.sym_shape)
+    KAPPAS = res["kappa"]
     for design, per in res["bands"].items():
         for kname, modes in per.items():
             txt = ", ".join(
