@@ -209,6 +209,7 @@ def _cached(design: Design, frame: FrameParams, options: LeverOptions) -> Symbol
         MODEL_NAME, frame.frame(design.stiffness_factor), netlist, options,
         magnet_names=FOUR_MAGNETS, param_map=scale_lever,
         info={"design": design.name, "frame": frame, "patterns": frame.patterns,
+              "sign_patterns": frame.patterns,
               "lever_factor": lever_factor, "stiffness_factor": design.stiffness_factor},
     )
 
@@ -237,7 +238,8 @@ def four_magnet_lever_model(
     -------
     SymbolicModel
         States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info["patterns"]`` holds
-        the mode patterns for :mod:`plant.symmetry`.
+        the mode patterns for :mod:`plant.symmetry` (also as ``info["sign_patterns"]``,
+        the key the generic eigen labelling reads).
     """
     params = params or BrakeParams()
     d = design if isinstance(design, Design) else design_by_name(design)

@@ -236,23 +236,26 @@ def label_modes(
 
 
 def default_patterns(model) -> dict[str, tuple[int, ...]]:
-    """Sign patterns of a model: ``model.info["patterns"]`` or the n = 1, 2 defaults.
+    """Sign patterns of a model: ``model.info["sign_patterns"]`` (or ``["patterns"]``),
+    else the n = 1, 2 defaults.
 
-    Single model: ``single`` (+); double models: ``sym`` (+,+) and ``asym`` (+,-) in the
-    mirrored convention of (3.4)/(3.5).
+    Single model: ``oscillatory`` (+); double models: ``symmetric`` (+,+) and
+    ``asymmetric`` (+,-) in the mirrored convention of (3.4)/(3.5) (the names of the
+    generic labelling in ``plant.eigen``).
 
     Raises
     ------
     ModelError
         For a model with more magnets and no patterns in its info.
     """
-    if "patterns" in model.info:
-        return dict(model.info["patterns"])
+    for key in ("sign_patterns", "patterns"):
+        if model.info.get(key):
+            return dict(model.info[key])
     n = len(model.magnet_states)
     if n == 1:
-        return {"single": (1,)}
+        return {"oscillatory": (1,)}
     if n == 2:
-        return {"sym": (1, 1), "asym": (1, -1)}
+        return {"symmetric": (1, 1), "asymmetric": (1, -1)}
     raise ModelError(f"model {model.name!r} has {n} magnets and no sign patterns in its info")
 
 

@@ -40,7 +40,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Split the linearisation into one quarter model per sign pattern (asym1, sym1,
-        asym2, ... for four magnets; sym/asym for two) and check it against the full
+        asym2, ... for four magnets; symmetric/asymmetric for two) and check it against the full
         eigenvalues."""
         m, params = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data = decomposition_payload(m, params)
