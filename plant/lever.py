@@ -56,12 +56,23 @@ class LeverOptions:
     lateral_friction : bool
         Include the lateral friction component (share ``kappa``) and the lateral sliding
         speed in |v|. False reproduces chapter 4 exactly.
+    lateral_law : {"vector", "split"}
+        How ``kappa`` enters when ``lateral_friction`` is on. ``vector``: the friction
+        force lies along the sliding velocity, F_x = mu F_N v_x/|v|, with its lateral
+        component scaled, F_y = kappa mu F_N v_y/|v|. ``split``: a share kappa of F_N sits
+        on contacts with Coulomb friction along the sliding velocity ((3.6)/(3.7)), and
+        the rest on contacts with longitudinal friction only, like the intermediate
+        elements (3.8): F_x = (1 - kappa) mu(|v_x|) F_N v_x/|v_x| + kappa mu(|v|) F_N
+        v_x/|v|, F_y = kappa mu(|v|) F_N v_y/|v|. Both linearise to the same matrices,
+        including the lateral damping l^2 kappa mu F_N / v. They differ only at second
+        order in l omega / v, and ``split`` with kappa = 0 is chapter 4 exactly.
     """
 
     damping_convention: str = "printed"
     friction_law: str = "linear"
     mu_level: str = "mean"
     lateral_friction: bool = False
+    lateral_law: str = "vector"
 
 
 def _suffixes(n: int) -> tuple[str, ...]:
@@ -164,6 +175,24 @@ def build_lever_model(
         for j in range(n)
     ]
     F_R = [mu[j] * F_N[j] * v_x[j] / v_abs[j] for j in range(n)]  # against +x sliding
+    if options.lateral_friction and options.lateral_law == "split":
+        v_long = [speed_magnitude(v_x[j], 0.0, P["v_eps"]) for j in range(n)]
+        mu_long = [
+            friction_coefficient(
+                v_long[j], options.friction_law, mu_G=P["mu_G"], k_mu=P["k_mu"],
+                v_ref=P["v"], level=options.mu_level, k_level=P["mu_k_level"],
+            )
+            for j in range(n)
+        ]
+        F_R = [
+            (1 - P["kappa"]) * mu_long[j] * F_N[j] * v_x[j] / v_long[j]
+            + P["kappa"] * F_R[j]
+            for j in range(n)
+        ]
+    elif options.lateral_law not in ("vector", "split"):
+        raise ModelError(
+            f"lateral_law {options.lateral_law!r} is unknown; expected 'vector' or 'split'"
+        )
     if options.lateral_friction:
         F_Ry = [P["kappa"] * mu[j] * F_N[j] * v_y[j] / v_abs[j] for j in range(n)]
     else:
@@ -254,9 +283,7 @@ def _power_outputs(P, u, netlist, i_loop, phi, phidot, R_ls, F_Ay, F_R, F_Ry, F_
     m_a = P["m_MG"] * a
     out = {}
     out["P_mech_B"] = sum(F_B) * v
-    out["P_mech_R"] = -sum(
-        mu[j] * F_N[j] * (v_x[j] ** 2) / v_abs[j] + F_Ry[j] * v_y[j] for j in range(n)
-    )
+    out["P_mech_R"] = -sum(F_R[j] * v_x[j] + F_Ry[j] * v_y[j] for j in range(n))
     out["P_mech_diss"] = -ca.dot(omega, Dm @ omega)
     out["P_mech_ls"] = -sum(l * F_Ay[j] * omega[j] for j in range(n))
     out["P_mech_kin"] = -(ca.dot(omega, M @ alphadd) - m_a * v * ca.sum1(alphadd))

@@ -31,7 +31,10 @@ model; magnets that move alike act as if in parallel. Original (A+D, B+C) amplif
 (+,+,-,-) and (+,-,+,-); Design 3 (A+B, C+D) amplifies (+,-,-,+) and (+,-,+,-).
 
 Lateral friction is always part of this model (its share ``kappa`` is a parameter, so
-speed x kappa maps need one model): damping l^2 kappa mu F_N / |v| per lever.
+speed x kappa maps need one model): damping l^2 kappa mu F_N / |v| per lever in the
+linearisation. By default (``lateral_law="split"``) kappa is the share of the normal force
+on contacts with Coulomb friction along the sliding velocity; the rest carries
+longitudinal friction only, like the intermediate elements (3.8).
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ __all__ = [
     "FOUR_MAGNETS",
     "KAPPA_CALIBRATED",
     "KAPPA_OPTIONS",
+    "LATERAL_LAWS",
     "MODEL_NAME",
     "PATTERNS",
     "SYM_SHAPES",
@@ -186,12 +190,22 @@ class FrameParams:
         )
 
 
-def _options(params: BrakeParams) -> LeverOptions:
+LATERAL_LAWS: tuple[str, ...] = ("split", "vector")
+"""How kappa enters the friction law (:class:`plant.lever.LeverOptions`); ``split`` is
+the default of this model."""
+
+
+def _options(params: BrakeParams, lateral_law: str) -> LeverOptions:
+    if lateral_law not in LATERAL_LAWS:
+        raise ModelError(
+            f"lateral_law {lateral_law!r} is unknown; expected one of {', '.join(LATERAL_LAWS)}"
+        )
     return LeverOptions(
         damping_convention=params.damping_convention,
         friction_law=params.friction_law,
         mu_level=params.mu_level,
         lateral_friction=True,
+        lateral_law=lateral_law,
     )
 
 
@@ -218,6 +232,7 @@ def four_magnet_lever_model(
     params: BrakeParams | None = None,
     design: str | Design = "original",
     frame: FrameParams | None = None,
+    lateral_law: str = "split",
 ) -> SymbolicModel:
     """Return the (cached) four-magnet lever model for a design.
 
@@ -233,6 +248,12 @@ def four_magnet_lever_model(
         design's factors are part of the model: pack the *unchanged* params.
     frame : FrameParams, optional
         Frame modes (default 8/18/28/40 Hz, ``inphase`` symmetric shape).
+    lateral_law : {"split", "vector"}
+        ``split`` (default): a share kappa of the normal force has Coulomb friction
+        along the sliding velocity, the rest longitudinal friction only (like the
+        intermediate elements, (3.8)); with kappa = 0 the friction is exactly chapter
+        4's. ``vector``: the whole friction force along the sliding velocity with its
+        lateral component scaled by kappa. Both have the same linearisation.
 
     Returns
     -------
@@ -243,4 +264,4 @@ def four_magnet_lever_model(
     """
     params = params or BrakeParams()
     d = design if isinstance(design, Design) else design_by_name(design)
-    return _cached(d, frame or FrameParams(), _options(params))
+    return _cached(d, frame or FrameParams(), _options(params, lateral_law))

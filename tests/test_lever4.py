@@ -358,3 +358,28 @@ def test_named_statespace_and_counterphase_registration():
     sys = linearize(m, find_steady_state(m, CH5))
     assert sys.state_labels == list(m.state_names) and sys.nstates == 12
     assert {"F_B", "i_AB", "i_CD"} <= set(sys.output_labels)
+
+
+def test_split_lateral_law_is_chapter4_friction_at_kappa0_and_linearises_like_vector():
+    from plant.symbolic import pack_params
+
+    split = four_magnet_lever_model(CH5, "original")  # default lateral_law="split"
+    vector = four_magnet_lever_model(CH5, "original", lateral_law="vector")
+    none = build_lever_model(
+        "no-lateral", FrameParams().frame(), netlist_by_name("original"),
+        LeverOptions(friction_law="fit", lateral_friction=False),
+    )
+    rng = np.random.default_rng(2)
+    p0 = pack_params(CH5.replace(kappa=0.0, v=2.0))
+    for _ in range(4):  # large lateral sliding l omega ~ v
+        x = rng.normal(size=12) * np.tile([5e-3, 5.0, 2e-3], 4)
+        x[2::3] += 6e-3
+        np.testing.assert_allclose(split.rhs(x, [120.0], p0), none.rhs(x, [120.0], p0),
+                                   rtol=1e-12, atol=1e-12)
+        p1 = pack_params(CH5.replace(kappa=0.5, v=2.0))
+        assert np.abs(split.rhs(x, [120.0], p1) - vector.rhs(x, [120.0], p1)).max() > 1e-3
+    p = CH5.replace(v=10 / 3.6)
+    A_s, A_v = _A(split, p), _A(vector, p)
+    np.testing.assert_allclose(A_s, A_v, rtol=1e-9, atol=1e-9 * np.abs(A_v).max())
+    with pytest.raises(ModelError, match="lateral_law"):
+        four_magnet_lever_model(CH5, lateral_law="elliptic")
