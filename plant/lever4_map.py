@@ -54,12 +54,16 @@ class BatchResult(NamedTuple):
         (N, n_states, n_states) state matrices.
     residual : numpy.ndarray
         (N,) max-norm of f at the returned state; points above the tolerance are not
-        steady states (their A is set to NaN).
+        steady states (their A and blocks are set to NaN).
+    blocks : numpy.ndarray or None
+        (N, n_patterns, m, m) per-pattern quarter models (diagonal blocks of T A T^T),
+        computed inside the casadi function when the linearizer has ``patterns``.
     """
 
     x: np.ndarray
-    A: np.ndarray
+    A: np.ndarray | None
     residual: np.ndarray
+    blocks: np.ndarray | None = None
 
 
 def param_matrix(base: BrakeParams, **axes: np.ndarray) -> np.ndarray:
@@ -105,6 +109,13 @@ class BatchLinearizer:
         (casadi releases the GIL during evaluation).
     tol : float
         Residual (max |f|) above which a point is marked as failed.
+    patterns : dict of str to sign vector, optional
+        If given, the per-pattern blocks of T A T^T are computed inside the casadi
+        function (:func:`plant.symmetry.symmetry_transform`) and returned as
+        ``BatchResult.blocks``.
+    full : bool
+        Return the full state matrices (``False`` with ``patterns`` saves the transfer
+        of n^2 numbers per point).
     """
 
     model: SymbolicModel
@@ -112,16 +123,32 @@ class BatchLinearizer:
     jit: bool = False
     threads: int = 1
     tol: float = 1e-8
+    patterns: Mapping[str, Sequence[float]] | None = None
+    full: bool = True
 
     def __post_init__(self) -> None:
         m = self.model
+        if not self.full and self.patterns is None:
+            raise ValueError("BatchLinearizer: full=False needs patterns (nothing to return)")
         fJ = ca.Function("fJ", [m.x, m.u, m.p], [m.xdot, ca.jacobian(m.xdot, m.x)])
         xk = m.guess
         for _ in range(self.newton_steps):
             fk, Jk = fJ(xk, m.u, m.p)
             xk = xk - ca.solve(Jk, fk)
         fk, Jk = fJ(xk, m.u, m.p)
-        outs = [xk, ca.norm_inf(fk), ca.reshape(Jk, -1, 1)]
+        outs = [xk, ca.norm_inf(fk)]
+        if self.full:
+            outs.append(ca.reshape(Jk, -1, 1))
+        self._n_pat = self._m = 0
+        if self.patterns is not None:
+            T = ca.DM(symmetry_transform(m.magnet_states, self.patterns, m.n_states))
+            Jq = T @ Jk @ T.T
+            self._n_pat, self._m = len(self.patterns), len(m.magnet_states[0])
+            mm = self._m
+            outs.append(ca.vertcat(*[
+                ca.reshape(Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm], -1, 1)
+                for k in range(self._n_pat)
+            ]))
         self._fn = None
         if self.jit:
             try:
@@ -153,7 +180,7 @@ class BatchLinearizer:
         chunks = [(U[:, a:b], P[:, a:b]) for a, b in pairwise(edges) if b > a]
         with ThreadPoolExecutor(len(chunks)) as ex:
             parts = list(ex.map(lambda c: self._mapped(c[1].shape[1])(*c), chunks))
-        return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(3)]
+        return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(len(parts[0]))]
 
     def __call__(self, P: np.ndarray, u: float | np.ndarray) -> BatchResult:
         """Evaluate at the columns of ``P`` (n_p, N) with input(s) ``u`` (V)."""
@@ -161,14 +188,20 @@ class BatchLinearizer:
         n = P.shape[1]
         U = np.ascontiguousarray(np.broadcast_to(
             np.asarray(u, dtype=float).reshape(-1, 1), (self.model.n_inputs, n)))
-        xs, res, Af = self._evaluate(U, P)
+        outs = self._evaluate(U, P)
         ns = self.model.n_states
-        x = np.asarray(xs).T
-        res = np.asarray(res).ravel()
-        A = np.asarray(Af).T.reshape(n, ns, ns).transpose(0, 2, 1).copy()
+        x = np.asarray(outs[0]).T
+        res = np.asarray(outs[1]).ravel()
         bad = ~(res <= self.tol)
-        A[bad] = np.nan
-        return BatchResult(x, A, res)
+        A = blocks = None
+        if self.full:
+            A = np.asarray(outs[2]).T.reshape(n, ns, ns).transpose(0, 2, 1).copy()
+            A[bad] = np.nan
+        if self.patterns is not None:
+            k, mm = self._n_pat, self._m
+            blocks = np.asarray(outs[-1]).T.reshape(n, k, mm, mm).transpose(0, 1, 3, 2).copy()
+            blocks[bad] = np.nan
+        return BatchResult(x, A, res, blocks)
 
 
 class PatternMap(NamedTuple):
@@ -221,6 +254,8 @@ def pattern_map(
     -------
     PatternMap
     """
+    if method == "full" and not lin.full:
+        raise ValueError("pattern_map: method 'full' needs a linearizer with full=True")
     if method not in ("blocks", "full"):
         raise ValueError(f"pattern_map: method {method!r}; expected 'blocks' or 'full'")
     pats = patterns or lin.model.info["patterns"]
@@ -229,11 +264,17 @@ def pattern_map(
     shape = grids[0].shape
     P = param_matrix(base, **{k: g.ravel() for k, g in zip(names, grids, strict=True)})
     res = lin(P, base.u_src)
-    A = np.nan_to_num(res.A)
-    if method == "blocks":
-        ev = block_eigvals(A, lin.model.magnet_states, pats)
+    same = lin.patterns is not None and list(lin.patterns) == list(pats) and all(
+        tuple(lin.patterns[k]) == tuple(pats[k]) for k in pats)
+    if method == "blocks" and same:
+        ev = np.linalg.eigvals(np.nan_to_num(res.blocks))
+    elif res.A is None:
+        raise ValueError("pattern_map: the linearizer returns no full matrices (full=False)"
+                         " and its patterns differ from the requested ones")
+    elif method == "blocks":
+        ev = block_eigvals(np.nan_to_num(res.A), lin.model.magnet_states, pats)
     else:
-        ev = _full_eigs_by_pattern(A, lin.model.magnet_states, pats)
+        ev = _full_eigs_by_pattern(np.nan_to_num(res.A), lin.model.magnet_states, pats)
     i = np.argmax(ev.real, axis=-1)
     lead = np.take_along_axis(ev, i[..., None], axis=-1)[..., 0]
     re = lead.real

@@ -383,3 +383,22 @@ def test_split_lateral_law_is_chapter4_friction_at_kappa0_and_linearises_like_ve
     np.testing.assert_allclose(A_s, A_v, rtol=1e-9, atol=1e-9 * np.abs(A_v).max())
     with pytest.raises(ModelError, match="lateral_law"):
         four_magnet_lever_model(CH5, lateral_law="elliptic")
+
+
+def test_in_function_pattern_blocks_equal_numpy_blocks():
+    m = four_magnet_lever_model(CH5, "d3")
+    pats = m.info["patterns"]
+    from plant.lever4_map import param_matrix
+
+    P = param_matrix(CH5, v=np.array([70.0, 15.0]) / 3.6)
+    ref = BatchLinearizer(m)(P, CH5.u_src)
+    fast = BatchLinearizer(m, patterns=pats, full=False)(P, CH5.u_src)
+    assert fast.A is None and fast.blocks.shape == (2, 4, 3, 3)
+    for k in range(2):
+        dec = decompose(ref.A[k], m.magnet_states, pats)
+        for i, name in enumerate(pats):
+            np.testing.assert_allclose(fast.blocks[k, i], dec.blocks[name], rtol=1e-10,
+                                       atol=1e-10 * np.abs(ref.A[k]).max())
+    a = pattern_map(BatchLinearizer(m, patterns=pats, full=False), CH5, v=[20 / 3.6])
+    b = pattern_map(BatchLinearizer(m), CH5, v=[20 / 3.6])
+    np.testing.assert_allclose(a.re, b.re, rtol=1e-9)

@@ -74,22 +74,26 @@ def main() -> None:
     rows = []
     t0 = time.perf_counter()
     lin_jit = {th: BatchLinearizer(model, jit=True, threads=th) for th in (1, 2)}
+    pats = model.info["patterns"]
+    lin_jit_b = {th: BatchLinearizer(model, jit=True, threads=th, patterns=pats, full=False)
+                 for th in (1, 2)}
     t_compile = time.perf_counter() - t0
     lin_vm = {th: BatchLinearizer(model, jit=False, threads=th) for th in (1, 2)}
-    for label, lins in (("casadi VM", lin_vm), ("jit C", lin_jit)):
+    for label, lins in (("casadi VM", lin_vm), ("jit C", lin_jit),
+                        ("jit C, blocks in casadi", lin_jit_b)):
         for th, lin in lins.items():
-            for method in ("blocks", "full"):
+            for method in (("blocks",) if not lin.full else ("blocks", "full")):
                 def run(lin=lin, method=method):
                     return pattern_map(lin, base, method=method, kappa=kappas, v=speeds)
                 pm = run()
                 dt = _timed(run, 5)
                 rows.append((f"{label}, {th} thread(s), {method} eigvals", n / dt,
                              float(np.nanmax(pm.residual))))
-    print(f"(jit compile of two functions: {t_compile:.1f} s, once per model and process)")
-    print(f"{'100 x 100 speed x kappa map':48s} {'points/s':>10s} {'x baseline':>10s} "
+    print(f"(jit compile of four functions: {t_compile:.1f} s, once per function and process)")
+    print(f"{'100 x 100 speed x kappa map':56s} {'points/s':>10s} {'x baseline':>10s} "
           f"{'max residual':>12s}")
     for name, rate, res in rows:
-        print(f"{name:48s} {rate:10.0f} {rate / rate_base:10.1f} {res:12.2e}")
+        print(f"{name:56s} {rate:10.0f} {rate / rate_base:10.1f} {res:12.2e}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak memory (max RSS): {peak:.0f} MB")
     best = max(r for _, r, _ in rows)
