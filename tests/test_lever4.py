@@ -402,3 +402,29 @@ def test_in_function_pattern_blocks_equal_numpy_blocks():
     a = pattern_map(BatchLinearizer(m, patterns=pats, full=False), CH5, v=[20 / 3.6])
     b = pattern_map(BatchLinearizer(m), CH5, v=[20 / 3.6])
     np.testing.assert_allclose(a.re, b.re, rtol=1e-9)
+
+
+def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
+    """Small asym2 perturbation: the nonlinear model (cvodes) against expm(A t)."""
+    from scipy.linalg import expm
+
+    from plant.symbolic import pack_params
+
+    m = four_magnet_lever_model(CH5, "original")
+    op = find_steady_state(m, CH5)
+    A = linear_matrices(m, op).A
+    s = np.asarray(m.info["patterns"]["asym2"], float) / 2
+    dx = np.zeros(12)
+    dx[0::3] = 1e-6 * s  # alpha of each magnet in the asym2 pattern
+    t_end = 0.2
+    x = ca.SX.sym("x", 12)
+    f = m.f(x, op.u, pack_params(CH5))
+    sim = ca.integrator("sim", "cvodes", {"x": x, "ode": f}, 0.0, t_end,
+                        {"abstol": 1e-16, "reltol": 1e-12})
+    x_nl = np.asarray(sim(x0=op.x + dx)["xf"]).ravel() - op.x
+    x_lin = expm(A * t_end) @ dx
+    assert np.abs(x_nl - x_lin).max() <= 1e-3 * np.abs(x_lin).max()
+    # the symmetric steady state is not disturbed: the response stays in the pattern
+    T = decompose(A, m.magnet_states, m.info["patterns"]).transform
+    q = T @ x_nl
+    assert np.abs(np.delete(q, [6, 7, 8])).max() <= 1e-6 * np.abs(q[6:9]).max()
