@@ -14,6 +14,7 @@ would miss the border; max Re λ of one labelled pair changes sign.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from plant.params import BrakeParams
 from plant.sweep import check_criterion, evaluate_grid
 from plant.symbolic import SymbolicModel
 
-__all__ = ["Border", "find_borders"]
+__all__ = ["Border", "find_borders", "find_path_borders"]
 
 
 @dataclass(frozen=True)
@@ -103,19 +104,45 @@ def find_borders(
     ModelError
         Unknown criterion.
     """
-    check_criterion(model, criterion)
     if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
         raise ParameterError(
             f"range of {param!r} must be two finite numbers LO < HI, got [{lo}, {hi}]"
         )
     if n_scan < 3:
         raise ParameterError(f"n_scan must be >= 3, got {n_scan}")
+    return find_path_borders(
+        model, params, lambda t: {param: t}, lo, hi, criterion, param, n_scan, xtol
+    )
+
+
+def find_path_borders(
+    model: SymbolicModel,
+    params: BrakeParams,
+    path: Callable[[np.ndarray], dict],
+    lo: float,
+    hi: float,
+    criterion: str = "oscillatory",
+    name: str = "t",
+    n_scan: int = 201,
+    xtol: float = 1e-10,
+) -> Border:
+    """Borders of ``criterion`` along a path t -> {axis: values} through parameter space.
+
+    ``path(t)`` maps an array of path parameters to zipped axis values (e.g. the
+    friction fit (2.3) over the speed: {mu_G: mu(v), k_mu: dmu/dv(v), v: v}); the
+    crossings are values of t. :func:`find_borders` is the path {param: t}.
+    """
+    check_criterion(model, criterion)
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+        raise ParameterError(
+            f"range of {name!r} must be two finite numbers LO < HI, got [{lo}, {hi}]"
+        )
     scan = np.linspace(lo, hi, int(n_scan))
-    ev = evaluate_grid(model, param_grid(params, {param: scan}))
+    ev = evaluate_grid(model, param_grid(params, path(scan), mesh=False))
     g = np.asarray(ev.value(criterion), dtype=float)
 
     def scalar(v: float) -> float:
-        e = evaluate_grid(model, param_grid(params, {param: [v]}))
+        e = evaluate_grid(model, param_grid(params, path(np.array([v])), mesh=False))
         return float(e.value(criterion)[0])
 
     crossings, directions = [], []
@@ -133,4 +160,4 @@ def find_borders(
                           rtol=1e-12)
             crossings.append(float(root))
             directions.append("stabilising" if g1 > 0 else "destabilising")
-    return Border(param, criterion, tuple(crossings), tuple(directions), scan, g)
+    return Border(name, criterion, tuple(crossings), tuple(directions), scan, g)

@@ -1,0 +1,267 @@
+"""``mtbctl eig | boundary | rootlocus | map``: linear stability analysis (thesis ch. 4).
+
+Every command takes the common options (``--model``, ``--preset``, ``--set``,
+``--config``, ``--design``, ``--speed-kmh``, ``--mu-level``, ``--json``, ``--plot``);
+the JSON output is the ``as_dict()`` of the Python result objects (documented in
+docs/readme/stability.md), so the CLI and the API cannot disagree.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from mtbctl.common import (
+    ConfigOpt,
+    DesignOpt,
+    JsonOpt,
+    ModelOpt,
+    MuLevelOpt,
+    OutOpt,
+    PlotOpt,
+    PresetOpt,
+    SetOpt,
+    SpeedOpt,
+    console,
+    emit,
+    err_console,
+    resolve_plant,
+)
+from mtbctl.io import atomic_write_text
+from plant.errors import ParameterError
+
+__all__ = ["register"]
+
+RangeOpt = Annotated[
+    tuple[float, float], typer.Option("--range", help="LO HI of the swept parameter.")
+]
+ParamOpt = Annotated[str, typer.Option("--param", "-p", help="Parameter to sweep (field, "
+                                       "d_rot or cx_ratio).")]
+
+
+def _check_n(n: int, name: str, lo: int = 2) -> None:
+    if n < lo:
+        raise ParameterError(f"{name} must be >= {lo}, got {n}")
+
+
+def eig_data(model, params) -> dict:
+    """The ``mtbctl eig`` JSON document for ``model`` and ``params``."""
+    from plant.stability import analyse
+
+    return analyse(model, params).as_dict()
+
+
+def boundary_data(model, params, param, lo, hi, criterion, n_scan=201):
+    """The ``mtbctl boundary`` JSON document and the Border object."""
+    from plant.borders import find_borders
+
+    b = find_borders(model, params, param, lo, hi, criterion, n_scan=n_scan)
+    return b.as_dict(), b
+
+
+def _progress_cb(total: int, enabled: bool):
+    """A rich progress bar on stderr; returns (context, callback)."""
+    prog = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
+        "{task.completed}/{task.total} points"), TimeRemainingColumn(), console=err_console,
+        disable=not enabled, transient=True)
+    task = prog.add_task("stability map", total=total)
+    return prog, lambda done: prog.update(task, completed=done)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``eig``, ``boundary``, ``rootlocus`` and ``map`` to ``app``."""
+
+    @app.command("eig")
+    def eig_cmd(
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Steady state, labelled eigenvalues, thesis coefficients and criteria."""
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        data = eig_data(m, p)
+        if plot is not None:
+            from mtbctl.report.plots import plot_roots
+
+            plot_roots(data["eigenvalues"], f"roots of the {model} model", plot)
+
+        def show(d):
+            t = Table(title=f"eigenvalues ({model}, label method: {d['label_method']})")
+            for c in ("Re (1/s)", "Im (1/s)", "f (Hz)", "damping ratio", "label"):
+                t.add_column(c)
+            for e in d["eigenvalues"]:
+                t.add_row(f"{e['re']:.6g}", f"{e['im']:.6g}", f"{e['freq_hz']:.4g}",
+                          f"{e['damping_ratio']:.4g}", e["label"])
+            console.print(t)
+            t2 = Table(title="steady state, coefficients, criteria")
+            t2.add_column("name")
+            t2.add_column("value")
+            for k, v in d["steady_state"].items():
+                t2.add_row(k, f"{v:.6g}")
+            for k, v in d["coefficients"].items():
+                t2.add_row(k, f"{v:.6g}")
+            for k, v in d["criteria"].items():
+                t2.add_row(f"criterion {k}", f"{v:.6g} ({'ok' if v > 0 else 'violated'})")
+            t2.add_row("Hurwitz minors", ", ".join(f"{h:.3g}" for h in d["hurwitz_minors"]))
+            t2.add_row("Stodola", str(d["stodola"]))
+            t2.add_row("stable", f"[bold]{d['stable']}[/]")
+            console.print(t2)
+
+        emit(data, json_, show)
+
+    @app.command("boundary")
+    def boundary_cmd(
+        param: ParamOpt,
+        range_: RangeOpt,
+        criterion: Annotated[str, typer.Option(
+            "--criterion", "-c",
+            help="oscillatory, monotone, a22, max-re or mode:<pattern> (e.g. "
+                 "mode:symmetric, mode:asymmetric).")] = "oscillatory",
+        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.")] = 201,
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Stability borders along one parameter (bracket + brentq on a criterion)."""
+        _check_n(n_scan, "--n-scan", 3)
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        data, border = boundary_data(m, p, param, range_[0], range_[1], criterion, n_scan)
+        if plot is not None:
+            from mtbctl.report.plots import plot_border
+
+            plot_border(border, plot, f"{criterion} along {param} ({model})")
+
+        def show(d):
+            t = Table(title=f"borders of {criterion} along {param} in {d['range']} ({model})")
+            t.add_column(param)
+            t.add_column("direction (increasing)")
+            for c, s in zip(d["crossings"], d["directions"]):
+                t.add_row(f"{c:.8g}", s)
+            if not d["crossings"]:
+                t.add_row("none", "criterion keeps its sign")
+            console.print(t)
+
+        emit(data, json_, show)
+
+    @app.command("rootlocus")
+    def rootlocus_cmd(
+        param: ParamOpt,
+        range_: RangeOpt,
+        n: Annotated[int, typer.Option("--n", help="Number of parameter values.")] = 101,
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Root locus over one parameter with continuous, labelled tracks."""
+        from plant.rootlocus import root_locus
+
+        _check_n(n, "--n")
+        lo, hi = range_
+        if not lo < hi:
+            raise ParameterError(f"--range needs LO < HI, got {lo} {hi}")
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        locus = root_locus(m, p, param, np.linspace(lo, hi, n))
+        data = locus.as_dict()
+        if plot is not None:
+            from mtbctl.report.plots import plot_rootlocus
+
+            plot_rootlocus(locus, plot, f"root locus over {param} ({model})")
+
+        def show(d):
+            t = Table(title=f"root locus over {param} ({model}): first and last values")
+            for c in ("track", "pattern", f"λ at {param}={lo:g}", f"λ at {param}={hi:g}"):
+                t.add_column(c)
+            for j, tr in enumerate(d["tracks"]):
+                t.add_row(str(j), tr["pattern"], f"{tr['re'][0]:.4g}{tr['im'][0]:+.4g}j",
+                          f"{tr['re'][-1]:.4g}{tr['im'][-1]:+.4g}j")
+            console.print(t)
+
+        emit(data, json_, show)
+
+    @app.command("map")
+    def map_cmd(
+        x: Annotated[str, typer.Option("--x", help="Parameter on the horizontal axis.")],
+        x_range: Annotated[tuple[float, float], typer.Option("--x-range", help="LO HI.")],
+        y: Annotated[str, typer.Option("--y", help="Parameter on the vertical axis.")] = "k_mu",
+        y_range: Annotated[tuple[float, float], typer.Option("--y-range", help="LO HI.")] = (
+            -0.1, 0.05),
+        nx: Annotated[int, typer.Option("--nx", help="Points along x.")] = 101,
+        ny: Annotated[int, typer.Option("--ny", help="Points along y.")] = 101,
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        design: DesignOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+        out: OutOpt = None,
+    ) -> None:
+        """Stability map over two parameters (vectorised; progress bar on large maps).
+
+        ``--out DIR`` writes map.csv (x, y, max_re, stable) there.
+        """
+        from plant.maps import stability_map
+
+        _check_n(nx, "--nx")
+        _check_n(ny, "--ny")
+        for name, (lo, hi) in (("--x-range", x_range), ("--y-range", y_range)):
+            if not lo < hi:
+                raise ParameterError(f"{name} needs LO < HI, got {lo} {hi}")
+        m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        total = nx * ny
+        prog, cb = _progress_cb(total, enabled=total >= 20_000 and not json_)
+        with prog:
+            smap = stability_map(m, p, (x, np.linspace(*x_range, nx)),
+                                 (y, np.linspace(*y_range, ny)), progress=cb,
+                                 chunk=max(5_000, total // 20))
+        data = smap.as_dict()
+        if plot is not None:
+            from mtbctl.report.plots import plot_map
+
+            plot_map(smap, plot, f"stability map ({model})")
+        if out is not None:
+            X, Y = np.meshgrid(smap.x, smap.y)
+            rows = ["x,y,max_re,stable"] + [
+                f"{a:.10g},{b:.10g},{c:.10g},{int(s)}"
+                for a, b, c, s in zip(X.ravel(), Y.ravel(), smap.max_re.ravel(),
+                                      smap.stable.ravel())
+            ]
+            atomic_write_text(Path(out) / "map.csv", "\n".join(rows) + "\n")
+
+        def show(d):
+            t = Table(title=f"stability map {y} vs {x} ({model}, {ny}x{nx})")
+            t.add_column(x)
+            t.add_column(f"border {y} (max Re λ = 0)")
+            bys = smap.border_y()
+            step = max(1, nx // 10)
+            for j in range(0, nx, step):
+                t.add_row(f"{smap.x[j]:.4g}", "none" if np.isnan(bys[j]) else f"{bys[j]:.5g}")
+            console.print(t)
+            console.print(f"stable share: {d['stable_fraction']:.3f}")
+
+        emit(data, json_, show)

@@ -1,0 +1,362 @@
+"""Chapter-4 studies: each reproduces a thesis figure as PNG + CSV + comparison table.
+
+Each ``fig4_*`` function takes a :class:`~mtbctl.report.registry.ReportContext`, writes
+its files into ``ctx.out`` and returns a :class:`~mtbctl.report.registry.SectionResult`
+with the numbers beside the thesis values. They are registered as sections of the
+``mtbctl demo`` report, and ``experiments/ch4/fig4_*.py`` run them one by one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mtbctl.report.plots import plot_curves, plot_map, plot_rootlocus, plot_roots, save
+from mtbctl.report.registry import (
+    Comparison,
+    ReportContext,
+    SectionResult,
+    register_section,
+    write_csv,
+)
+from plant import derived, magnetic
+from plant.batch import param_grid
+from plant.borders import find_borders, find_path_borders
+from plant.friction import mu_fit, mu_fit_slope
+from plant.maps import stability_map
+from plant.models import get_model
+from plant.rootlocus import root_locus
+from plant.stability import analyse
+from plant.sweep import evaluate_grid
+from plant.units import kmh_to_ms
+
+__all__ = [
+    "MAP_SPECS",
+    "fig4_1",
+    "fig4_2_3",
+    "fig4_4",
+    "fig4_14",
+    "fig4_16",
+    "line_fit_residual",
+]
+
+
+def _pct(model: float, thesis: float) -> str:
+    return f"{100.0 * (model - thesis) / thesis:+.1f} %"
+
+
+@register_section("fig4_1", "Roots of the single-magnet model at C_rot = 1 (Fig. 4.1)", 10)
+def fig4_1(ctx: ReportContext) -> SectionResult:
+    """Eigenvalues at Table 4.1 (Fig. 4.1): one negative real root, an unstable pair."""
+    p = ctx.params
+    rep = analyse(get_model("single", p), p)
+    d = rep.as_dict()
+    fig = plot_roots(d["eigenvalues"], "Fig. 4.1: roots of the single-magnet model",
+                     ctx.out / "fig4_1_roots.png")
+    ev = d["eigenvalues"]
+    csv = write_csv(ctx.out / "fig4_1_roots.csv", ["re", "im", "freq_hz", "label"],
+                    [[e["re"] for e in ev], [e["im"] for e in ev], [e["freq_hz"] for e in ev],
+                     [e["label"] for e in ev]])
+    real = [e for e in ev if e["label"] == "real"]
+    pair = [e for e in ev if e["label"] != "real" and e["im"] > 0]
+    rows = ["| λ | Re (1/s) | Im (1/s) | f (Hz) | damping ratio | label |",
+            "|---|---|---|---|---|---|"]
+    for i, e in enumerate(ev):
+        rows.append(f"| λ{i + 1} | {e['re']:.4f} | {e['im']:.3f} | {e['freq_hz']:.2f} | "
+                    f"{e['damping_ratio']:.4f} | {e['label']} |")
+    coeffs = "\n".join(f"- {k} = {v:.6g}" for k, v in d["coefficients"].items())
+    md = ("Eigenvalues of the AD linearisation at the steady state "
+          f"(alpha = {d['steady_state']['alpha']:.5g} rad, "
+          f"phi = {d['steady_state']['phi']:.5g} Wb):\n\n" + "\n".join(rows)
+          + "\n\nCoefficients read off the AD matrix (4.4)-(4.9):\n\n" + coeffs + "\n")
+    comps = [
+        Comparison("real root λ1 (1/s)", f"{real[0]['re']:.2f}", "< 0 (≈ -45, NOTES.md)",
+                   "Fig. 4.1", "reproduced" if real[0]["re"] < 0 else "NOT reproduced"),
+        Comparison("complex pair Re λ2 (1/s)", f"{pair[0]['re']:.3f}", "> 0 (unstable)",
+                   "Fig. 4.1", "reproduced" if pair[0]["re"] > 0 else "NOT reproduced"),
+        Comparison("complex pair frequency (Hz)", f"{pair[0]['freq_hz']:.1f}",
+                   "≈ 26 (self-excited ~25-28 Hz)", "Fig. 4.1, 2.3", "reproduced"
+                   if 20 < pair[0]["freq_hz"] < 32 else "NOT reproduced"),
+    ]
+    return SectionResult("Fig. 4.1: roots at C_rot = 1", md, [fig], [csv], comps)
+
+
+def _single_sweep(ctx: ReportContext, C: np.ndarray) -> dict:
+    """Steady state, coefficients and criteria of the single model over C_rot."""
+    p = ctx.params
+    m = get_model("single", p)
+    grid = param_grid(p, {"C_rot": C})
+    ev = evaluate_grid(m, grid)
+    x = ev.batch.x
+    alpha, phi = x[:, 0], x[:, 2]
+    l, a_hyp, b_hyp = p.l, p.a_hyp, p.b_hyp
+    s = magnetic.air_gap(l * alpha, p.z0, a_hyp, b_hyp, p.a_hyp0)
+    ds_da = l * magnetic.air_gap_dy(l * alpha, a_hyp, b_hyp)
+    I = derived.inertia(p.m_MG, p.a)
+    d_rot = derived.rotational_damping(p.D, derived.rotational_stiffness(C, p.c_rot0), I,
+                                       p.damping_convention)
+    c = ev.coefficients
+    a22_term = c["a22"] * (c["a21"] + c["a22"] * c["a33"] + c["a33"] ** 2)
+    return {
+        "C_rot": C, "alpha": alpha, "phi": phi, "s": s, "ds_dalpha": ds_da, "d_rot": d_rot,
+        "monotone_4_16": ev.criteria["monotone"], "oscillatory_4_17": ev.criteria["oscillatory"],
+        "a21": c["a21"], "a22": c["a22"], "a23": c["a23"], "a31": c["a31"], "a33": c["a33"],
+        "a21_a33": c["a21"] * c["a33"], "minus_a23_a31": -c["a23"] * c["a31"],
+        "a23_a31": c["a23"] * c["a31"], "a22_term": a22_term,
+    }
+
+
+@register_section("fig4_2_3", "Criteria and coefficients against C_rot (Figs. 4.2/4.3)", 20)
+def fig4_2_3(ctx: ReportContext) -> SectionResult:
+    """Figs. 4.2/4.3 and the borders of (4.17), a22 and (4.16) over C_rot."""
+    p = ctx.params
+    m = get_model("single", p)
+    C = np.linspace(0.1, 3.0, ctx.n(146))
+    d = _single_sweep(ctx, C)
+    f42 = plot_curves(C, {k: d[k] for k in ("alpha", "phi", "s", "ds_dalpha", "d_rot",
+                                            "monotone_4_16", "oscillatory_4_17")},
+                      "C_rot", ctx.out / "fig4_2_criteria.png",
+                      "Fig. 4.2: steady state and criteria (4.16)/(4.17) vs C_rot")
+    f43 = plot_curves(C, {k: d[k] for k in ("a21", "a22", "a23", "a31", "a33", "a21_a33",
+                                            "minus_a23_a31", "a23_a31", "a22_term")},
+                      "C_rot", ctx.out / "fig4_3_coefficients.png",
+                      "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot")
+    csv = write_csv(ctx.out / "fig4_2_3.csv", list(d), list(d.values()))
+    osc = find_borders(m, p, "C_rot", 0.5, 3.0, "oscillatory").crossings
+    a22 = find_borders(m, p, "C_rot", 0.05, 3.0, "a22").crossings
+    mono = find_borders(m, p, "C_rot", 0.5, 3.0, "monotone")
+    osc_v = osc[0] if osc else float("nan")
+    a22_v = a22[0] if a22 else float("nan")
+    comps = [
+        Comparison("(4.17) changes sign at C_rot", f"{osc_v:.4f}", "1.64", "Fig. 4.2(g)",
+                   f"{_pct(osc_v, 1.64)} (within 5 %)" if abs(osc_v / 1.64 - 1) < 0.05
+                   else f"{_pct(osc_v, 1.64)}"),
+        Comparison("a22 < 0 below C_rot", f"{a22_v:.4f}", "0.62", "Fig. 4.3(b)",
+                   "not reproduced by any reading of Table 4.1 (NOTES.md)"),
+        Comparison("(4.16) on [0.5, 3]", f"min {np.nanmin(mono.values):.4g} > 0"
+                   if not mono.crossings else f"sign change at {mono.crossings}",
+                   "> 0 everywhere", "Fig. 4.2(f)",
+                   "reproduced" if not mono.crossings and np.nanmin(mono.values) > 0
+                   else "NOT reproduced"),
+    ]
+    md = ("The damping ratio D is held constant, so d_rot = 2 ω0 D grows with C_rot "
+          "(4.19). Borders by bracketing and brentq on the AD coefficients. (4.17) is "
+          "negative (oscillatory instability) below the border and positive above; (4.16) "
+          "stays positive. The a22 sign change lies at C_rot ≈ "
+          f"{a22_v:.3f}, not at 0.62 as printed: with Table 4.1 the friction-slope term "
+          "φ²a²k_μ/(μ0A) is small against d_rot except at very low stiffness.\n")
+    return SectionResult("Figs. 4.2/4.3: criteria and coefficients vs C_rot", md,
+                         [f42, f43], [csv], comps)
+
+
+MAP_SPECS: dict[str, tuple[str, tuple[float, float], str]] = {
+    "a": ("d_rot", (0.0, 20.0), "d_rot (N m s/rad)"),
+    "b": ("C_rot", (0.3, 3.0), "C_rot (-)"),
+    "c": ("l", (0.05, 0.6), "l (m)"),
+    "d": ("a", (0.05, 0.3), "a (m)"),
+    "e": ("mu_G", (0.05, 0.45), "mu_G (-)"),
+}
+"""Fig. 4.4 panels: x axis, range and label (y axis k_mu in all)."""
+
+K_MU_RANGE = (-0.06, 0.06)
+
+
+def line_fit_residual(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Least-squares line y = k x + c; returns (k, c, max |residual| / range of y)."""
+    ok = np.isfinite(y)
+    k, c = np.polyfit(x[ok], y[ok], 1)
+    r = np.max(np.abs(y[ok] - (k * x[ok] + c)))
+    return float(k), float(c), float(r / max(np.ptp(y[ok]), 1e-300))
+
+
+def _monotone_share(b: np.ndarray, increasing: bool) -> float:
+    d = np.diff(b[np.isfinite(b)])
+    return float(np.mean(d > 0) if increasing else np.mean(d < 0)) if d.size else 0.0
+
+
+def critical_speed(params, level: str = "mean", lo_kmh: float = 0.5, hi_kmh: float = 150.0):
+    """Speeds (km/h) where the friction fit (2.3) crosses the (4.17) border (Fig. 4.4(e))."""
+    m = get_model("single", params)
+
+    def path(v_kmh):
+        v = kmh_to_ms(np.asarray(v_kmh))
+        return {"mu_G": mu_fit(v, level), "k_mu": mu_fit_slope(v, level), "v": v}
+
+    return find_path_borders(m, params, path, lo_kmh, hi_kmh, "oscillatory", "v_kmh", 300)
+
+
+@register_section("fig4_4", "Stability maps (Fig. 4.4)", 30)
+def fig4_4(ctx: ReportContext) -> SectionResult:
+    """The five maps k_mu vs d_rot, C_rot, l, a, mu_G with the fit (2.3) in (e)."""
+    p = ctx.params
+    m = get_model("single", p)
+    nx, ny = ctx.n(121), ctx.n(121)
+    kmu = np.linspace(*K_MU_RANGE, ny)
+    figs, files, comps = [], [], []
+    borders = {}
+    defaults = {"d_rot": p.d_rot, "C_rot": p.C_rot, "l": p.l, "a": p.a, "mu_G": p.mu_G}
+    crit = critical_speed(p)
+    for key, (xname, xr, xlabel) in MAP_SPECS.items():
+        xv = np.linspace(*xr, nx)
+        smap = stability_map(m, p, (xname, xv), ("k_mu", kmu))
+        by = smap.border_y()
+        borders[key] = (xv, by)
+        extra = [((defaults[xname],) * 2, K_MU_RANGE, "Table 4.1 value",
+                  {"ls": ":", "color": "0.3"})]
+        markers = []
+        if key == "e":
+            v = kmh_to_ms(np.linspace(0.0, 150.0, 300))
+            extra.append((mu_fit(v, "mean"), mu_fit_slope(v, "mean"), "fit (2.3), mean"))
+            for vc in crit.crossings:
+                vms = kmh_to_ms(vc)
+                markers.append((mu_fit(vms, "mean"), mu_fit_slope(vms, "mean"),
+                                f"critical speed {vc:.1f} km/h"))
+        figs.append(plot_map(smap, ctx.out / f"fig4_4{key}_map_{xname}.png",
+                             f"Fig. 4.4({key}): k_mu vs {xname}", xlabel, "k_mu (s/m)",
+                             extra, markers))
+        X, Y = np.meshgrid(smap.x, smap.y)
+        files.append(write_csv(ctx.out / f"fig4_4{key}_map_{xname}.csv",
+                               [xname, "k_mu", "max_re", "stable"],
+                               [X.ravel(), Y.ravel(), smap.max_re.ravel(),
+                                smap.stable.ravel().astype(float)]))
+    xa, ba = borders["a"]
+    k, _c, res = line_fit_residual(xa, ba)
+    comps.append(Comparison("(a) border k_mu(d_rot)", f"straight line, slope {k:.4g} s/m per "
+                            f"N m s/rad, max deviation {res:.1e} of its range",
+                            "linear relationship", "Fig. 4.4(a)",
+                            "reproduced" if res < 1e-2 else "NOT reproduced"))
+    for key, what, inc, thesis in (
+        ("b", "C_rot", False, "stiffness stabilises"),
+        ("d", "a", True, "small a stabilises"),
+        ("e", "mu_G", True, "high mu_G destabilises"),
+    ):
+        xv, bv = borders[key]
+        share = _monotone_share(bv, inc)
+        comps.append(Comparison(
+            f"({key}) border k_mu vs {what}",
+            f"{'rises' if inc else 'falls'} on {100 * share:.0f} % of the steps", thesis,
+            f"Fig. 4.4({key})", "reproduced" if share > 0.9 else "NOT reproduced"))
+    xl, bl = borders["c"]
+    j = int(np.argmin(np.abs(xl - p.l)))
+    slope_l = (bl[j + 1] - bl[j - 1]) / (xl[j + 1] - xl[j - 1]) if 0 < j < len(xl) - 1 \
+        else float("nan")
+    comps.append(Comparison("(c) d(border k_mu)/dl at l = 0.337 m", f"{slope_l:.3g} s/m²",
+                            "> 0 (shorter l stabilises near the standard value)",
+                            "Fig. 4.4(c)", "reproduced" if slope_l > 0 else "NOT reproduced"))
+    vc = ", ".join(f"{v:.1f}" for v in crit.crossings) or "none"
+    comps.append(Comparison("(e) critical speed, fit (2.3) mean level", f"{vc} km/h",
+                            "intersection = critical speed (no number printed)",
+                            "Fig. 4.4(e)", "computed"))
+    md = (f"Maps of {ny} x {nx} points each, vectorised (plant.batch); green stable, red "
+          "unstable, black line max Re λ = 0; dashed vertical line the Table 4.1 value. "
+          "In (e) the mean friction fit (2.3) is drawn as the path (mu_G(v), dmu/dv(v)) and "
+          "its intersection with the border (4.17) gives the critical speed below which "
+          "the brake vibrates (at C_rot = 1 and the other Table 4.1 values).\n")
+    return SectionResult("Fig. 4.4: stability maps", md, figs, files, comps)
+
+
+@register_section("fig4_14", "Double-magnet root loci (Fig. 4.14)", 40)
+def fig4_14(ctx: ReportContext) -> SectionResult:
+    """Root loci of the series and parallel double models over 2 c_x b^2 / c_rot."""
+    p = ctx.params
+    ratio = np.linspace(0.5, 2.0, ctx.n(76))
+    figs, files, comps, loci = [], [], [], {}
+    for name in ("double-series", "double-parallel"):
+        loc = root_locus(get_model(name, p), p, "cx_ratio", ratio)
+        loci[name] = loc
+        figs.append(plot_rootlocus(loc, ctx.out / f"fig4_14_{name}.png",
+                                   f"Fig. 4.14: {name}, 2 c_x b²/c_rot = 0.5 ... 2"))
+        cols, header = [ratio], ["cx_ratio"]
+        for j in range(loc.tracks.shape[1]):
+            cols += [loc.tracks[:, j].real, loc.tracks[:, j].imag]
+            header += [f"re_{j}_{loc.patterns[0, j]}", f"im_{j}_{loc.patterns[0, j]}"]
+        files.append(write_csv(ctx.out / f"fig4_14_{name}.csv", header, cols))
+
+    def max_re(loc, pattern):
+        sel = [j for j in range(loc.tracks.shape[1])
+               if loc.patterns[0, j] == pattern and np.any(loc.labels[:, j] != "real")]
+        return np.max(loc.tracks[:, sel].real, axis=1)
+
+    s, q = loci["double-series"], loci["double-parallel"]
+    d_asym = max_re(s, "asymmetric") - max_re(q, "asymmetric")
+    d_sym = np.max(np.abs(max_re(s, "symmetric") - max_re(q, "symmetric")))
+    comps.append(Comparison("Re λ4 (asym) series - parallel, over the ratio",
+                            f"{d_asym.min():.3f} ... {d_asym.max():.3f} 1/s",
+                            "> 0: series raises the asymmetric real parts", "Fig. 4.14(b,d)",
+                            "reproduced" if d_asym.min() > 0 else "NOT reproduced"))
+    comps.append(Comparison("Re λ2 (sym) series vs parallel", f"max diff {d_sym:.1e} 1/s",
+                            "identical", "Fig. 4.14, 4.16(d)",
+                            "reproduced" if d_sym < 1e-6 else "NOT reproduced"))
+    n_real = int(np.sum(s.labels[0] == "real"))
+    md = (f"Both models have {n_real} real eigenvalues and two oscillatory pairs, labelled "
+          "from symmetry-adapted coordinates (symmetric (+,+), asymmetric (+,-)); the "
+          "tracks are matched by the Hungarian algorithm between successive values. "
+          "d_x stays at its default d_rot/(2b²) while c_x varies.\n")
+    return SectionResult("Fig. 4.14: double-magnet root loci", md, figs, files, comps)
+
+
+@register_section("fig4_16", "Double-magnet criteria vs C_rot (Fig. 4.16)", 50)
+def fig4_16(ctx: ReportContext) -> SectionResult:
+    """Real parts of the symmetric/asymmetric pairs and (4.40)/(4.42) over C_rot."""
+    import matplotlib.pyplot as plt
+
+    p = ctx.params
+    C = np.linspace(0.5, 3.0, ctx.n(126))
+    res = {}
+    for name in ("double-series", "double-parallel"):
+        ev = evaluate_grid(get_model(name, p), param_grid(p, {"C_rot": C}))
+        res[name] = {
+            "re_sym": ev.labels.max_real("symmetric"),
+            "re_asym": ev.labels.max_real("asymmetric"),
+            "criterion": ev.criteria["oscillatory"], "e": ev.coefficients["e"],
+        }
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for name, st in (("double-series", "-"), ("double-parallel", "--")):
+        r = res[name]
+        axes[0].plot(C, r["e"], st, label=name)
+        axes[1].plot(C, r["re_sym"], st, color="tab:blue", label=f"λ2 sym, {name}")
+        axes[1].plot(C, r["re_asym"], st, color="tab:red", label=f"λ4 asym, {name}")
+        axes[2].plot(C, r["criterion"], st,
+                     label=f"{'(4.40)' if 'series' in name else '(4.42)'} {name}")
+    for ax, t in zip(axes, ("(c) coupling e (4.37)", "(d) real parts", "(e) criteria")):
+        ax.axhline(0, color="0.5", lw=0.8)
+        ax.set_xlabel("C_rot")
+        ax.set_title(t)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    f = save(fig, ctx.out / "fig4_16_double_criteria.png")
+    csv = write_csv(ctx.out / "fig4_16.csv",
+                    ["C_rot", "re_sym_series", "re_asym_series", "crit_4_40", "e_series",
+                     "re_sym_parallel", "re_asym_parallel", "crit_4_42"],
+                    [C, res["double-series"]["re_sym"], res["double-series"]["re_asym"],
+                     res["double-series"]["criterion"], res["double-series"]["e"],
+                     res["double-parallel"]["re_sym"], res["double-parallel"]["re_asym"],
+                     res["double-parallel"]["criterion"]])
+    ms, mp = get_model("double-series", p), get_model("double-parallel", p)
+    b_ser = find_borders(ms, p, "C_rot", 0.5, 3.0, "mode:asymmetric").crossings
+    b_ser_sym = find_borders(ms, p, "C_rot", 0.5, 3.0, "mode:symmetric").crossings
+    b_par = find_borders(mp, p, "C_rot", 0.5, 3.0, "mode:asymmetric").crossings
+    b_osc = find_borders(get_model("single", p), p, "C_rot", 0.5, 3.0,
+                         "oscillatory").crossings
+    e = float(np.mean(res["double-series"]["e"]))
+    vs = b_ser[0] if b_ser else float("nan")
+    vp = b_par[0] if b_par else float("nan")
+    comps = [
+        Comparison("series: asymmetric pair stable above C_rot", f"{vs:.4f}", "2.38",
+                   "Fig. 4.16(d)", _pct(vs, 2.38)),
+        Comparison("parallel: both pairs stable above C_rot", f"{vp:.4f}", "1.66 (= 1.64)",
+                   "Fig. 4.16(d)", f"{_pct(vp, 1.64)} vs 1.64; equals (4.17) border "
+                   f"{b_osc[0] if b_osc else float('nan'):.4f}"),
+        Comparison("series: symmetric pair border", f"{b_ser_sym[0] if b_ser_sym else 0:.4f}",
+                   "identical to parallel", "Fig. 4.16(d)",
+                   "reproduced" if b_ser_sym and abs(b_ser_sym[0] - vp) < 1e-6
+                   else "NOT reproduced"),
+        Comparison("coupling e", f"{e:.4f}", "N²/(2 G R_el) = 1.5, constant", "(4.37)",
+                   "reproduced" if abs(e - 1.5) < 1e-9 else "NOT reproduced"),
+    ]
+    md = ("With 2 c_x b²/c_rot = 1 the parallel model is two copies of the single magnet "
+          "(its symmetric and asymmetric pairs coincide; the labels come from the "
+          "symmetry blocks, the borders from max Re λ of each labelled pair). The thesis' "
+          "1.66 for the parallel model and 1.64 for (4.17) must be equal under this "
+          "assumption; the model gives the same value for both.\n")
+    return SectionResult("Fig. 4.16: double-magnet criteria vs C_rot", md, [f], [csv], comps)

@@ -1,0 +1,180 @@
+"""Report sections: a registry that the demo (and later studies) assemble into Markdown.
+
+A section is a function ``run(ctx) -> SectionResult`` registered under a key with
+:func:`register_section`. Modules that define sections are listed in
+:data:`SECTION_MODULES` and imported on first use, so colleagues add a time-domain,
+four-magnet or active-control section by writing a module and appending its name.
+:func:`build_report` runs the sections in order with a progress bar and writes
+``report.md`` atomically beside the PNG and CSV files the sections wrote.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mtbctl.io import atomic_write_text
+from plant.params import BrakeParams
+
+__all__ = [
+    "SECTIONS",
+    "SECTION_MODULES",
+    "Comparison",
+    "ReportContext",
+    "Section",
+    "SectionResult",
+    "build_report",
+    "register_section",
+    "write_csv",
+]
+
+SECTION_MODULES: list[str] = ["mtbctl.report.ch4"]
+"""Modules whose import registers report sections."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """One reproduced number beside the thesis value."""
+
+    quantity: str
+    model: str
+    thesis: str
+    source: str
+    verdict: str = ""
+
+
+@dataclass
+class SectionResult:
+    """What a section produced: Markdown body, files, comparisons."""
+
+    title: str
+    markdown: str = ""
+    figures: list[Path] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+    comparisons: list[Comparison] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ReportContext:
+    """Inputs of every section: output directory and base parameter set."""
+
+    out: Path
+    params: BrakeParams = field(default_factory=BrakeParams)
+    resolution: float = 1.0
+    """Scale factor on grid sizes (tests use < 1 for speed)."""
+
+    def n(self, base: int, minimum: int = 11) -> int:
+        """Grid size ``base`` scaled by :attr:`resolution`."""
+        return max(minimum, round(base * self.resolution))
+
+
+@dataclass(frozen=True)
+class Section:
+    """A registered report section."""
+
+    key: str
+    title: str
+    order: float
+    run: Callable[[ReportContext], SectionResult]
+
+
+SECTIONS: dict[str, Section] = {}
+"""Registered sections by key."""
+
+
+def register_section(key: str, title: str, order: float) -> Callable:
+    """Decorator registering ``run(ctx) -> SectionResult`` as a report section."""
+
+    def deco(fn):
+        SECTIONS[key] = Section(key, title, order, fn)
+        return fn
+
+    return deco
+
+
+def load_sections() -> list[Section]:
+    """Import :data:`SECTION_MODULES` and return the sections in order."""
+    for mod in SECTION_MODULES:
+        importlib.import_module(mod)
+    return sorted(SECTIONS.values(), key=lambda s: s.order)
+
+
+def write_csv(path: Path, header: Sequence[str], columns: Sequence) -> Path:
+    """Write columns of equal length as CSV, atomically."""
+    import numpy as np
+
+    cols = [np.asarray(c) for c in columns]
+    lines = [",".join(header)]
+    for row in zip(*cols):
+        lines.append(",".join(f"{float(v):.10g}" if not isinstance(v, str) else v
+                              for v in row))
+    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def _comparison_table(comps: list[Comparison]) -> str:
+    if not comps:
+        return ""
+    rows = ["| quantity | this model | thesis | source | verdict |", "|---|---|---|---|---|"]
+    rows += [f"| {c.quantity} | {c.model} | {c.thesis} | {c.source} | {c.verdict} |"
+             for c in comps]
+    return "\n".join(rows) + "\n"
+
+
+def build_report(
+    ctx: ReportContext,
+    keys: Sequence[str] | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run the sections (all, or ``keys``) and write ``ctx.out / "report.md"``.
+
+    Returns the path of the report.
+    """
+    from rich.progress import Progress
+
+    from mtbctl.common import err_console
+
+    sections = load_sections()
+    if keys is not None:
+        unknown = sorted(set(keys) - {s.key for s in sections})
+        if unknown:
+            from plant.errors import ParameterError
+
+            raise ParameterError(
+                f"unknown report section(s) {unknown}; available: "
+                f"{', '.join(s.key for s in sections)}"
+            )
+        sections = [s for s in sections if s.key in keys]
+    ctx.out.mkdir(parents=True, exist_ok=True)
+    parts = ["# mtbctl report: linear stability of the magnetic track brake (thesis ch. 4)\n",
+             f"Parameters: preset thesis-ch4 with overrides `{_overrides(ctx.params)}`.\n"]
+    results: list[tuple[Section, SectionResult, float]] = []
+    with Progress(console=err_console, disable=not progress, transient=True) as prog:
+        task = prog.add_task("report", total=len(sections))
+        for sec in sections:
+            prog.update(task, description=sec.title)
+            t0 = time.perf_counter()
+            res = sec.run(ctx)
+            results.append((sec, res, time.perf_counter() - t0))
+            prog.advance(task)
+    summary = [c for _, r, _ in results for c in r.comparisons]
+    parts.append("## Summary: reproduced values\n")
+    parts.append(_comparison_table(summary))
+    for _sec, res, dt in results:
+        parts.append(f"## {res.title}\n")
+        parts.append(res.markdown.strip() + "\n")
+        parts.append(_comparison_table(res.comparisons))
+        for fig in res.figures:
+            parts.append(f"![{fig.stem}]({fig.name})\n")
+        if res.files:
+            parts.append("Data: " + ", ".join(f"[{f.name}]({f.name})" for f in res.files) + "\n")
+        parts.append(f"<sub>computed in {dt:.2f} s</sub>\n")
+    return atomic_write_text(ctx.out / "report.md", "\n".join(parts))
+
+
+def _overrides(params: BrakeParams) -> str:
+    base = BrakeParams().to_dict()
+    diff = {k: v for k, v in params.to_dict().items() if base[k] != v}
+    return ", ".join(f"{k}={v}" for k, v in diff.items()) or "none"
