@@ -34,16 +34,34 @@ from plant.eigen import BatchLabels, label_eigenvalues_batch, sign_patterns
 from plant.errors import ModelError
 from plant.symbolic import SymbolicModel
 
-__all__ = ["CRITERIA", "GridEvaluation", "check_criterion", "evaluate_grid"]
+__all__ = [
+    "CRITERIA",
+    "GridEvaluation",
+    "check_criterion",
+    "evaluate_grid",
+    "resolve_mode",
+]
 
 CRITERIA = ("oscillatory", "monotone", "a22", "max-re")
 """Criteria names besides ``mode:<pattern>``."""
 
 
+def resolve_mode(model: SymbolicModel, mode: str) -> str:
+    """Pattern name of ``mode`` for ``model``.
+
+    A one-magnet model has the single pattern ``oscillatory``; ``symmetric`` is accepted
+    for it too (the single magnet is the symmetric quarter of the double models).
+    """
+    pats = sign_patterns(model)
+    if len(pats) == 1 and mode == "symmetric":
+        return next(iter(pats))
+    return mode
+
+
 def check_criterion(model: SymbolicModel, criterion: str) -> None:
     """Raise ModelError unless ``criterion`` applies to ``model``."""
     if criterion.startswith("mode:"):
-        mode = criterion[5:]
+        mode = resolve_mode(model, criterion[5:])
         pats = sign_patterns(model)
         if mode not in pats:
             raise ModelError(
@@ -90,7 +108,7 @@ class GridEvaluation:
         """Values of ``criterion`` (positive = stable in that respect) per point."""
         check_criterion(self.model, criterion)
         if criterion.startswith("mode:"):
-            return -self.labels.max_real(criterion[5:])
+            return -self.labels.max_real(resolve_mode(self.model, criterion[5:]))
         if criterion == "max-re":
             return -self.labels.max_real()
         if criterion == "a22":

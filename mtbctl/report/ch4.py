@@ -32,7 +32,8 @@ from plant.units import kmh_to_ms
 __all__ = [
     "MAP_SPECS",
     "fig4_1",
-    "fig4_2_3",
+    "fig4_2",
+    "fig4_3",
     "fig4_4",
     "fig4_14",
     "fig4_16",
@@ -105,33 +106,24 @@ def _single_sweep(ctx: ReportContext, C: np.ndarray) -> dict:
     }
 
 
-@register_section("fig4_2_3", "Criteria and coefficients against C_rot (Figs. 4.2/4.3)", 20)
-def fig4_2_3(ctx: ReportContext) -> SectionResult:
-    """Figs. 4.2/4.3 and the borders of (4.17), a22 and (4.16) over C_rot."""
+@register_section("fig4_2", "Steady state and criteria against C_rot (Fig. 4.2)", 20)
+def fig4_2(ctx: ReportContext) -> SectionResult:
+    """Fig. 4.2 and the borders of (4.17) and (4.16) over C_rot."""
     p = ctx.params
     m = get_model("single", p)
     C = np.linspace(0.1, 3.0, ctx.n(146))
     d = _single_sweep(ctx, C)
-    f42 = plot_curves(C, {k: d[k] for k in ("alpha", "phi", "s", "ds_dalpha", "d_rot",
-                                            "monotone_4_16", "oscillatory_4_17")},
-                      "C_rot", ctx.out / "fig4_2_criteria.png",
+    keys = ("alpha", "phi", "s", "ds_dalpha", "d_rot", "monotone_4_16", "oscillatory_4_17")
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_2_criteria.png",
                       "Fig. 4.2: steady state and criteria (4.16)/(4.17) vs C_rot")
-    f43 = plot_curves(C, {k: d[k] for k in ("a21", "a22", "a23", "a31", "a33", "a21_a33",
-                                            "minus_a23_a31", "a23_a31", "a22_term")},
-                      "C_rot", ctx.out / "fig4_3_coefficients.png",
-                      "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot")
-    csv = write_csv(ctx.out / "fig4_2_3.csv", list(d), list(d.values()))
+    csv = write_csv(ctx.out / "fig4_2.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     osc = find_borders(m, p, "C_rot", 0.5, 3.0, "oscillatory").crossings
-    a22 = find_borders(m, p, "C_rot", 0.05, 3.0, "a22").crossings
     mono = find_borders(m, p, "C_rot", 0.5, 3.0, "monotone")
     osc_v = osc[0] if osc else float("nan")
-    a22_v = a22[0] if a22 else float("nan")
     comps = [
         Comparison("(4.17) changes sign at C_rot", f"{osc_v:.4f}", "1.64", "Fig. 4.2(g)",
                    f"{_pct(osc_v, 1.64)} (within 5 %)" if abs(osc_v / 1.64 - 1) < 0.05
-                   else f"{_pct(osc_v, 1.64)}"),
-        Comparison("a22 < 0 below C_rot", f"{a22_v:.4f}", "0.62", "Fig. 4.3(b)",
-                   "not reproduced by any reading of Table 4.1 (NOTES.md)"),
+                   else f"NOT within 5 %: {_pct(osc_v, 1.64)}"),
         Comparison("(4.16) on [0.5, 3]", f"min {np.nanmin(mono.values):.4g} > 0"
                    if not mono.crossings else f"sign change at {mono.crossings}",
                    "> 0 everywhere", "Fig. 4.2(f)",
@@ -139,13 +131,44 @@ def fig4_2_3(ctx: ReportContext) -> SectionResult:
                    else "NOT reproduced"),
     ]
     md = ("The damping ratio D is held constant, so d_rot = 2 ω0 D grows with C_rot "
-          "(4.19). Borders by bracketing and brentq on the AD coefficients. (4.17) is "
-          "negative (oscillatory instability) below the border and positive above; (4.16) "
-          "stays positive. The a22 sign change lies at C_rot ≈ "
+          "(4.19). Borders by bracketing and brentq on the coefficients read off the AD "
+          "matrix. (4.17) is negative (oscillatory instability) below the border and "
+          "positive above; (4.16) stays positive. The border lies at "
+          f"{osc_v:.4f} instead of the printed 1.64 (NOTES.md: 1.57 under the canonical "
+          "reading of Table 4.1).\n")
+    return SectionResult("Fig. 4.2: steady state and criteria vs C_rot", md, [fig], [csv],
+                         comps)
+
+
+@register_section("fig4_3", "Coefficients a_ij against C_rot (Fig. 4.3)", 25)
+def fig4_3(ctx: ReportContext) -> SectionResult:
+    """Fig. 4.3: coefficients and addends of the criteria; the a22 border."""
+    p = ctx.params
+    m = get_model("single", p)
+    C = np.linspace(0.1, 3.0, ctx.n(146))
+    d = _single_sweep(ctx, C)
+    keys = ("a21", "a22", "a23", "a31", "a33", "a21_a33", "minus_a23_a31", "a23_a31",
+            "a22_term")
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_3_coefficients.png",
+                      "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot")
+    csv = write_csv(ctx.out / "fig4_3.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
+    a22 = find_borders(m, p, "C_rot", 0.05, 3.0, "a22").crossings
+    a22_v = a22[0] if a22 else float("nan")
+    signs = (np.all(d["a23"] < 0) and np.all(d["a31"] > 0) and np.all(d["a21"] > 0)
+             and np.all(d["a33"] > 0))
+    comps = [
+        Comparison("a22 < 0 below C_rot", f"{a22_v:.4f}", "0.62", "Fig. 4.3(b)",
+                   "not reproduced by any reading of Table 4.1 (NOTES.md)"),
+        Comparison("signs a21 > 0, a23 < 0, a31 > 0, a33 > 0", "yes" if signs else "no",
+                   "a23 negative, a31 positive", "Fig. 4.3(c,d)",
+                   "reproduced" if signs else "NOT reproduced"),
+    ]
+    md = ("The a22 sign change lies at C_rot ≈ "
           f"{a22_v:.3f}, not at 0.62 as printed: with Table 4.1 the friction-slope term "
-          "φ²a²k_μ/(μ0A) is small against d_rot except at very low stiffness.\n")
-    return SectionResult("Figs. 4.2/4.3: criteria and coefficients vs C_rot", md,
-                         [f42, f43], [csv], comps)
+          "φ²a²k_μ/(μ0A) is small against d_rot = 2 ω0 D except at very low stiffness "
+          "(NOTES.md; no parameter is tuned to force 0.62). a23 is negative "
+          "(∂s/∂α < 2aμ̃_G), a31 positive, a33 nearly constant.\n")
+    return SectionResult("Fig. 4.3: coefficients vs C_rot", md, [fig], [csv], comps)
 
 
 MAP_SPECS: dict[str, tuple[str, tuple[float, float], str]] = {
