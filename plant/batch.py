@@ -20,6 +20,8 @@ fields, the pseudo axes of :data:`PSEUDO_AXES` (``d_rot``, ``cx_ratio``) are acc
 from __future__ import annotations
 
 import math
+import os
+import shutil
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -39,6 +41,7 @@ __all__ = [
     "ParamGrid",
     "batch_function",
     "batch_linearize",
+    "jit_available",
     "param_grid",
     "params_at",
 ]
@@ -258,22 +261,51 @@ def batch_function(model: SymbolicModel, n_newton: int = 8) -> ca.Function:
     return _batch_function_cached(model, int(n_newton))
 
 
-@lru_cache(maxsize=64)
-def _mapped(model: SymbolicModel, n_newton: int, n: int, var: tuple[int, ...]) -> ca.Function:
-    """Map over ``n`` points where only the parameter rows ``var`` vary.
+JIT_MIN_POINTS = 30_000
+"""Maps of at least this many points use a C-compiled (JIT) batch function when a C
+compiler is available; below it the casadi virtual machine is faster than compiling."""
 
-    The mapped function takes ``(u, q, p)``: ``u`` (1 x n), ``q`` the varying rows
-    (len(var) x n) and ``p`` one shared parameter column, so only the varying data cross
-    the numpy/casadi boundary (the conversion, not the arithmetic, is the cost).
+
+def jit_available() -> bool:
+    """True if casadi's ``shell`` JIT can be used (a C compiler on PATH, not disabled
+    by ``MTBCTL_JIT=0``)."""
+    if os.environ.get("MTBCTL_JIT", "1").strip() in ("0", "false", "no"):
+        return False
+    return any(shutil.which(c) for c in ("gcc", "cc", "clang"))
+
+
+@lru_cache(maxsize=64)
+def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: bool):
+    """``(u, q, p) -> outputs`` where only the parameter rows ``var`` (in ``q``) vary.
+
+    Only the varying data cross the numpy/casadi boundary (the conversion, not the
+    arithmetic, is the cost of a map). With ``jit`` the function is compiled to C; if
+    compiling fails, the virtual-machine function is returned.
     """
     f = batch_function(model, n_newton)
     u = ca.SX.sym("u", model.n_inputs)
     p = ca.SX.sym("p", len(PARAM_NAMES))
     q = ca.SX.sym("q", len(var))
     rows = [q[var.index(i)] if i in var else p[i] for i in range(len(PARAM_NAMES))]
-    outs = f(u, ca.vertcat(*rows))
-    g = ca.Function("batch_q", [u, q, p], list(outs))
-    return g.map("batch_map", "serial", n, [2], [])
+    outs = list(f(u, ca.vertcat(*rows)))
+    if jit:
+        try:
+            opts = {"jit": True, "compiler": "shell",
+                    "jit_options": {"flags": ["-O2"], "verbose": False}}
+            g = ca.Function("batch_q", [u, q, p], outs, opts)
+            g.map(1)(np.zeros((model.n_inputs, 1)), np.ones((len(var), 1)),
+                     np.ones(len(PARAM_NAMES)))
+            return g
+        except RuntimeError:  # no working compiler: fall back to the VM
+            pass
+    return ca.Function("batch_q", [u, q, p], outs)
+
+
+@lru_cache(maxsize=64)
+def _mapped(model: SymbolicModel, n_newton: int, n: int, var: tuple[int, ...],
+            jit: bool) -> ca.Function:
+    """Map of :func:`_reduced` over ``n`` points with the shared column ``p``."""
+    return _reduced(model, n_newton, var, jit).map("batch_map", "serial", n, [2], [])
 
 
 @dataclass(frozen=True)
@@ -368,7 +400,8 @@ def batch_linearize(
     chunk = max(1, min(chunk, n_pts))
     var = tuple(int(i) for i in np.flatnonzero(np.any(P != P[:, :1], axis=1)))
     p_shared = P[:, 0].copy()
-    fmap = _mapped(model, n_newton, chunk, var)
+    jit = n_pts >= JIT_MIN_POINTS and jit_available()
+    fmap = _mapped(model, n_newton, chunk, var, jit)
     Pq = P[list(var), :] if var else np.zeros((0, n_pts))
     xs = np.empty((n_pts, n))
     As = np.empty((n_pts, n * n))

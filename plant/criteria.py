@@ -136,7 +136,8 @@ def block_coefficients(A: np.ndarray, B: np.ndarray | None, model: SymbolicModel
     """
     _check_lever(model)
     basis = symmetry_basis(model.n_states, model.magnet_states, sign_patterns(model))
-    Ap = basis.T @ np.asarray(A, dtype=float) @ basis.T.T
+    A = np.asarray(A, dtype=float)
+    Ap = A if _is_identity(basis.T) else basis.T @ A @ basis.T.T
     out = {}
     for name, b in zip(basis.names, basis.blocks):
         ia, iw, ip = (int(i) for i in b)
@@ -151,14 +152,22 @@ def block_coefficients(A: np.ndarray, B: np.ndarray | None, model: SymbolicModel
     return out
 
 
-def thesis_coefficients(A: np.ndarray, B: np.ndarray | None, model: SymbolicModel) -> dict:
+def _is_identity(T: np.ndarray) -> bool:
+    return T.shape[0] == T.shape[1] and bool(np.array_equal(T, np.eye(T.shape[0])))
+
+
+def thesis_coefficients(
+    A: np.ndarray, B: np.ndarray | None, model: SymbolicModel, blocks: dict | None = None
+) -> dict:
     """The thesis coefficients a21, a22, a23, a31, a33, b3 (and e) from the AD matrices.
 
     For two-magnet models the coefficients are those of the symmetric block (identical
     to the single magnet's, (4.35)/(4.38)) and e = (a33_asym / a33_sym - 1) / 2 is the
-    flux coupling of (4.35) (0 for the parallel model).
+    flux coupling of (4.35) (0 for the parallel model). ``blocks`` may pass the result
+    of :func:`block_coefficients` to avoid computing it twice.
     """
-    blocks = block_coefficients(A, B, model)
+    if blocks is None:
+        blocks = block_coefficients(A, B, model)
     names = list(blocks)
     c = dict(blocks[names[0]])
     if len(model.magnet_states) == 2:

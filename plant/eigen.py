@@ -385,11 +385,12 @@ def label_eigenvalues_batch(
     pattern = np.zeros((npts, n), dtype=int)
     decoupled = np.zeros(npts, dtype=bool)
     if basis.complete:
-        Ap = basis.T @ Asafe @ basis.T.T
+        identity = np.array_equal(basis.T, np.eye(n))
+        Ap = Asafe if identity else basis.T @ Asafe @ basis.T.T
         decoupled = (_offblock(Ap, basis.blocks) <= tol) & good
         col = 0
         for k, b in enumerate(basis.blocks):
-            blk = Ap[:, b][:, :, b]
+            blk = Ap if identity else Ap[:, b][:, :, b]
             values[:, col:col + len(b)] = np.linalg.eigvals(blk)
             pattern[:, col:col + len(b)] = k
             col += len(b)

@@ -136,11 +136,12 @@ def evaluate_grid(
     labels = label_eigenvalues_batch(batch.A, model)
     ev = GridEvaluation(model, grid, batch, labels)
     try:
-        ev.coefficients = thesis_coefficients(batch.A, batch.B, model)
+        blocks = block_coefficients(batch.A, batch.B, model)
+        ev.coefficients = thesis_coefficients(batch.A, batch.B, model, blocks)
         ev.criteria = thesis_criteria(ev.coefficients)
         ev.mode_criteria = {
             k: {"monotone": monotone_criterion(c), "oscillatory": oscillatory_criterion(c)}
-            for k, c in block_coefficients(batch.A, batch.B, model).items()
+            for k, c in blocks.items()
         }
     except ModelError:
         pass  # not a lever model: eigenvalue criteria only
