@@ -28,7 +28,7 @@ def _json(args):
 @pytest.mark.parametrize("model", ["single", "double-series", "double-parallel"])
 def test_eig_json_matches_api(model):
     sets = ["C_rot=1.3", "a=0.12", "k_mu=-0.015"]  # a held-out parameter set via --set
-    d = _json(["eig", "--model", model, "--json", *sum((["--set", s] for s in sets), [])])
+    d = _json(["eig", "--model", model, "--json", *[a for s in sets for a in ("--set", s)]])
     params = BrakeParams().with_overrides(sets)
     ref = analyse(get_model(model, params), params).as_dict()
     assert set(d) >= {"steady_state", "eigenvalues", "coefficients", "criteria", "stable"}

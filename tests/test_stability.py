@@ -300,7 +300,7 @@ def test_labels_batch_mode_max_real(models):
 def test_block_coefficients_single_equal_thesis_matrix(models):
     """(4.3): A = [[0,1,0],[-a21,-a22,-a23],[-a31,0,-a33]]; the coefficients are read
     off the AD matrix and the criteria evaluate on them."""
-    op, ss = linearize_at(models["single"], P0)
+    _, ss = linearize_at(models["single"], P0)
     c = block_coefficients(ss.A, ss.B, models["single"])["oscillatory"]
     A = np.array([[0, 1, 0], [-c["a21"], -c["a22"], -c["a23"]], [-c["a31"], 0, -c["a33"]]])
     np.testing.assert_allclose(A, ss.A, rtol=1e-14, atol=1e-14)
