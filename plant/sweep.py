@@ -131,7 +131,21 @@ def evaluate_grid(
     progress: Callable[[int], None] | None = None,
     chunk: int = 20_000,
 ) -> GridEvaluation:
-    """Steady states, labelled eigenvalues, coefficients and criteria over ``grid``."""
+    """Steady states, labelled eigenvalues, coefficients and criteria over ``grid``.
+
+    Raises
+    ------
+    ModelError
+        If an axis varies a parameter the model was built without (``kappa`` on a model
+        without lateral friction: set ``kappa > 0`` in the base parameters).
+    """
+    opts = model.info.get("options") if model.info else None
+    if "kappa" in grid.axes and opts is not None and not getattr(opts, "lateral_friction",
+                                                                  True):
+        raise ModelError(
+            f"model {model.name!r} was built without lateral friction, so the axis 'kappa' "
+            "would have no effect; set kappa > 0 in the base parameters (--set kappa=0.2)"
+        )
     batch = batch_linearize(model, grid.P, grid=grid, progress=progress, chunk=chunk)
     labels = label_eigenvalues_batch(batch.A, model)
     ev = GridEvaluation(model, grid, batch, labels)

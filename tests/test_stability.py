@@ -328,6 +328,11 @@ def test_bad_border_input(models, kwargs, err, match):
         find_borders(models["single"], P0, **kwargs)
 
 
+def test_axis_the_model_lacks_is_an_error(models):
+    with pytest.raises(ModelError, match="without lateral friction"):
+        find_borders(models["single"], P0, "kappa", 0.1, 0.9, "oscillatory")
+
+
 def test_bad_locus_and_map_input(models):
     with pytest.raises(ParameterError, match="at least two"):
         root_locus(models["single"], P0, "C_rot", [1.0])
