@@ -12,7 +12,8 @@ __all__ = ["run_section"]
 
 def run_section(key: str, argv: list[str] | None = None) -> int:
     """Run report section ``key`` into ``--out`` (default experiments-out/ch4) and print
-    the comparison with the thesis. Returns the number of comparisons not reproduced."""
+    the comparison with the thesis. Returns the number of checks whose verdict starts
+    with "NOT" (documented deviations such as the a22 border are not counted)."""
     parser = argparse.ArgumentParser(description=f"Reproduce thesis {key} (chapter 4).")
     parser.add_argument("--out", type=Path, default=Path("experiments-out/ch4"))
     parser.add_argument("--resolution", type=float, default=1.0)
@@ -28,4 +29,4 @@ def run_section(key: str, argv: list[str] | None = None) -> int:
               f"  ->  {c.verdict}")
     for f in [*res.figures, *res.files]:
         print(f"wrote {f}")
-    return sum("NOT" in c.verdict for c in res.comparisons)
+    return sum(c.verdict.startswith("NOT") for c in res.comparisons)

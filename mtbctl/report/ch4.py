@@ -114,12 +114,14 @@ def fig4_2(ctx: ReportContext) -> SectionResult:
     C = np.linspace(0.1, 3.0, ctx.n(146))
     d = _single_sweep(ctx, C)
     keys = ("alpha", "phi", "s", "ds_dalpha", "d_rot", "monotone_4_16", "oscillatory_4_17")
-    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_2_criteria.png",
-                      "Fig. 4.2: steady state and criteria (4.16)/(4.17) vs C_rot")
-    csv = write_csv(ctx.out / "fig4_2.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     osc = find_borders(m, p, "C_rot", 0.5, 3.0, "oscillatory").crossings
     mono = find_borders(m, p, "C_rot", 0.5, 3.0, "monotone")
     osc_v = osc[0] if osc else float("nan")
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_2_criteria.png",
+                      f"Fig. 4.2: steady state and criteria (4.16)/(4.17) vs C_rot "
+                      f"(dashed: (4.17) border {osc_v:.3f}; thesis 1.64)",
+                      marks={"(4.17) border": osc_v})
+    csv = write_csv(ctx.out / "fig4_2.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     comps = [
         Comparison("(4.17) changes sign at C_rot", f"{osc_v:.4f}", "1.64", "Fig. 4.2(g)",
                    f"{_pct(osc_v, 1.64)} (within 5 %)" if abs(osc_v / 1.64 - 1) < 0.05
@@ -149,11 +151,13 @@ def fig4_3(ctx: ReportContext) -> SectionResult:
     d = _single_sweep(ctx, C)
     keys = ("a21", "a22", "a23", "a31", "a33", "a21_a33", "minus_a23_a31", "a23_a31",
             "a22_term")
-    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_3_coefficients.png",
-                      "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot")
-    csv = write_csv(ctx.out / "fig4_3.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     a22 = find_borders(m, p, "C_rot", 0.05, 3.0, "a22").crossings
     a22_v = a22[0] if a22 else float("nan")
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_3_coefficients.png",
+                      "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot "
+                      f"(dashed: a22 = 0 at {a22_v:.3f}; thesis prints 0.62)",
+                      marks={"a22 = 0": a22_v})
+    csv = write_csv(ctx.out / "fig4_3.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     signs = (np.all(d["a23"] < 0) and np.all(d["a31"] > 0) and np.all(d["a21"] > 0)
              and np.all(d["a33"] > 0))
     comps = [
