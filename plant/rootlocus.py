@@ -87,11 +87,15 @@ def track_eigenvalues(
     vals = np.array(values, dtype=complex)
     pats = np.zeros(vals.shape, dtype=int) if pattern is None else np.array(pattern)
     out_v, out_p = vals.copy(), pats.copy()
-    for k in range(1, len(vals)):
-        prev, prev_p = out_v[k - 1], out_p[k - 1]
+    last = next((k for k in range(len(vals)) if np.all(np.isfinite(vals[k]))), None)
+    if last is None:
+        return out_v, out_p
+    for k in range(last + 1, len(vals)):
+        prev, prev_p = out_v[last], out_p[last]  # last set with a steady state
         cur, cur_p = vals[k], pats[k]
-        if not (np.all(np.isfinite(prev)) and np.all(np.isfinite(cur))):
+        if not np.all(np.isfinite(cur)):
             continue
+        last = k
         cost = np.abs(prev[:, None] - cur[None, :])
         scale = max(1.0, float(np.max(np.abs(cur))))
         cost = cost + penalty * scale * (prev_p[:, None] != cur_p[None, :])
@@ -117,11 +121,10 @@ def root_locus(
         raise ParameterError("a root locus needs at least two parameter values")
     ev = evaluate_grid(model, param_grid(params, {param: values}))
     lab = ev.labels
-    first = np.lexsort((-lab.values[0].imag, -lab.values[0].real, lab.pattern[0]))
-    v0 = lab.values[:, first] if np.all(np.isfinite(lab.values[0])) else lab.values
-    p0 = lab.pattern[:, first]
-    # re-sort every row by the first row's order heuristic, then track.
-    tracks, pats = track_eigenvalues(v0, p0)
+    # start from the first row with a steady state, ordered by pattern, Re, Im
+    k0 = next((k for k in range(len(values)) if np.all(np.isfinite(lab.values[k]))), 0)
+    first = np.lexsort((-lab.values[k0].imag, -lab.values[k0].real, lab.pattern[k0]))
+    tracks, pats = track_eigenvalues(lab.values[:, first], lab.pattern[:, first])
     names = np.array(lab.names, dtype=object)[pats]
     cplx = np.abs(tracks.imag) > REAL_TOL * np.maximum(1.0, np.abs(tracks))
     labels = np.where(cplx, names, "real")

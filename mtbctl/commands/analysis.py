@@ -32,7 +32,7 @@ from mtbctl.common import (
     err_console,
     resolve_plant,
 )
-from mtbctl.io import atomic_write_text
+from mtbctl.io import atomic_write_json, atomic_write_text
 from plant.errors import ParameterError
 
 __all__ = ["register"]
@@ -64,6 +64,11 @@ def boundary_data(model, params, param, lo, hi, criterion, n_scan=201):
     return b.as_dict(), b
 
 
+def _write_json(out: Path | None, name: str, data: dict) -> None:
+    if out is not None:
+        atomic_write_json(Path(out) / name, data)
+
+
 def _progress_cb(total: int, enabled: bool):
     """A rich progress bar on stderr; returns (context, callback)."""
     prog = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
@@ -87,10 +92,15 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        out: OutOpt = None,
     ) -> None:
-        """Steady state, labelled eigenvalues, thesis coefficients and criteria."""
+        """Steady state, labelled eigenvalues, thesis coefficients and criteria.
+
+        ``--out DIR`` also writes eig.json there.
+        """
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data = eig_data(m, p)
+        _write_json(out, "eig.json", data)
         if plot is not None:
             from mtbctl.report.plots import plot_roots
 
@@ -138,11 +148,16 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        out: OutOpt = None,
     ) -> None:
-        """Stability borders along one parameter (bracket + brentq on a criterion)."""
+        """Stability borders along one parameter (bracket + brentq on a criterion).
+
+        ``--out DIR`` also writes boundary.json there.
+        """
         _check_n(n_scan, "--n-scan", 3)
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data, border = boundary_data(m, p, param, range_[0], range_[1], criterion, n_scan)
+        _write_json(out, "boundary.json", data)
         if plot is not None:
             from mtbctl.report.plots import plot_border
 
@@ -174,8 +189,12 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        out: OutOpt = None,
     ) -> None:
-        """Root locus over one parameter with continuous, labelled tracks."""
+        """Root locus over one parameter with continuous, labelled tracks.
+
+        ``--out DIR`` also writes rootlocus.json there.
+        """
         from plant.rootlocus import root_locus
 
         _check_n(n, "--n")
@@ -185,6 +204,7 @@ def register(app: typer.Typer) -> None:
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         locus = root_locus(m, p, param, np.linspace(lo, hi, n))
         data = locus.as_dict()
+        _write_json(out, "rootlocus.json", data)
         if plot is not None:
             from mtbctl.report.plots import plot_rootlocus
 
@@ -223,7 +243,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Stability map over two parameters (vectorised; progress bar on large maps).
 
-        ``--out DIR`` writes map.csv (x, y, max_re, stable) there.
+        ``--out DIR`` writes map.csv (x, y, max_re, stable) and map.json there.
         """
         from plant.maps import stability_map
 
@@ -252,6 +272,7 @@ def register(app: typer.Typer) -> None:
                                       smap.stable.ravel())
             ]
             atomic_write_text(Path(out) / "map.csv", "\n".join(rows) + "\n")
+            _write_json(out, "map.json", data)
 
         def show(d):
             t = Table(title=f"stability map {y} vs {x} ({model}, {ny}x{nx})")
