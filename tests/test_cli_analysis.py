@@ -129,3 +129,12 @@ def test_demo_writes_its_files(tmp_path):
         assert fig in report
     assert "1.64" in report and "2.38" in report and "0.62" in report
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def test_out_writes_the_json_documents(tmp_path):
+    d = _json(["eig", "--json", "--out", str(tmp_path)])
+    assert json.loads((tmp_path / "eig.json").read_text()) == d
+    runner.invoke(app, ["boundary", "--param", "C_rot", "--range", "1", "2", "--out",
+                        str(tmp_path)])
+    b = json.loads((tmp_path / "boundary.json").read_text())
+    assert b["crossings"][0] == pytest.approx(1.5678, abs=1e-3)  # (4.17), NOTES.md

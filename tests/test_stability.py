@@ -340,3 +340,17 @@ def test_bad_locus_and_map_input(models):
         stability_map(models["single"], P0, ("C_rotx", [1, 2]), ("k_mu", [0, 1]))
     with pytest.raises(ModelError, match="modes are oscillatory"):
         label_eigenvalues(np.eye(3), models["single"]).of("symmetric")
+
+
+def test_tracking_bridges_failed_points():
+    """A row without steady state (NaN) does not break the tracks after it."""
+    from plant.rootlocus import track_eigenvalues
+
+    t = np.linspace(0, 1, 5)
+    vals = np.stack([np.array([-1 + 10j + t_, -1 - 10j + t_, -5 + 0j - t_]) for t_ in t])
+    shuffled = vals.copy()
+    shuffled[3] = shuffled[3][[2, 0, 1]]
+    shuffled[4] = shuffled[4][[1, 2, 0]]
+    shuffled[2] = np.nan
+    tracks, _ = track_eigenvalues(shuffled)
+    np.testing.assert_allclose(tracks[[0, 1, 3, 4]], vals[[0, 1, 3, 4]])
