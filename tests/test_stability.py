@@ -354,3 +354,44 @@ def test_tracking_bridges_failed_points():
     shuffled[2] = np.nan
     tracks, _ = track_eigenvalues(shuffled)
     np.testing.assert_allclose(tracks[[0, 1, 3, 4]], vals[[0, 1, 3, 4]])
+
+
+class _FourFrame:
+    """Four levers with equal modal stiffness in every pattern (test frame)."""
+
+    n_magnets = 4
+
+    def matrices(self, p, convention):
+        import casadi as ca
+
+        from plant.mechanics import lever_damping, lever_inertia
+
+        c, d = lever_damping(p, convention)
+        I = lever_inertia(p)
+        return ca.diag(ca.vertcat(I, I, I, I)), c * ca.DM.eye(4), d * ca.DM.eye(4)
+
+
+def test_four_magnet_lever_patterns_and_batch(models):
+    """DESIGN.md §6 structural facts on a four-magnet lever model wired A+D, B+C: the
+    linearisation splits into one quarter model per sign pattern; patterns where the
+    series partners A, D move oppositely (sym2, asym2) are amplified like the double
+    series model's asymmetric mode, the others equal the single magnet. The batch path
+    works for 12 states too."""
+    from plant.electrical import netlist_by_name
+    from plant.lever import LeverOptions, build_lever_model
+
+    m = build_lever_model("four-test", _FourFrame(), netlist_by_name("original"),
+                          LeverOptions())
+    _, ss = linearize_at(m, P0)
+    lab = label_eigenvalues(ss.A, m)
+    assert lab.method == "blocks" and lab.patterns == ("sym1", "sym2", "asym2", "asym1")
+    single = analyse(models["single"], P0).eigen.of("oscillatory")
+    series = analyse(models["double-series"], P0).eigen.of("asymmetric")
+    for pat, ref in (("sym1", single), ("asym1", single), ("sym2", series),
+                     ("asym2", series)):
+        np.testing.assert_allclose(np.sort_complex(lab.of(pat)), np.sort_complex(ref),
+                                   rtol=1e-9)
+    g = param_grid(P0, {"C_rot": [1.0, 2.0]})
+    res = evaluate_grid(m, g)
+    np.testing.assert_allclose(res.batch.A[0], ss.A, rtol=1e-9, atol=1e-9)
+    assert res.labels.decoupled.all()
