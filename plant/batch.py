@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -470,9 +470,3 @@ def _solve_packed(model, p, u):
     if not ok:
         raise SteadyStateError("no steady state found")
     return x
-
-
-def iter_chunks(n: int, size: int) -> Iterable[tuple[int, int]]:
-    """Yield (start, stop) of consecutive chunks of ``range(n)``."""
-    for s in range(0, n, size):
-        yield s, min(s + size, n)

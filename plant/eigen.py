@@ -32,11 +32,13 @@ from plant.symbolic import SymbolicModel
 
 __all__ = [
     "DEFAULT_PATTERNS",
+    "REAL_TOL",
     "BatchLabels",
     "Eigenvalue",
     "LabelledEigenvalues",
     "SymmetryBasis",
     "damping_ratio",
+    "e_is_complex",
     "frequency_hz",
     "label_eigenvalues",
     "label_eigenvalues_batch",

@@ -39,9 +39,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--n", type=int, default=200, help="grid points per axis")
     ap.add_argument("--naive", type=int, default=400, help="points of the naive subset")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--model", default="single", help="model name (default single)")
     args = ap.parse_args(argv)
     p = BrakeParams()
-    m = get_model("single", p)
+    m = get_model(args.model, p)
     xs = ("C_rot", np.linspace(0.5, 3.0, args.n))
     ys = ("k_mu", np.linspace(-0.1, 0.05, args.n))
     n_pts = args.n * args.n
@@ -80,7 +81,8 @@ def main(argv: list[str] | None = None) -> dict:
         "speedup": rate_vec / rate_naive, "verdicts_agree": agree / len(idx),
         "peak_rss_mb": peak_mb,
     }
-    print(f"stability map {args.n}x{args.n} = {n_pts} points, single model, steady states incl.")
+    print(f"stability map {args.n}x{args.n} = {n_pts} points, model {args.model}, "
+          "steady states incl.")
     print(f"  vectorised : {t_vec * 1e3:8.1f} ms (best of {args.repeat}; first call incl. "
           f"building {t_first * 1e3:.0f} ms) -> {rate_vec:12,.0f} points/s")
     print(f"  naive loop : {len(idx)} points in {t_naive:.2f} s -> {rate_naive:12,.0f} points/s"
