@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant.batch import param_grid
+from plant.errors import ParameterError
 from plant.params import BrakeParams
 from plant.sweep import GridEvaluation, evaluate_grid
 from plant.symbolic import SymbolicModel
@@ -109,8 +110,15 @@ def stability_map(
         Called with the number of points done after each chunk.
     chunk : int
         Points per vectorised call.
+
+    Raises
+    ------
+    ParameterError
+        Equal axis names, unknown names or bad values (see :func:`plant.batch.param_grid`).
     """
     (xn, xv), (yn, yv) = x, y
+    if xn == yn:
+        raise ParameterError(f"the two axes of a map must differ, got {xn!r} twice")
     xv, yv = np.asarray(xv, dtype=float), np.asarray(yv, dtype=float)
     grid = param_grid(params, {yn: yv, xn: xv})  # (ny, nx), y slow
     ev: GridEvaluation = evaluate_grid(model, grid, progress=progress, chunk=chunk)

@@ -338,6 +338,8 @@ def test_bad_locus_and_map_input(models):
         root_locus(models["single"], P0, "C_rot", [1.0])
     with pytest.raises(ParameterError, match="unknown axis"):
         stability_map(models["single"], P0, ("C_rotx", [1, 2]), ("k_mu", [0, 1]))
+    with pytest.raises(ParameterError, match="must differ"):
+        stability_map(models["single"], P0, ("k_mu", [0, 1]), ("k_mu", [0, 1]))
     with pytest.raises(ModelError, match="modes are oscillatory"):
         label_eigenvalues(np.eye(3), models["single"]).of("symmetric")
 

@@ -274,7 +274,7 @@ def fig4_4(ctx: ReportContext) -> SectionResult:
                             "intersection = critical speed (no number printed)",
                             "Fig. 4.4(e)", "computed"))
     md = (f"Maps of {ny} x {nx} points each, vectorised (plant.batch); green stable, red "
-          "unstable, black line max Re λ = 0; dashed vertical line the Table 4.1 value. "
+          "unstable, black line max Re λ = 0; dotted vertical line the Table 4.1 value. "
           "In (e) the mean friction fit (2.3) is drawn as the path (mu_G(v), dmu/dv(v)) and "
           "its intersection with the border (4.17) gives the critical speed below which "
           "the brake vibrates (at C_rot = 1 and the other Table 4.1 values).\n")
