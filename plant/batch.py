@@ -6,6 +6,10 @@ returns the exact AD Jacobians at the result. It is mapped with ``Function.map(N
 the columns of a parameter matrix, so a stability map of 40 000 points costs one call
 instead of 40 000 (per-call overhead, not arithmetic, dominates the naive loop).
 
+Only the parameter rows that vary cross the numpy/casadi boundary (the shared column is a
+non-mapped input); maps of at least :data:`JIT_MIN_POINTS` points use a C-compiled copy
+of the function when a compiler is available (``MTBCTL_JIT=0`` disables it).
+
 Points whose last Newton step is not negligible are redone with the robust per-point
 solver :func:`plant.operating_point.find_steady_state` (damped Newton, voltage
 continuation); points that still fail are flagged (``ok = False``, NaN results).
