@@ -37,6 +37,10 @@ def atomic_path(target: str | Path, overwrite: bool = True):
     os.close(fd)
     try:
         yield Path(tmp)
+        # mkstemp creates 0600; give the final file the permissions a plain open() would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
