@@ -43,3 +43,16 @@ def test_decompose_table_plot_and_errors(tmp_path):
     assert "asym" in r.output and png.stat().st_size > 1000
     r = runner.invoke(app, ["decompose", "--design", "d7"])
     assert r.exit_code != 0
+
+
+def test_eig_decompose_flag_adds_the_decomposition():
+    r = runner.invoke(app, ["eig", "--model", "four-magnet-lever", "--preset",
+                            "thesis-ch5-lever4", "--speed-kmh", "20", "--decompose", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    dec = d["decomposition"]
+    assert dec["reproduces_full"] is True
+    # the generic labelling (plant.eigen) and the decomposition agree on every pattern
+    for name, pat in dec["patterns"].items():
+        labelled = [e["re"] for e in d["eigenvalues"] if e["label"] == name]
+        assert labelled and abs(max(labelled) - pat["max_re"]) <= 1e-9 * abs(pat["max_re"])

@@ -89,6 +89,20 @@ def main() -> None:
                 dt = _timed(run, 5)
                 rows.append((f"{label}, {th} thread(s), {method} eigvals", n / dt,
                              float(np.nanmax(pm.residual))))
+    # the generic batch path of plant.batch (stability work), same grid
+    from plant.batch import batch_linearize
+    from plant.lever4_map import param_matrix
+
+    P_grid = param_matrix(base, **{k: g.ravel() for k, g in zip(
+        ("kappa", "v"), np.meshgrid(kappas, speeds, indexing="ij"), strict=True)})
+
+    def generic():
+        r = batch_linearize(model, P_grid, base.u_src, fallback=False)
+        return r.eigenvalues()
+
+    generic()
+    rows.append(("plant.batch.batch_linearize + full eigvals (generic)",
+                 n / _timed(generic, 3), float("nan")))
     print(f"(jit compile of four functions: {t_compile:.1f} s, once per function and process)")
     print(f"{'100 x 100 speed x kappa map':56s} {'points/s':>10s} {'x baseline':>10s} "
           f"{'max residual':>12s}")

@@ -93,6 +93,9 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        decompose: Annotated[bool, typer.Option(
+            "--decompose", help="Also split the linearisation into quarter models per "
+            "sign pattern (multi-magnet models; JSON key 'decomposition').")] = False,
     ) -> None:
         """Steady state, labelled eigenvalues, thesis coefficients and criteria.
 
@@ -100,6 +103,10 @@ def register(app: typer.Typer) -> None:
         """
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data = eig_data(m, p)
+        if decompose:
+            from mtbctl.decompose import decomposition_payload
+
+            data["decomposition"] = decomposition_payload(m, p)
         _write_json(out, "eig.json", data)
         if plot is not None:
             from mtbctl.report.plots import plot_roots
@@ -127,6 +134,10 @@ def register(app: typer.Typer) -> None:
             t2.add_row("Stodola", str(d["stodola"]))
             t2.add_row("stable", f"[bold]{d['stable']}[/]")
             console.print(t2)
+            if "decomposition" in d:
+                from mtbctl.decompose import show_decomposition
+
+                show_decomposition(d["decomposition"])
 
         emit(data, json_, show)
 
