@@ -40,6 +40,7 @@ __all__ = [
     "PatternMap",
     "param_matrix",
     "pattern_map",
+    "unstable_bands",
 ]
 
 
@@ -312,3 +313,34 @@ def _full_eigs_by_pattern(A, magnet_states, patterns) -> np.ndarray:
             val = np.take_along_axis(w_sorted, first[..., None], axis=-1)[..., 0]
             out[..., k, j] = np.where(has, val, -np.inf)
     return out
+
+
+def unstable_bands(speeds: np.ndarray, re: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous bands of ``speeds`` where ``re > 0``, edges linearly interpolated.
+
+    Parameters
+    ----------
+    speeds : numpy.ndarray
+        Grid values (any unit, any order; e.g. km/h).
+    re : numpy.ndarray
+        Real parts at those values (1/s).
+
+    Returns
+    -------
+    list of (float, float)
+        Ascending (start, end) pairs rounded to 0.1; a band touching the grid end ends
+        there.
+    """
+    order = np.argsort(speeds)
+    v, r = speeds[order], re[order]
+    bands, start = [], None
+    for i in range(len(v)):
+        if r[i] > 0 and start is None:
+            start = v[0] if i == 0 else v[i - 1] + (v[i] - v[i - 1]) * (-r[i - 1]) / (
+                r[i] - r[i - 1])
+        if start is not None and (r[i] <= 0 or i == len(v) - 1):
+            end = v[-1] if r[i] > 0 else v[i - 1] + (v[i] - v[i - 1]) * r[i - 1] / (
+                r[i - 1] - r[i])
+            bands.append((round(float(start), 1), round(float(end), 1)))
+            start = None
+    return bands

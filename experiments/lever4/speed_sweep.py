@@ -35,7 +35,7 @@ import numpy as np
 
 from mtbctl.io import atomic_savefig, atomic_write_json, atomic_write_text
 from plant.lever4 import KAPPA_CALIBRATED, SYM_SHAPES, FrameParams, four_magnet_lever_model
-from plant.lever4_map import BatchLinearizer, pattern_map
+from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -47,23 +47,6 @@ DESIGNS = ("original", "d1", "d2", "d3", "parallel")
 def kappas_for(sym_shape: str) -> dict[str, float]:
     """The three lateral-friction shares of the study: calibrated default, none, full."""
     return {"default": KAPPA_CALIBRATED[sym_shape], "none": 0.0, "full": 1.0}
-
-
-def unstable_bands(speeds: np.ndarray, re: np.ndarray) -> list[tuple[float, float]]:
-    """Contiguous speed bands (km/h, ascending) where ``re > 0``, edges interpolated."""
-    order = np.argsort(speeds)
-    v, r = speeds[order], re[order]
-    bands, start = [], None
-    for i in range(len(v)):
-        if r[i] > 0 and start is None:
-            start = v[0] if i == 0 else v[i - 1] + (v[i] - v[i - 1]) * (-r[i - 1]) / (
-                r[i] - r[i - 1])
-        if start is not None and (r[i] <= 0 or i == len(v) - 1):
-            end = v[-1] if r[i] > 0 else v[i - 1] + (v[i] - v[i - 1]) * r[i - 1] / (
-                r[i - 1] - r[i])
-            bands.append((round(float(start), 1), round(float(end), 1)))
-            start = None
-    return bands
 
 
 def run(out: Path, sym_shape: str = "inphase") -> dict:
