@@ -105,7 +105,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
         for m in ("sym1", "sym2"))
     comps = [
         Comparison("asym2 unstable below (km/h)", f"{hi:.1f}", "≈ 70", "Fig. 5.3",
-                   "NOT reproduced (kappa barely moves the upper edge; the counterphase "
+                   "NOT reproduced (no kappa places both edges; the counterphase "
                    "symmetric-mode variant comes closer, docs/readme/lever4.md)"
                    if abs(hi - 70) > 20 else "reproduced"),
         Comparison("asym2 peak (km/h)", f"{pk:.1f}", "≈ 20", "Fig. 5.3",
