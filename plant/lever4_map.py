@@ -30,6 +30,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from plant.operating_point import newton_solve
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 from plant.symmetry import block_eigvals, symmetry_transform
@@ -117,6 +118,9 @@ class BatchLinearizer:
     full : bool
         Return the full state matrices (``False`` with ``patterns`` saves the transfer
         of n^2 numbers per point).
+    fallback : bool
+        Redo points whose residual exceeds ``tol`` with the damped Newton iteration of
+        :func:`plant.operating_point.newton_solve`; points that still fail get NaN.
     """
 
     model: SymbolicModel
@@ -126,6 +130,7 @@ class BatchLinearizer:
     tol: float = 1e-8
     patterns: Mapping[str, Sequence[float]] | None = None
     full: bool = True
+    fallback: bool = True
 
     def __post_init__(self) -> None:
         m = self.model
@@ -193,16 +198,43 @@ class BatchLinearizer:
         ns = self.model.n_states
         x = np.asarray(outs[0]).T
         res = np.asarray(outs[1]).ravel()
-        bad = ~(res <= self.tol)
         A = blocks = None
         if self.full:
             A = np.asarray(outs[2]).T.reshape(n, ns, ns).transpose(0, 2, 1).copy()
-            A[bad] = np.nan
         if self.patterns is not None:
             k, mm = self._n_pat, self._m
             blocks = np.asarray(outs[-1]).T.reshape(n, k, mm, mm).transpose(0, 1, 3, 2).copy()
-            blocks[bad] = np.nan
+        if self.fallback:
+            self._redo(np.flatnonzero(~(res <= self.tol)), U, P, x, res, A, blocks)
+        bad = ~(res <= self.tol)
+        for arr in (A, blocks):
+            if arr is not None:
+                arr[bad] = np.nan
         return BatchResult(x, A, res, blocks)
+
+    def _redo(self, idx, U, P, x, res, A, blocks) -> None:
+        """Damped Newton per point (plant.operating_point.newton_solve) where the
+        unrolled iteration did not converge; results are written in place."""
+        if idx.size == 0:
+            return
+        m = self.model
+        T = (symmetry_transform(m.magnet_states, self.patterns, m.n_states)
+             if self.patterns is not None else None)
+        for i in idx:
+            u_i, p_i = U[:, i], P[:, i]
+            x0 = np.asarray(m.guess_fn(u_i, p_i)).ravel()
+            xi, _, ok = newton_solve(m, x0, u_i, p_i)
+            if not ok:
+                continue
+            fx, J = (np.asarray(v) for v in m.f_and_dfdx(xi, u_i, p_i))
+            x[i], res[i] = xi, float(np.abs(fx).max())
+            if A is not None:
+                A[i] = J
+            if T is not None:
+                Jq = T @ J @ T.T
+                mm = self._m
+                for k in range(self._n_pat):
+                    blocks[i, k] = Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm]
 
 
 class PatternMap(NamedTuple):

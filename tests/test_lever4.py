@@ -428,3 +428,16 @@ def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
     T = decompose(A, m.magnet_states, m.info["patterns"]).transform
     q = T @ x_nl
     assert np.abs(np.delete(q, [6, 7, 8])).max() <= 1e-6 * np.abs(q[6:9]).max()
+
+
+def test_batch_fallback_redoes_points_the_unrolled_newton_misses():
+    from plant.lever4_map import param_matrix
+
+    m = four_magnet_lever_model(CH5, "original")
+    P = param_matrix(CH5, v=np.array([30.0, 3.0]) / 3.6)
+    short = BatchLinearizer(m, newton_steps=1, fallback=False)(P, CH5.u_src)
+    assert np.all(short.residual > 1e-8) and np.isnan(short.A).all()
+    fixed = BatchLinearizer(m, newton_steps=1, patterns=m.info["patterns"])(P, CH5.u_src)
+    ref = BatchLinearizer(m)(P, CH5.u_src)
+    np.testing.assert_allclose(fixed.A, ref.A, rtol=1e-8, atol=1e-8 * np.abs(ref.A).max())
+    assert np.all(np.isfinite(fixed.blocks)) and fixed.residual.max() < 1e-8
