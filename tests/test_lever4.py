@@ -441,3 +441,15 @@ def test_batch_fallback_redoes_points_the_unrolled_newton_misses():
     ref = BatchLinearizer(m)(P, CH5.u_src)
     np.testing.assert_allclose(fixed.A, ref.A, rtol=1e-8, atol=1e-8 * np.abs(ref.A).max())
     assert np.all(np.isfinite(fixed.blocks)) and fixed.residual.max() < 1e-8
+
+
+def test_threaded_batch_equals_serial():
+    from plant.lever4_map import param_matrix
+
+    m = four_magnet_lever_model(CH5, "original")
+    V, K = np.meshgrid(np.linspace(1, 100, 20) / 3.6, np.linspace(0, 1, 10))
+    P = param_matrix(CH5, v=V.ravel(), kappa=K.ravel())
+    r1 = BatchLinearizer(m)(P, CH5.u_src)
+    r2 = BatchLinearizer(m, threads=2)(P, CH5.u_src)
+    np.testing.assert_array_equal(r1.A, r2.A)
+    np.testing.assert_array_equal(r1.x, r2.x)
