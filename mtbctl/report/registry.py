@@ -31,7 +31,8 @@ __all__ = [
     "write_csv",
 ]
 
-SECTION_MODULES: list[str] = ["mtbctl.report.ch4", "mtbctl.report.lever4"]
+SECTION_MODULES: list[str] = ["mtbctl.report.ch4", "mtbctl.report.lever4",
+                             "mtbctl.report.timedomain"]
 """Modules whose import registers report sections."""
 
 
