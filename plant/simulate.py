@@ -6,9 +6,10 @@ One engine for open-loop runs (input schedules such as the thesis' voltage step 
 it is a function of ``v`` in the model), events and closed loops through the controller
 protocol of :mod:`plant.control_protocol`.
 
-Integrator choice (measured, ``experiments/benchmarks/simulate.py`` and the table in
-docs/readme/timedomain.md): 10 s of the Table 4.1 single model from rest into the limit
-cycle, rtol 1e-8, atol 1e-10, 20 001 output points, 2 cores:
+Integrator choice (measured with ``python experiments/benchmarks/simulate.py
+--integrators``): 10 s of the Table 4.1 single model from rest into the limit cycle,
+rtol 1e-8, atol 1e-10, 20 001 output points, 2 cores (a second run on the loaded
+machine gave 0.061 / 0.067 / 4.7 / 12.6 / 68.5 s, same ranking):
 
 ==========================================  ==========  ==============================
 integrator                                  wall (s)    half p-p of alpha (rad)

@@ -15,7 +15,9 @@ the schedule breakpoints, LSODA (``--all-methods`` adds RK45 and BDF, which were
 in every case measured) at several tolerances; its wall time is interpolated (log-log)
 to the error of our run against a tight-tolerance reference ("equal accuracy"). Every
 timing is the best of a few runs. Errors are max |x - x_ref| over the run, scaled by each state's
-range. Run: ``python experiments/benchmarks/simulate.py``.
+range. Run: ``python experiments/benchmarks/simulate.py [--integrators] [--all-methods]``
+(``--integrators`` adds the CVODES / IDAS / scipy comparison behind the integrator
+choice documented in plant/simulate.py).
 """
 
 from __future__ import annotations
@@ -230,11 +232,28 @@ def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs"):
     return r
 
 
+def integrator_choice() -> None:
+    """The measurement behind the integrator choice in plant/simulate.py: the same model
+    (casadi f and exact Jacobian for all) through CVODES, IDAS and scipy LSODA/BDF/Radau."""
+    p = BrakeParams()
+    m = get_model("single", p)
+    kw = dict(inputs={"u_src": step(0.3, 0.0, 100.0)}, dt_out=5e-4, rtol=1e-8, atol=1e-10)
+    print("\n== integrator choice: single model, 10 s, rtol 1e-8, atol 1e-10 ==")
+    for method in ("cvodes", "idas", "LSODA", "BDF", "Radau"):
+        t0 = time.perf_counter()
+        r = simulate(m, p, 10.0, method=method, **kw)
+        wall = time.perf_counter() - t0
+        amp = 0.5 * np.ptp(r["alpha"][r.t >= 9.0])
+        print(f"  {method:6s} wall {wall:7.3f} s   half p-p alpha (9-10 s) {amp:.7f} rad")
+
+
 def main() -> None:
     import sys
 
     if "--all-methods" in sys.argv:
         METHODS[:] = ["RK45", "LSODA", "BDF"]
+    if "--integrators" in sys.argv:
+        integrator_choice()
     r1 = case_single()
     r2 = case_braking()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
