@@ -85,6 +85,13 @@ class Event:
         Stop the simulation at the event.
     direction : {-1, 0, 1}
         Only crossings from below (1), from above (-1) or both (0).
+
+    Notes
+    -----
+    Crossings are detected on the output grid and located by bisection with the inputs
+    held at their value of the preceding sample (exact for open loop between schedule
+    breakpoints and for sampled controllers; for a continuous controller the located
+    time is accurate to the change of its output over one output interval).
     """
 
     name: str

@@ -183,3 +183,15 @@ def test_bad_arguments(single):
         Simulator(m, p, param_schedules={"speed": ramp_to_zero(1.0, 1.0)})
     with pytest.raises(KeyError, match="available"):
         simulate(m, p, 0.01)["nope"]
+
+
+def test_constant_input_controller_is_the_open_loop(single):
+    """plant.control_protocol.ConstantInput through the closed-loop path equals the
+    open loop with the same voltage."""
+    from plant.control_protocol import ConstantInput
+
+    m, p = single
+    a = simulate(m, p, 0.3, controller=ConstantInput([100.0]), dt_out=1e-3)
+    b = simulate(m, p, 0.3, inputs={"u_src": 100.0}, dt_out=1e-3)
+    scale = np.abs(b.x).max(axis=0)
+    assert np.all(np.abs(a.x - b.x).max(axis=0) < 1e-5 * scale)
