@@ -1,0 +1,425 @@
+"""Actuators for active damping: a DC converter (voltage) and a pneumatic cylinder.
+
+Both are composed onto any base :class:`~plant.symbolic.SymbolicModel` that has the
+input ``u_src`` and the parameter ``F_cyl`` (the single, double and N-magnet lever
+models), WITHOUT editing the base equations (DESIGN.md §2, §4): the base right-hand side
+and outputs are taken as they are and ``casadi.substitute`` replaces
+
+- the input ``u_src`` by the converter output state ``u_conv``, and
+- the parameter ``F_cyl`` by the cylinder force (2.1) of the pressure state ``p_cyl``.
+
+New states come after the base states, new inputs replace ``u_src``:
+
+================  =======  ===================================================
+name              unit     meaning
+================  =======  ===================================================
+``u_pade``        V        state of the first-order Padé delay (only if T_delay > 0)
+``u_conv``        V        converter output voltage (state), drives the coils
+``p_cyl``         Pa       cylinder chamber pressure (state), common to all cylinders
+``u_cmd``         V        voltage command (input)
+``p_cmd``         Pa       pressure command (input)
+================  =======  ===================================================
+
+Voltage supply (DC converter between the train battery and the coils)::
+
+    u_in   = clip(u_cmd, 0, u_max)
+    u_del  = 2 u_pade - u_in,  u_pade' = (u_in - u_pade) / (T_delay / 2)   (Padé, optional)
+    u_conv' = (u_del - u_conv) / T_conv                                     (first-order lag)
+
+Pneumatic cylinder (proportional valve + chamber, first order with a rate limit)::
+
+    p_in   = clip(p_cmd, 0, p_max)
+    p_cyl' = clip((p_in - p_cyl) / T_p, -dp_max, dp_max)
+    F_cyl  = p_cyl A_cyl - k_cyl (s_z + l_s1 - l_s2)                        (2.1)
+
+and F_cyl adds to the normal force of every magnet (1.1) (one valve feeds all cylinders;
+per-magnet pressures would need one F_cyl parameter per magnet in the base model).
+
+**Limits.** The limits are hard clips *in the model* (casadi ``fmin``/``fmax``), so any
+controller, including an RL policy, sees the same saturated actuator; the controllers
+themselves do not clip, and the time the *command* spends outside the limits is the
+``saturated_s`` metric. The linearisation is taken at a nominal input strictly inside
+the limits, where the clips have slope 1: it sees the unsaturated actuator (lag, Padé
+delay, valve time constant) and nothing of the limits. The states stay inside the limits
+by construction (a first-order lag of a clipped signal). A sampled controller adds its
+own delay through the zero-order hold (about half a sample); a computation delay of the
+brake control unit is best represented by ``T_delay`` (the Padé state is then part of
+the linear design model).
+
+**Nominal input.** :func:`nominal_input` chooses the pressure command whose cylinder
+force equals the parameter set's ``F_cyl`` (0 N in Table 4.1, 3000 N in Table 5.1), so
+an actuated model at its nominal input has exactly the steady state of its base model.
+With the default cylinder, F_cyl = 3000 N needs 6.8 bar, the pressure measured in the
+field tests (thesis Fig. 2.4(b)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from plant.errors import ModelError, ParameterError
+from plant.params import BrakeParams
+from plant.sensors import add_sensor_outputs
+from plant.symbolic import PARAM_NAMES, SymbolicModel
+from plant.units import BAR
+
+__all__ = [
+    "ACTUATIONS",
+    "PneumaticCylinder",
+    "VoltageSupply",
+    "actuate",
+    "actuated_model",
+    "input_limits",
+    "nominal_input",
+]
+
+
+def _check_fields(obj, positive: tuple[str, ...], nonneg: tuple[str, ...] = ()) -> None:
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(
+                f"{type(obj).__name__}.{f.name} must be a number, got {value!r}"
+            )
+        v = float(value)
+        if not math.isfinite(v):
+            raise ParameterError(f"{type(obj).__name__}.{f.name} = {value!r} is not finite")
+        if f.name in positive and v <= 0.0:
+            raise ParameterError(
+                f"{type(obj).__name__}.{f.name} = {value!r} is outside its allowed range "
+                "(0, inf)"
+            )
+        if f.name in nonneg and v < 0.0:
+            raise ParameterError(
+                f"{type(obj).__name__}.{f.name} = {value!r} is outside its allowed range "
+                "[0, inf)"
+            )
+
+
+@dataclass(frozen=True)
+class VoltageSupply:
+    """DC converter between the train battery and the coils.
+
+    Attributes
+    ----------
+    u_max : float
+        Largest output voltage (V); the output is limited to [0, u_max]. Default 180 V,
+        so the nominal 100 V (Table 4.1) and 120 V (Table 5.1) leave room both ways.
+    T_conv : float
+        Time constant of the first-order converter lag (s). Default 1 ms (a converter
+        with a bandwidth of about 160 Hz, well above the 25-28 Hz vibration).
+    T_delay : float
+        Dead time (s) represented by a first-order Padé approximant (one extra state);
+        0 (default) for none.
+    """
+
+    u_max: float = 180.0
+    T_conv: float = 1.0e-3
+    T_delay: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("u_max", "T_conv"), nonneg=("T_delay",))
+
+
+@dataclass(frozen=True)
+class PneumaticCylinder:
+    """Actuation cylinder (single acting, spring return) with valve and chamber.
+
+    Defaults are chosen (not taken from the thesis, which gives only F_cyl = 3000 N in
+    Table 5.1 and 6.8 bar in Fig. 2.4) so that 6.8 bar gives 3000 N:
+    6.8e5 Pa * 0.006 m^2 - 10 800 N/m * 0.1 m = 4080 N - 1080 N.
+
+    Attributes
+    ----------
+    A_cyl : float
+        Piston area (m^2). Default 0.006 (87 mm bore).
+    k_cyl : float
+        Combined stiffness of the two return springs (N/m). Default 10 800.
+    s_z : float
+        Cylinder position in the braking state (m); the brake travels 0.1 m onto the
+        rail (Fig. 2.4(a)).
+    l_s : float
+        Installation minus nominal length of the springs, l_s1 - l_s2 (m). Default 0.
+    p_max : float
+        Largest chamber pressure (Pa). Default 10 bar.
+    T_p : float
+        Time constant of valve + chamber (s). Default 30 ms (a fast proportional valve
+        into a small chamber; the field-test pressure build-up takes about 1 s).
+    dp_max : float
+        Largest pressure rate (Pa/s). Default 50 bar/s.
+    """
+
+    A_cyl: float = 6.0e-3
+    k_cyl: float = 10_800.0
+    s_z: float = 0.1
+    l_s: float = 0.0
+    p_max: float = 10.0 * BAR
+    T_p: float = 0.03
+    dp_max: float = 50.0 * BAR
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("A_cyl", "p_max", "T_p", "dp_max"), nonneg=("k_cyl",))
+
+    @property
+    def spring_force(self) -> float:
+        """Return force of the springs k_cyl (s_z + l_s1 - l_s2) (N)."""
+        return self.k_cyl * (self.s_z + self.l_s)
+
+    def force(self, p_cyl):
+        """Cylinder force (2.1) F_cyl = p_cyl A_cyl - k_cyl (s_z + l_s1 - l_s2) (N)."""
+        return p_cyl * self.A_cyl - self.spring_force
+
+    def pressure_for_force(self, F_cyl: float) -> float:
+        """Chamber pressure (Pa) that gives the cylinder force ``F_cyl`` (N)."""
+        p = (float(F_cyl) + self.spring_force) / self.A_cyl
+        if not 0.0 < p < self.p_max:
+            raise ParameterError(
+                f"F_cyl = {F_cyl:g} N needs a cylinder pressure of {p / BAR:.3g} bar, outside "
+                f"(0, p_max = {self.p_max / BAR:g} bar); change F_cyl or the cylinder"
+            )
+        return p
+
+
+ACTUATIONS: dict[str, tuple[bool, bool]] = {
+    "voltage": (True, False),
+    "pressure": (False, True),
+    "both": (True, True),
+}
+"""Named actuator sets: (voltage supply, pneumatic cylinder). ``pressure`` alone keeps
+the ideal source voltage ``u_src`` as an input."""
+
+
+def _param_index(base: SymbolicModel, name: str) -> int:
+    names = base.info.get("param_names", PARAM_NAMES)
+    try:
+        return list(names).index(name)
+    except ValueError:
+        raise ModelError(
+            f"model {base.name!r} has no parameter {name!r}; actuators need u_src and F_cyl"
+        ) from None
+
+
+def actuate(
+    base: SymbolicModel,
+    supply: VoltageSupply | None = VoltageSupply(),
+    cylinder: PneumaticCylinder | None = None,
+    name: str | None = None,
+) -> SymbolicModel:
+    """Compose actuators onto ``base`` (cached per base model and actuator set).
+
+    Parameters
+    ----------
+    base : SymbolicModel
+        Model with input ``u_src`` and parameter ``F_cyl``.
+    supply : VoltageSupply or None
+        DC converter; None keeps ``u_src`` as an ideal input.
+    cylinder : PneumaticCylinder or None
+        Pneumatic cylinder; None keeps ``F_cyl`` a parameter.
+    name : str, optional
+        Name of the new model (default ``<base>+voltage``, ``+pressure`` or ``+both``).
+
+    Returns
+    -------
+    SymbolicModel
+        States: base states, then ``u_pade`` (if a delay), ``u_conv``, ``p_cyl``; inputs
+        ``u_cmd`` (or ``u_src``) and ``p_cmd``; outputs: base outputs plus ``u_conv``,
+        ``p_cyl``, ``F_cyl``. ``info["actuators"]`` holds the actuator objects.
+    """
+    if supply is None and cylinder is None:
+        raise ModelError("actuate() needs a voltage supply, a cylinder or both")
+    return _actuate(base, supply, cylinder, name)
+
+
+@lru_cache(maxsize=64)
+def _actuate(base, supply, cylinder, name):
+    if "u_src" not in base.input_names:
+        raise ModelError(f"model {base.name!r} has no input 'u_src'; cannot add actuators")
+    i_u = base.input_names.index("u_src")
+    i_F = _param_index(base, "F_cyl")
+
+    new_states: list[ca.SX] = []
+    new_rhs: list[ca.SX] = []
+    state_names: list[str] = []
+    units = dict(base.units)
+    guess_extra: list[ca.SX] = []
+
+    inputs = [base.u[k] for k in range(base.n_inputs)]
+    input_names = list(base.input_names)
+    outputs_extra: dict[str, ca.SX] = {}
+
+    if supply is not None:
+        u_cmd = ca.SX.sym("u_cmd")
+        u_in = ca.fmin(ca.fmax(u_cmd, 0.0), supply.u_max)
+        if supply.T_delay > 0.0:
+            z = ca.SX.sym("u_pade")
+            new_states.append(z)
+            new_rhs.append((u_in - z) / (0.5 * supply.T_delay))
+            state_names.append("u_pade")
+            units["u_pade"] = "V"
+            guess_extra.append(u_in)
+            u_del = 2.0 * z - u_in
+        else:
+            u_del = u_in
+        u_conv = ca.SX.sym("u_conv")
+        new_states.append(u_conv)
+        new_rhs.append((u_del - u_conv) / supply.T_conv)
+        state_names.append("u_conv")
+        units["u_conv"] = "V"
+        guess_extra.append(u_in)
+        inputs[i_u] = u_cmd
+        input_names[i_u] = "u_cmd"
+        units["u_cmd"] = "V"
+        u_src_value = u_conv
+        u_src_guess = u_in
+        outputs_extra["u_conv"] = u_conv
+    else:
+        u_src_value = base.u[i_u]
+        u_src_guess = base.u[i_u]
+
+    p_sub = [base.p[k] for k in range(base.p.numel())]
+    p_guess = list(p_sub)
+    if cylinder is not None:
+        p_cmd = ca.SX.sym("p_cmd")
+        p_in = ca.fmin(ca.fmax(p_cmd, 0.0), cylinder.p_max)
+        p_cyl = ca.SX.sym("p_cyl")
+        new_states.append(p_cyl)
+        rate = (p_in - p_cyl) / cylinder.T_p
+        new_rhs.append(ca.fmin(ca.fmax(rate, -cylinder.dp_max), cylinder.dp_max))
+        state_names.append("p_cyl")
+        units["p_cyl"] = "Pa"
+        guess_extra.append(p_in)
+        inputs.append(p_cmd)
+        input_names.append("p_cmd")
+        units["p_cmd"] = "Pa"
+        p_sub[i_F] = cylinder.force(p_cyl)
+        p_guess[i_F] = cylinder.force(p_in)
+        outputs_extra["p_cyl"] = p_cyl
+        outputs_extra["F_cyl"] = cylinder.force(p_cyl)
+        units["F_cyl"] = "N"
+
+    u_base_sub = [base.u[k] for k in range(base.n_inputs)]
+    u_base_sub[i_u] = u_src_value
+    u_base_guess = list(u_base_sub)
+    u_base_guess[i_u] = u_src_guess
+
+    old = ca.vertcat(base.u, base.p)
+    new = ca.vertcat(*u_base_sub, *p_sub)
+    xdot_base = ca.substitute(base.xdot, old, new)
+    outs = list(base.outputs.values())
+    outs_sub = ca.substitute([ca.SX(o) for o in outs], [old], [new])
+    outputs = dict(zip(base.outputs, outs_sub, strict=True))
+    for k, v in outputs_extra.items():
+        outputs[k] = v
+    guess_base = ca.substitute(base.guess, old, ca.vertcat(*u_base_guess, *p_guess))
+
+    kind = {(True, False): "voltage", (False, True): "pressure", (True, True): "both"}[
+        (supply is not None, cylinder is not None)
+    ]
+    info = dict(base.info)
+    info.update(
+        actuators={"supply": supply, "cylinder": cylinder, "kind": kind},
+        base_model=base.name,
+        base_inputs=base.input_names,
+    )
+    return SymbolicModel(
+        name=name or f"{base.name}+{kind}",
+        x=ca.vertcat(base.x, *new_states),
+        u=ca.vertcat(*inputs),
+        p=base.p,
+        xdot=ca.vertcat(xdot_base, *new_rhs),
+        outputs=outputs,
+        state_names=(*base.state_names, *state_names),
+        input_names=tuple(input_names),
+        units=units,
+        guess=ca.vertcat(guess_base, *guess_extra),
+        magnet_states=base.magnet_states,
+        magnet_names=base.magnet_names,
+        info=info,
+    )
+
+
+def actuated_model(
+    base: SymbolicModel,
+    actuation: str = "both",
+    supply: VoltageSupply | None = None,
+    cylinder: PneumaticCylinder | None = None,
+    sensors: bool = True,
+) -> SymbolicModel:
+    """Compose the named actuator set (:data:`ACTUATIONS`) onto ``base``.
+
+    ``supply`` and ``cylinder`` override the default actuator parameters; ``sensors``
+    adds the sensor outputs of :func:`plant.sensors.add_sensor_outputs`.
+    """
+    try:
+        with_supply, with_cyl = ACTUATIONS[actuation]
+    except KeyError:
+        raise ModelError(
+            f"actuation {actuation!r} is unknown; expected one of {', '.join(ACTUATIONS)}"
+        ) from None
+    model = actuate(
+        base,
+        (supply or VoltageSupply()) if with_supply else None,
+        (cylinder or PneumaticCylinder()) if with_cyl else None,
+    )
+    return add_sensor_outputs(model) if sensors else model
+
+
+def _actuators(model: SymbolicModel) -> tuple[VoltageSupply | None, PneumaticCylinder | None]:
+    act = model.info.get("actuators", {})
+    return act.get("supply"), act.get("cylinder")
+
+
+def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
+    """Nominal input vector of ``model`` for ``params`` (SI units).
+
+    Voltage inputs (``u_src``, ``u_cmd``) take ``params.u_src``; the pressure command
+    takes the pressure whose cylinder force equals ``params.F_cyl``.
+
+    Raises
+    ------
+    ParameterError
+        If the nominal voltage is not strictly inside (0, u_max) (the controller could
+        not act both ways) or the pressure is outside (0, p_max).
+    """
+    supply, cylinder = _actuators(model)
+    u = []
+    for name in model.input_names:
+        if name == "u_src":
+            u.append(params.u_src)
+        elif name == "u_cmd":
+            if not 0.0 < params.u_src < supply.u_max:
+                raise ParameterError(
+                    f"nominal voltage u_src = {params.u_src:g} V must lie inside "
+                    f"(0, u_max = {supply.u_max:g} V) so the controller can act both ways"
+                )
+            u.append(params.u_src)
+        elif name == "p_cmd":
+            u.append(cylinder.pressure_for_force(params.F_cyl))
+        else:
+            raise ModelError(f"no nominal value known for input {name!r} of {model.name!r}")
+    return np.asarray(u, dtype=float)
+
+
+def input_limits(model: SymbolicModel) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (SI) of each input of ``model`` (inf where unlimited)."""
+    supply, cylinder = _actuators(model)
+    lo, hi = [], []
+    for name in model.input_names:
+        if name == "u_cmd":
+            lo.append(0.0)
+            hi.append(supply.u_max)
+        elif name == "p_cmd":
+            lo.append(0.0)
+            hi.append(cylinder.p_max)
+        elif name == "u_src":
+            lo.append(0.0)
+            hi.append(math.inf)
+        else:
+            lo.append(-math.inf)
+            hi.append(math.inf)
+    return np.asarray(lo), np.asarray(hi)
