@@ -31,7 +31,7 @@ import control
 import numpy as np
 
 from controllers.errors import DesignError
-from controllers.linear_plant import LinearPlant, as_array, resolve_inputs
+from controllers.linear_plant import INPUT_ALIASES, LinearPlant, as_array, resolve_inputs
 
 __all__ = [
     "BrysonWeights",
@@ -359,6 +359,7 @@ def design_lqr(
         With ``design`` metadata: ``result`` (LQRResult), Q, R, scales, closed-loop
         eigenvalues (s-plane), Riccati residual, margins.
     """
+    alias = inputs if isinstance(inputs, str) and inputs in INPUT_ALIASES else None
     inputs = resolve_inputs(plant, inputs)
     idx = [plant.input_names.index(n) for n in inputs]
     A = np.asarray(plant.sys.A)
@@ -379,7 +380,7 @@ def design_lqr(
         resid = riccati_residual(A, B, Qm, Rm, res.S)
         E_s = closed_loop_eigenvalues(A, B, res.K)
         margins = loop_margins(A, B, res.K)
-    label = "+".join(inputs)
+    label = alias or "+".join(inputs)
     design = {
         "type": "lqr",
         "discrete": discrete,

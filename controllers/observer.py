@@ -322,5 +322,5 @@ def design_lqg(
         n_closed_loop_states=2 * n,
     )
     return LQGController(sf.K, plant.op.x, plant.op.u, controlled, plant.input_names, kd,
-                         None, name or f"lqg-{'+'.join(sf.design['controlled_inputs'])}",
+                         None, name or sf.name.replace("lqr", "lqg", 1),
                          design)

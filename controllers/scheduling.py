@@ -196,5 +196,6 @@ def design_scheduled(
     return ScheduledController(
         grid / 3.6, np.array(Ks), np.array(xs), np.array(us), controlled,
         model.state_names, model.input_names, sample_time,
-        name or f"scheduled-{'+'.join(inputs_used)}", design,
+        name or f"scheduled-{inputs if isinstance(inputs, str) else '+'.join(inputs_used)}",
+        design,
     )

@@ -1,0 +1,517 @@
+"""Evaluation harness: any controller or passive design on named scenarios.
+
+Every run is a nonlinear closed-loop simulation (plant/simulate.py, zero-order hold at
+the controller's sample time) of the actuated model (plant/actuators.py, voltage supply
+AND pneumatic cylinder, so every controller acts on the same plant; inputs a controller
+does not use stay at their nominal value), with seeded sensor noise on every measured
+signal (plant/sensors.py; ``noise=False`` for ideal measurements). Each run is paired
+with the uncontrolled ``baseline`` (controller ``none``) from the same initial state and
+evaluated with the metric set of plant/metrics.py, plus the closed-loop max Re(lambda)
+over the speed range (linear analysis of the same controller on the plant linearised
+along mean mu(v) at 5-70 km/h).
+
+Scenarios (:data:`SCENARIOS`):
+
+- ``nominal``: Table 4.1 (preset thesis-ch4, linear friction law, 2 m/s constant),
+  started on the limit cycle (10 s open-loop pre-run from a kicked steady state); 4 s,
+  metrics over the last 2 s; designs at the same point;
+- ``const20``: constant 20 km/h, friction fit (2.3) mean level, started from the steady
+  state with a 5 mrad kick; 5 s, metrics over the last 2.5 s; designs there;
+- ``brake-high``, ``brake-mean``, ``brake-low``: braking 43.2 -> 3 km/h at 1.6 m/s^2
+  (43.2 -> 0 km/h in 7.5 s as thesis Fig. 5.5) with the fit at that level, the brake
+  already active at the steady state at 43.2 km/h (activation transient excluded) with a
+  1 mrad kick (opposite on the second magnet of a double model); metrics over the whole
+  run. Actuator metrics (u_*, p_*, saturated_s) always cover the whole run, the
+  transient included. Fixed-gain designs are made at 20 km/h on MEAN mu (so high/low mu are
+  off-design), scheduled ones along mean mu(v).
+
+Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``,
+``lqr-pressure``, ``lqr-both``, ``lqr-voltage-ct`` (continuous design, evaluated with
+the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pressure``
+(both measuring coil current + brake force only), ``scheduled-voltage``,
+``scheduled-both``, and the passive designs ``design-d1``, ``design-d2`` (uncontrolled,
+parameters changed by plant/designs.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from controllers.baselines import NominalInput, design_none, design_virtual_damper
+from controllers.errors import DesignError
+from controllers.linear_plant import LinearPlant, build_plant, linear_plant
+from controllers.lqr import StateFeedback, design_lqr, discretize
+from controllers.observer import LQGController, design_lqg
+from controllers.scheduling import ScheduledController, design_scheduled, params_at_speed
+from plant.designs import apply_lever_design, design_by_name
+from plant.errors import ModelError
+from plant.metrics import run_metrics
+from plant.params import BrakeParams
+from plant.presets import preset
+from plant.schedules import ramp_to_zero
+from plant.sensors import MeasuredController
+from plant.simulate import SimResult, Simulator
+from plant.symbolic import SymbolicModel
+from plant.units import kmh_to_ms
+
+__all__ = [
+    "CONTROLLERS",
+    "PASSIVE",
+    "SCENARIOS",
+    "EvalRun",
+    "Scenario",
+    "closed_loop_max_re",
+    "controller_lti",
+    "design_controller",
+    "evaluate",
+    "evaluate_many",
+    "metrics_table",
+    "robustness",
+    "scenario_by_name",
+]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named evaluation scenario (see the module docstring).
+
+    Attributes
+    ----------
+    name, description : str
+        Name and one-line description.
+    kind : {"constant", "braking"}
+        Constant speed or braking with a prescribed speed ramp.
+    v0_kmh : float
+        (Initial) speed (km/h).
+    friction : {"preset", "fit"}
+        Keep the preset's friction law (Table 4.1 linear law) or use the fit (2.3).
+    mu_level : str
+        Fit level of the scenario (the plant).
+    start : {"limit_cycle", "kick"}
+        Initial state: on the open-loop limit cycle, or the steady state with a kick.
+    kick : float
+        Initial deflection added to alpha (rad).
+    t_end : float
+        Duration (s) for constant speed.
+    eval_from : float
+        Metric window start (s).
+    decel : float
+        Deceleration (m/s^2) of braking scenarios.
+    v_end_kmh : float
+        Speed at which a braking run ends (brake released), km/h.
+    design_v_kmh : float or None
+        Design speed of fixed-gain controllers (None: the scenario's speed).
+    """
+
+    name: str
+    description: str
+    kind: str = "constant"
+    v0_kmh: float = 7.2
+    friction: str = "preset"
+    mu_level: str = "mean"
+    start: str = "kick"
+    kick: float = 5e-3
+    t_end: float = 4.0
+    eval_from: float = 0.0
+    decel: float = 1.6
+    v_end_kmh: float = 3.0
+    design_v_kmh: float | None = None
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "nominal": Scenario("nominal", "Table 4.1, 2 m/s constant, started on the limit cycle",
+                        start="limit_cycle", t_end=4.0, eval_from=2.0),
+    "const20": Scenario("const20", "constant 20 km/h, fit (2.3) mean mu, 5 mrad kick",
+                        v0_kmh=20.0, friction="fit", t_end=5.0, eval_from=2.5),
+    **{
+        f"brake-{lvl}": Scenario(
+            f"brake-{lvl}", f"braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu (designs: mean)",
+            kind="braking", v0_kmh=43.2, friction="fit", mu_level=lvl, kick=1e-3,
+            design_v_kmh=20.0,
+        )
+        for lvl in ("high", "mean", "low")
+    },
+}
+"""The scenario set."""
+
+
+def scenario_by_name(name: str) -> Scenario:
+    """Return the named scenario; the error lists the valid names."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ModelError(
+            f"scenario {name!r} is unknown; expected one of {', '.join(SCENARIOS)}"
+        ) from None
+
+
+def _fit_params(params: BrakeParams, v: float, level: str) -> BrakeParams:
+    return params.replace(friction_law="fit", mu_level=level, v_eps=max(params.v_eps, 0.05),
+                          v=float(v))
+
+
+def scenario_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
+    """Plant parameters of the scenario at its initial speed."""
+    v0 = kmh_to_ms(sc.v0_kmh)
+    if sc.friction == "fit":
+        return _fit_params(params, v0, sc.mu_level)
+    return params.replace(v=v0) if sc.kind == "braking" else params
+
+
+def design_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
+    """Parameters of the design point of fixed-gain controllers for ``sc``."""
+    v = kmh_to_ms(sc.design_v_kmh if sc.design_v_kmh is not None else sc.v0_kmh)
+    if sc.friction == "fit":
+        return _fit_params(params, v, "mean")
+    return params.replace(v=v) if sc.design_v_kmh is not None else params
+
+
+# --- controllers ---------------------------------------------------------------------
+
+ControllerFactory = Callable[[LinearPlant, SymbolicModel, BrakeParams, float], Any]
+
+
+def _sched(inputs):
+    def make(lp, model, p_design, Ts):
+        return design_scheduled(model, p_design, inputs=inputs, mu_level="mean",
+                                sample_time=Ts, meta=lp.meta)
+    return make
+
+
+CONTROLLERS: dict[str, ControllerFactory] = {
+    "none": lambda lp, m, p, Ts: design_none(lp, Ts),
+    "virtual-damper": lambda lp, m, p, Ts: design_virtual_damper(lp, sample_time=Ts),
+    "lqr-voltage": lambda lp, m, p, Ts: design_lqr(lp, "voltage", sample_time=Ts),
+    "lqr-pressure": lambda lp, m, p, Ts: design_lqr(lp, "pressure", sample_time=Ts),
+    "lqr-both": lambda lp, m, p, Ts: design_lqr(lp, "both", sample_time=Ts),
+    "lqr-voltage-ct": lambda lp, m, p, Ts: _as_sampled(design_lqr(lp, "voltage"), Ts),
+    "lqg-voltage": lambda lp, m, p, Ts: design_lqg(lp, "voltage", sample_time=Ts),
+    "lqg-pressure": lambda lp, m, p, Ts: design_lqg(lp, "pressure", sample_time=Ts),
+    "scheduled-voltage": _sched("voltage"),
+    "scheduled-both": _sched("both"),
+}
+"""Controller names -> factory(plant at the design point, model, design params, Ts)."""
+
+ACTUATOR_KEYS = ("u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s")
+"""Metrics evaluated over the whole run instead of the metric window."""
+
+PASSIVE = ("design-d1", "design-d2")
+"""Passive design variants evaluated uncontrolled (plant/designs.py factors)."""
+
+
+def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
+    """A continuous design run with a zero-order hold (documented in the name)."""
+    c.sample_time = Ts
+    c.name = "lqr-voltage-ct"
+    c.design["evaluated_with_zoh_s"] = Ts
+    return c
+
+
+def design_controller(name: str, model_name: str, params: BrakeParams,
+                      scenario: Scenario | str = "nominal", sample_time: float = 1e-3,
+                      design: str = "original"):
+    """Design controller ``name`` for ``scenario``'s design point.
+
+    Returns
+    -------
+    (controller, LinearPlant, SymbolicModel)
+    """
+    sc = scenario_by_name(scenario) if isinstance(scenario, str) else scenario
+    if name not in CONTROLLERS:
+        raise ModelError(
+            f"controller {name!r} is unknown; expected one of "
+            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
+        )
+    p_d = design_params(params, sc)
+    model = build_plant(model_name, p_d, "both", design)
+    lp = linear_plant(model, p_d, design=design,
+                      meta={"design_point": sc.name, "model_name": model_name})
+    ctrl = CONTROLLERS[name](lp, model, p_d, sample_time)
+    return ctrl, lp, model
+
+
+# --- linear analysis -----------------------------------------------------------------
+
+def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
+    """Discrete linear form of ``ctrl`` from measured deviations to input deviations.
+
+    Returns ``(Ac, Bc, Cc, Dc, measurements, controlled)`` with
+    xc+ = Ac xc + Bc dy, du_controlled = Cc xc + Dc dy, at ``plant``'s speed (for a
+    scheduled controller the gains there).
+    """
+    if isinstance(ctrl, MeasuredController):
+        ctrl = ctrl.controller
+    e = np.zeros((0, 0))
+    if isinstance(ctrl, NominalInput):
+        return e, np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), (), ()
+    if isinstance(ctrl, StateFeedback):
+        return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
+                -ctrl.K, ctrl.measurements, ctrl.controlled)
+    if isinstance(ctrl, ScheduledController):
+        K, _, _ = ctrl.gains_at(plant.params.v)
+        return (e, np.zeros((0, len(ctrl.state_names))), np.zeros((len(ctrl.controlled), 0)),
+                -K, ctrl.state_names, ctrl.controlled)
+    if isinstance(ctrl, LQGController):
+        kd = ctrl.kalman
+        Bc_ = kd.B[:, list(ctrl.controlled)]
+        n = kd.F.shape[0]
+        Fk = kd.F - Bc_ @ ctrl.K
+        IMH = np.eye(n) - kd.M @ kd.H
+        return (Fk @ IMH, Fk @ kd.M, -ctrl.K @ IMH, -ctrl.K @ kd.M, kd.measurements,
+                ctrl.controlled)
+    if hasattr(ctrl, "G"):
+        return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
+                ctrl.G, ctrl.measurements, ctrl.controlled)
+    raise ModelError(f"no linear form for controller {type(ctrl).__name__}")
+
+
+def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
+                       v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
+                       mu_level: str = "mean", sample_time: float = 1e-3) -> dict[str, Any]:
+    """Closed-loop max Re(lambda) (1/s) of ``ctrl`` on ``model`` along mu(v).
+
+    The plant is linearised at each speed on the fit level ``mu_level`` (the friction
+    law of ``params`` kept: the linear law takes mu and k_mu from the fit there),
+    discretised with a zero-order hold and closed with :func:`controller_lti`;
+    eigenvalues are mapped to the s-plane (log z / T).
+    """
+    out_v, out_re, out_ol = [], [], []
+    for vk in v_kmh:
+        pk = params_at_speed(params, kmh_to_ms(vk), mu_level)
+        if pk.friction_law == "fit":
+            pk = pk.replace(v_eps=max(pk.v_eps, 0.05))
+        lp = linear_plant(model, pk)
+        A, B, C = (np.asarray(m) for m in (lp.sys.A, lp.sys.B, lp.sys.C))
+        Ad, Bd = discretize(A, B, sample_time)
+        Ac, Bc, Cc, Dc, meas, ctl = controller_lti(ctrl, lp, sample_time)
+        n = A.shape[0]
+        if not ctl:
+            Acl = Ad
+        else:
+            Cy = C[[lp.output_names.index(m) for m in meas]]
+            Bu = Bd[:, list(ctl)]
+            nc = Ac.shape[0]
+            Acl = np.zeros((n + nc, n + nc))
+            Acl[:n, :n] = Ad + Bu @ Dc @ Cy
+            Acl[:n, n:] = Bu @ Cc
+            Acl[n:, :n] = Bc @ Cy
+            Acl[n:, n:] = Ac
+        z = np.linalg.eigvals(Acl).astype(complex)
+        out_v.append(float(vk))
+        out_re.append(float((np.log(z) / sample_time).real.max()))
+        out_ol.append(float(np.linalg.eigvals(A).real.max()))
+    re = np.array(out_re)
+    return {"v_kmh": out_v, "max_re": out_re, "open_loop_max_re": out_ol,
+            "max_re_overall": float(re.max()),
+            "unstable_v_kmh": [v for v, r in zip(out_v, out_re) if r > 0]}
+
+
+def robustness(ctrl, model: SymbolicModel, params: BrakeParams,
+               levels: Sequence[str] = ("high", "mean", "low"),
+               v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
+               sample_time: float = 1e-3) -> dict[str, Any]:
+    """Closed-loop max Re(lambda) of ``ctrl`` off its design point, per mu level and
+    speed, and where it stops stabilising (``unstable_v_kmh`` per level)."""
+    return {lvl: closed_loop_max_re(ctrl, model, params, v_kmh, lvl, sample_time)
+            for lvl in levels}
+
+
+# --- nonlinear runs --------------------------------------------------------------------
+
+@dataclass
+class EvalRun:
+    """One evaluated run and its baseline.
+
+    Attributes
+    ----------
+    controller, scenario, model : str
+        Names.
+    metrics, baseline : dict
+        Metric sets (plant/metrics.py) of the controlled and the uncontrolled run.
+    sim, sim_baseline : SimResult
+        The simulations.
+    info : dict
+        Steady values, design metadata, closed-loop max Re over speed.
+    """
+
+    controller: str
+    scenario: str
+    model: str
+    metrics: dict[str, float]
+    baseline: dict[str, float]
+    sim: SimResult
+    sim_baseline: SimResult
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON of ``mtbctl evaluate`` for this run."""
+        return {"controller": self.controller, "scenario": self.scenario,
+                "model": self.model, "metrics": self.metrics, "baseline": self.baseline,
+                "info": self.info}
+
+
+@lru_cache(maxsize=16)
+def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float = 10.0):
+    lp = linear_plant(model, params)
+    x0 = lp.op.x.copy()
+    _kick(model, x0, 2e-3)
+    sim = Simulator(model, params, inputs=dict(zip(model.input_names, lp.op.u, strict=True)))
+    res = sim.run(t_pre, x0, dt_out=1e-3)
+    return res.x[-1].copy()
+
+
+def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
+    ms = model.magnet_states or ((0,),)
+    for j, states in enumerate(ms):
+        x[states[0]] += kick * (1 if j % 2 == 0 else -1)
+
+
+def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
+    Ts = ctrl.sample_time or 1e-3
+    if sc.kind == "braking":
+        v0 = kmh_to_ms(sc.v0_kmh)
+        t_end = (v0 - kmh_to_ms(sc.v_end_kmh)) / sc.decel
+        sched = {"v": ramp_to_zero(v0, sc.decel)}
+    else:
+        t_end, sched = sc.t_end, None
+    sim = Simulator(model, p_run, inputs=dict(zip(model.input_names, u_op, strict=True)),
+                    param_schedules=sched, rtol=1e-7, atol=1e-10)
+    return sim.run(t_end, x0, dt_out=Ts, controller=ctrl), t_end
+
+
+def evaluate(
+    controller: str,
+    scenario: str = "nominal",
+    model_name: str = "single",
+    params: BrakeParams | None = None,
+    *,
+    sample_time: float = 1e-3,
+    noise: bool = True,
+    seed: int = 0,
+    speed_range: bool = True,
+) -> EvalRun:
+    """Run ``controller`` (or a passive design) on ``scenario`` with its baseline.
+
+    Parameters
+    ----------
+    controller : str
+        Name from :data:`CONTROLLERS` or :data:`PASSIVE`.
+    scenario : str
+        Name from :data:`SCENARIOS`.
+    model_name : str
+        Registered base model (single, double-series, double-parallel ...).
+    params : BrakeParams, optional
+        Base parameters (default preset thesis-ch4).
+    sample_time : float
+        Controller sample time (s).
+    noise : bool
+        Seeded sensor noise on every measurement (plant/sensors.py defaults).
+    seed : int
+        Noise seed.
+    speed_range : bool
+        Also compute the closed-loop max Re(lambda) over 5-70 km/h (mean mu).
+    """
+    sc = scenario_by_name(scenario)
+    base = params or preset("thesis-ch4")
+    passive = controller in PASSIVE
+    if not passive and controller not in CONTROLLERS:
+        raise ModelError(
+            f"controller {controller!r} is unknown; expected one of "
+            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
+        )
+    p_base = apply_lever_design(design_by_name(controller[7:]), base) if passive else base
+    # The uncontrolled reference is always the original design.
+    p_run_ref = scenario_params(base, sc)
+    p_run = scenario_params(p_base, sc)
+    model = build_plant(model_name, p_run, "both")
+    if passive:
+        ctrl_name = "none"
+    else:
+        ctrl_name = controller
+    ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time)
+    if noise and ctrl.measurements:
+        ctrl = MeasuredController(ctrl, seed=seed)
+    lp_run = linear_plant(model, p_run)
+    lp_ref = linear_plant(model, p_run_ref)
+    ref = design_none(lp_ref, sample_time)
+
+    def x_start(p, lp_):
+        if sc.start == "limit_cycle":
+            return _limit_cycle_state(model, p)
+        x = lp_.op.x.copy()
+        _kick(model, x, sc.kick)
+        return x
+
+    x0 = x_start(p_run, lp_run)
+    x0_ref = x_start(p_run_ref, lp_ref)
+    res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u)
+    res_ref, _ = _simulate(model, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
+    lims = lp.limits()
+    n_mag = max(1, len(model.magnet_names))
+    kw = {"u_limits": lims, "n_magnets": n_mag}
+    v_c = None if sc.kind == "braking" else p_run.v
+    v_r = None if sc.kind == "braking" else p_run_ref.v
+    m = run_metrics(res, sc.eval_from, v=v_c, u_nominal=lp_run.op.u, **kw)
+    b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw)
+    # Actuator effort and saturation over the whole run (the transient included).
+    for dst, r_, v_, u_ in ((m, res, v_c, lp_run.op.u), (b, res_ref, v_r, lp_ref.op.u)):
+        full = run_metrics(r_, 0.0, v=v_, u_nominal=u_, **kw)
+        dst.update({k: full[k] for k in ACTUATOR_KEYS})
+    info: dict[str, Any] = {
+        "F_B_steady": lp_ref.op.outputs["F_B"],
+        "scenario_description": sc.description,
+        "design_point": design_params(p_base, sc).v * 3.6,
+        "sample_time": sample_time, "noise": noise, "seed": seed,
+    }
+    if speed_range:
+        inner = ctrl.controller if isinstance(ctrl, MeasuredController) else ctrl
+        try:
+            cl = closed_loop_max_re(inner, model, p_base if passive else base, sample_time=
+                                    sample_time)
+        except (DesignError, ModelError) as exc:  # pragma: no cover - reported, not fatal
+            cl = {"error": str(exc), "max_re_overall": float("nan")}
+        m["closed_loop_max_re"] = cl["max_re_overall"]
+        b["closed_loop_max_re"] = closed_loop_max_re(ref, model, base,
+                                                     sample_time=sample_time)["max_re_overall"]
+        info["speed_range"] = cl
+    return EvalRun(controller, sc.name, model_name, m, b, res, res_ref, info)
+
+
+def evaluate_many(controllers: Sequence[str], scenarios: Sequence[str],
+                  model_name: str = "single", params: BrakeParams | None = None,
+                  progress: bool = False, **kw) -> list[EvalRun]:
+    """:func:`evaluate` over every (controller, scenario) pair, with a progress bar."""
+    from tqdm import tqdm
+
+    pairs = [(c, s) for s in scenarios for c in controllers]
+    for s in scenarios:
+        scenario_by_name(s)
+    out = []
+    for c, s in tqdm(pairs, desc=f"evaluate {model_name}", disable=not progress):
+        out.append(evaluate(c, s, model_name, params, **kw))
+    return out
+
+
+def metrics_table(runs: Sequence[EvalRun], keys: Sequence[str] | None = None
+                  ) -> list[dict[str, Any]]:
+    """Rows (dicts) of the evaluation table: controller, scenario, selected metrics and
+    the baseline's F_B_vib_rms and F_B_eq."""
+    keys = keys or ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s",
+                    "stopping_distance_m", "u_min", "u_max", "du_rms", "dp_rms_bar",
+                    "saturated_s", "alpha_amp", "closed_loop_max_re")
+    rows = []
+    for r in runs:
+        row: dict[str, Any] = {"model": r.model, "scenario": r.scenario,
+                               "controller": r.controller}
+        row.update({k: r.metrics.get(k) for k in keys})
+        row["baseline_F_B_vib_rms"] = r.baseline["F_B_vib_rms"]
+        row["baseline_F_B_eq"] = r.baseline["F_B_eq"]
+        row["F_B_steady"] = r.info["F_B_steady"]
+        rows.append(row)
+    return rows
+
