@@ -125,7 +125,7 @@ def design_none(plant: LinearPlant, sample_time: float | None = 1e-3) -> Nominal
     return NominalInput(plant.op.u, plant.input_names, sample_time, "none", {
         "type": "none", "closed_loop_eigenvalues": E[np.argsort(-E.real)],
         "plant": plant.meta, "operating_point": plant.operating_point_dict(),
-        "controlled_inputs": [],
+        "controlled_inputs": [], "units": plant.signal_units(),
     })
 
 
@@ -165,4 +165,5 @@ def design_virtual_damper(plant: LinearPlant, fraction: float = 0.9,
                                "closed_loop_eigenvalues": E, "plant": plant.meta,
                                "operating_point": plant.operating_point_dict(),
                                "discrete": bool(sample_time),
+                               "units": plant.signal_units(),
                            })

@@ -1,14 +1,16 @@
 """Evaluation harness: any controller or passive design on named scenarios.
 
 Every run is a nonlinear closed-loop simulation (plant/simulate.py, zero-order hold at
-the controller's sample time) of the actuated model (plant/actuators.py, voltage supply
-AND pneumatic cylinder, so every controller acts on the same plant; inputs a controller
-does not use stay at their nominal value), with seeded sensor noise on every measured
-signal (plant/sensors.py; ``noise=False`` for ideal measurements). Each run is paired
-with the uncontrolled ``baseline`` (controller ``none``) from the same initial state and
-evaluated with the metric set of plant/metrics.py, plus the closed-loop max Re(lambda)
-over the speed range (linear analysis of the same controller on the plant linearised
-along mean mu(v) at 5-70 km/h).
+the controller's sample time) of the actuated model (plant/actuators.py: the common
+voltage supply AND one pneumatic cylinder per magnet on the single and double models),
+so every controller acts on the same plant; inputs a controller does not use stay at
+their nominal value. A common supply cannot reach the asymmetric mode of a double model,
+so voltage-only designs there are rejected as not stabilisable. Measurements carry
+seeded sensor noise (plant/sensors.py; ``noise=False`` for ideal measurements). Each
+run is paired with the uncontrolled ``baseline`` (controller ``none``) from the same
+initial state and evaluated with the metric set of plant/metrics.py, plus the
+closed-loop max Re(lambda) over the speed range (linear analysis of the same controller
+on the plant linearised along mean mu(v) at 5-70 km/h).
 
 Scenarios (:data:`SCENARIOS`):
 
@@ -197,6 +199,9 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
+INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel")
+"""Models evaluated with one cylinder per magnet (plant.actuators.individual_base)."""
+
 ACTUATOR_KEYS = ("u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s")
 """Metrics evaluated over the whole run instead of the metric window."""
 
@@ -210,6 +215,11 @@ def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
     c.name = "lqr-voltage-ct"
     c.design["evaluated_with_zoh_s"] = Ts
     return c
+
+
+def _actuation(model_name: str) -> str:
+    """Individual cylinders on the chapter-3 lever models, a common one elsewhere."""
+    return "both-individual" if model_name in INDIVIDUAL_MODELS else "both"
 
 
 def design_controller(name: str, model_name: str, params: BrakeParams,
@@ -228,7 +238,7 @@ def design_controller(name: str, model_name: str, params: BrakeParams,
             f"{', '.join([*CONTROLLERS, *PASSIVE])}"
         )
     p_d = design_params(params, sc)
-    model = build_plant(model_name, p_d, "both", design)
+    model = build_plant(model_name, p_d, _actuation(model_name), design)
     lp = linear_plant(model, p_d, design=design,
                       meta={"design_point": sc.name, "model_name": model_name})
     ctrl = CONTROLLERS[name](lp, model, p_d, sample_time)
@@ -428,7 +438,7 @@ def evaluate(
     # The uncontrolled reference is always the original design.
     p_run_ref = scenario_params(base, sc)
     p_run = scenario_params(p_base, sc)
-    model = build_plant(model_name, p_run, "both")
+    model = build_plant(model_name, p_run, _actuation(model_name))
     if passive:
         ctrl_name = "none"
     else:

@@ -15,7 +15,7 @@ from typing import Any
 import control
 import numpy as np
 
-from plant.actuators import actuated_model, input_limits, nominal_input
+from plant.actuators import actuated_model, individual_base, input_limits, nominal_input
 from plant.errors import ModelError
 from plant.linearize import linearize
 from plant.models import get_model
@@ -91,6 +91,11 @@ class LinearPlant:
         """SI units of the named signals."""
         return [self.model.units.get(n, "") for n in names]
 
+    def signal_units(self) -> dict[str, str]:
+        """SI unit of every state, input and output name."""
+        names = (*self.state_names, *self.input_names, *self.output_names)
+        return {n: self.model.units.get(n, "") for n in names}
+
     def limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Input limits (SI)."""
         return input_limits(self.model)
@@ -114,7 +119,14 @@ def build_plant(
     actuation: str = "both",
     design: str = "original",
 ) -> SymbolicModel:
-    """Actuated model ``model_name`` + ``actuation`` (with sensor outputs)."""
+    """Actuated model ``model_name`` + ``actuation`` (with sensor outputs).
+
+    ``*-individual`` actuations need a chapter-3 lever model (single, double-*), built
+    with one cylinder-force input per magnet.
+    """
+    if actuation.endswith("-individual"):
+        get_model(model_name, params, design=design)  # checks name and design
+        return actuated_model(individual_base(model_name, params), actuation)
     return actuated_model(get_model(model_name, params, design=design), actuation)
 
 
@@ -179,7 +191,17 @@ def resolve_inputs(plant: LinearPlant, inputs: str | Sequence[str] | None) -> tu
     if inputs is None:
         inputs = "voltage"
     if isinstance(inputs, str):
-        inputs = INPUT_ALIASES.get(inputs, (inputs,))
+        prefixes = INPUT_ALIASES.get(inputs)
+        if prefixes is None:
+            inputs = (inputs,)
+        else:
+            inputs = tuple(n for n in plant.input_names
+                           if any(n == p or n.startswith(p + "_") for p in prefixes))
+            if not inputs:
+                raise ModelError(
+                    f"model {plant.model.name!r} has no {inputs!r} inputs; its inputs are "
+                    f"{', '.join(plant.input_names)}"
+                )
     inputs = tuple(inputs)
     bad = [n for n in inputs if n not in plant.input_names]
     if bad or not inputs:

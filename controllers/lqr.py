@@ -110,7 +110,7 @@ def bryson_weights(
       frequency omega_osc of the least damped oscillatory mode (largest Re lambda among
       eigenvalues with Im lambda != 0) of the open loop;
     - ``phi*``: the steady flux |phi_op|;
-    - ``u_conv``, ``u_pade``, ``p_cyl``: the actuator's input range below;
+    - ``u_conv``, ``u_pade``, ``p_cyl[_m]``: the actuator's input range below;
     - any other state: |x_op| (1 if that is 0).
 
     Acceptable deviation of each controlled input: the distance of the nominal input to
@@ -139,8 +139,8 @@ def bryson_weights(
             s = w_osc * abs(x_op[plant.state_names.index(n.replace("omega", "alpha"))])
         elif n in ("u_conv", "u_pade"):
             s = in_rng.get("u_cmd", abs(x_op[k]))
-        elif n == "p_cyl":
-            s = in_rng.get("p_cmd", abs(x_op[k]))
+        elif n.startswith("p_cyl"):
+            s = in_rng.get(n.replace("p_cyl", "p_cmd", 1), abs(x_op[k]))
         else:
             s = abs(x_op[k])
         scale[n] = rel * (s if s > 0 else 1.0)
@@ -183,7 +183,8 @@ def riccati_residual(A, B, Q, R, S, discrete: bool = False) -> float:
     return float(np.abs(res).max() / scale)
 
 
-def lqr_gains(A, B, Q, R, discrete: bool = False) -> LQRResult:
+def lqr_gains(A, B, Q, R, discrete: bool = False,
+              sample_time: float | None = None) -> LQRResult:
     """LQR gains from python-control with checked dimensions and stabilisability.
 
     Raises
@@ -209,6 +210,29 @@ def lqr_gains(A, B, Q, R, discrete: bool = False) -> LQRResult:
         raise DesignError("Q must be symmetric positive semidefinite")
     if not np.allclose(R, R.T) or np.linalg.eigvalsh(0.5 * (R + R.T)).min() <= 0:
         raise DesignError("R must be symmetric positive definite")
+    # PBH test on the system scaled by the weights (states with very different SI
+    # magnitudes would otherwise make the rank decision meaningless).
+    qd = np.sqrt(np.clip(np.diag(Q), 0.0, None))
+    T = np.where(qd > 0, qd, 1.0)
+    As = (A * T[:, None]) / T[None, :]
+    Bs = (B * T[:, None]) / np.sqrt(np.diag(R))[None, :]
+    bad = []
+    for lam in np.linalg.eigvals(As):
+        if abs(lam) >= 1.0 if discrete else lam.real >= 0.0:
+            sv = np.linalg.svd(np.hstack([As - lam * np.eye(n), Bs]), compute_uv=False)
+            if sv[-1] <= 1e-10 * sv[0]:
+                bad.append(lam)
+    if bad:
+        lam = complex(bad[0])
+        if discrete:
+            lam = np.log(lam) / sample_time if sample_time else np.log(lam)
+        unit = "1/s" if (not discrete or sample_time) else "per sample"
+        raise DesignError(
+            "the plant is not stabilisable with these inputs: the unstable mode "
+            f"lambda = {lam.real:.4g}{lam.imag:+.4g}j {unit} is not controllable "
+            "(PBH test); e.g. a common supply voltage or cylinder pressure cannot reach "
+            "the asymmetric mode of a double model (use individual cylinders)"
+        )
     try:
         K, S, E = (control.dlqr if discrete else control.lqr)(A, B, Q, R)
     except Exception as exc:  # python-control raises ValueError / ControlArgument / LinAlgError
@@ -242,13 +266,17 @@ def loop_margins(A, B, K, sample_time: float | None = None) -> list[dict[str, fl
     closed (A_k = A - B_j K_j). Returns per input ``gm_db`` (gain margin in dB, inf for
     an infinite margin), ``pm_deg`` and the crossover frequencies in rad/s.
     """
+    import warnings
+
     out = []
     m = B.shape[1]
     for k in range(m):
         others = [j for j in range(m) if j != k]
         Ak = A - B[:, others] @ K[others, :] if others else A
         L = control.ss(Ak, B[:, [k]], K[[k], :], 0, dt=sample_time or 0)
-        gm, pm, wcg, wcp = control.margin(L)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            gm, pm, wcg, wcp = control.margin(L)
         out.append({
             "gm_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
             "pm_deg": float(pm), "w_gm": float(wcg), "w_pm": float(wcp),
@@ -371,7 +399,7 @@ def design_lqr(
     discrete = sample_time is not None
     if discrete:
         Ad, Bd = discretize(A, B, sample_time)
-        res = lqr_gains(Ad, Bd, Qm, Rm, discrete=True)
+        res = lqr_gains(Ad, Bd, Qm, Rm, discrete=True, sample_time=sample_time)
         resid = riccati_residual(Ad, Bd, Qm, Rm, res.S, True)
         E_s = closed_loop_eigenvalues(Ad, Bd, res.K, sample_time)
         margins = loop_margins(Ad, Bd, res.K, sample_time)
@@ -396,6 +424,7 @@ def design_lqr(
         "margins": dict(zip(inputs, margins, strict=True)),
         "plant": plant.meta,
         "operating_point": plant.operating_point_dict(),
+        "units": plant.signal_units(),
     }
     return StateFeedback(
         res.K, plant.op.x, plant.op.u, idx, plant.state_names, plant.input_names,

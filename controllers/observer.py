@@ -39,7 +39,23 @@ from controllers.lqr import (
 )
 from plant.sensors import default_noise
 
-__all__ = ["KalmanDesign", "LQGController", "design_kalman", "design_lqg"]
+__all__ = [
+    "KalmanDesign",
+    "LQGController",
+    "default_measurements",
+    "design_kalman",
+    "design_lqg",
+]
+
+
+def default_measurements(plant: LinearPlant) -> tuple[str, ...]:
+    """Realistic sensors: every coil (loop) current and the stop force of every magnet
+    (``i`` + ``F_B`` on the single model; ``i_AB`` + ``F_B_A``, ``F_B_B`` on the series
+    double model: the total F_B alone does not see the asymmetric mode)."""
+    names = plant.output_names
+    cur = [n for n in names if n == "i" or (n.startswith("i_") and n[2:].isalpha())]
+    per = [n for n in names if n.startswith("F_B_") and n[4:].isalpha()]
+    return (*cur, *(per or ["F_B"]))
 
 
 @dataclass(frozen=True)
@@ -280,7 +296,7 @@ class LQGController:
 def design_lqg(
     plant: LinearPlant,
     inputs: str | Sequence[str] | None = "voltage",
-    measurements: Sequence[str] = ("i", "F_B"),
+    measurements: Sequence[str] | None = None,
     sample_time: float = 1e-3,
     *,
     sensor_noise: Mapping[str, float] | None = None,
@@ -293,9 +309,11 @@ def design_lqg(
     """LQG: discrete LQR (controllers/lqr.py) + steady-state Kalman filter.
 
     Parameters are those of :func:`controllers.lqr.design_lqr` and
-    :func:`design_kalman`; the default measures the coil current and the brake force
-    only.
+    :func:`design_kalman`; the default measures the coil current(s) and the stop
+    force(s) only (:func:`default_measurements`).
     """
+    if measurements is None:
+        measurements = default_measurements(plant)
     sf = design_lqr(plant, inputs, sample_time=sample_time, Q=Q, R=R, rel=rel)
     kd = design_kalman(plant, measurements, sample_time, sensor_noise=sensor_noise, q=q)
     controlled = list(sf.controlled)

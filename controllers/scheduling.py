@@ -192,6 +192,7 @@ def design_scheduled(
             float(np.linalg.eigvals(np.asarray(p.sys.A)).real.max()) for p in plants
         ],
         "plant": plants[0].meta,
+        "units": plants[0].signal_units(),
     }
     return ScheduledController(
         grid / 3.6, np.array(Ks), np.array(xs), np.array(us), controlled,

@@ -74,6 +74,7 @@ __all__ = [
     "VoltageSupply",
     "actuate",
     "actuated_model",
+    "individual_base",
     "input_limits",
     "nominal_input",
 ]
@@ -189,9 +190,14 @@ ACTUATIONS: dict[str, tuple[bool, bool]] = {
     "voltage": (True, False),
     "pressure": (False, True),
     "both": (True, True),
+    "pressure-individual": (False, True),
+    "both-individual": (True, True),
 }
 """Named actuator sets: (voltage supply, pneumatic cylinder). ``pressure`` alone keeps
-the ideal source voltage ``u_src`` as an input."""
+the ideal source voltage ``u_src`` as an input. ``*-individual``: one valve + cylinder
+per magnet (the base model must be built with ``LeverOptions(cylinder_inputs=True)``,
+see :func:`individual_base`), so that pressure differences between the magnets can act
+on asymmetric modes, which a common voltage or pressure cannot reach."""
 
 
 def _param_index(base: SymbolicModel, name: str) -> int:
@@ -283,7 +289,34 @@ def _actuate(base, supply, cylinder, name):
 
     p_sub = [base.p[k] for k in range(base.p.numel())]
     p_guess = list(p_sub)
-    if cylinder is not None:
+    u_base_sub = [base.u[k] for k in range(base.n_inputs)]
+    u_base_guess = list(u_base_sub)
+    per_magnet = [k for k, n in enumerate(base.input_names) if n.startswith("F_cyl")]
+    if cylinder is not None and per_magnet:
+        # Individually controlled cylinders: one valve + chamber per magnet; the common
+        # parameter F_cyl is replaced by 0, each magnet's input F_cyl_<m> by its force.
+        p_sub[i_F] = ca.SX(0)
+        p_guess[i_F] = ca.SX(0)
+        for k in per_magnet:
+            sfx = base.input_names[k][len("F_cyl"):].replace("_in", "")
+            p_cmd = ca.SX.sym(f"p_cmd{sfx}")
+            p_in = ca.fmin(ca.fmax(p_cmd, 0.0), cylinder.p_max)
+            p_cyl = ca.SX.sym(f"p_cyl{sfx}")
+            new_states.append(p_cyl)
+            rate = (p_in - p_cyl) / cylinder.T_p
+            new_rhs.append(ca.fmin(ca.fmax(rate, -cylinder.dp_max), cylinder.dp_max))
+            state_names.append(f"p_cyl{sfx}")
+            units[f"p_cyl{sfx}"] = "Pa"
+            units[f"p_cmd{sfx}"] = "Pa"
+            guess_extra.append(p_in)
+            inputs[k] = p_cmd
+            input_names[k] = f"p_cmd{sfx}"
+            u_base_sub[k] = cylinder.force(p_cyl)
+            u_base_guess[k] = cylinder.force(p_in)
+            outputs_extra[f"p_cyl{sfx}"] = p_cyl
+            outputs_extra[f"F_cyl{sfx}"] = cylinder.force(p_cyl)
+            units[f"F_cyl{sfx}"] = "N"
+    elif cylinder is not None:
         p_cmd = ca.SX.sym("p_cmd")
         p_in = ca.fmin(ca.fmax(p_cmd, 0.0), cylinder.p_max)
         p_cyl = ca.SX.sym("p_cyl")
@@ -301,10 +334,10 @@ def _actuate(base, supply, cylinder, name):
         outputs_extra["p_cyl"] = p_cyl
         outputs_extra["F_cyl"] = cylinder.force(p_cyl)
         units["F_cyl"] = "N"
+    elif per_magnet:
+        raise ModelError(f"model {base.name!r} has per-magnet cylinder inputs; give a cylinder")
 
-    u_base_sub = [base.u[k] for k in range(base.n_inputs)]
     u_base_sub[i_u] = u_src_value
-    u_base_guess = list(u_base_sub)
     u_base_guess[i_u] = u_src_guess
 
     old = ca.vertcat(base.u, base.p)
@@ -319,7 +352,7 @@ def _actuate(base, supply, cylinder, name):
 
     kind = {(True, False): "voltage", (False, True): "pressure", (True, True): "both"}[
         (supply is not None, cylinder is not None)
-    ]
+    ] + ("-individual" if per_magnet else "")
     info = dict(base.info)
     info.update(
         actuators={"supply": supply, "cylinder": cylinder, "kind": kind},
@@ -343,6 +376,17 @@ def _actuate(base, supply, cylinder, name):
     )
 
 
+def individual_base(model_name: str, params: BrakeParams) -> SymbolicModel:
+    """Chapter-3 lever model ``model_name`` with one cylinder-force input per magnet."""
+    import dataclasses
+
+    from plant.lever import cached_lever_model
+    from plant.models import lever_options
+
+    opts = dataclasses.replace(lever_options(params), cylinder_inputs=True)
+    return cached_lever_model(model_name, opts)
+
+
 def actuated_model(
     base: SymbolicModel,
     actuation: str = "both",
@@ -361,6 +405,13 @@ def actuated_model(
         raise ModelError(
             f"actuation {actuation!r} is unknown; expected one of {', '.join(ACTUATIONS)}"
         ) from None
+    has_inputs = any(n.startswith("F_cyl") for n in base.input_names)
+    if actuation.endswith("-individual") != has_inputs:
+        raise ModelError(
+            f"actuation {actuation!r} needs a base model "
+            + ("with" if not has_inputs else "without")
+            + " per-magnet cylinder inputs (plant.actuators.individual_base)"
+        )
     model = actuate(
         base,
         (supply or VoltageSupply()) if with_supply else None,
@@ -398,7 +449,7 @@ def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
                     f"(0, u_max = {supply.u_max:g} V) so the controller can act both ways"
                 )
             u.append(params.u_src)
-        elif name == "p_cmd":
+        elif name.startswith("p_cmd"):
             u.append(cylinder.pressure_for_force(params.F_cyl))
         else:
             raise ModelError(f"no nominal value known for input {name!r} of {model.name!r}")
@@ -413,7 +464,7 @@ def input_limits(model: SymbolicModel) -> tuple[np.ndarray, np.ndarray]:
         if name == "u_cmd":
             lo.append(0.0)
             hi.append(supply.u_max)
-        elif name == "p_cmd":
+        elif name.startswith("p_cmd"):
             lo.append(0.0)
             hi.append(cylinder.p_max)
         elif name == "u_src":

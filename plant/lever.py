@@ -55,12 +55,17 @@ class LeverOptions:
     lateral_friction : bool
         Include the lateral friction component (share ``kappa``) and the lateral sliding
         speed in |v|. False reproduces chapter 4 exactly.
+    cylinder_inputs : bool
+        Add one input ``F_cyl_<m>`` (N) per magnet that adds to that magnet's normal
+        force on top of the parameter F_cyl (individually controlled cylinders, used by
+        plant/actuators.py). False (default): the model has the single input u_src.
     """
 
     damping_convention: str = "printed"
     friction_law: str = "linear"
     mu_level: str = "mean"
     lateral_friction: bool = False
+    cylinder_inputs: bool = False
 
 
 def _suffixes(n: int) -> tuple[str, ...]:
@@ -139,6 +144,9 @@ def build_lever_model(
 
     # Friction at the contact point of each lever.
     F_N = [F_Az[j] + P["F_cyl"] for j in range(n)]
+    f_in = [ca.SX.sym(_name("F_cyl", s) if n > 1 else "F_cyl_in") for s in sfx] \
+        if options.cylinder_inputs else []
+    F_N = [F_N[j] + f_in[j] for j in range(n)] if f_in else F_N
     v_x = [P["v"] - a * omega[j] for j in range(n)]
     v_y = [-l * omega[j] for j in range(n)]
     if options.lateral_friction:
@@ -172,6 +180,8 @@ def build_lever_model(
     for nm, unit in zip(state_names, ("rad", "rad/s", "Wb") * n, strict=True):
         units[nm] = unit
     units["u_src"] = "V"
+    for f in f_in:
+        units[f.name()] = "N"
     m_a = P["m_MG"] * a
     F_B = [F_R[j] - m_a * alphadd[j] for j in range(n)]
     outputs["F_B"] = sum(F_B)
@@ -209,8 +219,9 @@ def build_lever_model(
     guess = ca.vertcat(*[v for _ in range(n) for v in (ca.SX(0), ca.SX(0), phi0)])
 
     return SymbolicModel(
-        name=name, x=x, u=ca.vertcat(u), p=p, xdot=xdot, outputs=outputs,
-        state_names=state_names, input_names=("u_src",), units=units, guess=guess,
+        name=name, x=x, u=ca.vertcat(u, *f_in), p=p, xdot=xdot, outputs=outputs,
+        state_names=state_names, input_names=("u_src", *(f.name() for f in f_in)),
+        units=units, guess=guess,
         magnet_states=tuple(tuple(3 * j + k for k in range(3)) for j in range(n)),
         magnet_names=sfx,
         info={"netlist": netlist.name, "options": options, "family": "lever"},

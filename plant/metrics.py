@@ -25,7 +25,8 @@ Definitions (SI, keys of the returned dict):
   (rheonomic); this is the distance the brake force that run produced would give;
 - ``u_rms``, ``u_min``, ``u_max`` (V): of the voltage command (``u_cmd`` or ``u_src``);
   ``du_rms`` (V): RMS of its deviation from ``u_nominal``;
-- ``p_rms_bar``, ``dp_rms_bar`` (bar): the same for the pressure command, if any;
+- ``p_rms_bar``, ``dp_rms_bar`` (bar): the same for the pressure command(s), if any
+  (RMS over all cylinders);
 - ``saturated_s`` (s): time during which any command lies outside its limits;
 - ``alpha_amp`` (rad): half the peak-to-peak of the frame deflection(s), largest magnet.
 """
@@ -121,7 +122,7 @@ def run_metrics(
     U = res.u[k]
     u_nom = np.asarray(U[0] if u_nominal is None else u_nominal, dtype=float)
     volt = [i for i, n in enumerate(names) if n in ("u_cmd", "u_src")]
-    pres = [i for i, n in enumerate(names) if n == "p_cmd"]
+    pres = [i for i, n in enumerate(names) if n.startswith("p_cmd")]
     nan = float("nan")
     if volt:
         uv = U[:, volt[0]]
@@ -131,9 +132,9 @@ def run_metrics(
     else:
         out.update(u_rms=nan, du_rms=nan, u_min=nan, u_max=nan)
     if pres:
-        up = U[:, pres[0]]
+        up = U[:, pres]
         out.update(p_rms_bar=float(np.sqrt(np.mean(up**2))) / BAR,
-                   dp_rms_bar=float(np.sqrt(np.mean((up - u_nom[pres[0]]) ** 2))) / BAR)
+                   dp_rms_bar=float(np.sqrt(np.mean((up - u_nom[pres]) ** 2))) / BAR)
     else:
         out.update(p_rms_bar=nan, dp_rms_bar=nan)
     if u_limits is not None:

@@ -1,0 +1,306 @@
+"""``mtbctl design``, ``mtbctl evaluate`` and ``mtbctl export``: active damping.
+
+- ``design {lqr,lqg,scheduled}``: design on the linearised actuated plant (voltage
+  supply + pneumatic cylinder, plant/actuators.py); prints gains, closed-loop poles and
+  loop margins. JSON keys: ``K`` (and ``L``, ``M`` for lqg), ``closed_loop_eigenvalues``
+  (list of ``{re, im}``), ``open_loop_eigenvalues``, ``input_names``, ``state_names``,
+  ``measurements``, ``controlled_inputs``, ``sample_time``, ``margins``,
+  ``riccati_residual``; ``--out FILE.json`` also writes the full export.
+- ``evaluate --controller NAME --scenario NAME`` (both repeatable): nonlinear runs of
+  controllers.evaluation; JSON ``{"runs": [{controller, scenario, model, metrics,
+  baseline, info}]}`` with the metric keys of plant/metrics.py.
+- ``export --controller NAME --format json|mat|c --out FILE [--force]``: design and
+  write, or ``--from FILE.json`` to convert an existing export.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from mtbctl.common import (
+    ConfigOpt,
+    JsonOpt,
+    ModelOpt,
+    MuLevelOpt,
+    PlotOpt,
+    PresetOpt,
+    SetOpt,
+    SpeedOpt,
+    console,
+    emit,
+    resolve_params,
+)
+from mtbctl.io import atomic_savefig
+
+InputsOpt = Annotated[
+    str, typer.Option("--inputs", help="Controlled inputs: voltage, pressure or both.")
+]
+TsOpt = Annotated[
+    float, typer.Option("--sample-time", help="Sample time in s (0: continuous design).")
+]
+RelOpt = Annotated[float, typer.Option("--rel", help="Bryson factor on the state scales.")]
+MeasureOpt = Annotated[
+    list[str] | None,
+    typer.Option("--measure", help="LQG measurement (repeatable); default currents + stop forces."),
+]
+ActuationOpt = Annotated[
+    str, typer.Option("--actuation", help="Actuators on the plant: voltage, pressure, both.")
+]
+
+
+def _eig_list(E) -> list[dict[str, float]]:
+    return [{"re": float(np.real(e)), "im": float(np.imag(e))} for e in np.asarray(E)]
+
+
+def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float | None,
+            rel: float, measure, actuation: str):
+    from controllers.linear_plant import linear_plant
+    from controllers.lqr import design_lqr
+    from controllers.observer import design_lqg
+    from controllers.scheduling import design_scheduled
+
+    lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
+    if kind == "lqr":
+        ctrl = design_lqr(lp, inputs, sample_time=ts, rel=rel)
+    elif kind == "lqg":
+        meas = tuple(measure) if measure else None
+        ctrl = design_lqg(lp, inputs, meas, sample_time=ts or 1e-3, rel=rel)
+    elif kind == "scheduled":
+        ctrl = design_scheduled(lp.model, params, inputs=inputs, sample_time=ts, rel=rel,
+                                meta=lp.meta, progress=True)
+    else:
+        raise typer.BadParameter(f"design kind {kind!r}; expected lqr, lqg or scheduled")
+    return ctrl, lp
+
+
+def _design_summary(ctrl, lp) -> dict:
+    d = ctrl.design
+    out = {
+        "name": ctrl.name,
+        "type": d["type"],
+        "model": lp.model.name,
+        "K": np.asarray(ctrl.K),
+        "closed_loop_eigenvalues": _eig_list(d["closed_loop_eigenvalues"]),
+        "input_names": list(lp.input_names),
+        "controlled_inputs": d["controlled_inputs"],
+        "state_names": list(lp.state_names),
+        "measurements": list(ctrl.measurements),
+        "sample_time": ctrl.sample_time,
+        "discrete": d.get("discrete", True),
+        "operating_point": lp.operating_point_dict(),
+    }
+    if "open_loop_eigenvalues" in d:
+        out["open_loop_eigenvalues"] = _eig_list(d["open_loop_eigenvalues"])
+    for key in ("margins", "riccati_residual", "state_scale", "input_scale",
+                "estimator_riccati_residual", "closed_loop_max_re_per_speed",
+                "open_loop_max_re_per_speed", "v_grid_kmh"):
+        if key in d:
+            out[key] = d[key]
+    if d["type"] == "lqg":
+        out["L"] = np.asarray(d["L"])
+        out["M"] = np.asarray(d["M"])
+        out["estimator_eigenvalues"] = _eig_list(d["estimator_eigenvalues"])
+    return out
+
+
+def _pole_plot(summary: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for key, mk, lab in (("open_loop_eigenvalues", "x", "open loop"),
+                         ("closed_loop_eigenvalues", "o", "closed loop")):
+        if key in summary:
+            E = summary[key]
+            ax.plot([e["re"] for e in E], [e["im"] / (2 * np.pi) for e in E], mk, label=lab,
+                    mfc="none")
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlim(-120, 20)
+    ax.set_xlabel("Re λ (1/s)")
+    ax.set_ylabel("Im λ / 2π (Hz)")
+    ax.set_title(f"{summary['name']} on {summary['model']}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    atomic_savefig(fig, path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _runs_plot(runs, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    shown_base = set()
+    for r in runs:
+        for res, lab, style in ((r.sim, f"{r.controller} / {r.scenario}", "-"),
+                                (r.sim_baseline, f"none / {r.scenario}", ":")):
+            if style == ":" and r.scenario in shown_base:
+                continue
+            axes[0].plot(res.t, res["F_B"] / 1e3, style, lw=0.8, label=lab)
+            axes[1].plot(res.t, res.x[:, 0], style, lw=0.8)
+            volt = [i for i, n in enumerate(res.input_names) if n in ("u_cmd", "u_src")]
+            if volt:
+                axes[2].plot(res.t, res.u[:, volt[0]], style, lw=0.8)
+        shown_base.add(r.scenario)
+    axes[0].set_ylabel("F_B (kN)")
+    axes[1].set_ylabel(f"{runs[0].sim.state_names[0]} (rad)")
+    axes[2].set_ylabel("voltage command (V)")
+    axes[2].set_xlabel("t (s)")
+    axes[0].legend(fontsize=7, ncol=2)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    atomic_savefig(fig, path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``design``, ``evaluate`` and ``export`` to ``app``."""
+
+    @app.command("design")
+    def design_cmd(
+        kind: Annotated[str, typer.Argument(help="lqr, lqg or scheduled")],
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        inputs: InputsOpt = "voltage",
+        sample_time: TsOpt = 1e-3,
+        rel: RelOpt = 10.0,
+        measure: MeasureOpt = None,
+        actuation: ActuationOpt = "both",
+        out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.")]
+        = None,
+        force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Design an LQR, LQG or gain-scheduled controller; print gains, poles, margins."""
+        from controllers.export import export_json
+
+        params = resolve_params(preset, set_, config, speed_kmh, mu_level)
+        ctrl, lp = _design(kind, model, params, preset, inputs, sample_time or None, rel,
+                           measure, actuation)
+        summary = _design_summary(ctrl, lp)
+        if out is not None:
+            export_json(ctrl, out, force=force, units=lp.model.units)
+            summary["export"] = str(out)
+        if plot is not None:
+            _pole_plot(summary, plot)
+
+        def show(s):
+            t = Table(title=f"{s['name']} on {s['model']} (sample time {s['sample_time']} s)")
+            t.add_column("input")
+            K = np.asarray(s["K"])
+            if K.ndim == 3:  # scheduled: show the gains at the middle grid speed
+                K = K[K.shape[0] // 2]
+            names = s["state_names"]
+            for n in names[: K.shape[1]]:
+                t.add_column(n, justify="right")
+            for i, n in enumerate(s["controlled_inputs"]):
+                t.add_row(n, *[f"{v:.4g}" for v in K[i]])
+            console.print(t)
+            e = Table(title="closed-loop eigenvalues (s-plane)")
+            e.add_column("Re (1/s)", justify="right")
+            e.add_column("Im/2π (Hz)", justify="right")
+            for ev in s["closed_loop_eigenvalues"][:8]:
+                e.add_row(f"{ev['re']:.4g}", f"{ev['im'] / (2 * np.pi):.4g}")
+            console.print(e)
+            for n, mg in (s.get("margins") or {}).items():
+                console.print(f"margins at {n}: gain {mg['gm_db']:.3g} dB, "
+                              f"phase {mg['pm_deg']:.3g} deg")
+            if "riccati_residual" in s:
+                console.print(f"Riccati residual {s['riccati_residual']:.2e}")
+
+        emit(summary, json_, show)
+
+    @app.command("evaluate")
+    def evaluate_cmd(
+        controller: Annotated[list[str], typer.Option(
+            "--controller", "-c", help="Controller or passive design (repeatable).")],
+        scenario: Annotated[list[str] | None, typer.Option(
+            "--scenario", help="Scenario (repeatable); default nominal.")] = None,
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        sample_time: TsOpt = 1e-3,
+        noise: Annotated[bool, typer.Option("--noise/--no-noise",
+                                            help="Seeded sensor noise.")] = True,
+        seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+        json_: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
+        from controllers.evaluation import evaluate_many, metrics_table
+
+        params = resolve_params(preset, set_, config)
+        runs = evaluate_many(controller, scenario or ["nominal"], model, params,
+                             progress=not json_, sample_time=sample_time or 1e-3,
+                             noise=noise, seed=seed)
+        if plot is not None:
+            _runs_plot(runs, plot)
+        data = {"runs": [r.summary() for r in runs]}
+
+        def show(_):
+            rows = metrics_table(runs)
+            t = Table(title=f"evaluation on {model}")
+            cols = ["scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_eq",
+                    "stop_contact_lost_s", "stopping_distance_m", "u_min", "u_max",
+                    "saturated_s", "closed_loop_max_re", "baseline_F_B_vib_rms",
+                    "baseline_F_B_eq", "F_B_steady"]
+            for c in cols:
+                t.add_column(c.replace("_", " "), justify="right")
+            for r in rows:
+                t.add_row(*[r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in cols])
+            console.print(t)
+
+        emit(data, json_, show)
+
+    @app.command("export")
+    def export_cmd(
+        out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).")],
+        controller: Annotated[str, typer.Option(
+            "--controller", "-c", help="lqr, lqg or scheduled.")] = "lqr",
+        fmt: Annotated[str | None, typer.Option(
+            "--format", help="json, mat or c (default from the suffix).")] = None,
+        from_: Annotated[Path | None, typer.Option(
+            "--from", help="Convert this JSON export instead of designing.")] = None,
+        force: Annotated[bool, typer.Option("--force", help="Overwrite.")] = False,
+        model: ModelOpt = "single",
+        preset: PresetOpt = "thesis-ch4",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        inputs: InputsOpt = "voltage",
+        sample_time: TsOpt = 1e-3,
+        rel: RelOpt = 10.0,
+        measure: MeasureOpt = None,
+        json_: JsonOpt = False,
+    ) -> None:
+        """Export controller gains with metadata as JSON, MATLAB .mat or C header."""
+        from controllers.export import export_controller, load_json
+
+        if out.exists() and not force:
+            raise FileExistsError(f"{out} exists; pass --force to overwrite it")
+        if from_ is not None:
+            ctrl = load_json(from_)
+        else:
+            params = resolve_params(preset, set_, config, speed_kmh, mu_level)
+            ctrl, _ = _design(controller, model, params, preset, inputs,
+                              sample_time or None, rel, measure, "both")
+        path = export_controller(ctrl, out, fmt, force)
+        data = {"written": str(path), "name": ctrl.name, "kind": ctrl.kind,
+                "format": fmt or path.suffix.lstrip(".")}
+        emit(data, json_, lambda d: console.print(f"wrote {d['written']} ({d['kind']})"))
