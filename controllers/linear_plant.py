@@ -15,6 +15,7 @@ from typing import Any
 import control
 import numpy as np
 
+from controllers.errors import DesignError
 from plant.actuators import actuated_model, individual_base, input_limits, nominal_input
 from plant.errors import ModelError
 from plant.linearize import linearize
@@ -198,14 +199,14 @@ def resolve_inputs(plant: LinearPlant, inputs: str | Sequence[str] | None) -> tu
             inputs = tuple(n for n in plant.input_names
                            if any(n == p or n.startswith(p + "_") for p in prefixes))
             if not inputs:
-                raise ModelError(
+                raise DesignError(
                     f"model {plant.model.name!r} has no {inputs!r} inputs; its inputs are "
                     f"{', '.join(plant.input_names)}"
                 )
     inputs = tuple(inputs)
     bad = [n for n in inputs if n not in plant.input_names]
     if bad or not inputs:
-        raise ModelError(
+        raise DesignError(
             f"controlled input(s) {bad or list(inputs)} are not inputs of model "
             f"{plant.model.name!r}; expected names from {', '.join(plant.input_names)} "
             f"or one of {', '.join(INPUT_ALIASES)}"
@@ -217,7 +218,7 @@ def as_array(values, shape: tuple[int, ...], what: str) -> np.ndarray:
     """``values`` as a float array of ``shape``, with a clear error otherwise."""
     arr = np.asarray(values, dtype=float)
     if arr.shape != shape:
-        raise ModelError(f"{what} has shape {arr.shape}; expected {shape}")
+        raise DesignError(f"{what} has shape {arr.shape}; expected {shape}")
     if not np.all(np.isfinite(arr)):
-        raise ModelError(f"{what} has non-finite entries")
+        raise DesignError(f"{what} has non-finite entries")
     return arr
