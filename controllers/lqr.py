@@ -364,6 +364,7 @@ def design_lqr(
     state_scale: Mapping[str, float] | None = None,
     input_scale: Mapping[str, float] | None = None,
     name: str | None = None,
+    margins: bool = True,
 ) -> StateFeedback:
     """Design an LQR state feedback at ``plant``'s operating point.
 
@@ -380,6 +381,8 @@ def design_lqr(
         ``state_scale``, ``input_scale``).
     name : str, optional
         Controller name (default ``lqr-<inputs>``).
+    margins : bool
+        Compute the loop margins (the slowest part of a design).
 
     Returns
     -------
@@ -402,12 +405,12 @@ def design_lqr(
         res = lqr_gains(Ad, Bd, Qm, Rm, discrete=True, sample_time=sample_time)
         resid = riccati_residual(Ad, Bd, Qm, Rm, res.S, True)
         E_s = closed_loop_eigenvalues(Ad, Bd, res.K, sample_time)
-        margins = loop_margins(Ad, Bd, res.K, sample_time)
+        margins = loop_margins(Ad, Bd, res.K, sample_time) if margins else []
     else:
         res = lqr_gains(A, B, Qm, Rm)
         resid = riccati_residual(A, B, Qm, Rm, res.S)
         E_s = closed_loop_eigenvalues(A, B, res.K)
-        margins = loop_margins(A, B, res.K)
+        margins = loop_margins(A, B, res.K) if margins else []
     label = alias or "+".join(inputs)
     design = {
         "type": "lqr",
@@ -421,7 +424,7 @@ def design_lqr(
         "riccati_residual": resid,
         "closed_loop_eigenvalues": E_s,
         "open_loop_eigenvalues": np.linalg.eigvals(A),
-        "margins": dict(zip(inputs, margins, strict=True)),
+        "margins": dict(zip(inputs, margins, strict=False)),
         "plant": plant.meta,
         "operating_point": plant.operating_point_dict(),
         "units": plant.signal_units(),

@@ -169,7 +169,7 @@ def design_scheduled(
     for v_kmh in tqdm(grid, desc="scheduled designs", disable=not progress):
         pk = params_at_speed(params, kmh_to_ms(v_kmh), mu_level)
         lp = linear_plant(model, pk, meta=meta)
-        c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel)
+        c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel, margins=False)
         controlled = c.controlled
         plants.append(lp)
         Ks.append(c.K)
