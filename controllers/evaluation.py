@@ -365,6 +365,10 @@ class EvalRun:
                 "info": self.info}
 
 
+_BASELINES: dict[tuple, tuple[SimResult, dict[str, float]]] = {}
+"""Uncontrolled reference runs by (model, params, scenario, sample time, speed range)."""
+
+
 @lru_cache(maxsize=16)
 def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float = 10.0):
     lp = linear_plant(model, params)
@@ -458,20 +462,31 @@ def evaluate(
         return x
 
     x0 = x_start(p_run, lp_run)
-    x0_ref = x_start(p_run_ref, lp_ref)
     res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u)
-    res_ref, _ = _simulate(model, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
     lims = lp.limits()
     n_mag = max(1, len(model.magnet_names))
     kw = {"u_limits": lims, "n_magnets": n_mag}
     v_c = None if sc.kind == "braking" else p_run.v
-    v_r = None if sc.kind == "braking" else p_run_ref.v
     m = run_metrics(res, sc.eval_from, v=v_c, u_nominal=lp_run.op.u, **kw)
-    b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw)
-    # Actuator effort and saturation over the whole run (the transient included).
-    for dst, r_, v_, u_ in ((m, res, v_c, lp_run.op.u), (b, res_ref, v_r, lp_ref.op.u)):
-        full = run_metrics(r_, 0.0, v=v_, u_nominal=u_, **kw)
-        dst.update({k: full[k] for k in ACTUATOR_KEYS})
+    full = run_metrics(res, 0.0, v=v_c, u_nominal=lp_run.op.u, **kw)
+    m.update({k: full[k] for k in ACTUATOR_KEYS})
+    key = (model_name, base, sc.name, sample_time, speed_range)
+    if key not in _BASELINES:
+        # The uncontrolled reference (original design) is the same for every controller.
+        x0_ref = x_start(p_run_ref, lp_ref)
+        res_ref, _ = _simulate(model, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
+        v_r = None if sc.kind == "braking" else p_run_ref.v
+        b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw)
+        full = run_metrics(res_ref, 0.0, v=v_r, u_nominal=lp_ref.op.u, **kw)
+        b.update({k: full[k] for k in ACTUATOR_KEYS})
+        if speed_range:
+            b["closed_loop_max_re"] = closed_loop_max_re(
+                ref, model, base, sample_time=sample_time)["max_re_overall"]
+        if len(_BASELINES) > 32:
+            _BASELINES.clear()
+        _BASELINES[key] = (res_ref, b)
+    res_ref, b = _BASELINES[key]
+    b = dict(b)
     info: dict[str, Any] = {
         "F_B_steady": lp_ref.op.outputs["F_B"],
         "scenario_description": sc.description,
@@ -486,8 +501,6 @@ def evaluate(
         except (DesignError, ModelError) as exc:  # pragma: no cover - reported, not fatal
             cl = {"error": str(exc), "max_re_overall": float("nan")}
         m["closed_loop_max_re"] = cl["max_re_overall"]
-        b["closed_loop_max_re"] = closed_loop_max_re(ref, model, base,
-                                                     sample_time=sample_time)["max_re_overall"]
         info["speed_range"] = cl
     return EvalRun(controller, sc.name, model_name, m, b, res, res_ref, info)
 

@@ -9,7 +9,10 @@ plant/scenarios.py (:func:`~plant.scenarios.vibration`,
 Definitions (SI, keys of the returned dict):
 
 - ``F_B_vib_rms``, ``F_B_vib_pp`` (N): RMS and peak-to-peak of the vibration part of the
-  total brake force F_B (F_B minus its centred 0.2 s moving average, 5 periods at 25 Hz);
+  stop force (F_B minus its centred 0.2 s moving average, 5 periods at 25 Hz); on models
+  with several magnets the largest over the per-magnet stop forces ``F_B_<m>`` (the
+  thesis measures F_B,A,x and F_B,C,x separately; in an asymmetric mode the total
+  cancels);
 - ``F_B_eq`` (N): equivalent brake force (1.17)-(1.19), int F_B v dt / int v dt (the
   mean brake force at constant speed);
 - ``F_B_mean`` (N): plain time mean;
@@ -95,7 +98,9 @@ def run_metrics(
     t = res.t[k]
     fb_all = res["F_B"]
     fb = fb_all[k]
-    vib = vibration(res.t, fb_all)[k]
+    per_magnet = [n for n in res.output_names if n.startswith("F_B_") and n[4:].isalpha()]
+    vibs = [vibration(res.t, res[n])[k] for n in (per_magnet or ["F_B"])]
+    vib = max(vibs, key=lambda s: float(np.mean(s**2)))
     if "v" in res.params:
         vv = np.asarray(res.params["v"])[k]
     elif v is not None:
@@ -104,7 +109,6 @@ def run_metrics(
         raise ValueError("run_metrics needs the speed: schedule 'v' or pass v=")
     dist = _trapz(vv, t)
     F_eq = _trapz(fb * vv, t) / dist if dist > 0 else float(np.mean(fb))
-    per_magnet = [n for n in res.output_names if n.startswith("F_B_") and n[4:].isalpha()]
     joint = np.column_stack([res[n][k] for n in per_magnet]) if per_magnet else fb[:, None]
     lost = _trapz((joint.min(axis=1) < 0).astype(float), t)
     a_eq = F_eq / (n_magnets * m_vcl)

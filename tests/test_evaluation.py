@@ -112,3 +112,15 @@ def test_braking_double_series_scheduled_keeps_stop_contact():
     assert r.metrics["F_B_eq"] > r.baseline["F_B_eq"]
     assert r.metrics["saturated_s"] == 0.0
     assert SCENARIOS["brake-mean"].v0_kmh == 43.2
+
+
+def test_report_section_active_vs_passive(tmp_path):
+    from mtbctl.report.control import active_vs_passive
+    from mtbctl.report.registry import ReportContext
+
+    res = active_vs_passive(ReportContext(out=tmp_path, resolution=0.15))
+    assert (tmp_path / "control_bars_nominal.png").stat().st_size > 1000
+    assert "lqr-voltage" in res.markdown and "lqr-pressure" in res.markdown
+    verdicts = {c.quantity: c.verdict for c in res.comparisons}
+    assert verdicts["voltage LQR: F_B,eq / steady F_B"] == "reproduced"
+    assert not list(tmp_path.glob(".*"))

@@ -31,7 +31,7 @@ __all__ = [
     "write_csv",
 ]
 
-SECTION_MODULES: list[str] = ["mtbctl.report.ch4"]
+SECTION_MODULES: list[str] = ["mtbctl.report.ch4", "mtbctl.report.control"]
 """Modules whose import registers report sections."""
 
 
