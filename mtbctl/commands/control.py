@@ -255,12 +255,14 @@ def register(app: typer.Typer) -> None:
         def show(_):
             rows = metrics_table(runs)
             t = Table(title=f"evaluation on {model}")
-            cols = ["scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_eq",
-                    "stop_contact_lost_s", "stopping_distance_m", "u_min", "u_max",
-                    "saturated_s", "closed_loop_max_re", "baseline_F_B_vib_rms",
-                    "baseline_F_B_eq", "F_B_steady"]
-            for c in cols:
-                t.add_column(c.replace("_", " "), justify="right")
+            cols = {"scenario": "scenario", "controller": "controller",
+                    "F_B_vib_rms": "vib RMS N", "F_B_vib_pp": "vib pp N",
+                    "F_B_eq": "F_eq N", "stop_contact_lost_s": "lost s",
+                    "u_min": "u min", "u_max": "u max", "saturated_s": "sat s",
+                    "closed_loop_max_re": "max Reλ", "baseline_F_B_vib_rms": "base vib",
+                    "baseline_F_B_eq": "base F_eq"}
+            for c in cols.values():
+                t.add_column(c, justify="right")
             for r in rows:
                 t.add_row(*[r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in cols])
             console.print(t)
