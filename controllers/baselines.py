@@ -133,9 +133,10 @@ def design_virtual_damper(plant: LinearPlant, fraction: float = 0.9,
                           sample_time: float | None = 1e-3) -> CurrentFeedback:
     """Negative virtual resistance R_v = ``fraction`` R_loop on every loop current.
 
-    The measured currents are the model outputs ``i`` / ``i_<loop>``; each loop's
-    resistance is R_el times its number of coils (plant/electrical.py). With several
-    loops on one source the gain is the mean over the loops' currents.
+    The measured currents are the model outputs ``i`` / ``i_<loop>``; a loop of n coils
+    has n R_el and n u_src (plant/electrical.py), so the gain on the source voltage is
+    ``fraction`` R_el for every loop size. With several loops on one source the gain
+    acts on the mean of the loops' currents.
     """
     if not 0.0 <= fraction < 1.0:
         raise DesignError(f"virtual-damper fraction {fraction!r} must be in [0, 1) "
@@ -145,8 +146,9 @@ def design_virtual_damper(plant: LinearPlant, fraction: float = 0.9,
                                                                and n[2:].isalpha())]
     if not currents:
         raise DesignError(f"model {plant.model.name!r} has no coil-current output")
-    n_coils = [max(1, len(n) - 2) for n in currents]
-    G = np.array([[fraction * plant.params.R_el * nc / len(currents) for nc in n_coils]])
+    # A loop of n coils gets n u_src and has n R_el (plant/electrical.py), so R_v on the
+    # source is fraction * R_el whatever n; several loops share it (mean current).
+    G = np.array([[fraction * plant.params.R_el / len(currents)] * len(currents)])
     idx = [plant.input_names.index(n) for n in inputs]
     y_op = np.array([plant.op.outputs[n] for n in currents])
     out_idx = [plant.output_names.index(n) for n in currents]

@@ -124,3 +124,15 @@ def test_report_section_active_vs_passive(tmp_path):
     verdicts = {c.quantity: c.verdict for c in res.comparisons}
     assert verdicts["voltage LQR: F_B,eq / steady F_B"] == "reproduced"
     assert not list(tmp_path.glob(".*"))
+
+
+def test_virtual_damper_cannot_reach_series_asymmetric_mode():
+    """Series loop: the asymmetric mode keeps the loop current constant (NOTES.md,
+    DESIGN.md §6), so current feedback leaves its eigenvalue unchanged; on the single
+    model the same feedback damps the vibration at 20 km/h."""
+    c, _, m = design_controller("virtual-damper", "double-series", P4, "brake-mean")
+    r = closed_loop_max_re(c, m, P4, v_kmh=(5, 20))
+    np.testing.assert_allclose(r["max_re"], r["open_loop_max_re"], rtol=1e-3)
+    c1, _, m1 = design_controller("virtual-damper", "single", P4, "brake-mean")
+    r1 = closed_loop_max_re(c1, m1, P4, v_kmh=(20,))
+    assert r1["open_loop_max_re"][0] > 0 > r1["max_re"][0]
