@@ -365,7 +365,7 @@ class EvalRun:
                 "info": self.info}
 
 
-_BASELINES: dict[tuple, tuple[SimResult, dict[str, float]]] = {}
+_BASELINES: dict[tuple, Any] = {}
 """Uncontrolled reference runs by (model, params, scenario, sample time, speed range)."""
 
 
@@ -377,6 +377,22 @@ def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float =
     sim = Simulator(model, params, inputs=dict(zip(model.input_names, lp.op.u, strict=True)))
     res = sim.run(t_pre, x0, dt_out=1e-3)
     return res.x[-1].copy()
+
+
+def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float:
+    """Equivalent brake force (1.19) of the vibration-free steady states along the run
+    (constant speed: the steady F_B; braking: steady F_B(v) at 8 speeds, interpolated
+    along v(t))."""
+    if sc.kind != "braking":
+        return float(lp.op.outputs["F_B"])
+    key = ("steady", model.name, p, sc.name)
+    if key not in _BASELINES:
+        v_grid = np.linspace(kmh_to_ms(sc.v_end_kmh), kmh_to_ms(sc.v0_kmh), 8)
+        F = [linear_plant(model, p.replace(v=float(v))).op.outputs["F_B"] for v in v_grid]
+        v_t = np.asarray(res.params["v"])
+        F_t = np.interp(v_t, v_grid, F)
+        _BASELINES[key] = float(np.trapezoid(F_t * v_t, res.t) / np.trapezoid(v_t, res.t))
+    return _BASELINES[key]
 
 
 def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
@@ -488,7 +504,7 @@ def evaluate(
     res_ref, b = _BASELINES[key]
     b = dict(b)
     info: dict[str, Any] = {
-        "F_B_steady": lp_ref.op.outputs["F_B"],
+        "F_B_steady": _steady_eq(model, p_run_ref, sc, res_ref, lp_ref),
         "scenario_description": sc.description,
         "design_point": design_params(p_base, sc).v * 3.6,
         "sample_time": sample_time, "noise": noise, "seed": seed,
