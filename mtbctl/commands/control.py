@@ -49,7 +49,8 @@ MeasureOpt = Annotated[
     typer.Option("--measure", help="LQG measurement (repeatable); default currents + stop forces."),
 ]
 ActuationOpt = Annotated[
-    str, typer.Option("--actuation", help="Actuators on the plant: voltage, pressure, both.")
+    str, typer.Option("--actuation", help="Actuators on the plant: voltage, pressure, both, "
+                      "pressure-individual, both-individual (one cylinder per magnet).")
 ]
 
 
@@ -289,6 +290,7 @@ def register(app: typer.Typer) -> None:
         sample_time: TsOpt = 1e-3,
         rel: RelOpt = 10.0,
         measure: MeasureOpt = None,
+        actuation: ActuationOpt = "both",
         json_: JsonOpt = False,
     ) -> None:
         """Export controller gains with metadata as JSON, MATLAB .mat or C header."""
@@ -301,7 +303,7 @@ def register(app: typer.Typer) -> None:
         else:
             params = resolve_params(preset, set_, config, speed_kmh, mu_level)
             ctrl, _ = _design(controller, model, params, preset, inputs,
-                              sample_time or None, rel, measure, "both")
+                              sample_time or None, rel, measure, actuation)
         path = export_controller(ctrl, out, fmt, force)
         data = {"written": str(path), "name": ctrl.name, "kind": ctrl.kind,
                 "format": fmt or path.suffix.lstrip(".")}
