@@ -25,7 +25,8 @@ Scenarios (:data:`SCENARIOS`):
   1 mrad kick (opposite on the second magnet of a double model); metrics over the whole
   run. Actuator metrics (u_*, p_*, saturated_s) always cover the whole run, the
   transient included. Fixed-gain designs are made at 20 km/h on MEAN mu (so high/low mu are
-  off-design), scheduled ones along mean mu(v).
+  off-design), scheduled ones along mean mu(v);
+- ``brake70-mean``: the same from 70 km/h (mean mu).
 
 Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``,
 ``lqr-pressure``, ``lqr-both``, ``lqr-voltage-ct`` (continuous design, evaluated with
@@ -138,6 +139,11 @@ SCENARIOS: dict[str, Scenario] = {
         )
         for lvl in ("high", "mean", "low")
     },
+    "brake70-mean": Scenario(
+        "brake70-mean", "braking 70 -> 3 km/h at 1.6 m/s^2, mean mu (the whole 5-70 km/h "
+        "range of the scheduling claim)", kind="braking", v0_kmh=70.0, friction="fit",
+        mu_level="mean", kick=1e-3, design_v_kmh=20.0,
+    ),
 }
 """The scenario set."""
 

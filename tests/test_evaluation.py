@@ -85,6 +85,10 @@ def test_scheduled_stable_over_speed_fixed_pressure_fails(model):
     r2 = closed_loop_max_re(fixed, m2, P4)
     assert r2["unstable_v_kmh"] == [5.0, 10.0]
     assert r2["max_re"][r2["v_kmh"].index(20.0)] < 0  # stable at its design point
+    if model == "single":
+        # The fixed voltage LQR does not fail anywhere in 5-70 km/h (mean mu).
+        fv, _, m3 = design_controller("lqr-voltage", model, P4, "brake-mean")
+        assert closed_loop_max_re(fv, m3, P4)["max_re_overall"] < -2.0
 
 
 def test_robustness_off_design_mu():
@@ -103,15 +107,17 @@ def test_params_at_speed_follows_fit():
 
 
 def test_braking_double_series_scheduled_keeps_stop_contact():
-    """Braking 43.2 -> 3 km/h, mean mu: uncontrolled, the asymmetric mode grows and the
-    stops lose contact periodically; the scheduled controller keeps contact."""
-    r = evaluate("scheduled-both", "brake-mean", "double-series", speed_range=False)
+    """Braking 70 -> 3 km/h, mean mu(v) (the whole 5-70 km/h range): uncontrolled, the
+    asymmetric mode grows below ~43 km/h and the stops lose contact periodically; the
+    scheduled controller (voltage + individual cylinders) keeps contact throughout."""
+    r = evaluate("scheduled-both", "brake70-mean", "double-series", speed_range=False)
     assert r.baseline["stop_contact_lost_s"] > 1.0
     assert r.metrics["stop_contact_lost_s"] == 0.0
-    assert r.metrics["F_B_vib_rms"] < 0.1 * r.baseline["F_B_vib_rms"]
-    assert r.metrics["F_B_eq"] > r.baseline["F_B_eq"]
+    assert r.metrics["F_B_vib_rms"] < 0.05 * r.baseline["F_B_vib_rms"]
+    assert r.metrics["alpha_amp"] < 0.1 * r.baseline["alpha_amp"]
+    assert r.metrics["F_B_eq"] == pytest.approx(r.info["F_B_steady"], rel=0.02)
     assert r.metrics["saturated_s"] == 0.0
-    assert SCENARIOS["brake-mean"].v0_kmh == 43.2
+    assert SCENARIOS["brake70-mean"].v0_kmh == 70.0
 
 
 def test_report_section_active_vs_passive(tmp_path):
@@ -136,3 +142,4 @@ def test_virtual_damper_cannot_reach_series_asymmetric_mode():
     c1, _, m1 = design_controller("virtual-damper", "single", P4, "brake-mean")
     r1 = closed_loop_max_re(c1, m1, P4, v_kmh=(20,))
     assert r1["open_loop_max_re"][0] > 0 > r1["max_re"][0]
+
