@@ -40,7 +40,12 @@ class NominalInput:
         self.u_op = as_array(u_op, (len(self.input_names),), "u_op")
         self.sample_time = sample_time
         self.name = name
-        self.design = dict(design or {})
+        self.design_info = dict(design or {})
+
+    @classmethod
+    def design(cls, plant: LinearPlant, **kw) -> NominalInput:
+        """The open loop at ``plant``'s nominal input (see :func:`design_none`)."""
+        return design_none(plant, **kw)
 
     def reset(self) -> None:
         """Nothing to reset."""
@@ -94,7 +99,12 @@ class CurrentFeedback:
         self.u_op = as_array(u_op, (len(self.input_names),), "u_op")
         self.sample_time = None if sample_time is None else float(sample_time)
         self.name = name
-        self.design = dict(design or {})
+        self.design_info = dict(design or {})
+
+    @classmethod
+    def design(cls, plant: LinearPlant, **kw) -> CurrentFeedback:
+        """Virtual-damper current feedback (see :func:`design_virtual_damper`)."""
+        return design_virtual_damper(plant, **kw)
 
     def reset(self) -> None:
         """Static law: nothing to reset."""

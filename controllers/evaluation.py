@@ -219,7 +219,7 @@ def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
     """A continuous design run with a zero-order hold (documented in the name)."""
     c.sample_time = Ts
     c.name = "lqr-voltage-ct"
-    c.design["evaluated_with_zoh_s"] = Ts
+    c.design_info["evaluated_with_zoh_s"] = Ts
     return c
 
 

@@ -121,7 +121,7 @@ def export_dict(ctrl, units: Mapping[str, str] | None = None) -> dict[str, Any]:
     if not hasattr(ctrl, "to_dict"):
         raise DesignError(f"controller {type(ctrl).__name__} cannot be exported")
     d = ctrl.to_dict()
-    design = dict(getattr(ctrl, "design", {}))
+    design = dict(getattr(ctrl, "design_info", {}))
     state_names = d.get("state_names") or (
         d["measurements"] if d["kind"] == "state_feedback" else
         list(design.get("operating_point", {}).get("x", {}).keys())

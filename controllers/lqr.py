@@ -309,7 +309,8 @@ class StateFeedback:
     name : str
         Controller name.
     design : dict, optional
-        Design metadata (weights, eigenvalues, plant ...), carried into exports.
+        Design metadata, kept as ``design_info`` (``design`` is the classmethod that
+        designs one) (weights, eigenvalues, plant ...), carried into exports.
     """
 
     kind = "state_feedback"
@@ -326,7 +327,12 @@ class StateFeedback:
         self.u_op = as_array(u_op, (len(self.input_names),), "u_op")
         self.sample_time = None if sample_time is None else float(sample_time)
         self.name = name
-        self.design = dict(design or {})
+        self.design_info = dict(design or {})
+
+    @classmethod
+    def design(cls, plant: LinearPlant, inputs="voltage", **kw) -> StateFeedback:
+        """Design an LQR on ``plant`` (see :func:`design_lqr`)."""
+        return design_lqr(plant, inputs, **kw)
 
     def reset(self) -> None:
         """Static law: nothing to reset."""

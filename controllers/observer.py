@@ -204,7 +204,8 @@ class LQGController:
     name : str
         Controller name.
     design : dict, optional
-        Design metadata.
+        Design metadata, kept as ``design_info`` (``design`` is the classmethod that
+        designs one).
     record : bool
         Keep the estimates (``history``: list of (t, x_hat absolute)).
     """
@@ -225,9 +226,15 @@ class LQGController:
         self.u_op = as_array(u_op, (len(self.input_names),), "u_op")
         self.x0_hat = np.zeros(n_x) if x0_hat is None else as_array(x0_hat, (n_x,), "x0_hat")
         self.name = name
-        self.design = dict(design or {})
+        self.design_info = dict(design or {})
         self.record = record
         self.reset()
+
+    @classmethod
+    def design(cls, plant: LinearPlant, inputs="voltage", measurements=None,
+               **kw) -> LQGController:
+        """Design an LQG controller on ``plant`` (see :func:`design_lqg`)."""
+        return design_lqg(plant, inputs, measurements, **kw)
 
     def reset(self) -> None:
         """Restart the filter from ``x0_hat`` with the steady-state covariance."""
@@ -325,7 +332,7 @@ def design_lqg(
     Acl = np.vstack([top, bot])
     E_cl = np.log(np.linalg.eigvals(Acl).astype(complex)) / sample_time
     E_cl = E_cl[np.argsort(-E_cl.real)]
-    design = dict(sf.design)
+    design = dict(sf.design_info)
     design.update(
         type="lqg",
         measurements=list(kd.measurements),

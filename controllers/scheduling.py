@@ -83,7 +83,14 @@ class ScheduledController:
         self.measurements = (*self.state_names, "v_vcl")
         self.sample_time = None if sample_time is None else float(sample_time)
         self.name = name
-        self.design = dict(design or {})
+        self.design_info = dict(design or {})
+
+    @classmethod
+    def design(cls, plant: LinearPlant, inputs="voltage", **kw) -> ScheduledController:
+        """Scheduled LQR for ``plant``'s model and parameters (see
+        :func:`design_scheduled`; the plant's speed is replaced by the grid)."""
+        return design_scheduled(plant.model, plant.params, inputs=inputs,
+                                meta=plant.meta, **kw)
 
     def reset(self) -> None:
         """Static law: nothing to reset."""
@@ -175,7 +182,7 @@ def design_scheduled(
         Ks.append(c.K)
         xs.append(lp.op.x)
         us.append(lp.op.u)
-        eigs.append(c.design["closed_loop_eigenvalues"])
+        eigs.append(c.design_info["closed_loop_eigenvalues"])
     inputs_used = [model.input_names[i] for i in controlled]
     design = {
         "type": "scheduled",

@@ -43,7 +43,7 @@ def test_open_loop_unstable_at_table_4_1(lp):
 @pytest.mark.parametrize("inputs", ["voltage", "pressure", "both"])
 def test_riccati_and_python_control(lp, ts, inputs):
     c = design_lqr(lp, inputs, sample_time=ts)
-    d = c.design
+    d = c.design_info
     assert d["riccati_residual"] < 1e-9
     assert np.all(d["closed_loop_eigenvalues"].real < 0)
     A = np.asarray(lp.sys.A)
@@ -91,8 +91,8 @@ def test_bad_designs(lp):
 def test_riccati_residual_detects_wrong_solution(lp):
     c = design_lqr(lp, "voltage")
     A, B = np.asarray(lp.sys.A), np.asarray(lp.sys.B)[:, :1]
-    S = c.design["result"].S
-    assert riccati_residual(A, B, c.design["Q"], c.design["R"], 1.01 * S) > 1e-3
+    S = c.design_info["result"].S
+    assert riccati_residual(A, B, c.design_info["Q"], c.design_info["R"], 1.01 * S) > 1e-3
 
 
 def test_voltage_lqr_damps_limit_cycle(lp, limit_cycle):

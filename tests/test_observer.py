@@ -36,9 +36,10 @@ def test_kalman_gains_equal_python_control(lp):
 def test_lqg_closed_loop_poles_are_separated(lp):
     c = design_lqg(lp, "voltage")
     assert c.measurements == ("i", "F_B")
-    E = c.design["closed_loop_eigenvalues"]
+    E = c.design_info["closed_loop_eigenvalues"]
     assert np.all(E.real < 0)
-    both = np.r_[c.design["state_feedback_eigenvalues"], c.design["estimator_eigenvalues"]]
+    d = c.design_info
+    both = np.r_[d["state_feedback_eigenvalues"], d["estimator_eigenvalues"]]
     for e in E:
         assert np.min(np.abs(both - e)) < 1e-6 * max(1.0, abs(e))
 

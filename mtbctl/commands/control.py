@@ -80,7 +80,7 @@ def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float |
 
 
 def _design_summary(ctrl, lp) -> dict:
-    d = ctrl.design
+    d = ctrl.design_info
     out = {
         "name": ctrl.name,
         "type": d["type"],
