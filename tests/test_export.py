@@ -164,3 +164,15 @@ def test_cli_bad_input_exit_2(capsys):
     assert "not controllable" in capsys.readouterr().err.replace("\n", " ")
     assert _run(["evaluate", "--controller", "lqr-voltage", "--scenario", "moon"]) == 2
     assert "scenario 'moon' is unknown" in capsys.readouterr().err.replace("\n", " ")
+
+
+def test_cli_evaluate_json(capsys):
+    assert _run(["evaluate", "-c", "lqr-voltage", "--scenario", "nominal", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    run = d["runs"][0]
+    assert run["controller"] == "lqr-voltage" and run["scenario"] == "nominal"
+    for k in ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s",
+              "stopping_distance_m", "u_rms", "saturated_s"):
+        assert isinstance(run["metrics"][k], float)
+        assert isinstance(run["baseline"][k], float)
+    assert run["metrics"]["F_B_vib_rms"] < run["baseline"]["F_B_vib_rms"]

@@ -5,7 +5,9 @@
   loop margins. JSON keys: ``K`` (and ``L``, ``M`` for lqg), ``closed_loop_eigenvalues``
   (list of ``{re, im}``), ``open_loop_eigenvalues``, ``input_names``, ``state_names``,
   ``measurements``, ``controlled_inputs``, ``sample_time``, ``margins``,
-  ``riccati_residual``; ``--out FILE.json`` also writes the full export.
+  ``riccati_residual`` (+ ``robustness`` {level: {v_kmh, max_re, open_loop_max_re,
+  max_re_overall, unstable_v_kmh}} with ``--robustness``); ``--out FILE.json`` also
+  writes the full export.
 - ``evaluate --controller NAME --scenario NAME`` (both repeatable): nonlinear runs of
   controllers.evaluation; JSON ``{"runs": [{controller, scenario, model, metrics,
   baseline, info}]}`` with the metric keys of plant/metrics.py.
@@ -183,6 +185,9 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.")]
         = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+        robust: Annotated[bool, typer.Option(
+            "--robustness", help="Closed-loop max Re over 5-70 km/h for high/mean/low mu.")]
+        = False,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
     ) -> None:
@@ -193,6 +198,11 @@ def register(app: typer.Typer) -> None:
         ctrl, lp = _design(kind, model, params, preset, inputs, sample_time or None, rel,
                            measure, actuation)
         summary = _design_summary(ctrl, lp)
+        if robust:
+            from controllers.evaluation import robustness
+
+            summary["robustness"] = robustness(ctrl, lp.model, params,
+                                               sample_time=ctrl.sample_time or 1e-3)
         if out is not None:
             export_json(ctrl, out, force=force, units=lp.model.units)
             summary["export"] = str(out)
@@ -222,6 +232,9 @@ def register(app: typer.Typer) -> None:
                               f"phase {mg['pm_deg']:.3g} deg")
             if "riccati_residual" in s:
                 console.print(f"Riccati residual {s['riccati_residual']:.2e}")
+            for lvl, r in (s.get("robustness") or {}).items():
+                console.print(f"mu {lvl}: closed-loop max Re {r['max_re_overall']:.3g} 1/s; "
+                              f"unstable at {r['unstable_v_kmh'] or 'no'} km/h")
 
         emit(summary, json_, show)
 
