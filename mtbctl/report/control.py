@@ -60,24 +60,31 @@ def bar_chart(rows: list[dict], path: Path, scenario: str) -> Path:
 
 
 def markdown_table(rows: list[dict]) -> str:
-    """The evaluation table as Markdown (N, s, m, V, bar, 1/s)."""
+    """The evaluation table as Markdown (N, s, V, bar, 1/s; F_eq/steady = F_B,eq over the
+    F_B,eq of the vibration-free steady states)."""
     cols = ("model", "scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_eq",
-            "stop_contact_lost_s", "u_min", "u_max", "dp_rms_bar", "saturated_s",
-            "closed_loop_max_re")
+            "F_eq/steady", "stop_contact_lost_s", "u_min", "u_max", "dp_rms_bar",
+            "saturated_s", "closed_loop_max_re")
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
-        if r.get("status") != "ok":
+        if r.get("status", "ok") != "ok":
             lines.append(f"| {r['model']} | {r['scenario']} | {r['controller']} | "
                          + f"{r['status']} |" + " |" * (len(cols) - 4))
             continue
         vals = []
         for c in cols:
-            v = r.get(c)
-            vals.append(v if isinstance(v, str) else ("" if v is None or np.isnan(v)
-                                                      else f"{v:.4g}"))
+            if c == "F_eq/steady":
+                v = float(r["F_B_eq"]) / float(r["F_B_steady"])
+            else:
+                v = r.get(c)
+            if isinstance(v, str):
+                vals.append(v)
+            elif v is None or np.isnan(v):
+                vals.append("")
+            else:
+                vals.append(f"{v:.4g}")
         lines.append("| " + " | ".join(vals) + " |")
     return "\n".join(lines) + "\n"
-
 
 
 @register_section("control", "Active vs passive damping (DESIGN.md §7)", 80)
