@@ -205,14 +205,21 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
-INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel")
+INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
+                     "four-magnet-lever-counterphase")
 """Models evaluated with one cylinder per magnet (plant.actuators.individual_base)."""
 
 ACTUATOR_KEYS = ("u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s")
 """Metrics evaluated over the whole run instead of the metric window."""
 
-PASSIVE = ("design-d1", "design-d2")
-"""Passive design variants evaluated uncontrolled (plant/designs.py factors)."""
+PASSIVE = ("design-d1", "design-d2", "design-d3")
+"""Passive design variants evaluated uncontrolled (plant/designs.py): parameter factors
+on the chapter-3 models, structural variants of the four-magnet models (d3 exists only
+there)."""
+
+
+def _structural(model_name: str) -> bool:
+    return model_name.startswith("four-magnet")
 
 
 def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
@@ -453,34 +460,40 @@ def evaluate(
         Also compute the closed-loop max Re(lambda) over 5-70 km/h (mean mu).
     """
     sc = scenario_by_name(scenario)
-    base = params or preset("thesis-ch4")
+    base = params or preset("thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4")
     passive = controller in PASSIVE
     if not passive and controller not in CONTROLLERS:
         raise ModelError(
             f"controller {controller!r} is unknown; expected one of "
             f"{', '.join([*CONTROLLERS, *PASSIVE])}"
         )
-    p_base = apply_lever_design(design_by_name(controller[7:]), base) if passive else base
+    design = "original"
+    p_base = base
+    if passive and _structural(model_name):
+        design = controller[7:]
+    elif passive:
+        if controller == "design-d3":
+            raise ModelError("design-d3 (lengthwise series pairs) exists only for the "
+                             f"four-magnet models, not for {model_name!r}")
+        p_base = apply_lever_design(design_by_name(controller[7:]), base)
     # The uncontrolled reference is always the original design.
     p_run_ref = scenario_params(base, sc)
     p_run = scenario_params(p_base, sc)
-    model = build_plant(model_name, p_run, _actuation(model_name))
-    if passive:
-        ctrl_name = "none"
-    else:
-        ctrl_name = controller
-    ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time)
+    model = build_plant(model_name, p_run, _actuation(model_name), design)
+    model_ref = build_plant(model_name, p_run_ref, _actuation(model_name))
+    ctrl_name = "none" if passive else controller
+    ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time, design)
     if noise and ctrl.measurements:
         ctrl = MeasuredController(ctrl, seed=seed)
     lp_run = linear_plant(model, p_run)
-    lp_ref = linear_plant(model, p_run_ref)
+    lp_ref = linear_plant(model_ref, p_run_ref)
     ref = design_none(lp_ref, sample_time)
 
     def x_start(p, lp_):
         if sc.start == "limit_cycle":
-            return _limit_cycle_state(model, p)
+            return _limit_cycle_state(lp_.model, p)
         x = lp_.op.x.copy()
-        _kick(model, x, sc.kick)
+        _kick(lp_.model, x, sc.kick)
         return x
 
     x0 = x_start(p_run, lp_run)
@@ -496,21 +509,21 @@ def evaluate(
     if key not in _BASELINES:
         # The uncontrolled reference (original design) is the same for every controller.
         x0_ref = x_start(p_run_ref, lp_ref)
-        res_ref, _ = _simulate(model, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
+        res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
         v_r = None if sc.kind == "braking" else p_run_ref.v
         b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw)
         full = run_metrics(res_ref, 0.0, v=v_r, u_nominal=lp_ref.op.u, **kw)
         b.update({k: full[k] for k in ACTUATOR_KEYS})
         if speed_range:
             b["closed_loop_max_re"] = closed_loop_max_re(
-                ref, model, base, sample_time=sample_time)["max_re_overall"]
+                ref, model_ref, base, sample_time=sample_time)["max_re_overall"]
         if len(_BASELINES) > 32:
             _BASELINES.clear()
         _BASELINES[key] = (res_ref, b)
     res_ref, b = _BASELINES[key]
     b = dict(b)
     info: dict[str, Any] = {
-        "F_B_steady": _steady_eq(model, p_run_ref, sc, res_ref, lp_ref),
+        "F_B_steady": _steady_eq(model_ref, p_run_ref, sc, res_ref, lp_ref),
         "scenario_description": sc.description,
         "design_point": design_params(p_base, sc).v * 3.6,
         "sample_time": sample_time, "noise": noise, "seed": seed,

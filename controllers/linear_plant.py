@@ -122,12 +122,11 @@ def build_plant(
 ) -> SymbolicModel:
     """Actuated model ``model_name`` + ``actuation`` (with sensor outputs).
 
-    ``*-individual`` actuations need a chapter-3 lever model (single, double-*), built
-    with one cylinder-force input per magnet.
+    ``*-individual`` actuations need a lever model (single, double-*,
+    four-magnet-lever*) built with one cylinder-force input per magnet.
     """
     if actuation.endswith("-individual"):
-        get_model(model_name, params, design=design)  # checks name and design
-        return actuated_model(individual_base(model_name, params), actuation)
+        return actuated_model(individual_base(model_name, params, design), actuation)
     return actuated_model(get_model(model_name, params, design=design), actuation)
 
 

@@ -376,13 +376,26 @@ def _actuate(base, supply, cylinder, name):
     )
 
 
-def individual_base(model_name: str, params: BrakeParams) -> SymbolicModel:
-    """Chapter-3 lever model ``model_name`` with one cylinder-force input per magnet."""
+def individual_base(model_name: str, params: BrakeParams,
+                    design: str = "original") -> SymbolicModel:
+    """Lever model ``model_name`` with one cylinder-force input per magnet.
+
+    Chapter-3 models (single, double-series, double-parallel; ``design`` must be
+    ``original``, their variants are parameter changes) and the four-magnet lever models
+    (``four-magnet-lever``, ``four-magnet-lever-counterphase``, any design).
+    """
     import dataclasses
 
     from plant.lever import cached_lever_model
-    from plant.models import lever_options
+    from plant.models import get_model, lever_options
 
+    get_model(model_name, params, design)  # checks the name and the design
+    if model_name.startswith("four-magnet-lever"):
+        from plant.lever4 import FrameParams, four_magnet_lever_model
+
+        shape = "counterphase" if model_name.endswith("counterphase") else "inphase"
+        return four_magnet_lever_model(params, design, FrameParams(sym_shape=shape),
+                                       cylinder_inputs=True)
     opts = dataclasses.replace(lever_options(params), cylinder_inputs=True)
     return cached_lever_model(model_name, opts)
 

@@ -39,6 +39,7 @@ longitudinal friction only, like the intermediate elements (3.8).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -233,6 +234,7 @@ def four_magnet_lever_model(
     design: str | Design = "original",
     frame: FrameParams | None = None,
     lateral_law: str = "split",
+    cylinder_inputs: bool = False,
 ) -> SymbolicModel:
     """Return the (cached) four-magnet lever model for a design.
 
@@ -254,6 +256,9 @@ def four_magnet_lever_model(
         intermediate elements, (3.8)); with kappa = 0 the friction is exactly chapter
         4's. ``vector``: the whole friction force along the sliding velocity with its
         lateral component scaled by kappa. Both have the same linearisation.
+    cylinder_inputs : bool
+        One input ``F_cyl_<m>`` per magnet added to its normal force (individually
+        controlled cylinders, plant/actuators.py); default False.
 
     Returns
     -------
@@ -264,4 +269,7 @@ def four_magnet_lever_model(
     """
     params = params or BrakeParams()
     d = design if isinstance(design, Design) else design_by_name(design)
-    return _cached(d, frame or FrameParams(), _options(params, lateral_law))
+    opts = _options(params, lateral_law)
+    if cylinder_inputs:
+        opts = dataclasses.replace(opts, cylinder_inputs=True)
+    return _cached(d, frame or FrameParams(), opts)

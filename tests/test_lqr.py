@@ -116,3 +116,21 @@ def test_voltage_lqr_damps_limit_cycle(lp, limit_cycle):
     # Amplitude down by 10x within 1.5 s ("a few seconds").
     k = (res.t > 1.25) & (res.t < 1.5)
     assert 0.5 * np.ptp(res["alpha"][k]) < 0.1 * alpha_lc
+
+
+def test_four_magnet_lever_needs_individual_cylinders():
+    """Four-magnet lever (Tables 5.1/5.3, kappa 0.15, 20 km/h): a common supply and a
+    common pressure cannot reach the unstable asymmetric mode; with one cylinder per
+    magnet the LQR stabilises every mode."""
+    from plant.presets import preset
+
+    p = preset("thesis-ch5-lever4")
+    lp = linear_plant("four-magnet-lever", p, actuation="both")
+    assert np.linalg.eigvals(np.asarray(lp.sys.A)).real.max() > 0
+    with pytest.raises(DesignError, match="not controllable"):
+        design_lqr(lp, "both", sample_time=1e-3, margins=False)
+    lpi = linear_plant("four-magnet-lever", p, actuation="both-individual")
+    assert lpi.input_names == ("u_cmd", "p_cmd_A", "p_cmd_B", "p_cmd_C", "p_cmd_D")
+    np.testing.assert_allclose(lpi.op.x[:12], lp.op.x[:12], rtol=1e-9, atol=1e-14)
+    c = design_lqr(lpi, "both", sample_time=1e-3, margins=False)
+    assert c.design_info["closed_loop_eigenvalues"].real.max() < 0
