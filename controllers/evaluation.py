@@ -33,7 +33,9 @@ Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``
 the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pressure``
 (both measuring coil current + brake force only), ``scheduled-voltage``,
 ``scheduled-both``, and the passive designs ``design-d1``, ``design-d2`` (uncontrolled,
-parameters changed by plant/designs.py).
+parameters changed by plant/designs.py on the chapter-3 models) and ``design-d3``
+(structural variants of the four-magnet models, where the default preset is
+``thesis-ch5-lever4``).
 """
 
 from __future__ import annotations
