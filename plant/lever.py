@@ -56,6 +56,10 @@ class LeverOptions:
     lateral_friction : bool
         Include the lateral friction component (share ``kappa``) and the lateral sliding
         speed in |v|. False reproduces chapter 4 exactly.
+    cylinder_inputs : bool
+        Add one input ``F_cyl_<m>`` (N) per magnet that adds to that magnet's normal
+        force on top of the parameter F_cyl (individually controlled cylinders, used by
+        plant/actuators.py). False (default): the model has the single input u_src.
     lateral_law : {"vector", "split"}
         How ``kappa`` enters when ``lateral_friction`` is on. ``vector``: the friction
         force lies along the sliding velocity, F_x = mu F_N v_x/|v|, with its lateral
@@ -72,6 +76,7 @@ class LeverOptions:
     friction_law: str = "linear"
     mu_level: str = "mean"
     lateral_friction: bool = False
+    cylinder_inputs: bool = False
     lateral_law: str = "vector"
 
 
@@ -161,6 +166,9 @@ def build_lever_model(
 
     # Friction at the contact point of each lever.
     F_N = [F_Az[j] + P["F_cyl"] for j in range(n)]
+    f_in = [ca.SX.sym(_name("F_cyl", s) if n > 1 else "F_cyl_in") for s in sfx] \
+        if options.cylinder_inputs else []
+    F_N = [F_N[j] + f_in[j] for j in range(n)] if f_in else F_N
     v_x = [P["v"] - a * omega[j] for j in range(n)]
     v_y = [-l * omega[j] for j in range(n)]
     if options.lateral_friction:
@@ -212,6 +220,8 @@ def build_lever_model(
     for nm, unit in zip(state_names, ("rad", "rad/s", "Wb") * n, strict=True):
         units[nm] = unit
     units["u_src"] = "V"
+    for f in f_in:
+        units[f.name()] = "N"
     m_a = P["m_MG"] * a
     F_B = [F_R[j] - m_a * alphadd[j] for j in range(n)]
     outputs["F_B"] = sum(F_B)
@@ -249,8 +259,9 @@ def build_lever_model(
     guess = ca.vertcat(*[v for _ in range(n) for v in (ca.SX(0), ca.SX(0), phi0)])
 
     return SymbolicModel(
-        name=name, x=x, u=ca.vertcat(u), p=p, xdot=xdot, outputs=outputs,
-        state_names=state_names, input_names=("u_src",), units=units, guess=guess,
+        name=name, x=x, u=ca.vertcat(u, *f_in), p=p, xdot=xdot, outputs=outputs,
+        state_names=state_names, input_names=("u_src", *(f.name() for f in f_in)),
+        units=units, guess=guess,
         magnet_states=tuple(tuple(3 * j + k for k in range(3)) for j in range(n)),
         magnet_names=sfx,
         info={"netlist": netlist.name, "options": options, "family": "lever", **(info or {})},

@@ -31,8 +31,12 @@ __all__ = [
     "write_csv",
 ]
 
-SECTION_MODULES: list[str] = ["mtbctl.report.ch4", "mtbctl.report.lever4",
-                             "mtbctl.report.timedomain"]
+SECTION_MODULES: list[str] = [
+    "mtbctl.report.ch4",
+    "mtbctl.report.timedomain",
+    "mtbctl.report.lever4",
+    "mtbctl.report.control",
+]
 """Modules whose import registers report sections."""
 
 
