@@ -114,6 +114,8 @@ class EnvConfig:
             kw["randomize"] = tuple(sorted(norm))
         if isinstance(kw.get("overrides"), dict):
             kw["overrides"] = tuple(sorted(kw["overrides"].items()))
+        elif kw.get("overrides") is not None:
+            kw["overrides"] = tuple(tuple(o) for o in kw["overrides"])
         cfg = cls(**kw)
         cfg.validate()
         return cfg

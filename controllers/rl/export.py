@@ -1,0 +1,306 @@
+"""Policy export without pickle: weights, observation normalisation and action scaling.
+
+An :class:`ExportedPolicy` is a plain multilayer perceptron (layers of ``W``, ``b`` and
+an activation), the observation normalisation of SB3's ``VecNormalize`` (if used) and
+the post-processing of SB3's deterministic ``predict`` (``clip`` for PPO/A2C,
+``squash`` = tanh + unscale for SAC, ``unscale`` after TD3's final tanh), plus the
+environment metadata (measurement names, offsets, scales, command nominal/span/limits)
+a controller needs to run the policy on raw measurements.
+
+Files:
+
+- ``policy.npz`` (arrays only, loaded with ``allow_pickle=False``) and ``policy.json``
+  (metadata, layer list), written by :meth:`ExportedPolicy.save`;
+- ``policy.h``: a C header with static arrays and ``mtb_policy_forward`` (raw
+  normalised observation in, normalised action out), written by :meth:`to_c_header`.
+
+Reading an SB3 ``.zip`` (pickle inside) is done only by :func:`from_sb3`, for the
+user's own trained models; deployments load the ``.npz``/``.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_text
+
+__all__ = ["ExportedPolicy", "from_sb3", "load_policy"]
+
+_ACTS = ("tanh", "relu", "identity")
+FORMAT_VERSION = 1
+
+
+@dataclass
+class ExportedPolicy:
+    """A deterministic MLP policy in numpy.
+
+    Attributes
+    ----------
+    weights, biases : list of numpy.ndarray
+        Layer ``k`` computes ``act_k(W_k @ h + b_k)`` (``W_k`` of shape (out, in)).
+    activations : list of str
+        ``tanh``, ``relu`` or ``identity`` per layer.
+    post : {"clip", "squash", "unscale"}
+        Post-processing of the last layer into an action in ``[low, high]``.
+    low, high : numpy.ndarray
+        Action-space bounds.
+    obs_mean, obs_var : numpy.ndarray or None
+        VecNormalize running statistics (None: observations used as they are).
+    obs_eps, obs_clip : float
+        VecNormalize epsilon and clip.
+    meta : dict
+        Algorithm, env id and kwargs, measurement names, offsets/scales, command scaling.
+    """
+
+    weights: list[np.ndarray]
+    biases: list[np.ndarray]
+    activations: list[str]
+    post: str
+    low: np.ndarray
+    high: np.ndarray
+    obs_mean: np.ndarray | None = None
+    obs_var: np.ndarray | None = None
+    obs_eps: float = 1e-8
+    obs_clip: float = 10.0
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_obs(self) -> int:
+        """Observation size."""
+        return int(self.weights[0].shape[1])
+
+    @property
+    def n_act(self) -> int:
+        """Action size."""
+        return int(self.weights[-1].shape[0])
+
+    def forward(self, obs) -> np.ndarray:
+        """Deterministic action for observations ``obs`` ((n_obs,) or (batch, n_obs)).
+
+        Equals ``model.predict(obs, deterministic=True)[0]`` of the SB3 model it was
+        exported from (to float32 rounding, ~1e-7).
+        """
+        x = np.asarray(obs, dtype=np.float64)
+        single = x.ndim == 1
+        h = np.atleast_2d(x)
+        if h.shape[1] != self.n_obs:
+            raise ValueError(f"observation has {h.shape[1]} entries; expected {self.n_obs}")
+        if self.obs_mean is not None:
+            h = np.clip((h - self.obs_mean) / np.sqrt(self.obs_var + self.obs_eps),
+                        -self.obs_clip, self.obs_clip)
+        for W, b, act in zip(self.weights, self.biases, self.activations):
+            h = h @ W.T + b
+            if act == "tanh":
+                h = np.tanh(h)
+            elif act == "relu":
+                h = np.maximum(h, 0.0)
+        if self.post == "squash":
+            h = np.tanh(h)
+        if self.post in ("squash", "unscale"):
+            h = self.low + 0.5 * (h + 1.0) * (self.high - self.low)
+        else:
+            h = np.clip(h, self.low, self.high)
+        return h[0] if single else h
+
+    __call__ = forward
+
+    # --- files --------------------------------------------------------------------------
+    def save(self, directory: str | Path, stem: str = "policy") -> tuple[Path, Path]:
+        """Write ``stem.npz`` (arrays) and ``stem.json`` (metadata) atomically."""
+        directory = Path(directory)
+        arrays: dict[str, np.ndarray] = {"low": self.low, "high": self.high}
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            arrays[f"W{k}"] = W
+            arrays[f"b{k}"] = b
+        if self.obs_mean is not None:
+            arrays["obs_mean"], arrays["obs_var"] = self.obs_mean, self.obs_var
+        npz = directory / f"{stem}.npz"
+        with atomic_path(npz) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+        meta = {
+            "format": "mtbctl-policy", "format_version": FORMAT_VERSION,
+            "activations": self.activations, "post": self.post,
+            "obs_eps": self.obs_eps, "obs_clip": self.obs_clip,
+            "layers": [list(W.shape) for W in self.weights], "meta": self.meta,
+        }
+        js = atomic_write_json(directory / f"{stem}.json", meta)
+        return npz, js
+
+    def to_c_header(self, path: str | Path, prefix: str = "mtb_policy") -> Path:
+        """Write a C header: static weight arrays and ``{prefix}_forward(obs, act)``.
+
+        ``obs`` is the environment observation (normalised measurements, length
+        ``n_obs``), ``act`` receives the normalised action (length ``n_act``) exactly as
+        :meth:`forward` computes it, in double precision.
+        """
+        lines = [
+            f"/* Exported by mtbctl: deterministic policy ({self.meta.get('algo', '?')}), "
+            f"env {self.meta.get('env_id', '?')}. */",
+            f"#ifndef {prefix.upper()}_H", f"#define {prefix.upper()}_H", "#include <math.h>",
+            f"#define {prefix.upper()}_N_OBS {self.n_obs}",
+            f"#define {prefix.upper()}_N_ACT {self.n_act}",
+        ]
+
+        def arr(name: str, values: np.ndarray) -> str:
+            body = ", ".join(f"{float(v):.17g}" for v in np.ravel(values))
+            return f"static const double {prefix}_{name}[{max(values.size, 1)}] = {{{body}}};"
+
+        width = max(max(W.shape) for W in self.weights)
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            lines.append(arr(f"W{k}", W))
+            lines.append(arr(f"b{k}", b))
+        lines.append(arr("low", self.low))
+        lines.append(arr("high", self.high))
+        if self.obs_mean is not None:
+            lines.append(arr("obs_mean", self.obs_mean))
+            lines.append(arr("obs_var", self.obs_var))
+        lines.append(f"static void {prefix}_forward(const double *obs, double *act) {{")
+        lines.append(f"  double h0[{width}], h1[{width}];")
+        lines.append("  double *in = h0, *out = h1, *tmp; int i, j;")
+        if self.obs_mean is not None:
+            lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) {{")
+            lines.append(f"    double z = (obs[i] - {prefix}_obs_mean[i]) / "
+                         f"sqrt({prefix}_obs_var[i] + {self.obs_eps!r});")
+            lines.append(f"    in[i] = z > {self.obs_clip!r} ? {self.obs_clip!r} : "
+                         f"(z < -{self.obs_clip!r} ? -{self.obs_clip!r} : z);")
+            lines.append("  }")
+        else:
+            lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) in[i] = obs[i];")
+        for k, (W, act) in enumerate(zip(self.weights, self.activations)):
+            n_out, n_in = W.shape
+            lines.append(f"  for (i = 0; i < {n_out}; ++i) {{")
+            lines.append(f"    double s = {prefix}_b{k}[i];")
+            lines.append(f"    for (j = 0; j < {n_in}; ++j) s += {prefix}_W{k}[i * {n_in} + j]"
+                         " * in[j];")
+            if act == "tanh":
+                lines.append("    out[i] = tanh(s);")
+            elif act == "relu":
+                lines.append("    out[i] = s > 0.0 ? s : 0.0;")
+            else:
+                lines.append("    out[i] = s;")
+            lines.append("  }")
+            lines.append("  tmp = in; in = out; out = tmp;")
+        lines.append(f"  for (i = 0; i < {self.n_act}; ++i) {{")
+        lines.append("    double a = in[i];")
+        lo, hi = f"{prefix}_low[i]", f"{prefix}_high[i]"
+        if self.post == "squash":
+            lines.append("    a = tanh(a);")
+        if self.post in ("squash", "unscale"):
+            lines.append(f"    a = {lo} + 0.5 * (a + 1.0) * ({hi} - {lo});")
+        else:
+            lines.append(f"    a = a < {lo} ? {lo} : (a > {hi} ? {hi} : a);")
+        lines.append("    act[i] = a;")
+        lines.append("  }")
+        lines.append("}")
+        lines.append(f"#endif /* {prefix.upper()}_H */")
+        return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def load_policy(path: str | Path) -> ExportedPolicy:
+    """Load ``policy.json`` + ``policy.npz`` (either path, or their common stem).
+
+    Raises
+    ------
+    ValueError
+        If the files are not an mtbctl policy export or their shapes disagree.
+    """
+    path = Path(path)
+    stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
+    meta = json.loads(stem.with_suffix(".json").read_text(encoding="utf-8"))
+    if meta.get("format") != "mtbctl-policy":
+        raise ValueError(f"{stem}.json is not an mtbctl policy export")
+    with np.load(stem.with_suffix(".npz"), allow_pickle=False) as data:
+        n = len(meta["layers"])
+        weights = [np.asarray(data[f"W{k}"], dtype=float) for k in range(n)]
+        biases = [np.asarray(data[f"b{k}"], dtype=float) for k in range(n)]
+        for k, W in enumerate(weights):
+            if list(W.shape) != meta["layers"][k]:
+                raise ValueError(f"layer {k}: weights of shape {W.shape}, JSON says "
+                                 f"{meta['layers'][k]}")
+        obs_mean = np.asarray(data["obs_mean"]) if "obs_mean" in data else None
+        obs_var = np.asarray(data["obs_var"]) if "obs_var" in data else None
+        low, high = np.asarray(data["low"], float), np.asarray(data["high"], float)
+    acts = list(meta["activations"])
+    if any(a not in _ACTS for a in acts):
+        raise ValueError(f"unknown activation in {acts}; expected {_ACTS}")
+    return ExportedPolicy(weights, biases, acts, meta["post"], low, high, obs_mean, obs_var,
+                          float(meta["obs_eps"]), float(meta["obs_clip"]), meta["meta"])
+
+
+def _act_name(module) -> str:
+    import torch.nn as nn
+
+    if isinstance(module, nn.Tanh):
+        return "tanh"
+    if isinstance(module, nn.ReLU):
+        return "relu"
+    raise ValueError(f"activation {type(module).__name__} is not supported by the export")
+
+
+def _sequential(seq) -> tuple[list, list, list]:
+    import torch.nn as nn
+
+    Ws, bs, acts = [], [], []
+    for m in seq:
+        if isinstance(m, nn.Linear):
+            Ws.append(m.weight.detach().cpu().double().numpy().copy())
+            bs.append(m.bias.detach().cpu().double().numpy().copy())
+            acts.append("identity")
+        else:
+            if not acts:
+                raise ValueError("activation before the first linear layer")
+            acts[-1] = _act_name(m)
+    return Ws, bs, acts
+
+
+def from_sb3(model, vec_normalize=None, meta: dict | None = None) -> ExportedPolicy:
+    """Export an SB3 PPO/A2C (continuous, MLP), SAC or TD3 model.
+
+    Parameters
+    ----------
+    model : stable_baselines3 model
+        The trained model (load the user's own ``.zip`` with ``PPO.load``; pickle).
+    vec_normalize : VecNormalize, optional
+        Observation normalisation used in training.
+    meta : dict, optional
+        Extra metadata (env id and kwargs ...).
+    """
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    pol = model.policy
+    space = model.action_space
+    low, high = np.asarray(space.low, float), np.asarray(space.high, float)
+    if isinstance(pol, ActorCriticPolicy):
+        Ws, bs, acts = _sequential(pol.mlp_extractor.policy_net)
+        W, b, _ = _sequential([pol.action_net])
+        Ws, bs, acts = Ws + W, bs + b, [*acts, "identity"]
+        post = "squash" if pol.squash_output else "clip"
+        algo = type(model).__name__
+    elif hasattr(pol, "actor") and hasattr(pol.actor, "latent_pi"):  # SAC
+        Ws, bs, acts = _sequential(pol.actor.latent_pi)
+        W, b, _ = _sequential([pol.actor.mu])
+        Ws, bs, acts = Ws + W, bs + b, [*acts, "identity"]
+        post = "squash"
+        algo = "SAC"
+    elif hasattr(pol, "actor") and hasattr(pol.actor, "mu"):  # TD3 / DDPG
+        Ws, bs, acts = _sequential(pol.actor.mu)
+        if acts[-1] != "tanh":
+            raise ValueError("TD3 actor does not end in tanh")
+        post = "unscale"
+        algo = type(model).__name__
+    else:
+        raise ValueError(f"policy {type(pol).__name__} is not supported by the export")
+    obs_mean = obs_var = None
+    eps, clip = 1e-8, 10.0
+    if vec_normalize is not None and vec_normalize.norm_obs:
+        obs_mean = np.asarray(vec_normalize.obs_rms.mean, float)
+        obs_var = np.asarray(vec_normalize.obs_rms.var, float)
+        eps, clip = float(vec_normalize.epsilon), float(vec_normalize.clip_obs)
+    return ExportedPolicy(Ws, bs, acts, post, low, high, obs_mean, obs_var, eps, clip,
+                          {"algo": algo, **(meta or {})})
