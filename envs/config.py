@@ -6,15 +6,20 @@ cache), everything that does not change between episodes or instances: the symbo
 model, the compiled integrator step, the nominal operating point, the limit cycle the
 episodes may start on and the observation scales.
 
-Actuators (DESIGN.md §4). Until the actuated models of ``plant/actuators.py`` are
-available this module commands the base model directly:
+Actuators (DESIGN.md §4) are those of :mod:`plant.actuators`, composed onto the base
+model by substitution (no second set of equations), with the sensor outputs of
+:mod:`plant.sensors`:
 
-- ``voltage``: the model input ``u_src`` (V), command ``u_nom + a * u_span`` limited to
-  ``[0, u_max]``;
-- ``pressure``: the cylinder pressure p_cyl (Pa) acting through ``F_cyl = A_cyl * p_cyl``
-  on the normal force (1.1), command ``p_nom + a * p_span`` limited to ``[0, p_max]``.
-  F_cyl is a parameter of the symbolic model; it is held constant over each control
-  period (zero-order hold), the same model, not a second set of equations.
+- ``voltage``: DC converter (first-order lag T_conv, limits [0, u_max] in the model),
+  command input ``u_cmd`` = ``u_nom + a * u_span`` (default span 0.5 u_nom);
+- ``pressure``: pneumatic cylinder (valve time constant T_p, rate limit, limits
+  [0, p_max] in the model), command input ``p_cmd`` = ``p_nom + a * p_span`` with p_nom
+  the pressure of the preset's cylinder force (:func:`plant.actuators.nominal_input`)
+  and default span p_nom (a = -1 vents the cylinder); the source voltage stays at its
+  nominal value.
+
+``actuator_params`` overrides fields of :class:`plant.actuators.VoltageSupply` or
+:class:`plant.actuators.PneumaticCylinder`.
 """
 
 from __future__ import annotations
@@ -28,6 +33,13 @@ from typing import Any
 import numpy as np
 
 from envs.compiled import CompiledStep, compiled_step
+from plant.actuators import (
+    PneumaticCylinder,
+    VoltageSupply,
+    actuated_model,
+    input_limits,
+    nominal_input,
+)
 from plant.errors import ModelError, ParameterError
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
@@ -63,11 +75,8 @@ class EnvConfig:
     episode_time: float = 1.0
     start_on_limit_cycle: bool = True
     u_span: float | None = None
-    u_max: float | None = None
-    p_nom_bar: float = 3.0
-    p_span_bar: float = 3.0
-    p_max_bar: float = 6.0
-    A_cyl: float = 0.005
+    p_span_bar: float | None = None
+    actuator_params: tuple[tuple[str, float], ...] = ()
     measurements: tuple[str, ...] | None = None
     full_state: bool = False
     obs_noise: float = 0.0
@@ -112,6 +121,10 @@ class EnvConfig:
                 lo, hi = (float(v) for v in (rng if len(rng) == 2 else rng[0]))
                 norm.append((str(name), lo, hi))
             kw["randomize"] = tuple(sorted(norm))
+        if isinstance(kw.get("actuator_params"), dict):
+            kw["actuator_params"] = tuple(sorted(kw["actuator_params"].items()))
+        elif kw.get("actuator_params") is not None:
+            kw["actuator_params"] = tuple(tuple(o) for o in kw["actuator_params"])
         if isinstance(kw.get("overrides"), dict):
             kw["overrides"] = tuple(sorted(kw["overrides"].items()))
         elif kw.get("overrides") is not None:
@@ -136,7 +149,7 @@ class EnvConfig:
             )
         positive = {
             "dt": self.dt, "episode_time": self.episode_time, "tau_mean": self.tau_mean,
-            "alpha_max": self.alpha_max, "obs_clip": self.obs_clip, "A_cyl": self.A_cyl,
+            "alpha_max": self.alpha_max, "obs_clip": self.obs_clip,
             "deceleration": self.deceleration, "braking_start_kmh": self.braking_start_kmh,
         }
         for name, value in positive.items():
@@ -145,9 +158,11 @@ class EnvConfig:
         nonneg = {
             "speed_kmh": self.speed_kmh, "obs_noise": self.obs_noise, "w_vib": self.w_vib,
             "w_def": self.w_def, "w_u": self.w_u, "init_noise": self.init_noise,
-            "p_nom_bar": self.p_nom_bar, "p_span_bar": self.p_span_bar,
-            "p_max_bar": self.p_max_bar,
         }
+        for name in ("u_span", "p_span_bar"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ParameterError(f"{name} = {value!r} must be finite and > 0")
         for name, value in nonneg.items():
             if not (math.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name} = {value!r} must be finite and >= 0")
@@ -306,13 +321,28 @@ def _default_randomize(params: BrakeParams) -> tuple[tuple[str, float, float], .
 
 
 def _default_measurements(model: SymbolicModel, actuator: str) -> tuple[str, ...]:
-    """Stop force F_B, the coil (loop) currents, and the frame bending (alpha_j).
-
-    The lever angles stand for the strain-gauge bending moments (c_rot alpha_j).
-    """
+    """Stop force F_B, the coil (loop) currents, the strain-gauge bending moments
+    M_bend_j and the actuator output (converter voltage u_conv or pressure p_cyl)."""
     currents = tuple(n for n in model.output_names if n == "i" or n.startswith("i_"))
-    alphas = tuple(n for n in model.state_names if n.startswith("alpha"))
-    return ("F_B", *currents, *alphas)
+    bending = tuple(n for n in model.output_names if n.startswith("M_bend"))
+    act = ("u_conv",) if actuator == "voltage" else ("p_cyl",)
+    return ("F_B", *currents, *bending, *act)
+
+
+def _actuated(base: SymbolicModel, config: EnvConfig) -> SymbolicModel:
+    fields = dict(config.actuator_params)
+    cls = VoltageSupply if config.actuator == "voltage" else PneumaticCylinder
+    valid = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(fields) - valid)
+    if unknown:
+        raise ParameterError(
+            f"actuator_params {unknown} are not fields of {cls.__name__}; valid: "
+            f"{', '.join(sorted(valid))}"
+        )
+    act = cls(**fields)
+    if config.actuator == "voltage":
+        return actuated_model(base, "voltage", supply=act)
+    return actuated_model(base, "pressure", cylinder=act)
 
 
 def _simulate(call, x_buf, xn_buf, n: int) -> np.ndarray:
@@ -332,28 +362,28 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     )
     speed = config.speed_kmh if config.scenario == "constant" else config.braking_start_kmh
     params = params.replace(v=kmh_to_ms(speed))
-    if config.actuator == "pressure":
-        params = params.replace(F_cyl=config.A_cyl * bar_to_pa(config.p_nom_bar))
     if config.scenario == "braking" and params.v_eps == 0:
         raise ParameterError(
             "scenario 'braking' reaches standstill; the preset needs v_eps > 0 (regularised "
             f"|v|), got v_eps = 0 with preset {config.preset_name!r}"
         )
-    model = get_model(config.model, params, design=config.design)
+    base = get_model(config.model, params, design=config.design)
+    model = _actuated(base, config)
     p_nom = pack_params(params)
-    u_nom = np.array([params.u_src], dtype=float)
+    u_nom = nominal_input(model, params)
     op = find_steady_state(model, params, u=u_nom)
 
+    cmd_name = "u_cmd" if config.actuator == "voltage" else "p_cmd"
+    i_cmd = model.input_names.index(cmd_name)
+    lo, hi = input_limits(model)
+    cmd_nom = float(u_nom[i_cmd])
     if config.actuator == "voltage":
-        cmd_nom = float(params.u_src)
         cmd_span = float(config.u_span if config.u_span is not None else 0.5 * cmd_nom)
-        cmd_lo, cmd_hi = 0.0, float(config.u_max if config.u_max is not None else 1.2 * cmd_nom)
-        cmd_index = ("u", model.input_names.index("u_src"))
     else:
-        cmd_nom = bar_to_pa(config.p_nom_bar)
-        cmd_span = bar_to_pa(config.p_span_bar)
-        cmd_lo, cmd_hi = 0.0, bar_to_pa(config.p_max_bar)
-        cmd_index = ("p", PARAM_NAMES.index("F_cyl"))
+        cmd_span = float(bar_to_pa(config.p_span_bar) if config.p_span_bar is not None
+                         else cmd_nom)
+    cmd_lo, cmd_hi = float(lo[i_cmd]), float(hi[i_cmd])
+    cmd_index = ("u", i_cmd)
 
     if config.full_state:
         meas = tuple(model.state_names)

@@ -40,26 +40,31 @@ class TrackBrakeEnv(gym.Env):
     ``Box(-1, 1, (1,), float32)``: the normalised command ``a``. The actuator command is
     ``nominal + a * span``:
 
-    | actuator   | nominal (default) | span (default)   | limits (default)     | unit |
-    |------------|-------------------|------------------|----------------------|------|
-    | `voltage`  | u_src of preset   | 0.5 u_src        | [0, 1.2 u_src]       | V    |
-    | `pressure` | `p_nom_bar` = 3   | `p_span_bar` = 3 | [0, `p_max_bar` = 6] | bar  |
+    | actuator   | command | nominal (default)           | span (default)     | unit |
+    |------------|---------|-----------------------------|--------------------|------|
+    | `voltage`  | u_cmd   | u_src of the preset (100 V) | `u_span` = 0.5 u_src | V  |
+    | `pressure` | p_cmd   | p for the preset's F_cyl    | `p_span_bar` = p_nom | bar |
 
-    The actuator enforces its limits (the applied command is clipped; ``info`` reports
-    ``cmd``, ``cmd_applied`` and ``saturated``). The cylinder pressure acts through
-    ``F_cyl = A_cyl p`` on the normal force of every magnet. Actions outside [-1, 1] are
-    clipped; non-finite actions or a wrong shape raise :class:`envs.errors.ActionError`.
+    (ch. 4 preset: F_cyl = 0 N needs 1.8 bar against the return springs.)
+
+    The actuator models of :mod:`plant.actuators` enforce the limits (hard clips in the
+    model: converter 0..u_max = 180 V with lag T_conv = 1 ms; cylinder 0..p_max = 10 bar
+    with valve time constant T_p = 30 ms and a rate limit; ``info`` reports ``cmd``, the
+    clipped ``cmd_applied`` and ``saturated``). The cylinder force (2.1) adds to the
+    normal force of every magnet. Actions outside [-1, 1] are clipped; non-finite
+    actions or a wrong shape raise :class:`envs.errors.ActionError`.
 
     ## Observation Space
 
     ``Box(-obs_clip, obs_clip, (n,), float32)``: measured signals, normalised as
     ``(signal - steady value) / scale`` with the scale = half the open-loop limit-cycle
     range (so ±1 is the uncontrolled vibration), clipped to ``±obs_clip``. Default
-    measurements: the stop (brake) force ``F_B`` (N), the coil/loop currents ``i...`` (A)
-    and the lever angles ``alpha...`` (rad; stand-in for the strain-gauge bending moment
-    c_rot alpha). ``obs_noise`` adds white noise (in normalised units), ``obs_delay``
-    delays the observation by whole control periods. ``full_state=True`` observes all
-    states (alpha rad, omega rad/s, phi Wb) instead, for baselines.
+    measurements (:mod:`plant.sensors`): the stop (brake) force ``F_B`` (N), the
+    coil/loop currents ``i...`` (A), the strain-gauge bending moments ``M_bend...`` (N m)
+    and the actuator output ``u_conv`` (V) or ``p_cyl`` (Pa). ``obs_noise`` adds white
+    noise (in normalised units), ``obs_delay`` delays the observation by whole control
+    periods. ``full_state=True`` observes all states (alpha rad, omega rad/s, phi Wb,
+    actuator state) instead, for baselines.
 
     ## Rewards
 
@@ -103,8 +108,8 @@ class TrackBrakeEnv(gym.Env):
     - ``preset`` (default ``thesis-ch4``, ``thesis-ch5`` for braking), ``overrides``
       (dict of parameter overrides), ``design``,
     - ``dt`` = 0.002 s control period, ``n_sub`` = 2 RK4 substeps, ``episode_time`` = 1 s,
-    - ``u_span``, ``u_max`` (V), ``p_nom_bar``, ``p_span_bar``, ``p_max_bar`` (bar),
-      ``A_cyl`` (m²),
+    - ``u_span`` (V), ``p_span_bar`` (bar), ``actuator_params`` (dict of fields of
+      :class:`plant.actuators.VoltageSupply` / :class:`plant.actuators.PneumaticCylinder`),
     - ``measurements`` (output/state names), ``full_state``, ``obs_noise``,
       ``obs_delay``, ``obs_clip``,
     - ``randomize`` (dict name -> (low, high)), ``init_noise``, ``start_on_limit_cycle``,
@@ -117,8 +122,7 @@ class TrackBrakeEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial version (base lever models with ``u_src`` / ``F_cyl`` as the actuator
-      command).
+    - v0: initial version.
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
@@ -151,9 +155,7 @@ class TrackBrakeEnv(gym.Env):
         self._inv_scale = 1.0 / s.obs_scale
         self._gain = ema_gain(cfg.dt, cfg.tau_mean)
         self._v_tab = speed_table(s)
-        self._u_is_input = s.cmd_index[0] == "u"
         self._cmd_i = s.cmd_index[1]
-        self._cmd_factor = 1.0 if self._u_is_input else cfg.A_cyl
         self._alpha_idx = s.alpha_idx
         self._n_steps = cfg.n_steps
         self._k = 0
@@ -172,10 +174,6 @@ class TrackBrakeEnv(gym.Env):
         self._X[:] = ep.x0
         self._P[:] = ep.p
         self._U[:] = self.setup.u_nom
-        if self._u_is_input:
-            self._U[self._cmd_i] = self.setup.cmd_nom
-        else:
-            self._P[self._cmd_i] = self.setup.cmd_nom * self._cmd_factor
         self._k = 0
         self._mean = float(ep.mean0[0]) if self._nv == 1 else ep.mean0.copy()
         self._F_ref = ep.F_ref
@@ -197,11 +195,9 @@ class TrackBrakeEnv(gym.Env):
         a = self._check_action(action)
         s = self.setup
         cmd = s.cmd_nom + a * s.cmd_span
+        # the actuator model clips the command to its limits; report the clipped value
         applied = s.cmd_hi if cmd > s.cmd_hi else (s.cmd_lo if cmd < s.cmd_lo else cmd)
-        if self._u_is_input:
-            self._U[self._cmd_i] = applied
-        else:
-            self._P[self._cmd_i] = applied * self._cmd_factor
+        self._U[self._cmd_i] = cmd
         k = self._k
         if self._v_tab is not None:
             self._P[s.v_index] = self._v_tab[k]

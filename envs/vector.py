@@ -55,6 +55,7 @@ class BatchedTrackBrake:
             raise ValueError(f"num_envs = {num_envs!r} must be an integer >= 1")
         n = int(num_envs)
         self.num_envs = n
+        self.render_mode = None
         self.config = EnvConfig.from_kwargs(kwargs)
         s = self.setup = plant_setup(self.config)
         cfg = self.config
@@ -72,9 +73,7 @@ class BatchedTrackBrake:
         self._inv_scale = 1.0 / s.obs_scale
         self._gain = ema_gain(cfg.dt, cfg.tau_mean)
         self._v_tab = speed_table(s)
-        self._u_is_input = s.cmd_index[0] == "u"
         self._cmd_i = s.cmd_index[1]
-        self._cmd_factor = 1.0 if self._u_is_input else cfg.A_cyl
         self._alpha_idx = list(s.alpha_idx)
         self._n_steps = cfg.n_steps
         self.k = np.zeros(n, dtype=np.int64)
@@ -99,10 +98,6 @@ class BatchedTrackBrake:
         self.X[i] = ep.x0
         self.P[i] = ep.p
         self.U[i] = s.u_nom
-        if self._u_is_input:
-            self.U[i, self._cmd_i] = s.cmd_nom
-        else:
-            self.P[i, self._cmd_i] = s.cmd_nom * self._cmd_factor
         self.k[i] = 0
         self.mean[i] = ep.mean0
         self.F_ref[i] = ep.F_ref
@@ -146,10 +141,7 @@ class BatchedTrackBrake:
         cfg = self.config
         cmd = s.cmd_nom + a * s.cmd_span
         applied = np.minimum(np.maximum(cmd, s.cmd_lo), s.cmd_hi)
-        if self._u_is_input:
-            self.U[:, self._cmd_i] = applied
-        else:
-            self.P[:, self._cmd_i] = applied * self._cmd_factor
+        self.U[:, self._cmd_i] = cmd
         k = self.k
         if self._v_tab is not None:
             kc = np.minimum(k, self._n_steps - 1)
@@ -389,6 +381,10 @@ def make_vector_env(num_envs: int = 1, **kwargs: Any) -> TrackBrakeVectorEnv:
     """``vector_entry_point`` of the registered ids (``gymnasium.make_vec``)."""
     if kwargs.get("render_mode") is None:
         kwargs.pop("render_mode", None)
+    max_steps = kwargs.pop("max_episode_steps", None)
+    if max_steps is not None and kwargs.get("scenario", "constant") == "constant":
+        dt = kwargs.get("dt", EnvConfig.dt)
+        kwargs.setdefault("episode_time", max_steps * dt)
     return TrackBrakeVectorEnv(num_envs, **kwargs)
 
 
