@@ -1,0 +1,321 @@
+"""Training of RL damping policies (stable-baselines3 PPO, SAC, TD3) on the envs.
+
+:func:`train` builds the batched env (:func:`envs.vector.make_sb3_vec_env`, N plants per
+compiled call), the algorithm with the hyper-parameters of ``defaults.toml`` (overridable
+by a TOML file), and trains with
+
+- a progress bar (tqdm) showing the last evaluation return,
+- a deterministic evaluation on fixed scenario seeds every ``eval_every`` steps, using
+  the exported numpy policy (so the evaluated policy is exactly the deployed one),
+- the learning curve as CSV and PNG (rewritten after every evaluation),
+- checkpoints (SB3 zip) every ``checkpoint_every`` steps,
+- the final and the best policy exported without pickle (``policy.npz``/``.json``,
+  ``policy.h``) and a ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import envs  # noqa: F401  (registers the ids)
+from controllers.rl.evaluate import EvalResult, evaluate_policy
+from controllers.rl.export import ExportedPolicy, from_sb3
+from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_text
+from controllers.rl.policy import env_metadata
+from envs.vector import make_sb3_vec_env
+from plant.errors import ParameterError
+
+__all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_hyperparams", "train"]
+
+ALGOS = ("ppo", "sac", "td3")
+DEFAULTS_PATH = Path(__file__).with_name("defaults.toml")
+CURVE_FIELDS = ("timesteps", "wall_time_s", "mean_return", "std_return", "r_vib", "r_def",
+                "r_u", "F_B_mean", "F_B_ref", "F_B_osc_rms")
+
+
+def _read_toml(path: Path) -> dict:
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
+
+
+def load_hyperparams(algo: str, config: str | Path | dict | None = None) -> dict[str, Any]:
+    """Hyper-parameters of ``algo``: ``defaults.toml`` updated by ``config``.
+
+    Returns a dict with the ``[train]`` keys and the ``[algo]`` keys (the latter win for
+    ``n_envs``).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown algorithm, table or key.
+    """
+    if algo not in ALGOS:
+        raise ParameterError(f"algorithm {algo!r} is unknown; expected one of {', '.join(ALGOS)}")
+    base = _read_toml(DEFAULTS_PATH)
+    user = config if isinstance(config, dict) else (_read_toml(Path(config)) if config else {})
+    for table, values in user.items():
+        if table not in base:
+            raise ParameterError(
+                f"hyper-parameter table [{table}] is unknown; expected {', '.join(base)}"
+            )
+        unknown = sorted(set(values) - set(base[table]))
+        if unknown:
+            raise ParameterError(
+                f"unknown key(s) {unknown} in [{table}]; valid: {', '.join(base[table])}"
+            )
+        base[table].update(values)
+    hp = dict(base["train"])
+    hp.update(base[algo])
+    return hp
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` wrote and measured.
+
+    Attributes
+    ----------
+    out : Path
+        Output directory.
+    evals : list of dict
+        Learning-curve rows (see ``CURVE_FIELDS``).
+    train_time_s : float
+        Wall time of ``learn`` (s), evaluations excluded.
+    steps : int
+        Environment steps trained.
+    policy : ExportedPolicy
+        The final policy.
+    best_return : float
+        Best evaluation return seen.
+    files : dict of str to Path
+        ``model`` (SB3 zip), ``policy`` (json), ``best_policy``, ``header``, ``curve_csv``,
+        ``curve_png``, ``summary``.
+    """
+
+    out: Path
+    evals: list[dict]
+    train_time_s: float
+    steps: int
+    policy: ExportedPolicy
+    best_return: float
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def untrained(self) -> dict:
+        """Evaluation before training."""
+        return self.evals[0]
+
+    @property
+    def final(self) -> dict:
+        """Evaluation after training."""
+        return self.evals[-1]
+
+    def as_dict(self) -> dict:
+        """JSON-ready summary."""
+        return {
+            "out": str(self.out), "steps": self.steps, "train_time_s": self.train_time_s,
+            "steps_per_s": self.steps / self.train_time_s if self.train_time_s else None,
+            "untrained": self.untrained, "final": self.final,
+            "best_return": self.best_return, "evals": self.evals,
+            "files": {k: str(v) for k, v in self.files.items()},
+        }
+
+
+def _build(algo: str, venv, hp: dict, seed: int):
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    arch = list(hp["net_arch"])
+    common = {"seed": seed, "device": "cpu", "verbose": 0, "gamma": hp["gamma"],
+              "learning_rate": hp["learning_rate"]}
+    if algo == "ppo":
+        return PPO("MlpPolicy", venv, n_steps=hp["n_steps"], batch_size=hp["batch_size"],
+                   n_epochs=hp["n_epochs"], gae_lambda=hp["gae_lambda"],
+                   clip_range=hp["clip_range"], ent_coef=hp["ent_coef"],
+                   policy_kwargs={"log_std_init": hp["log_std_init"],
+                                  "net_arch": {"pi": arch, "vf": arch}}, **common)
+    off = {"buffer_size": hp["buffer_size"], "learning_starts": hp["learning_starts"],
+           "batch_size": hp["batch_size"], "tau": hp["tau"], "train_freq": hp["train_freq"],
+           "gradient_steps": hp["gradient_steps"]}
+    if algo == "sac":
+        return SAC("MlpPolicy", venv, policy_kwargs={"log_std_init": hp["log_std_init"],
+                                                     "net_arch": arch}, **off, **common)
+    n_act = venv.action_space.shape[0]
+    noise = NormalActionNoise(np.zeros(n_act), hp["action_noise_std"] * np.ones(n_act))
+    return TD3("MlpPolicy", venv, action_noise=noise, policy_kwargs={"net_arch": arch},
+               **off, **common)
+
+
+def _plot_curve(rows: list[dict], path: Path, title: str) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(111)
+    t = [r["timesteps"] for r in rows]
+    ax.plot(t, [r["mean_return"] for r in rows], "o-", label="return")
+    ax.fill_between(t, [r["mean_return"] - r["std_return"] for r in rows],
+                    [r["mean_return"] + r["std_return"] for r in rows], alpha=0.2)
+    ax.plot(t, [r["r_vib"] for r in rows], "s--", label="vibration term")
+    ax.plot(t, [r["r_def"] for r in rows], "^--", label="deficit term")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("evaluation (sum per episode)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+
+
+def _write_curve(rows: list[dict], path: Path) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(path, buf.getvalue())
+
+
+def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
+          config: str | Path | dict | None = None, env_kwargs: dict | None = None,
+          progress: bool = True, eval_every: int | None = None,
+          eval_seeds: list[int] | None = None) -> TrainResult:
+    """Train ``algo`` on ``env_id`` for ``steps`` env steps and write the results to ``out``.
+
+    Parameters
+    ----------
+    algo : {"ppo", "sac", "td3"}
+        Algorithm.
+    env_id : str
+        Registered env id (``mtb/SingleVoltage-v0`` ...).
+    steps : int
+        Environment steps.
+    seed : int
+        Seed of the algorithm and of the training plants (plant i: ``seed + i``).
+    out : path
+        Output directory (created).
+    config : path or dict, optional
+        TOML hyper-parameter overrides (tables ``[train]``, ``[ppo]`` ...).
+    env_kwargs : dict, optional
+        Env arguments on top of the registered ones.
+    progress : bool
+        Show a progress bar.
+    eval_every : int, optional
+        Overrides ``[train].eval_every``.
+    eval_seeds : list of int, optional
+        Overrides ``[train].eval_seeds``.
+
+    Returns
+    -------
+    TrainResult
+    """
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    if int(steps) != steps or steps < 1:
+        raise ParameterError(f"steps = {steps!r} must be a positive integer")
+    if env_id not in gym.registry:
+        mtb = [k for k in gym.registry if k.startswith("mtb/")]
+        raise ParameterError(f"env {env_id!r} is not registered; mtb ids: {', '.join(mtb)}")
+    hp = load_hyperparams(algo, config)
+    if eval_every is not None:
+        hp["eval_every"] = int(eval_every)
+    if eval_seeds is not None:
+        hp["eval_seeds"] = list(eval_seeds)
+    torch.set_num_threads(int(hp["torch_threads"]))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    kwargs = {**gym.spec(env_id).kwargs, **(env_kwargs or {})}
+    venv = VecMonitor(make_sb3_vec_env(int(hp["n_envs"]), seed=int(seed), **kwargs))
+    model = _build(algo, venv, hp, int(seed))
+    meta = {**env_metadata(env_id, kwargs), "seed": int(seed), "algo_key": algo}
+
+    rows: list[dict] = []
+    best = {"ret": -math.inf}
+    t_eval = [0.0]
+    t_start = time.perf_counter()
+    files = {"curve_csv": out / "learning_curve.csv", "curve_png": out / "learning_curve.png",
+             "policy": out / "policy.json", "best_policy": out / "best_policy.json",
+             "header": out / "policy.h", "model": out / "model.zip",
+             "summary": out / "summary.json"}
+
+    def do_eval(n: int) -> EvalResult:
+        t0 = time.perf_counter()
+        pol = from_sb3(model, meta=meta)
+        res = evaluate_policy(pol.forward, env_id, hp["eval_seeds"], env_kwargs)
+        row = {"timesteps": n, "wall_time_s": time.perf_counter() - t_start,
+               **{k: v for k, v in res.as_dict().items() if k != "returns"}}
+        rows.append(row)
+        _write_curve(rows, files["curve_csv"])
+        _plot_curve(rows, files["curve_png"], f"{algo.upper()} on {env_id} (seed {seed})")
+        if res.mean_return > best["ret"]:
+            best["ret"] = res.mean_return
+            pol.save(out, "best_policy")
+        t_eval[0] += time.perf_counter() - t0
+        return res
+
+    class _Loop(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.bar = None
+            self.next_eval = hp["eval_every"] or math.inf
+            self.next_ckpt = hp["checkpoint_every"] or math.inf
+            self.last = 0
+
+        def _on_training_start(self) -> None:
+            if progress:
+                from tqdm.auto import tqdm
+
+                self.bar = tqdm(total=int(steps), desc=f"{algo} {env_id}", unit="step")
+
+        def _on_step(self) -> bool:
+            n = self.num_timesteps
+            if self.bar is not None:
+                self.bar.update(n - self.last)
+            self.last = n
+            if n >= self.next_eval and n < steps:
+                res = do_eval(n)
+                self.next_eval += hp["eval_every"]
+                if self.bar is not None:
+                    self.bar.set_postfix(eval_return=f"{res.mean_return:.1f}")
+            if n >= self.next_ckpt:
+                with atomic_path(out / "checkpoints" / f"step_{n}.zip") as tmp:
+                    model.save(tmp)
+                self.next_ckpt += hp["checkpoint_every"]
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    do_eval(0)
+    t_eval[0] = 0.0
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=int(steps), callback=_Loop())
+    train_time = time.perf_counter() - t0 - t_eval[0]
+    do_eval(int(model.num_timesteps))
+    policy = from_sb3(model, meta=meta)
+    policy.save(out, "policy")
+    policy.to_c_header(files["header"])
+    with atomic_path(files["model"]) as tmp:
+        model.save(tmp)
+    result = TrainResult(out=out, evals=rows, train_time_s=train_time,
+                         steps=int(model.num_timesteps), policy=policy,
+                         best_return=best["ret"], files=files)
+    atomic_write_json(files["summary"], {"algo": algo, "env_id": env_id, "seed": seed,
+                                         "hyperparams": hp, "env_kwargs": kwargs,
+                                         **result.as_dict()})
+    venv.close()
+    return result

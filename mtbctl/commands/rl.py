@@ -1,0 +1,114 @@
+"""``mtbctl train`` and ``mtbctl export-policy``: RL damping policies on the envs.
+
+``mtbctl train --algo ppo --env mtb/SingleVoltage-v0 --steps 100000 --seed 0 --out DIR``
+trains with the hyper-parameters of ``controllers/rl/defaults.toml`` (override with
+``--config FILE.toml``), shows a progress bar, evaluates on fixed scenario seeds and
+writes to DIR: ``learning_curve.csv``/``.png``, ``policy.json``/``.npz`` (no pickle),
+``policy.h``, ``best_policy.*``, ``model.zip`` (SB3, pickle inside), ``checkpoints/``,
+``summary.json``.
+
+JSON output (``--json``), stable keys: ``algo``, ``env_id``, ``seed``, ``steps``,
+``train_time_s``, ``steps_per_s``, ``untrained`` and ``final`` (evaluation rows:
+``timesteps``, ``mean_return``, ``std_return``, ``r_vib``, ``r_def``, ``r_u``,
+``F_B_mean``, ``F_B_ref``, ``F_B_osc_rms``), ``best_return``, ``files``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from mtbctl.common import console, emit
+from plant.errors import ParameterError
+
+__all__ = ["register"]
+
+
+def _parse_env_args(items: list[str] | None) -> dict:
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise ParameterError(f"--env-arg {item!r}: expected NAME=VALUE")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k.strip()] = v
+    return out
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``train`` and ``export-policy`` to ``app``."""
+
+    @app.command("train")
+    def train_cmd(
+        algo: Annotated[str, typer.Option("--algo", help="ppo, sac or td3.")] = "ppo",
+        env: Annotated[str, typer.Option("--env", help="Env id.")] = "mtb/SingleVoltage-v0",
+        steps: Annotated[int, typer.Option("--steps", help="Environment steps.")] = 100_000,
+        seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
+        out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("rl_run"),
+        config: Annotated[Path | None, typer.Option(
+            "--config", help="TOML hyper-parameter overrides (tables train, ppo, sac, td3).")] = None,
+        env_arg: Annotated[list[str] | None, typer.Option(
+            "--env-arg", help="Env argument NAME=VALUE (JSON value), repeatable.")] = None,
+        eval_every: Annotated[int | None, typer.Option(
+            "--eval-every", help="Evaluate every N steps.")] = None,
+        no_progress: Annotated[bool, typer.Option("--no-progress")] = False,
+        json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    ) -> None:
+        """Train an RL damping policy and export it (no pickle at the deployment end)."""
+        from controllers.rl.train import train
+
+        res = train(algo, env, steps, seed, out, config=config,
+                    env_kwargs=_parse_env_args(env_arg), progress=not no_progress,
+                    eval_every=eval_every)
+        data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
+        data.pop("evals")
+
+        def show(d):
+            t = Table(title=f"{algo.upper()} on {env}: {d['steps']} steps in "
+                            f"{d['train_time_s']:.1f} s ({d['steps_per_s']:.0f} steps/s)")
+            for col in ("policy", "return", "vibration", "deficit", "effort",
+                        "mean F_B (N)", "F_B osc RMS (N)"):
+                t.add_column(col)
+            for name in ("untrained", "final"):
+                r = d[name]
+                t.add_row(name, f"{r['mean_return']:.1f}", f"{r['r_vib']:.1f}",
+                          f"{r['r_def']:.1f}", f"{r['r_u']:.2f}", f"{r['F_B_mean']:.0f}",
+                          f"{r['F_B_osc_rms']:.0f}")
+            console.print(t)
+            console.print(f"steady F_B: {d['final']['F_B_ref']:.0f} N; files in {d['out']}")
+
+        emit(data, json_, show)
+
+    @app.command("export-policy")
+    def export_cmd(
+        model_zip: Annotated[Path, typer.Argument(
+            help="Your own SB3 .zip (pickle inside: load only files you trust).")],
+        algo: Annotated[str, typer.Option("--algo", help="ppo, sac or td3.")] = "ppo",
+        env: Annotated[str, typer.Option("--env", help="Env id it was trained on.")] =
+            "mtb/SingleVoltage-v0",
+        out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("."),
+        json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+    ) -> None:
+        """Export an SB3 model to policy.npz/.json and policy.h."""
+        import gymnasium as gym
+        from stable_baselines3 import PPO, SAC, TD3
+
+        import envs  # noqa: F401
+        from controllers.rl.export import from_sb3
+        from controllers.rl.policy import env_metadata
+
+        classes = {"ppo": PPO, "sac": SAC, "td3": TD3}
+        if algo not in classes:
+            raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
+        model = classes[algo].load(model_zip, device="cpu")
+        pol = from_sb3(model, meta=env_metadata(env, dict(gym.spec(env).kwargs)))
+        npz, js = pol.save(out)
+        h = pol.to_c_header(out / "policy.h")
+        emit({"npz": str(npz), "json": str(js), "header": str(h)}, json_,
+             lambda d: console.print(f"wrote {d['json']}, {d['npz']}, {d['header']}"))
