@@ -52,7 +52,7 @@ def register(app: typer.Typer) -> None:
         seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
         out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("rl_run"),
         config: Annotated[Path | None, typer.Option(
-            "--config", help="TOML hyper-parameter overrides (tables train, ppo, sac, td3).")] = None,
+            "--config", help="TOML overrides (tables train, ppo, sac, td3).")] = None,
         env_arg: Annotated[list[str] | None, typer.Option(
             "--env-arg", help="Env argument NAME=VALUE (JSON value), repeatable.")] = None,
         eval_every: Annotated[int | None, typer.Option(
