@@ -180,6 +180,7 @@ class TrackBrakeEnv(gym.Env):
         self._F_ref0 = float(ep.F_ref[0])
         # measurements at the start state: evaluate outputs without advancing time
         y0 = self._outputs_at(ep.x0)
+        self._Y[:] = y0
         obs = self._normalise(y0[1 + self._nv:1 + self._nv + self._n_meas])
         self._delay = deque([obs] * (self.config.obs_delay + 1), maxlen=self.config.obs_delay + 1)
         if self.render_mode is not None:

@@ -104,6 +104,7 @@ class BatchedTrackBrake:
         self.draws[i] = dict(ep.draws)
         x0 = self.X[i:i + 1].copy()
         y0 = self._outputs_at(x0, i)
+        self.Y[i] = y0
         obs = self._normalise(y0[None, 1 + self._nv:1 + self._nv + self._nm])[0]
         self.delay[i] = obs
         info = {"t": 0.0, "F_B_ref": float(ep.F_ref[0]), "draws": dict(ep.draws)}

@@ -79,32 +79,36 @@ class ExportedPolicy:
         """Action size."""
         return int(self.weights[-1].shape[0])
 
-    def forward(self, obs) -> np.ndarray:
+    def forward(self, obs, dtype=np.float32) -> np.ndarray:
         """Deterministic action for observations ``obs`` ((n_obs,) or (batch, n_obs)).
 
-        Equals ``model.predict(obs, deterministic=True)[0]`` of the SB3 model it was
-        exported from (to float32 rounding, ~1e-7).
+        Computed in ``dtype``: float32 (default) like torch, so that it equals
+        ``model.predict(obs, deterministic=True)[0]`` of the SB3 model it was exported
+        from to float32 rounding (~1e-7); float64 for a reference.
         """
-        x = np.asarray(obs, dtype=np.float64)
+        x = np.asarray(obs, dtype=dtype)
         single = x.ndim == 1
         h = np.atleast_2d(x)
         if h.shape[1] != self.n_obs:
             raise ValueError(f"observation has {h.shape[1]} entries; expected {self.n_obs}")
         if self.obs_mean is not None:
-            h = np.clip((h - self.obs_mean) / np.sqrt(self.obs_var + self.obs_eps),
-                        -self.obs_clip, self.obs_clip)
+            mean, var = self.obs_mean.astype(dtype), self.obs_var.astype(dtype)
+            h = np.clip((h - mean) / np.sqrt(var + dtype(self.obs_eps)),
+                        -self.obs_clip, self.obs_clip).astype(dtype)
         for W, b, act in zip(self.weights, self.biases, self.activations):
-            h = h @ W.T + b
+            h = h @ W.T.astype(dtype) + b.astype(dtype)
             if act == "tanh":
                 h = np.tanh(h)
             elif act == "relu":
-                h = np.maximum(h, 0.0)
+                h = np.maximum(h, dtype(0))
+        low, high = self.low.astype(dtype), self.high.astype(dtype)
         if self.post == "squash":
             h = np.tanh(h)
         if self.post in ("squash", "unscale"):
-            h = self.low + 0.5 * (h + 1.0) * (self.high - self.low)
+            h = low + dtype(0.5) * (h + dtype(1)) * (high - low)
         else:
-            h = np.clip(h, self.low, self.high)
+            h = np.clip(h, low, high)
+        h = h.astype(np.float64)
         return h[0] if single else h
 
     __call__ = forward
@@ -132,24 +136,33 @@ class ExportedPolicy:
         js = atomic_write_json(directory / f"{stem}.json", meta)
         return npz, js
 
-    def to_c_header(self, path: str | Path, prefix: str = "mtb_policy") -> Path:
+    def to_c_header(self, path: str | Path, prefix: str = "mtb_policy",
+                    real: str = "float") -> Path:
         """Write a C header: static weight arrays and ``{prefix}_forward(obs, act)``.
 
         ``obs`` is the environment observation (normalised measurements, length
-        ``n_obs``), ``act`` receives the normalised action (length ``n_act``) exactly as
-        :meth:`forward` computes it, in double precision.
+        ``n_obs``), ``act`` receives the normalised action (length ``n_act``) as
+        :meth:`forward` computes it; ``real`` is the C type (``float`` like torch and
+        the default forward pass, or ``double``). Header-only, C99, needs ``-lm``.
         """
+        if real not in ("float", "double"):
+            raise ValueError(f"real = {real!r}; expected 'float' or 'double'")
+        fx = "f" if real == "float" else ""
         lines = [
             f"/* Exported by mtbctl: deterministic policy ({self.meta.get('algo', '?')}), "
             f"env {self.meta.get('env_id', '?')}. */",
             f"#ifndef {prefix.upper()}_H", f"#define {prefix.upper()}_H", "#include <math.h>",
             f"#define {prefix.upper()}_N_OBS {self.n_obs}",
             f"#define {prefix.upper()}_N_ACT {self.n_act}",
+            f"typedef {real} {prefix}_real;",
         ]
 
         def arr(name: str, values: np.ndarray) -> str:
-            body = ", ".join(f"{float(v):.17g}" for v in np.ravel(values))
-            return f"static const double {prefix}_{name}[{max(values.size, 1)}] = {{{body}}};"
+            if real == "float":
+                body = ", ".join(f"{float(np.float32(v)):.9e}f" for v in np.ravel(values))
+            else:
+                body = ", ".join(f"{float(v):.17e}" for v in np.ravel(values))
+            return f"static const {real} {prefix}_{name}[{max(values.size, 1)}] = {{{body}}};"
 
         width = max(max(W.shape) for W in self.weights)
         for k, (W, b) in enumerate(zip(self.weights, self.biases)):
@@ -160,13 +173,14 @@ class ExportedPolicy:
         if self.obs_mean is not None:
             lines.append(arr("obs_mean", self.obs_mean))
             lines.append(arr("obs_var", self.obs_var))
-        lines.append(f"static void {prefix}_forward(const double *obs, double *act) {{")
-        lines.append(f"  double h0[{width}], h1[{width}];")
-        lines.append("  double *in = h0, *out = h1, *tmp; int i, j;")
+        R = real
+        lines.append(f"static void {prefix}_forward(const {R} *obs, {R} *act) {{")
+        lines.append(f"  {R} h0[{width}], h1[{width}];")
+        lines.append(f"  {R} *in = h0, *out = h1, *tmp; int i, j;")
         if self.obs_mean is not None:
             lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) {{")
-            lines.append(f"    double z = (obs[i] - {prefix}_obs_mean[i]) / "
-                         f"sqrt({prefix}_obs_var[i] + {self.obs_eps!r});")
+            lines.append(f"    {R} z = (obs[i] - {prefix}_obs_mean[i]) / "
+                         f"sqrt{fx}({prefix}_obs_var[i] + ({R}){self.obs_eps!r});")
             lines.append(f"    in[i] = z > {self.obs_clip!r} ? {self.obs_clip!r} : "
                          f"(z < -{self.obs_clip!r} ? -{self.obs_clip!r} : z);")
             lines.append("  }")
@@ -175,24 +189,24 @@ class ExportedPolicy:
         for k, (W, act) in enumerate(zip(self.weights, self.activations)):
             n_out, n_in = W.shape
             lines.append(f"  for (i = 0; i < {n_out}; ++i) {{")
-            lines.append(f"    double s = {prefix}_b{k}[i];")
+            lines.append(f"    {R} s = {prefix}_b{k}[i];")
             lines.append(f"    for (j = 0; j < {n_in}; ++j) s += {prefix}_W{k}[i * {n_in} + j]"
                          " * in[j];")
             if act == "tanh":
-                lines.append("    out[i] = tanh(s);")
+                lines.append(f"    out[i] = tanh{fx}(s);")
             elif act == "relu":
-                lines.append("    out[i] = s > 0.0 ? s : 0.0;")
+                lines.append(f"    out[i] = s > ({R})0 ? s : ({R})0;")
             else:
                 lines.append("    out[i] = s;")
             lines.append("  }")
             lines.append("  tmp = in; in = out; out = tmp;")
         lines.append(f"  for (i = 0; i < {self.n_act}; ++i) {{")
-        lines.append("    double a = in[i];")
+        lines.append(f"    {R} a = in[i];")
         lo, hi = f"{prefix}_low[i]", f"{prefix}_high[i]"
         if self.post == "squash":
-            lines.append("    a = tanh(a);")
+            lines.append(f"    a = tanh{fx}(a);")
         if self.post in ("squash", "unscale"):
-            lines.append(f"    a = {lo} + 0.5 * (a + 1.0) * ({hi} - {lo});")
+            lines.append(f"    a = {lo} + ({R})0.5 * (a + ({R})1) * ({hi} - {lo});")
         else:
             lines.append(f"    a = a < {lo} ? {lo} : (a > {hi} ? {hi} : a);")
         lines.append("    act[i] = a;")

@@ -5,7 +5,9 @@ measurements, so the evaluation harness and the simulator treat it like any othe
 sampled controller (:mod:`plant.control_protocol`): ``measurements`` are the env's
 measured signals, ``sample_time`` its control period, ``__call__(t, y)`` normalises
 ``y`` exactly like the env, runs the policy and returns the absolute model input
-(V for the voltage actuator).
+(the actuated model's inputs of :mod:`plant.actuators`: ``u_cmd`` in V, or
+``u_src`` and ``p_cmd`` in Pa for the pressure actuator). The command is not clipped
+here: the actuator model enforces its limits, exactly as in the env.
 """
 
 from __future__ import annotations
@@ -48,8 +50,12 @@ class PolicyController:
     Raises
     ------
     ModelError
-        If the policy commands an actuator that is not an input of the base model
-        (pressure: F_cyl is a parameter until the actuated models exist).
+        If the commanded input (``u_cmd`` / ``p_cmd``) is not an input of the model.
+
+    Notes
+    -----
+    Simulate it on the env's model (``controller.setup.model``, the actuated model with
+    sensor outputs), e.g. with :func:`plant.simulate.simulate` or the evaluation harness.
     """
 
     def __init__(self, policy: ExportedPolicy) -> None:
@@ -67,14 +73,14 @@ class PolicyController:
         self._nom, self._span = float(meta["cmd_nom"]), float(meta["cmd_span"])
         self._lo, self._hi = (float(v) for v in meta["cmd_limits"])
         self._u_nom = np.asarray(meta["u_nom"], float)
-        if meta["actuator"] == "voltage":
-            self._i = list(meta["input_names"]).index("u_src")
-        else:
+        cmd = {"voltage": "u_cmd", "pressure": "p_cmd"}.get(meta["actuator"])
+        if cmd not in meta["input_names"]:
             raise ModelError(
-                f"the policy commands the {meta['actuator']!r} actuator, which is not an "
-                f"input of the base model (inputs {meta['input_names']}); evaluate it in "
-                "its env, or with the actuated model once plant/actuators.py provides it"
+                f"the policy commands {cmd!r} ({meta['actuator']} actuator), which is not "
+                f"an input of its model (inputs {meta['input_names']})"
             )
+        self.input_names: tuple[str, ...] = tuple(meta["input_names"])
+        self._i = self.input_names.index(cmd)
 
     def reset(self) -> None:
         """The policy is static: nothing to reset."""
@@ -87,7 +93,7 @@ class PolicyController:
     def __call__(self, t: float, y) -> np.ndarray:
         """Absolute model input for measurements ``y`` (SI units)."""
         a = float(self.policy.forward(self.observation(y))[0])
-        cmd = min(max(self._nom + a * self._span, self._lo), self._hi)
+        cmd = self._nom + a * self._span  # limits: enforced by the actuator model
         u = self._u_nom.copy()
         u[self._i] = cmd
         return u
