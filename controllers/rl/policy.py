@@ -20,7 +20,7 @@ from controllers.rl.export import ExportedPolicy, load_policy
 from envs.config import EnvConfig, PlantSetup, plant_setup
 from plant.errors import ModelError
 
-__all__ = ["PolicyController", "env_metadata", "load_policy_controller"]
+__all__ = ["PolicyController", "env_metadata", "load_policy_controller", "register_policy"]
 
 
 def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
@@ -36,7 +36,20 @@ def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
         "cmd_limits": [setup.cmd_lo, setup.cmd_hi],
         "cmd_unit": "V" if cfg.actuator == "voltage" else "Pa",
         "input_names": list(setup.model.input_names), "u_nom": setup.u_nom.tolist(),
+        "nominal_inputs": _nominal_inputs(setup),
     }
+
+
+def _nominal_inputs(setup: PlantSetup) -> dict[str, float]:
+    """Nominal values of every actuator input (voltage and pressure) for the env's
+    parameters, so a policy can drive a model with both actuators."""
+    from plant.actuators import actuated_model, nominal_input
+    from plant.models import get_model
+
+    cfg = setup.config
+    both = actuated_model(get_model(cfg.model, setup.params, design=cfg.design), "both",
+                          sensors=False)
+    return dict(zip(both.input_names, nominal_input(both, setup.params).tolist()))
 
 
 class PolicyController:
@@ -46,6 +59,12 @@ class PolicyController:
     ----------
     policy : ExportedPolicy
         The policy; its ``meta`` must hold :func:`env_metadata`.
+    input_names : sequence of str, optional
+        Inputs of the model the controller drives (default: the env's model). E.g. the
+        harness' model with both actuators, ``("u_cmd", "p_cmd")``.
+    nominal : dict of str to float, optional
+        Values of the inputs the policy does not command (default: their nominal
+        values for the env's parameter set).
 
     Raises
     ------
@@ -58,7 +77,8 @@ class PolicyController:
     sensor outputs), e.g. with :func:`plant.simulate.simulate` or the evaluation harness.
     """
 
-    def __init__(self, policy: ExportedPolicy) -> None:
+    def __init__(self, policy: ExportedPolicy, input_names=None,
+                 nominal: dict[str, float] | None = None) -> None:
         meta = policy.meta
         missing = [k for k in ("measurements", "obs_offset", "obs_scale", "cmd_nom")
                    if k not in meta]
@@ -72,15 +92,22 @@ class PolicyController:
         self._clip = float(meta["obs_clip"])
         self._nom, self._span = float(meta["cmd_nom"]), float(meta["cmd_span"])
         self._lo, self._hi = (float(v) for v in meta["cmd_limits"])
-        self._u_nom = np.asarray(meta["u_nom"], float)
         cmd = {"voltage": "u_cmd", "pressure": "p_cmd"}.get(meta["actuator"])
-        if cmd not in meta["input_names"]:
+        names = tuple(input_names) if input_names is not None else tuple(meta["input_names"])
+        if cmd not in names:
             raise ModelError(
                 f"the policy commands {cmd!r} ({meta['actuator']} actuator), which is not "
-                f"an input of its model (inputs {meta['input_names']})"
+                f"an input of the model (inputs {list(names)})"
             )
-        self.input_names: tuple[str, ...] = tuple(meta["input_names"])
-        self._i = self.input_names.index(cmd)
+        values = {**meta.get("nominal_inputs", {}), **(nominal or {})}
+        missing = [n for n in names if n != cmd and n not in values]
+        if missing:
+            raise ModelError(f"no nominal value for input(s) {missing}; pass nominal=")
+        self.input_names: tuple[str, ...] = names
+        self._i = names.index(cmd)
+        self._u_nom = np.array([self._nom if n == cmd else float(values[n]) for n in names])
+        self.controlled: tuple[int, ...] = (self._i,)
+        self.name = f"rl-{meta.get('algo', 'policy').lower()}"
 
     def reset(self) -> None:
         """The policy is static: nothing to reset."""
@@ -99,11 +126,57 @@ class PolicyController:
         return u
 
     @property
+    def G(self) -> np.ndarray:
+        """Linearisation du_cmd/dy (SI) at the steady measurements (central differences
+        of the policy in float64), for linear closed-loop analysis of the harness."""
+        y0 = np.asarray(self.policy.meta["obs_offset"], float)
+        n = len(y0)
+        G = np.zeros((1, n))
+        for k in range(n):
+            h = 1e-4 / self._inv_scale[k]
+            yp, ym = y0.copy(), y0.copy()
+            yp[k] += h
+            ym[k] -= h
+            op = np.clip((yp - self._offset) * self._inv_scale, -self._clip, self._clip)
+            om = np.clip((ym - self._offset) * self._inv_scale, -self._clip, self._clip)
+            da = (self.policy.forward(op, np.float64)[0] - self.policy.forward(om, np.float64)[0])
+            G[0, k] = self._span * da / (2 * h)
+        return G
+
+    @property
     def setup(self) -> PlantSetup:
         """The env setup the policy was trained on."""
         return plant_setup(EnvConfig.from_kwargs(self.policy.meta["env_kwargs"]))
 
 
-def load_policy_controller(path: str | Path) -> PolicyController:
+def load_policy_controller(path: str | Path, input_names=None,
+                           nominal: dict[str, float] | None = None) -> PolicyController:
     """Load ``policy.json``/``policy.npz`` (no pickle) as a controller."""
-    return PolicyController(load_policy(path))
+    return PolicyController(load_policy(path), input_names, nominal)
+
+
+def register_policy(name: str, path: str | Path) -> str:
+    """Make an exported policy a controller of the evaluation harness.
+
+    Adds the factory ``rl-<name>`` to :data:`controllers.evaluation.CONTROLLERS`, so
+    ``controllers.evaluation.evaluate("rl-<name>", scenario, ...)`` (and ``mtbctl
+    evaluate``) run it beside LQR/LQG and the passive designs, on the same scenarios,
+    noise seeds and metrics. The harness' model has both actuators: the input the policy
+    does not command stays at its nominal value (the harness' operating point).
+
+    Returns
+    -------
+    str
+        The controller name.
+    """
+    from controllers import evaluation
+
+    policy = load_policy(path)
+    key = f"rl-{name}"
+
+    def factory(lp, model, p_design, Ts):
+        nominal = dict(zip(model.input_names, np.asarray(lp.op.u, float).tolist()))
+        return PolicyController(policy, model.input_names, nominal)
+
+    evaluation.CONTROLLERS[key] = factory
+    return key
