@@ -81,6 +81,7 @@ class EnvConfig:
     full_state: bool = False
     obs_noise: float = 0.0
     obs_delay: int = 0
+    obs_stack: int = 1
     obs_clip: float = 10.0
     randomize: tuple[tuple[str, float, float], ...] | None = None
     init_noise: float = 0.05
@@ -168,6 +169,8 @@ class EnvConfig:
                 raise ParameterError(f"{name} = {value!r} must be finite and >= 0")
         if int(self.n_sub) != self.n_sub or self.n_sub < 1:
             raise ParameterError(f"n_sub = {self.n_sub!r} must be an integer >= 1")
+        if int(self.obs_stack) != self.obs_stack or self.obs_stack < 1:
+            raise ParameterError(f"obs_stack = {self.obs_stack!r} must be an integer >= 1")
         if int(self.obs_delay) != self.obs_delay or self.obs_delay < 0:
             raise ParameterError(f"obs_delay = {self.obs_delay!r} must be an integer >= 0")
         if self.dt / self.n_sub > 0.002:
@@ -275,9 +278,14 @@ class PlantSetup:
     randomize: tuple[tuple[str, float, float], ...]
 
     @property
-    def n_obs(self) -> int:
-        """Length of the observation vector."""
+    def n_meas(self) -> int:
+        """Number of observed signals."""
         return len(self.obs_scale)
+
+    @property
+    def n_obs(self) -> int:
+        """Length of the observation vector (signals times ``obs_stack``)."""
+        return len(self.obs_scale) * int(self.config.obs_stack)
 
     def episode_params(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
         """Sample the episode's parameter vector (domain randomisation) from ``rng``."""

@@ -111,7 +111,7 @@ class TrackBrakeEnv(gym.Env):
     - ``u_span`` (V), ``p_span_bar`` (bar), ``actuator_params`` (dict of fields of
       :class:`plant.actuators.VoltageSupply` / :class:`plant.actuators.PneumaticCylinder`),
     - ``measurements`` (output/state names), ``full_state``, ``obs_noise``,
-      ``obs_delay``, ``obs_clip``,
+      ``obs_delay``, ``obs_stack``, ``obs_clip``,
     - ``randomize`` (dict name -> (low, high)), ``init_noise``, ``start_on_limit_cycle``,
     - ``w_vib`` = 0.1, ``w_def`` = 1, ``w_u`` = 0.01, ``tau_mean`` = 0.1 s,
       ``alpha_max`` = 0.2 rad,
@@ -152,6 +152,8 @@ class TrackBrakeEnv(gym.Env):
         self._meas = self._Y[1 + nv:1 + nv + self._n_meas]
         self._Fc = self._Y[1:1 + nv]
         self._obs_tmp = np.zeros(self._n_meas)
+        self._n_stack = int(cfg.obs_stack)
+        self._stack: deque | None = None
         self._inv_scale = 1.0 / s.obs_scale
         self._gain = ema_gain(cfg.dt, cfg.tau_mean)
         self._v_tab = speed_table(s)
@@ -182,12 +184,17 @@ class TrackBrakeEnv(gym.Env):
         y0 = self._outputs_at(ep.x0)
         self._Y[:] = y0
         obs = self._normalise(y0[1 + self._nv:1 + self._nv + self._n_meas])
-        self._delay = deque([obs] * (self.config.obs_delay + 1), maxlen=self.config.obs_delay + 1)
+        self._delay = deque([obs] * (self.config.obs_delay + 1),
+                            maxlen=self.config.obs_delay + 1)
         if self.render_mode is not None:
             self._history = {k: deque(maxlen=int(0.5 / self.config.dt))
                              for k in ("t", "F_B", "F_B_mean", "cmd")}
         info = {"t": 0.0, "F_B_ref": self._F_ref0, "draws": dict(ep.draws)}
-        return self._noisy(obs), info
+        obs = self._noisy(obs)
+        if self._n_stack > 1:
+            self._stack = deque([obs] * self._n_stack, maxlen=self._n_stack)
+            obs = np.concatenate(self._stack)
+        return obs, info
 
     def step(self, action):
         """Advance one control period; returns ``(obs, reward, terminated, truncated, info)``."""
@@ -224,7 +231,7 @@ class TrackBrakeEnv(gym.Env):
         r_term = 0.0
         if not intact:
             r_term = -float(self._n_steps - k + 1)
-            obs = np.zeros(self.observation_space.shape, np.float32)
+            obs = np.zeros(self._n_meas, np.float32)
             reward = r_term
             if not finite:
                 r_vib = r_def = 0.0
@@ -252,7 +259,11 @@ class TrackBrakeEnv(gym.Env):
             h["cmd"].append(applied)
             if self.render_mode == "human":
                 self.render()
-        return self._noisy(obs), float(reward), terminated, truncated, info
+        obs = self._noisy(obs)
+        if self._n_stack > 1:
+            self._stack.append(obs)
+            obs = np.concatenate(self._stack)
+        return obs, float(reward), terminated, truncated, info
 
     def render(self):
         """Plot the recent brake force, its mean and the command (last 0.5 s)."""

@@ -81,7 +81,8 @@ class BatchedTrackBrake:
         n_ref = self._n_steps if self._v_tab is not None else 1
         self.F_ref = np.ones((n, n_ref))
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
-        self.delay = np.zeros((n, cfg.obs_delay + 1, s.n_obs), np.float32)
+        self.delay = np.zeros((n, cfg.obs_delay + 1, s.n_meas), np.float32)
+        self.stack = np.zeros((n, int(cfg.obs_stack), s.n_meas), np.float32)
         self._rows = np.arange(n)
         self.draws: list[dict] = [{} for _ in range(n)]
 
@@ -108,7 +109,8 @@ class BatchedTrackBrake:
         obs = self._normalise(y0[None, 1 + self._nv:1 + self._nv + self._nm])[0]
         self.delay[i] = obs
         info = {"t": 0.0, "F_B_ref": float(ep.F_ref[0]), "draws": dict(ep.draws)}
-        return self._noisy_row(obs, i), info
+        self.stack[i] = self._noisy_row(obs, i)
+        return self.stack[i].reshape(-1).copy(), info
 
     def reset_all(self) -> tuple[np.ndarray, list[dict]]:
         """Reset every plant."""
@@ -191,6 +193,10 @@ class BatchedTrackBrake:
         if cfg.obs_noise > 0:
             for i in range(self.num_envs):
                 obs[i] = self._noisy_row(obs[i], i)
+        if cfg.obs_stack > 1:
+            self.stack[:, :-1] = self.stack[:, 1:]
+            self.stack[:, -1] = obs
+            obs = self.stack.reshape(self.num_envs, -1).copy()
         info = {
             "t": k * cfg.dt, "F_B": F_B, "F_B_mean": mean.copy(), "F_B_ref": F_ref,
             "cmd": cmd, "cmd_applied": applied, "saturated": applied != cmd,

@@ -55,7 +55,8 @@ def test_seeded_determinism_and_randomisation():
 @pytest.mark.parametrize("env_id", ["mtb/SingleVoltage-v0", "mtb/DoublePressure-v0",
                                     "mtb/FourVoltage-v0"])
 def test_vector_env_equals_single_envs(env_id):
-    kw = dict(gym.spec(env_id).kwargs, obs_noise=0.05, obs_delay=2, episode_time=0.2)
+    kw = dict(gym.spec(env_id).kwargs, obs_noise=0.05, obs_delay=2, obs_stack=3,
+              episode_time=0.2)
     n = 3
     singles = [envs.TrackBrakeEnv(**kw) for _ in range(n)]
     vec = TrackBrakeVectorEnv(n, **kw)

@@ -32,6 +32,7 @@ def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
         "actuator": cfg.actuator, "sample_time": cfg.dt,
         "measurements": list(setup.meas_names), "obs_offset": setup.obs_offset.tolist(),
         "obs_scale": setup.obs_scale.tolist(), "obs_clip": cfg.obs_clip,
+        "obs_stack": int(cfg.obs_stack),
         "cmd_nom": setup.cmd_nom, "cmd_span": setup.cmd_span,
         "cmd_limits": [setup.cmd_lo, setup.cmd_hi],
         "cmd_unit": "V" if cfg.actuator == "voltage" else "Pa",
@@ -90,6 +91,8 @@ class PolicyController:
         self._offset = np.asarray(meta["obs_offset"], float)
         self._inv_scale = 1.0 / np.asarray(meta["obs_scale"], float)
         self._clip = float(meta["obs_clip"])
+        self._n_stack = int(meta.get("obs_stack", 1))
+        self._hist: list[np.ndarray] = []
         self._nom, self._span = float(meta["cmd_nom"]), float(meta["cmd_span"])
         self._lo, self._hi = (float(v) for v in meta["cmd_limits"])
         cmd = {"voltage": "u_cmd", "pressure": "p_cmd"}.get(meta["actuator"])
@@ -99,7 +102,8 @@ class PolicyController:
                 f"the policy commands {cmd!r} ({meta['actuator']} actuator), which is not "
                 f"an input of the model (inputs {list(names)})"
             )
-        values = {**meta.get("nominal_inputs", {}), **(nominal or {})}
+        values = {**dict(zip(meta["input_names"], meta["u_nom"])),
+                  **meta.get("nominal_inputs", {}), **(nominal or {})}
         missing = [n for n in names if n != cmd and n not in values]
         if missing:
             raise ModelError(f"no nominal value for input(s) {missing}; pass nominal=")
@@ -110,7 +114,8 @@ class PolicyController:
         self.name = f"rl-{meta.get('algo', 'policy').lower()}"
 
     def reset(self) -> None:
-        """The policy is static: nothing to reset."""
+        """Forget the observation history (``obs_stack`` > 1)."""
+        self._hist = []
 
     def observation(self, y) -> np.ndarray:
         """The env's observation for measurements ``y`` (normalised, clipped, float32)."""
@@ -119,7 +124,13 @@ class PolicyController:
 
     def __call__(self, t: float, y) -> np.ndarray:
         """Absolute model input for measurements ``y`` (SI units)."""
-        a = float(self.policy.forward(self.observation(y))[0])
+        obs = self.observation(y)
+        if self._n_stack > 1:
+            # history of the last obs_stack observations, filled at the first call like
+            # the env's reset
+            self._hist = [*(self._hist or [obs] * self._n_stack)[1:], obs]
+            obs = np.concatenate(self._hist)
+        a = float(self.policy.forward(obs)[0])
         cmd = self._nom + a * self._span  # limits: enforced by the actuator model
         u = self._u_nom.copy()
         u[self._i] = cmd
@@ -128,7 +139,11 @@ class PolicyController:
     @property
     def G(self) -> np.ndarray:
         """Linearisation du_cmd/dy (SI) at the steady measurements (central differences
-        of the policy in float64), for linear closed-loop analysis of the harness."""
+        of the policy in float64), for linear closed-loop analysis of the harness.
+
+        With ``obs_stack`` > 1 this is the static (DC) gain only: every stacked copy is
+        perturbed alike, so the rate information the history carries is not in G.
+        """
         y0 = np.asarray(self.policy.meta["obs_offset"], float)
         n = len(y0)
         G = np.zeros((1, n))
@@ -137,8 +152,10 @@ class PolicyController:
             yp, ym = y0.copy(), y0.copy()
             yp[k] += h
             ym[k] -= h
-            op = np.clip((yp - self._offset) * self._inv_scale, -self._clip, self._clip)
-            om = np.clip((ym - self._offset) * self._inv_scale, -self._clip, self._clip)
+            op = np.tile(np.clip((yp - self._offset) * self._inv_scale, -self._clip,
+                                 self._clip), self._n_stack)
+            om = np.tile(np.clip((ym - self._offset) * self._inv_scale, -self._clip,
+                                 self._clip), self._n_stack)
             da = (self.policy.forward(op, np.float64)[0] - self.policy.forward(om, np.float64)[0])
             G[0, k] = self._span * da / (2 * h)
         return G
