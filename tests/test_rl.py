@@ -125,12 +125,13 @@ def test_hyperparams_defaults_and_errors(tmp_path):
 
 
 def test_short_ppo_training_improves_the_evaluation_return(tmp_path):
-    """PPO, 8192 steps (~4 s) on the single-magnet voltage env started on the limit
-    cycle: the deterministic evaluation on the fixed seeds improves over the untrained
-    policy, through less vibration (a real learning signal, seeded)."""
-    res = train("ppo", ENV_ID, 8192, seed=0, out=tmp_path, progress=False, eval_every=0)
+    """PPO with the shipped defaults, 16384 steps (~6 s) on the single-magnet voltage
+    env started on the limit cycle: the deterministic evaluation on the fixed seeds
+    improves over the untrained policy through less vibration (a real learning signal,
+    seeded; measured: return -387 -> -272 with seed 0, -393 -> -242 with seed 1)."""
+    res = train("ppo", ENV_ID, 16384, seed=0, out=tmp_path, progress=False, eval_every=0)
     before, after = res.untrained, res.final
-    assert after["mean_return"] > before["mean_return"] + 0.1 * abs(before["mean_return"])
+    assert after["mean_return"] > before["mean_return"] + 0.15 * abs(before["mean_return"])
     assert after["r_vib"] > before["r_vib"]  # less vibration penalty
     assert after["F_B_osc_rms"] < before["F_B_osc_rms"]
     for key in ("curve_csv", "curve_png", "policy", "best_policy", "header", "model",
