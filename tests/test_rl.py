@@ -171,3 +171,24 @@ def _td3_config(tmp_path):
     p = tmp_path / "hp.toml"
     p.write_text("[td3]\nlearning_starts = 100\nbatch_size = 32\n[train]\neval_seeds = [1]\n")
     return p
+
+
+def test_policy_runs_in_the_evaluation_harness(tmp_path):
+    """A policy whose action is always 0 commands the nominal input: in the harness
+    (controllers/evaluation.py, scenario nominal) it must reproduce the uncontrolled
+    baseline's metrics; the harness needs no change (register_policy adds a factory)."""
+    from controllers.evaluation import evaluate
+    from controllers.rl.policy import register_policy
+
+    model = _model("ppo", seed=3)
+    pol = from_sb3(model, meta=env_metadata(ENV_ID, dict(gym.spec(ENV_ID).kwargs)))
+    pol.weights[-1][:] = 0.0
+    pol.biases[-1][:] = 0.0
+    pol.save(tmp_path)
+    key = register_policy("zero", tmp_path / "policy.json")
+    run = evaluate(key, "nominal", "single", sample_time=0.002, noise=False,
+                   speed_range=False)
+    m, b = run.metrics, run.baseline
+    assert m["F_B_vib_rms"] == pytest.approx(b["F_B_vib_rms"], rel=1e-3)
+    assert m["F_B_eq"] == pytest.approx(b["F_B_eq"], rel=1e-4)
+    assert m["u_min"] == pytest.approx(100.0) and m["u_max"] == pytest.approx(100.0)

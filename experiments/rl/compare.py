@@ -29,14 +29,11 @@ __all__ = ["RUNS", "main"]
 
 RUNS = (
     # name, algo, env id, model of the harness, steps, env kwargs
-    ("ppo-single-voltage", "ppo", "mtb/SingleVoltage-v0", "single", 200_000, {"obs_stack": 4}),
-    ("sac-single-voltage", "sac", "mtb/SingleVoltage-v0", "single", 30_000, {"obs_stack": 4}),
-    ("ppo-double-voltage", "ppo", "mtb/DoubleVoltage-v0", "double-series", 200_000,
-     {"obs_stack": 4}),
-    ("sac-double-voltage", "sac", "mtb/DoubleVoltage-v0", "double-series", 30_000,
-     {"obs_stack": 4}),
-    ("ppo-single-pressure", "ppo", "mtb/SinglePressure-v0", "single", 200_000,
-     {"obs_stack": 4}),
+    ("ppo-single-voltage", "ppo", "mtb/SingleVoltage-v0", "single", 150_000, {}),
+    ("sac-single-voltage", "sac", "mtb/SingleVoltage-v0", "single", 10_000, {}),
+    ("ppo-double-voltage", "ppo", "mtb/DoubleVoltage-v0", "double-series", 150_000, {}),
+    ("sac-double-voltage", "sac", "mtb/DoubleVoltage-v0", "double-series", 10_000, {}),
+    ("ppo-single-pressure", "ppo", "mtb/SinglePressure-v0", "single", 150_000, {}),
 )
 BASELINES = ("none", "lqr-voltage", "lqg-voltage", "lqr-pressure", "design-d1", "design-d2")
 KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "u_min", "u_max", "p_rms_bar",
@@ -58,14 +55,19 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--only", nargs="*", help="run names to train")
     args = ap.parse_args(argv)
     results: dict = {"runs": {}, "tables": {}}
+    partial = args.out / "runs.json"
+    if partial.exists():  # resume: runs already trained and evaluated are kept
+        results["runs"] = json.loads(partial.read_text())
     for name, algo, env_id, model, steps, kw in RUNS:
-        if args.only and name not in args.only:
+        if (args.only and name not in args.only) or name in results["runs"]:
             continue
         n = max(steps // 10, 5000) if args.quick else steps
         t0 = time.perf_counter()
-        res = train(algo, env_id, n, 0, args.out / name, env_kwargs=kw, progress=True,
+        res = train(algo, env_id, n, 0, args.out / name, env_kwargs=kw, progress=False,
                     eval_every=max(n // 10, 2000))
-        key = register_policy(name, res.files["policy"])
+        # the best policy on the training evaluation seeds (1000-1004 of the env); the
+        # harness scenario below is a different run (its own start, sensor noise)
+        key = register_policy(name, res.files["best_policy"])
         run = evaluate(key, "nominal", model, sample_time=0.002, speed_range=True)
         results["runs"][name] = {
             "algo": algo, "env_id": env_id, "steps": res.steps,
@@ -75,10 +77,13 @@ def main(argv: list[str] | None = None) -> dict:
             "harness": _row(run, key), "curve": str(res.files["curve_png"]),
         }
         print(json.dumps({name: results["runs"][name]}, default=float), flush=True)
+        atomic_write_json(partial, results["runs"])
     for model in sorted({r[3] for r in RUNS}):
         rows = [_row(evaluate(c, "nominal", model, sample_time=0.002), c) for c in BASELINES]
         rows += [v["harness"] for k, v in results["runs"].items()
                  if next(r for r in RUNS if r[0] == k)[3] == model]
+        for r in rows:
+            print(model, r, flush=True)
         results["tables"][model] = rows
     atomic_write_json(args.out / "results.json", results)
     lines = []
