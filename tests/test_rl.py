@@ -20,10 +20,10 @@ from plant.errors import ParameterError
 ENV_ID = "mtb/SingleVoltage-v0"
 
 
-def _model(algo: str, seed: int = 0):
+def _model(algo: str, seed: int = 0, **env_kwargs):
     from stable_baselines3 import PPO, SAC, TD3
 
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, **env_kwargs)
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
     model = cls("MlpPolicy", env, seed=seed, device="cpu",
                 policy_kwargs={"net_arch": [32, 32]})
@@ -79,19 +79,21 @@ def test_c_header_compiles_and_agrees(algo, tmp_path):
                                                     deterministic=True)[0][:, 0], atol=1e-6)
 
 
-def test_policy_controller_reproduces_the_env_command(tmp_path):
-    model = _model("ppo", seed=2)
-    meta = env_metadata(ENV_ID, dict(gym.spec(ENV_ID).kwargs))
+@pytest.mark.parametrize("stack", [1, 4])
+def test_policy_controller_reproduces_the_env_command(tmp_path, stack):
+    model = _model("ppo", seed=2, obs_stack=stack)
+    meta = env_metadata(ENV_ID, {**gym.spec(ENV_ID).kwargs, "obs_stack": stack})
     from_sb3(model, meta=meta).save(tmp_path)
     ctrl = load_policy_controller(tmp_path / "policy.json")
     assert isinstance(ctrl, Controller)
     assert ctrl.measurements == ("F_B", "i", "M_bend", "u_conv")
     assert ctrl.sample_time == pytest.approx(0.002)
-    env = gym.make(ENV_ID).unwrapped
+    env = gym.make(ENV_ID, obs_stack=stack).unwrapped
     obs, _ = env.reset(seed=0)
+    ctrl.reset()
     for _ in range(30):
         y = env._meas.copy()  # the true measured signals at the current state
-        np.testing.assert_allclose(ctrl.observation(y), obs, atol=1e-6)
+        np.testing.assert_allclose(ctrl.observation(y), obs[-4:], atol=1e-6)
         u = ctrl(0.0, y)
         a = model.predict(obs, deterministic=True)[0]
         obs, _, _, _, info = env.step(a)

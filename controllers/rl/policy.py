@@ -92,6 +92,11 @@ class PolicyController:
         self._inv_scale = 1.0 / np.asarray(meta["obs_scale"], float)
         self._clip = float(meta["obs_clip"])
         self._n_stack = int(meta.get("obs_stack", 1))
+        if policy.n_obs != len(self._offset) * self._n_stack:
+            raise ValueError(
+                f"policy takes {policy.n_obs} observations but its metadata describes "
+                f"{len(self._offset)} signals x obs_stack {self._n_stack}"
+            )
         self._hist: list[np.ndarray] = []
         self._nom, self._span = float(meta["cmd_nom"]), float(meta["cmd_span"])
         self._lo, self._hi = (float(v) for v in meta["cmd_limits"])

@@ -34,6 +34,11 @@ RUNS = (
     ("ppo-double-voltage", "ppo", "mtb/DoubleVoltage-v0", "double-series", 150_000, {}),
     ("sac-double-voltage", "sac", "mtb/DoubleVoltage-v0", "double-series", 10_000, {}),
     ("ppo-single-pressure", "ppo", "mtb/SinglePressure-v0", "single", 150_000, {}),
+    # with a history of 4 observations (rates visible to the MLP) and twice the budget
+    ("ppo-single-voltage-stack4", "ppo", "mtb/SingleVoltage-v0", "single", 300_000,
+     {"obs_stack": 4}),
+    ("ppo-double-voltage-stack4", "ppo", "mtb/DoubleVoltage-v0", "double-series", 300_000,
+     {"obs_stack": 4}),
 )
 BASELINES = ("none", "lqr-voltage", "lqg-voltage", "lqr-pressure", "design-d1", "design-d2")
 KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "u_min", "u_max", "p_rms_bar",

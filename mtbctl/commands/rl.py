@@ -93,6 +93,8 @@ def register(app: typer.Typer) -> None:
         env: Annotated[str, typer.Option("--env", help="Env id it was trained on.")] =
             "mtb/SingleVoltage-v0",
         out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("."),
+        env_arg: Annotated[list[str] | None, typer.Option(
+            "--env-arg", help="Env argument used in training, NAME=VALUE.")] = None,
         json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Export an SB3 model to policy.npz/.json and policy.h."""
@@ -107,7 +109,14 @@ def register(app: typer.Typer) -> None:
         if algo not in classes:
             raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
         model = classes[algo].load(model_zip, device="cpu")
-        pol = from_sb3(model, meta=env_metadata(env, dict(gym.spec(env).kwargs)))
+        kwargs = {**gym.spec(env).kwargs, **_parse_env_args(env_arg)}
+        pol = from_sb3(model, meta=env_metadata(env, kwargs))
+        n_env = len(pol.meta["obs_scale"]) * pol.meta["obs_stack"]
+        if pol.n_obs != n_env:
+            raise ParameterError(
+                f"the model takes {pol.n_obs} observations, env {env} with {kwargs} gives "
+                f"{n_env}; pass the env arguments used in training (--env-arg obs_stack=4)"
+            )
         npz, js = pol.save(out)
         h = pol.to_c_header(out / "policy.h")
         emit({"npz": str(npz), "json": str(js), "header": str(h)}, json_,
