@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -92,7 +92,6 @@ class EnvConfig:
     alpha_max: float = 0.2
     overrides: tuple[tuple[str, Any], ...] = ()
     use_cc: bool | None = None
-    extra: dict = field(default_factory=dict, compare=False, hash=False, repr=False)
 
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
@@ -105,7 +104,7 @@ class EnvConfig:
         ModelError
             For an unknown model, actuator or scenario.
         """
-        names = {f.name for f in dataclasses.fields(cls)} - {"extra"}
+        names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(kwargs) - names)
         if unknown:
             raise ParameterError(
@@ -207,8 +206,7 @@ class EnvConfig:
 
     def kwargs(self) -> dict[str, Any]:
         """The config as keyword arguments."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "extra"}
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
 
 
 @dataclass(eq=False)
