@@ -223,3 +223,24 @@ def test_render_rgb_array():
 def test_compiled_once_per_configuration():
     a, b = envs.TrackBrakeEnv(), envs.TrackBrakeEnv()
     assert a.setup is b.setup and a.setup.step is b.setup.step
+
+
+@pytest.mark.parametrize("actuator", ["voltage", "pressure"])
+def test_double_series_asymmetric_mode_is_uncontrollable_by_a_common_command(actuator):
+    """Why no policy (and no LQR) damps mtb/Double*-v0: the most unstable mode of the
+    series double magnet is the asymmetric one (alpha_A = -alpha_B; NOTES.md: the loop
+    current stays constant in it), and a command common to both magnets (one loop
+    voltage, one cylinder pressure) has zero projection on it (PBH test on the env's
+    own model)."""
+    env = envs.TrackBrakeEnv(model="double-series", actuator=actuator)
+    s, m = env.setup, env.setup.model
+    A, B, _, _ = (np.asarray(x) for x in m.jacobians(s.op.x, s.op.u, s.op.p))
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V)
+    b = B[:, s.cmd_index[1]]
+    ia, ib = m.state_names.index("alpha_A"), m.state_names.index("alpha_B")
+    k = int(np.argmax(lam.real))
+    assert lam[k].real > 0 and abs(lam[k].imag) / (2 * np.pi) == pytest.approx(26.8, abs=1)
+    assert V[ia, k] / V[ib, k] == pytest.approx(-1.0, abs=1e-9)  # asymmetric
+    scale = np.abs(W[k]).sum() * np.abs(b).sum()
+    assert abs(W[k] @ b) < 1e-10 * scale

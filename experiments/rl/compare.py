@@ -20,10 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.errors import DesignError
 from controllers.evaluation import evaluate
 from controllers.rl.files import atomic_write_json, atomic_write_text
 from controllers.rl.policy import register_policy
 from controllers.rl.train import train
+from plant.errors import ModelError
 
 __all__ = ["RUNS", "main"]
 
@@ -84,7 +86,13 @@ def main(argv: list[str] | None = None) -> dict:
         print(json.dumps({name: results["runs"][name]}, default=float), flush=True)
         atomic_write_json(partial, results["runs"])
     for model in sorted({r[3] for r in RUNS}):
-        rows = [_row(evaluate(c, "nominal", model, sample_time=0.002), c) for c in BASELINES]
+        rows = []
+        for c in BASELINES:
+            try:
+                rows.append(_row(evaluate(c, "nominal", model, sample_time=0.002), c))
+            except (DesignError, ModelError) as exc:  # e.g. LQR not stabilisable
+                rows.append({"controller": c, "error": str(exc)})
+                print(model, c, "failed:", exc, flush=True)
         rows += [v["harness"] for k, v in results["runs"].items()
                  if next(r for r in RUNS if r[0] == k)[3] == model]
         for r in rows:
@@ -98,6 +106,10 @@ def main(argv: list[str] | None = None) -> dict:
                      "| max Re cl (1/s) |")
         lines.append("|---|---|---|---|---|---|")
         for r in rows:
+            if "error" in r:
+                lines.append(f"| {r['controller']} | design failed: {r['error'][:70]} "
+                             "| | | | |")
+                continue
             cl = r["closed_loop_max_re"]
             lines.append(f"| {r['controller']} | {r['F_B_vib_rms']:.0f} | "
                          f"{100 * r['vib_reduction']:.0f} % | {r['F_B_eq']:.0f} | "
