@@ -220,6 +220,17 @@ def test_render_rgb_array():
     env.close()
 
 
+def test_render_human_with_agg_backend():
+    env = envs.TrackBrakeEnv(render_mode="human", episode_time=0.01)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.zeros(1, np.float32))  # draws every step, returns nothing
+    assert env.render() is None
+    env.close()
+    with pytest.raises(ValueError, match="render_mode 'video'"):
+        envs.TrackBrakeEnv(render_mode="video")
+
+
 def test_compiled_once_per_configuration():
     a, b = envs.TrackBrakeEnv(), envs.TrackBrakeEnv()
     assert a.setup is b.setup and a.setup.step is b.setup.step
