@@ -31,7 +31,10 @@ model; magnets that move alike act as if in parallel. Original (A+D, B+C) amplif
 (+,+,-,-) and (+,-,+,-); Design 3 (A+B, C+D) amplifies (+,-,-,+) and (+,-,+,-).
 
 Lateral friction is always part of this model (its share ``kappa`` is a parameter, so
-speed x kappa maps need one model): damping l^2 kappa mu F_N / |v| per lever.
+speed x kappa maps need one model): damping l^2 kappa mu F_N / |v| per lever in the
+linearisation. By default (``lateral_law="split"``) kappa is the share of the normal force
+on contacts with Coulomb friction along the sliding velocity; the rest carries
+longitudinal friction only, like the intermediate elements (3.8).
 """
 
 from __future__ import annotations
@@ -52,7 +55,9 @@ from plant.symbolic import SymbolicModel
 
 __all__ = [
     "FOUR_MAGNETS",
+    "KAPPA_CALIBRATED",
     "KAPPA_OPTIONS",
+    "LATERAL_LAWS",
     "MODEL_NAME",
     "PATTERNS",
     "SYM_SHAPES",
@@ -85,8 +90,13 @@ KAPPA_OPTIONS: dict[str, float] = {
 }
 """Named lateral-friction shares: none (kappa = 0, lateral friction neglected as in
 chapter 4), full (kappa = 1, the whole normal force carries lateral Coulomb friction at
-the lever tip) and calibrated (the default, chosen from the Fig. 5.3 window; see
-docs/readme/lever4.md)."""
+the lever tip) and calibrated (the default of preset ``thesis-ch5-lever4``, chosen for the
+default ``inphase`` frame from the Fig. 5.3 window by
+experiments/lever4/calibrate_kappa.py; see docs/readme/lever4.md)."""
+
+KAPPA_CALIBRATED: dict[str, float] = {"inphase": 0.15, "counterphase": 0.11}
+"""Calibrated kappa per shape variant of the 1st symmetric mode (Fig. 5.3 window:
+inphase 0.145-0.155 by the two scores, counterphase 0.110)."""
 
 
 def four_magnet_patterns(sym_shape: str = "inphase") -> dict[str, tuple[int, ...]]:
@@ -180,12 +190,22 @@ class FrameParams:
         )
 
 
-def _options(params: BrakeParams) -> LeverOptions:
+LATERAL_LAWS: tuple[str, ...] = ("split", "vector")
+"""How kappa enters the friction law (:class:`plant.lever.LeverOptions`); ``split`` is
+the default of this model."""
+
+
+def _options(params: BrakeParams, lateral_law: str) -> LeverOptions:
+    if lateral_law not in LATERAL_LAWS:
+        raise ModelError(
+            f"lateral_law {lateral_law!r} is unknown; expected one of {', '.join(LATERAL_LAWS)}"
+        )
     return LeverOptions(
         damping_convention=params.damping_convention,
         friction_law=params.friction_law,
         mu_level=params.mu_level,
         lateral_friction=True,
+        lateral_law=lateral_law,
     )
 
 
@@ -203,6 +223,7 @@ def _cached(design: Design, frame: FrameParams, options: LeverOptions) -> Symbol
         MODEL_NAME, frame.frame(design.stiffness_factor), netlist, options,
         magnet_names=FOUR_MAGNETS, param_map=scale_lever,
         info={"design": design.name, "frame": frame, "patterns": frame.patterns,
+              "sign_patterns": frame.patterns,
               "lever_factor": lever_factor, "stiffness_factor": design.stiffness_factor},
     )
 
@@ -211,6 +232,7 @@ def four_magnet_lever_model(
     params: BrakeParams | None = None,
     design: str | Design = "original",
     frame: FrameParams | None = None,
+    lateral_law: str = "split",
 ) -> SymbolicModel:
     """Return the (cached) four-magnet lever model for a design.
 
@@ -226,13 +248,20 @@ def four_magnet_lever_model(
         design's factors are part of the model: pack the *unchanged* params.
     frame : FrameParams, optional
         Frame modes (default 8/18/28/40 Hz, ``inphase`` symmetric shape).
+    lateral_law : {"split", "vector"}
+        ``split`` (default): a share kappa of the normal force has Coulomb friction
+        along the sliding velocity, the rest longitudinal friction only (like the
+        intermediate elements, (3.8)); with kappa = 0 the friction is exactly chapter
+        4's. ``vector``: the whole friction force along the sliding velocity with its
+        lateral component scaled by kappa. Both have the same linearisation.
 
     Returns
     -------
     SymbolicModel
         States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info["patterns"]`` holds
-        the mode patterns for :mod:`plant.symmetry`.
+        the mode patterns for :mod:`plant.symmetry` (also as ``info["sign_patterns"]``,
+        the key the generic eigen labelling reads).
     """
     params = params or BrakeParams()
     d = design if isinstance(design, Design) else design_by_name(design)
-    return _cached(d, frame or FrameParams(), _options(params))
+    return _cached(d, frame or FrameParams(), _options(params, lateral_law))

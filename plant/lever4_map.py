@@ -30,6 +30,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from plant.operating_point import newton_solve
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 from plant.symmetry import block_eigvals, symmetry_transform
@@ -40,6 +41,7 @@ __all__ = [
     "PatternMap",
     "param_matrix",
     "pattern_map",
+    "unstable_bands",
 ]
 
 
@@ -54,12 +56,16 @@ class BatchResult(NamedTuple):
         (N, n_states, n_states) state matrices.
     residual : numpy.ndarray
         (N,) max-norm of f at the returned state; points above the tolerance are not
-        steady states (their A is set to NaN).
+        steady states (their A and blocks are set to NaN).
+    blocks : numpy.ndarray or None
+        (N, n_patterns, m, m) per-pattern quarter models (diagonal blocks of T A T^T),
+        computed inside the casadi function when the linearizer has ``patterns``.
     """
 
     x: np.ndarray
-    A: np.ndarray
+    A: np.ndarray | None
     residual: np.ndarray
+    blocks: np.ndarray | None = None
 
 
 def param_matrix(base: BrakeParams, **axes: np.ndarray) -> np.ndarray:
@@ -105,6 +111,16 @@ class BatchLinearizer:
         (casadi releases the GIL during evaluation).
     tol : float
         Residual (max |f|) above which a point is marked as failed.
+    patterns : dict of str to sign vector, optional
+        If given, the per-pattern blocks of T A T^T are computed inside the casadi
+        function (:func:`plant.symmetry.symmetry_transform`) and returned as
+        ``BatchResult.blocks``.
+    full : bool
+        Return the full state matrices (``False`` with ``patterns`` saves the transfer
+        of n^2 numbers per point).
+    fallback : bool
+        Redo points whose residual exceeds ``tol`` with the damped Newton iteration of
+        :func:`plant.operating_point.newton_solve`; points that still fail get NaN.
     """
 
     model: SymbolicModel
@@ -112,16 +128,33 @@ class BatchLinearizer:
     jit: bool = False
     threads: int = 1
     tol: float = 1e-8
+    patterns: Mapping[str, Sequence[float]] | None = None
+    full: bool = True
+    fallback: bool = True
 
     def __post_init__(self) -> None:
         m = self.model
+        if not self.full and self.patterns is None:
+            raise ValueError("BatchLinearizer: full=False needs patterns (nothing to return)")
         fJ = ca.Function("fJ", [m.x, m.u, m.p], [m.xdot, ca.jacobian(m.xdot, m.x)])
         xk = m.guess
         for _ in range(self.newton_steps):
             fk, Jk = fJ(xk, m.u, m.p)
             xk = xk - ca.solve(Jk, fk)
         fk, Jk = fJ(xk, m.u, m.p)
-        outs = [xk, ca.norm_inf(fk), ca.reshape(Jk, -1, 1)]
+        outs = [xk, ca.norm_inf(fk)]
+        if self.full:
+            outs.append(ca.reshape(Jk, -1, 1))
+        self._n_pat = self._m = 0
+        if self.patterns is not None:
+            T = ca.DM(symmetry_transform(m.magnet_states, self.patterns, m.n_states))
+            Jq = T @ Jk @ T.T
+            self._n_pat, self._m = len(self.patterns), len(m.magnet_states[0])
+            mm = self._m
+            outs.append(ca.vertcat(*[
+                ca.reshape(Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm], -1, 1)
+                for k in range(self._n_pat)
+            ]))
         self._fn = None
         if self.jit:
             try:
@@ -153,7 +186,7 @@ class BatchLinearizer:
         chunks = [(U[:, a:b], P[:, a:b]) for a, b in pairwise(edges) if b > a]
         with ThreadPoolExecutor(len(chunks)) as ex:
             parts = list(ex.map(lambda c: self._mapped(c[1].shape[1])(*c), chunks))
-        return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(3)]
+        return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(len(parts[0]))]
 
     def __call__(self, P: np.ndarray, u: float | np.ndarray) -> BatchResult:
         """Evaluate at the columns of ``P`` (n_p, N) with input(s) ``u`` (V)."""
@@ -161,14 +194,47 @@ class BatchLinearizer:
         n = P.shape[1]
         U = np.ascontiguousarray(np.broadcast_to(
             np.asarray(u, dtype=float).reshape(-1, 1), (self.model.n_inputs, n)))
-        xs, res, Af = self._evaluate(U, P)
+        outs = self._evaluate(U, P)
         ns = self.model.n_states
-        x = np.asarray(xs).T
-        res = np.asarray(res).ravel()
-        A = np.asarray(Af).T.reshape(n, ns, ns).transpose(0, 2, 1).copy()
+        x = np.asarray(outs[0]).T
+        res = np.asarray(outs[1]).ravel()
+        A = blocks = None
+        if self.full:
+            A = np.asarray(outs[2]).T.reshape(n, ns, ns).transpose(0, 2, 1).copy()
+        if self.patterns is not None:
+            k, mm = self._n_pat, self._m
+            blocks = np.asarray(outs[-1]).T.reshape(n, k, mm, mm).transpose(0, 1, 3, 2).copy()
+        if self.fallback:
+            self._redo(np.flatnonzero(~(res <= self.tol)), U, P, x, res, A, blocks)
         bad = ~(res <= self.tol)
-        A[bad] = np.nan
-        return BatchResult(x, A, res)
+        for arr in (A, blocks):
+            if arr is not None:
+                arr[bad] = np.nan
+        return BatchResult(x, A, res, blocks)
+
+    def _redo(self, idx, U, P, x, res, A, blocks) -> None:
+        """Damped Newton per point (plant.operating_point.newton_solve) where the
+        unrolled iteration did not converge; results are written in place."""
+        if idx.size == 0:
+            return
+        m = self.model
+        T = (symmetry_transform(m.magnet_states, self.patterns, m.n_states)
+             if self.patterns is not None else None)
+        for i in idx:
+            u_i, p_i = U[:, i], P[:, i]
+            x0 = np.asarray(m.guess_fn(u_i, p_i)).ravel()
+            xi, _, ok = newton_solve(m, x0, u_i, p_i)
+            if not ok:
+                continue
+            fx, J = (np.asarray(v) for v in m.f_and_dfdx(xi, u_i, p_i))
+            x[i], res[i] = xi, float(np.abs(fx).max())
+            if A is not None:
+                A[i] = J
+            if T is not None:
+                Jq = T @ J @ T.T
+                mm = self._m
+                for k in range(self._n_pat):
+                    blocks[i, k] = Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm]
 
 
 class PatternMap(NamedTuple):
@@ -221,6 +287,8 @@ def pattern_map(
     -------
     PatternMap
     """
+    if method == "full" and not lin.full:
+        raise ValueError("pattern_map: method 'full' needs a linearizer with full=True")
     if method not in ("blocks", "full"):
         raise ValueError(f"pattern_map: method {method!r}; expected 'blocks' or 'full'")
     pats = patterns or lin.model.info["patterns"]
@@ -229,11 +297,17 @@ def pattern_map(
     shape = grids[0].shape
     P = param_matrix(base, **{k: g.ravel() for k, g in zip(names, grids, strict=True)})
     res = lin(P, base.u_src)
-    A = np.nan_to_num(res.A)
-    if method == "blocks":
-        ev = block_eigvals(A, lin.model.magnet_states, pats)
+    same = lin.patterns is not None and list(lin.patterns) == list(pats) and all(
+        tuple(lin.patterns[k]) == tuple(pats[k]) for k in pats)
+    if method == "blocks" and same:
+        ev = np.linalg.eigvals(np.nan_to_num(res.blocks))
+    elif res.A is None:
+        raise ValueError("pattern_map: the linearizer returns no full matrices (full=False)"
+                         " and its patterns differ from the requested ones")
+    elif method == "blocks":
+        ev = block_eigvals(np.nan_to_num(res.A), lin.model.magnet_states, pats)
     else:
-        ev = _full_eigs_by_pattern(A, lin.model.magnet_states, pats)
+        ev = _full_eigs_by_pattern(np.nan_to_num(res.A), lin.model.magnet_states, pats)
     i = np.argmax(ev.real, axis=-1)
     lead = np.take_along_axis(ev, i[..., None], axis=-1)[..., 0]
     re = lead.real
@@ -271,3 +345,34 @@ def _full_eigs_by_pattern(A, magnet_states, patterns) -> np.ndarray:
             val = np.take_along_axis(w_sorted, first[..., None], axis=-1)[..., 0]
             out[..., k, j] = np.where(has, val, -np.inf)
     return out
+
+
+def unstable_bands(speeds: np.ndarray, re: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous bands of ``speeds`` where ``re > 0``, edges linearly interpolated.
+
+    Parameters
+    ----------
+    speeds : numpy.ndarray
+        Grid values (any unit, any order; e.g. km/h).
+    re : numpy.ndarray
+        Real parts at those values (1/s).
+
+    Returns
+    -------
+    list of (float, float)
+        Ascending (start, end) pairs rounded to 0.1; a band touching the grid end ends
+        there.
+    """
+    order = np.argsort(speeds)
+    v, r = speeds[order], re[order]
+    bands, start = [], None
+    for i in range(len(v)):
+        if r[i] > 0 and start is None:
+            start = v[0] if i == 0 else v[i - 1] + (v[i] - v[i - 1]) * (-r[i - 1]) / (
+                r[i] - r[i - 1])
+        if start is not None and (r[i] <= 0 or i == len(v) - 1):
+            end = v[-1] if r[i] > 0 else v[i - 1] + (v[i] - v[i - 1]) * r[i - 1] / (
+                r[i - 1] - r[i])
+            bands.append((round(float(start), 1), round(float(end), 1)))
+            start = None
+    return bands

@@ -320,3 +320,136 @@ def test_pattern_map_blocks_equal_full_eigenvalue_labelling():
     b = pattern_map(lin, CH5, method="full", **kw)
     np.testing.assert_allclose(a.re, b.re, rtol=1e-8, atol=1e-8)
     assert a.re.shape == (3, 4, 4) and a.patterns == ("asym1", "sym1", "asym2", "sym2")
+
+
+# --- model identities shared with the other lever models ---------------------------------------
+BALANCES = {
+    "mechanical": (["P_mech_B", "P_mech_R", "P_mech_diss", "P_mech_ls", "P_mech_kin",
+                    "P_mech_pot"], []),
+    "magnetic": (["P_mag_fe", "P_mag_ls", "P_mag_eddy"], ["P_el_coil", "P_mech_ls"]),
+    "electrical": (["P_el_src", "P_el_R", "P_el_coil"], []),
+}
+
+
+@pytest.mark.parametrize("design", ["original", "d2", "d3"])
+def test_power_balances_hold_with_the_modal_frame(design):
+    """Energy balance (4.21)-(4.34) per subsystem closes at any state: the synthesised
+    K and D_m enter the equations of motion and the power terms consistently."""
+    from plant.symbolic import pack_params
+
+    model = four_magnet_lever_model(CH5, design)
+    p = pack_params(CH5.replace(kappa=0.3))
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x = rng.normal(size=12) * np.tile([3e-3, 0.5, 2e-3], 4)
+        x[2::3] += 6e-3
+        y = model.output_values(x, [rng.uniform(50, 150)], p)
+        for plus, minus in BALANCES.values():
+            total = sum(y[n] for n in plus) - sum(y[n] for n in minus)
+            scale = max(abs(y[n]) for n in plus + minus)
+            assert abs(total) <= 1e-9 * scale
+
+
+def test_named_statespace_and_counterphase_registration():
+    from plant.linearize import linearize
+
+    m = get_model("four-magnet-lever-counterphase", CH5, design="d3")
+    assert m.info["patterns"]["sym1"] == (1, -1, 1, -1)
+    sys = linearize(m, find_steady_state(m, CH5))
+    assert sys.state_labels == list(m.state_names) and sys.nstates == 12
+    assert {"F_B", "i_AB", "i_CD"} <= set(sys.output_labels)
+
+
+def test_split_lateral_law_is_chapter4_friction_at_kappa0_and_linearises_like_vector():
+    from plant.symbolic import pack_params
+
+    split = four_magnet_lever_model(CH5, "original")  # default lateral_law="split"
+    vector = four_magnet_lever_model(CH5, "original", lateral_law="vector")
+    none = build_lever_model(
+        "no-lateral", FrameParams().frame(), netlist_by_name("original"),
+        LeverOptions(friction_law="fit", lateral_friction=False),
+    )
+    rng = np.random.default_rng(2)
+    p0 = pack_params(CH5.replace(kappa=0.0, v=2.0))
+    for _ in range(4):  # large lateral sliding l omega ~ v
+        x = rng.normal(size=12) * np.tile([5e-3, 5.0, 2e-3], 4)
+        x[2::3] += 6e-3
+        np.testing.assert_allclose(split.rhs(x, [120.0], p0), none.rhs(x, [120.0], p0),
+                                   rtol=1e-12, atol=1e-12)
+        p1 = pack_params(CH5.replace(kappa=0.5, v=2.0))
+        assert np.abs(split.rhs(x, [120.0], p1) - vector.rhs(x, [120.0], p1)).max() > 1e-3
+    p = CH5.replace(v=10 / 3.6)
+    A_s, A_v = _A(split, p), _A(vector, p)
+    np.testing.assert_allclose(A_s, A_v, rtol=1e-9, atol=1e-9 * np.abs(A_v).max())
+    with pytest.raises(ModelError, match="lateral_law"):
+        four_magnet_lever_model(CH5, lateral_law="elliptic")
+
+
+def test_in_function_pattern_blocks_equal_numpy_blocks():
+    m = four_magnet_lever_model(CH5, "d3")
+    pats = m.info["patterns"]
+    from plant.lever4_map import param_matrix
+
+    P = param_matrix(CH5, v=np.array([70.0, 15.0]) / 3.6)
+    ref = BatchLinearizer(m)(P, CH5.u_src)
+    fast = BatchLinearizer(m, patterns=pats, full=False)(P, CH5.u_src)
+    assert fast.A is None and fast.blocks.shape == (2, 4, 3, 3)
+    for k in range(2):
+        dec = decompose(ref.A[k], m.magnet_states, pats)
+        for i, name in enumerate(pats):
+            np.testing.assert_allclose(fast.blocks[k, i], dec.blocks[name], rtol=1e-10,
+                                       atol=1e-10 * np.abs(ref.A[k]).max())
+    a = pattern_map(BatchLinearizer(m, patterns=pats, full=False), CH5, v=[20 / 3.6])
+    b = pattern_map(BatchLinearizer(m), CH5, v=[20 / 3.6])
+    np.testing.assert_allclose(a.re, b.re, rtol=1e-9)
+
+
+def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
+    """Small asym2 perturbation: the nonlinear model (cvodes) against expm(A t)."""
+    from scipy.linalg import expm
+
+    from plant.symbolic import pack_params
+
+    m = four_magnet_lever_model(CH5, "original")
+    op = find_steady_state(m, CH5)
+    A = linear_matrices(m, op).A
+    s = np.asarray(m.info["patterns"]["asym2"], float) / 2
+    dx = np.zeros(12)
+    dx[0::3] = 1e-6 * s  # alpha of each magnet in the asym2 pattern
+    t_end = 0.2
+    x = ca.SX.sym("x", 12)
+    f = m.f(x, op.u, pack_params(CH5))
+    sim = ca.integrator("sim", "cvodes", {"x": x, "ode": f}, 0.0, t_end,
+                        {"abstol": 1e-16, "reltol": 1e-12})
+    x_nl = np.asarray(sim(x0=op.x + dx)["xf"]).ravel() - op.x
+    x_lin = expm(A * t_end) @ dx
+    assert np.abs(x_nl - x_lin).max() <= 1e-3 * np.abs(x_lin).max()
+    # the symmetric steady state is not disturbed: the response stays in the pattern
+    T = decompose(A, m.magnet_states, m.info["patterns"]).transform
+    q = T @ x_nl
+    assert np.abs(np.delete(q, [6, 7, 8])).max() <= 1e-6 * np.abs(q[6:9]).max()
+
+
+def test_batch_fallback_redoes_points_the_unrolled_newton_misses():
+    from plant.lever4_map import param_matrix
+
+    m = four_magnet_lever_model(CH5, "original")
+    P = param_matrix(CH5, v=np.array([30.0, 3.0]) / 3.6)
+    short = BatchLinearizer(m, newton_steps=1, fallback=False)(P, CH5.u_src)
+    assert np.all(short.residual > 1e-8) and np.isnan(short.A).all()
+    fixed = BatchLinearizer(m, newton_steps=1, patterns=m.info["patterns"])(P, CH5.u_src)
+    ref = BatchLinearizer(m)(P, CH5.u_src)
+    np.testing.assert_allclose(fixed.A, ref.A, rtol=1e-8, atol=1e-8 * np.abs(ref.A).max())
+    assert np.all(np.isfinite(fixed.blocks)) and fixed.residual.max() < 1e-8
+
+
+def test_threaded_batch_equals_serial():
+    from plant.lever4_map import param_matrix
+
+    m = four_magnet_lever_model(CH5, "original")
+    V, K = np.meshgrid(np.linspace(1, 100, 20) / 3.6, np.linspace(0, 1, 10))
+    P = param_matrix(CH5, v=V.ravel(), kappa=K.ravel())
+    r1 = BatchLinearizer(m)(P, CH5.u_src)
+    r2 = BatchLinearizer(m, threads=2)(P, CH5.u_src)
+    np.testing.assert_array_equal(r1.A, r2.A)
+    np.testing.assert_array_equal(r1.x, r2.x)
