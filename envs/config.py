@@ -15,7 +15,9 @@ model by substitution (no second set of equations), with the sensor outputs of
 - ``pressure``: pneumatic cylinder (valve time constant T_p, rate limit, limits
   [0, p_max] in the model), command input ``p_cmd`` = ``p_nom + a * p_span`` with p_nom
   the pressure of the preset's cylinder force (:func:`plant.actuators.nominal_input`)
-  and default span p_nom (a = -1 vents the cylinder); the source voltage stays at its
+  and default span max(p_nom, p_max / 2) (5 bar with the default cylinder: the
+  harness' pressure LQR needs ~4 bar RMS; commands below 0 are clipped by the model,
+  a = -1 vents the cylinder); the source voltage stays at its
   nominal value.
 
 ``actuator_params`` overrides fields of :class:`plant.actuators.VoltageSupply` or
@@ -387,7 +389,7 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
         cmd_span = float(config.u_span if config.u_span is not None else 0.5 * cmd_nom)
     else:
         cmd_span = float(bar_to_pa(config.p_span_bar) if config.p_span_bar is not None
-                         else cmd_nom)
+                         else max(cmd_nom, 0.5 * float(hi[i_cmd])))
     cmd_lo, cmd_hi = float(lo[i_cmd]), float(hi[i_cmd])
     cmd_index = ("u", i_cmd)
 

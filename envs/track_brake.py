@@ -43,9 +43,10 @@ class TrackBrakeEnv(gym.Env):
     | actuator   | command | nominal (default)           | span (default)     | unit |
     |------------|---------|-----------------------------|--------------------|------|
     | `voltage`  | u_cmd   | u_src of the preset (100 V) | `u_span` = 0.5 u_src | V  |
-    | `pressure` | p_cmd   | p for the preset's F_cyl    | `p_span_bar` = p_nom | bar |
+    | `pressure` | p_cmd   | p for the preset's F_cyl    | `p_span_bar` = 5   | bar  |
 
-    (ch. 4 preset: F_cyl = 0 N needs 1.8 bar against the return springs.)
+    (ch. 4 preset: F_cyl = 0 N needs 1.8 bar against the return springs; the default
+    pressure span is max(p_nom, p_max / 2).)
 
     The actuator models of :mod:`plant.actuators` enforce the limits (hard clips in the
     model: converter 0..u_max = 180 V with lag T_conv = 1 ms; cylinder 0..p_max = 10 bar
