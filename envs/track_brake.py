@@ -64,21 +64,24 @@ class TrackBrakeEnv(gym.Env):
     coil/loop currents ``i...`` (A), the strain-gauge bending moments ``M_bend...`` (N m)
     and the actuator output ``u_conv`` (V) or ``p_cyl`` (Pa). ``obs_noise`` adds white
     noise (in normalised units), ``obs_delay`` delays the observation by whole control
-    periods. ``full_state=True`` observes all states (alpha rad, omega rad/s, phi Wb,
-    actuator state) instead, for baselines.
+    periods, ``obs_stack = k`` concatenates the last k observations (oldest first) so a
+    memoryless policy sees rates. ``full_state=True`` observes all states (alpha rad,
+    omega rad/s, phi Wb, actuator state) instead, for baselines.
 
     ## Rewards
 
     Per control period (:mod:`envs.reward`): ``r = r_vib + r_def + r_u (+ r_term)`` with
 
-    - ``r_vib = -w_vib ((F_B - F̄_B) / F_B,ref)²``, the oscillating part of the brake force,
-    - ``r_def = -w_def max(0, (F_B,ref - F̄_B) / F_B,ref)``, the brake-force deficit of the
-      running mean F̄_B (low-pass, ``tau_mean``) against the steady value F_B,ref,
+    - ``r_vib = -w_vib Σ_j ((F_B,j - F̄_B,j) / F_B,ref)²``, the oscillating part of the
+      brake force of each magnet j (the total for one magnet; per magnet because in
+      asymmetric modes the magnets' forces cancel in the total),
+    - ``r_def = -w_def max(0, (F_B,ref - Σ_j F̄_B,j) / F_B,ref)``, the brake-force deficit
+      of the running mean (low-pass, ``tau_mean``) against the steady value F_B,ref,
     - ``r_u = -w_u a²``, the actuator effort,
     - ``r_term = -(remaining periods)`` once, on termination by lost integrity,
 
     every term reported in ``info``. On the open-loop limit cycle of the default
-    single-magnet env r ≈ -0.6 per period.
+    single-magnet env r ≈ -0.77 per period (r_vib ≈ -0.53, r_def ≈ -0.24).
 
     ## Starting State
 
