@@ -39,6 +39,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "decompose",
     "timedomain",
     "control",
+    "rl",
 )
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 
