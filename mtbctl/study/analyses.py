@@ -1,0 +1,296 @@
+"""Registry of study analyses: one point of a study -> a flat dict of plain numbers.
+
+An analysis maps a :class:`PointContext` (model name, design, parameter set, the point's
+grid values and seed) and its options to a flat ``dict`` of floats and small arrays
+(plain numpy / lists: results cross process and network boundaries, and a
+``control.StateSpace`` does not pickle). Keys are prefixed with the analysis name
+(``eig.max_re``, ``steady_state.F_B``).
+
+Shipped analyses:
+
+- ``steady_state``: the steady state (operating point) and its outputs (F_B, F_N ...).
+- ``eig``: eigenvalues of the exact AD linearisation at the steady state: the largest
+  real part, and real part, frequency and a label for every mode.
+
+Adding one (e.g. ``braking`` once ``plant/simulate.py`` is on main, or ``limit_cycle``)
+takes a function and one :func:`register_analysis` call; an analysis that can evaluate a
+whole chunk at once (a vectorised eigenvalue map) passes ``batch=`` and the chunk runner
+uses it instead of the point-wise loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from plant.linearize import LinearMatrices, linear_matrices
+from plant.models import get_model
+from plant.operating_point import OperatingPoint, find_steady_state
+from plant.params import BrakeParams
+from plant.symbolic import SymbolicModel
+
+__all__ = [
+    "ANALYSES",
+    "CONTROLLERS",
+    "SCENARIOS",
+    "Analysis",
+    "PointContext",
+    "analysis_by_name",
+    "label_modes",
+    "register_analysis",
+    "register_controller",
+    "register_scenario",
+]
+
+Outputs = dict[str, Any]
+"""Flat analysis result: ``name -> float`` or ``name -> list`` (small arrays)."""
+
+
+@dataclass
+class PointContext:
+    """Everything an analysis may use about one study point.
+
+    The model, the steady state and the linear matrices are computed on first use and
+    shared by all analyses of the point (``eig`` reuses the steady state of
+    ``steady_state``).
+
+    Attributes
+    ----------
+    point_id : int
+        Id of the point in the study (row-major order of the grid product).
+    model_name, design : str
+        Model and passive design variant.
+    params : BrakeParams
+        Full parameter set of the point.
+    axes : dict
+        The point's grid values (``{"C_rot": 1.2, "speed_kmh": 20.0}``).
+    seed : int
+        Seed of the point, derived from the study seed and ``point_id``.
+    controller : str
+        Controller name (``passive``: none).
+    scenario : str or None
+        Scenario name for time-domain analyses.
+    """
+
+    point_id: int
+    model_name: str
+    design: str
+    params: BrakeParams
+    axes: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    controller: str = "passive"
+    scenario: str | None = None
+
+    @cached_property
+    def model(self) -> SymbolicModel:
+        """The symbolic model (cached per process by the model registry)."""
+        return get_model(self.model_name, self.params, self.design)
+
+    @cached_property
+    def operating_point(self) -> OperatingPoint:
+        """Steady state at the point's parameters (raises SteadyStateError)."""
+        return find_steady_state(self.model, self.params)
+
+    @cached_property
+    def matrices(self) -> LinearMatrices:
+        """Exact linearisation (A, B, C, D) at the steady state."""
+        return linear_matrices(self.model, self.operating_point)
+
+    def rng(self) -> np.random.Generator:
+        """A random generator seeded with the point's seed."""
+        return np.random.default_rng(self.seed)
+
+
+PointFunc = Callable[[PointContext, Mapping[str, Any]], Outputs]
+BatchFunc = Callable[[Sequence[PointContext], Mapping[str, Any]], list[Outputs]]
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """A registered analysis.
+
+    Attributes
+    ----------
+    name : str
+        Name used in study files and as the key prefix of its outputs.
+    func : callable
+        ``(ctx, options) -> flat dict`` for one point.
+    description : str
+        One line for ``mtbctl study analyses`` and error messages.
+    options : dict
+        Option names with their defaults (a study file may set only these).
+    needs : frozenset of str
+        What the point must carry: ``"scenario"`` for time-domain analyses.
+    batch : callable, optional
+        ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised).
+    """
+
+    name: str
+    func: PointFunc
+    description: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+    needs: frozenset[str] = frozenset()
+    batch: BatchFunc | None = None
+
+    def run_chunk(self, contexts: Sequence[PointContext],
+                  options: Mapping[str, Any]) -> list[Outputs]:
+        """Evaluate the analysis on every context (batch path if there is one)."""
+        if self.batch is not None:
+            return self.batch(contexts, options)
+        return [self.func(ctx, options) for ctx in contexts]
+
+
+ANALYSES: dict[str, Analysis] = {}
+"""Registered analyses by name."""
+
+
+def register_analysis(
+    name: str,
+    func: PointFunc,
+    description: str,
+    options: Mapping[str, Any] | None = None,
+    needs: Sequence[str] = (),
+    batch: BatchFunc | None = None,
+) -> Analysis:
+    """Register (or replace) an analysis and return it."""
+    analysis = Analysis(name, func, description, dict(options or {}), frozenset(needs), batch)
+    ANALYSES[name] = analysis
+    return analysis
+
+
+def analysis_by_name(name: str) -> Analysis:
+    """Return the named analysis; KeyError lists the registered ones."""
+    try:
+        return ANALYSES[name]
+    except KeyError:
+        raise KeyError(f"analysis {name!r} is unknown; expected one of "
+                       f"{', '.join(ANALYSES)}") from None
+
+
+CONTROLLERS: dict[str, str] = {"passive": "no controller (the passive brake)"}
+"""Controller names a study may list, with a description. Controller-aware analyses
+(``braking``) build the controller from the name through the controllers package."""
+
+SCENARIOS: dict[str, str] = {}
+"""Scenario names a study may list (braking manoeuvres), with a description."""
+
+
+def register_controller(name: str, description: str) -> None:
+    """Make ``name`` a valid controller in study files."""
+    CONTROLLERS[name] = description
+
+
+def register_scenario(name: str, description: str) -> None:
+    """Make ``name`` a valid scenario in study files."""
+    SCENARIOS[name] = description
+
+
+# --- mode labelling -------------------------------------------------------------------
+
+
+def label_modes(model: SymbolicModel, eigvals: np.ndarray, eigvecs: np.ndarray) -> list[str]:
+    """Label each eigenvalue of a lever model by its kind and magnet pattern.
+
+    This is the one place the study layer labels modes; when the labelled stability
+    analysis of ``plant.stability`` is on main, this function delegates to it.
+
+    Real eigenvalues are ``real`` (flux/eddy-current modes of the lever models). A
+    complex mode of a one-magnet model is ``mech``. For several magnets the sign pattern
+    of the magnets' first states (the lever angles ``alpha_*``) in the eigenvector, after
+    rotating the largest component to a positive real number, gives the label: ``sym``
+    (all in phase) and ``asym`` (two magnets in anti-phase) for two magnets, and the
+    pattern such as ``(+,+,-,-)`` for more. Components below 10 % of the largest count
+    as ``0``.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        The model (its ``magnet_states`` give the per-magnet state indices).
+    eigvals : numpy.ndarray
+        Eigenvalues (1/s).
+    eigvecs : numpy.ndarray
+        Right eigenvectors as columns.
+
+    Returns
+    -------
+    list of str
+        One label per eigenvalue.
+    """
+    labels = []
+    lead = [idx[0] for idx in model.magnet_states] if model.magnet_states else []
+    for k, lam in enumerate(eigvals):
+        if abs(lam.imag) <= 1e-9 * max(1.0, abs(lam)):
+            labels.append("real")
+            continue
+        if len(lead) <= 1:
+            labels.append("mech")
+            continue
+        comp = eigvecs[lead, k]
+        big = comp[np.argmax(np.abs(comp))]
+        rel = (comp / big).real
+        signs = ["0" if abs(r) < 0.1 else ("+" if r > 0 else "-") for r in rel]
+        if len(signs) == 2:
+            labels.append({("+", "+"): "sym", ("+", "-"): "asym", ("-", "+"): "asym"}
+                          .get(tuple(signs), "(" + ",".join(signs) + ")"))
+        else:
+            labels.append("(" + ",".join(signs) + ")")
+    return labels
+
+
+# --- shipped analyses -------------------------------------------------------------------
+
+
+def _steady_state(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
+    op = ctx.operating_point
+    names = options.get("outputs") or [n for n in op.outputs if not n.startswith("P_")]
+    out: Outputs = {f"steady_state.{n}": float(op.outputs[n]) for n in names}
+    if options.get("states", True):
+        out.update({f"steady_state.x.{n}": float(v) for n, v in op.as_dict().items()})
+    out["steady_state.residual"] = float(op.residual)
+    return out
+
+
+def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
+    A = ctx.matrices.A
+    vals, vecs = np.linalg.eig(A)
+    labels = label_modes(ctx.model, vals, vecs)
+    keep = [k for k, lam in enumerate(vals) if lam.imag >= 0.0]   # one per conjugate pair
+    keep.sort(key=lambda k: (-vals[k].real, vals[k].imag))
+    re = [float(vals[k].real) for k in keep]
+    freq = [float(vals[k].imag / (2 * np.pi)) for k in keep]
+    lab = [labels[k] for k in keep]
+    osc = [r for r, f in zip(re, freq) if f > 0.0]
+    out: Outputs = {
+        "eig.max_re": float(np.max(vals.real)),
+        "eig.max_re_osc": float(max(osc)) if osc else float("nan"),
+        "eig.stable": float(np.max(vals.real) < 0.0),
+        "eig.re": re,
+        "eig.freq_hz": freq,
+        "eig.label": lab,
+    }
+    seen: dict[str, int] = {}
+    for r, f, name in zip(re, freq, lab):
+        if name == "real" and not options.get("real_modes", False):
+            continue
+        seen[name] = seen.get(name, 0) + 1
+        key = name if seen[name] == 1 else f"{name}#{seen[name]}"
+        out[f"eig.mode.{key}.re"] = r
+        out[f"eig.mode.{key}.freq_hz"] = f
+    return out
+
+
+register_analysis(
+    "steady_state", _steady_state,
+    "steady state and its outputs (F_B, F_N, i ...; SI units) and states",
+    options={"outputs": [], "states": True},
+)
+register_analysis(
+    "eig", _eig,
+    "eigenvalues of the linearisation at the steady state: max Re, per-mode Re, "
+    "frequency (Hz) and label",
+    options={"real_modes": False},
+)

@@ -1,0 +1,130 @@
+"""Run (or resume) a study: expand, skip what is stored, execute, store chunk by chunk.
+
+Resume semantics: a chunk is either fully in the store or not at all (one transaction
+per chunk), so a rerun on the same folder submits exactly the chunks that are missing and
+recomputes nothing that finished. A study file whose hash differs from the stored one is
+refused (:class:`~mtbctl.study.errors.StudyMismatchError`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from mtbctl.study.executors import Executor, SerialExecutor
+from mtbctl.study.spec import Study
+from mtbctl.study.store import StudyStore
+
+__all__ = ["RunSummary", "run_study"]
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run did.
+
+    Attributes
+    ----------
+    out_dir : str
+        Study folder.
+    study_hash : str
+        Hash of the study.
+    run_id : int
+        Id of this run in the store.
+    n_points, n_chunks : int
+        Size of the study.
+    computed_points, computed_chunks : int
+        Points and chunks computed in this run.
+    skipped_chunks : int
+        Chunks already in the store (resumed).
+    failed_points : int
+        Points of this run whose analysis failed (stored with the reason).
+    executor : str
+        Executor description.
+    """
+
+    out_dir: str
+    study_hash: str
+    run_id: int
+    n_points: int
+    n_chunks: int
+    computed_points: int
+    computed_chunks: int
+    skipped_chunks: int
+    failed_points: int
+    executor: str
+
+
+def run_study(study: Study, out_dir: str | Path, executor: Executor | None = None,
+              progress: bool = True, console: Console | None = None) -> RunSummary:
+    """Run ``study`` into ``out_dir``, resuming whatever is already stored.
+
+    Parameters
+    ----------
+    study : Study
+        The validated study.
+    out_dir : path
+        Study folder (created if missing).
+    executor : Executor, optional
+        Where chunks run (default: this process).
+    progress : bool
+        Show a progress bar with ETA (points).
+    console : rich.console.Console, optional
+        Where the bar goes (default stderr).
+
+    Returns
+    -------
+    RunSummary
+
+    Raises
+    ------
+    StudyMismatchError
+        If ``out_dir`` holds results of a study with another hash.
+    """
+    executor = executor or SerialExecutor()
+    store = StudyStore.open_for_run(out_dir, study)
+    try:
+        chunks = study.chunks()
+        done = store.finished_chunks()
+        todo = [(cid, pts) for cid, pts in chunks if cid not in done]
+        specs = dict(todo)
+        n_todo = sum(len(p) for _, p in todo)
+        run_id = store.begin_run(executor.description, len(todo), n_todo)
+        tasks = ((cid, pts, study.analyses, study.options) for cid, pts in todo)
+        failed = computed = n_chunks = 0
+        status = "interrupted"
+        bar = Progress(
+            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("points"), TimeElapsedColumn(), TextColumn("ETA"),
+            TimeRemainingColumn(), console=console or Console(stderr=True),
+            disable=not progress, transient=False)
+        try:
+            with bar:
+                tid = bar.add_task(f"{study.name} ({executor.description})",
+                                   total=study.n_points,
+                                   completed=study.n_points - n_todo)
+                for result in executor.run(tasks):
+                    store.write_chunk(run_id, result, specs[result.chunk_id])
+                    n_chunks += 1
+                    computed += len(result.points)
+                    failed += sum(p.status != "ok" for p in result.points)
+                    bar.advance(tid, len(result.points))
+            status = "finished"
+        finally:
+            store.end_run(run_id, status)
+        return RunSummary(
+            out_dir=str(out_dir), study_hash=study.hash, run_id=run_id,
+            n_points=study.n_points, n_chunks=study.n_chunks, computed_points=computed,
+            computed_chunks=n_chunks, skipped_chunks=len(done), failed_points=failed,
+            executor=executor.description)
+    finally:
+        store.close()

@@ -1,0 +1,352 @@
+"""The result store of a study: one SQLite file per study folder.
+
+Why SQLite (and not a columnar file per chunk): it is in the standard library (no
+pyarrow/pandas on the target machines), one file holds the study spec, the hash, the
+software version and every result, and a transaction makes a finished chunk visible
+all at once or not at all -- a killed run leaves no partial record, with no temporary
+files or rename protocol to get right. WAL mode lets ``mtbctl study report`` read while
+a run writes. Only the coordinating process writes (workers return plain data), so
+there is no write contention; a chunk of 32-256 points is one commit (~1 ms).
+
+Schema (``SCHEMA`` below)::
+
+    meta(key, value)              study_hash, spec (canonical JSON), source (TOML text),
+                                  software (JSON), schema, n_points, n_chunks, created_at
+    runs(run_id, started_at, finished_at, executor, n_chunks, n_points, status, software)
+    chunks(chunk_id, run_id, n_points, elapsed_s, worker, finished_at)
+    points(point_id, chunk_id, run_id, model, design, controller, scenario,
+           axes JSON, params JSON, seed, status, error, elapsed_s)
+    scalars(point_id, name, value)        one row per float output (NULL = NaN)
+    arrays(point_id, name, value JSON)    small arrays and label lists
+
+A point row exists only together with its chunk row and all its outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mtbctl.study.errors import StudyMismatchError
+from mtbctl.study.spec import Study
+
+__all__ = ["SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "StudyStore",
+           "software_info"]
+
+STORE_NAME = "study.sqlite"
+"""File name of the store inside a study folder."""
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS runs (
+    run_id INTEGER PRIMARY KEY AUTOINCREMENT, started_at TEXT NOT NULL, finished_at TEXT,
+    executor TEXT NOT NULL, n_chunks INTEGER NOT NULL, n_points INTEGER NOT NULL,
+    status TEXT NOT NULL, software TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS chunks (
+    chunk_id INTEGER PRIMARY KEY, run_id INTEGER NOT NULL REFERENCES runs(run_id),
+    n_points INTEGER NOT NULL, elapsed_s REAL NOT NULL, worker TEXT NOT NULL,
+    finished_at TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS points (
+    point_id INTEGER PRIMARY KEY, chunk_id INTEGER NOT NULL REFERENCES chunks(chunk_id),
+    run_id INTEGER NOT NULL, model TEXT NOT NULL, design TEXT NOT NULL,
+    controller TEXT NOT NULL, scenario TEXT, axes TEXT NOT NULL, params TEXT NOT NULL,
+    seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT, elapsed_s REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS scalars (
+    point_id INTEGER NOT NULL REFERENCES points(point_id), name TEXT NOT NULL, value REAL,
+    PRIMARY KEY (point_id, name)) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS arrays (
+    point_id INTEGER NOT NULL REFERENCES points(point_id), name TEXT NOT NULL,
+    value TEXT NOT NULL, PRIMARY KEY (point_id, name)) WITHOUT ROWID;
+"""
+
+
+def software_info() -> dict[str, str]:
+    """Versions of mtbctl and the numerical libraries that determine the results."""
+    import casadi
+    import numpy
+    import scipy
+
+    try:
+        from importlib.metadata import version
+
+        mtb = version("mtbctl")
+    except Exception:  # not installed: read pyproject beside the package
+        import tomllib
+
+        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+        try:
+            mtb = tomllib.loads(pyproject.read_text())["project"]["version"] + "+source"
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            mtb = "unknown"
+    return {"mtbctl": mtb, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "casadi": casadi.__version__}
+
+
+@dataclass
+class PointResult:
+    """Outputs of one point as returned by a worker.
+
+    Attributes
+    ----------
+    point_id : int
+        The point.
+    status : str
+        ``ok`` or ``failed`` (the error names the analysis and the reason).
+    error : str or None
+        Error text of a failed point.
+    scalars : dict of str to float
+        Float outputs.
+    arrays : dict of str to list
+        Array and label outputs.
+    elapsed_s : float
+        Compute time of the point (s).
+    """
+
+    point_id: int
+    status: str = "ok"
+    error: str | None = None
+    scalars: dict[str, float] = field(default_factory=dict)
+    arrays: dict[str, list] = field(default_factory=dict)
+    elapsed_s: float = 0.0
+
+
+@dataclass
+class ChunkResult:
+    """A finished chunk: its points' results and where it ran."""
+
+    chunk_id: int
+    points: list[PointResult]
+    worker: str
+    elapsed_s: float
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def _nan_to_none(v: float) -> float | None:
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
+
+
+class StudyStore:
+    """The SQLite store of one study folder.
+
+    Use :meth:`open_for_run` to create or resume a study and :meth:`open_existing` to
+    read one (reports).
+    """
+
+    def __init__(self, path: Path, readonly: bool = False) -> None:
+        self.path = Path(path)
+        uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
+        self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
+        if not readonly:
+            self.conn.execute("PRAGMA journal_mode=WAL")
+            self.conn.execute("PRAGMA synchronous=FULL")
+            self.conn.executescript(SCHEMA)
+        self.conn.execute("PRAGMA foreign_keys=ON")
+
+    # --- opening ----------------------------------------------------------------------
+    @classmethod
+    def open_for_run(cls, out_dir: str | Path, study: Study) -> StudyStore:
+        """Create the store for ``study`` in ``out_dir`` or reopen it to resume.
+
+        Raises
+        ------
+        StudyMismatchError
+            If ``out_dir`` holds a store of a study with another hash.
+        """
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        store = cls(out_dir / STORE_NAME)
+        meta = store.meta()
+        if "study_hash" in meta:
+            if meta["study_hash"] != study.hash:
+                store.close()
+                raise StudyMismatchError(
+                    f"the folder {str(out_dir)!r} holds results of another version of this "
+                    f"study (stored hash {meta['study_hash'][:12]}, file hash "
+                    f"{study.hash[:12]}); results are never mixed: run with a new --out "
+                    "folder, or delete the old one", path=study.path)
+            store._set_meta({"report": json.dumps(study.report, sort_keys=True)})
+        else:
+            store._set_meta({
+                "study_hash": study.hash,
+                "schema": "1",
+                "spec": json.dumps(study.canonical(), sort_keys=True),
+                "report": json.dumps(study.report, sort_keys=True),
+                "source": study.source,
+                "source_path": study.path or "",
+                "name": study.name,
+                "description": study.description,
+                "software": json.dumps(software_info(), sort_keys=True),
+                "n_points": str(study.n_points),
+                "n_chunks": str(study.n_chunks),
+                "created_at": _now(),
+            })
+        return store
+
+    @classmethod
+    def open_existing(cls, out_dir: str | Path) -> StudyStore:
+        """Open the store of an existing study folder read-only."""
+        path = Path(out_dir) / STORE_NAME
+        if not path.exists():
+            raise FileNotFoundError(f"{path} does not exist: not a study folder")
+        return cls(path, readonly=True)
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.conn.close()
+
+    def __enter__(self) -> StudyStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- meta and runs ----------------------------------------------------------------
+    def _set_meta(self, items: dict[str, str]) -> None:
+        with self._transaction():
+            self.conn.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", items.items())
+
+    def meta(self) -> dict[str, str]:
+        """All meta entries."""
+        return dict(self.conn.execute("SELECT key, value FROM meta"))
+
+    def begin_run(self, executor: str, n_chunks: int, n_points: int) -> int:
+        """Record the start of a run and return its id."""
+        with self._transaction():
+            cur = self.conn.execute(
+                "INSERT INTO runs (started_at, executor, n_chunks, n_points, status, software)"
+                " VALUES (?, ?, ?, ?, 'running', ?)",
+                (_now(), executor, n_chunks, n_points, json.dumps(software_info())))
+        return int(cur.lastrowid)
+
+    def end_run(self, run_id: int, status: str) -> None:
+        """Record the end of a run (``finished`` or ``interrupted``)."""
+        with self._transaction():
+            self.conn.execute("UPDATE runs SET finished_at = ?, status = ? WHERE run_id = ?",
+                              (_now(), status, run_id))
+
+    def runs(self) -> list[dict[str, Any]]:
+        """All runs, oldest first."""
+        cur = self.conn.execute("SELECT * FROM runs ORDER BY run_id")
+        cols = [c[0] for c in cur.description]
+        return [dict(zip(cols, row)) for row in cur]
+
+    # --- chunks -------------------------------------------------------------------------
+    def finished_chunks(self) -> set[int]:
+        """Ids of the chunks whose results are stored."""
+        return {r[0] for r in self.conn.execute("SELECT chunk_id FROM chunks")}
+
+    def write_chunk(self, run_id: int, chunk: ChunkResult, specs: Sequence) -> None:
+        """Store a finished chunk and all its points in one transaction.
+
+        Parameters
+        ----------
+        run_id : int
+            The current run.
+        chunk : ChunkResult
+            The worker's results.
+        specs : sequence of PointSpec
+            The chunk's points (parameters and grid values to store with the results).
+        """
+        by_id = {p.point_id: p for p in specs}
+        with self._transaction():
+            self.conn.execute(
+                "INSERT INTO chunks VALUES (?, ?, ?, ?, ?, ?)",
+                (chunk.chunk_id, run_id, len(chunk.points), chunk.elapsed_s, chunk.worker,
+                 _now()))
+            for r in chunk.points:
+                p = by_id[r.point_id]
+                self.conn.execute(
+                    "INSERT INTO points VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    (r.point_id, chunk.chunk_id, run_id, p.model, p.design, p.controller,
+                     p.scenario, json.dumps(p.axes), json.dumps(p.params), p.seed,
+                     r.status, r.error, r.elapsed_s))
+                self.conn.executemany(
+                    "INSERT INTO scalars VALUES (?, ?, ?)",
+                    [(r.point_id, k, _nan_to_none(v)) for k, v in r.scalars.items()])
+                self.conn.executemany(
+                    "INSERT INTO arrays VALUES (?, ?, ?)",
+                    [(r.point_id, k, json.dumps(v)) for k, v in r.arrays.items()])
+
+    def _transaction(self):
+        conn = self.conn
+
+        class _Tx:
+            def __enter__(self_inner):
+                conn.execute("BEGIN IMMEDIATE")
+
+            def __exit__(self_inner, typ, *rest):
+                conn.execute("COMMIT" if typ is None else "ROLLBACK")
+                return False
+
+        return _Tx()
+
+    # --- reading ------------------------------------------------------------------------
+    def count(self, table: str) -> int:
+        """Number of rows of ``table``."""
+        if table not in ("points", "chunks", "scalars", "arrays", "runs"):
+            raise ValueError(f"no table {table!r}")
+        return int(self.conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+
+    def points(self, point_ids: Iterable[int] | None = None) -> list[dict[str, Any]]:
+        """Stored points with their outputs, ordered by point id.
+
+        Each entry holds ``point_id``, ``chunk_id``, ``run_id``, ``model``, ``design``,
+        ``controller``, ``scenario``, ``axes``, ``params``, ``seed``, ``status``,
+        ``error``, ``elapsed_s``, ``scalars`` (dict, NaN for NULL) and ``arrays``.
+        """
+        cur = self.conn.execute("SELECT * FROM points ORDER BY point_id")
+        cols = [c[0] for c in cur.description]
+        rows = {}
+        wanted = None if point_ids is None else set(point_ids)
+        for row in cur:
+            d = dict(zip(cols, row))
+            if wanted is not None and d["point_id"] not in wanted:
+                continue
+            d["axes"] = json.loads(d["axes"])
+            d["params"] = json.loads(d["params"])
+            d["scalars"], d["arrays"] = {}, {}
+            rows[d["point_id"]] = d
+        for pid, name, value in self.conn.execute("SELECT * FROM scalars"):
+            if pid in rows:
+                rows[pid]["scalars"][name] = math.nan if value is None else value
+        for pid, name, value in self.conn.execute("SELECT * FROM arrays"):
+            if pid in rows:
+                rows[pid]["arrays"][name] = json.loads(value)
+        return [rows[k] for k in sorted(rows)]
+
+    def integrity_problems(self) -> list[str]:
+        """Consistency checks: empty if every chunk is complete and nothing dangles."""
+        problems = []
+        if self.conn.execute("PRAGMA integrity_check").fetchone()[0] != "ok":
+            problems.append("sqlite integrity_check failed")
+        for cid, n, m in self.conn.execute(
+                "SELECT c.chunk_id, c.n_points, COUNT(p.point_id) FROM chunks c "
+                "LEFT JOIN points p ON p.chunk_id = c.chunk_id GROUP BY c.chunk_id"):
+            if n != m:
+                problems.append(f"chunk {cid} records {n} points but {m} are stored")
+        orphans = self.conn.execute(
+            "SELECT COUNT(*) FROM points WHERE chunk_id NOT IN (SELECT chunk_id FROM chunks)"
+        ).fetchone()[0]
+        if orphans:
+            problems.append(f"{orphans} points without their chunk")
+        for table in ("scalars", "arrays"):
+            n = self.conn.execute(
+                f"SELECT COUNT(*) FROM {table} WHERE point_id NOT IN "
+                "(SELECT point_id FROM points)").fetchone()[0]
+            if n:
+                problems.append(f"{n} {table} rows without their point")
+        empty = self.conn.execute(
+            "SELECT COUNT(*) FROM points WHERE status = 'ok' AND point_id NOT IN "
+            "(SELECT point_id FROM scalars)").fetchone()[0]
+        if empty:
+            problems.append(f"{empty} ok points without outputs")
+        return problems

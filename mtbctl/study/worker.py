@@ -1,0 +1,94 @@
+"""The task a worker runs: one chunk of points -> plain results.
+
+:func:`run_chunk` is a module-level function of plain arguments (picklable for process
+pools and Dask). Each point runs every analysis of the study; a point whose steady state
+does not exist (fold of the branch) or whose analysis fails is stored as ``failed`` with
+the reason, so a map keeps its holes visible instead of crashing the study.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from mtbctl.study.analyses import ANALYSES, PointContext
+from mtbctl.study.spec import PointSpec
+from mtbctl.study.store import ChunkResult, PointResult
+from plant.errors import ModelError, ParameterError, SteadyStateError
+from plant.params import BrakeParams
+
+__all__ = ["ChunkTask", "run_chunk", "split_outputs"]
+
+ChunkTask = tuple[int, list[PointSpec], tuple[str, ...], dict[str, dict]]
+"""(chunk_id, points, analysis names, options per analysis)."""
+
+_EXPECTED = (SteadyStateError, ModelError, ParameterError, np.linalg.LinAlgError,
+             ArithmeticError)
+
+
+def split_outputs(out: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, list]]:
+    """Split a flat analysis dict into float scalars and list-valued arrays."""
+    scalars, arrays = {}, {}
+    for k, v in out.items():
+        if isinstance(v, np.ndarray | list | tuple):
+            arrays[k] = np.asarray(v).tolist()
+        else:
+            scalars[k] = float(v)
+    return scalars, arrays
+
+
+def run_chunk(task: ChunkTask) -> ChunkResult:
+    """Run every analysis on every point of a chunk.
+
+    Parameters
+    ----------
+    task : ChunkTask
+        ``(chunk_id, points, analyses, options)``.
+
+    Returns
+    -------
+    ChunkResult
+        Results in point order, with the worker's host:pid and the chunk's wall time.
+    """
+    chunk_id, points, analyses, options = task
+    t0 = time.perf_counter()
+    contexts = [PointContext(point_id=p.point_id, model_name=p.model, design=p.design,
+                             params=BrakeParams(**p.params), axes=dict(p.axes), seed=p.seed,
+                             controller=p.controller, scenario=p.scenario) for p in points]
+    results = {c.point_id: PointResult(c.point_id) for c in contexts}
+    for name in analyses:
+        analysis = ANALYSES[name]
+        live = [c for c in contexts if results[c.point_id].status == "ok"]
+        if analysis.batch is not None:
+            t = time.perf_counter()
+            outs = analysis.batch(live, options.get(name, {}))
+            share = (time.perf_counter() - t) / max(len(live), 1)
+            for c, out in zip(live, outs):
+                _merge(results[c.point_id], out, share)
+            continue
+        for c in live:
+            t = time.perf_counter()
+            try:
+                out = analysis.func(c, options.get(name, {}))
+            except _EXPECTED as exc:
+                r = results[c.point_id]
+                r.status, r.error = "failed", f"{name}: {type(exc).__name__}: {exc}"
+                r.scalars, r.arrays = {}, {}
+                r.elapsed_s += time.perf_counter() - t
+                continue
+            _merge(results[c.point_id], out, time.perf_counter() - t)
+    return ChunkResult(chunk_id=chunk_id, points=[results[p.point_id] for p in points],
+                       worker=f"{socket.gethostname()}:{os.getpid()}",
+                       elapsed_s=time.perf_counter() - t0)
+
+
+def _merge(result: PointResult, out: Mapping[str, Any], elapsed: float) -> None:
+    scalars, arrays = split_outputs(out)
+    result.scalars.update(scalars)
+    result.arrays.update(arrays)
+    result.elapsed_s += elapsed
