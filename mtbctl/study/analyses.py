@@ -192,53 +192,70 @@ def register_scenario(name: str, description: str) -> None:
 # --- mode labelling -------------------------------------------------------------------
 
 
-def label_modes(model: SymbolicModel, eigvals: np.ndarray, eigvecs: np.ndarray) -> list[str]:
-    """Label each eigenvalue of a lever model by its kind and magnet pattern.
+def label_modes(model: SymbolicModel, A: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Eigenvalues of ``A`` with a label for each: kind and magnet pattern.
 
     This is the one place the study layer labels modes; when the labelled stability
     analysis of ``plant.stability`` is on main, this function delegates to it.
 
-    Real eigenvalues are ``real`` (flux/eddy-current modes of the lever models). A
-    complex mode of a one-magnet model is ``mech``. For several magnets the sign pattern
-    of the magnets' first states (the lever angles ``alpha_*``) in the eigenvector, after
-    rotating the largest component to a positive real number, gives the label: ``sym``
-    (all in phase) and ``asym`` (two magnets in anti-phase) for two magnets, and the
-    pattern such as ``(+,+,-,-)`` for more. Components below 10 % of the largest count
-    as ``0``.
+    - Real eigenvalues are ``real`` (flux / eddy-current modes of the lever models).
+    - One magnet: a complex mode is ``mech``.
+    - Two magnets whose matrix commutes with swapping the magnets (both chapter-4
+      double models): A is block-diagonalised exactly in the coordinates x_A + x_B and
+      x_A - x_B, and the eigenvalues of the blocks are ``sym`` and ``asym``. This stays
+      right when both modes coincide (parallel wiring), where eigenvectors are arbitrary.
+    - Otherwise the sign pattern of the magnets' first states (``alpha_*``) in the
+      eigenvector, after rotating the largest component to a positive real number, e.g.
+      ``(+,+,-,-)``; components below 10 % of the largest count as ``0``.
 
     Parameters
     ----------
     model : SymbolicModel
         The model (its ``magnet_states`` give the per-magnet state indices).
-    eigvals : numpy.ndarray
-        Eigenvalues (1/s).
-    eigvecs : numpy.ndarray
-        Right eigenvectors as columns.
+    A : numpy.ndarray
+        System matrix (1/s).
 
     Returns
     -------
-    list of str
+    eigvals : numpy.ndarray
+        Eigenvalues (1/s).
+    labels : list of str
         One label per eigenvalue.
     """
+    groups = model.magnet_states
+    n = A.shape[0]
+    if len(groups) == 2 and sorted(groups[0] + groups[1]) == list(range(n)):
+        ia, ib = list(groups[0]), list(groups[1])
+        perm = np.arange(n)
+        perm[ia], perm[ib] = ib, ia
+        swapped = A[np.ix_(perm, perm)]
+        if np.allclose(swapped, A, rtol=1e-10, atol=1e-12 * np.abs(A).max()):
+            blocks = {"sym": A[np.ix_(ia, ia)] + A[np.ix_(ia, ib)],
+                      "asym": A[np.ix_(ia, ia)] - A[np.ix_(ia, ib)]}
+            vals, labels = [], []
+            for name, block in blocks.items():
+                for lam in np.linalg.eigvals(block):
+                    vals.append(lam)
+                    labels.append("real" if _is_real(lam) else name)
+            return np.asarray(vals), labels
+    vals, vecs = np.linalg.eig(A)
+    lead = [idx[0] for idx in groups]
     labels = []
-    lead = [idx[0] for idx in model.magnet_states] if model.magnet_states else []
-    for k, lam in enumerate(eigvals):
-        if abs(lam.imag) <= 1e-9 * max(1.0, abs(lam)):
+    for k, lam in enumerate(vals):
+        if _is_real(lam):
             labels.append("real")
-            continue
-        if len(lead) <= 1:
+        elif len(lead) <= 1:
             labels.append("mech")
-            continue
-        comp = eigvecs[lead, k]
-        big = comp[np.argmax(np.abs(comp))]
-        rel = (comp / big).real
-        signs = ["0" if abs(r) < 0.1 else ("+" if r > 0 else "-") for r in rel]
-        if len(signs) == 2:
-            labels.append({("+", "+"): "sym", ("+", "-"): "asym", ("-", "+"): "asym"}
-                          .get(tuple(signs), "(" + ",".join(signs) + ")"))
         else:
+            comp = vecs[lead, k]
+            rel = (comp / comp[np.argmax(np.abs(comp))]).real
+            signs = ["0" if abs(r) < 0.1 else ("+" if r > 0 else "-") for r in rel]
             labels.append("(" + ",".join(signs) + ")")
-    return labels
+    return vals, labels
+
+
+def _is_real(lam: complex) -> bool:
+    return abs(lam.imag) <= 1e-9 * max(1.0, abs(lam))
 
 
 # --- shipped analyses -------------------------------------------------------------------
@@ -255,9 +272,7 @@ def _steady_state(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
 
 
 def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
-    A = ctx.matrices.A
-    vals, vecs = np.linalg.eig(A)
-    labels = label_modes(ctx.model, vals, vecs)
+    vals, labels = label_modes(ctx.model, ctx.matrices.A)
     keep = [k for k, lam in enumerate(vals) if lam.imag >= 0.0]   # one per conjugate pair
     keep.sort(key=lambda k: (-vals[k].real, vals[k].imag))
     re = [float(vals[k].real) for k in keep]

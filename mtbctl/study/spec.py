@@ -361,8 +361,8 @@ def parse_study(source: str, path: str | None = None) -> Study:
                   scenarios=tuple(scenarios), analyses=tuple(analyses), options=options,
                   params=params, axes=tuple(axes), chunk_size=chunk_size, report=report,
                   source=source, path=path)
-    _check_models(ctx, study)
     _check_points(ctx, study)
+    _check_models(ctx, study)
     return study
 
 

@@ -1,0 +1,118 @@
+"""Study analyses against the chapter-4 numbers (thesis 4.1-4.2, read as in NOTES.md)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mtbctl.study.analyses import ANALYSES, PointContext, label_modes, register_analysis
+from mtbctl.study.spec import parse_study
+from mtbctl.study.worker import run_chunk
+from plant.params import BrakeParams
+
+
+def _eig(model: str, **params) -> dict:
+    ctx = PointContext(0, model, "original", BrakeParams(**params))
+    return ANALYSES["eig"].func(ctx, ANALYSES["eig"].options)
+
+
+def test_single_magnet_at_crot_1_is_oscillatory_unstable():
+    # Thesis 4.1 / NOTES.md: one real eigenvalue near -45 1/s, a complex pair with small
+    # positive real part near 26 Hz.
+    out = _eig("single", C_rot=1.0)
+    assert out["eig.label"] == ["mech", "real"]
+    assert 0.0 < out["eig.mode.mech.re"] < 3.0
+    assert out["eig.mode.mech.freq_hz"] == pytest.approx(26.0, abs=1.5)
+    assert out["eig.re"][1] == pytest.approx(-45.0, abs=3.0)
+    assert out["eig.stable"] == 0.0
+
+
+def test_stability_boundaries_over_crot():
+    # (4.17) changes sign at C_rot ~ 1.57 in the canonical reading (thesis: 1.64);
+    # the series double model's asymmetric mode needs C_rot > ~2.4 (thesis: 2.38).
+    assert _eig("single", C_rot=1.50)["eig.max_re"] > 0 > _eig("single", C_rot=1.65)["eig.max_re"]
+    lo, hi = _eig("double-series", C_rot=2.3), _eig("double-series", C_rot=2.5)
+    assert lo["eig.mode.asym.re"] > 0 > hi["eig.mode.asym.re"]
+
+
+def test_symmetric_mode_equal_in_series_parallel_and_single():
+    # Thesis 4.2: the symmetric mode is the same for both wirings (and, with
+    # 2 c_x b^2 = c_rot, equal to the single magnet's mode).
+    s, p, one = (_eig(m, C_rot=1.3) for m in ("double-series", "double-parallel", "single"))
+    assert s["eig.mode.sym.re"] == pytest.approx(p["eig.mode.sym.re"], rel=1e-9)
+    assert s["eig.mode.sym.re"] == pytest.approx(one["eig.mode.mech.re"], rel=1e-9)
+    assert p["eig.mode.asym.re"] == pytest.approx(p["eig.mode.sym.re"], rel=1e-9)
+    assert s["eig.mode.asym.re"] > s["eig.mode.sym.re"] + 1.0       # series amplifies asym
+
+
+def test_labelled_eigenvalues_are_those_of_A():
+    ctx = PointContext(0, "double-series", "original", BrakeParams(C_rot=1.7))
+    A = ctx.matrices.A
+    vals, labels = label_modes(ctx.model, A)
+    np.testing.assert_allclose(np.sort_complex(vals), np.sort_complex(np.linalg.eigvals(A)),
+                               rtol=1e-9)
+    assert sorted(labels) == ["asym", "asym", "real", "real", "sym", "sym"]
+
+
+def test_steady_state_outputs():
+    ctx = PointContext(0, "single", "original", BrakeParams())
+    out = ANALYSES["steady_state"].func(ctx, ANALYSES["steady_state"].options)
+    # F_B = mu F_N at the steady state (linear law, mu = 0.3, no lateral friction)
+    assert out["steady_state.F_B"] == pytest.approx(0.3 * out["steady_state.F_N"], rel=1e-12)
+    assert out["steady_state.i"] == pytest.approx(100.0 / 10.0)    # u / R_el
+    assert not any(k.startswith("steady_state.P_") for k in out)
+
+
+def test_failed_point_is_recorded_not_raised():
+    # A point whose analysis finds no steady state is stored as "failed" with the reason;
+    # the other points of the chunk and the other analyses are computed.
+    from plant.errors import SteadyStateError
+
+    def picky(ctx, options):
+        if ctx.params.C_rot > 1.5:
+            raise SteadyStateError("fold of the branch (test)")
+        return {"picky.ok": 1.0}
+
+    register_analysis("picky", picky, "fails above C_rot = 1.5")
+    try:
+        text = """
+[study]
+name = "f"
+models = ["single"]
+analyses = ["eig", "picky"]
+[grid]
+C_rot = [1.0, 2.0]
+"""
+        pts = parse_study(text).points()
+        res = run_chunk((0, pts, ("eig", "picky"), {"eig": {}, "picky": {}}))
+    finally:
+        ANALYSES.pop("picky")
+    ok, bad = res.points
+    assert ok.status == "ok" and ok.scalars["picky.ok"] == 1.0 and "eig.max_re" in ok.scalars
+    assert bad.status == "failed" and "picky: SteadyStateError: fold" in bad.error
+    assert bad.scalars == {} and bad.arrays == {}
+
+
+def test_batch_hook_is_used_for_whole_chunks():
+    calls = []
+
+    def batch(contexts, options):
+        calls.append(len(contexts))
+        return [{"probe.C_rot": c.params.C_rot} for c in contexts]
+
+    register_analysis("probe", lambda ctx, o: {}, "test probe", batch=batch)
+    try:
+        text = """
+[study]
+name = "b"
+models = ["single"]
+analyses = ["probe"]
+[grid]
+C_rot = [1.0, 2.0, 3.0]
+"""
+        pts = parse_study(text).points()
+        res = run_chunk((0, pts, ("probe",), {"probe": {}}))
+        assert calls == [3]
+        assert [p.scalars["probe.C_rot"] for p in res.points] == [1.0, 2.0, 3.0]
+    finally:
+        ANALYSES.pop("probe")
