@@ -276,20 +276,25 @@ def _sweeps(doc: ReportDocument, t: _Table, metric: str) -> None:
         return
     xname = t.numeric_axes[0]
     xs = _axis_values(t, xname)
-    series = {}
-    for g in t.groups:
-        y = []
-        for x in xs:
-            vals = [p["scalars"].get(metric, math.nan) for p in t.points
-                    if p["group"] == g and p["axes"][xname] == x]
-            vals = [v for v in vals if math.isfinite(v)]
-            y.append(max(vals) if vals else math.nan)
-        series[g] = np.asarray(y)
+    # small categorical axes (mu_level ...) get their own lines; others are reduced
+    split = [a[0] for a in t.spec["axes"]
+             if a[0] != xname and not all(isinstance(v, int | float) for v in a[2])
+             and 1 < len(a[2]) <= 4]
+    lines: dict[str, dict] = {}
+    for p in t.points:
+        label = p["group"] + "".join(f", {a}={p['axes'][a]}" for a in split)
+        v = p["scalars"].get(metric, math.nan)
+        cell = lines.setdefault(label, {})
+        if math.isfinite(v):
+            x = p["axes"][xname]
+            cell[x] = max(cell.get(x, -math.inf), v)
+    series = {k: np.asarray([c.get(x, math.nan) for x in xs]) for k, c in lines.items()}
     doc.heading(f"{metric} over {xname}")
+    others = [a for a in t.axes if a != xname and a not in split]
     doc.figure(plot_sweep(np.asarray(xs), series, column_label(xname), column_label(metric),
                           zero_line=metric.startswith("eig.")),
-               f"sweep_{xname}", f"{metric} over {xname} per group (worst case over the "
-               "other axes)")
+               f"sweep_{xname}", f"{metric} over {xname} per group"
+               + (f" (worst case over {', '.join(others)})" if others else ""))
 
 
 def _bars(doc: ReportDocument, t: _Table, metric: str) -> None:
