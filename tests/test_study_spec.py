@@ -134,3 +134,13 @@ def test_empty_grid_and_design_without_variants():
 def test_not_toml_reports_line():
     err = _err(GOOD.replace("n = 3", "n = = 3"))
     assert err.line == 13 and "not valid TOML" in str(err)
+
+
+def test_unknown_analysis_option_and_output():
+    text = GOOD + '\n[options.eig]\nreal_mode = true\n'
+    err = _err(text)
+    assert err.key == "options.eig.real_mode" and err.line == 19 and "real_modes" in str(err)
+    text = GOOD.replace('analyses = ["eig"]', 'analyses = ["steady_state"]')
+    err = _err(text + '\n[options.steady_state]\noutputs = ["F_X"]\n')
+    assert err.key == "options.steady_state" and err.line == 18
+    assert "'F_X'" in str(err) and "F_B" in str(err)

@@ -127,6 +127,9 @@ class Analysis:
         What the point must carry: ``"scenario"`` for time-domain analyses.
     batch : callable, optional
         ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised).
+    check : callable, optional
+        ``(model, options) -> error text or None``, run once per model when the study
+        file is validated (e.g. unknown output names).
     """
 
     name: str
@@ -135,6 +138,7 @@ class Analysis:
     options: Mapping[str, Any] = field(default_factory=dict)
     needs: frozenset[str] = frozenset()
     batch: BatchFunc | None = None
+    check: Callable[[SymbolicModel, Mapping[str, Any]], str | None] | None = None
 
     def run_chunk(self, contexts: Sequence[PointContext],
                   options: Mapping[str, Any]) -> list[Outputs]:
@@ -155,9 +159,11 @@ def register_analysis(
     options: Mapping[str, Any] | None = None,
     needs: Sequence[str] = (),
     batch: BatchFunc | None = None,
+    check: Callable[[SymbolicModel, Mapping[str, Any]], str | None] | None = None,
 ) -> Analysis:
-    """Register (or replace) an analysis and return it."""
-    analysis = Analysis(name, func, description, dict(options or {}), frozenset(needs), batch)
+    """Register (or replace) an analysis and return it (fields as in :class:`Analysis`)."""
+    analysis = Analysis(name, func, description, dict(options or {}), frozenset(needs), batch,
+                        check)
     ANALYSES[name] = analysis
     return analysis
 
@@ -298,10 +304,18 @@ def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
     return out
 
 
+def _check_outputs(model: SymbolicModel, options: Mapping[str, Any]) -> str | None:
+    unknown = [n for n in options.get("outputs", []) if n not in model.output_names]
+    if unknown:
+        return (f"output(s) {unknown} do not exist in model {model.name!r}; available: "
+                + ", ".join(n for n in model.output_names if not n.startswith("P_")))
+    return None
+
+
 register_analysis(
     "steady_state", _steady_state,
     "steady state and its outputs (F_B, F_N, i ...; SI units) and states",
-    options={"outputs": [], "states": True},
+    options={"outputs": [], "states": True}, check=_check_outputs,
 )
 register_analysis(
     "eig", _eig,

@@ -637,12 +637,17 @@ def _check_models(ctx: _Ctx, study: Study) -> None:
     for m in study.models:
         for d in study.designs[m]:
             try:
-                get_model(m, params, d)
+                model = get_model(m, params, d)
             except ModelError as exc:
                 key = ("study", "designs", m) if ("study", "designs", m) in ctx.lines else (
                     "study", "designs")
                 raise ctx.error(f"model {m!r} cannot be built with design {d!r}: {exc}",
                                 *key, choices=("original",)) from None
+            for a in study.analyses:
+                check = ANALYSES[a].check
+                problem = check(model, study.options[a]) if check else None
+                if problem:
+                    raise ctx.error(problem, "options", a)
 
 
 def _check_points(ctx: _Ctx, study: Study) -> None:
