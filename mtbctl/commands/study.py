@@ -65,15 +65,17 @@ def run_cmd(
     json_: JsonOpt = False,
 ) -> None:
     """Run a study (resuming whatever its folder already holds)."""
-    from mtbctl.study.executors import make_executor
+    from mtbctl.study.executors import SerialExecutor, make_executor
     from mtbctl.study.report import build_report
-    from mtbctl.study.runner import run_study
+    from mtbctl.study.runner import pending_points, run_study
     from mtbctl.study.spec import load_study
 
     study = load_study(study_file)
     out = out or Path("studies") / study.name
     try:
-        executor = make_executor(workers, scheduler, dask_local)
+        # nothing left to compute: do not start workers or a cluster
+        executor = (make_executor(workers, scheduler, dask_local)
+                    if pending_points(study, out) else SerialExecutor())
     except ValueError as exc:
         raise StudyError(str(exc)) from None
     with executor:

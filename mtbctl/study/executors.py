@@ -11,7 +11,8 @@ its own parameters and seed by the same function, and the store orders by point 
   (``--scheduler ADDRESS``; the workers need mtbctl installed) or a ``LocalCluster``
   started and stopped here (``--dask-local N``).
 
-At most ``window`` chunks are in flight, so memory stays bounded on large studies and
+A Dask task lost with its worker is retried (twice) elsewhere. At most ``window``
+chunks are in flight, so memory stays bounded on large studies and
 an interruption loses at most that many chunks of work.
 """
 
@@ -139,7 +140,7 @@ class DaskExecutor(Executor):
         it = iter(tasks)
         first = []
         for task in it:
-            first.append(self._client.submit(run_chunk, task, pure=False))
+            first.append(self._client.submit(run_chunk, task, pure=False, retries=2))
             if len(first) >= self.window:
                 break
         queue = as_completed(first)
@@ -149,7 +150,7 @@ class DaskExecutor(Executor):
             yield result
             nxt = next(it, None)
             if nxt is not None:
-                queue.add(self._client.submit(run_chunk, nxt, pure=False))
+                queue.add(self._client.submit(run_chunk, nxt, pure=False, retries=2))
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None,

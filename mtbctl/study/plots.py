@@ -18,8 +18,8 @@ import numpy as np
 from matplotlib.colors import TwoSlopeNorm
 from matplotlib.figure import Figure
 
-__all__ = ["fig_to_png", "pareto_front", "plot_bars", "plot_pareto", "plot_stability_maps",
-           "plot_sweep"]
+__all__ = ["fig_to_png", "pareto_front", "plot_bars", "plot_pareto", "plot_root_loci",
+           "plot_stability_maps", "plot_sweep"]
 
 
 def fig_to_png(fig: Figure, dpi: int = 110) -> bytes:
@@ -83,6 +83,46 @@ def plot_sweep(x: np.ndarray, series: Mapping[str, np.ndarray], xlabel: str,
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return fig
+
+
+def plot_root_loci(panels: Mapping[str, tuple[np.ndarray, list, list]], xlabel: str,
+                   freq_min_hz: float = 0.0) -> Figure:
+    """Root loci: eigenvalues (Re in 1/s, frequency in Hz) coloured by a swept parameter.
+
+    Parameters
+    ----------
+    panels : mapping of str to (x, re, freq)
+        Group label -> swept values (n,), and per value the lists of eigenvalue real
+        parts and frequencies (one entry per conjugate pair).
+    xlabel : str
+        Label of the swept parameter (colour bar).
+    freq_min_hz : float
+        Modes at or below this frequency are left out (real flux modes at 0 Hz).
+    """
+    n = len(panels)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False,
+                             constrained_layout=True)
+    xs_all = np.concatenate([np.asarray(p[0], float) for p in panels.values()] or [[0.0]])
+    norm = plt.Normalize(float(np.nanmin(xs_all)), float(np.nanmax(xs_all)))
+    sc = None
+    for ax, (label, (x, re, freq)) in zip(axes.flat, panels.items()):
+        pts = [(xv, r, f) for xv, rr, ff in zip(x, re, freq) for r, f in zip(rr, ff)
+               if f > freq_min_hz]
+        if pts:
+            xv, r, f = (np.asarray(v, float) for v in zip(*pts))
+            sc = ax.scatter(r, f, c=xv, cmap="viridis", norm=norm, s=12)
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("Re(λ) (1/s)")
+        ax.set_ylabel("Im(λ)/2π (Hz)")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    if sc is not None:
+        fig.colorbar(sc, ax=axes, label=xlabel, shrink=0.9)
     return fig
 
 

@@ -32,6 +32,7 @@ from mtbctl.study.plots import (
     pareto_front,
     plot_bars,
     plot_pareto,
+    plot_root_loci,
     plot_stability_maps,
     plot_sweep,
 )
@@ -150,6 +151,7 @@ def build_report(study_dir: str | Path, out_dir: str | Path | None = None) -> Re
         if metric is not None:
             _maps(doc, t, metric)
             _sweeps(doc, t, metric)
+            _root_loci(doc, t)
             _bars(doc, t, metric)
             _pareto(doc, t)
             _extremes(doc, t, metric)
@@ -295,6 +297,35 @@ def _sweeps(doc: ReportDocument, t: _Table, metric: str) -> None:
                           zero_line=metric.startswith("eig.")),
                f"sweep_{xname}", f"{metric} over {xname} per group"
                + (f" (worst case over {', '.join(others)})" if others else ""))
+
+
+def _root_loci(doc: ReportDocument, t: _Table) -> None:
+    """Eigenvalues over the first numeric axis, the other numeric axes at their middle."""
+    if not t.numeric_axes or not any("eig.re" in p["arrays"] for p in t.points):
+        return
+    xname = t.numeric_axes[0]
+    fixed = {a: _axis_values(t, a)[len(_axis_values(t, a)) // 2] for a in t.axes
+             if a != xname}
+    panels: dict[str, tuple[list, list, list]] = {}
+    ids = []
+    for p in t.points:
+        if "eig.re" not in p["arrays"] or any(p["axes"][a] != v for a, v in fixed.items()):
+            continue
+        x, re, fr = panels.setdefault(p["group"], ([], [], []))
+        x.append(p["axes"][xname])
+        re.append(p["arrays"]["eig.re"])
+        fr.append(p["arrays"]["eig.freq_hz"])
+        ids.append(p["point_id"])
+    if not panels or len(panels) > 9:
+        return
+    doc.heading(f"Root loci over {xname}")
+    at = ", ".join(f"{a}={format(v, '.4g') if isinstance(v, float) else v}"
+                   for a, v in fixed.items())
+    doc.figure(plot_root_loci({g: (np.asarray(x), r, f) for g, (x, r, f) in panels.items()},
+                              column_label(xname)),
+               f"root_loci_{xname}",
+               f"Oscillatory eigenvalues over {xname}" + (f" at {at}" if at else "")
+               + f" (point ids {min(ids)}-{max(ids)}, subset of points.csv)")
 
 
 def _bars(doc: ReportDocument, t: _Table, metric: str) -> None:

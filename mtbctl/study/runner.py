@@ -25,7 +25,7 @@ from mtbctl.study.executors import Executor, SerialExecutor
 from mtbctl.study.spec import Study
 from mtbctl.study.store import StudyStore
 
-__all__ = ["RunSummary", "run_study"]
+__all__ = ["RunSummary", "pending_points", "run_study"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,31 @@ class RunSummary:
     skipped_chunks: int
     failed_points: int
     executor: str
+
+
+def pending_points(study: Study, out_dir: str | Path) -> int:
+    """Points of ``study`` not yet stored in ``out_dir`` (all of them for a new folder).
+
+    Raises
+    ------
+    StudyMismatchError
+        If ``out_dir`` holds results of a study with another hash.
+    """
+    from mtbctl.study.errors import StudyMismatchError
+    from mtbctl.study.store import STORE_NAME
+
+    if not (Path(out_dir) / STORE_NAME).exists():
+        return study.n_points
+    with StudyStore.open_existing(out_dir) as store:
+        meta = store.meta()
+        if meta.get("study_hash", study.hash) != study.hash:
+            raise StudyMismatchError(
+                f"the folder {str(out_dir)!r} holds results of another version of this "
+                f"study (stored hash {meta['study_hash'][:12]}, file hash "
+                f"{study.hash[:12]}); results are never mixed: run with a new --out "
+                "folder, or delete the old one", path=study.path)
+        done = store.finished_chunks()
+    return sum(len(p) for cid, p in study.chunks() if cid not in done)
 
 
 def run_study(study: Study, out_dir: str | Path, executor: Executor | None = None,
