@@ -78,8 +78,14 @@ def run_cmd(
                     if pending_points(study, out) else SerialExecutor())
     except ValueError as exc:
         raise StudyError(str(exc)) from None
-    with executor:
-        summary = run_study(study, out, executor, progress=not quiet, console=err_console)
+    try:
+        with executor:
+            summary = run_study(study, out, executor, progress=not quiet,
+                                console=err_console)
+    except KeyboardInterrupt:
+        err_console.print(f"[yellow]interrupted:[/] finished chunks are stored in {out}; "
+                          "rerun the same command to resume")
+        raise typer.Exit(130) from None
     data = dataclasses.asdict(summary)
     if report:
         paths = build_report(out)

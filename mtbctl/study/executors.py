@@ -19,6 +19,7 @@ an interruption loses at most that many chunks of work.
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -26,6 +27,11 @@ from mtbctl.study.store import ChunkResult
 from mtbctl.study.worker import ChunkTask, run_chunk
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor", "SerialExecutor", "make_executor"]
+
+
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is handled by the coordinator, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class Executor:
@@ -75,7 +81,8 @@ class LocalExecutor(Executor):
         self.window = window or 4 * workers
         self.description = f"local processes x{workers}"
         self._pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=_ignore_sigint)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
