@@ -20,9 +20,9 @@ def test_single_magnet_at_crot_1_is_oscillatory_unstable():
     # Thesis 4.1 / NOTES.md: one real eigenvalue near -45 1/s, a complex pair with small
     # positive real part near 26 Hz.
     out = _eig("single", C_rot=1.0)
-    assert out["eig.label"] == ["mech", "real"]
-    assert 0.0 < out["eig.mode.mech.re"] < 3.0
-    assert out["eig.mode.mech.freq_hz"] == pytest.approx(26.0, abs=1.5)
+    assert out["eig.label"] == ["oscillatory", "real"]
+    assert 0.0 < out["eig.mode.oscillatory.re"] < 3.0
+    assert out["eig.mode.oscillatory.freq_hz"] == pytest.approx(26.0, abs=1.5)
     assert out["eig.re"][1] == pytest.approx(-45.0, abs=3.0)
     assert out["eig.stable"] == 0.0
 
@@ -32,17 +32,17 @@ def test_stability_boundaries_over_crot():
     # the series double model's asymmetric mode needs C_rot > ~2.4 (thesis: 2.38).
     assert _eig("single", C_rot=1.50)["eig.max_re"] > 0 > _eig("single", C_rot=1.65)["eig.max_re"]
     lo, hi = _eig("double-series", C_rot=2.3), _eig("double-series", C_rot=2.5)
-    assert lo["eig.mode.asym.re"] > 0 > hi["eig.mode.asym.re"]
+    assert lo["eig.mode.asymmetric.re"] > 0 > hi["eig.mode.asymmetric.re"]
 
 
 def test_symmetric_mode_equal_in_series_parallel_and_single():
     # Thesis 4.2: the symmetric mode is the same for both wirings (and, with
     # 2 c_x b^2 = c_rot, equal to the single magnet's mode).
     s, p, one = (_eig(m, C_rot=1.3) for m in ("double-series", "double-parallel", "single"))
-    assert s["eig.mode.sym.re"] == pytest.approx(p["eig.mode.sym.re"], rel=1e-9)
-    assert s["eig.mode.sym.re"] == pytest.approx(one["eig.mode.mech.re"], rel=1e-9)
-    assert p["eig.mode.asym.re"] == pytest.approx(p["eig.mode.sym.re"], rel=1e-9)
-    assert s["eig.mode.asym.re"] > s["eig.mode.sym.re"] + 1.0       # series amplifies asym
+    assert s["eig.mode.symmetric.re"] == pytest.approx(p["eig.mode.symmetric.re"], rel=1e-9)
+    assert s["eig.mode.symmetric.re"] == pytest.approx(one["eig.mode.oscillatory.re"], rel=1e-9)
+    assert p["eig.mode.asymmetric.re"] == pytest.approx(p["eig.mode.symmetric.re"], rel=1e-9)
+    assert s["eig.mode.asymmetric.re"] > s["eig.mode.symmetric.re"] + 1.0   # series amplifies
 
 
 def test_labelled_eigenvalues_are_those_of_A():
@@ -51,7 +51,7 @@ def test_labelled_eigenvalues_are_those_of_A():
     vals, labels = label_modes(ctx.model, A)
     np.testing.assert_allclose(np.sort_complex(vals), np.sort_complex(np.linalg.eigvals(A)),
                                rtol=1e-9)
-    assert sorted(labels) == ["asym", "asym", "real", "real", "sym", "sym"]
+    assert sorted(labels) == ["asymmetric", "asymmetric", "real", "real", "symmetric", "symmetric"]
 
 
 def test_steady_state_outputs():
@@ -116,3 +116,33 @@ C_rot = [1.0, 2.0, 3.0]
         assert [p.scalars["probe.C_rot"] for p in res.points] == [1.0, 2.0, 3.0]
     finally:
         ANALYSES.pop("probe")
+
+
+def test_vectorised_prefill_matches_point_wise_solver():
+    # plant.batch (unrolled Newton, mapped casadi call) against find_steady_state per point
+    from mtbctl.study.analyses import prefill_steady_states
+
+    text = """
+[study]
+name = "v"
+preset = "thesis-ch5"
+models = ["single", "double-series"]
+analyses = ["eig", "steady_state"]
+[grid]
+C_rot = [0.5, 1.0, 2.0, 3.0]
+speed_kmh = [3.0, 20.0, 60.0]
+"""
+    pts = parse_study(text).points()
+
+    def ctxs():
+        return [PointContext(p.point_id, p.model, p.design, BrakeParams(**p.params))
+                for p in pts]
+
+    fast, slow = ctxs(), ctxs()
+    assert prefill_steady_states(fast) == len(pts)
+    for f, s in zip(fast, slow):
+        np.testing.assert_allclose(f.operating_point.x, s.operating_point.x, rtol=1e-10,
+                                   atol=1e-14)
+        np.testing.assert_allclose(f.A, s.matrices.A, rtol=1e-8, atol=1e-8)
+        for name, value in s.operating_point.outputs.items():
+            assert f.operating_point.outputs[name] == pytest.approx(value, rel=1e-9, abs=1e-9)

@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from plant.batch import batch_linearize
+from plant.eigen import label_eigenvalues
 from plant.linearize import LinearMatrices, linear_matrices
 from plant.models import get_model
 from plant.operating_point import OperatingPoint, find_steady_state
 from plant.params import BrakeParams
-from plant.symbolic import SymbolicModel
+from plant.symbolic import SymbolicModel, pack_params
 
 __all__ = [
     "ANALYSES",
@@ -41,6 +43,7 @@ __all__ = [
     "PointContext",
     "analysis_by_name",
     "label_modes",
+    "prefill_steady_states",
     "register_analysis",
     "register_controller",
     "register_scenario",
@@ -100,9 +103,59 @@ class PointContext:
         """Exact linearisation (A, B, C, D) at the steady state."""
         return linear_matrices(self.model, self.operating_point)
 
+    @cached_property
+    def A(self) -> np.ndarray:
+        """System matrix at the steady state (prefilled by the batch path if it ran)."""
+        return self.matrices.A
+
     def rng(self) -> np.random.Generator:
         """A random generator seeded with the point's seed."""
         return np.random.default_rng(self.seed)
+
+
+_COND_MAX = 1e12
+"""Largest accepted condition number of df/dx at a steady state (as find_steady_state)."""
+
+
+def prefill_steady_states(contexts: Sequence[PointContext]) -> int:
+    """Vectorised steady states and system matrices for a chunk (:mod:`plant.batch`).
+
+    Contexts are grouped by model; each group is solved by one mapped casadi call
+    (unrolled Newton from the model's guess, exact AD Jacobians). Where it converged and
+    the Jacobian is regular (condition number <= 1e12, the acceptance test of
+    :func:`~plant.operating_point.find_steady_state`) the context's ``operating_point``
+    and ``A`` are filled in; the other points keep the robust point-wise solver
+    (damped Newton, voltage continuation), which also reports their failure.
+
+    Returns
+    -------
+    int
+        Number of points filled in.
+    """
+    groups: dict[int, list[PointContext]] = {}
+    for ctx in contexts:
+        if "operating_point" not in ctx.__dict__:
+            groups.setdefault(id(ctx.model), []).append(ctx)
+    filled = 0
+    for group in groups.values():
+        model = group[0].model
+        P = np.stack([pack_params(c.params) for c in group], axis=1)
+        U = np.array([c.params.u_src for c in group])
+        if model.n_inputs != 1:
+            continue
+        res = batch_linearize(model, P, U, fallback=False)
+        ok = res.ok.copy()
+        if ok.any():
+            ok[ok] = np.linalg.cond(res.A[ok]) <= _COND_MAX
+        for k in np.flatnonzero(ok):
+            c, x, u, p = group[k], res.x[k], U[k:k + 1], P[:, k]
+            c.__dict__["operating_point"] = OperatingPoint(
+                model_name=model.name, x=x, u=u, p=p, params=c.params,
+                state_names=model.state_names, outputs=model.output_values(x, u, p),
+                residual=float(np.abs(model.rhs(x, u, p)).max()), iterations=0)
+            c.__dict__["A"] = res.A[k]
+            filled += 1
+    return filled
 
 
 PointFunc = Callable[[PointContext, Mapping[str, Any]], Outputs]
@@ -124,7 +177,9 @@ class Analysis:
     options : dict
         Option names with their defaults (a study file may set only these).
     needs : frozenset of str
-        What the point must carry: ``"scenario"`` for time-domain analyses.
+        ``"scenario"``: the study must list scenarios (time-domain analyses);
+        ``"steady_state"``: uses the steady state / system matrix, so the chunk runner
+        computes them for the whole chunk at once first (:func:`prefill_steady_states`).
     batch : callable, optional
         ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised).
     check : callable, optional
@@ -199,27 +254,14 @@ def register_scenario(name: str, description: str) -> None:
 
 
 def label_modes(model: SymbolicModel, A: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Eigenvalues of ``A`` with a label for each: kind and magnet pattern.
+    """Eigenvalues of ``A`` with a label for each (the one labelling call of the study
+    layer; it delegates to :func:`plant.eigen.label_eigenvalues`).
 
-    This is the one place the study layer labels modes; when the labelled stability
-    analysis of ``plant.stability`` is on main, this function delegates to it.
-
-    - Real eigenvalues are ``real`` (flux / eddy-current modes of the lever models).
-    - One magnet: a complex mode is ``mech``.
-    - Two magnets whose matrix commutes with swapping the magnets (both chapter-4
-      double models): A is block-diagonalised exactly in the coordinates x_A + x_B and
-      x_A - x_B, and the eigenvalues of the blocks are ``sym`` and ``asym``. This stays
-      right when both modes coincide (parallel wiring), where eigenvectors are arbitrary.
-    - Otherwise the sign pattern of the magnets' first states (``alpha_*``) in the
-      eigenvector, after rotating the largest component to a positive real number, e.g.
-      ``(+,+,-,-)``; components below 10 % of the largest count as ``0``.
-
-    Parameters
-    ----------
-    model : SymbolicModel
-        The model (its ``magnet_states`` give the per-magnet state indices).
-    A : numpy.ndarray
-        System matrix (1/s).
+    Labels are ``real`` for real eigenvalues and otherwise the model's symmetry pattern
+    (``oscillatory`` for one magnet, ``symmetric``/``asymmetric`` for two, the four-magnet
+    patterns from ``model.info["sign_patterns"]``): from exactly decoupled symmetry blocks
+    where the matrix allows it (right also for coinciding modes, e.g. parallel wiring),
+    else by projecting the eigenvectors on the pattern subspaces.
 
     Returns
     -------
@@ -228,40 +270,8 @@ def label_modes(model: SymbolicModel, A: np.ndarray) -> tuple[np.ndarray, list[s
     labels : list of str
         One label per eigenvalue.
     """
-    groups = model.magnet_states
-    n = A.shape[0]
-    if len(groups) == 2 and sorted(groups[0] + groups[1]) == list(range(n)):
-        ia, ib = list(groups[0]), list(groups[1])
-        perm = np.arange(n)
-        perm[ia], perm[ib] = ib, ia
-        swapped = A[np.ix_(perm, perm)]
-        if np.allclose(swapped, A, rtol=1e-10, atol=1e-12 * np.abs(A).max()):
-            blocks = {"sym": A[np.ix_(ia, ia)] + A[np.ix_(ia, ib)],
-                      "asym": A[np.ix_(ia, ia)] - A[np.ix_(ia, ib)]}
-            vals, labels = [], []
-            for name, block in blocks.items():
-                for lam in np.linalg.eigvals(block):
-                    vals.append(lam)
-                    labels.append("real" if _is_real(lam) else name)
-            return np.asarray(vals), labels
-    vals, vecs = np.linalg.eig(A)
-    lead = [idx[0] for idx in groups]
-    labels = []
-    for k, lam in enumerate(vals):
-        if _is_real(lam):
-            labels.append("real")
-        elif len(lead) <= 1:
-            labels.append("mech")
-        else:
-            comp = vecs[lead, k]
-            rel = (comp / comp[np.argmax(np.abs(comp))]).real
-            signs = ["0" if abs(r) < 0.1 else ("+" if r > 0 else "-") for r in rel]
-            labels.append("(" + ",".join(signs) + ")")
-    return vals, labels
-
-
-def _is_real(lam: complex) -> bool:
-    return abs(lam.imag) <= 1e-9 * max(1.0, abs(lam))
+    lab = label_eigenvalues(A, model)
+    return lab.values, [e.label for e in lab.eigenvalues]
 
 
 # --- shipped analyses -------------------------------------------------------------------
@@ -278,7 +288,7 @@ def _steady_state(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
 
 
 def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
-    vals, labels = label_modes(ctx.model, ctx.matrices.A)
+    vals, labels = label_modes(ctx.model, ctx.A)
     keep = [k for k, lam in enumerate(vals) if lam.imag >= 0.0]   # one per conjugate pair
     keep.sort(key=lambda k: (-vals[k].real, vals[k].imag))
     re = [float(vals[k].real) for k in keep]
@@ -315,11 +325,11 @@ def _check_outputs(model: SymbolicModel, options: Mapping[str, Any]) -> str | No
 register_analysis(
     "steady_state", _steady_state,
     "steady state and its outputs (F_B, F_N, i ...; SI units) and states",
-    options={"outputs": [], "states": True}, check=_check_outputs,
+    options={"outputs": [], "states": True}, needs=("steady_state",), check=_check_outputs,
 )
 register_analysis(
     "eig", _eig,
     "eigenvalues of the linearisation at the steady state: max Re, per-mode Re, "
     "frequency (Hz) and label",
-    options={"real_modes": False},
+    options={"real_modes": False}, needs=("steady_state",),
 )

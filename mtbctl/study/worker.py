@@ -3,7 +3,9 @@
 :func:`run_chunk` is a module-level function of plain arguments (picklable for process
 pools and Dask). Each point runs every analysis of the study; a point whose steady state
 does not exist (fold of the branch) or whose analysis fails is stored as ``failed`` with
-the reason, so a map keeps its holes visible instead of crashing the study.
+the reason, so a map keeps its holes visible instead of crashing the study. When an
+analysis needs the steady state, the whole chunk's steady states and system matrices are
+computed first in one vectorised call (:func:`~mtbctl.study.analyses.prefill_steady_states`).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from mtbctl.study.analyses import ANALYSES, PointContext
+from mtbctl.study.analyses import ANALYSES, PointContext, prefill_steady_states
 from mtbctl.study.spec import PointSpec
 from mtbctl.study.store import ChunkResult, PointResult
 from plant.errors import ModelError, ParameterError, SteadyStateError
@@ -61,6 +63,15 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
                              params=BrakeParams(**p.params), axes=dict(p.axes), seed=p.seed,
                              controller=p.controller, scenario=p.scenario) for p in points]
     results = {c.point_id: PointResult(c.point_id) for c in contexts}
+    if any("steady_state" in ANALYSES[a].needs for a in analyses):
+        t = time.perf_counter()
+        try:
+            prefill_steady_states(contexts)
+        except _EXPECTED:
+            pass              # the point-wise solver below handles (and reports) them
+        share = (time.perf_counter() - t) / max(len(contexts), 1)
+        for r in results.values():
+            r.elapsed_s += share
     for name in analyses:
         analysis = ANALYSES[name]
         live = [c for c in contexts if results[c.point_id].status == "ok"]
