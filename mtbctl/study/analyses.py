@@ -333,3 +333,7 @@ register_analysis(
     "frequency (Hz) and label",
     options={"real_modes": False}, needs=("steady_state",),
 )
+
+
+# Time-domain analyses register themselves on import (kept in their own module).
+from mtbctl.study import timedomain as _timedomain  # noqa: E402, F401

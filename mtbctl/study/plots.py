@@ -19,7 +19,7 @@ from matplotlib.colors import TwoSlopeNorm
 from matplotlib.figure import Figure
 
 __all__ = ["fig_to_png", "pareto_front", "plot_bars", "plot_pareto", "plot_root_loci",
-           "plot_stability_maps", "plot_sweep"]
+           "plot_stability_maps", "plot_sweep", "plot_time_histories"]
 
 
 def fig_to_png(fig: Figure, dpi: int = 110) -> bytes:
@@ -123,6 +123,21 @@ def plot_root_loci(panels: Mapping[str, tuple[np.ndarray, list, list]], xlabel: 
         ax.set_visible(False)
     if sc is not None:
         fig.colorbar(sc, ax=axes, label=xlabel, shrink=0.9)
+    return fig
+
+
+def plot_time_histories(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], xlabel: str,
+                        ylabel: str) -> Figure:
+    """One panel per curve (label -> (t, y)), stacked, shared time axis."""
+    n = max(len(curves), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(7.0, 1.9 * n + 0.6), sharex=True, squeeze=False,
+                             constrained_layout=True)
+    for ax, (label, (t, y)) in zip(axes[:, 0], curves.items()):
+        ax.plot(t, y, lw=0.7)
+        ax.set_title(label, fontsize=8, loc="left")
+        ax.set_ylabel(ylabel, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel(xlabel)
     return fig
 
 

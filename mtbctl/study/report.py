@@ -35,6 +35,7 @@ from mtbctl.study.plots import (
     plot_root_loci,
     plot_stability_maps,
     plot_sweep,
+    plot_time_histories,
 )
 from mtbctl.study.store import StudyStore
 from plant.params import FIELD_SPECS
@@ -45,8 +46,7 @@ __all__ = ["PARETO_X", "PARETO_Y", "ReportPaths", "build_report", "column_label"
 PARETO_X: tuple[str, ...] = ("braking.F_B_eq", "braking.F_B_mean", "steady_state.F_B")
 """Brake-force columns for the Pareto plot, first existing wins."""
 
-PARETO_Y: tuple[str, ...] = ("braking.F_B_vib_rms", "braking.F_B_rms_osc", "braking.vib_rms",
-                             "eig.max_re")
+PARETO_Y: tuple[str, ...] = ("braking.F_B_vibration_rms", "eig.max_re")
 """Vibration-measure columns for the Pareto plot, first existing wins."""
 
 _DEFAULT_METRIC = "eig.max_re"
@@ -152,6 +152,7 @@ def build_report(study_dir: str | Path, out_dir: str | Path | None = None) -> Re
             _maps(doc, t, metric)
             _sweeps(doc, t, metric)
             _root_loci(doc, t)
+            _time_histories(doc, t)
             _bars(doc, t, metric)
             _pareto(doc, t)
             _extremes(doc, t, metric)
@@ -326,6 +327,34 @@ def _root_loci(doc: ReportDocument, t: _Table) -> None:
                f"root_loci_{xname}",
                f"Oscillatory eigenvalues over {xname}" + (f" at {at}" if at else "")
                + f" (point ids {min(ids)}-{max(ids)}, subset of points.csv)")
+
+
+def _time_histories(doc: ReportDocument, t: _Table, max_groups: int = 4) -> None:
+    """F_B(t) of the most and least vibrating braking run of each group."""
+    key = "braking.F_B_vibration_rms"
+    runs = [p for p in t.points if "braking.history.F_B" in p["arrays"]]
+    if not runs:
+        return
+    curves = {}
+    for g in t.groups[:max_groups]:
+        pts = [p for p in runs if p["group"] == g and math.isfinite(
+            p["scalars"].get(key, math.nan))]
+        if not pts:
+            continue
+        pts.sort(key=lambda p: p["scalars"][key])
+        for tag, p in (("most", pts[-1]), ("least", pts[0])) if len(pts) > 1 else (
+                ("only", pts[0]),):
+            label = (f"{g}, {tag} vibrating: point {p['point_id']} ({_axes_text(p)}; "
+                     f"scenario {p['scenario']}), F_B vibration RMS "
+                     f"{p['scalars'][key]:.4g} N")
+            curves[label] = (np.asarray(p["arrays"]["braking.history.t"]),
+                             np.asarray(p["arrays"]["braking.history.F_B"]))
+    if not curves:
+        return
+    doc.heading("Braking time histories")
+    doc.figure(plot_time_histories(curves, "t (s)", "F_B (N)"), "time_histories",
+               "Brake force F_B(t) (decimated) of the most and least vibrating braking run "
+               "per group")
 
 
 def _bars(doc: ReportDocument, t: _Table, metric: str) -> None:

@@ -1,0 +1,59 @@
+"""The braking analysis in studies: scenarios validated, metrics equal a direct run."""
+
+from __future__ import annotations
+
+import pytest
+
+from mtbctl.study.errors import StudyError
+from mtbctl.study.executors import SerialExecutor
+from mtbctl.study.report import build_report
+from mtbctl.study.runner import run_study
+from mtbctl.study.spec import parse_study
+from mtbctl.study.store import StudyStore
+from mtbctl.study.timedomain import braking_scenario
+from plant.params import BrakeParams
+from plant.scenarios import run_braking
+
+TEXT = """\
+[study]
+name = "brk"
+preset = "thesis-ch5"
+models = ["single", "double-series"]
+scenarios = ["short_43"]
+analyses = ["braking"]
+
+[grid]
+mu_level = ["high", "low"]
+"""
+
+
+def test_braking_needs_known_scenarios():
+    with pytest.raises(StudyError) as err:
+        parse_study(TEXT.replace('scenarios = ["short_43"]\n', ""))
+    assert err.value.key == "study.analyses" and err.value.line == 5
+    assert "needs at least one scenario" in str(err.value) and "short_43" in str(err.value)
+    with pytest.raises(StudyError) as err:
+        parse_study(TEXT.replace("short_43", "stop_99"))
+    assert err.value.key == "study.scenarios" and err.value.line == 5
+    assert "stop_60" in str(err.value)
+
+
+def test_braking_study_matches_direct_simulation(tmp_path):
+    study = parse_study(TEXT)
+    run_study(study, tmp_path, SerialExecutor(), progress=False)
+    with StudyStore.open_existing(tmp_path) as store:
+        pts = store.points()
+    assert [p["status"] for p in pts] == ["ok"] * 4
+    p = pts[3]                                  # double-series, low friction level
+    assert (p["model"], p["axes"]["mu_level"], p["scenario"]) == ("double-series", "low",
+                                                                   "short_43")
+    direct = run_braking("double-series", BrakeParams(**p["params"]),
+                         braking_scenario("short_43", "low", 2e-3))
+    for name, value in direct.metrics.items():
+        assert p["scalars"][f"braking.{name}"] == pytest.approx(value, rel=1e-9, abs=1e-12)
+    # F_B,eq (1.19) is a brake force between zero and the peak of the run
+    assert 0 < p["scalars"]["braking.F_B_eq"] < max(p["arrays"]["braking.history.F_B"])
+    assert len(p["arrays"]["braking.history.t"]) == 400
+    md = build_report(tmp_path).markdown.read_text()
+    assert "Braking time histories" in md and "Pareto" in md
+    assert "braking.F_B_eq" in md and "braking.F_B_vibration_rms" in md
