@@ -53,6 +53,7 @@ import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -245,7 +246,11 @@ class Study:
         return -(-self.n_points // self.chunk_size)
 
     def points(self) -> list[PointSpec]:
-        """Expand the study into its points (parameter sets validated)."""
+        """Expand the study into its points (parameter sets validated; computed once)."""
+        return list(self._points)
+
+    @cached_property
+    def _points(self) -> tuple[PointSpec, ...]:
         out = []
         grid = list(itertools.product(*(a.values for a in self.axes)))
         names = [a.name for a in self.axes]
@@ -259,7 +264,7 @@ class Study:
                     params=self.point_params(axes), seed=point_seed(self.seed, pid),
                 ))
                 pid += 1
-        return out
+        return tuple(out)
 
     def chunks(self) -> list[tuple[int, list[PointSpec]]]:
         """Points grouped into chunks, ``[(chunk_id, points), ...]``."""
@@ -651,6 +656,11 @@ def _check_models(ctx: _Ctx, study: Study) -> None:
 
 
 def _check_points(ctx: _Ctx, study: Study) -> None:
+    try:
+        study.points()              # expands and validates every parameter set once
+        return
+    except ParameterError:
+        pass
     names = [a.name for a in study.axes]
     for values in itertools.product(*(a.values for a in study.axes)):
         axes = dict(zip(names, values))
@@ -661,3 +671,4 @@ def _check_points(ctx: _Ctx, study: Study) -> None:
                             (n == "speed_kmh" and "'v'" in str(exc))), None)
             key = ("grid", culprit) if culprit else ("params",)
             raise ctx.error(f"point {axes} is invalid: {exc}", *key) from None
+    raise ctx.error("a point has an invalid parameter set", "params")

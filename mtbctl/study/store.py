@@ -5,8 +5,11 @@ pyarrow/pandas on the target machines), one file holds the study spec, the hash,
 software version and every result, and a transaction makes a finished chunk visible
 all at once or not at all -- a killed run leaves no partial record, with no temporary
 files or rename protocol to get right. WAL mode lets ``mtbctl study report`` read while
-a run writes. Only the coordinating process writes (workers return plain data), so
-there is no write contention; a chunk of 32-256 points is one commit (~1 ms).
+a run writes; with ``synchronous=NORMAL`` a commit survives any crash or kill of the
+process (a power cut may lose the last commits, never leave half of one). Only the
+coordinating process writes; workers return their points already encoded as rows, so
+the coordinator only inserts them (one commit per chunk, a few ms for 64 points) and
+does not become the bottleneck of a parallel run.
 
 Schema (``SCHEMA`` below)::
 
@@ -15,11 +18,13 @@ Schema (``SCHEMA`` below)::
     runs(run_id, started_at, finished_at, executor, n_chunks, n_points, status, software)
     chunks(chunk_id, run_id, n_points, elapsed_s, worker, finished_at)
     points(point_id, chunk_id, run_id, model, design, controller, scenario,
-           axes JSON, params JSON, seed, status, error, elapsed_s)
-    scalars(point_id, name, value)        one row per float output (NULL = NaN)
-    arrays(point_id, name, value JSON)    small arrays and label lists
+           axes JSON, params JSON, seed, status, error, elapsed_s,
+           scalars JSON {name: float, NaN as null}, arrays JSON {name: list})
 
-A point row exists only together with its chunk row and all its outputs.
+A point row exists only together with its chunk row and all its outputs. Outputs are
+one JSON object per point (one row per point keeps a chunk commit cheap: the coordinator
+must not become the bottleneck of a parallel run); query them with SQLite's JSON
+functions, e.g. ``SELECT point_id, json_extract(scalars, '$."eig.max_re"') FROM points``.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ from mtbctl.study.errors import StudyMismatchError
 from mtbctl.study.spec import Study
 
 __all__ = ["SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "StudyStore",
-           "software_info"]
+           "encode_rows", "software_info"]
 
 STORE_NAME = "study.sqlite"
 """File name of the store inside a study folder."""
@@ -56,13 +61,8 @@ CREATE TABLE IF NOT EXISTS points (
     point_id INTEGER PRIMARY KEY, chunk_id INTEGER NOT NULL REFERENCES chunks(chunk_id),
     run_id INTEGER NOT NULL, model TEXT NOT NULL, design TEXT NOT NULL,
     controller TEXT NOT NULL, scenario TEXT, axes TEXT NOT NULL, params TEXT NOT NULL,
-    seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT, elapsed_s REAL NOT NULL);
-CREATE TABLE IF NOT EXISTS scalars (
-    point_id INTEGER NOT NULL REFERENCES points(point_id), name TEXT NOT NULL, value REAL,
-    PRIMARY KEY (point_id, name)) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS arrays (
-    point_id INTEGER NOT NULL REFERENCES points(point_id), name TEXT NOT NULL,
-    value TEXT NOT NULL, PRIMARY KEY (point_id, name)) WITHOUT ROWID;
+    seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT, elapsed_s REAL NOT NULL,
+    scalars TEXT NOT NULL, arrays TEXT NOT NULL);
 """
 
 
@@ -118,12 +118,41 @@ class PointResult:
 
 @dataclass
 class ChunkResult:
-    """A finished chunk: its points' results and where it ran."""
+    """A finished chunk: its points' results and where it ran.
+
+    ``rows`` holds the points as store rows without the run id (see :func:`encode_rows`);
+    workers fill it in so that the coordinating process only inserts them.
+    """
 
     chunk_id: int
     points: list[PointResult]
     worker: str
     elapsed_s: float
+    rows: list[tuple] | None = None
+
+
+def encode_rows(chunk_id: int, results: Sequence[PointResult], specs: Sequence) -> list[tuple]:
+    """Rows of the ``points`` table for a chunk, without the run id (JSON encoded).
+
+    Parameters
+    ----------
+    chunk_id : int
+        The chunk.
+    results : sequence of PointResult
+        Its results.
+    specs : sequence of PointSpec
+        Its points (grid values and parameters are stored with the results).
+    """
+    by_id = {p.point_id: p for p in specs}
+    rows = []
+    for r in results:
+        p = by_id[r.point_id]
+        rows.append((
+            r.point_id, chunk_id, p.model, p.design, p.controller, p.scenario,
+            json.dumps(p.axes), json.dumps(p.params), p.seed, r.status, r.error, r.elapsed_s,
+            json.dumps({k: _nan_to_none(v) for k, v in r.scalars.items()}, allow_nan=False),
+            json.dumps(r.arrays)))
+    return rows
 
 
 def _now() -> str:
@@ -147,7 +176,7 @@ class StudyStore:
         self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
         if not readonly:
             self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=FULL")
+            self.conn.execute("PRAGMA synchronous=NORMAL")
             self.conn.executescript(SCHEMA)
         self.conn.execute("PRAGMA foreign_keys=ON")
 
@@ -254,27 +283,19 @@ class StudyStore:
         chunk : ChunkResult
             The worker's results.
         specs : sequence of PointSpec
-            The chunk's points (parameters and grid values to store with the results).
+            The chunk's points (used only if the worker did not encode the rows).
         """
-        by_id = {p.point_id: p for p in specs}
+        encoded = chunk.rows if chunk.rows is not None else encode_rows(
+            chunk.chunk_id, chunk.points, specs)
+        rows = [(r[0], r[1], run_id, *r[2:]) for r in encoded]
         with self._transaction():
             self.conn.execute(
                 "INSERT INTO chunks VALUES (?, ?, ?, ?, ?, ?)",
                 (chunk.chunk_id, run_id, len(chunk.points), chunk.elapsed_s, chunk.worker,
                  _now()))
-            for r in chunk.points:
-                p = by_id[r.point_id]
-                self.conn.execute(
-                    "INSERT INTO points VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    (r.point_id, chunk.chunk_id, run_id, p.model, p.design, p.controller,
-                     p.scenario, json.dumps(p.axes), json.dumps(p.params), p.seed,
-                     r.status, r.error, r.elapsed_s))
-                self.conn.executemany(
-                    "INSERT INTO scalars VALUES (?, ?, ?)",
-                    [(r.point_id, k, _nan_to_none(v)) for k, v in r.scalars.items()])
-                self.conn.executemany(
-                    "INSERT INTO arrays VALUES (?, ?, ?)",
-                    [(r.point_id, k, json.dumps(v)) for k, v in r.arrays.items()])
+            self.conn.executemany(
+                "INSERT INTO points VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                rows)
 
     def _transaction(self):
         conn = self.conn
@@ -292,7 +313,7 @@ class StudyStore:
     # --- reading ------------------------------------------------------------------------
     def count(self, table: str) -> int:
         """Number of rows of ``table``."""
-        if table not in ("points", "chunks", "scalars", "arrays", "runs"):
+        if table not in ("points", "chunks", "runs"):
             raise ValueError(f"no table {table!r}")
         return int(self.conn.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
 
@@ -301,27 +322,23 @@ class StudyStore:
 
         Each entry holds ``point_id``, ``chunk_id``, ``run_id``, ``model``, ``design``,
         ``controller``, ``scenario``, ``axes``, ``params``, ``seed``, ``status``,
-        ``error``, ``elapsed_s``, ``scalars`` (dict, NaN for NULL) and ``arrays``.
+        ``error``, ``elapsed_s``, ``scalars`` (dict, NaN for null) and ``arrays``.
         """
         cur = self.conn.execute("SELECT * FROM points ORDER BY point_id")
         cols = [c[0] for c in cur.description]
-        rows = {}
         wanted = None if point_ids is None else set(point_ids)
+        out = []
         for row in cur:
             d = dict(zip(cols, row))
             if wanted is not None and d["point_id"] not in wanted:
                 continue
             d["axes"] = json.loads(d["axes"])
             d["params"] = json.loads(d["params"])
-            d["scalars"], d["arrays"] = {}, {}
-            rows[d["point_id"]] = d
-        for pid, name, value in self.conn.execute("SELECT * FROM scalars"):
-            if pid in rows:
-                rows[pid]["scalars"][name] = math.nan if value is None else value
-        for pid, name, value in self.conn.execute("SELECT * FROM arrays"):
-            if pid in rows:
-                rows[pid]["arrays"][name] = json.loads(value)
-        return [rows[k] for k in sorted(rows)]
+            d["scalars"] = {k: math.nan if v is None else v
+                            for k, v in json.loads(d["scalars"]).items()}
+            d["arrays"] = json.loads(d["arrays"])
+            out.append(d)
+        return out
 
     def integrity_problems(self) -> list[str]:
         """Consistency checks: empty if every chunk is complete and nothing dangles."""
@@ -338,15 +355,9 @@ class StudyStore:
         ).fetchone()[0]
         if orphans:
             problems.append(f"{orphans} points without their chunk")
-        for table in ("scalars", "arrays"):
-            n = self.conn.execute(
-                f"SELECT COUNT(*) FROM {table} WHERE point_id NOT IN "
-                "(SELECT point_id FROM points)").fetchone()[0]
-            if n:
-                problems.append(f"{n} {table} rows without their point")
         empty = self.conn.execute(
-            "SELECT COUNT(*) FROM points WHERE status = 'ok' AND point_id NOT IN "
-            "(SELECT point_id FROM scalars)").fetchone()[0]
+            "SELECT COUNT(*) FROM points WHERE status = 'ok' AND scalars = '{}' "
+            "AND arrays = '{}'").fetchone()[0]
         if empty:
             problems.append(f"{empty} ok points without outputs")
         return problems

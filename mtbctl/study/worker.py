@@ -20,7 +20,7 @@ import numpy as np
 
 from mtbctl.study.analyses import ANALYSES, PointContext, prefill_steady_states
 from mtbctl.study.spec import PointSpec
-from mtbctl.study.store import ChunkResult, PointResult
+from mtbctl.study.store import ChunkResult, PointResult, encode_rows
 from plant.errors import ModelError, ParameterError, SteadyStateError
 from plant.params import BrakeParams
 
@@ -93,9 +93,11 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
                 r.elapsed_s += time.perf_counter() - t
                 continue
             _merge(results[c.point_id], out, time.perf_counter() - t)
-    return ChunkResult(chunk_id=chunk_id, points=[results[p.point_id] for p in points],
+    ordered = [results[p.point_id] for p in points]
+    return ChunkResult(chunk_id=chunk_id, points=ordered,
                        worker=f"{socket.gethostname()}:{os.getpid()}",
-                       elapsed_s=time.perf_counter() - t0)
+                       elapsed_s=time.perf_counter() - t0,
+                       rows=encode_rows(chunk_id, ordered, points))
 
 
 def _merge(result: PointResult, out: Mapping[str, Any], elapsed: float) -> None:
