@@ -1,4 +1,4 @@
-"""Time-domain study analyses: the ``braking`` manoeuvre and its named scenarios.
+"""Time-domain study analyses: ``braking`` (with its named scenarios) and ``limit_cycle``.
 
 ``braking`` simulates a braking manoeuvre (:func:`plant.scenarios.run_braking`: speed
 falling to standstill, friction fit (2.3) at the point's ``mu_level``, brake on at
@@ -7,6 +7,13 @@ the shared metric set of :func:`plant.scenarios.braking_metrics` (F_B vibration 
 peak-to-peak, lost stop contact time, equivalent brake force (1.19), stopping distance,
 source energy, u RMS, max |alpha|) plus a decimated time history of F_B and the speed
 for the report.
+
+``limit_cycle`` simulates from rest with the voltage step of Fig. 4.5 and converges the
+periodic orbit by shooting (:func:`plant.limit_cycle.find_limit_cycle`): frequency,
+Floquet stability, amplitude and mean of chosen signals, and the mean brake force on
+the cycle relative to the steady one (DESIGN.md §7: about a quarter lower on the
+Table 4.1 cycle). A point without a limit cycle (the steady state is stable) is stored
+as failed with the reason.
 
 Scenarios are named here (:data:`SCENARIO_SPECS`, fields of
 :class:`plant.scenarios.BrakingScenario` in km/h at the edge); a study lists them in
@@ -23,6 +30,7 @@ import numpy as np
 
 from mtbctl.study.analyses import PointContext, register_analysis, register_scenario
 from plant.errors import ModelError
+from plant.limit_cycle import find_limit_cycle
 from plant.scenarios import BrakingScenario, run_braking
 from plant.units import kmh_to_ms
 
@@ -75,4 +83,39 @@ register_analysis(
     "braking manoeuvre (scenario) simulated: F_B vibration RMS / peak-to-peak, lost stop "
     "contact, F_B,eq (1.19), stopping distance, energy; decimated F_B(t)",
     options={"dt_out": 2e-3, "history_points": 400}, needs=("scenario",),
+)
+
+
+def _limit_cycle(ctx: PointContext, options: Mapping[str, Any]) -> dict[str, Any]:
+    lc, _ = find_limit_cycle(ctx.model, ctx.params, t_end=float(options["t_end"]))
+    amp, mean = lc.amplitude, lc.mean
+    signals = list(options["signals"]) or ["F_B", lc.state_names[0]]
+    out: dict[str, Any] = {
+        "limit_cycle.frequency_hz": lc.frequency,
+        "limit_cycle.period_s": lc.period,
+        "limit_cycle.stable": float(lc.stable),
+        "limit_cycle.max_floquet_abs": float(np.abs(lc.nontrivial_multipliers).max()),
+    }
+    for name in signals:
+        out[f"limit_cycle.amplitude.{name}"] = float(amp[name])
+        out[f"limit_cycle.mean.{name}"] = float(mean[name])
+    steady = ctx.operating_point.outputs["F_B"]
+    out["limit_cycle.F_B_mean_over_steady"] = float(mean["F_B"] / steady)
+    return out
+
+
+def _check_signals(model, options: Mapping[str, Any]) -> str | None:
+    names = (*model.state_names, *model.output_names)
+    unknown = [n for n in options.get("signals", []) if n not in names]
+    if unknown:
+        return (f"signal(s) {unknown} are not states or outputs of model {model.name!r}; "
+                f"available: {', '.join(n for n in names if not n.startswith('P_'))}")
+    return None
+
+
+register_analysis(
+    "limit_cycle", _limit_cycle,
+    "periodic orbit from rest (voltage step at 0.3 s) by shooting: frequency, Floquet "
+    "stability, amplitude/mean of signals, mean F_B over the steady F_B",
+    options={"t_end": 10.0, "signals": []}, check=_check_signals,
 )

@@ -22,6 +22,7 @@ from mtbctl.study.analyses import ANALYSES, PointContext, prefill_steady_states
 from mtbctl.study.spec import PointSpec
 from mtbctl.study.store import ChunkResult, PointResult, encode_rows
 from plant.errors import ModelError, ParameterError, SteadyStateError
+from plant.limit_cycle import LimitCycleError
 from plant.params import BrakeParams
 
 __all__ = ["ChunkTask", "run_chunk", "split_outputs"]
@@ -29,8 +30,8 @@ __all__ = ["ChunkTask", "run_chunk", "split_outputs"]
 ChunkTask = tuple[int, list[PointSpec], tuple[str, ...], dict[str, dict]]
 """(chunk_id, points, analysis names, options per analysis)."""
 
-_EXPECTED = (SteadyStateError, ModelError, ParameterError, np.linalg.LinAlgError,
-             ArithmeticError)
+_EXPECTED = (SteadyStateError, LimitCycleError, ModelError, ParameterError,
+             np.linalg.LinAlgError, ArithmeticError)
 
 
 def split_outputs(out: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, list]]:

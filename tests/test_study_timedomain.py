@@ -1,4 +1,5 @@
-"""The braking analysis in studies: scenarios validated, metrics equal a direct run."""
+"""Time-domain study analyses: braking (scenarios validated, metrics equal a direct run)
+and limit_cycle (thesis 4.3.1 / DESIGN.md §7 numbers)."""
 
 from __future__ import annotations
 
@@ -57,3 +58,43 @@ def test_braking_study_matches_direct_simulation(tmp_path):
     md = build_report(tmp_path).markdown.read_text()
     assert "Braking time histories" in md and "Pareto" in md
     assert "braking.F_B_eq" in md and "braking.F_B_vibration_rms" in md
+
+
+def test_limit_cycle_analysis_on_table_4_1(tmp_path):
+    text = """
+[study]
+name = "lc"
+models = ["single"]
+analyses = ["limit_cycle"]
+[grid]
+C_rot = [1.0, 2.0]
+"""
+    run_study(parse_study(text), tmp_path, SerialExecutor(), progress=False)
+    with StudyStore.open_existing(tmp_path) as store:
+        unstable, stable = store.points()
+    s = unstable["scalars"]
+    # Thesis 4.3.1 / NOTES.md: a stable limit cycle near 25 Hz at C_rot = 1 ...
+    assert s["limit_cycle.stable"] == 1.0
+    assert s["limit_cycle.frequency_hz"] == pytest.approx(25.0, abs=1.5)
+    # ... on which the mean brake force is roughly a quarter below the steady value
+    # (DESIGN.md §7)
+    assert 0.65 < s["limit_cycle.F_B_mean_over_steady"] < 0.85
+    # C_rot = 2 is linearly stable (C_rot > 1.57): no cycle, stored as failed with why
+    assert stable["status"] == "failed" and "limit_cycle" in stable["error"]
+
+
+def test_limit_cycle_signals_validated():
+    text = """
+[study]
+name = "lc"
+models = ["single"]
+analyses = ["limit_cycle"]
+[options.limit_cycle]
+signals = ["F_Q"]
+[grid]
+C_rot = [1.0]
+"""
+    with pytest.raises(StudyError) as err:
+        parse_study(text)
+    assert err.value.key == "options.limit_cycle" and err.value.line == 6
+    assert "'F_Q'" in str(err.value) and "F_B" in str(err.value)
