@@ -146,3 +146,29 @@ speed_kmh = [3.0, 20.0, 60.0]
         np.testing.assert_allclose(f.A, s.matrices.A, rtol=1e-8, atol=1e-8)
         for name, value in s.operating_point.outputs.items():
             assert f.operating_point.outputs[name] == pytest.approx(value, rel=1e-9, abs=1e-9)
+
+
+def test_eig_batch_equals_point_wise():
+    # the vectorised labelling (plant.eigen.label_eigenvalues_batch) gives the point path's
+    # outputs: same keys, same labels, same numbers
+    text = """
+[study]
+name = "v"
+preset = "thesis-ch5"
+models = ["single", "double-series", "double-parallel"]
+analyses = ["eig"]
+[grid]
+C_rot = [0.5, 1.0, 2.0, 3.0]
+speed_kmh = [3.0, 20.0, 60.0]
+"""
+    eig = ANALYSES["eig"]
+    ctx = [PointContext(p.point_id, p.model, p.design, BrakeParams(**p.params))
+           for p in parse_study(text).points()]
+    batch = eig.batch(ctx, eig.options)
+    for c, b in zip(ctx, batch):
+        point = eig.func(c, eig.options)
+        assert point.keys() == b.keys()
+        assert point["eig.label"] == b["eig.label"]
+        for k, v in point.items():
+            if k != "eig.label":
+                np.testing.assert_allclose(b[k], v, rtol=1e-12, atol=1e-12)

@@ -13,7 +13,7 @@ other processes on a shared machine hits every executor alike. Peak memory is th
 largest summed RSS of this process and the executor's worker processes during its runs,
 sampled every 50 ms.
 
-    python experiments/benchmarks/study_scaling.py [--points-per-axis 30] [--rounds 3]
+    python experiments/benchmarks/study_scaling.py [--points-per-axis 60] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from mtbctl.study.spec import parse_study
 MODELS = ("double-series", "double-parallel")
 
 
-def study_text(n: int, name: str = "scaling", chunk_size: int = 64) -> str:
+def study_text(n: int, name: str = "scaling", chunk_size: int = 256) -> str:
     """The benchmark study: n speeds x n stiffnesses x 2 models."""
     models = ", ".join(f'"{m}"' for m in MODELS)
     return f"""
@@ -106,7 +106,7 @@ def worker_pids(executor: Executor) -> list[int]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--points-per-axis", type=int, default=30)
+    ap.add_argument("--points-per-axis", type=int, default=60)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()

@@ -22,13 +22,15 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
 
 from plant.batch import batch_linearize
-from plant.eigen import label_eigenvalues
+from plant.eigen import REAL_TOL, label_eigenvalues, label_eigenvalues_batch
+from plant.errors import ModelError, ParameterError, SteadyStateError
+from plant.limit_cycle import LimitCycleError
 from plant.linearize import LinearMatrices, linear_matrices
 from plant.models import get_model
 from plant.operating_point import OperatingPoint, find_steady_state
@@ -38,6 +40,7 @@ from plant.symbolic import SymbolicModel, pack_params
 __all__ = [
     "ANALYSES",
     "CONTROLLERS",
+    "PLANT_ERRORS",
     "SCENARIOS",
     "Analysis",
     "PointContext",
@@ -51,6 +54,11 @@ __all__ = [
 
 Outputs = dict[str, Any]
 """Flat analysis result: ``name -> float`` or ``name -> list`` (small arrays)."""
+
+PLANT_ERRORS: tuple[type[Exception], ...] = (
+    SteadyStateError, LimitCycleError, ModelError, ParameterError, np.linalg.LinAlgError,
+    ArithmeticError)
+"""Errors that make one point fail (stored with the reason) instead of the whole run."""
 
 
 @dataclass
@@ -147,15 +155,30 @@ def prefill_steady_states(contexts: Sequence[PointContext]) -> int:
         ok = res.ok.copy()
         if ok.any():
             ok[ok] = np.linalg.cond(res.A[ok]) <= _COND_MAX
-        for k in np.flatnonzero(ok):
-            c, x, u, p = group[k], res.x[k], U[k:k + 1], P[:, k]
+        good = np.flatnonzero(ok)
+        if good.size == 0:
+            continue
+        X, Ug, Pg = res.x[good].T, U[good][None, :], P[:, good]
+        h_map, f_map = _mapped_h_f(model, good.size)
+        Y = np.asarray(h_map(X, Ug, Pg))
+        resid = np.abs(np.asarray(f_map(X, Ug, Pg))).max(axis=0)
+        names = model.output_names
+        for j, k in enumerate(good):
+            c = group[k]
             c.__dict__["operating_point"] = OperatingPoint(
-                model_name=model.name, x=x, u=u, p=p, params=c.params,
-                state_names=model.state_names, outputs=model.output_values(x, u, p),
-                residual=float(np.abs(model.rhs(x, u, p)).max()), iterations=0)
+                model_name=model.name, x=res.x[k], u=U[k:k + 1], p=P[:, k],
+                params=c.params, state_names=model.state_names,
+                outputs=dict(zip(names, Y[:, j].tolist())), residual=float(resid[j]),
+                iterations=0)
             c.__dict__["A"] = res.A[k]
             filled += 1
     return filled
+
+
+@lru_cache(maxsize=64)
+def _mapped_h_f(model: SymbolicModel, n: int) -> tuple:
+    """Outputs h and right-hand side f mapped over ``n`` points (cached per model)."""
+    return model.h.map(n), model.f.map(n)
 
 
 PointFunc = Callable[[PointContext, Mapping[str, Any]], Outputs]
@@ -181,7 +204,8 @@ class Analysis:
         ``"steady_state"``: uses the steady state / system matrix, so the chunk runner
         computes them for the whole chunk at once first (:func:`prefill_steady_states`).
     batch : callable, optional
-        ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised).
+        ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised); an
+        exception instance in place of a dict marks that point as failed.
     check : callable, optional
         ``(model, options) -> error text or None``, run once per model when the study
         file is validated (e.g. unknown output names).
@@ -287,8 +311,8 @@ def _steady_state(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
     return out
 
 
-def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
-    vals, labels = label_modes(ctx.model, ctx.A)
+def _eig_outputs(vals: np.ndarray, labels: Sequence[str],
+                 options: Mapping[str, Any]) -> Outputs:
     keep = [k for k, lam in enumerate(vals) if lam.imag >= 0.0]   # one per conjugate pair
     keep.sort(key=lambda k: (-vals[k].real, vals[k].imag))
     re = [float(vals[k].real) for k in keep]
@@ -314,6 +338,39 @@ def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
     return out
 
 
+def _eig(ctx: PointContext, options: Mapping[str, Any]) -> Outputs:
+    vals, labels = label_modes(ctx.model, ctx.A)
+    return _eig_outputs(vals, labels, options)
+
+
+def _eig_batch(contexts: Sequence[PointContext],
+               options: Mapping[str, Any]) -> list[Outputs | Exception]:
+    """Vectorised ``eig``: stacked system matrices labelled per model in one call
+    (:func:`plant.eigen.label_eigenvalues_batch`, the batch form of the labelling)."""
+    outs: list[Outputs | Exception | None] = [None] * len(contexts)
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(contexts):
+        try:
+            c.A  # noqa: B018  (point-wise fallback for points the batch could not solve)
+        except PLANT_ERRORS as exc:
+            outs[i] = exc
+            continue
+        groups.setdefault(id(c.model), []).append(i)
+    for idx in groups.values():
+        model = contexts[idx[0]].model
+        lab = label_eigenvalues_batch(np.stack([contexts[i].A for i in idx]), model)
+        for row, i in enumerate(idx):
+            vals = lab.values[row]
+            labels = [lab.names[k] if _is_complex(v) else "real"
+                      for v, k in zip(vals, lab.pattern[row])]
+            outs[i] = _eig_outputs(vals, labels, options)
+    return outs  # type: ignore[return-value]
+
+
+def _is_complex(lam: complex) -> bool:
+    return abs(lam.imag) > REAL_TOL * max(1.0, abs(lam))
+
+
 def _check_outputs(model: SymbolicModel, options: Mapping[str, Any]) -> str | None:
     unknown = [n for n in options.get("outputs", []) if n not in model.output_names]
     if unknown:
@@ -331,7 +388,7 @@ register_analysis(
     "eig", _eig,
     "eigenvalues of the linearisation at the steady state: max Re, per-mode Re, "
     "frequency (Hz) and label",
-    options={"real_modes": False}, needs=("steady_state",),
+    options={"real_modes": False}, needs=("steady_state",), batch=_eig_batch,
 )
 
 

@@ -18,11 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from mtbctl.study.analyses import ANALYSES, PointContext, prefill_steady_states
+from mtbctl.study.analyses import ANALYSES, PLANT_ERRORS, PointContext, prefill_steady_states
 from mtbctl.study.spec import PointSpec
 from mtbctl.study.store import ChunkResult, PointResult, encode_rows
-from plant.errors import ModelError, ParameterError, SteadyStateError
-from plant.limit_cycle import LimitCycleError
 from plant.params import BrakeParams
 
 __all__ = ["ChunkTask", "run_chunk", "split_outputs"]
@@ -30,8 +28,7 @@ __all__ = ["ChunkTask", "run_chunk", "split_outputs"]
 ChunkTask = tuple[int, list[PointSpec], tuple[str, ...], dict[str, dict]]
 """(chunk_id, points, analysis names, options per analysis)."""
 
-_EXPECTED = (SteadyStateError, LimitCycleError, ModelError, ParameterError,
-             np.linalg.LinAlgError, ArithmeticError)
+_EXPECTED = PLANT_ERRORS
 
 
 def split_outputs(out: Mapping[str, Any]) -> tuple[dict[str, float], dict[str, list]]:
@@ -81,17 +78,17 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
             outs = analysis.batch(live, options.get(name, {}))
             share = (time.perf_counter() - t) / max(len(live), 1)
             for c, out in zip(live, outs):
-                _merge(results[c.point_id], out, share)
+                if isinstance(out, BaseException):
+                    _fail(results[c.point_id], name, out, share)
+                else:
+                    _merge(results[c.point_id], out, share)
             continue
         for c in live:
             t = time.perf_counter()
             try:
                 out = analysis.func(c, options.get(name, {}))
             except _EXPECTED as exc:
-                r = results[c.point_id]
-                r.status, r.error = "failed", f"{name}: {type(exc).__name__}: {exc}"
-                r.scalars, r.arrays = {}, {}
-                r.elapsed_s += time.perf_counter() - t
+                _fail(results[c.point_id], name, exc, time.perf_counter() - t)
                 continue
             _merge(results[c.point_id], out, time.perf_counter() - t)
     ordered = [results[p.point_id] for p in points]
@@ -99,6 +96,12 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
                        worker=f"{socket.gethostname()}:{os.getpid()}",
                        elapsed_s=time.perf_counter() - t0,
                        rows=encode_rows(chunk_id, ordered, points))
+
+
+def _fail(result: PointResult, analysis: str, exc: BaseException, elapsed: float) -> None:
+    result.status, result.error = "failed", f"{analysis}: {type(exc).__name__}: {exc}"
+    result.scalars, result.arrays = {}, {}
+    result.elapsed_s += elapsed
 
 
 def _merge(result: PointResult, out: Mapping[str, Any], elapsed: float) -> None:
