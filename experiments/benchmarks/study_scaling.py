@@ -11,7 +11,10 @@ the ratio measures the parallel work, not process start-up (printed separately).
 timed runs are interleaved over several rounds and the median is reported, so load from
 other processes on a shared machine hits every executor alike. Peak memory is the
 largest summed RSS of this process and the executor's worker processes during its runs,
-sampled every 50 ms.
+sampled every 50 ms. On a shared machine the wall-time ratio also measures the other
+load; the "idle-core estimate" column bounds the wall time from the CPU time each
+process (coordinator, workers) actually used: max(largest process CPU time, total CPU
+time / number of CPUs).
 
     python experiments/benchmarks/study_scaling.py [--points-per-axis 60] [--rounds 3]
 """
@@ -95,6 +98,18 @@ class PeakRSS:
         self._thread.join()
 
 
+def _cpu(pids: list[int]) -> list[float]:
+    """User + system CPU time (s) of each process (0 for one that is gone)."""
+    out = []
+    for pid in pids:
+        try:
+            t = psutil.Process(pid).cpu_times()
+            out.append(t.user + t.system)
+        except psutil.Error:
+            out.append(0.0)
+    return out
+
+
 def worker_pids(executor: Executor) -> list[int]:
     """Pids of an executor's worker processes (empty for the serial executor)."""
     if isinstance(executor, LocalExecutor):
@@ -121,6 +136,7 @@ def main() -> None:
     study = parse_study(study_text(n))
     times: dict[str, list[float]] = {k: [] for k in makers}
     peak: dict[str, int] = dict.fromkeys(makers, 0)
+    bound: dict[str, list[float]] = {k: [] for k in makers}
     startup: dict[str, float] = {}
     executors: dict[str, Executor] = {}
     with tempfile.TemporaryDirectory() as d:
@@ -136,10 +152,16 @@ def main() -> None:
             for r in range(args.rounds):
                 for k, (label, ex) in enumerate(executors.items()):
                     pids = [os.getpid(), *worker_pids(ex)]
+                    cpu0 = _cpu(pids)
                     with PeakRSS(lambda pids=pids: pids) as mem:
                         t1 = time.perf_counter()
                         summary = run_study(study, tmp / f"run-{r}-{k}", ex, progress=False)
                         times[label].append(time.perf_counter() - t1)
+                    cpu1 = _cpu(pids)
+                    busy = [b - a for a, b in zip(cpu0, cpu1)]
+                    # wall time on otherwise idle cores: no process can finish before its
+                    # own CPU time, and the cores cannot deliver more than their count
+                    bound[label].append(max(max(busy), sum(busy) / (os.cpu_count() or 1)))
                     assert summary.computed_points == study.n_points
                     peak[label] = max(peak[label], mem.peak)
         finally:
@@ -148,12 +170,16 @@ def main() -> None:
     rows = []
     for label in makers:
         med = statistics.median(times[label])
+        idle = statistics.median(bound[label])
         rows.append({"executor": label, "points": study.n_points, "startup_s": startup[label],
                      "run_s_median": med, "run_s_all": times[label],
-                     "points_per_s": study.n_points / med, "peak_rss_mb": peak[label] / 2**20})
+                     "points_per_s": study.n_points / med, "peak_rss_mb": peak[label] / 2**20,
+                     "idle_core_estimate_points_per_s": study.n_points / idle})
     base = rows[1]["points_per_s"]
+    base_idle = rows[1]["idle_core_estimate_points_per_s"]
     for r in rows:
         r["speedup_vs_local1"] = r["points_per_s"] / base
+        r["idle_core_speedup_vs_local1"] = r["idle_core_estimate_points_per_s"] / base_idle
     if args.json:
         print(json.dumps({"load_avg_at_start": load0, "cpus": os.cpu_count(), "rows": rows},
                          indent=2))
@@ -162,11 +188,14 @@ def main() -> None:
           f"points (eig + steady_state); {os.cpu_count()} CPUs, load average at start "
           f"{load0[0]:.2f}; median of {args.rounds} interleaved rounds")
     print(f"{'executor':<22}{'startup s':>10}{'run s':>8}{'points/s':>10}{'x local1':>10}"
-          f"{'peak RSS MB':>13}")
+          f"{'peak RSS MB':>13}{'idle-core est. pts/s':>22}{'x':>6}")
     for r in rows:
         print(f"{r['executor']:<22}{r['startup_s']:>10.2f}{r['run_s_median']:>8.2f}"
               f"{r['points_per_s']:>10.0f}{r['speedup_vs_local1']:>10.2f}"
-              f"{r['peak_rss_mb']:>13.0f}")
+              f"{r['peak_rss_mb']:>13.0f}{r['idle_core_estimate_points_per_s']:>22.0f}"
+              f"{r['idle_core_speedup_vs_local1']:>6.2f}")
+    print("idle-core estimate: points / max(largest process CPU time, total CPU time / CPUs)"
+          " -- the wall time if no other load shared the cores")
     ok = rows[2]["speedup_vs_local1"] >= 1.7
     print(f"target local x2 >= 1.7 x local x1: {'met' if ok else 'NOT met'} "
           f"({rows[2]['speedup_vs_local1']:.2f}x)")

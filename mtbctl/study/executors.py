@@ -24,7 +24,7 @@ from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from mtbctl.study.store import ChunkResult
-from mtbctl.study.worker import ChunkTask, run_chunk
+from mtbctl.study.worker import ChunkTask, run_chunk, run_chunk_for_store
 
 __all__ = ["DaskExecutor", "Executor", "LocalExecutor", "SerialExecutor", "make_executor"]
 
@@ -91,7 +91,7 @@ class LocalExecutor(Executor):
         it = iter(tasks)
         pending = set()
         for task in it:
-            pending.add(self._pool.submit(run_chunk, task))
+            pending.add(self._pool.submit(run_chunk_for_store, task))
             if len(pending) >= self.window:
                 break
         while pending:
@@ -100,7 +100,7 @@ class LocalExecutor(Executor):
                 yield fut.result()
                 nxt = next(it, None)
                 if nxt is not None:
-                    pending.add(self._pool.submit(run_chunk, nxt))
+                    pending.add(self._pool.submit(run_chunk_for_store, nxt))
 
 
 class DaskExecutor(Executor):
@@ -147,7 +147,7 @@ class DaskExecutor(Executor):
         it = iter(tasks)
         first = []
         for task in it:
-            first.append(self._client.submit(run_chunk, task, pure=False, retries=2))
+            first.append(self._client.submit(run_chunk_for_store, task, pure=False, retries=2))
             if len(first) >= self.window:
                 break
         queue = as_completed(first)
@@ -157,7 +157,7 @@ class DaskExecutor(Executor):
             yield result
             nxt = next(it, None)
             if nxt is not None:
-                queue.add(self._client.submit(run_chunk, nxt, pure=False, retries=2))
+                queue.add(self._client.submit(run_chunk_for_store, nxt, pure=False, retries=2))
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None,

@@ -23,7 +23,7 @@ from mtbctl.study.spec import PointSpec
 from mtbctl.study.store import ChunkResult, PointResult, encode_rows
 from plant.params import BrakeParams
 
-__all__ = ["ChunkTask", "run_chunk", "split_outputs"]
+__all__ = ["ChunkTask", "run_chunk", "run_chunk_for_store", "split_outputs"]
 
 ChunkTask = tuple[int, list[PointSpec], tuple[str, ...], dict[str, dict]]
 """(chunk_id, points, analysis names, options per analysis)."""
@@ -96,6 +96,18 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
                        worker=f"{socket.gethostname()}:{os.getpid()}",
                        elapsed_s=time.perf_counter() - t0,
                        rows=encode_rows(chunk_id, ordered, points))
+
+
+def run_chunk_for_store(task: ChunkTask) -> ChunkResult:
+    """:func:`run_chunk` for another process: the outputs travel once, as store rows.
+
+    The per-point dicts are dropped after encoding (status and error stay), which halves
+    what the coordinator has to unpickle.
+    """
+    result = run_chunk(task)
+    for r in result.points:
+        r.scalars, r.arrays = {}, {}
+    return result
 
 
 def _fail(result: PointResult, analysis: str, exc: BaseException, elapsed: float) -> None:
