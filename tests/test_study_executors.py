@@ -64,9 +64,15 @@ def test_dask_local_cluster_matches_local_processes(local_results, tmp_path):
     study = parse_study(STUDY)
     with DaskExecutor(n_local=2) as ex:           # a real 2-process cluster
         assert len(ex._client.nthreads()) == 2
-        summary = run_study(study, tmp_path, ex, progress=False)
-    assert summary.computed_points == 72 and summary.executor.startswith("dask")
-    _same(local_results, _results(tmp_path))
+        assert ex.shared_storage                  # workers commit their chunks
+        summary = run_study(study, tmp_path / "shared", ex, progress=False)
+        # as with a remote scheduler: workers return rows, the coordinator stores them
+        ex.shared_storage = False
+        remote = run_study(study, tmp_path / "remote", ex, progress=False)
+    assert summary.computed_points == remote.computed_points == 72
+    assert summary.executor.startswith("dask")
+    _same(local_results, _results(tmp_path / "shared"))
+    _same(local_results, _results(tmp_path / "remote"))
 
 
 def test_serial_matches_local_processes(local_results, tmp_path):

@@ -35,9 +35,14 @@ def _ignore_sigint() -> None:
 
 
 class Executor:
-    """Base class: a context manager with :meth:`run` and a description."""
+    """Base class: a context manager with :meth:`run` and a description.
+
+    ``shared_storage`` is True when the workers see the coordinator's file system, so
+    they commit their chunks to the store themselves.
+    """
 
     description = "executor"
+    shared_storage = False
 
     def __enter__(self) -> Executor:
         return self
@@ -79,6 +84,7 @@ class LocalExecutor(Executor):
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = workers
         self.window = window or 4 * workers
+        self.shared_storage = True
         self.description = f"local processes x{workers}"
         self._pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
@@ -114,12 +120,16 @@ class DaskExecutor(Executor):
         Start a ``LocalCluster`` with this many single-threaded worker processes.
     processes : bool
         Worker processes (True) or threads of this process (False) for ``n_local``.
+    shared_storage : bool, optional
+        Whether the workers see this machine's file system (default: True for a local
+        cluster, False for a scheduler address).
     window : int, optional
         Chunks in flight (default 4 per worker thread).
     """
 
     def __init__(self, scheduler: str | None = None, n_local: int | None = None,
-                 processes: bool = True, window: int | None = None) -> None:
+                 processes: bool = True, window: int | None = None,
+                 shared_storage: bool | None = None) -> None:
         from distributed import Client, LocalCluster
 
         if (scheduler is None) == (n_local is None):
@@ -133,6 +143,7 @@ class DaskExecutor(Executor):
                                          processes=processes, dashboard_address=None)
             self._client = Client(self._cluster)
             self.description = f"dask LocalCluster x{n_local}"
+        self.shared_storage = (scheduler is None) if shared_storage is None else shared_storage
         n_threads = max(sum(self._client.nthreads().values()), 1)
         self.window = window or 4 * n_threads
 

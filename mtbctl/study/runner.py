@@ -124,7 +124,8 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
         specs = dict(todo)
         n_todo = sum(len(p) for _, p in todo)
         run_id = store.begin_run(executor.description, len(todo), n_todo)
-        tasks = ((cid, pts, study.analyses, study.options) for cid, pts in todo)
+        sink = (str(store.path.resolve()), run_id) if executor.shared_storage else None
+        tasks = ((cid, pts, study.analyses, study.options, sink) for cid, pts in todo)
         failed = computed = n_chunks = 0
         status = "interrupted"
         bar = Progress(
@@ -138,7 +139,8 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
                                    total=study.n_points,
                                    completed=study.n_points - n_todo)
                 for result in executor.run(tasks):
-                    store.write_chunk(run_id, result, specs[result.chunk_id])
+                    if not result.stored:
+                        store.write_chunk(run_id, result, specs[result.chunk_id])
                     n_chunks += 1
                     computed += len(result.points)
                     failed += sum(p.status != "ok" for p in result.points)

@@ -6,10 +6,11 @@ software version and every result, and a transaction makes a finished chunk visi
 all at once or not at all -- a killed run leaves no partial record, with no temporary
 files or rename protocol to get right. WAL mode lets ``mtbctl study report`` read while
 a run writes; with ``synchronous=NORMAL`` a commit survives any crash or kill of the
-process (a power cut may lose the last commits, never leave half of one). Only the
-coordinating process writes; workers return their points already encoded as rows, so
-the coordinator only inserts them (one commit per chunk, a few ms for 64 points) and
-does not become the bottleneck of a parallel run.
+process (a power cut may lose the last commits, never leave half of one). Local workers
+(processes, a Dask LocalCluster) commit their own chunks -- SQLite serialises the
+writers, each commit is one chunk -- so the coordinator only counts; remote Dask workers
+return their points encoded as rows and the coordinator inserts them. Either way the
+coordinator does not become the bottleneck of a parallel run.
 
 Schema (``SCHEMA`` below)::
 
@@ -121,7 +122,8 @@ class ChunkResult:
     """A finished chunk: its points' results and where it ran.
 
     ``rows`` holds the points as store rows without the run id (see :func:`encode_rows`);
-    workers fill it in so that the coordinating process only inserts them.
+    workers fill it in so that the coordinating process only inserts them. ``stored``
+    is True when the worker has already committed the chunk itself.
     """
 
     chunk_id: int
@@ -129,6 +131,7 @@ class ChunkResult:
     worker: str
     elapsed_s: float
     rows: list[tuple] | None = None
+    stored: bool = False
 
 
 def encode_rows(chunk_id: int, results: Sequence[PointResult], specs: Sequence) -> list[tuple]:

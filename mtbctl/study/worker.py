@@ -19,14 +19,18 @@ from typing import Any
 import numpy as np
 
 from mtbctl.study.analyses import ANALYSES, PLANT_ERRORS, PointContext, prefill_steady_states
-from mtbctl.study.spec import PointSpec
-from mtbctl.study.store import ChunkResult, PointResult, encode_rows
+from mtbctl.study.store import ChunkResult, PointResult, StudyStore, encode_rows
 from plant.params import BrakeParams
 
 __all__ = ["ChunkTask", "run_chunk", "run_chunk_for_store", "split_outputs"]
 
-ChunkTask = tuple[int, list[PointSpec], tuple[str, ...], dict[str, dict]]
-"""(chunk_id, points, analysis names, options per analysis)."""
+ChunkTask = tuple
+"""``(chunk_id, points, analysis names, options per analysis[, sink])``; ``sink`` is
+``(store path, run id)`` when the worker shares the study folder's file system and
+commits its chunk itself, or absent/None to return the rows to the coordinator."""
+
+_STORES: dict[str, StudyStore] = {}
+"""Store connections of this worker process, by path."""
 
 _EXPECTED = PLANT_ERRORS
 
@@ -55,7 +59,7 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
     ChunkResult
         Results in point order, with the worker's host:pid and the chunk's wall time.
     """
-    chunk_id, points, analyses, options = task
+    chunk_id, points, analyses, options = task[:4]
     t0 = time.perf_counter()
     contexts = [PointContext(point_id=p.point_id, model_name=p.model, design=p.design,
                              params=BrakeParams(**p.params), axes=dict(p.axes), seed=p.seed,
@@ -99,12 +103,24 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
 
 
 def run_chunk_for_store(task: ChunkTask) -> ChunkResult:
-    """:func:`run_chunk` for another process: the outputs travel once, as store rows.
+    """:func:`run_chunk` for another process.
 
-    The per-point dicts are dropped after encoding (status and error stay), which halves
-    what the coordinator has to unpickle.
+    With a ``sink`` the worker commits the chunk to the store itself (one transaction;
+    SQLite serialises concurrent writers) and returns only the statuses, so the
+    coordinator neither unpickles nor inserts results. Without one the outputs travel
+    once, as encoded store rows. Either way the per-point dicts are dropped (status and
+    error stay).
     """
     result = run_chunk(task)
+    sink = task[4] if len(task) > 4 else None
+    if sink is not None:
+        path, run_id = sink
+        store = _STORES.get(path)
+        if store is None:
+            store = _STORES[path] = StudyStore(path)
+        store.write_chunk(run_id, result, task[1])
+        result.rows = None
+        result.stored = True
     for r in result.points:
         r.scalars, r.arrays = {}, {}
     return result
