@@ -40,7 +40,8 @@ n = 5
 k_mu = [-0.03, -0.02]
 """
 
-# ~2000 points of ~1 ms: long enough to be killed after a few chunks.
+# 6000 points in 300 chunks (~0.5 ms a point): long enough to be killed after a few
+# chunks; the worker commits its chunks itself, so the kill can hit it mid-transaction.
 BIG = """\
 [study]
 name = "big"
@@ -50,11 +51,11 @@ chunk_size = 20
 
 [grid.C_rot]
 range = [0.5, 2.5]
-n = 40
+n = 100
 
 [grid.k_mu]
 range = [-0.04, 0.0]
-n = 50
+n = 60
 """
 
 
