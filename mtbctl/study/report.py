@@ -196,9 +196,11 @@ def _provenance(doc: ReportDocument, t: _Table) -> None:
         for a in spec["axes"]
     ])
     doc.heading("Runs")
-    doc.table(["run", "executor", "chunks", "points", "status", "started", "finished"],
+    doc.table(["run", "executor", "chunks", "points", "status", "started", "finished",
+               "mtbctl"],
               [[r["run_id"], r["executor"], r["n_chunks"], r["n_points"], r["status"],
-                r["started_at"], r["finished_at"]] for r in t.runs],
+                r["started_at"], r["finished_at"],
+                json.loads(r["software"]).get("mtbctl", "?")] for r in t.runs],
               caption="Each run computes only the chunks missing from the store")
 
 

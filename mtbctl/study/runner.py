@@ -21,6 +21,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from mtbctl.study.errors import StudyError
 from mtbctl.study.executors import Executor, SerialExecutor
 from mtbctl.study.spec import Study
 from mtbctl.study.store import StudyStore
@@ -116,6 +117,7 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
         If ``out_dir`` holds results of a study with another hash.
     """
     executor = executor or SerialExecutor()
+    lock = _lock_folder(Path(out_dir), study)
     store = StudyStore.open_for_run(out_dir, study)
     try:
         chunks = study.chunks()
@@ -155,3 +157,22 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
             executor=executor.description)
     finally:
         store.close()
+        lock.close()
+
+
+def _lock_folder(out_dir: Path, study: Study):
+    """Hold an exclusive lock on the study folder for the run (released even on kill).
+
+    Two runs on one folder would compute the same missing chunks; the second is refused.
+    """
+    import fcntl
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    handle = open(out_dir / ".run.lock", "w")  # noqa: SIM115 (held for the whole run)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        raise StudyError(f"another 'mtbctl study run' is writing to {str(out_dir)!r}; wait "
+                         "for it or use another --out folder", path=study.path) from None
+    return handle
