@@ -175,3 +175,18 @@ def test_report_from_store_alone(tmp_path):
     single = [p for p in stored.values() if p["model"] == "single"]
     worst = max(single, key=lambda p: p["scalars"]["eig.max_re"])
     assert f"| single | max | {worst['point_id']} |" in md
+
+
+def test_concurrent_run_on_one_folder_is_refused(tmp_path):
+    import fcntl
+
+    from mtbctl.study.errors import StudyError
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".run.lock", "w") as held:           # as a running 'study run' holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(StudyError, match="another 'mtbctl study run'"):
+            run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
+    summary = run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
+    assert summary.computed_points == 20                  # lock released: runs normally

@@ -168,7 +168,7 @@ def _lock_folder(out_dir: Path, study: Study):
     import fcntl
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    handle = open(out_dir / ".run.lock", "w")  # noqa: SIM115 (held for the whole run)
+    handle = open(out_dir / ".run.lock", "w")  # held (locked) for the whole run
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
