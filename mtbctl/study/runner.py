@@ -131,13 +131,14 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
         failed = computed = n_chunks = 0
         status = "interrupted"
         bar = Progress(
-            TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("[bold]{task.description}"), BarColumn(bar_width=24),
+            MofNCompleteColumn(),
             TextColumn("points"), TimeElapsedColumn(), TextColumn("ETA"),
             TimeRemainingColumn(), console=console or Console(stderr=True),
             disable=not progress, transient=False)
         try:
             with bar:
-                tid = bar.add_task(f"{study.name} ({executor.description})",
+                tid = bar.add_task(study.name,
                                    total=study.n_points,
                                    completed=study.n_points - n_todo)
                 for result in executor.run(tasks):
