@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -29,8 +30,8 @@ ChunkTask = tuple
 ``(store path, run id)`` when the worker shares the study folder's file system and
 commits its chunk itself, or absent/None to return the rows to the coordinator."""
 
-_STORES: dict[str, StudyStore] = {}
-"""Store connections of this worker process, by path."""
+_STORES: dict[tuple[str, int], StudyStore] = {}
+"""Store connections of this worker process, by path and thread."""
 
 _EXPECTED = PLANT_ERRORS
 
@@ -115,9 +116,10 @@ def run_chunk_for_store(task: ChunkTask) -> ChunkResult:
     sink = task[4] if len(task) > 4 else None
     if sink is not None:
         path, run_id = sink
-        store = _STORES.get(path)
+        key = (path, threading.get_ident())     # sqlite connections stay in their thread
+        store = _STORES.get(key)
         if store is None:
-            store = _STORES[path] = StudyStore(path)
+            store = _STORES[key] = StudyStore(path)
         store.write_chunk(run_id, result, task[1])
         result.rows = None
         result.stored = True
