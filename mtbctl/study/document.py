@@ -140,6 +140,9 @@ class ReportDocument:
     def write(self, out_dir: str | Path, stem: str = "report") -> tuple[Path, Path]:
         """Write ``stem.md``, ``stem.html`` and ``figures/*.png`` atomically.
 
+        PNGs in ``figures/`` that this document does not contain (left by an earlier
+        build) are removed, so the Markdown never sits beside stale figures.
+
         Returns
         -------
         (Path, Path)
@@ -147,6 +150,10 @@ class ReportDocument:
         """
         out_dir = Path(out_dir)
         (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+        names = {f"{b.data[0]}.png" for b in self.blocks if b.kind == "figure"}
+        for old in (out_dir / "figures").glob("*.png"):
+            if old.name not in names:      # figures of an earlier build of this report
+                old.unlink()
         for b in self.blocks:
             if b.kind == "figure":
                 name, png, _ = b.data

@@ -73,16 +73,28 @@ def plot_stability_maps(
 
 def plot_sweep(x: np.ndarray, series: Mapping[str, np.ndarray], xlabel: str,
                ylabel: str, zero_line: bool = True) -> Figure:
-    """Lines of a result over one axis, one per group."""
-    fig, ax = plt.subplots(figsize=(6.4, 3.8), constrained_layout=True)
+    """Lines of a result over one axis, one per series.
+
+    Labels of the form ``"group, detail"`` share a colour per group and get a line
+    style per detail, so that many lines stay readable.
+    """
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), constrained_layout=True)
+    groups = list(dict.fromkeys(k.split(", ")[0] for k in series))
+    colours = plt.get_cmap("tab10" if len(groups) <= 10 else "tab20")
+    styles = ["-", "--", ":", "-."]
+    seen: dict[str, int] = {}
     for label, y in series.items():
-        ax.plot(x, y, marker="o", ms=3, label=label)
+        g = label.split(", ")[0]
+        k = seen.get(g, 0)
+        seen[g] = k + 1
+        ax.plot(x, y, color=colours(groups.index(g) % colours.N), ls=styles[k % 4],
+                marker="o" if k < 4 else "x", ms=2.5, lw=1.2, label=label)
     if zero_line:
         ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, ncol=2 if len(series) > 8 else 1)
     return fig
 
 

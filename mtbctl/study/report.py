@@ -109,8 +109,10 @@ def load_table(study_dir: str | Path) -> _Table:
     spec = json.loads(meta["spec"])
     report = json.loads(meta.get("report", "{}"))
     axes = [a[0] for a in spec["axes"]]
+    # axes to map or sweep over: numeric with at least 3 values (shorter ones are split
+    # into lines or reduced to their worst case)
     numeric = [a[0] for a in spec["axes"]
-               if all(isinstance(v, int | float) for v in a[2]) and len(a[2]) > 1]
+               if all(isinstance(v, int | float) for v in a[2]) and len(a[2]) >= 3]
     varying = [k for k, n in (("model", len(spec["models"])),
                               ("design", max(len(d) for d in spec["designs"].values())),
                               ("controller", len(spec["controllers"])),
@@ -281,10 +283,13 @@ def _sweeps(doc: ReportDocument, t: _Table, metric: str) -> None:
         return
     xname = t.numeric_axes[0]
     xs = _axis_values(t, xname)
-    # small categorical axes (mu_level ...) get their own lines; others are reduced
-    split = [a[0] for a in t.spec["axes"]
-             if a[0] != xname and not all(isinstance(v, int | float) for v in a[2])
-             and 1 < len(a[2]) <= 4]
+    # short axes (mu_level, a few kappa values ...) get their own lines while there are at
+    # most 15 lines; the others are reduced to their worst case
+    split, n_lines = [], len(t.groups)
+    for a in t.spec["axes"]:
+        if a[0] != xname and 1 < len(a[2]) <= 4 and n_lines * len(a[2]) <= 15:
+            split.append(a[0])
+            n_lines *= len(a[2])
     lines: dict[str, dict] = {}
     for p in t.points:
         label = p["group"] + "".join(f", {a}={p['axes'][a]}" for a in split)
