@@ -37,7 +37,7 @@ range = [1.0, 2.6]
 n = 5
 
 [grid]
-k_mu = [-0.03, -0.02]
+k_mu = [-0.03, -0.02, -0.01]
 """
 
 # 6000 points in 300 chunks (~0.5 ms a point): long enough to be killed after a few
@@ -130,7 +130,7 @@ def test_cli_refuses_changed_study(tmp_path):
     f.write_text(SMALL)
     out = tmp_path / "out"
     run_study(load_study(f), out, SerialExecutor(), progress=False)
-    f.write_text(SMALL.replace("k_mu = [-0.03, -0.02]", "k_mu = [-0.03]"))
+    f.write_text(SMALL.replace("k_mu = [-0.03, -0.02, -0.01]", "k_mu = [-0.03]"))
     res = subprocess.run([sys.executable, "-m", "mtbctl", "study", "run", str(f), "--out",
                           str(out), "--workers", "0", "--quiet"], cwd=ROOT,
                          capture_output=True, text=True, timeout=120)
@@ -161,7 +161,7 @@ def test_report_from_store_alone(tmp_path):
         assert store.meta()["study_hash"] in md
     # every CSV row is traceable: its numbers are exactly the store's for that point id
     rows = list(csv.DictReader(paths.csv.open()))
-    assert len(rows) == len(stored) == 20
+    assert len(rows) == len(stored) == 30
     for r in rows:
         p = stored[int(r["point_id"])]
         assert float(r["C_rot"]) == p["axes"]["C_rot"]
@@ -189,4 +189,4 @@ def test_concurrent_run_on_one_folder_is_refused(tmp_path):
         with pytest.raises(StudyError, match="another 'mtbctl study run'"):
             run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
     summary = run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
-    assert summary.computed_points == 20                  # lock released: runs normally
+    assert summary.computed_points == 30                  # lock released: runs normally
