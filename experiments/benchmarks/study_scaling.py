@@ -1,10 +1,11 @@
 """Benchmark: study throughput (points/s) on 1 and 2 local workers and a 2-worker Dask
 LocalCluster, in the same run; target >= 1.7x from 1 to 2 local workers.
 
-The map is speed x C_rot x model over the double-magnet models (series and parallel
-wiring) with the chapter-5 parameters (preset thesis-ch5), analyses ``eig`` +
-``steady_state``. (The issue asks for a four-magnet speed x e_z x design map; the
-four-magnet-lever model is not on main yet -- swap MODELS/axes below when it is.)
+The map is speed x kappa x design on the four-magnet lever model (preset
+thesis-ch5-lever4, designs original/d1/d2/d3/parallel), analyses ``eig`` +
+``steady_state``. The issue asks for speed x e_z x design; e_z (pick-up-welding height)
+arrives with the flexible frame model, so the second axis is the lateral-friction share
+kappa, the model-uncertainty parameter of DESIGN.md §6.
 
 All executors are started and warmed up (workers spawned, models compiled) first, so
 the ratio measures the parallel work, not process start-up (printed separately). The
@@ -16,7 +17,7 @@ load; the "idle-core estimate" column bounds the wall time from the CPU time eac
 process (coordinator, workers) actually used: max(largest process CPU time, total CPU
 time / number of CPUs).
 
-    python experiments/benchmarks/study_scaling.py [--points-per-axis 60] [--rounds 3]
+    python experiments/benchmarks/study_scaling.py [--points-per-axis 40] [--rounds 3]
 """
 
 from __future__ import annotations
@@ -36,17 +37,19 @@ from mtbctl.study.executors import DaskExecutor, Executor, LocalExecutor, Serial
 from mtbctl.study.runner import run_study
 from mtbctl.study.spec import parse_study
 
-MODELS = ("double-series", "double-parallel")
+MODEL = "four-magnet-lever"
+DESIGNS = ("original", "d1", "d2", "d3", "parallel")
 
 
 def study_text(n: int, name: str = "scaling", chunk_size: int = 256) -> str:
-    """The benchmark study: n speeds x n stiffnesses x 2 models."""
-    models = ", ".join(f'"{m}"' for m in MODELS)
+    """The benchmark study: n speeds x n kappa values x 5 designs."""
+    designs = ", ".join(f'"{d}"' for d in DESIGNS)
     return f"""
 [study]
 name = "{name}"
-preset = "thesis-ch5"
-models = [{models}]
+preset = "thesis-ch5-lever4"
+models = ["{MODEL}"]
+designs = [{designs}]
 analyses = ["eig", "steady_state"]
 chunk_size = {chunk_size}
 
@@ -54,8 +57,8 @@ chunk_size = {chunk_size}
 range = [2.0, 80.0]
 n = {n}
 
-[grid.C_rot]
-range = [0.5, 3.0]
+[grid.kappa]
+range = [0.0, 0.3]
 n = {n}
 """
 
@@ -121,7 +124,7 @@ def worker_pids(executor: Executor) -> list[int]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--points-per-axis", type=int, default=60)
+    ap.add_argument("--points-per-axis", type=int, default=40)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -184,8 +187,9 @@ def main() -> None:
         print(json.dumps({"load_avg_at_start": load0, "cpus": os.cpu_count(), "rows": rows},
                          indent=2))
         return
-    print(f"study: speed x C_rot x model = {n} x {n} x {len(MODELS)} = {study.n_points} "
-          f"points (eig + steady_state); {os.cpu_count()} CPUs, load average at start "
+    print(f"study: {MODEL}, speed x kappa x design = {n} x {n} x {len(DESIGNS)} = "
+          f"{study.n_points} points (eig + steady_state); {os.cpu_count()} CPUs, load average "
+          f"at start "
           f"{load0[0]:.2f}; median of {args.rounds} interleaved rounds")
     print(f"{'executor':<22}{'startup s':>10}{'run s':>8}{'points/s':>10}{'x local1':>10}"
           f"{'peak RSS MB':>13}{'idle-core est. pts/s':>22}{'x':>6}")
