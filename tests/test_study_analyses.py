@@ -172,3 +172,28 @@ speed_kmh = [3.0, 20.0, 60.0]
         for k, v in point.items():
             if k != "eig.label":
                 np.testing.assert_allclose(b[k], v, rtol=1e-12, atol=1e-12)
+
+
+def test_four_magnet_designs_structural_facts():
+    # DESIGN.md §6: Design 3 makes the 2nd asymmetric mode equal to all-parallel wiring
+    # and leaves the symmetric modes unchanged; the original series wiring amplifies it.
+    text = """
+[study]
+name = "d"
+preset = "thesis-ch5-lever4"
+models = ["four-magnet-lever"]
+designs = ["original", "d3", "parallel"]
+analyses = ["eig"]
+[grid]
+speed_kmh = [10.0, 20.0, 40.0]
+"""
+    pts = parse_study(text).points()
+    ctx = [PointContext(p.point_id, p.model, p.design, BrakeParams(**p.params)) for p in pts]
+    eig = ANALYSES["eig"]
+    out = eig.batch(ctx, eig.options)
+    by = {(c.design, c.params.v): o for c, o in zip(ctx, out)}
+    for v in {c.params.v for c in ctx}:
+        orig, d3, par = by[("original", v)], by[("d3", v)], by[("parallel", v)]
+        assert d3["eig.mode.asym2.re"] == pytest.approx(par["eig.mode.asym2.re"], rel=1e-9)
+        assert d3["eig.mode.sym1.re"] == pytest.approx(orig["eig.mode.sym1.re"], rel=1e-9)
+        assert orig["eig.mode.asym2.re"] > d3["eig.mode.asym2.re"]
