@@ -56,8 +56,8 @@ def test_bad_file_exits_2_naming_key_and_line(tmp_path):
     f.write_text(STUDY.replace("n = 5", "n = 5\nnn = 3"))
     res = runner.invoke(app, ["study", "check", str(f)])
     assert res.exit_code == 2
-    text = " ".join(res.output.split())
-    assert "bad.toml:10" in text and "'grid.C_rot.nn'" in text and "unknown key" in text
+    text = res.output                       # printed without hard wraps (soft_wrap)
+    assert "bad.toml:10: key 'grid.C_rot.nn': unknown key 'nn'" in text
 
 
 def test_report_of_missing_folder_exits_2(tmp_path):

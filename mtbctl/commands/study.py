@@ -40,7 +40,7 @@ def _typed_errors(func):
         try:
             return func(*args, **kwargs)
         except (StudyError, FileNotFoundError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}")
+            err_console.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
             raise typer.Exit(2) from None
 
     return wrapper
