@@ -6,3 +6,5 @@ points, runs the registered analyses (:mod:`mtbctl.study.analyses`) on an execut
 store (:mod:`mtbctl.study.store`) and ``mtbctl study report DIR`` builds Markdown and
 HTML from the store alone (:mod:`mtbctl.study.report`).
 """
+
+__all__: list[str] = []
