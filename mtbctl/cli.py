@@ -40,6 +40,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "timedomain",
     "control",
     "rl",
+    "study",
 )
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 
