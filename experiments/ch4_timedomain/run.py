@@ -19,7 +19,7 @@ except ImportError:  # running from a clean clone without installation
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from mtbctl.io import atomic_write_json
-from mtbctl.plots_timedomain import (
+from mtbctl.report.timedomain_plots import (
     plot_bifurcation,
     plot_braking,
     plot_energy_bars,

@@ -119,7 +119,7 @@ def register(app: typer.Typer) -> None:
             data["files"]["csv"] = str(res.save_csv(Path(out) / "simulation.csv"))
             data["files"]["npz"] = str(res.save_npz(Path(out) / "simulation.npz"))
         if plot is not None:
-            from mtbctl.plots_timedomain import plot_time_history
+            from mtbctl.report.timedomain_plots import plot_time_history
 
             data["files"]["plot"] = str(plot_time_history(res, plot))
 
@@ -182,7 +182,7 @@ def register(app: typer.Typer) -> None:
             data["files"]["npz"] = str(br.sim.save_npz(Path(out) / "braking.npz"))
             data["files"]["json"] = str(atomic_write_json(Path(out) / "braking.json", data))
         if plot is not None:
-            from mtbctl.plots_timedomain import plot_braking
+            from mtbctl.report.timedomain_plots import plot_braking
 
             data["files"]["plot"] = str(plot_braking(br, plot))
 
@@ -228,7 +228,7 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             atomic_write_json(Path(out) / "limitcycle.json", data)
         if plot is not None:
-            from mtbctl.plots_timedomain import plot_phase_portrait
+            from mtbctl.report.timedomain_plots import plot_phase_portrait
 
             plot_phase_portrait(lc, plot, res)
 
@@ -270,7 +270,7 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             atomic_write_json(Path(out) / "energy.json", data)
         if plot is not None:
-            from mtbctl.plots_timedomain import plot_energy_bars
+            from mtbctl.report.timedomain_plots import plot_energy_bars
 
             plot_energy_bars(eb, plot)
 
@@ -327,7 +327,7 @@ def register(app: typer.Typer) -> None:
         if out is not None:
             atomic_write_json(Path(out) / "hopf.json", data)
         if plot is not None:
-            from mtbctl.plots_timedomain import plot_bifurcation
+            from mtbctl.report.timedomain_plots import plot_bifurcation
 
             plot_bifurcation(hr, plot)
 

@@ -1,6 +1,6 @@
 """Report section: time domain (limit cycle, energy balance, Hopf, braking), order 55.
 
-A thin adapter registering :func:`mtbctl.report_timedomain.timedomain_section` with the
+A thin adapter registering :func:`mtbctl.report.timedomain_analysis.timedomain_section` with the
 report registry; ``ctx.resolution < 1`` selects its quick mode (fewer branch points,
 shorter braking run).
 """
@@ -8,7 +8,7 @@ shorter braking run).
 from __future__ import annotations
 
 from mtbctl.report.registry import Comparison, ReportContext, SectionResult, register_section
-from mtbctl.report_timedomain import timedomain_section
+from mtbctl.report.timedomain_analysis import timedomain_section
 
 __all__ = ["timedomain"]
 

@@ -1,7 +1,7 @@
 """Matplotlib figures of the time-domain analyses (Agg backend, atomic PNG writes).
 
 One place for each figure, used by the CLI (``--plot``), the demo report section
-(:mod:`mtbctl.report_timedomain`) and ``experiments/ch4_timedomain``:
+(:mod:`mtbctl.report.timedomain_analysis`) and ``experiments/ch4_timedomain``:
 
 - :func:`plot_time_history` (Fig. 4.5/4.6), :func:`plot_phase_portrait` (Fig. 4.7),
 - :func:`plot_energy_bars` (Figs. 4.10-4.13), :func:`plot_bifurcation` (beyond the

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mtbctl.plots_timedomain import (
+from mtbctl.report.timedomain_plots import (
     plot_bifurcation,
     plot_braking,
     plot_energy_bars,
