@@ -36,6 +36,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "params",
     "analysis",
     "demo",
+    "reproduce",
     "decompose",
     "timedomain",
     "control",

@@ -28,6 +28,8 @@ __all__ = [
     "SectionResult",
     "build_report",
     "register_section",
+    "render_report",
+    "run_sections",
     "write_csv",
 ]
 
@@ -128,14 +130,16 @@ def _comparison_table(comps: list[Comparison]) -> str:
     return "\n".join(rows) + "\n"
 
 
-def build_report(
+def run_sections(
     ctx: ReportContext,
     keys: Sequence[str] | None = None,
     progress: bool = True,
-) -> Path:
-    """Run the sections (all, or ``keys``) and write ``ctx.out / "report.md"``.
+) -> list[tuple[Section, SectionResult, float]]:
+    """Run the sections (all, or ``keys``) with a progress bar.
 
-    Returns the path of the report.
+    Returns
+    -------
+    list of (Section, SectionResult, seconds)
     """
     from rich.progress import Progress
 
@@ -153,8 +157,6 @@ def build_report(
             )
         sections = [s for s in sections if s.key in keys]
     ctx.out.mkdir(parents=True, exist_ok=True)
-    parts = ["# mtbctl report: linear stability of the magnetic track brake (thesis ch. 4)\n",
-             f"Parameters: preset thesis-ch4 with overrides `{_overrides(ctx.params)}`.\n"]
     results: list[tuple[Section, SectionResult, float]] = []
     with Progress(console=err_console, disable=not progress, transient=True) as prog:
         task = prog.add_task("report", total=len(sections))
@@ -164,6 +166,20 @@ def build_report(
             res = sec.run(ctx)
             results.append((sec, res, time.perf_counter() - t0))
             prog.advance(task)
+    return results
+
+
+def render_report(
+    ctx: ReportContext,
+    results: Sequence[tuple[Section, SectionResult, float]],
+    title: str = "mtbctl report: the magnetic track brake, thesis chapters 4-6 and beyond",
+    appendix: str = "",
+) -> str:
+    """Markdown of a report: summary table of every comparison, then the sections."""
+    parts = [f"# {title}\n",
+             f"Parameters: preset thesis-ch4 with overrides `{_overrides(ctx.params)}` "
+             "(sections on the four-magnet models use their own presets, named in the "
+             "section).\n"]
     summary = [c for _, r, _ in results for c in r.comparisons]
     parts.append("## Summary: reproduced values\n")
     parts.append(_comparison_table(summary))
@@ -176,7 +192,22 @@ def build_report(
         if res.files:
             parts.append("Data: " + ", ".join(f"[{f.name}]({f.name})" for f in res.files) + "\n")
         parts.append(f"<sub>computed in {dt:.2f} s</sub>\n")
-    return atomic_write_text(ctx.out / "report.md", "\n".join(parts))
+    if appendix:
+        parts.append(appendix.strip() + "\n")
+    return "\n".join(parts)
+
+
+def build_report(
+    ctx: ReportContext,
+    keys: Sequence[str] | None = None,
+    progress: bool = True,
+) -> Path:
+    """Run the sections (all, or ``keys``) and write ``ctx.out / "report.md"``.
+
+    Returns the path of the report.
+    """
+    results = run_sections(ctx, keys, progress)
+    return atomic_write_text(ctx.out / "report.md", render_report(ctx, results))
 
 
 def _overrides(params: BrakeParams) -> str:
