@@ -32,7 +32,7 @@ def _root() -> None:
     """Magnetic track brake plant, stability analysis, simulation and active damping."""
 
 
-COMMAND_MODULES: tuple[str, ...] = ("params",)
+COMMAND_MODULES: tuple[str, ...] = ("params", "frame")
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 
 for _mod in COMMAND_MODULES:

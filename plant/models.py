@@ -58,6 +58,15 @@ def _chapter3(name: str) -> ModelBuilder:
 for _name in ("single", "double-series", "double-parallel"):
     register_model(_name, _chapter3(_name))
 
+
+def _four_magnet(params: BrakeParams, design: str) -> SymbolicModel:
+    from plant.frame.model import frame_model  # lazy: the frame sub-package is large
+
+    return frame_model(design, params)
+
+
+register_model("four-magnet", _four_magnet)
+
 MODEL_NAMES = _REGISTRY.keys()
 """Names of the registered models (a live view)."""
 

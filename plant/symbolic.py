@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from plant.friction import MU_FIT_LEVELS
-from plant.params import FIELD_SPECS, BrakeParams
+from plant.params import CORE_FIELDS, FRAME_FIELDS, BrakeParams
 
 __all__ = [
     "PARAM_NAMES",
@@ -28,9 +28,10 @@ __all__ = [
     "param_symbols",
 ]
 
-PARAM_NAMES: tuple[str, ...] = (*FIELD_SPECS.keys(), "mu_k_level")
-"""Order of the numeric parameter vector: every numeric field of BrakeParams (c_x and
-d_x hold their effective values) and the level factor of the friction fit (2.3)."""
+PARAM_NAMES: tuple[str, ...] = (*CORE_FIELDS, "mu_k_level", *FRAME_FIELDS)
+"""Order of the numeric parameter vector: every numeric field of the lever models (c_x
+and d_x hold their effective values), the level factor of the friction fit (2.3), then
+the four-magnet frame fields (:data:`plant.params.FRAME_FIELDS`)."""
 
 
 def param_symbols() -> tuple[ca.SX, dict[str, ca.SX]]:

@@ -1,0 +1,314 @@
+"""``mtbctl modes``, ``mtbctl contacts``, ``mtbctl designs``: the four-magnet frame model.
+
+All three build the ``four-magnet`` model (:mod:`plant.frame.model`) for a design and the
+preset ``thesis-ch5-frame`` (Tables 5.1/5.3, calibrated lateral-friction share ``kappa``)
+unless told otherwise, find the braking-state steady state and report:
+
+- ``modes``: labelled eigenvalues (``label`` ∈ lateral, asym1, sym1, asym2, …, real,
+  other; ``freq_hz``, ``re``, ``im``); ``--sweep`` repeats it along the speed (Fig. 5.3);
+- ``contacts``: per contact point A1, A2, AZG, … ``closed`` and ``F_N``; ``--sweep`` gives
+  the number of closed contacts over μ̃_G and e_z (Fig. 5.1 / Table 5.2);
+- ``designs``: compares variants (brake force, normal force, real parts of asym2 and sym1
+  along the speed; Figs. 6.3/6.4/6.5 in one table), ``--design-file`` adds user variants.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from mtbctl.common import (
+    ConfigOpt,
+    DesignOpt,
+    JsonOpt,
+    MuLevelOpt,
+    PlotOpt,
+    SetOpt,
+    SpeedOpt,
+    console,
+    emit,
+    resolve_params,
+)
+from mtbctl.io import atomic_path
+from plant.designs import load_designs
+from plant.errors import ParameterError
+from plant.units import ms_to_kmh
+
+FramePresetOpt = Annotated[
+    str, typer.Option("--preset", help="Parameter preset (default thesis-ch5-frame).")
+]
+SweepOpt = Annotated[bool, typer.Option("--sweep", help="Sweep (speed / mu and e_z).")]
+DesignFileOpt = Annotated[
+    Path | None, typer.Option("--design-file", help="TOML file with user design variants.")
+]
+KappaOpt = Annotated[
+    float | None,
+    typer.Option("--kappa", help="Lateral-friction share (default: calibrated preset value; "
+                 "1 = full Coulomb friction along the sliding velocity)."),
+]
+NModesOpt = Annotated[int, typer.Option("--n-modes", help="Craig–Bampton fixed-interface modes.")]
+
+_SWEEP_KMH = (100, 80, 70, 60, 50, 40, 35, 30, 25, 20, 15, 12, 10, 8, 6, 4, 2)
+
+
+def _setup(preset, sets, config, speed_kmh, mu_level, kappa, design, design_file, n_modes=12):
+    from plant.frame.model import frame_model
+
+    if design_file is not None:
+        load_designs(design_file)
+    params = resolve_params(preset, sets, config, speed_kmh, mu_level)
+    if kappa is not None:
+        params = params.replace(kappa=kappa)
+    model = frame_model(design or "original", params, n_modes=n_modes)
+    return model, params
+
+
+def _save_plot(fig, path: Path) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``modes``, ``contacts`` and ``designs`` to ``app``."""
+
+    @app.command("modes")
+    def modes_cmd(
+        design: DesignOpt = None,
+        preset: FramePresetOpt = "thesis-ch5-frame",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        kappa: KappaOpt = None,
+        design_file: DesignFileOpt = None,
+        n_modes: NModesOpt = 12,
+        sweep: SweepOpt = False,
+        as_json: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Labelled eigenvalues of the four-magnet frame model in its braking state."""
+        from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep
+
+        model, params = _setup(preset, set_, config, speed_kmh, mu_level, kappa, design,
+                               design_file, n_modes)
+        if sweep:
+            speeds = np.array(_SWEEP_KMH) / 3.6
+            with console.status("speed sweep …"):
+                rows = speed_sweep(model, params, speeds)
+            data = {"design": design or "original", "kappa": params.kappa, "e_z": params.e_z,
+                    "sweep": [{"speed_kmh": ms_to_kmh(r["v"]), "mu": r["mu"],
+                               "modes": [m.as_dict() for m in r["modes"]
+                                         if m.label not in ("real", "other")]}
+                              for r in rows]}
+        else:
+            op = frame_steady_state(model, params)
+            modes = [m for m in frame_modes(model, op) if m.label != "real" or m.re > -50]
+            data = {"design": design or "original", "speed_kmh": ms_to_kmh(params.v),
+                    "kappa": params.kappa, "e_z": params.e_z,
+                    "eigenvalues": [m.as_dict() for m in sorted(modes,
+                                                                key=lambda m: m.freq_hz)]}
+
+        def show(d):
+            if sweep:
+                labs = ("lateral", "asym1", "sym1", "asym2")
+                t = Table(title=f"modes vs speed ({d['design']}, kappa={d['kappa']:g})")
+                t.add_column("v (km/h)")
+                t.add_column("mu")
+                for lab in labs:
+                    t.add_column(f"{lab} Hz / Re")
+                for r in d["sweep"]:
+                    by = {m["label"]: m for m in r["modes"]}
+                    t.add_row(f"{r['speed_kmh']:.0f}", f"{r['mu']:.3f}", *[
+                        f"{by[lab]['freq_hz']:.2f} / {by[lab]['re']:+.3f}" if lab in by else "-"
+                        for lab in labs])
+            else:
+                t = Table(title=f"eigenvalues ({d['design']}, {d['speed_kmh']:.1f} km/h)")
+                for c in ("label", "freq_hz", "re (1/s)", "im (rad/s)"):
+                    t.add_column(c)
+                for m in d["eigenvalues"]:
+                    if m["label"] == "other" and m["freq_hz"] > 60:
+                        continue
+                    t.add_row(m["label"], f"{m['freq_hz']:.3f}", f"{m['re']:+.4f}",
+                              f"{m['im']:.3f}")
+            console.print(t)
+
+        emit(data, as_json, show)
+        if plot is not None and sweep:
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+            for lab in ("lateral", "asym1", "sym1", "asym2"):
+                v = [r["speed_kmh"] for r in data["sweep"]
+                     if any(m["label"] == lab for m in r["modes"])]
+                f = [m["freq_hz"] for r in data["sweep"] for m in r["modes"] if m["label"] == lab]
+                re = [m["re"] for r in data["sweep"] for m in r["modes"] if m["label"] == lab]
+                ax[0].plot(v, f, "o-", label=lab)
+                ax[1].plot(v, re, "o-", label=lab)
+            ax[1].axhline(0, color="k", lw=0.8)
+            ax[0].set_ylabel("f (Hz)")
+            ax[1].set_ylabel("Re λ (1/s)")
+            ax[1].set_xlabel("v (km/h)")
+            ax[0].legend()
+            _save_plot(fig, plot)
+            plt.close(fig)
+
+    @app.command("contacts")
+    def contacts_cmd(
+        design: DesignOpt = None,
+        preset: FramePresetOpt = "thesis-ch5-frame",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        speed_kmh: SpeedOpt = None,
+        mu_level: MuLevelOpt = None,
+        kappa: KappaOpt = None,
+        design_file: DesignFileOpt = None,
+        sweep: SweepOpt = False,
+        as_json: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Contact status and normal forces of the magnet–rail contacts."""
+        from plant.frame.analysis import contact_sweep, contacts, frame_steady_state
+
+        if sweep:
+            set_ = [*(set_ or []), "friction_law=linear"]
+        model, params = _setup(preset, set_, config, speed_kmh, mu_level, kappa, design,
+                               design_file)
+        if sweep:
+            mus = np.round(np.arange(0.08, 0.3201, 0.02), 3)
+            ezs = np.round(np.arange(0.0, 1.0001, 0.1), 4) * 1e-3
+            with console.status("contact sweep …"):
+                rows = contact_sweep(model, params, mus, ezs)
+            data = {"design": design or "original", "sweep": [
+                {"mu_G": r["mu_G"], "e_z_mm": r["e_z"] * 1e3,
+                 "n_closed_left": r["n_closed_left"], "closed": r["closed"],
+                 "F_N_L": r["F_N_L"]} for r in rows]}
+        else:
+            op = frame_steady_state(model, params)
+            data = {"design": design or "original", "speed_kmh": ms_to_kmh(params.v),
+                    "mu": op.outputs["mu_A1"], "e_z_mm": params.e_z * 1e3,
+                    "F_B": op.outputs["F_B"], "F_B_A": op.outputs["F_B_A"],
+                    "F_B_C": op.outputs["F_B_C"], "F_N_total": op.outputs["F_N_total"],
+                    "contacts": {c: {"closed": d["closed"], "F_N": d["F_N"]}
+                                 for c, d in contacts(op).items()}}
+
+        def show(d):
+            if sweep:
+                t = Table(title="closed contacts per side (left) vs mu_G (rows: e_z mm)")
+                t.add_column("e_z \\ mu")
+                for m in mus:
+                    t.add_column(f"{m:.2f}")
+                for e in ezs:
+                    cells = [str(r["n_closed_left"]) for r in d["sweep"]
+                             if abs(r["e_z_mm"] - e * 1e3) < 1e-9]
+                    t.add_row(f"{e * 1e3:.1f}", *cells)
+            else:
+                t = Table(title=f"contacts ({d['design']}, {d['speed_kmh']:.1f} km/h, "
+                          f"mu={d['mu']:.3f}, e_z={d['e_z_mm']:.2f} mm)")
+                for c in ("point", "closed", "F_N (N)"):
+                    t.add_column(c)
+                for c, v in d["contacts"].items():
+                    t.add_row(c, "closed" if v["closed"] else "open", f"{v['F_N']:.0f}")
+            console.print(t)
+
+        emit(data, as_json, show)
+        if plot is not None and sweep:
+            import matplotlib.pyplot as plt
+
+            grid = np.array([[r["n_closed_left"] for r in data["sweep"]
+                              if abs(r["e_z_mm"] - e * 1e3) < 1e-9] for e in ezs])
+            fig, ax = plt.subplots(figsize=(6, 4))
+            im = ax.pcolormesh(mus, ezs * 1e3, grid, shading="nearest", cmap="viridis")
+            fig.colorbar(im, label="closed contacts per side")
+            ax.set_xlabel("mu_G")
+            ax.set_ylabel("e_z (mm)")
+            _save_plot(fig, plot)
+            plt.close(fig)
+
+    @app.command("designs")
+    def designs_cmd(
+        designs: Annotated[
+            str, typer.Option("--designs", help="Comma-separated design names.")
+        ] = "original,d1,d2,d3",
+        preset: FramePresetOpt = "thesis-ch5-frame",
+        set_: SetOpt = None,
+        config: ConfigOpt = None,
+        mu_level: MuLevelOpt = None,
+        kappa: KappaOpt = None,
+        design_file: DesignFileOpt = None,
+        speeds_kmh: Annotated[
+            str, typer.Option("--speeds-kmh", help="Comma-separated speeds (km/h).")
+        ] = "72,50,35,25,20,15,10,5",
+        as_json: JsonOpt = False,
+        plot: PlotOpt = None,
+    ) -> None:
+        """Compare passive design variants: brake force, normal force, mode real parts."""
+        from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
+        from plant.frame.model import frame_model
+
+        if design_file is not None:
+            load_designs(design_file)
+        params = resolve_params(preset, set_, config, None, mu_level)
+        if kappa is not None:
+            params = params.replace(kappa=kappa)
+        try:
+            speeds = [float(s) for s in speeds_kmh.split(",") if s.strip()]
+        except ValueError:
+            raise ParameterError(f"--speeds-kmh {speeds_kmh!r}: expected numbers") from None
+        names = [d.strip() for d in designs.split(",") if d.strip()]
+        res: dict[str, list[dict]] = {}
+        with console.status("designs …"):
+            for name in names:
+                model = frame_model(name, params)
+                rows, x = [], None
+                for vk in speeds:
+                    op = frame_steady_state(model, params.replace(v=vk / 3.6), x0=x)
+                    x = op.x
+                    modes = frame_modes(model, op)
+                    a2, s1 = mode_by_label(modes, "asym2"), mode_by_label(modes, "sym1")
+                    rows.append({"speed_kmh": vk, "F_B": op.outputs["F_B"],
+                                 "F_N_total": op.outputs["F_N_total"],
+                                 "re_asym2": a2.re if a2 else None,
+                                 "f_asym2": a2.freq_hz if a2 else None,
+                                 "re_sym1": s1.re if s1 else None,
+                                 "max_re": max(m.re for m in modes if m.freq_hz < 60)})
+                res[name] = rows
+        base = res.get(names[0])
+        for rows in res.values():
+            for r, r0 in zip(rows, base):
+                r["F_B_rel"] = r["F_B"] / r0["F_B"]
+        data = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
+
+        def show(d):
+            t = Table(title=f"designs (kappa={d['kappa']:g}, e_z={d['e_z'] * 1e3:.2f} mm)")
+            for c in ("design", "v (km/h)", "F_B (kN)", "F_B rel", "F_N (kN)", "Re asym2",
+                      "Re sym1", "max Re"):
+                t.add_column(c)
+            for name, rows in d["designs"].items():
+                for r in rows:
+                    fmt = (lambda z: "-" if z is None else f"{z:+.3f}")
+                    t.add_row(name, f"{r['speed_kmh']:.0f}", f"{r['F_B'] / 1e3:.2f}",
+                              f"{r['F_B_rel']:.3f}", f"{r['F_N_total'] / 1e3:.1f}",
+                              fmt(r["re_asym2"]), fmt(r["re_sym1"]), fmt(r["max_re"]))
+            console.print(t)
+
+        emit(data, as_json, show)
+        if plot is not None:
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+            for name, rows in res.items():
+                v = [r["speed_kmh"] for r in rows]
+                ax[0].plot(v, [r["F_B"] / 1e3 for r in rows], "o-", label=name)
+                ax[1].plot(v, [np.nan if r["re_asym2"] is None else r["re_asym2"]
+                               for r in rows], "o-", label=name)
+            ax[1].axhline(0, color="k", lw=0.8)
+            ax[0].set_ylabel("F_B (kN)")
+            ax[1].set_ylabel("Re λ asym2 (1/s)")
+            ax[1].set_xlabel("v (km/h)")
+            ax[0].legend()
+            _save_plot(fig, plot)
+            plt.close(fig)

@@ -1,0 +1,510 @@
+"""Analyses of the ``four-magnet`` frame model (thesis ch. 5–6, DESIGN.md §6).
+
+- :func:`frame_steady_state`: steady state by damped Newton with the exact AD Jacobian
+  and a residual-based stop (the frame's modal coordinates are ~1e-5 while contact forces
+  are ~1e4 N, so a step-size criterion alone stalls at round-off), with continuation from
+  a previous solution (contacts closed, frame at rest is the default start);
+- :func:`contacts`: per contact point ``closed`` and ``F_N``;
+- :func:`frame_modes`: eigenvalues of the linearisation with mode labels from the mode
+  shapes (:func:`plant.frame.modes.label_modes`), ``real`` for real eigenvalues;
+- :func:`speed_sweep` (Fig. 5.3), :func:`contact_sweep` (Fig. 5.1, Table 5.2),
+  :func:`stability_map` (Fig. 6.5, vectorised Newton + eigenvalues over a grid column
+  with ``casadi.Function.map``), :func:`design_forces` (Figs. 6.3/6.4).
+
+Parameters are :class:`~plant.params.BrakeParams`; speeds in m/s (the CLI converts).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from plant.errors import SteadyStateError
+from plant.frame.geometry import MAGNETS
+from plant.frame.model import CONTACT_POINTS
+from plant.frame.modes import label_modes
+from plant.operating_point import OperatingPoint
+from plant.params import BrakeParams
+from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
+
+__all__ = [
+    "FrameMode",
+    "contact_sweep",
+    "contacts",
+    "design_forces",
+    "frame_modes",
+    "frame_steady_state",
+    "mode_by_label",
+    "speed_sweep",
+    "stability_map",
+]
+
+#: Absolute residual (2-norm of xdot in SI units) accepted as converged: the round-off
+#: floor of the model is about 1e-7 (contact forces ~1e4 N on unit modal masses).
+_ATOL = 1e-6
+
+#: Modes above this frequency (Hz) are contact / stiff-element modes, labelled ``other``.
+F_MAX_LABEL = 60.0
+
+
+def _newton(model: SymbolicModel, x, u, p, tol: float, max_iter: int):
+    x = np.asarray(x, float).copy()
+    fx = np.asarray(model.f(x, u, p)).ravel()
+    n0 = np.linalg.norm(fx)
+    best = n0
+    for k in range(1, max_iter + 1):
+        J = np.asarray(model.f_and_dfdx(x, u, p)[1])
+        try:
+            step = np.linalg.solve(J, fx)
+        except np.linalg.LinAlgError:
+            return x, k, False, best
+        lam = 1.0
+        while lam > 1e-6:
+            xn = x - lam * step
+            fn = np.asarray(model.f(xn, u, p)).ravel()
+            nn = np.linalg.norm(fn)
+            if np.all(np.isfinite(fn)) and nn <= (1 - 1e-4 * lam) * best:
+                break
+            lam *= 0.5
+        else:
+            return x, k, best <= max(tol * n0, _ATOL), best
+        x, fx, best = xn, fn, nn
+        if best <= max(tol * n0, _ATOL):
+            return x, k, True, best
+    return x, max_iter, False, best
+
+
+def _ptc(model: SymbolicModel, x, u, p, max_iter: int = 400):
+    """Pseudo-transient continuation: implicit-Euler steps with a growing time step.
+
+    Follows the (damped) dynamics towards an equilibrium and so jumps over folds of the
+    steady-state branch (snap-through of a contact), where plain Newton has no nearby
+    root. The result is polished by Newton.
+    """
+    x = np.asarray(x, float).copy()
+    n = len(x)
+    fx = np.asarray(model.f(x, u, p)).ravel()
+    res = np.linalg.norm(fx)
+    dt = 1e-4
+    for _ in range(max_iter):
+        J = np.asarray(model.f_and_dfdx(x, u, p)[1])
+        try:
+            dx = np.linalg.solve(np.eye(n) / dt - J, fx)
+        except np.linalg.LinAlgError:
+            return x, False
+        xn = x + dx
+        fn = np.asarray(model.f(xn, u, p)).ravel()
+        rn = np.linalg.norm(fn)
+        if not np.all(np.isfinite(fn)):
+            dt *= 0.25
+            continue
+        dt = min(dt * min(max(res / max(rn, 1e-300), 0.5), 4.0), 1e6)
+        x, fx, res = xn, fn, rn
+        if res < 1e-3:
+            break
+    x, _, ok, _ = _newton(model, x, u, p, 1e-12, 50)
+    return x, ok
+
+
+def _continue(model, x, u, p_from, p_to, tol, max_iter):
+    """Adaptive continuation x(p_from) -> x(p_to) along the straight parameter path."""
+    s_done, ds, its, ok = 0.0, 0.25, 0, False
+    while s_done < 1.0 and ds > 1.0 / 512:
+        s_new = min(1.0, s_done + ds)
+        xt, k, ok, _ = _newton(model, x, u, (1 - s_new) * p_from + s_new * p_to, tol, max_iter)
+        its += k
+        if ok:
+            x, s_done, ds = xt, s_new, min(0.5, 2 * ds)
+        else:
+            ds *= 0.5
+    return x, s_done >= 1.0, its
+
+
+def frame_steady_state(
+    model: SymbolicModel,
+    params: BrakeParams,
+    x0: np.ndarray | None = None,
+    *,
+    u: float | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 50,
+    path: Sequence[BrakeParams] = (),
+) -> OperatingPoint:
+    """Steady state of the frame model, with optional continuation.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A ``four-magnet`` model.
+    params : BrakeParams
+        Parameters of the wanted steady state.
+    x0 : array, optional
+        Start (default: the model's guess, frame at rest with contacts closed).
+    u : float, optional
+        Source voltage (V), default ``params.u_src``.
+    tol : float
+        Residual reduction relative to the starting residual.
+    max_iter : int
+        Newton iterations per continuation step.
+    path : sequence of BrakeParams
+        Intermediate parameter sets solved first (continuation from ``x0``); if the direct
+        solve fails, a 4-step linear path in the packed parameters from ``path[-1]``
+        (or from ``params`` at the guess) is tried.
+
+    Raises
+    ------
+    SteadyStateError
+        If Newton fails along the path.
+    """
+    u_vec = np.atleast_1d(float(params.u_src if u is None else u))
+    p = pack_params(params)
+    x = np.asarray(model.guess_fn(u_vec, p)).ravel() if x0 is None else np.asarray(x0, float)
+    its = 0
+    for pp in path:
+        x, k, ok, _ = _newton(model, x, u_vec, pack_params(pp), tol, max_iter)
+        its += k
+        if not ok:
+            raise SteadyStateError("frame steady state: continuation step failed")
+    x_start = x
+    x, k, ok, res = _newton(model, x, u_vec, p, tol, max_iter)
+    its += k
+    if not ok and path:
+        x, ok, k = _continue(model, x_start, u_vec, pack_params(path[-1]), p, tol, max_iter)
+        its += k
+    if not ok and x0 is not None:
+        xg = np.asarray(model.guess_fn(u_vec, p)).ravel()
+        x, k, ok, res = _newton(model, xg, u_vec, p, tol, max_iter)
+        its += k
+    if not ok:
+        # from rest without pick-up welding (contacts closed), then continuation in e_z
+        p_from = pack_params(params.replace(e_z=0.0))
+        xg = np.asarray(model.guess_fn(u_vec, p_from)).ravel()
+        xg, k, ok0, res = _newton(model, xg, u_vec, p_from, tol, max_iter)
+        its += k
+        if ok0:
+            x, ok, k = _continue(model, xg, u_vec, p_from, p, tol, max_iter)
+            its += k
+    if not ok:
+        # fold of the branch (contact snap-through): follow the damped dynamics
+        x, ok = _ptc(model, x_start, u_vec, p)
+        if not ok and x0 is not None:
+            x, ok = _ptc(model, np.asarray(model.guess_fn(u_vec, p)).ravel(), u_vec, p)
+    res = float(np.linalg.norm(np.asarray(model.f(x, u_vec, p)).ravel()))
+    if not ok or not np.all(np.isfinite(x)):
+        raise SteadyStateError(
+            f"no steady state of model {model.name!r} found (residual {res:.3g}); start from "
+            "a nearby solution (x0) or add intermediate parameter sets (path)"
+        )
+    fx = np.asarray(model.f(x, u_vec, p)).ravel()
+    return OperatingPoint(
+        model_name=model.name, x=x, u=u_vec, p=p, params=params,
+        state_names=model.state_names, outputs=model.output_values(x, u_vec, p),
+        residual=float(np.abs(fx).max()), iterations=its,
+    )
+
+
+def contacts(op: OperatingPoint) -> dict[str, dict[str, float | bool]]:
+    """Per contact point (A1, A2, AZG, …): ``closed`` (bool), ``F_N`` (N), ``pen`` (m)."""
+    o = op.outputs
+    return {c: {"closed": bool(o[f"closed_{c}"] > 0.5), "F_N": float(o[f"F_N_{c}"]),
+                "pen": float(o[f"pen_{c}"])} for c in CONTACT_POINTS}
+
+
+@dataclass(frozen=True)
+class FrameMode:
+    """One eigenvalue of the linearised frame model with its label.
+
+    Attributes
+    ----------
+    label : str
+        ``lateral``, ``asym1``, ``sym1``, ``asym2``, …, ``real`` or ``other``.
+    freq_hz : float
+        Damped frequency Im λ / 2π (Hz), 0 for real eigenvalues.
+    re, im : float
+        Real part (1/s) and imaginary part (rad/s) of λ.
+    pattern : tuple of float
+        Own-side lateral motion (s_A, s_B, s_C, s_D) at the outward endpieces, max 1.
+    lateral_share : float
+        Kinetic-energy share of the magnets' lateral translation.
+    """
+
+    label: str
+    freq_hz: float
+    re: float
+    im: float
+    pattern: tuple[float, ...]
+    lateral_share: float
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict (stable keys: label, freq_hz, re, im, pattern)."""
+        return {"label": self.label, "freq_hz": self.freq_hz, "re": self.re, "im": self.im,
+                "pattern": list(self.pattern), "lateral_share": self.lateral_share}
+
+
+def _label_from(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndarray,
+                f_max: float) -> list[FrameMode]:
+    nq = model.info["n_q"]
+    T = model.info["maps"]
+    K = np.diag(np.asarray(model.info["reduced"].omega) ** 2)
+    Ks = -(A[nq:2 * nq, :nq] + K)
+    Ks = 0.5 * (Ks + Ks.T)
+    Y1r = np.vstack([T[f"{j}1"][1] for j in MAGNETS])
+    Ycr = np.vstack([T[f"{j}_c"][1] for j in MAGNETS])
+    mj = model.info["frame_preset"].geometry.magnet_mass
+    osc = [i for i in range(len(lam)) if lam[i].imag > 1e-6 and lam[i].imag / (2 * np.pi) < f_max]
+    modes: list[FrameMode] = []
+    if osc:
+        Vq = V[:nq, osc]
+        Y1c, Ycc = Y1r @ Vq, Ycr @ Vq
+        both = np.vstack([Y1c, Ycc])
+        ref = both[np.argmax(np.abs(both), axis=0), np.arange(len(osc))]
+        ph = np.conj(ref) / np.maximum(np.abs(ref), 1e-300)
+        Y1, Yc = (Y1c * ph).real, (Ycc * ph).real
+        kin = np.sum(np.abs(Vq) ** 2, axis=0)
+        lat = mj * np.sum(np.abs(Ycc) ** 2, axis=0) / np.maximum(kin, 1e-300)
+        uf = np.einsum("ij,ij->j", Vq.conj(), K @ Vq).real
+        us = np.einsum("ij,ij->j", Vq.conj(), Ks @ Vq).real
+        strain = uf / np.maximum(np.abs(uf) + np.abs(us), 1e-300)
+        f = lam[osc].imag / (2 * np.pi)
+        infos = label_modes(f, Y1, Yc, lat, strain)
+        for info in infos:
+            lv = lam[osc[info.index]]
+            modes.append(FrameMode(info.label, info.freq_hz, float(lv.real), float(lv.imag),
+                                   info.pattern, info.lateral_share))
+    for i in range(len(lam)):
+        if abs(lam[i].imag) <= 1e-6:
+            modes.append(FrameMode("real", 0.0, float(lam[i].real), 0.0, (), 0.0))
+        elif lam[i].imag / (2 * np.pi) >= f_max:
+            modes.append(FrameMode("other", float(lam[i].imag / (2 * np.pi)),
+                                   float(lam[i].real), float(lam[i].imag), (), 0.0))
+    return modes
+
+
+def frame_modes(model: SymbolicModel, op: OperatingPoint, f_max: float = F_MAX_LABEL,
+                A: np.ndarray | None = None) -> list[FrameMode]:
+    """Labelled eigenvalues of the linearisation at ``op`` (one entry per pair, Im ≥ 0).
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A ``four-magnet`` model.
+    op : OperatingPoint
+        Steady state (:func:`frame_steady_state`).
+    f_max : float
+        Oscillatory modes above this frequency (Hz) are ``other`` (contact modes).
+    A : array, optional
+        System matrix if already computed.
+    """
+    if A is None:
+        A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    lam, V = sla.eig(A)
+    return _label_from(model, A, lam, V, f_max)
+
+
+def mode_by_label(modes: Sequence[FrameMode], label: str) -> FrameMode | None:
+    """The mode with ``label`` (None if absent)."""
+    for m in modes:
+        if m.label == label:
+            return m
+    return None
+
+
+def speed_sweep(
+    model: SymbolicModel,
+    params: BrakeParams,
+    speeds: Sequence[float],
+    progress: Callable[[int], None] | None = None,
+) -> list[dict]:
+    """Steady states and labelled modes along decreasing speeds (Fig. 5.3).
+
+    The friction coefficient follows μ(v) of the model's law at every speed. Each steady
+    state is warm-started from the previous speed (continuation).
+
+    Returns
+    -------
+    list of dict
+        Per speed: ``v`` (m/s), ``mu`` (at A1), ``modes`` (list of FrameMode),
+        ``contacts`` (:func:`contacts`), ``outputs`` (subset: F_B, F_B_A, F_B_C,
+        F_N_total).
+    """
+    rows = []
+    x = None
+    prev = None
+    for k, v in enumerate(speeds):
+        pv = params.replace(v=float(v))
+        op = frame_steady_state(model, pv, x0=x, path=(prev,) if prev is not None else ())
+        x, prev = op.x, pv
+        o = op.outputs
+        rows.append({
+            "v": float(v), "mu": float(o["mu_A1"]), "modes": frame_modes(model, op),
+            "contacts": contacts(op),
+            "outputs": {n: float(o[n]) for n in ("F_B", "F_B_A", "F_B_C", "F_N_total")},
+        })
+        if progress:
+            progress(k)
+    return rows
+
+
+def contact_sweep(
+    model: SymbolicModel,
+    params: BrakeParams,
+    mu_values: Sequence[float],
+    e_z_values: Sequence[float],
+) -> list[dict]:
+    """Contact status over μ̃_G and e_z (Fig. 5.1, Table 5.2); linear friction law.
+
+    Continuation: along μ̃_G for each e_z, starting from the previous e_z's first point.
+
+    Returns
+    -------
+    list of dict
+        ``mu_G``, ``e_z`` (m), ``n_closed_left`` (contacts closed on A, B),
+        ``closed`` (names), ``F_N_L`` (N), ``F_N`` per contact.
+    """
+    rows = []
+    x_row = None
+    for ez in e_z_values:
+        x = x_row
+        first = True
+        for mu in mu_values:
+            pv = params.replace(mu_G=float(mu), k_mu=0.0, e_z=float(ez))
+            op = frame_steady_state(model, pv, x0=x)
+            x = op.x
+            if first:
+                x_row, first = op.x, False
+            c = contacts(op)
+            closed = [n for n, d in c.items() if d["closed"]]
+            rows.append({
+                "mu_G": float(mu), "e_z": float(ez),
+                "n_closed_left": sum(1 for n in closed if n[0] in "AB"),
+                "closed": closed, "F_N_L": float(op.outputs["F_N_L"]),
+                "F_N": {n: d["F_N"] for n, d in c.items()},
+            })
+    return rows
+
+
+def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40):
+    """Newton on columns: F maps (X, U, P) -> (f, J stacked horizontally)."""
+    n, m = x.shape
+    done = np.zeros(m, bool)
+    res0 = None
+    for _ in range(max_iter):
+        fx, Jh = F(x, U, P)
+        fx = np.asarray(fx)
+        J = np.asarray(Jh).reshape(n, m, n).transpose(1, 0, 2)
+        res = np.linalg.norm(fx, axis=0)
+        if res0 is None:
+            res0 = np.maximum(res, 1.0)
+        done = (res <= tol * res0) | (res < _ATOL)
+        if done.all():
+            break
+        step = np.linalg.solve(J, fx.T[:, :, None])[:, :, 0].T
+        step[:, done] = 0.0
+        x = x - step
+    fx = np.asarray(F(x, U, P)[0])
+    res = np.linalg.norm(fx, axis=0)
+    return x, (res <= 1e-6 * res0) | (res < 10 * _ATOL)
+
+
+def stability_map(
+    model: SymbolicModel,
+    params: BrakeParams,
+    speeds: Sequence[float],
+    e_z_values: Sequence[float],
+    labels: Sequence[str] = ("asym2", "sym1"),
+    progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Max real part of the eigenvalues over a speed–e_z grid (Fig. 6.5).
+
+    Vectorised: for each speed the steady states of all e_z columns are solved together
+    by Newton with ``casadi.Function.map`` over the parameter columns (warm-started from
+    the previous speed, continuation in speed from the first, fastest speed), then all
+    eigenvalues at once.
+
+    Returns
+    -------
+    dict
+        ``speeds`` (m/s), ``e_z`` (m), ``max_re`` (n_v × n_e, all modes below
+        :data:`F_MAX_LABEL`), ``re_<label>`` for each label, ``converged`` (bool grid),
+        ``F_N_total`` (N) and ``F_B`` (N) grids.
+    """
+    speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
+    ne = len(ez)
+    import casadi as ca
+
+    Fm = model.f_and_dfdx.map(ne, "serial")
+    Jm = model.jacobians.map(ne, "serial")
+    hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, "serial")
+    iv, ie = PARAM_NAMES.index("v"), PARAM_NAMES.index("e_z")
+    base = pack_params(params)
+    U = np.full((1, ne), float(params.u_src))
+    # first column: continuation in e_z at the first speed, one point at a time
+    p0 = params.replace(v=float(speeds[0]))
+    X = np.zeros((model.n_states, ne))
+    x = None
+    for k, e in enumerate(ez):
+        op = frame_steady_state(model, p0.replace(e_z=float(e)), x0=x)
+        X[:, k] = x = op.x
+    out = {"speeds": speeds, "e_z": ez, "max_re": np.full((len(speeds), ne), np.nan),
+           "converged": np.zeros((len(speeds), ne), bool),
+           "F_N_total": np.full((len(speeds), ne), np.nan),
+           "F_B": np.full((len(speeds), ne), np.nan)}
+    for lab in labels:
+        out[f"re_{lab}"] = np.full((len(speeds), ne), np.nan)
+    for i, v in enumerate(speeds):
+        P = np.repeat(base[:, None], ne, axis=1)
+        P[iv, :] = v
+        P[ie, :] = ez
+        X, ok = _batched_newton(Fm, X, U, P)
+        A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
+        hv = np.asarray(hsel(X, U, P))
+        out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
+        out["converged"][i] = ok
+        for k in range(ne):
+            A = A_all[:, k, :]
+            lam, V = sla.eig(A)
+            sel = np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL
+            out["max_re"][i, k] = float(np.max(lam.real[sel]))
+            if labels:
+                modes = _label_from(model, A, lam, V, F_MAX_LABEL)
+                for lab in labels:
+                    mm = mode_by_label(modes, lab)
+                    out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
+        if progress:
+            progress(i)
+    del ca
+    return out
+
+
+def design_forces(
+    models: dict[str, SymbolicModel],
+    params: BrakeParams,
+    speeds: Sequence[float],
+    e_z: float,
+) -> dict[str, list[dict]]:
+    """Normal and brake forces per design along speed at one e_z (Figs. 6.3/6.4).
+
+    Returns
+    -------
+    dict
+        Design name -> rows with ``v``, ``F_N_total``, ``F_B`` and ``F_B_rel`` (F_B
+        relative to the original design at the same speed; needs ``"original"``).
+    """
+    out: dict[str, list[dict]] = {}
+    for name, model in models.items():
+        rows, x, prev = [], None, None
+        for v in speeds:
+            pv = params.replace(v=float(v), e_z=float(e_z))
+            op = frame_steady_state(model, pv, x0=x, path=(prev,) if prev else ())
+            x, prev = op.x, pv
+            rows.append({"v": float(v), "F_N_total": float(op.outputs["F_N_total"]),
+                         "F_B": float(op.outputs["F_B"])})
+        out[name] = rows
+    if "original" in out:
+        for rows in out.values():
+            for r, r0 in zip(rows, out["original"]):
+                r["F_B_rel"] = r["F_B"] / r0["F_B"]
+    return out

@@ -1,0 +1,365 @@
+"""The ``four-magnet`` flexible-frame model: one symbolic definition (DESIGN.md §2, §6).
+
+States (casadi SX): the reduced frame coordinates ``q_*`` and their rates ``qd_*``
+(Craig–Bampton, mass-normalised, :func:`plant.frame.reduction.reduce_frame`; only the
+reduced K, M and point maps of :mod:`plant.frame` enter), two fluxes per magnet
+``phi_A1, phi_A2, …`` (one magnetic circuit per endpiece, (3.15)) and optionally the
+vehicle speed ``v_veh`` (vehicle-mass DoF). Input ``u_src`` (V). Parameters: the packed
+:data:`plant.symbolic.PARAM_NAMES` (BrakeParams fields incl. the frame fields ``e_z``,
+``k_contact`` …).
+
+Displacements ``q`` are measured from the undeformed frame resting with every contact
+point on the rail top (z = 0), relative to the bogie that moves at the speed v.
+
+Force elements (generalised forces ``Σ_p T_p^T F_p`` with the 3×n_q translation rows
+``T_p`` of :meth:`ReducedFrame.point_map`):
+
+- contacts j1, j2, jZG per magnet: unilateral spring-dampers on the penetration
+  ``δ = −u_z`` (endpieces) and ``δ = e_z − u_z`` (jZG: the pick-up welding protrudes by
+  e_z), smoothed by softplus ``F = k·w·ln(1 + e^{δ/w}) + d·δ̇·σ(δ/w)`` (w =
+  ``w_contact``); ``σ(δ/w)`` is the reported contact status (closed if > 0.5);
+  the welding contact has its own stiffness ``k_weld``;
+- friction (3.6)/(3.7) at j1, j2 from the sliding-velocity vector
+  ``(v + u̇_x, u̇_y)`` with μ(|v|) (2.3) or the linear law; the lateral component carries
+  the share ``kappa`` of the normal force (documented model uncertainty, DESIGN.md §6);
+  at jZG longitudinal only (3.8);
+- magnetic circuits at j1, j2: gap (3.11) from the local lateral offset ``u_y`` and the
+  vertical gap ``z⁺ = w·ln(1 + e^{u_z/w})`` (open part of the endpiece position), forces
+  (3.16)/(3.17): lateral ``−φ²/(2μ0A)·∂s/∂y`` (restoring) and the attraction
+  ``−φ²/(μ0A)`` downward (kept at its full value while the contact is compressed: the
+  contact deformation is surface compression, not an air gap);
+- actuation cylinders ``−F_cyl`` at ``cyl_j`` (above j1), the frame weight, mechanical
+  stops at the front corners A, C: unilateral in x (``F_B = k_stop·w·ln(1+e^{−u_x/w}) +
+  d_stop …``, the brake force transmitted to the bogie) and laterally a spring beyond the
+  clearance ``c_stop_y``.
+
+Coil currents: the netlist's loop currents with the flux rates eliminated exactly
+(:meth:`plant.electrical.Netlist.loop_currents`, two circuits per coil).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from plant import magnetic
+from plant.designs import Design, design_by_name, netlist_for
+from plant.errors import ModelError
+from plant.friction import friction_coefficient
+from plant.frame.assembly import assemble_frame
+from plant.frame.geometry import MAGNETS
+from plant.frame.presets import PRESETS as FRAME_PRESETS
+from plant.frame.presets import FramePreset
+from plant.frame.reduction import ReducedFrame, reduce_frame
+from plant.params import BrakeParams
+from plant.symbolic import SymbolicModel, param_symbols
+
+__all__ = [
+    "CONTACT_POINTS",
+    "CIRCUITS",
+    "FrameOptions",
+    "build_frame_model",
+    "design_preset",
+    "frame_model",
+    "softplus",
+]
+
+#: Contact points, magnet-major: A1, A2, AZG, B1, ...
+CONTACT_POINTS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2", "ZG"))
+#: Magnetic circuits (one per endpiece): A1, A2, B1, ...
+CIRCUITS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2"))
+_STOPS = ("A", "C")
+
+
+@dataclass(frozen=True)
+class FrameOptions:
+    """Structural options of the frame model (fixed when it is built).
+
+    Attributes
+    ----------
+    friction_law : {"linear", "fit"}
+        Linearised law mu_G + k_mu (|v| - v) or the fit (2.3).
+    mu_level : {"high", "mean", "low"}
+        Fit level (its factor is the parameter ``mu_k_level``).
+    n_modes : int
+        Fixed-interface (Craig–Bampton) or free-interface modes of the reduction.
+    basis : {"craig-bampton", "free-interface"}
+        Reduction basis.
+    vehicle_dof : bool
+        Add the vehicle speed as a state ``v_veh`` decelerated by the brake force
+        (m_veh dv/dt = −F_B); otherwise v is the prescribed parameter ``v``.
+    preset : str
+        Frame preset of :data:`plant.frame.presets.PRESETS`.
+    """
+
+    friction_law: str = "fit"
+    mu_level: str = "mean"
+    n_modes: int = 12
+    basis: str = "craig-bampton"
+    vehicle_dof: bool = False
+    preset: str = "thesis-ch5"
+
+    def __post_init__(self) -> None:
+        if self.friction_law not in ("linear", "fit"):
+            raise ModelError(f"friction_law {self.friction_law!r}; expected 'linear' or 'fit'")
+        if self.mu_level not in ("high", "mean", "low"):
+            raise ModelError(f"mu_level {self.mu_level!r}; expected high, mean or low")
+        if self.preset not in FRAME_PRESETS:
+            raise ModelError(f"frame preset {self.preset!r} is unknown; expected one of "
+                             f"{', '.join(FRAME_PRESETS)}")
+
+
+def softplus(x, w):
+    """Smooth positive part ``w·ln(1 + exp(x/w))`` (overflow-safe), same unit as x."""
+    return ca.fmax(x, 0) + w * ca.log1p(ca.exp(-ca.fabs(x) / w))
+
+
+def _sigmoid(x, w):
+    return 0.5 * (1 + ca.tanh(0.5 * x / w))
+
+
+def design_preset(design: Design, preset: str = "thesis-ch5") -> FramePreset:
+    """Frame preset with a design's stiffness factor (equal mass) and stop lever applied."""
+    base = FRAME_PRESETS[preset]
+    secs = base.sections.scaled(design.stiffness_factor) if design.stiffness_factor != 1.0 \
+        else base.sections
+    geom = base.geometry
+    if design.lever_factor != 1.0:
+        geom = replace(geom, stop_lever=geom.stop_lever * design.lever_factor)
+    return replace(base, name=f"{base.name}:{design.name}", geometry=geom, sections=secs)
+
+
+@dataclass(frozen=True, eq=False)
+class _Frame:
+    reduced: ReducedFrame
+    T: dict[str, np.ndarray] = field(default_factory=dict)  # 3 × n_q translation maps
+    Q_weight: np.ndarray | None = None  # generalised weight per g (downward), n_q
+
+
+def _frame_data(fp: FramePreset, n_modes: int, basis: str) -> _Frame:
+    model = assemble_frame(fp.geometry, fp.sections)
+    red = reduce_frame(model, basis, n_modes, fp.damping_ratio)
+    names = [*CONTACT_POINTS, *(f"cyl_{j}" for j in MAGNETS), *(f"{j}_c" for j in MAGNETS),
+             "stop_A", "stop_C", "rod_front_mid", "rod_rear_mid", "beam_L_mid", "beam_R_mid"]
+    T = {n: np.asarray(red.point_map(n)[0:3]) for n in names}
+    ez = np.zeros(model.n_dof)
+    ez[2::6] = 1.0
+    Qw = -(red.Phi.T @ (np.asarray(model.M) @ ez))
+    return _Frame(red, T, Qw)
+
+
+def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) -> SymbolicModel:
+    """Build the symbolic four-magnet frame model for a design.
+
+    Parameters
+    ----------
+    design : Design
+        Passive design variant (netlist, frame stiffness factor, stop lever factor).
+    options : FrameOptions
+        Structural options.
+
+    Returns
+    -------
+    SymbolicModel
+        ``info`` holds ``reduced`` (the ReducedFrame), ``n_q``, ``design``, ``netlist``,
+        ``maps`` (3 × n_q point maps) and ``frame_preset``.
+    """
+    fp = design_preset(design, options.preset)
+    fr = _frame_data(fp, options.n_modes, options.basis)
+    red = fr.reduced
+    nq = red.n_q
+    netlist = netlist_for(design, default="original")
+    netlist.validate(4)
+    p, P = param_symbols()
+    u = ca.SX.sym("u_src")
+    qn = red.coordinate_names
+    q = ca.vertcat(*[ca.SX.sym(n) for n in qn])
+    qd = ca.vertcat(*[ca.SX.sym("qd_" + n[2:]) for n in qn])
+    phi = {c: ca.SX.sym(f"phi_{c}") for c in CIRCUITS}
+    states = [q, qd, ca.vertcat(*phi.values())]
+    state_names = [*qn, *("qd_" + n[2:] for n in qn), *(f"phi_{c}" for c in CIRCUITS)]
+    if options.vehicle_dof:
+        v_veh = ca.SX.sym("v_veh")
+        states.append(v_veh)
+        state_names.append("v_veh")
+        v = v_veh
+    else:
+        v = P["v"]
+    x = ca.vertcat(*states)
+
+    def pos(name):
+        return ca.mtimes(ca.DM(fr.T[name]), q)
+
+    def vel(name):
+        return ca.mtimes(ca.DM(fr.T[name]), qd)
+
+    w = P["w_contact"]
+    Q = ca.SX.zeros(nq)
+    out: dict[str, ca.SX] = {}
+    units: dict[str, str] = {}
+
+    def apply(name, F):
+        nonlocal Q
+        Q = Q + ca.mtimes(ca.DM(fr.T[name]).T, F)
+
+    def put(name, expr, unit):
+        out[name] = expr
+        units[name] = unit
+
+    # --- magnetic circuits at the endpieces ---------------------------------------
+    R_m, F_Ay, F_Az, gap_s, y_off = {}, {}, {}, {}, {}
+    for c in CIRCUITS:
+        r = pos(c)
+        y_off[c] = r[1]
+        zg = softplus(r[2], w)
+        gap_s[c] = magnetic.air_gap(r[1], P["z0"] + zg, P["a_hyp"], P["b_hyp"], P["a_hyp0"])
+        R_m[c] = P["R_m0"] + magnetic.reluctance_gap(gap_s[c], P["mu0"], P["A"])
+        F_Ay[c] = magnetic.force_y(phi[c], r[1], P["mu0"], P["A"], P["a_hyp"], P["b_hyp"])
+        F_Az[c] = magnetic.force_z(phi[c], P["mu0"], P["A"])
+        apply(c, ca.vertcat(0, -F_Ay[c], -F_Az[c]))
+
+    # --- electrical netlist (exact elimination, two circuits per coil) -------------
+    circuits = [[(phi[f"{j}1"], R_m[f"{j}1"]), (phi[f"{j}2"], R_m[f"{j}2"])] for j in MAGNETS]
+    i_loop = netlist.loop_currents(u, P["R_el"], P["N"], P["G"], circuits)
+    phidot = {}
+    for m, j in enumerate(MAGNETS):
+        i_c = i_loop[netlist.loop_of(m)]
+        for k in ("1", "2"):
+            c = f"{j}{k}"
+            phidot[c] = magnetic.flux_rate(phi[c], i_c, P["N"], P["G"], R_m[c])
+
+    # --- contacts and friction -----------------------------------------------------
+    F_N, mu_c, F_fx, F_fy, status, pen = {}, {}, {}, {}, {}, {}
+    for c in CONTACT_POINTS:
+        r, rd = pos(c), vel(c)
+        weld = c.endswith("ZG")
+        delta = (P["e_z"] if weld else 0.0) - r[2]
+        k_c = P["k_weld"] if weld else P["k_contact"]
+        sig = _sigmoid(delta, w)
+        F_N[c] = k_c * softplus(delta, w) - P["d_contact"] * rd[2] * sig
+        status[c], pen[c] = sig, delta
+        vx, vy = v + rd[0], rd[1]
+        if weld:
+            v_abs = (vx**2 + P["v_eps"] ** 2) ** 0.5
+        else:
+            v_abs = (vx**2 + vy**2 + P["v_eps"] ** 2) ** 0.5
+        mu_c[c] = friction_coefficient(
+            v_abs, options.friction_law, mu_G=P["mu_G"], k_mu=P["k_mu"], v_ref=P["v"],
+            level=options.mu_level, k_level=P["mu_k_level"],
+        )
+        F_fx[c] = -mu_c[c] * F_N[c] * vx / v_abs
+        F_fy[c] = ca.SX(0) if weld else -P["kappa"] * mu_c[c] * F_N[c] * vy / v_abs
+        apply(c, ca.vertcat(F_fx[c], F_fy[c], F_N[c]))
+
+    # --- cylinders, weight, stops ----------------------------------------------------
+    for j in MAGNETS:
+        apply(f"cyl_{j}", ca.vertcat(0, 0, -P["F_cyl"]))
+    Q = Q + P["g"] * ca.DM(fr.Q_weight)
+    F_stop_x, F_stop_y = {}, {}
+    for s in _STOPS:
+        r, rd = pos(f"stop_{s}"), vel(f"stop_{s}")
+        ds = -r[0]
+        F_stop_x[s] = P["k_stop"] * softplus(ds, w) - P["d_stop"] * rd[0] * _sigmoid(ds, w)
+        c_y = P["c_stop_y"]
+        F_stop_y[s] = -P["k_stop_y"] * (softplus(r[1] - c_y, w) - softplus(-r[1] - c_y, w))
+        apply(f"stop_{s}", ca.vertcat(F_stop_x[s], F_stop_y[s], 0))
+
+    # --- equations of motion ---------------------------------------------------------
+    omega = np.asarray(red.omega)
+    Kd = ca.DM(omega**2)
+    Cd = 2.0 * P["D"] * ca.DM(omega)
+    qdd = Q - Kd * q - Cd * qd
+    xdot_parts = [qd, qdd, ca.vertcat(*phidot.values())]
+    F_B_total = F_stop_x["A"] + F_stop_x["C"]
+    if options.vehicle_dof:
+        xdot_parts.append(-F_B_total / P["m_veh"] * _sigmoid(v_veh, 1e-3))
+    xdot = ca.vertcat(*xdot_parts)
+
+    # --- outputs -------------------------------------------------------------------------
+    for nm in state_names:
+        units[nm] = "Wb" if nm.startswith("phi") else ("m/s" if nm == "v_veh" else "-")
+    units["u_src"] = "V"
+    put("F_B", F_B_total, "N")
+    for s in _STOPS:
+        put(f"F_B_{s}", F_stop_x[s], "N")
+        put(f"F_Bs_y_{s}", F_stop_y[s], "N")
+        put(f"u_stop_{s}", pos(f"stop_{s}")[0], "m")
+    put("F_R", -sum(F_fx.values()), "N")
+    put("F_N_total", sum(F_N.values()), "N")
+    for side, mags in (("L", "AB"), ("R", "CD")):
+        put(f"F_N_{side}", sum(F_N[c] for c in CONTACT_POINTS if c[0] in mags), "N")
+    for c in CONTACT_POINTS:
+        put(f"F_N_{c}", F_N[c], "N")
+        put(f"closed_{c}", status[c], "-")
+        put(f"pen_{c}", pen[c], "m")
+        put(f"mu_{c}", mu_c[c], "-")
+        put(f"F_Rx_{c}", -F_fx[c], "N")
+        put(f"F_Ry_{c}", F_fy[c], "N")
+    for c in CIRCUITS:
+        put(f"s_{c}", gap_s[c], "m")
+        put(f"y_{c}", y_off[c], "m")
+        put(f"F_Ay_{c}", F_Ay[c], "N")
+        put(f"F_Az_{c}", F_Az[c], "N")
+    for j in MAGNETS:
+        put(f"y_{j}", pos(f"{j}_c")[1], "m")
+    for k in range(len(netlist.loops)):
+        nm = "i_" + "".join(MAGNETS[cc] for cc in netlist.loops[k].coils)
+        put(nm, i_loop[k], "A")
+    # bending proxies: lateral deflection of member midpoints from the chord (m)
+    put("bend_rod_front", pos("rod_front_mid")[1] - 0.5 * (pos("A1")[1] + pos("C1")[1]), "m")
+    put("bend_rod_rear", pos("rod_rear_mid")[1] - 0.5 * (pos("B1")[1] + pos("D1")[1]), "m")
+    put("bend_beam_L", pos("beam_L_mid")[1] - 0.5 * (pos("A_c")[1] + pos("B_c")[1]), "m")
+    put("bend_beam_R", pos("beam_R_mid")[1] - 0.5 * (pos("C_c")[1] + pos("D_c")[1]), "m")
+    put("E_strain", 0.5 * ca.dot(q, Kd * q), "J")
+    # power terms (W): source, resistors, eddy currents, friction, brake-force work
+    loop_u = netlist.loop_voltages(u)
+    loop_R = netlist.loop_resistances(P["R_el"])
+    put("P_el_src", sum(loop_u[k] * i_loop[k] for k in range(len(i_loop))), "W")
+    put("P_el_R", -sum(loop_R[k] * i_loop[k] ** 2 for k in range(len(i_loop))), "W")
+    put("P_mag_eddy", -sum(P["G"] * phidot[c] ** 2 for c in CIRCUITS), "W")
+    put("P_mech_R", sum(F_fx[c] * (v + vel(c)[0]) + F_fy[c] * vel(c)[1]
+                        for c in CONTACT_POINTS), "W")
+    put("P_mech_B", F_B_total * v, "W")
+
+    # --- steady-state guess: frame at rest, centred flux of a closed contact -----------
+    R_c = P["R_m0"] + magnetic.reluctance_gap(
+        magnetic.air_gap(0.0, P["z0"], P["a_hyp"], P["b_hyp"], P["a_hyp0"]), P["mu0"], P["A"])
+    phi0 = P["N"] * u / (P["R_el"] * R_c)
+    guess_parts = [ca.SX.zeros(2 * nq), ca.repmat(phi0, len(CIRCUITS), 1)]
+    if options.vehicle_dof:
+        guess_parts.append(P["v"])
+    guess = ca.vertcat(*guess_parts)
+
+    phi0_idx = 2 * nq
+    return SymbolicModel(
+        name="four-magnet", x=x, u=ca.vertcat(u), p=p, xdot=xdot, outputs=out,
+        state_names=tuple(state_names), input_names=("u_src",), units=units, guess=guess,
+        magnet_states=tuple((phi0_idx + 2 * m, phi0_idx + 2 * m + 1) for m in range(4)),
+        magnet_names=MAGNETS,
+        info={"family": "frame", "design": design, "netlist": netlist.name, "options": options,
+              "reduced": red, "n_q": nq, "maps": fr.T, "frame_preset": fp},
+    )
+
+
+@lru_cache(maxsize=32)
+def _cached(design: Design, options: FrameOptions) -> SymbolicModel:
+    return build_frame_model(design, options)
+
+
+def frame_model(
+    design: str | Design = "original",
+    params: BrakeParams | None = None,
+    **options,
+) -> SymbolicModel:
+    """Cached four-magnet model for a design name (or Design) and parameter structure.
+
+    ``params`` supplies the friction law and level; ``options`` are further
+    :class:`FrameOptions` fields (``n_modes``, ``vehicle_dof`` …).
+    """
+    d = design_by_name(design) if isinstance(design, str) else design
+    params = params or BrakeParams()
+    opts = FrameOptions(friction_law=params.friction_law, mu_level=params.mu_level, **options)
+    return _cached(d, opts)
