@@ -289,7 +289,8 @@ def register(app: typer.Typer) -> None:
                 t.add_column(c)
             for name, rows in d["designs"].items():
                 for r in rows:
-                    fmt = (lambda z: "-" if z is None else f"{z:+.3f}")
+                    def fmt(z):
+                        return ("-" if z is None else f"{z:+.3f}")
                     t.add_row(name, f"{r['speed_kmh']:.0f}", f"{r['F_B'] / 1e3:.2f}",
                               f"{r['F_B_rel']:.3f}", f"{r['F_N_total'] / 1e3:.1f}",
                               fmt(r["re_asym2"]), fmt(r["re_sym1"]), fmt(r["max_re"]))

@@ -48,18 +48,18 @@ import numpy as np
 from plant import magnetic
 from plant.designs import Design, design_by_name, netlist_for
 from plant.errors import ModelError
-from plant.friction import friction_coefficient
 from plant.frame.assembly import assemble_frame
 from plant.frame.geometry import MAGNETS
 from plant.frame.presets import PRESETS as FRAME_PRESETS
 from plant.frame.presets import FramePreset
 from plant.frame.reduction import ReducedFrame, reduce_frame
+from plant.friction import friction_coefficient
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, param_symbols
 
 __all__ = [
-    "CONTACT_POINTS",
     "CIRCUITS",
+    "CONTACT_POINTS",
     "FrameOptions",
     "build_frame_model",
     "design_preset",
