@@ -114,13 +114,14 @@ _FRAME_SPECS: dict[str, FieldSpec] = {
     "e_z": FieldSpec("m", "vertical offset e_z of the pick-up welding at jZG (Table 5.1)",
                      0.0, False, 0.01),
     "k_contact": FieldSpec("N/m", "stiffness of a magnet-rail contact (frame model)", **_POS),
-    "d_contact": FieldSpec("N s/m", "damping of a magnet-rail contact (frame model)", **_NONNEG),
+    "c_contact": FieldSpec("s/m", "Hunt-Crossley damping factor of a magnet-rail contact",
+                           **_NONNEG),
     "k_weld": FieldSpec("N/m", "stiffness of the pick-up-welding contact jZG (frame model)",
                         **_POS),
     "w_contact": FieldSpec("m", "smoothing width of the unilateral contacts and stops", **_POS),
     "k_stop": FieldSpec("N/m", "longitudinal stiffness of a mechanical stop (frame model)",
                         **_POS),
-    "d_stop": FieldSpec("N s/m", "longitudinal damping of a mechanical stop", **_NONNEG),
+    "c_stop": FieldSpec("s/m", "Hunt-Crossley damping factor of a mechanical stop", **_NONNEG),
     "k_stop_y": FieldSpec("N/m", "lateral stiffness of a stop beyond its clearance", **_NONNEG),
     "c_stop_y": FieldSpec("m", "lateral clearance of the stops (each side)", **_NONNEG),
     "g": FieldSpec("m/s^2", "gravitational acceleration (frame weight)", **_NONNEG),
@@ -211,13 +212,13 @@ class BrakeParams:
     F_cyl : float
         Actuation-cylinder force per magnet (N), added to the magnetic attraction in the
         normal force (1.1). 0 in chapter 4.
-    e_z, k_contact, d_contact, k_weld, w_contact, k_stop, d_stop, k_stop_y, c_stop_y, g,
+    e_z, k_contact, c_contact, k_weld, w_contact, k_stop, c_stop, k_stop_y, c_stop_y, g,
     m_veh : float
         Four-magnet frame model only (:mod:`plant.frame.model`; the lever models ignore
         them): pick-up-welding offset at jZG (m, Table 5.1: 0-1 mm), contact stiffness
-        (N/m) and damping (N s/m) of the endpieces, stiffness of the welding contact jZG
+        (N/m) and Hunt-Crossley damping factor (s/m) of the contacts, stiffness of the welding contact jZG
         (N/m), smoothing width of the unilateral elements (m), longitudinal stop
-        stiffness (N/m) and damping (N s/m), lateral stop stiffness (N/m) beyond the
+        stiffness (N/m) and damping factor (s/m), lateral stop stiffness (N/m) beyond the
         lateral clearance (m), gravity (m/s^2) and the vehicle mass per brake (kg) of the
         optional vehicle DoF.
     """
@@ -253,11 +254,11 @@ class BrakeParams:
     F_cyl: float = 0.0
     e_z: float = 0.0
     k_contact: float = 2.0e8
-    d_contact: float = 2.0e4
+    c_contact: float = 0.5
     k_weld: float = 2.0e8
     w_contact: float = 2.0e-6
     k_stop: float = 5.0e7
-    d_stop: float = 2.0e4
+    c_stop: float = 0.5
     k_stop_y: float = 5.0e7
     c_stop_y: float = 0.005
     g: float = 9.81

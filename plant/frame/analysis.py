@@ -356,7 +356,10 @@ def contact_sweep(
 ) -> list[dict]:
     """Contact status over μ̃_G and e_z (Fig. 5.1, Table 5.2); linear friction law.
 
-    Continuation: along μ̃_G for each e_z, starting from the previous e_z's first point.
+    Each e_z row starts from rest (brake lowered onto the rail with the welding present,
+    contacts closed, see :func:`frame_steady_state`) at the first μ̃_G and continues along
+    μ̃_G (friction rising during braking). With a large welding the magnets can rest on
+    either endpiece (j1 or j2) plus jZG; the branch found is the one reached this way.
 
     Returns
     -------
@@ -365,16 +368,12 @@ def contact_sweep(
         ``closed`` (names), ``F_N_L`` (N), ``F_N`` per contact.
     """
     rows = []
-    x_row = None
     for ez in e_z_values:
-        x = x_row
-        first = True
+        x = None
         for mu in mu_values:
             pv = params.replace(mu_G=float(mu), k_mu=0.0, e_z=float(ez))
             op = frame_steady_state(model, pv, x0=x)
             x = op.x
-            if first:
-                x_row, first = op.x, False
             c = contacts(op)
             closed = [n for n, d in c.items() if d["closed"]]
             rows.append({

@@ -24,13 +24,13 @@ Force elements (generalised forces ``Σ_p T_p^T F_p`` with the 3×n_q translatio
   the share ``kappa`` of the normal force (documented model uncertainty, DESIGN.md §6);
   at jZG longitudinal only (3.8);
 - magnetic circuits at j1, j2: gap (3.11) from the local lateral offset ``u_y`` and the
-  vertical gap ``z⁺ = w·ln(1 + e^{u_z/w})`` (open part of the endpiece position), forces
+  vertical gap ``z⁺ = w_g·ln(1 + e^{u_z/w_g})`` (w_g = 1 µm; open part of the endpiece position), forces
   (3.16)/(3.17): lateral ``−φ²/(2μ0A)·∂s/∂y`` (restoring) and the attraction
   ``−φ²/(μ0A)`` downward (kept at its full value while the contact is compressed: the
   contact deformation is surface compression, not an air gap);
 - actuation cylinders ``−F_cyl`` at ``cyl_j`` (above j1), the frame weight, mechanical
-  stops at the front corners A, C: unilateral in x (``F_B = k_stop·w·ln(1+e^{−u_x/w}) +
-  d_stop …``, the brake force transmitted to the bogie) and laterally a spring beyond the
+  stops at the front corners A, C: unilateral in x (``F_B = k_stop·w·ln(1+e^{−u_x/w})·(1 − c_stop·u̇_x)``, the
+  brake force transmitted to the bogie, Hunt–Crossley damping) and laterally a spring beyond the
   clearance ``c_stop_y``.
 
 Coil currents: the netlist's loop currents with the flux rates eliminated exactly
@@ -72,6 +72,10 @@ CONTACT_POINTS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1"
 #: Magnetic circuits (one per endpiece): A1, A2, B1, ...
 CIRCUITS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2"))
 _STOPS = ("A", "C")
+#: Smoothing width (m) of the open part of the endpiece gap z+ in the air gap (3.11);
+#: fixed and small so a closed contact leaves s(0) = a_hyp + a_0 unchanged whatever the
+#: contact-force smoothing ``w_contact`` is.
+_W_GAP = 1e-6
 
 
 @dataclass(frozen=True)
@@ -214,7 +218,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     for c in CIRCUITS:
         r = pos(c)
         y_off[c] = r[1]
-        zg = softplus(r[2], w)
+        zg = softplus(r[2], _W_GAP)
         gap_s[c] = magnetic.air_gap(r[1], P["z0"] + zg, P["a_hyp"], P["b_hyp"], P["a_hyp0"])
         R_m[c] = P["R_m0"] + magnetic.reluctance_gap(gap_s[c], P["mu0"], P["A"])
         F_Ay[c] = magnetic.force_y(phi[c], r[1], P["mu0"], P["A"], P["a_hyp"], P["b_hyp"])
@@ -239,7 +243,9 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         delta = (P["e_z"] if weld else 0.0) - r[2]
         k_c = P["k_weld"] if weld else P["k_contact"]
         sig = _sigmoid(delta, w)
-        F_N[c] = k_c * softplus(delta, w) - P["d_contact"] * rd[2] * sig
+        # Hunt-Crossley: damping proportional to the spring force, so the contact never
+        # pulls (for separation speeds below 1/c_contact)
+        F_N[c] = k_c * softplus(delta, w) * (1 - P["c_contact"] * rd[2])
         status[c], pen[c] = sig, delta
         vx, vy = v + rd[0], rd[1]
         if weld:
@@ -262,7 +268,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     for s in _STOPS:
         r, rd = pos(f"stop_{s}"), vel(f"stop_{s}")
         ds = -r[0]
-        F_stop_x[s] = P["k_stop"] * softplus(ds, w) - P["d_stop"] * rd[0] * _sigmoid(ds, w)
+        F_stop_x[s] = P["k_stop"] * softplus(ds, w) * (1 - P["c_stop"] * rd[0])
         c_y = P["c_stop_y"]
         F_stop_y[s] = -P["k_stop_y"] * (softplus(r[1] - c_y, w) - softplus(-r[1] - c_y, w))
         apply(f"stop_{s}", ca.vertcat(F_stop_x[s], F_stop_y[s], 0))

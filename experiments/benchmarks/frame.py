@@ -1,0 +1,88 @@
+"""Benchmark of the four-magnet frame model (issue 4): run ``python -m experiments.benchmarks.frame``.
+
+Reports, with the solver settings:
+
+1. eigen-analysis at 100 speeds (100 -> 1 km/h) for the original design: steady state by
+   Newton warm-started from the previous speed + exact AD Jacobian + dense eigenvalues
+   (scipy.linalg.eig, 88 states) + mode labels;
+2. a 60 x 40 speed–e_z stability map for four designs (``stability_map``: per speed one
+   batched Newton over the 40 e_z columns with ``casadi.Function.map``, warm-started
+   from the previous speed; labels asym2 and sym1);
+3. an 8 s braking manoeuvre from 43.2 km/h (CVODES BDF, rtol 1e-6, atol 1e-9, exact AD
+   Jacobian, output every 1 ms).
+
+Ratios are against a baseline measured in the same run: one steady state + one
+labelled eigen-analysis from a cold start (options ``--quick`` shrinks the grid).
+Peak memory is the process' maximum resident set size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+
+import numpy as np
+
+from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep, stability_map
+from plant.frame.manoeuvre import braking_manoeuvre
+from plant.frame.model import frame_model
+from plant.presets import preset
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the three benchmarks and print a table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="10 x 8 map, 20 speeds, 2 s run")
+    args = ap.parse_args(argv)
+    p = preset("thesis-ch5-frame")
+    n_v, n_e, n_s, t_end = (10, 8, 20, 2.0) if args.quick else (60, 40, 100, 8.0)
+
+    t0 = time.perf_counter()
+    models = {d: frame_model(d, p) for d in ("original", "d1", "d2", "d3")}
+    t_build = time.perf_counter() - t0
+
+    m = models["original"]
+    t0 = time.perf_counter()
+    op = frame_steady_state(m, p)
+    frame_modes(m, op)
+    t_base = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    speed_sweep(m, p, np.linspace(100, 1, n_s) / 3.6)
+    t_sweep = time.perf_counter() - t0
+
+    speeds = np.linspace(72, 2, n_v) / 3.6
+    ezs = np.linspace(0.0, 1.0e-3, n_e)
+    t0 = time.perf_counter()
+    maps = {}
+    for name, mm in models.items():
+        maps[name] = stability_map(mm, p, speeds, ezs)
+    t_map = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    _, summary = braking_manoeuvre(m, p, t_end=t_end)
+    t_run = time.perf_counter() - t0
+
+    print(f"model build (4 designs, 88 states each): {t_build:.2f} s")
+    print(f"baseline: one steady state + labelled eigen-analysis (cold): {t_base:.3f} s")
+    print(f"eigen-analysis at {n_s} speeds: {t_sweep:.2f} s "
+          f"({t_sweep / n_s * 1e3:.1f} ms per speed, {t_sweep / t_base:.1f} x baseline)")
+    print(f"{n_v} x {n_e} speed-e_z map, 4 designs: {t_map:.1f} s "
+          f"({t_map / (4 * n_v * n_e) * 1e3:.2f} ms per point, {t_map / t_base:.0f} x baseline)")
+    for name, mp in maps.items():
+        ok = mp["converged"]
+        unstable = np.mean(mp["max_re"][ok] > 0)
+        print(f"  {name:9s} converged {ok.mean() * 100:5.1f} %  unstable share "
+              f"{unstable * 100:5.1f} %  max Re {np.nanmax(mp['max_re']):+.2f} 1/s")
+    print(f"{t_end:g} s braking manoeuvre: {t_run:.1f} s wall ({t_run / t_end:.1f} x real time); "
+          f"stop-contact losses {summary.stop_contact_losses}")
+    print(f"peak memory (max RSS): {_rss_mb():.0f} MB")
+
+
+if __name__ == "__main__":
+    main()
