@@ -216,8 +216,8 @@ class BrakeParams:
     m_veh : float
         Four-magnet frame model only (:mod:`plant.frame.model`; the lever models ignore
         them): pick-up-welding offset at jZG (m, Table 5.1: 0-1 mm), contact stiffness
-        (N/m) and Hunt-Crossley damping factor (s/m) of the contacts, stiffness of the welding contact jZG
-        (N/m), smoothing width of the unilateral elements (m), longitudinal stop
+        (N/m) and Hunt-Crossley damping factor (s/m) of the contacts, stiffness of the
+        welding contact jZG (N/m), smoothing width of the unilateral elements (m), longitudinal stop
         stiffness (N/m) and damping factor (s/m), lateral stop stiffness (N/m) beyond the
         lateral clearance (m), gravity (m/s^2) and the vehicle mass per brake (kg) of the
         optional vehicle DoF.

@@ -1,4 +1,6 @@
-"""Benchmark of the four-magnet frame model (issue 4): run ``python -m experiments.benchmarks.frame``.
+"""Benchmark of the four-magnet frame model (issue 4).
+
+Run ``python -m experiments.benchmarks.frame [--quick]`` from the repository root.
 
 Reports, with the solver settings:
 

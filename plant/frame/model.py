@@ -24,14 +24,16 @@ Force elements (generalised forces ``Σ_p T_p^T F_p`` with the 3×n_q translatio
   the share ``kappa`` of the normal force (documented model uncertainty, DESIGN.md §6);
   at jZG longitudinal only (3.8);
 - magnetic circuits at j1, j2: gap (3.11) from the local lateral offset ``u_y`` and the
-  vertical gap ``z⁺ = w_g·ln(1 + e^{u_z/w_g})`` (w_g = 1 µm; open part of the endpiece position), forces
+  vertical gap ``z⁺ = w_g·ln(1 + e^{u_z/w_g})`` (w_g = 1 µm; open part of the endpiece
+  position), forces
   (3.16)/(3.17): lateral ``−φ²/(2μ0A)·∂s/∂y`` (restoring) and the attraction
   ``−φ²/(μ0A)`` downward (kept at its full value while the contact is compressed: the
   contact deformation is surface compression, not an air gap);
 - actuation cylinders ``−F_cyl`` at ``cyl_j`` (above j1), the frame weight, mechanical
-  stops at the front corners A, C: unilateral in x (``F_B = k_stop·w·ln(1+e^{−u_x/w})·(1 − c_stop·u̇_x)``, the
-  brake force transmitted to the bogie, Hunt–Crossley damping) and laterally a spring beyond the
-  clearance ``c_stop_y``.
+  stops at the front corners A, C: unilateral in x
+  (``F_B = k_stop·w·ln(1+e^{−u_x/w})·(1 − c_stop·u̇_x)``, the brake force transmitted to
+  the bogie, Hunt–Crossley damping) and laterally a spring beyond the clearance
+  ``c_stop_y``.
 
 Coil currents: the netlist's loop currents with the flux rates eliminated exactly
 (:meth:`plant.electrical.Netlist.loop_currents`, two circuits per coil).
