@@ -128,7 +128,7 @@ def test_contact_status_vs_mu_and_ez(contact_rows):
 # --- Fig. 5.3: the 28 Hz mode's window ---------------------------------------------------
 def test_asym2_unstable_window(models):
     # Thesis: Re(lambda_4) > 0 below ~70 km/h, max near 20 km/h, negative below ~10 km/h.
-    # Here (kappa = 1): crossing ~55 and ~6.5 km/h, max ~2.6 1/s near 15 km/h.
+    # Here (kappa = 1): crossings ~66 and ~6 km/h, max ~2.8 1/s near 15 km/h.
     f = {v: re_of(models, "original", v, "asym2") for v in (72, 40, 15, 3)}
     assert all(25.0 < m.freq_hz < 31.0 for m in f.values())  # 28 Hz +- 10 %
     assert f[72].re < 0.0
@@ -161,8 +161,8 @@ def test_design3_structural_oracle(models):
     a0, a3 = re_of(models, "original", 20, "asym2"), re_of(models, "d3", 20, "asym2")
     assert a0.re > 0.0 > a3.re
     # ... and close to all-parallel wiring (exact only with front/rear symmetry; our frame
-    # has the stops and cylinders at the front only). At 20 km/h: original +2.42,
-    # d3 -0.67, parallel -0.50 1/s: d3 lies within 10 % of the original-parallel distance.
+    # has the stops and cylinders at the front only). At 20 km/h: original +2.61,
+    # d3 -0.43, parallel -0.27 1/s: d3 lies within 10 % of the original-parallel distance.
     ap = re_of(models, "parallel", 20, "asym2")
     assert abs(a3.re - ap.re) < 0.1 * abs(a0.re - ap.re)
 
@@ -177,13 +177,14 @@ def test_design2_stable_with_higher_brake_force(models):
 
 
 def test_design1_shifts_onset(models):
-    # Thesis: Design 1 shrinks the unstable region. Here the onset moves from ~55 to
-    # ~45 km/h (asym2 stable at 50 km/h) but the window reaches lower (~4 km/h), NOTES.md.
-    assert re_of(models, "original", 50, "asym2").re > 0.0
-    assert re_of(models, "d1", 50, "asym2").re < 0.0
-    # stiffer frame at equal mass: asym2 frequency up by ~sqrt(1.2) in the structure part
-    assert re_of(models, "d1", 50, "asym2").freq_hz > 1.05 * re_of(
-        models, "original", 50, "asym2").freq_hz
+    # Thesis: Design 1 shrinks the unstable region. Here the onset moves from ~66 to
+    # ~57 km/h (at 60 km/h: original +0.12, d1 -0.10 1/s) but the window reaches lower
+    # (~4 km/h instead of ~6), NOTES.md.
+    assert re_of(models, "original", 60, "asym2").re > 0.05
+    assert re_of(models, "d1", 60, "asym2").re < -0.05
+    # stiffer frame at equal mass: asym2 27.6 -> 29.8 Hz
+    assert re_of(models, "d1", 60, "asym2").freq_hz > 1.05 * re_of(
+        models, "original", 60, "asym2").freq_hz
 
 
 # --- outputs and inputs ----------------------------------------------------------------
