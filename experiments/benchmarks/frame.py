@@ -21,6 +21,7 @@ Peak memory is the process' maximum resident set size.
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import time
 
@@ -40,6 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     """Run the three benchmarks and print a table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="10 x 8 map, 20 speeds, 2 s run")
+    ap.add_argument("--skip-manoeuvre", action="store_true", help="skip the braking run")
     args = ap.parse_args(argv)
     p = preset("thesis-ch5-frame")
     n_v, n_e, n_s, t_end = (10, 8, 20, 2.0) if args.quick else (60, 40, 100, 8.0)
@@ -66,10 +68,13 @@ def main(argv: list[str] | None = None) -> None:
         maps[name] = stability_map(mm, p, speeds, ezs)
     t_map = time.perf_counter() - t0
 
-    t0 = time.perf_counter()
-    _, summary = braking_manoeuvre(m, p, t_end=t_end)
-    t_run = time.perf_counter() - t0
+    t_run, summary = float("nan"), None
+    if not args.skip_manoeuvre:
+        t0 = time.perf_counter()
+        _, summary = braking_manoeuvre(m, p, t_end=t_end)
+        t_run = time.perf_counter() - t0
 
+    print(f"CPU load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print(f"model build (4 designs, 88 states each): {t_build:.2f} s")
     print(f"baseline: one steady state + labelled eigen-analysis (cold): {t_base:.3f} s")
     print(f"eigen-analysis at {n_s} speeds: {t_sweep:.2f} s "
@@ -81,8 +86,9 @@ def main(argv: list[str] | None = None) -> None:
         unstable = np.mean(mp["max_re"][ok] > 0)
         print(f"  {name:9s} converged {ok.mean() * 100:5.1f} %  unstable share "
               f"{unstable * 100:5.1f} %  max Re {np.nanmax(mp['max_re']):+.2f} 1/s")
-    print(f"{t_end:g} s braking manoeuvre: {t_run:.1f} s wall ({t_run / t_end:.1f} x real time); "
-          f"stop-contact losses {summary.stop_contact_losses}")
+    if summary is not None:
+        print(f"{t_end:g} s braking manoeuvre: {t_run:.1f} s wall ({t_run / t_end:.1f} x real "
+              f"time); stop-contact losses {summary.stop_contact_losses}")
     print(f"peak memory (max RSS): {_rss_mb():.0f} MB")
 
 
