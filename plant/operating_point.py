@@ -143,7 +143,16 @@ def find_steady_state(
     ------
     SteadyStateError
         If no steady state is found, or the Jacobian there is singular (not unique nearby).
+
+    Notes
+    -----
+    A model whose ``info`` holds a ``"steady_state"`` callable ``(model, params, u=, x0=)
+    -> OperatingPoint`` is solved by it (the four-magnet frame model: residual-based
+    Newton with continuation, :func:`plant.frame.analysis.frame_steady_state`).
     """
+    custom = model.info.get("steady_state")
+    if custom is not None:  # model families with their own solver (four-magnet frame)
+        return custom(model, params, u=u, x0=x0)
     p = pack_params(params)
     u_vec = np.atleast_1d(np.asarray(params.u_src if u is None else u, dtype=float))
     if x0 is None:

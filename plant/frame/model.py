@@ -348,8 +348,17 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         magnet_states=tuple((phi0_idx + 2 * m, phi0_idx + 2 * m + 1) for m in range(4)),
         magnet_names=MAGNETS,
         info={"family": "frame", "design": design, "netlist": netlist.name, "options": options,
-              "reduced": red, "n_q": nq, "maps": fr.T, "frame_preset": fp},
+              "reduced": red, "n_q": nq, "maps": fr.T, "frame_preset": fp,
+              "steady_state": _steady_state},
     )
+
+
+def _steady_state(model: SymbolicModel, params: BrakeParams, u=None, x0=None):
+    """Hook for :func:`plant.operating_point.find_steady_state` (lazy import)."""
+    from plant.frame.analysis import frame_steady_state
+
+    u_val = None if u is None else float(np.atleast_1d(u)[0])
+    return frame_steady_state(model, params, x0, u=u_val)
 
 
 @lru_cache(maxsize=32)

@@ -6,6 +6,7 @@ Each physics assertion cites the thesis result it checks and the numbers this mo
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from plant.designs import Design, load_designs, parse_grouping
@@ -18,7 +19,7 @@ from plant.frame.analysis import (
     mode_by_label,
 )
 from plant.frame.model import CONTACT_POINTS, frame_model
-from plant.linearize import linearize
+from plant.linearize import linearize, linearize_at
 from plant.models import get_model
 from plant.presets import preset
 
@@ -62,6 +63,10 @@ def test_registry_and_pipeline(models):
     ss = linearize(models["original"], op, outputs=["F_B_A", "F_B_C", "i_AD", "i_BC"])
     assert ss.nstates == m.n_states
     assert list(ss.output_labels) == ["F_B_A", "F_B_C", "i_AD", "i_BC"]
+    # the core pipeline (find_steady_state / linearize_at) delegates to the frame solver
+    op2, ss2 = linearize_at(models["original"], P.replace(v=20 * KMH))
+    assert np.allclose(op2.x, op.x, rtol=1e-6, atol=1e-9)
+    assert ss2.nstates == m.n_states
 
 
 def test_steady_state_force_and_power_balance(models):
