@@ -99,6 +99,13 @@ class FrameOptions:
         (m_veh dv/dt = −F_B); otherwise v is the prescribed parameter ``v``.
     preset : str
         Frame preset of :data:`plant.frame.presets.PRESETS`.
+    hf_damping : float
+        Extra modal damping ratio of the reduced coordinates far above the modes of
+        interest: D_i = D + hf_damping·r⁴/(1 + r⁴), r = f_i / hf_cutoff_hz (numerical
+        measure: the stiff magnet/boundary coordinates at 5–11 kHz would otherwise ring
+        with D = 0.01 and force ~10 µs integration steps; it adds < 1e-6 to D at 28 Hz).
+    hf_cutoff_hz : float
+        Corner frequency of that extra damping (Hz).
     """
 
     friction_law: str = "fit"
@@ -107,6 +114,8 @@ class FrameOptions:
     basis: str = "craig-bampton"
     vehicle_dof: bool = False
     preset: str = "thesis-ch5"
+    hf_damping: float = 0.3
+    hf_cutoff_hz: float = 1000.0
 
     def __post_init__(self) -> None:
         if self.friction_law not in ("linear", "fit"):
@@ -278,7 +287,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     # --- equations of motion ---------------------------------------------------------
     omega = np.asarray(red.omega)
     Kd = ca.DM(omega**2)
-    Cd = 2.0 * P["D"] * ca.DM(omega)
+    r4 = (omega / (2 * np.pi * options.hf_cutoff_hz)) ** 4
+    Cd = 2.0 * ca.DM(omega) * P["D"] + ca.DM(2.0 * omega * options.hf_damping * r4 / (1 + r4))
     qdd = Q - Kd * q - Cd * qd
     xdot_parts = [qd, qdd, ca.vertcat(*phidot.values())]
     F_B_total = F_stop_x["A"] + F_stop_x["C"]
