@@ -17,6 +17,7 @@ from plant.frame.analysis import (
     frame_modes,
     frame_steady_state,
     mode_by_label,
+    stability_map,
 )
 from plant.frame.model import CONTACT_POINTS, frame_model
 from plant.linearize import linearize, linearize_at
@@ -259,3 +260,21 @@ def test_cli_json(models):
     assert all({"label", "freq_hz", "re", "im"} <= set(e) for e in ev)
     r = CliRunner().invoke(app, ["modes", "--design", "nope"])
     assert r.exit_code != 0
+
+
+def test_vehicle_dof_and_map_consistency(models):
+    # vehicle-mass DoF: m_veh dv/dt = -F_B at the braking state (prescribed-speed steady
+    # state with v_veh = v)
+    mv = frame_model("original", P, vehicle_dof=True)
+    op = op_at(models, "original", 20)
+    x = np.r_[op.x, 20 * KMH]
+    xdot = mv.rhs(x, op.u, op.p)
+    assert mv.state_names[-1] == "v_veh"
+    assert np.abs(xdot[:-1]).max() < 1e-5
+    assert xdot[-1] == pytest.approx(-op.outputs["F_B"] / P.m_veh, rel=1e-9)
+    # the vectorised map (Function.map + batched Newton) agrees with point-wise analysis
+    r = stability_map(models["original"], P, [25 * KMH, 20 * KMH], [0.47e-3, 0.5e-3])
+    assert r["converged"].all()
+    a2 = re_of(models, "original", 20, "asym2")
+    assert r["re_asym2"][1, 0] == pytest.approx(a2.re, rel=1e-6, abs=1e-6)
+    assert r["F_B"][1, 0] == pytest.approx(op.outputs["F_B"], rel=1e-8)
