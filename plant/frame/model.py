@@ -103,7 +103,7 @@ class FrameOptions:
         Extra modal damping ratio of the reduced coordinates far above the modes of
         interest: D_i = D + hf_damping·r⁴/(1 + r⁴), r = f_i / hf_cutoff_hz (numerical
         measure: the stiff magnet/boundary coordinates at 5–11 kHz would otherwise ring
-        with D = 0.01 and force ~10 µs integration steps; it adds < 1e-6 to D at 28 Hz).
+        with D = 0.01 and force ~10 µs integration steps; it changes Re(asym2) by < 1 %).
     hf_cutoff_hz : float
         Corner frequency of that extra damping (Hz).
     """
