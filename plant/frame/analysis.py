@@ -432,8 +432,6 @@ def stability_map(
     """
     speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
     ne = len(ez)
-    import casadi as ca
-
     Fm = model.f_and_dfdx.map(ne, "serial")
     Jm = model.jacobians.map(ne, "serial")
     hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, "serial")
@@ -474,7 +472,6 @@ def stability_map(
                     out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
         if progress:
             progress(i)
-    del ca
     return out
 
 

@@ -93,11 +93,20 @@ def braking_manoeuvre(
     sim = Simulator(model, params, param_schedules={"v": ramp_to_zero(v0, v0 / t_stop)},
                     rtol=rtol, atol=atol)
     res = sim.run(t_end, x0, dt_out=dt_out)
-    return res, summarise(res, op.outputs, v0 / t_stop)
+    return res, summarise(res, op.outputs)
 
 
-def summarise(res: SimResult, steady: dict, decel: float) -> ManoeuvreSummary:
-    """Stop-contact losses, band amplitudes and left/right phase of a braking run."""
+def summarise(res: SimResult, steady: dict) -> ManoeuvreSummary:
+    """Stop-contact losses, band amplitudes and left/right phase of a braking run.
+
+    Parameters
+    ----------
+    res : SimResult
+        Run with the scheduled ``v`` and the outputs ``F_B_A``, ``F_B_C``.
+    steady : dict
+        Outputs of the initial steady state (its ``F_B_A``/``F_B_C`` set the 1 % threshold
+        of a stop-contact loss).
+    """
     t = res.t
     v_kmh = np.clip(3.6 * (res["v"] if "v" in res.columns else 0 * t), 0, None)
     losses = {}
@@ -116,5 +125,4 @@ def summarise(res: SimResult, steady: dict, decel: float) -> ManoeuvreSummary:
         corr = float(np.sum(da * dc) / den) if den > 0 else float("nan")
     else:
         corr = float("nan")
-    del decel
     return ManoeuvreSummary(losses, pp, corr, float(res.info.get("wall_s", float("nan"))))
