@@ -5,7 +5,11 @@ Independent of the electro-magnetic core: geometry and sections
 with named points (:mod:`~plant.frame.assembly`), linear braking-state supports
 (:mod:`~plant.frame.supports`), modal reduction (:mod:`~plant.frame.reduction`), mode
 labels (:mod:`~plant.frame.modes`) and the tuned preset ``thesis-ch5``
-(:mod:`~plant.frame.presets`). See ``NOTES.md`` for model notes.
+(:mod:`~plant.frame.presets`). The symbolic ``four-magnet`` model with contacts, stops,
+circuits and netlist is :mod:`plant.frame.model`; its analyses are in
+:mod:`plant.frame.analysis` and braking runs in :mod:`plant.frame.manoeuvre` (import them
+directly; they are not re-exported here to keep this package free of casadi). See
+``NOTES.md`` for model notes.
 """
 
 from plant.frame.assembly import FrameModel, assemble_frame
