@@ -15,7 +15,9 @@ Reports, with the solver settings:
 
 Ratios are against a baseline measured in the same run: one steady state + one
 labelled eigen-analysis from a cold start (options ``--quick`` shrinks the grid).
-Peak memory is the process' maximum resident set size.
+Peak memory is the process' maximum resident set size. Each figure is given as wall time
+and as this process' CPU time (``time.process_time``; on a shared, loaded machine the CPU
+time is the better measure of the cost).
 """
 
 from __future__ import annotations
@@ -33,6 +35,15 @@ from plant.frame.model import frame_model
 from plant.presets import preset
 
 
+def _clock() -> np.ndarray:
+    """(wall, CPU) seconds."""
+    return np.array([time.perf_counter(), time.process_time()])
+
+
+def _fmt(t: np.ndarray) -> str:
+    return f"{t[0]:.2f} s wall / {t[1]:.2f} s CPU"
+
+
 def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
@@ -46,49 +57,51 @@ def main(argv: list[str] | None = None) -> None:
     p = preset("thesis-ch5-frame")
     n_v, n_e, n_s, t_end = (10, 8, 20, 2.0) if args.quick else (60, 40, 100, 8.0)
 
-    t0 = time.perf_counter()
+    t0 = _clock()
     models = {d: frame_model(d, p) for d in ("original", "d1", "d2", "d3")}
-    t_build = time.perf_counter() - t0
+    t_build = _clock() - t0
 
     m = models["original"]
-    t0 = time.perf_counter()
+    t0 = _clock()
     op = frame_steady_state(m, p)
     frame_modes(m, op)
-    t_base = time.perf_counter() - t0
+    t_base = _clock() - t0
 
-    t0 = time.perf_counter()
+    t0 = _clock()
     speed_sweep(m, p, np.linspace(100, 1, n_s) / 3.6)
-    t_sweep = time.perf_counter() - t0
+    t_sweep = _clock() - t0
 
     speeds = np.linspace(72, 2, n_v) / 3.6
     ezs = np.linspace(0.0, 1.0e-3, n_e)
-    t0 = time.perf_counter()
+    t0 = _clock()
     maps = {}
     for name, mm in models.items():
         maps[name] = stability_map(mm, p, speeds, ezs)
-    t_map = time.perf_counter() - t0
+    t_map = _clock() - t0
 
-    t_run, summary = float("nan"), None
+    t_run, summary = np.full(2, np.nan), None
     if not args.skip_manoeuvre:
-        t0 = time.perf_counter()
+        t0 = _clock()
         _, summary = braking_manoeuvre(m, p, t_end=t_end)
-        t_run = time.perf_counter() - t0
+        t_run = _clock() - t0
 
     print(f"CPU load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"model build (4 designs, 88 states each): {t_build:.2f} s")
-    print(f"baseline: one steady state + labelled eigen-analysis (cold): {t_base:.3f} s")
-    print(f"eigen-analysis at {n_s} speeds: {t_sweep:.2f} s "
-          f"({t_sweep / n_s * 1e3:.1f} ms per speed, {t_sweep / t_base:.1f} x baseline)")
-    print(f"{n_v} x {n_e} speed-e_z map, 4 designs: {t_map:.1f} s "
-          f"({t_map / (4 * n_v * n_e) * 1e3:.2f} ms per point, {t_map / t_base:.0f} x baseline)")
+    print(f"model build (4 designs, 88 states each): {_fmt(t_build)}")
+    print(f"baseline: one steady state + labelled eigen-analysis (cold): {_fmt(t_base)}")
+    print(f"eigen-analysis at {n_s} speeds: {_fmt(t_sweep)} "
+          f"({t_sweep[1] / n_s * 1e3:.1f} ms CPU per speed, "
+          f"{t_sweep[1] / t_base[1]:.1f} x baseline)")
+    print(f"{n_v} x {n_e} speed-e_z map, 4 designs: {_fmt(t_map)} "
+          f"({t_map[1] / (4 * n_v * n_e) * 1e3:.2f} ms CPU per point, "
+          f"{t_map[1] / t_base[1]:.0f} x baseline)")
     for name, mp in maps.items():
         ok = mp["converged"]
         unstable = np.mean(mp["max_re"][ok] > 0)
         print(f"  {name:9s} converged {ok.mean() * 100:5.1f} %  unstable share "
               f"{unstable * 100:5.1f} %  max Re {np.nanmax(mp['max_re']):+.2f} 1/s")
     if summary is not None:
-        print(f"{t_end:g} s braking manoeuvre: {t_run:.1f} s wall ({t_run / t_end:.1f} x real "
-              f"time); stop-contact losses {summary.stop_contact_losses}")
+        print(f"{t_end:g} s braking manoeuvre: {_fmt(t_run)} ({t_run[1] / t_end:.1f} x real "
+              f"time in CPU); stop-contact losses {summary.stop_contact_losses}")
     print(f"peak memory (max RSS): {_rss_mb():.0f} MB")
 
 
