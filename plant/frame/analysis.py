@@ -420,8 +420,9 @@ def stability_map(
 
     Vectorised: for each speed the steady states of all e_z columns are solved together
     by Newton with ``casadi.Function.map`` over the parameter columns (warm-started from
-    the previous speed, continuation in speed from the first, fastest speed), then all
-    eigenvalues at once.
+    the previous speed, continuation in speed from the first, fastest speed); columns
+    where that fails (a contact snapping open) go through :func:`frame_steady_state`'s
+    fallback chain; then the eigenvalues of every point.
 
     Returns
     -------
@@ -455,7 +456,15 @@ def stability_map(
         P = np.repeat(base[:, None], ne, axis=1)
         P[iv, :] = v
         P[ie, :] = ez
+        X_prev = X.copy()
         X, ok = _batched_newton(Fm, X, U, P)
+        for k in np.nonzero(~ok)[0]:  # contact snap-through: full fallback chain
+            try:
+                opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
+                                         x0=X_prev[:, k])
+                X[:, k], ok[k] = opk.x, True
+            except SteadyStateError:
+                X[:, k] = X_prev[:, k]
         A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
         hv = np.asarray(hsel(X, U, P))
         out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
