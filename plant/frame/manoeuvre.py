@@ -30,7 +30,8 @@ class ManoeuvreSummary:
     Attributes
     ----------
     stop_contact_losses : dict of str to int
-        Number of times F_B at stop A / C dropped below 1 % of its steady value.
+        Number of times F_B at stop A / C dropped below 1 % of its steady value while the
+        vehicle moves (v > 1 km/h).
     fb_pp_kN : dict of str to float
         Peak-to-peak F_B_A (kN) in the speed bands ``>30``, ``15-25``, ``<10`` km/h.
     lr_correlation : float
@@ -113,7 +114,8 @@ def summarise(res: SimResult, steady: dict) -> ManoeuvreSummary:
     for s in ("A", "C"):
         fb = res[f"F_B_{s}"]
         low = fb < 0.01 * steady[f"F_B_{s}"]
-        losses[s] = int(np.count_nonzero(low[1:] & ~low[:-1]))
+        moving = v_kmh[1:] > 1.0  # at standstill friction, hence F_B, vanishes anyway
+        losses[s] = int(np.count_nonzero(low[1:] & ~low[:-1] & moving))
     bands = {">30": v_kmh > 30, "15-25": (v_kmh >= 15) & (v_kmh <= 25),
              "<10": (v_kmh < 10) & (v_kmh > 0.5)}
     fa, fc = res["F_B_A"], res["F_B_C"]
