@@ -202,8 +202,8 @@ def register(app: typer.Typer) -> None:
                 for m in mus:
                     t.add_column(f"{m:.2f}")
                 for e in ezs:
-                    cells = [str(r["n_closed_left"]) for r in d["sweep"]
-                             if abs(r["e_z_mm"] - e * 1e3) < 1e-9]
+                    cells = [str(r["n_closed_left"]) if r["n_closed_left"] >= 0 else "-"
+                             for r in d["sweep"] if abs(r["e_z_mm"] - e * 1e3) < 1e-9]
                     t.add_row(f"{e * 1e3:.1f}", *cells)
             else:
                 t = Table(title=f"contacts ({d['design']}, {d['speed_kmh']:.1f} km/h, "
@@ -218,7 +218,8 @@ def register(app: typer.Typer) -> None:
         if plot is not None and sweep:
             import matplotlib.pyplot as plt
 
-            grid = np.array([[r["n_closed_left"] for r in data["sweep"]
+            grid = np.array([[r["n_closed_left"] if r["n_closed_left"] >= 0 else np.nan
+                              for r in data["sweep"]
                               if abs(r["e_z_mm"] - e * 1e3) < 1e-9] for e in ezs])
             fig, ax = plt.subplots(figsize=(6, 4))
             im = ax.pcolormesh(mus, ezs * 1e3, grid, shading="nearest", cmap="viridis")

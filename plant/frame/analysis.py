@@ -98,8 +98,10 @@ def _ptc(model: SymbolicModel, x, u, p, max_iter: int = 400):
         xn = x + dx
         fn = np.asarray(model.f(xn, u, p)).ravel()
         rn = np.linalg.norm(fn)
-        if not np.all(np.isfinite(fn)):
+        if not np.all(np.isfinite(fn)) or rn > 1e3 * max(res, 1.0):
             dt *= 0.25
+            if dt < 1e-12:
+                return x, False
             continue
         dt = min(dt * min(max(res / max(rn, 1e-300), 0.5), 4.0), 1e6)
         x, fx, res = xn, fn, rn
@@ -364,15 +366,25 @@ def contact_sweep(
     Returns
     -------
     list of dict
-        ``mu_G``, ``e_z`` (m), ``n_closed_left`` (contacts closed on A, B),
-        ``closed`` (names), ``F_N_L`` (N), ``F_N`` per contact.
+        ``mu_G``, ``e_z`` (m), ``n_closed_left`` (contacts closed on A, B; −1 where no
+        steady state was found), ``closed`` (names), ``F_N_L`` (N), ``F_N`` per contact,
+        ``converged``.
     """
     rows = []
     for ez in e_z_values:
         x = None
         for mu in mu_values:
             pv = params.replace(mu_G=float(mu), k_mu=0.0, e_z=float(ez))
-            op = frame_steady_state(model, pv, x0=x)
+            try:
+                op = frame_steady_state(model, pv, x0=x)
+            except SteadyStateError:
+                try:  # restart from rest
+                    op = frame_steady_state(model, pv)
+                except SteadyStateError:
+                    rows.append({"mu_G": float(mu), "e_z": float(ez), "n_closed_left": -1,
+                                 "closed": [], "F_N_L": float("nan"), "F_N": {},
+                                 "converged": False})
+                    continue
             x = op.x
             c = contacts(op)
             closed = [n for n, d in c.items() if d["closed"]]
@@ -380,7 +392,7 @@ def contact_sweep(
                 "mu_G": float(mu), "e_z": float(ez),
                 "n_closed_left": sum(1 for n in closed if n[0] in "AB"),
                 "closed": closed, "F_N_L": float(op.outputs["F_N_L"]),
-                "F_N": {n: d["F_N"] for n, d in c.items()},
+                "F_N": {n: d["F_N"] for n, d in c.items()}, "converged": True,
             })
     return rows
 
