@@ -9,7 +9,8 @@ Reports, with the solver settings:
    (scipy.linalg.eig, 88 states) + mode labels;
 2. a 60 x 40 speed–e_z stability map for four designs (``stability_map``: per speed one
    batched Newton over the 40 e_z columns with ``casadi.Function.map``, warm-started
-   from the previous speed; labels asym2 and sym1);
+   from the previous speed, fallback chain for columns it misses; max Re of all modes
+   below 60 Hz from one vectorised eigenvalue call per speed, no labels);
 3. an 8 s braking manoeuvre from 43.2 km/h (CVODES BDF, rtol 1e-6, atol 1e-9, exact AD
    Jacobian, output every 1 ms).
 
@@ -53,6 +54,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="10 x 8 map, 20 speeds, 2 s run")
     ap.add_argument("--skip-manoeuvre", action="store_true", help="skip the braking run")
+    ap.add_argument("--only-map", action="store_true", help="only the stability maps")
     args = ap.parse_args(argv)
     p = preset("thesis-ch5-frame")
     n_v, n_e, n_s, t_end = (10, 8, 20, 2.0) if args.quick else (60, 40, 100, 8.0)
@@ -68,7 +70,8 @@ def main(argv: list[str] | None = None) -> None:
     t_base = _clock() - t0
 
     t0 = _clock()
-    speed_sweep(m, p, np.linspace(100, 1, n_s) / 3.6)
+    if not args.only_map:
+        speed_sweep(m, p, np.linspace(100, 1, n_s) / 3.6)
     t_sweep = _clock() - t0
 
     speeds = np.linspace(72, 2, n_v) / 3.6
@@ -76,11 +79,11 @@ def main(argv: list[str] | None = None) -> None:
     t0 = _clock()
     maps = {}
     for name, mm in models.items():
-        maps[name] = stability_map(mm, p, speeds, ezs)
+        maps[name] = stability_map(mm, p, speeds, ezs, labels=())
     t_map = _clock() - t0
 
     t_run, summary = np.full(2, np.nan), None
-    if not args.skip_manoeuvre:
+    if not (args.skip_manoeuvre or args.only_map):
         t0 = _clock()
         _, summary = braking_manoeuvre(m, p, t_end=t_end)
         t_run = _clock() - t0
@@ -98,7 +101,8 @@ def main(argv: list[str] | None = None) -> None:
         ok = mp["converged"]
         unstable = np.mean(mp["max_re"][ok] > 0)
         print(f"  {name:9s} converged {ok.mean() * 100:5.1f} %  unstable share "
-              f"{unstable * 100:5.1f} %  max Re {np.nanmax(mp['max_re']):+.2f} 1/s")
+              f"{unstable * 100:5.1f} %  max Re {np.nanmax(mp['max_re']):+.2f} 1/s, "
+              f"median {np.nanmedian(mp['max_re']):+.2f}")
     if summary is not None:
         print(f"{t_end:g} s braking manoeuvre: {_fmt(t_run)} ({t_run[1] / t_end:.1f} x real "
               f"time in CPU); stop-contact losses {summary.stop_contact_losses}")

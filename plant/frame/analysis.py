@@ -440,8 +440,9 @@ def stability_map(
     -------
     dict
         ``speeds`` (m/s), ``e_z`` (m), ``max_re`` (n_v × n_e, all modes below
-        :data:`F_MAX_LABEL`), ``re_<label>`` for each label, ``converged`` (bool grid),
-        ``F_N_total`` (N) and ``F_B`` (N) grids.
+        :data:`F_MAX_LABEL`; NaN where no steady state was found), ``re_<label>`` for each
+        label (``labels=()`` skips the eigenvectors: eigenvalues only, ~3× faster),
+        ``converged`` (bool grid), ``F_N_total`` (N) and ``F_B`` (N) grids.
     """
     speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
     ne = len(ez)
@@ -481,16 +482,24 @@ def stability_map(
         hv = np.asarray(hsel(X, U, P))
         out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
         out["converged"][i] = ok
-        for k in range(ne):
-            A = A_all[:, k, :]
-            lam, V = sla.eig(A)
-            sel = np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL
-            out["max_re"][i, k] = float(np.max(lam.real[sel]))
-            if labels:
-                modes = _label_from(model, A, lam, V, F_MAX_LABEL)
+        A_stack = np.ascontiguousarray(A_all.transpose(1, 0, 2))
+        if labels:
+            for k in range(ne):
+                lam, V = sla.eig(A_stack[k])
+                sel = np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL
+                out["max_re"][i, k] = float(np.max(lam.real[sel]))
+                modes = _label_from(model, A_stack[k], lam, V, F_MAX_LABEL)
                 for lab in labels:
                     mm = mode_by_label(modes, lab)
                     out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
+        else:  # eigenvalues only, one vectorised LAPACK call for the whole column
+            lam = np.linalg.eigvals(A_stack)
+            re = np.where(np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL, lam.real, -np.inf)
+            out["max_re"][i] = re.max(axis=1)
+        bad = ~out["converged"][i]
+        out["max_re"][i, bad] = np.nan
+        for lab in labels:
+            out[f"re_{lab}"][i, bad] = np.nan
         if progress:
             progress(i)
     return out
