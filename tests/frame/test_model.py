@@ -134,7 +134,7 @@ def test_contact_status_vs_mu_and_ez(contact_rows):
 # --- Fig. 5.3: the 28 Hz mode's window ---------------------------------------------------
 def test_asym2_unstable_window(models):
     # Thesis: Re(lambda_4) > 0 below ~70 km/h, max near 20 km/h, negative below ~10 km/h.
-    # Here (kappa = 1): crossings ~66 and ~6 km/h, max ~2.8 1/s near 15 km/h.
+    # Here (kappa = 1): crossings ~65 and ~6.6 km/h, max ~3.4 1/s near 12 km/h.
     f = {v: re_of(models, "original", v, "asym2") for v in (72, 40, 15, 3)}
     assert all(25.0 < m.freq_hz < 31.0 for m in f.values())  # 28 Hz +- 10 %
     assert f[72].re < 0.0
