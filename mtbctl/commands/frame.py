@@ -243,6 +243,14 @@ def register(app: typer.Typer) -> None:
         speeds_kmh: Annotated[
             str, typer.Option("--speeds-kmh", help="Comma-separated speeds (km/h).")
         ] = "72,50,35,25,20,15,10,5",
+        with_map: Annotated[
+            bool, typer.Option("--map", help="Also a speed x e_z map per design (Figs. "
+                               "6.3-6.5): max Re, normal force, brake force.")
+        ] = False,
+        map_size: Annotated[
+            str, typer.Option("--map-size", help="Map grid N_SPEEDS x N_EZ (72-2 km/h, "
+                              "0-1 mm).")
+        ] = "15x11",
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
     ) -> None:
@@ -282,6 +290,26 @@ def register(app: typer.Typer) -> None:
             for r, r0 in zip(rows, base):
                 r["F_B_rel"] = r["F_B"] / r0["F_B"]
         data = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
+        maps = {}
+        if with_map:
+            from plant.frame.analysis import stability_map
+
+            try:
+                n_v, n_e = (int(s) for s in map_size.lower().split("x"))
+            except ValueError:
+                raise ParameterError(f"--map-size {map_size!r}: expected e.g. 15x11") from None
+            if not (2 <= n_v <= 200 and 2 <= n_e <= 200):
+                raise ParameterError(f"--map-size {map_size!r}: each size must be in [2, 200]")
+            sp = np.linspace(72.0, 2.0, n_v)
+            ez = np.linspace(0.0, 1.0, n_e)
+            with console.status("speed x e_z maps …"):
+                for name in names:
+                    r = stability_map(frame_model(name, params), params, sp / 3.6, ez * 1e-3,
+                                      labels=())
+                    maps[name] = {"speeds_kmh": sp, "e_z_mm": ez, "max_re": r["max_re"],
+                                  "F_N_total": r["F_N_total"], "F_B": r["F_B"],
+                                  "unstable_share": float(np.nanmean(r["max_re"] > 0))}
+            data["map"] = maps
 
         def show(d):
             t = Table(title=f"designs (kappa={d['kappa']:g}, e_z={d['e_z'] * 1e3:.2f} mm)")
@@ -296,6 +324,10 @@ def register(app: typer.Typer) -> None:
                               f"{r['F_B_rel']:.3f}", f"{r['F_N_total'] / 1e3:.1f}",
                               fmt(r["re_asym2"]), fmt(r["re_sym1"]), fmt(r["max_re"]))
             console.print(t)
+            for name, mp in d.get("map", {}).items():
+                console.print(f"{name}: unstable share of the speed x e_z map "
+                              f"{mp['unstable_share'] * 100:.1f} %, max Re "
+                              f"{np.nanmax(mp['max_re']):+.2f} 1/s")
 
         emit(data, as_json, show)
         if plot is not None:
@@ -314,3 +346,23 @@ def register(app: typer.Typer) -> None:
             ax[0].legend()
             _save_plot(fig, plot)
             plt.close(fig)
+            if maps:
+                fig, ax = plt.subplots(3, len(maps), figsize=(3.2 * len(maps), 8),
+                                       squeeze=False, sharex=True, sharey=True)
+                for k, (name, mp) in enumerate(maps.items()):
+                    ext = (mp["e_z_mm"], mp["speeds_kmh"])
+                    v = np.nanmax(np.abs(mp["max_re"]))
+                    ax[0, k].pcolormesh(*ext, mp["max_re"], cmap="RdYlGn_r", vmin=-v, vmax=v,
+                                        shading="nearest")
+                    ax[0, k].contour(*ext, mp["max_re"], levels=[0.0], colors="k")
+                    ax[0, k].set_title(f"{name}: max Re λ")
+                    ax[1, k].pcolormesh(*ext, mp["F_N_total"] / 1e3, shading="nearest")
+                    ax[1, k].set_title("Σ F_N (kN)")
+                    ax[2, k].pcolormesh(*ext, mp["F_B"] / maps[names[0]]["F_B"],
+                                        shading="nearest", cmap="coolwarm")
+                    ax[2, k].set_title(f"F_B / F_B({names[0]})")
+                    ax[2, k].set_xlabel("e_z (mm)")
+                for row in ax:
+                    row[0].set_ylabel("v (km/h)")
+                _save_plot(fig, plot.with_name(plot.stem + "_map" + plot.suffix))
+                plt.close(fig)

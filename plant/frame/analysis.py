@@ -397,8 +397,13 @@ def contact_sweep(
     return rows
 
 
-def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40):
-    """Newton on columns: F maps (X, U, P) -> (f, J stacked horizontally)."""
+def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40, f_only=None):
+    """Damped Newton on columns: F maps (X, U, P) -> (f, J stacked horizontally).
+
+    ``f_only`` (mapped right-hand side) enables a per-column backtracking line search
+    (residual must decrease), which keeps each column on its own branch next to contact
+    folds instead of jumping to a spurious root.
+    """
     n, m = x.shape
     done = np.zeros(m, bool)
     res0 = None
@@ -414,7 +419,18 @@ def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40):
             break
         step = np.linalg.solve(J, fx.T[:, :, None])[:, :, 0].T
         step[:, done] = 0.0
-        x = x - step
+        if f_only is None:
+            x = x - step
+            continue
+        lam = np.ones(m)
+        for _ in range(10):
+            xt = x - lam * step
+            rt = np.linalg.norm(np.asarray(f_only(xt, U, P)), axis=0)
+            bad = ~(np.isfinite(rt) & (rt <= (1 - 1e-4 * lam) * res)) & ~done
+            if not bad.any():
+                break
+            lam[bad] *= 0.5
+        x = xt
     fx = np.asarray(F(x, U, P)[0])
     res = np.linalg.norm(fx, axis=0)
     return x, (res <= 1e-6 * res0) | (res < 10 * _ATOL)
@@ -427,6 +443,9 @@ def stability_map(
     e_z_values: Sequence[float],
     labels: Sequence[str] = ("asym2", "sym1"),
     progress: Callable[[int], None] | None = None,
+    max_dv: float = 0.5,
+    max_dez: float = 0.05e-3,
+    saddle_tol: float = 20.0,
 ) -> dict:
     """Max real part of the eigenvalues over a speed–e_z grid (Fig. 6.5).
 
@@ -434,7 +453,10 @@ def stability_map(
     by Newton with ``casadi.Function.map`` over the parameter columns (warm-started from
     the previous speed, continuation in speed from the first, fastest speed); columns
     where that fails (a contact snapping open) go through :func:`frame_steady_state`'s
-    fallback chain; then the eigenvalues of every point.
+    fallback chain; then the eigenvalues of every point. The continuation takes substeps of
+    at most ``max_dv`` (m/s) and ``max_dez`` (m) between grid points, so coarse grids stay
+    on the branch the brake follows (a big jump can land on the unstable middle branch of
+    a contact fold, which shows up as a large positive real eigenvalue).
 
     Returns
     -------
@@ -447,6 +469,7 @@ def stability_map(
     speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
     ne = len(ez)
     Fm = model.f_and_dfdx.map(ne, "serial")
+    fm = model.f.map(ne, "serial")
     Jm = model.jacobians.map(ne, "serial")
     hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, "serial")
     iv, ie = PARAM_NAMES.index("v"), PARAM_NAMES.index("e_z")
@@ -455,10 +478,15 @@ def stability_map(
     # first column: continuation in e_z at the first speed, one point at a time
     p0 = params.replace(v=float(speeds[0]))
     X = np.zeros((model.n_states, ne))
-    x = None
+    x, e_prev = None, None
     for k, e in enumerate(ez):
+        if e_prev is not None:  # substeps of <= max_dez keep the continuation on its branch
+            n_sub = int(np.ceil(abs(e - e_prev) / max_dez))
+            for e_s in np.linspace(e_prev, e, n_sub + 1)[1:-1]:
+                x = frame_steady_state(model, p0.replace(e_z=float(e_s)), x0=x).x
         op = frame_steady_state(model, p0.replace(e_z=float(e)), x0=x)
         X[:, k] = x = op.x
+        e_prev = e
     out = {"speeds": speeds, "e_z": ez, "max_re": np.full((len(speeds), ne), np.nan),
            "converged": np.zeros((len(speeds), ne), bool),
            "F_N_total": np.full((len(speeds), ne), np.nan),
@@ -467,10 +495,16 @@ def stability_map(
         out[f"re_{lab}"] = np.full((len(speeds), ne), np.nan)
     for i, v in enumerate(speeds):
         P = np.repeat(base[:, None], ne, axis=1)
-        P[iv, :] = v
         P[ie, :] = ez
+        if i > 0:  # continuation substeps in speed (no eigenvalues there)
+            n_sub = int(np.ceil(abs(v - speeds[i - 1]) / max_dv))
+            for v_s in np.linspace(speeds[i - 1], v, n_sub + 1)[1:-1]:
+                P[iv, :] = v_s
+                X_s, ok_s = _batched_newton(Fm, X, U, P, f_only=fm)
+                X[:, ok_s] = X_s[:, ok_s]
+        P[iv, :] = v
         X_prev = X.copy()
-        X, ok = _batched_newton(Fm, X, U, P)
+        X, ok = _batched_newton(Fm, X, U, P, f_only=fm)
         for k in np.nonzero(~ok)[0]:  # contact snap-through: full fallback chain
             try:
                 opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
@@ -479,6 +513,25 @@ def stability_map(
             except SteadyStateError:
                 X[:, k] = X_prev[:, k]
         A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
+        # a large positive real part (beyond any physical mode, saddle_tol) marks a spurious
+        # root of the undamped batched Newton next to a contact fold: re-solve those points
+        # one by one with the damped Newton / fallback chain from the previous speed
+        lam_all = np.linalg.eigvals(np.ascontiguousarray(A_all.transpose(1, 0, 2)))
+        re_max = np.where(np.abs(lam_all.imag) / (2 * np.pi) < F_MAX_LABEL, lam_all.real,
+                          -np.inf).max(axis=1)
+        redo = np.nonzero(ok & (re_max > saddle_tol))[0]
+        for k in redo:
+            try:
+                opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
+                                         x0=X_prev[:, k])
+                X[:, k] = opk.x
+            except SteadyStateError:
+                ok[k] = False
+        if len(redo):
+            A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
+            hv = np.asarray(hsel(X, U, P))
+            out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
+            out["converged"][i] = ok
         hv = np.asarray(hsel(X, U, P))
         out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
         out["converged"][i] = ok
