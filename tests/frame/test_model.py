@@ -278,3 +278,25 @@ def test_vehicle_dof_and_map_consistency(models):
     a2 = re_of(models, "original", 20, "asym2")
     assert r["re_asym2"][1, 0] == pytest.approx(a2.re, rel=1e-6, abs=1e-6)
     assert r["F_B"][1, 0] == pytest.approx(op.outputs["F_B"], rel=1e-8)
+
+
+def test_cli_designs_map(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from mtbctl.cli import app
+
+    png = tmp_path / "d.png"
+    r = CliRunner().invoke(app, ["designs", "--designs", "original,d3", "--speeds-kmh", "20",
+                                 "--map", "--map-size", "2x2", "--json", "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert set(d["designs"]) == {"original", "d3"}
+    row0, row3 = d["designs"]["original"][0], d["designs"]["d3"][0]
+    assert row0["re_asym2"] > 0 > row3["re_asym2"]  # thesis 6.2: D3 stabilises asym2
+    assert row3["F_B_rel"] == pytest.approx(1.0, rel=1e-9)  # wiring leaves F_B unchanged
+    assert np.array(d["map"]["original"]["max_re"]).shape == (2, 2)
+    assert png.exists() and (tmp_path / "d_map.png").exists()
+    bad = CliRunner().invoke(app, ["designs", "--map", "--map-size", "1x9"])
+    assert bad.exit_code != 0
