@@ -546,7 +546,7 @@ def stability_map(
                     mm = mode_by_label(modes, lab)
                     out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
         else:  # eigenvalues only, one vectorised LAPACK call for the whole column
-            lam = np.linalg.eigvals(A_stack)
+            lam = lam_all if not len(redo) else np.linalg.eigvals(A_stack)
             re = np.where(np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL, lam.real, -np.inf)
             out["max_re"][i] = re.max(axis=1)
         bad = ~out["converged"][i]
