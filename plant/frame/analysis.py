@@ -431,9 +431,9 @@ def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40, f_only=None):
                 break
             lam[bad] *= 0.5
         x = xt
-    fx = np.asarray(F(x, U, P)[0])
-    res = np.linalg.norm(fx, axis=0)
-    return x, (res <= 1e-6 * res0) | (res < 10 * _ATOL)
+    fx, Jh = F(x, U, P)
+    res = np.linalg.norm(np.asarray(fx), axis=0)
+    return x, (res <= 1e-6 * res0) | (res < 10 * _ATOL), np.asarray(Jh)
 
 
 def stability_map(
@@ -446,6 +446,7 @@ def stability_map(
     max_dv: float = 0.5,
     max_dez: float = 0.05e-3,
     saddle_tol: float = 20.0,
+    threads: int = 2,
 ) -> dict:
     """Max real part of the eigenvalues over a speed–e_z grid (Fig. 6.5).
 
@@ -456,7 +457,8 @@ def stability_map(
     fallback chain; then the eigenvalues of every point. The continuation takes substeps of
     at most ``max_dv`` (m/s) and ``max_dez`` (m) between grid points, so coarse grids stay
     on the branch the brake follows (a big jump can land on the unstable middle branch of
-    a contact fold, which shows up as a large positive real eigenvalue).
+    a contact fold, which shows up as a large positive real eigenvalue). ``threads``
+    casadi threads evaluate the mapped functions (``Function.map(n, "thread", threads)``).
 
     Returns
     -------
@@ -468,10 +470,12 @@ def stability_map(
     """
     speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
     ne = len(ez)
-    Fm = model.f_and_dfdx.map(ne, "serial")
-    fm = model.f.map(ne, "serial")
-    Jm = model.jacobians.map(ne, "serial")
-    hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, "serial")
+    nt = max(1, min(threads, ne))
+    par = ("thread", nt) if nt > 1 else ("serial",)
+    Fm = model.f_and_dfdx.map(ne, *par)
+    fm = model.f.map(ne, *par)
+    Jm = model.jacobians.map(ne, *par)
+    hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, *par)
     iv, ie = PARAM_NAMES.index("v"), PARAM_NAMES.index("e_z")
     base = pack_params(params)
     U = np.full((1, ne), float(params.u_src))
@@ -500,19 +504,22 @@ def stability_map(
             n_sub = int(np.ceil(abs(v - speeds[i - 1]) / max_dv))
             for v_s in np.linspace(speeds[i - 1], v, n_sub + 1)[1:-1]:
                 P[iv, :] = v_s
-                X_s, ok_s = _batched_newton(Fm, X, U, P, f_only=fm)
+                X_s, ok_s, _ = _batched_newton(Fm, X, U, P, f_only=fm)
                 X[:, ok_s] = X_s[:, ok_s]
         P[iv, :] = v
         X_prev = X.copy()
-        X, ok = _batched_newton(Fm, X, U, P, f_only=fm)
-        for k in np.nonzero(~ok)[0]:  # contact snap-through: full fallback chain
+        X, ok, J_last = _batched_newton(Fm, X, U, P, f_only=fm)
+        fixed = np.nonzero(~ok)[0]  # columns for the fallback chain
+        for k in fixed:  # contact snap-through: full fallback chain
             try:
                 opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
                                          x0=X_prev[:, k])
                 X[:, k], ok[k] = opk.x, True
             except SteadyStateError:
                 X[:, k] = X_prev[:, k]
-        A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
+        if len(fixed):  # their Jacobian is not the one of the batched Newton
+            J_last = np.asarray(Jm(X, U, P)[0])
+        A_all = J_last.reshape(model.n_states, ne, model.n_states)
         # a large positive real part (beyond any physical mode, saddle_tol) marks a spurious
         # root of the undamped batched Newton next to a contact fold: re-solve those points
         # one by one with the damped Newton / fallback chain from the previous speed
