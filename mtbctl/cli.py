@@ -32,7 +32,17 @@ def _root() -> None:
     """Magnetic track brake plant, stability analysis, simulation and active damping."""
 
 
-COMMAND_MODULES: tuple[str, ...] = ("params", "timedomain", "frame")
+COMMAND_MODULES: tuple[str, ...] = (
+    "params",
+    "analysis",
+    "demo",
+    "decompose",
+    "timedomain",
+    "control",
+    "rl",
+    "study",
+    "frame",
+)
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 
 for _mod in COMMAND_MODULES:

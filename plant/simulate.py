@@ -6,9 +6,10 @@ One engine for open-loop runs (input schedules such as the thesis' voltage step 
 it is a function of ``v`` in the model), events and closed loops through the controller
 protocol of :mod:`plant.control_protocol`.
 
-Integrator choice (measured, ``experiments/benchmarks/simulate.py`` and the table in
-docs/readme/timedomain.md): 10 s of the Table 4.1 single model from rest into the limit
-cycle, rtol 1e-8, atol 1e-10, 20 001 output points, 2 cores:
+Integrator choice (measured with ``python experiments/benchmarks/simulate.py
+--integrators``): 10 s of the Table 4.1 single model from rest into the limit cycle,
+rtol 1e-8, atol 1e-10, 20 001 output points, 2 cores (a second run on the loaded
+machine gave 0.061 / 0.067 / 4.7 / 12.6 / 68.5 s, same ranking):
 
 ==========================================  ==========  ==============================
 integrator                                  wall (s)    half p-p of alpha (rad)
@@ -84,6 +85,13 @@ class Event:
         Stop the simulation at the event.
     direction : {-1, 0, 1}
         Only crossings from below (1), from above (-1) or both (0).
+
+    Notes
+    -----
+    Crossings are detected on the output grid and located by bisection with the inputs
+    held at their value of the preceding sample (exact for open loop between schedule
+    breakpoints and for sampled controllers; for a continuous controller the located
+    time is accurate to the change of its output over one output interval).
     """
 
     name: str
@@ -178,7 +186,8 @@ class TimeScaledDae:
 
 
 def _cvodes_opts(rtol: float, atol: float, extra: Mapping | None = None) -> dict:
-    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000}
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200_000,
+            "disable_internal_warnings": True, "show_eval_warnings": False}
     opts.update(extra or {})
     return opts
 
@@ -197,8 +206,9 @@ class SimResult:
         States, shape (n, n_x).
     u : numpy.ndarray
         Inputs, shape (n, n_u).
-    y : numpy.ndarray
-        All model outputs (forces, currents, power terms ...), shape (n, n_y).
+    y_data : numpy.ndarray or None
+        All model outputs (forces, currents, power terms ...), shape (n, n_y); ``None``
+        until first used (then computed by ``y_fn``), see :attr:`y`.
     state_names, input_names, output_names : tuple of str
         Column names.
     units : dict of str to str
@@ -215,7 +225,7 @@ class SimResult:
     t: np.ndarray
     x: np.ndarray
     u: np.ndarray
-    y: np.ndarray
+    y_data: np.ndarray | None
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     output_names: tuple[str, ...]
@@ -223,6 +233,20 @@ class SimResult:
     params: dict[str, np.ndarray] = field(default_factory=dict)
     events: list[tuple[str, float]] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    y_fn: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = \
+        field(default=None, repr=False)
+    col_fn: Callable[..., np.ndarray] | None = field(default=None, repr=False)
+    _cols: dict = field(default_factory=dict, init=False, repr=False)
+
+    @property
+    def y(self) -> np.ndarray:
+        """All outputs (n, n_y), evaluated on first access (a run that only needs the
+        states does not pay for the 20-40 outputs)."""
+        if self.y_data is None:
+            if self.y_fn is None:
+                raise ValueError("this result has no outputs")
+            self.y_data = self.y_fn(self.t, self.x, self.u)
+        return self.y_data
 
     @property
     def columns(self) -> tuple[str, ...]:
@@ -238,6 +262,11 @@ class SimResult:
         if name in self.input_names:
             return self.u[:, self.input_names.index(name)]
         if name in self.output_names:
+            if self.y_data is None and self.col_fn is not None:
+                # one output without evaluating all of them
+                if name not in self._cols:
+                    self._cols[name] = self.col_fn(name, self.t, self.x, self.u)
+                return self._cols[name]
             return self.y[:, self.output_names.index(name)]
         if name in self.params:
             return self.params[name]
@@ -248,10 +277,12 @@ class SimResult:
         """The part of the result with ``t_start <= t <= t_end``."""
         k = (self.t >= t_start) & (self.t <= t_end)
         return SimResult(
-            self.model_name, self.t[k], self.x[k], self.u[k], self.y[k], self.state_names,
-            self.input_names, self.output_names, self.units,
+            self.model_name, self.t[k], self.x[k], self.u[k],
+            None if self.y_data is None and self.y_fn is not None else self.y[k],
+            self.state_names, self.input_names, self.output_names, self.units,
             {n: v[k] for n, v in self.params.items()},
-            [e for e in self.events if t_start <= e[1] <= t_end], dict(self.info),
+            [e for e in self.events if t_start <= e[1] <= t_end], dict(self.info), self.y_fn,
+            self.col_fn,
         )
 
     def matrix(self, names: Sequence[str] | None = None) -> tuple[list[str], np.ndarray]:
@@ -328,7 +359,8 @@ class Simulator:
         self.u_hold = u_hold
         self.dae = TimeScaledDae(model, sched, param_schedules)
         self._step: ca.Function | None = None
-        self._h_map: dict[int, ca.Function] = {}
+        self._h_t: ca.Function | None = None
+        self._h_map: dict = {}
 
     # --- compiled pieces ----------------------------------------------------------------
     def integrator(self, grid: Sequence[float] | None = None, quad: ca.SX | None = None,
@@ -351,15 +383,47 @@ class Simulator:
         """State after integrating from ``x0`` at ``t0`` over ``T`` seconds."""
         u = self.u_hold if u_hold is None else np.atleast_1d(u_hold)
         r = self.step(x0=x0, p=self.dae.pack_q(t0, T, u, self.p))
-        return np.asarray(r["xf"]).ravel()
+        return r["xf"].full().ravel()
+
+    @property
+    def output_fn(self) -> ca.Function:
+        """``(x, u, t) -> y`` with this run's parameters folded in as constants and the
+        scheduled ones as expressions of ``t`` (small, fast to evaluate on a grid)."""
+        if self._h_t is None:
+            m = self.model
+            t = ca.SX.sym("t")
+            p_t = ca.vertcat(*[
+                self.dae.param_schedules[nm].expr(t) if nm in self.dae.param_schedules
+                else ca.SX(float(self.p[k])) for k, nm in enumerate(PARAM_NAMES)
+            ])
+            y = ca.substitute(m.y, m.p, p_t)
+            self._h_t = ca.Function("h_t", [m.x, m.u, t], [y])
+        return self._h_t
+
+    def output_column(self, name: str, t: np.ndarray, x: np.ndarray, u: np.ndarray
+                      ) -> np.ndarray:
+        """One output on a trajectory (n,), evaluated alone."""
+        key = ("col", name)
+        if key not in self._h_map:
+            m = self.model
+            k = m.output_index([name])[0]
+            h = self.output_fn
+            x_s, u_s, t_s = (ca.SX.sym(nm, *h.size_in(i)) for i, nm in
+                             enumerate(("x", "u", "t")))
+            self._h_map[key] = ca.Function("h_col", [x_s, u_s, t_s],
+                                           [h(x_s, u_s, t_s)[k]])
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        return self._h_map[key](np.atleast_2d(x).T, np.atleast_2d(u).T,
+                                t[None, :]).full().ravel()
 
     def outputs(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """All outputs on a trajectory (n x n_y), with scheduled parameters applied."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
         n = t.size
-        if n not in self._h_map:
-            self._h_map[n] = self.model.h.map(n)
-        P = self.dae.p_at(t, self.p)
-        return np.asarray(self._h_map[n](x.T, u.T, P.T)).T
+        if n == 0:
+            return np.zeros((0, len(self.model.outputs)))
+        Y = self.output_fn(np.atleast_2d(x).T, np.atleast_2d(u).T, t[None, :]).full()
+        return Y.reshape(-1, n).T
 
     # --- runs ---------------------------------------------------------------------------
     def run(self, t_end: float, x0=None, *, t_start: float = 0.0, dt_out: float = 5e-4,
@@ -407,8 +471,7 @@ class Simulator:
         else:
             t, x = self._run_segments(t_start, t_end, x0, dt_out)
             u = self.dae.u_at(t, self.u_hold)
-        y = self.outputs(t, x, u)
-        res = self._result(t, x, u, y)
+        res = self._result(t, x, u, None)
         if events:
             res = self._apply_events(res, events, controller)
         res.info.update(
@@ -428,7 +491,7 @@ class Simulator:
                 params[nm] = P[:, PARAM_NAMES.index(nm)]
                 units[nm] = FIELD_SPECS[nm].unit if nm in FIELD_SPECS else "-"
         return SimResult(m.name, t, x, u, y, m.state_names, m.input_names, m.output_names,
-                         units, params)
+                         units, params, y_fn=self.outputs, col_fn=self.output_column)
 
     def _grid(self, t_start: float, t_end: float, dt: float) -> np.ndarray:
         n = int(np.floor((t_end - t_start) / dt + 1e-9))
@@ -448,7 +511,7 @@ class Simulator:
             taus = np.r_[(local - a) / (b - a), 1.0]
             F = self.integrator(taus)
             r = F(x0=x, p=self.dae.pack_q(a, b - a, self.u_hold, self.p))
-            X = np.asarray(r["xf"]).T
+            X = r["xf"].full().T
             x = X[-1]
             keep = X[:-1] if not np.any(np.abs(t_out - b) < 1e-12) else X
             xs.append(keep)
