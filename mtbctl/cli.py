@@ -42,6 +42,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "control",
     "rl",
     "study",
+    "frame",
 )
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 

@@ -73,6 +73,15 @@ def _four_magnet_lever(sym_shape: str) -> ModelBuilder:
 register_model("four-magnet-lever", _four_magnet_lever("inphase"))
 register_model("four-magnet-lever-counterphase", _four_magnet_lever("counterphase"))
 
+
+def _four_magnet(params: BrakeParams, design: str) -> SymbolicModel:
+    from plant.frame.model import frame_model  # lazy: the frame sub-package is large
+
+    return frame_model(design, params)
+
+
+register_model("four-magnet", _four_magnet)
+
 MODEL_NAMES = _REGISTRY.keys()
 """Names of the registered models (a live view)."""
 

@@ -183,8 +183,9 @@ def test_bad_input_gives_clear_errors():
         envs.TrackBrakeEnv(actuator="hydraulic")
     with pytest.raises(ParameterError, match="dt = -0.001"):
         envs.TrackBrakeEnv(dt=-0.001)
-    with pytest.raises(ParameterError, match="randomize: 'e_z'"):
-        envs.TrackBrakeEnv(randomize={"e_z": (0.0, 1e-3)})
+    # (e_z became a BrakeParams field of the frame model; use a name that is not one)
+    with pytest.raises(ParameterError, match="randomize: 'e_zz'"):
+        envs.TrackBrakeEnv(randomize={"e_zz": (0.0, 1e-3)})
     with pytest.raises(ParameterError, match="actuator_params"):
         envs.TrackBrakeEnv(actuator_params={"tau": 1.0})
     vec = TrackBrakeVectorEnv(2)
