@@ -9,8 +9,12 @@
   max_re_overall, unstable_v_kmh}} with ``--robustness``); ``--out FILE.json`` also
   writes the full export.
 - ``evaluate --controller NAME --scenario NAME`` (both repeatable): nonlinear runs of
-  controllers.evaluation; JSON ``{"runs": [{controller, scenario, model, metrics,
-  baseline, info}]}`` with the metric keys of plant/metrics.py.
+  controllers.evaluation; ``--policy [NAME=]PATH`` (repeatable) adds an exported RL
+  policy (``policy.json``/``policy.npz`` of controllers/rl/export.py) as controller
+  ``rl-NAME`` (NAME default: the file's stem, or its folder for ``policy``/
+  ``best_policy`` files, e.g. ``rl-ppo-single-voltage-stack4``); JSON
+  ``{"runs": [{controller, scenario, model, metrics, baseline, info}]}`` with the
+  metric keys of plant/metrics.py.
 - ``export --controller NAME --format json|mat|c --out FILE [--force]``: design and
   write, or ``--from FILE.json`` to convert an existing export.
 """
@@ -38,6 +42,7 @@ from mtbctl.common import (
     resolve_params,
 )
 from mtbctl.io import atomic_savefig
+from plant.errors import ModelError
 
 InputsOpt = Annotated[
     str, typer.Option("--inputs", help="Controlled inputs: voltage, pressure or both.")
@@ -54,6 +59,44 @@ ActuationOpt = Annotated[
     str, typer.Option("--actuation", help="Actuators on the plant: voltage, pressure, both, "
                       "pressure-individual, both-individual (one cylinder per magnet).")
 ]
+
+
+def _policy_name(spec: str) -> tuple[str, Path]:
+    """``NAME=PATH`` or ``PATH`` of ``--policy`` -> (name, path); checks the files exist."""
+    name, sep, path_s = spec.partition("=")
+    if not sep:
+        name, path_s = "", spec
+    path = Path(path_s)
+    stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
+    missing = [str(stem.with_suffix(s)) for s in (".json", ".npz")
+               if not stem.with_suffix(s).is_file()]
+    if missing:
+        raise ModelError(f"--policy {spec!r}: no policy export at {', '.join(missing)} "
+                         "(expected policy.json + policy.npz of mtbctl rl train)")
+    if not name:
+        name = stem.parent.name if stem.name in ("policy", "best_policy") else stem.name
+        if stem.name == "best_policy":
+            name += "-best"
+    if not name or any(c.isspace() for c in name):
+        raise ModelError(f"--policy {spec!r}: policy name {name!r} is empty or has spaces; "
+                         "pass NAME=PATH")
+    return name, path
+
+
+def _register_policies(specs: list[str] | None) -> list[str]:
+    """Register every ``--policy`` as a harness controller; returns the names."""
+    if not specs:
+        return []
+    from controllers.rl.policy import register_policy
+
+    out = []
+    for spec in specs:
+        name, path = _policy_name(spec)
+        try:
+            out.append(register_policy(name, path))
+        except (ValueError, KeyError) as exc:
+            raise ModelError(f"--policy {spec!r}: {exc}") from exc
+    return out
 
 
 def _eig_list(E) -> list[dict[str, float]]:
@@ -240,8 +283,11 @@ def register(app: typer.Typer) -> None:
 
     @app.command("evaluate")
     def evaluate_cmd(
-        controller: Annotated[list[str], typer.Option(
-            "--controller", "-c", help="Controller or passive design (repeatable).")],
+        controller: Annotated[list[str] | None, typer.Option(
+            "--controller", "-c", help="Controller or passive design (repeatable).")] = None,
+        policy: Annotated[list[str] | None, typer.Option(
+            "--policy", help="Exported RL policy [NAME=]PATH (policy.json/.npz), run as "
+            "controller rl-NAME (repeatable).")] = None,
         scenario: Annotated[list[str] | None, typer.Option(
             "--scenario", help="Scenario (repeatable); default nominal.")] = None,
         model: ModelOpt = "single",
@@ -258,8 +304,11 @@ def register(app: typer.Typer) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
         from controllers.evaluation import evaluate_many, metrics_table
 
+        names = [*(controller or []), *_register_policies(policy)]
+        if not names:
+            raise typer.BadParameter("pass at least one --controller or --policy")
         params = resolve_params(preset, set_, config)
-        runs = evaluate_many(controller, scenario or ["nominal"], model, params,
+        runs = evaluate_many(names, scenario or ["nominal"], model, params,
                              progress=not json_, sample_time=sample_time or 1e-3,
                              noise=noise, seed=seed)
         if plot is not None:
