@@ -171,7 +171,8 @@ def scenario_params(params: BrakeParams, scenario: BrakingScenario) -> BrakePara
 
 
 def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: BrakingScenario,
-                controller=None, design: str = "original") -> BrakingResult:
+                controller=None, design: str = "original",
+                x0: np.ndarray | None = None) -> BrakingResult:
     """Simulate ``scenario`` with ``model`` (name or a fit-law model) and evaluate it.
 
     Parameters
@@ -186,6 +187,9 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
         Closed loop (its output replaces the voltage schedule).
     design : str
         Passive design variant for model names.
+    x0 : numpy.ndarray, optional
+        Initial state (default: all zero, brake off, plus the asymmetric nudge), e.g.
+        with an actuated model's cylinder already at its pressure.
     """
     p = scenario_params(params, scenario)
     m = get_model(model, p, design) if isinstance(model, str) else model
@@ -203,13 +207,21 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
         times.append(t_off)
         vals.append(0.0)
     u_sched = Schedule(tuple(times), tuple(vals))
-    sim = Simulator(m, p, inputs={m.input_names[0]: u_sched},
+    # A scheduled input is part of the integrated DAE and would override a controller's
+    # command: with a controller its output alone drives the inputs.
+    sim = Simulator(m, p, inputs={m.input_names[0]: u_sched} if controller is None else None,
                     param_schedules={"v": scenario.speed_profile()},
                     rtol=scenario.rtol, atol=scenario.rtol * 1e-3)
-    x0 = np.zeros(m.n_states)
+    if x0 is not None:
+        x0 = np.array(x0, dtype=float)
+        if x0.shape != (m.n_states,):
+            raise ParameterError(f"x0 has shape {x0.shape}; model {m.name!r} has "
+                                 f"{m.n_states} states")
+    else:
+        x0 = np.zeros(m.n_states)
     if len(m.magnet_states) > 1:
-        x0[m.magnet_states[0][0]] = scenario.asym_nudge
-        x0[m.magnet_states[1][0]] = -scenario.asym_nudge
+        x0[m.magnet_states[0][0]] += scenario.asym_nudge
+        x0[m.magnet_states[1][0]] -= scenario.asym_nudge
     res = sim.run(scenario.end_time(), x0, dt_out=scenario.dt_out, controller=controller)
     metrics = braking_metrics(res, scenario.t_on, t_off)
     # Stopping distance from activation to standstill on the prescribed profile (the

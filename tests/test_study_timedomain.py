@@ -98,3 +98,49 @@ C_rot = [1.0]
         parse_study(text)
     assert err.value.key == "options.limit_cycle" and err.value.line == 6
     assert "'F_Q'" in str(err.value) and "F_B" in str(err.value)
+
+
+CTRL_TEXT = """\
+[study]
+name = "ctrl"
+models = ["single"]
+controllers = ["passive", "lqr-voltage"]
+scenarios = ["short_43"]
+analyses = ["braking"]
+
+[grid]
+mu_level = ["mean"]
+"""
+
+
+def test_unknown_controller_names_key_and_line():
+    with pytest.raises(StudyError) as err:
+        parse_study(CTRL_TEXT.replace('"lqr-voltage"', '"pid"'))
+    assert err.value.key == "study.controllers" and err.value.line == 4
+    # the message lists the harness controllers now valid in study files
+    assert "'pid' is unknown" in str(err.value) and "lqg-voltage" in str(err.value)
+    assert "scheduled-both" in str(err.value)
+
+
+def test_braking_study_runs_harness_controllers(tmp_path):
+    """passive and lqr-voltage on the single model, short_43 at the preset's mean mu: both
+    points store the braking metrics, and the LQR (designed at 20 km/h, mean mu, as the
+    harness' brake-* scenarios) damps the F_B vibration the passive brake shows below
+    ~20 km/h: RMS 159 N passive vs 65 N with LQR (measured; activation transient included,
+    which bounds the reduction), so assert at least a factor 1.5."""
+    study = parse_study(CTRL_TEXT)
+    run_study(study, tmp_path, SerialExecutor(), progress=False)
+    with StudyStore.open_existing(tmp_path) as store:
+        pts = {p["controller"]: p for p in store.points()}
+    assert set(pts) == {"passive", "lqr-voltage"}
+    assert all(p["status"] == "ok" for p in pts.values())
+    pas, lqr = pts["passive"]["scalars"], pts["lqr-voltage"]["scalars"]
+    for key in ("F_B_vibration_rms", "F_B_peak_to_peak", "F_B_eq", "source_energy",
+                "u_rms", "stopping_distance"):
+        assert f"braking.{key}" in lqr and f"braking.{key}" in pas
+    assert lqr["braking.F_B_vibration_rms"] < pas["braking.F_B_vibration_rms"] / 1.5
+    # same manoeuvre: same distance to standstill; the mean force stays within 5 %
+    assert lqr["braking.stopping_distance"] == pytest.approx(pas["braking.stopping_distance"])
+    assert lqr["braking.F_B_eq"] == pytest.approx(pas["braking.F_B_eq"], rel=0.05)
+    # the supply acts around its 100 V nominal (Table 4.1)
+    assert 90.0 < lqr["braking.u_rms"] < 110.0

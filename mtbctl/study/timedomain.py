@@ -15,6 +15,17 @@ the cycle relative to the steady one (DESIGN.md §7: about a quarter lower on th
 Table 4.1 cycle). A point without a limit cycle (the steady state is stable) is stored
 as failed with the reason.
 
+Controllers: every controller of the control harness
+(:data:`controllers.evaluation.CONTROLLERS`, e.g. ``lqr-voltage``, ``lqg-voltage``,
+``scheduled-both``; not its ``none``, which is ``passive`` here) is a valid study
+controller. A controlled point designs the controller exactly as the harness does for
+its braking scenarios (fixed gains at 20 km/h on mean mu, scheduled ones along mean
+mu(v), 1 ms sample time, ideal measurements) and simulates the harness' actuated model
+(voltage supply + cylinder(s), plant/actuators.py) through the same manoeuvre as the
+passive points: cylinder(s) at their nominal pressure, supply off until ``t_on``, then
+the controller (switched on at ``t_on``) commands the inputs. The metrics are those of
+the passive points, so both are compared directly.
+
 Scenarios are named here (:data:`SCENARIO_SPECS`, fields of
 :class:`plant.scenarios.BrakingScenario` in km/h at the edge); a study lists them in
 ``study.scenarios``. The point's ``mu_level`` (grid axis or preset) sets the friction
@@ -28,13 +39,19 @@ from typing import Any
 
 import numpy as np
 
-from mtbctl.study.analyses import PointContext, register_analysis, register_scenario
+from controllers.evaluation import CONTROLLERS as HARNESS_CONTROLLERS
+from mtbctl.study.analyses import (
+    PointContext,
+    register_analysis,
+    register_controller,
+    register_scenario,
+)
 from plant.errors import ModelError
 from plant.limit_cycle import find_limit_cycle
 from plant.scenarios import BrakingScenario, run_braking
 from plant.units import kmh_to_ms
 
-__all__ = ["SCENARIO_SPECS", "braking_scenario"]
+__all__ = ["SCENARIO_SPECS", "SwitchedOn", "braking_scenario", "controlled_braking"]
 
 SCENARIO_SPECS: dict[str, dict[str, Any]] = {
     "stop_60": {"v0_kmh": 60.0, "decel": 1.0, "v_off_kmh": 10.0,
@@ -50,6 +67,80 @@ for _name, _spec in SCENARIO_SPECS.items():
     register_scenario(_name, _spec["doc"])
 
 
+for _name in HARNESS_CONTROLLERS:
+    if _name != "none":
+        register_controller(_name, "controller of the control harness "
+                            "(controllers/evaluation.py), designed as for its braking runs")
+
+DESIGN_V_KMH = 20.0
+"""Design speed of fixed-gain controllers (as the harness' braking scenarios)."""
+SAMPLE_TIME = 1e-3
+"""Controller sample time (s)."""
+
+
+class SwitchedOn:
+    """A sampled controller that holds ``u_off`` before ``t_on`` and runs ``inner`` from
+    then on (reset at the start of the run, first called at ``t_on``).
+
+    Parameters
+    ----------
+    inner : Controller
+        Sampled controller (plant/control_protocol.py).
+    t_on : float
+        Switch-on time (s).
+    u_off : numpy.ndarray
+        Model input before ``t_on``.
+    """
+
+    def __init__(self, inner, t_on: float, u_off: np.ndarray) -> None:
+        self.inner = inner
+        self.t_on = float(t_on)
+        self.u_off = np.asarray(u_off, dtype=float)
+        self.measurements = tuple(inner.measurements)
+        self.sample_time = inner.sample_time
+        self.name = getattr(inner, "name", "controller")
+
+    def reset(self) -> None:
+        """Reset the inner controller."""
+        self.inner.reset()
+
+    def __call__(self, t: float, y) -> np.ndarray:
+        """Input at time ``t`` (s) for measurements ``y``."""
+        if t < self.t_on - 1e-12:
+            return self.u_off.copy()
+        return np.asarray(self.inner(t, y), dtype=float)
+
+
+def controlled_braking(name: str, model_name: str, params, sc: BrakingScenario,
+                       design: str = "original"):
+    """Braking run of ``sc`` with harness controller ``name`` (see the module docstring).
+
+    Returns
+    -------
+    plant.scenarios.BrakingResult
+    """
+    from controllers.evaluation import Scenario, _actuation, design_controller
+    from controllers.linear_plant import build_plant
+    from plant.scenarios import scenario_params
+
+    design_sc = Scenario(f"study-{name}", "study braking design point", kind="braking",
+                         v0_kmh=sc.v0 * 3.6, friction="fit", mu_level="mean",
+                         decel=sc.decel, design_v_kmh=DESIGN_V_KMH)
+    ctrl, lp, _ = design_controller(name, model_name, params, design_sc, SAMPLE_TIME, design)
+    model = build_plant(model_name, scenario_params(params, sc), _actuation(model_name), design)
+    if tuple(model.input_names) != tuple(lp.input_names):  # pragma: no cover - invariant
+        raise ModelError(f"design plant inputs {lp.input_names} differ from the run's "
+                         f"{model.input_names}")
+    volt = [i for i, n in enumerate(model.input_names) if n.startswith("u_")]
+    u_off = np.asarray(lp.op.u, dtype=float).copy()
+    u_off[volt] = 0.0
+    x0 = np.zeros(model.n_states)
+    cyl = [i for i, n in enumerate(model.state_names) if n.startswith("p_cyl")]
+    x0[cyl] = np.asarray(lp.op.x, dtype=float)[cyl]
+    return run_braking(model, params, sc, controller=SwitchedOn(ctrl, sc.t_on, u_off),
+                       design=design, x0=x0)
+
+
 def braking_scenario(name: str, mu_level: str, dt_out: float) -> BrakingScenario:
     """The :class:`BrakingScenario` of a named scenario at a friction level."""
     if name not in SCENARIO_SPECS:
@@ -62,11 +153,11 @@ def braking_scenario(name: str, mu_level: str, dt_out: float) -> BrakingScenario
 
 
 def _braking(ctx: PointContext, options: Mapping[str, Any]) -> dict[str, Any]:
-    if ctx.controller != "passive":
-        raise ModelError(f"controller {ctx.controller!r} is not available to the braking "
-                         "analysis yet (only 'passive')")
     sc = braking_scenario(ctx.scenario, ctx.params.mu_level, float(options["dt_out"]))
-    res = run_braking(ctx.model_name, ctx.params, sc, design=ctx.design)
+    if ctx.controller == "passive":
+        res = run_braking(ctx.model_name, ctx.params, sc, design=ctx.design)
+    else:
+        res = controlled_braking(ctx.controller, ctx.model_name, ctx.params, sc, ctx.design)
     out: dict[str, Any] = {f"braking.{k}": float(v) for k, v in res.metrics.items()}
     n = int(options["history_points"])
     if n > 0:
