@@ -1,7 +1,14 @@
 """Characteristic polynomial, Stodola and Hurwitz criteria, thesis coefficients.
 
 - :func:`characteristic_polynomial`, :func:`hurwitz_matrix`, :func:`hurwitz_minors`,
-  :func:`stodola`, :func:`hurwitz_stable` work for any order.
+  :func:`stodola`, :func:`hurwitz_stable` work for any order. The minors come from
+  :func:`hurwitz_minors_exact`: the Routh recursion (H_k = H_(k-1) r_k) in
+  :data:`HURWITZ_DIGITS`-digit arithmetic (mpmath, unbounded exponent), from the
+  coefficients or, better for large models, from the eigenvalues (the polynomial is then
+  expanded in the same precision and never overflows). In float64 the minors of an
+  88-state model overflow (H_k grows like |λ|^(k(k+1)/2)) and the float determinants of
+  an order-40 Hurwitz matrix already get the signs wrong; :class:`HurwitzMinors` keeps the
+  sign and log10|H_k| of every minor and the float value only where it is representable.
 - :func:`block_coefficients` reads the thesis coefficients a21, a22, a23, a31, a33, b3
   of (4.3)-(4.9) off the AD system matrix (never re-derived by hand): in the
   symmetry-adapted coordinates of :mod:`plant.eigen` each pattern block of a lever model
@@ -19,6 +26,10 @@ All coefficient and criterion functions broadcast over leading axes of stacked m
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
+import mpmath
 import numpy as np
 
 from plant.eigen import sign_patterns, symmetry_basis
@@ -27,10 +38,13 @@ from plant.symbolic import SymbolicModel
 
 __all__ = [
     "COEFFICIENT_NAMES",
+    "HURWITZ_DIGITS",
+    "HurwitzMinors",
     "block_coefficients",
     "characteristic_polynomial",
     "hurwitz_matrix",
     "hurwitz_minors",
+    "hurwitz_minors_exact",
     "hurwitz_stable",
     "monotone_criterion",
     "oscillatory_criterion",
@@ -80,15 +94,144 @@ def hurwitz_matrix(coeffs) -> np.ndarray:
     return H
 
 
+HURWITZ_DIGITS = 60
+"""Decimal digits of the Routh recursion of :func:`hurwitz_minors_exact`."""
+
+_FLOAT_MAX_LOG10 = math.log10(np.finfo(float).max)
+
+
+@dataclass(frozen=True)
+class HurwitzMinors:
+    """Hurwitz minors H_1 ... H_n (a0 normalised to 1) as sign and magnitude.
+
+    Attributes
+    ----------
+    sign : numpy.ndarray of int
+        Sign of each minor (+1, -1, 0).
+    log10_abs : numpy.ndarray
+        log10 |H_k| (``-inf`` where H_k = 0).
+    """
+
+    sign: np.ndarray
+    log10_abs: np.ndarray
+
+    @property
+    def values(self) -> np.ndarray:
+        """H_k as float64; ``±inf`` where |H_k| exceeds the float range."""
+        with np.errstate(over="ignore"):
+            mag = np.where(self.log10_abs < _FLOAT_MAX_LOG10,
+                           10.0 ** np.minimum(self.log10_abs, _FLOAT_MAX_LOG10), np.inf)
+        return np.where(self.sign == 0, 0.0, self.sign * mag)
+
+    @property
+    def finite_order(self) -> int:
+        """Number of leading minors representable as float64 (all of them up to this k)."""
+        bad = np.flatnonzero(~np.isfinite(self.values))
+        return int(bad[0]) if bad.size else int(self.sign.size)
+
+    def as_dict(self) -> dict:
+        """JSON-ready: ``values`` (null where not representable), ``sign``,
+        ``log10_abs`` (null for a zero minor), ``finite_order`` and ``note``."""
+        vals = self.values
+        n, m = int(self.sign.size), self.finite_order
+        note = ("all minors finite" if m == n else
+                f"H_{m + 1} ... H_{n} exceed the float64 range: null in 'values'; their "
+                "signs and log10 magnitudes are exact")
+        return {
+            "values": [float(v) if math.isfinite(v) else None for v in vals],
+            "sign": [int(v) for v in self.sign],
+            "log10_abs": [float(v) if math.isfinite(v) else None for v in self.log10_abs],
+            "finite_order": m,
+            "note": note,
+        }
+
+
+def _mp_poly_from_roots(roots) -> list:
+    """Real coefficients [1, a1, ..., an] of prod (λ - r) in mpmath precision."""
+    c = [mpmath.mpc(1)]
+    for r in np.asarray(roots, dtype=complex).ravel():
+        rr = mpmath.mpc(float(r.real), float(r.imag))
+        c = [*c, mpmath.mpc(0)]
+        for k in range(len(c) - 1, 0, -1):
+            c[k] -= rr * c[k - 1]
+    return [mpmath.re(v) for v in c]
+
+
+def _routh_minors(a: list) -> list:
+    """H_1 ... H_n of the monic polynomial ``a`` (mpmath numbers) by the Routh recursion;
+    a zero pivot falls back to determinants for the remaining orders."""
+    n = len(a) - 1
+    rows = [a[0::2], a[1::2]]
+    minors = []
+    h = mpmath.mpf(1)
+    for k in range(1, n + 1):
+        piv = rows[-1][0] if rows[-1] else mpmath.mpf(0)
+        if piv == 0:
+            H = mpmath.matrix(n, n)
+            for i in range(n):
+                for j in range(n):
+                    q = 2 * (i + 1) - (j + 1)
+                    if 0 <= q <= n:
+                        H[i, j] = a[q]
+            minors += [mpmath.det(H[:m, :m]) for m in range(k, n + 1)]
+            return minors
+        h *= piv
+        minors.append(h)
+        if k == n:
+            break
+        up, cur = rows[-2], rows[-1]
+        nxt = []
+        for j in range(len(up) - 1):
+            c_next = cur[j + 1] if j + 1 < len(cur) else mpmath.mpf(0)
+            nxt.append((piv * up[j + 1] - up[0] * c_next) / piv)
+        rows.append(nxt)
+    return minors
+
+
+def hurwitz_minors_exact(coeffs=None, *, roots=None) -> HurwitzMinors:
+    """Hurwitz minors H_1 ... H_n without overflow or float cancellation.
+
+    Parameters
+    ----------
+    coeffs : array_like, optional
+        [a0, a1, ..., an] (descending powers).
+    roots : array_like, optional
+        The polynomial's roots instead (e.g. the eigenvalues of A, 1/s): the monic
+        polynomial is expanded in :data:`HURWITZ_DIGITS`-digit precision.
+
+    Returns
+    -------
+    HurwitzMinors
+    """
+    with mpmath.workdps(HURWITZ_DIGITS):
+        if roots is not None:
+            a = _mp_poly_from_roots(roots)
+        elif coeffs is not None:
+            c = _normalised(coeffs)
+            if not np.all(np.isfinite(c)):
+                raise ValueError("polynomial coefficients are not finite; pass roots=")
+            a = [mpmath.mpf(float(v)) for v in c]
+        else:
+            raise ValueError("pass coeffs or roots")
+        if len(a) < 2:
+            raise ValueError("a polynomial needs at least two coefficients [a0, a1, ...]")
+        minors = _routh_minors(a)
+        sign = np.array([int(mpmath.sign(h)) for h in minors], dtype=int)
+        log10 = np.array([float(mpmath.log10(abs(h))) if h != 0 else -np.inf
+                          for h in minors])
+    return HurwitzMinors(sign, log10)
+
+
 def hurwitz_minors(coeffs) -> np.ndarray:
-    """Leading principal minors H_1 ... H_n of the Hurwitz matrix (a0 normalised to 1)."""
-    H = hurwitz_matrix(_normalised(coeffs))
-    return np.array([np.linalg.det(H[:k, :k]) for k in range(1, H.shape[0] + 1)])
+    """Leading principal minors H_1 ... H_n of the Hurwitz matrix (a0 normalised to 1),
+    as float64 (``±inf`` beyond the float range; :func:`hurwitz_minors_exact` keeps
+    sign and magnitude)."""
+    return hurwitz_minors_exact(coeffs).values
 
 
 def hurwitz_stable(coeffs) -> bool:
     """True if every Hurwitz minor is positive (all roots in the open left half-plane)."""
-    return bool(np.all(hurwitz_minors(coeffs) > 0))
+    return bool(np.all(hurwitz_minors_exact(coeffs).sign > 0))
 
 
 def stodola(coeffs) -> bool:

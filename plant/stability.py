@@ -13,11 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant.atomic_io import to_jsonable
 from plant.borders import Border, find_borders
 from plant.criteria import (
+    HurwitzMinors,
     block_coefficients,
     characteristic_polynomial,
-    hurwitz_minors,
+    hurwitz_minors_exact,
     monotone_criterion,
     oscillatory_criterion,
     stodola,
@@ -61,7 +63,8 @@ class StabilityReport:
     polynomial : numpy.ndarray
         Characteristic polynomial [1, a1, ..., an].
     hurwitz_minors : numpy.ndarray
-        H_1 ... H_n.
+        H_1 ... H_n as float64 (``±inf`` where they exceed the float range, e.g. beyond
+        about H_13 of the 88-state four-magnet model).
     stodola : bool
         All polynomial coefficients positive.
     coefficients : dict of str to float
@@ -70,6 +73,9 @@ class StabilityReport:
         Thesis ``monotone`` and ``oscillatory`` criteria.
     mode_criteria : dict
         Pattern -> {monotone, oscillatory} from each pattern block.
+    hurwitz : HurwitzMinors or None
+        Sign and log10 magnitude of every minor (from the eigenvalues, in
+        extended precision: :func:`plant.criteria.hurwitz_minors_exact`).
     """
 
     model_name: str
@@ -83,6 +89,7 @@ class StabilityReport:
     coefficients: dict
     criteria: dict
     mode_criteria: dict
+    hurwitz: HurwitzMinors | None = None
 
     @property
     def stable(self) -> bool:
@@ -90,8 +97,15 @@ class StabilityReport:
         return bool(np.max(self.eigen.values.real) < 0)
 
     def as_dict(self) -> dict:
-        """The documented JSON schema of ``mtbctl eig`` (see docs/readme/stability.md)."""
-        return {
+        """The documented JSON schema of ``mtbctl eig`` (see docs/readme/stability.md).
+
+        Strict JSON: non-finite numbers are ``null`` (``hurwitz_minors`` beyond
+        ``hurwitz.finite_order``, polynomial coefficients beyond the float range);
+        ``hurwitz`` holds the sign and log10|H_k| of every minor.
+        """
+        hz = self.hurwitz or HurwitzMinors(np.sign(self.hurwitz_minors).astype(int),
+                                           np.log10(np.abs(self.hurwitz_minors)))
+        return to_jsonable({
             "model": self.model_name,
             "steady_state": self.op.as_dict(),
             "outputs": {k: v for k, v in self.op.outputs.items() if not k.startswith("P_")},
@@ -104,9 +118,10 @@ class StabilityReport:
             },
             "polynomial": self.polynomial.tolist(),
             "hurwitz_minors": self.hurwitz_minors.tolist(),
+            "hurwitz": hz.as_dict(),
             "stodola": self.stodola,
             "stable": self.stable,
-        }
+        })
 
 
 def analyse(model: SymbolicModel, params: BrakeParams) -> StabilityReport:
@@ -131,7 +146,7 @@ def analyse(model: SymbolicModel, params: BrakeParams) -> StabilityReport:
         }
     except ModelError:
         coeffs, crit, modes = {}, {}, {}
+    hz = hurwitz_minors_exact(roots=eig.values)
     return StabilityReport(
-        model.name, op, A, B, eig, poly, hurwitz_minors(poly), stodola(poly), coeffs, crit,
-        modes,
+        model.name, op, A, B, eig, poly, hz.values, stodola(poly), coeffs, crit, modes, hz,
     )

@@ -397,3 +397,65 @@ def test_four_magnet_lever_patterns_and_batch(models):
     res = evaluate_grid(m, g)
     np.testing.assert_allclose(res.batch.A[0], ss.A, rtol=1e-9, atol=1e-9)
     assert res.labels.decoupled.all()
+
+
+# --- Hurwitz minors of large models (no overflow, signs exact) --------------------------
+def _rhp_from_signs(sign) -> int:
+    """Routh: #roots with Re > 0 = sign changes of 1, r_1 ... r_n, r_k = H_k / H_(k-1)."""
+    s = np.r_[1, np.asarray(sign)]
+    r = s[1:] * s[:-1]
+    return int(np.sum(np.r_[1, r][1:] != np.r_[1, r][:-1]))
+
+
+def test_hurwitz_minors_of_order_40_agree_with_roots():
+    """Random order-40 polynomials (roots at 10..300 1/s, up to 3 kHz): every minor of a
+    stable one is positive (float64 determinants get these signs wrong), and the Routh sign
+    changes count the right-half-plane roots of unstable ones; from coefficients and from
+    roots alike; H_k itself exceeds float64 beyond k = 13."""
+    from plant.criteria import hurwitz_minors_exact
+
+    rng = np.random.default_rng(40)
+    for _ in range(4):
+        re = -rng.uniform(10.0, 300.0, 25)
+        w = rng.uniform(20.0, 3000.0, 15)
+        roots = np.r_[re[:10], re[10:] + 1j * w, re[10:] - 1j * w]
+        for k_unstable in (0, 1, 3):
+            r = roots.copy()
+            r[:k_unstable] *= -1  # k real roots to the right half-plane
+            coeffs = np.real(np.poly(r))
+            for hz in (hurwitz_minors_exact(roots=r), hurwitz_minors_exact(coeffs)):
+                assert _rhp_from_signs(hz.sign) == k_unstable
+                assert np.all(hz.sign > 0) == (k_unstable == 0)
+            assert hurwitz_stable(coeffs) == (k_unstable == 0)
+    hz = hurwitz_minors_exact(roots=roots)
+    assert 0 < hz.finite_order < 40 and np.all(np.isinf(hz.values[hz.finite_order:]))
+    # H_1 = a1 = -sum(roots) exactly
+    assert hz.values[0] == pytest.approx(-np.sum(roots).real, rel=1e-12)
+
+
+def test_eig_four_magnet_json_is_strict(capsys):
+    """mtbctl eig on the 88-state four-magnet model: strict JSON (no Infinity/NaN), the
+    minors beyond the float range are null with their sign and log10 magnitude kept, and
+    the signs count the unstable eigenvalues (Routh)."""
+    import json
+
+    from mtbctl.cli import main
+
+    try:
+        main(["eig", "--model", "four-magnet", "--json"])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    text = capsys.readouterr().out
+    assert "Infinity" not in text and "NaN" not in text
+    d = json.loads(text)
+    json.dumps(d, allow_nan=False)
+    hz = d["hurwitz"]
+    n = len(d["eigenvalues"])
+    assert n == 88 and len(hz["sign"]) == len(hz["log10_abs"]) == n
+    m = hz["finite_order"]
+    assert 0 < m < n and hz["values"][m] is None and d["hurwitz_minors"][m] is None
+    assert all(v is not None for v in hz["values"][:m]) and "exceed" in hz["note"]
+    assert all(v is not None for v in hz["log10_abs"])
+    n_rhp = sum(e["re"] > 0 for e in d["eigenvalues"])
+    assert _rhp_from_signs(hz["sign"]) == n_rhp
+    assert (n_rhp == 0) == d["stable"]

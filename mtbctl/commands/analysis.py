@@ -130,7 +130,16 @@ def register(app: typer.Typer) -> None:
                 t2.add_row(k, f"{v:.6g}")
             for k, v in d["criteria"].items():
                 t2.add_row(f"criterion {k}", f"{v:.6g} ({'ok' if v > 0 else 'violated'})")
-            t2.add_row("Hurwitz minors", ", ".join(f"{h:.3g}" for h in d["hurwitz_minors"]))
+            hz = d["hurwitz"]
+            m = hz["finite_order"]
+            t2.add_row("Hurwitz minors", ", ".join(f"{h:.3g}" for h in hz["values"][:m]))
+            if m < len(hz["sign"]):
+                rest = hz["sign"][m:]
+                t2.add_row(f"Hurwitz minors H_{m + 1}..H_{len(hz['sign'])}",
+                           f"beyond float range; log10|H| up to {max(hz['log10_abs']):.4g}, "
+                           f"{sum(v > 0 for v in rest)} positive, "
+                           f"{sum(v < 0 for v in rest)} negative, "
+                           f"{sum(v == 0 for v in rest)} zero")
             t2.add_row("Stodola", str(d["stodola"]))
             t2.add_row("stable", f"[bold]{d['stable']}[/]")
             console.print(t2)
