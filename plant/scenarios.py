@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plant.errors import ParameterError
+from plant.errors import ModelError, ParameterError
 from plant.hopf import find_hopf_points
 from plant.models import get_model
 from plant.params import BrakeParams
@@ -193,6 +193,14 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
     """
     p = scenario_params(params, scenario)
     m = get_model(model, p, design) if isinstance(model, str) else model
+    if m.info.get("steady_state") is not None:
+        raise ModelError(
+            f"braking scenarios start from rest (all states zero, brake off) and cannot run "
+            f"the multi-contact model {m.name!r}: its stops must start closed in the braking "
+            "steady state. Use the frame manoeuvre plant.frame.manoeuvre.braking_manoeuvre "
+            "(starts in the steady state, thesis 5.3) or 'mtbctl designs' for steady states "
+            "and modes over speed"
+        )
     if m.info.get("options") is not None and m.info["options"].friction_law != "fit":
         raise ParameterError("braking scenarios need a model built with friction_law='fit' "
                              "(mu follows the speed); pass a model name instead")

@@ -83,3 +83,17 @@ def test_brake_user_profile(tmp_path):
     # distance to standstill on the profile: 30 km/h for 1.7 s, then a ramp over 8 s
     assert d["metrics"]["stopping_distance"] == pytest.approx(30 / 3.6 * (1.7 + 4.0),
                                                               rel=1e-3)
+
+
+def test_brake_refuses_multi_contact_model(capsys):
+    """The four-magnet frame model's stops must start closed in its steady state; the
+    from-rest braking scenario refuses it (exit 2, ModelError) before simulating and
+    points to the frame manoeuvre, instead of crashing after a long run."""
+    from mtbctl.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["brake", "--model", "four-magnet", "--v0-kmh", "20", "--decel", "5"])
+    assert exc.value.code == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert "multi-contact model 'four-magnet'" in err
+    assert "braking_manoeuvre" in err and "mtbctl designs" in err
