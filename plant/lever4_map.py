@@ -9,9 +9,12 @@ multi-magnet models) or of the full matrices.
 
 This is the speed path for large studies (DESIGN.md §6 "Two fidelity levels"); its
 results equal :func:`plant.operating_point.find_steady_state` +
-:func:`plant.linearize.linear_matrices` point by point (tests/test_lever4.py). It
-follows the same idea as the generic ``plant/batch.py`` of the stability work and can be
-replaced by it.
+:func:`plant.linearize.linear_matrices` point by point (tests/test_lever4.py). The
+unrolled Newton iteration and the AD Jacobian are those of
+:func:`plant.batch.batch_function`; this module adds what makes it several times faster
+than :func:`plant.batch.batch_linearize` on lever maps (experiments/benchmarks/
+lever4_map.py: 53 000 vs 8 300 points/s on a 100 x 100 map): the per-pattern blocks
+computed inside the casadi function, JIT also for small maps, and threads.
 
 With ``jit=True`` the function is compiled to C (casadi's shell compiler, needs a C
 compiler; about 3 s once per model and process) and runs about 8x faster than casadi's
@@ -30,6 +33,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from plant.batch import batch_function
 from plant.operating_point import newton_solve
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -136,13 +140,12 @@ class BatchLinearizer:
         m = self.model
         if not self.full and self.patterns is None:
             raise ValueError("BatchLinearizer: full=False needs patterns (nothing to return)")
-        fJ = ca.Function("fJ", [m.x, m.u, m.p], [m.xdot, ca.jacobian(m.xdot, m.x)])
-        xk = m.guess
-        for _ in range(self.newton_steps):
-            fk, Jk = fJ(xk, m.u, m.p)
-            xk = xk - ca.solve(Jk, fk)
-        fk, Jk = fJ(xk, m.u, m.p)
-        outs = [xk, ca.norm_inf(fk)]
+        # the unrolled Newton iteration and the AD Jacobian are plant.batch's; only the
+        # outputs used here enter this function (SX graphs keep what the outputs need)
+        ns = m.n_states
+        xk, _step, res_k, a_rows, _b = batch_function(m, self.newton_steps)(m.u, m.p)
+        Jk = ca.reshape(a_rows, ns, ns).T  # batch_function flattens A row by row
+        outs = [xk, res_k]
         if self.full:
             outs.append(ca.reshape(Jk, -1, 1))
         self._n_pat = self._m = 0
