@@ -93,7 +93,7 @@ KAPPA_OPTIONS: dict[str, float] = {
 chapter 4), full (kappa = 1, the whole normal force carries lateral Coulomb friction at
 the lever tip) and calibrated (the default of preset ``thesis-ch5-lever4``, chosen for the
 default ``inphase`` frame from the Fig. 5.3 window by
-experiments/lever4/calibrate_kappa.py; see docs/readme/lever4.md)."""
+experiments/lever4/calibrate_kappa.py; see docs/lever4.md)."""
 
 KAPPA_CALIBRATED: dict[str, float] = {"inphase": 0.15, "counterphase": 0.11}
 """Calibrated kappa per shape variant of the 1st symmetric mode (Fig. 5.3 window:

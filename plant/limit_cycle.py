@@ -176,7 +176,7 @@ class LimitCycle:
         return int(np.sum(np.abs(np.abs(self.nontrivial_multipliers) - 1.0) < 1e-6))
 
     def summary(self) -> dict:
-        """The stable JSON of ``mtbctl limitcycle`` (docs/readme/timedomain.md)."""
+        """The stable JSON of ``mtbctl limitcycle`` (docs/timedomain.md)."""
         return {
             "model": self.model_name,
             "frequency_hz": self.frequency,

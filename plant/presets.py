@@ -15,7 +15,7 @@
   D = 0.01, mean friction fit (2.3), F_cyl = 3000 N per magnet, regularised |v|).
 - ``thesis-ch5-lever4``: ``thesis-ch5`` with the lateral-friction share kappa = 0.15
   calibrated for the four-magnet lever model against the Fig. 5.3 window
-  (docs/readme/lever4.md).
+  (docs/lever4.md).
 """
 
 from __future__ import annotations

@@ -90,7 +90,7 @@ class StabilityReport:
         return bool(np.max(self.eigen.values.real) < 0)
 
     def as_dict(self) -> dict:
-        """The documented JSON schema of ``mtbctl eig`` (see docs/readme/stability.md)."""
+        """The documented JSON schema of ``mtbctl eig`` (see docs/stability.md)."""
         return {
             "model": self.model_name,
             "steady_state": self.op.as_dict(),

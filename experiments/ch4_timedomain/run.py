@@ -3,7 +3,7 @@ diagrams, single and double (series vs parallel) braking manoeuvres.
 
 Run alone: ``python experiments/ch4_timedomain/run.py [--out DIR] [--quick]`` (default
 output ``out/ch4_timedomain``). Writes PNGs, CSV/NPZ time histories and
-``summary.json`` with every number quoted in docs/readme/timedomain.md.
+``summary.json`` with every number quoted in docs/timedomain.md.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Every command takes the common options (``--model``, ``--preset``, ``--set``,
 ``--config``, ``--design``, ``--speed-kmh``, ``--mu-level``, ``--json``, ``--plot``);
 the JSON output is the ``as_dict()`` of the Python result objects (documented in
-docs/readme/stability.md), so the CLI and the API cannot disagree.
+docs/stability.md), so the CLI and the API cannot disagree.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Each takes the common options (``--model``, ``--preset``, ``--set``, ``--config``,
 ``--design``, ``--speed-kmh``, ``--mu-level``, ``--json``, ``--plot``, ``--out``) and
-prints a rich table or stable JSON (keys documented in docs/readme/timedomain.md).
+prints a rich table or stable JSON (keys documented in docs/timedomain.md).
 """
 
 from __future__ import annotations

@@ -106,7 +106,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
     comps = [
         Comparison("asym2 unstable below (km/h)", f"{hi:.1f}", "≈ 70", "Fig. 5.3",
                    "NOT reproduced (no kappa places both edges; the counterphase "
-                   "symmetric-mode variant comes closer, docs/readme/lever4.md)"
+                   "symmetric-mode variant comes closer, docs/lever4.md)"
                    if abs(hi - 70) > 20 else "reproduced"),
         Comparison("asym2 peak (km/h)", f"{pk:.1f}", "≈ 20", "Fig. 5.3",
                    "reproduced" if abs(pk - 20) <= 5 else "NOT reproduced"),
