@@ -1,4 +1,13 @@
-"""``mtbctl demo``: the chapter-4 report (Markdown + PNG + CSV) in one command."""
+"""``mtbctl demo``: a short tour of mtbctl on the embedded defaults, as one report.
+
+Writes ``report.md`` with its PNG and CSV files into ``--out``: the chapter-4 analysis
+(Figs. 4.1-4.4, 4.14, 4.16), the time domain (limit cycle, energy, Hopf, braking), the
+four-magnet lever designs, the four-magnet flexible frame model (modes, stability vs
+speed, contacts, forces per design), active vs passive damping and the RL policy (the
+shipped export in experiments/rl/out, or trained with ``--with-rl`` if none is found).
+Each number stands beside the thesis value it reproduces. No cluster, no training
+unless ``--with-rl`` asks for it; about 2-3 min on 2 cores at ``--resolution 1``.
+"""
 
 from __future__ import annotations
 
@@ -27,12 +36,17 @@ def register(app: typer.Typer) -> None:
         resolution: Annotated[float, typer.Option(
             "--resolution", help="Scale factor on grid sizes (1 = report quality).")] = 1.0,
         quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        with_rl: Annotated[bool, typer.Option(
+            "--with-rl", help="If no exported RL policy is found, train a small PPO policy "
+            "(~1.5 min) into OUT/rl-policy and evaluate it.")] = False,
     ) -> None:
-        """Write the chapter-4 report into --out (default mtbctl-out/).
+        """Write the demo report into --out (default mtbctl-out/).
 
-        Roots at C_rot = 1 (Fig. 4.1), criteria and coefficients vs C_rot (Figs. 4.2/4.3),
-        the five stability maps of Fig. 4.4, double-magnet root loci and real parts
-        (Figs. 4.14/4.16), each beside the thesis value it reproduces.
+        Chapter 4 (roots, criteria, stability maps, double-magnet root loci), time domain,
+        four-magnet lever and flexible-frame designs (modes, stability vs speed, contacts,
+        brake force), active vs passive damping and the RL policy vs LQR, each beside the
+        thesis value it reproduces. --preset/--set apply to the chapter-4, time-domain,
+        control and RL sections; the four-magnet sections use their own presets.
         """
         from plant.errors import ParameterError
 
@@ -40,7 +54,8 @@ def register(app: typer.Typer) -> None:
             raise ParameterError(f"--resolution must be > 0, got {resolution}")
         params = resolve_params(preset, set_, config)
         out_dir = Path(out) if out is not None else Path("mtbctl-out")
-        ctx = ReportContext(out=out_dir, params=params, resolution=resolution)
+        ctx = ReportContext(out=out_dir, params=params, resolution=resolution,
+                            options={"with_rl": with_rl})
         path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
         console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {out_dir}/")

@@ -37,7 +37,9 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.ch4",
     "mtbctl.report.timedomain",
     "mtbctl.report.lever4",
+    "mtbctl.report.frame",
     "mtbctl.report.control",
+    "mtbctl.report.rl",
 ]
 """Modules whose import registers report sections."""
 
@@ -72,6 +74,8 @@ class ReportContext:
     params: BrakeParams = field(default_factory=BrakeParams)
     resolution: float = 1.0
     """Scale factor on grid sizes (tests use < 1 for speed)."""
+    options: dict = field(default_factory=dict)
+    """Section-specific switches, e.g. ``{"with_rl": True}`` (section ``rl``)."""
 
     def n(self, base: int, minimum: int = 11) -> int:
         """Grid size ``base`` scaled by :attr:`resolution`."""

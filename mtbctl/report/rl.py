@@ -1,0 +1,179 @@
+"""Report section "RL policy": a trained damping policy beside LQR and the open loop.
+
+Looks for exported single-magnet voltage policies (``policy.json`` + ``policy.npz``, or
+``best_policy.*``, written by ``mtbctl train`` / controllers/rl/train.py) in
+
+1. ``<out>/rl-policy/`` (trained by ``mtbctl demo --with-rl``),
+2. ``experiments/rl/out/*/`` of the repository, found through the ``experiments``
+   package (or beside the ``mtbctl`` package in a source checkout),
+
+registers each with the evaluation harness (controllers.rl.policy.register_policy) and
+runs it on the ``nominal`` scenario of the single model (Table 4.1 at 2 m/s started on
+the limit cycle, seeded sensor noise, 2 ms hold: the policies' sample time) beside
+``lqr-voltage`` and ``none``. The target of issue 6: the best RL policy reaches ≥ 90 % of
+the LQR's vibration reduction at an equal or better brake force. Without a policy the
+section is skipped with a note, unless ``ctx.options["with_rl"]`` asks to train a small
+PPO policy (:data:`TRAIN_STEPS` steps, about 1.5 min on 2 cores) into ``<out>/rl-policy``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mtbctl.report.registry import (
+    Comparison,
+    ReportContext,
+    SectionResult,
+    register_section,
+    write_csv,
+)
+
+__all__ = ["TRAIN_STEPS", "find_policies", "policy_roots", "rl_policy", "train_small_policy"]
+
+TRAIN_STEPS = 100_000
+"""PPO steps of ``--with-rl`` training (~80 s of learning at ~1250 steps/s on 2 cores)."""
+SAMPLE_TIME = 0.002
+"""Harness sample time (s): the envs' control period, as in experiments/rl/compare.py."""
+TRAINED_DIR = "rl-policy"
+"""Sub-directory of the report output that ``--with-rl`` trains into."""
+
+
+def policy_roots(out: Path | None = None) -> list[Path]:
+    """Directories whose sub-directories may hold exported policies (existing ones only)."""
+    roots: list[Path] = []
+    if out is not None:
+        roots.append(Path(out))
+    spec = importlib.util.find_spec("experiments")
+    if spec is not None and spec.submodule_search_locations:
+        roots += [Path(p) / "rl" / "out" for p in spec.submodule_search_locations]
+    roots.append(Path(__file__).resolve().parents[2] / "experiments" / "rl" / "out")
+    seen, uniq = set(), []
+    for r in roots:
+        key = r.resolve()
+        if r.is_dir() and key not in seen:
+            seen.add(key)
+            uniq.append(r)
+    return uniq
+
+
+def _policy_file(d: Path) -> Path | None:
+    for stem in ("best_policy", "policy"):
+        if (d / f"{stem}.json").is_file() and (d / f"{stem}.npz").is_file():
+            return d / f"{stem}.json"
+    return None
+
+
+def find_policies(roots: list[Path], model: str = "single",
+                  actuator: str = "voltage") -> list[tuple[str, Path]]:
+    """Exported policies for ``model``/``actuator`` under ``roots``: (name, json path).
+
+    Ordered best first by the harness vibration reduction recorded in the root's
+    ``runs.json`` (experiments/rl/compare.py), unrecorded ones after, by name.
+    """
+    found = []
+    for root in roots:
+        runs = {}
+        if (root / "runs.json").is_file():
+            try:
+                runs = json.loads((root / "runs.json").read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError):
+                runs = {}
+        for d in sorted([root, *(p for p in root.iterdir() if p.is_dir())]):
+            f = _policy_file(d)
+            if f is None:
+                continue
+            try:
+                meta = json.loads(f.read_text(encoding="utf-8")).get("meta", {})
+            except (OSError, json.JSONDecodeError):
+                continue
+            if meta.get("model") != model or meta.get("actuator") != actuator:
+                continue
+            rec = runs.get(d.name, {}).get("harness", {}).get("vib_reduction")
+            found.append((d.name, f, -np.inf if rec is None else float(rec)))
+    found.sort(key=lambda t: (-t[2], t[0]))
+    return [(n, f) for n, f, _ in found]
+
+
+def train_small_policy(out: Path, steps: int = TRAIN_STEPS, seed: int = 0) -> Path:
+    """Train a small PPO voltage policy (obs_stack 4) into ``out``; returns its json."""
+    from controllers.rl.train import train
+
+    res = train("ppo", "mtb/SingleVoltage-v0", steps, seed, out,
+                env_kwargs={"obs_stack": 4}, progress=False, eval_every=max(steps // 4, 2000))
+    return Path(res.files["best_policy"])
+
+
+@register_section("rl", "RL damping policy vs LQR (issue 6)", 90)
+def rl_policy(ctx: ReportContext) -> SectionResult:
+    """Evaluate the best available RL policy beside lqr-voltage and none."""
+    from controllers.evaluation import evaluate, metrics_table
+    from controllers.rl.policy import register_policy
+    from mtbctl.report.control import bar_chart, markdown_table
+
+    title = "RL damping policy vs LQR (single magnet, voltage)"
+    trained = ctx.out / TRAINED_DIR
+    cands = find_policies(policy_roots(trained if trained.is_dir() else None))
+    note = ""
+    if not cands and ctx.options.get("with_rl"):
+        f = train_small_policy(trained)
+        note = (f"No shipped policy found: trained PPO for {TRAIN_STEPS} steps (seed 0, "
+                f"obs_stack 4) into `{TRAINED_DIR}/`.\n\n")
+        cands = [(TRAINED_DIR, f)]
+    if not cands:
+        return SectionResult(title, (
+            "Skipped: no exported single-magnet voltage policy (policy.json + policy.npz) "
+            "was found in experiments/rl/out/ or the output directory. Run `mtbctl demo "
+            "--with-rl` to train a small PPO policy (about 1.5 min), or `mtbctl train`.\n"))
+    rows = []
+    for c in ("none", "lqr-voltage"):
+        r = evaluate(c, "nominal", "single", ctx.params, sample_time=SAMPLE_TIME)
+        rows.append({**metrics_table([r])[0], "status": "ok",
+                     "vib_reduction": 1.0 - r.metrics["F_B_vib_rms"]
+                     / r.baseline["F_B_vib_rms"]})
+    for name, f in cands:
+        key = register_policy(name, f)
+        r = evaluate(key, "nominal", "single", ctx.params, sample_time=SAMPLE_TIME)
+        rows.append({**metrics_table([r])[0], "status": "ok",
+                     "vib_reduction": 1.0 - r.metrics["F_B_vib_rms"]
+                     / r.baseline["F_B_vib_rms"], "file": str(f)})
+    png = bar_chart(rows, ctx.out / "rl_bars.png", "nominal")
+    cols = ["controller", "F_B_vib_rms", "vib_reduction", "F_B_eq", "F_B_steady", "u_min",
+            "u_max", "closed_loop_max_re"]
+    csv = write_csv(ctx.out / "rl_table.csv", cols, [[r[c] for r in rows] for c in cols])
+    lqr = rows[1]
+    # best: largest reduction among the policies that keep at least the LQR's F_B,eq
+    # (the target's condition); if none does, the largest reduction overall
+    keep = [r for r in rows[2:] if r["F_B_eq"] >= lqr["F_B_eq"]] or rows[2:]
+    rl = max(keep, key=lambda r: r["vib_reduction"])
+    top = max(rows[2:], key=lambda r: r["vib_reduction"])
+    ratio = rl["vib_reduction"] / lqr["vib_reduction"]
+    met = ratio >= 0.9 and rl["F_B_eq"] >= lqr["F_B_eq"]
+    md = (note + "Policies evaluated (exported MLP, no pickle; controllers/rl/policy.py): "
+          + ", ".join(f"`{r['controller']}` ({Path(r['file']).parent.name}/"
+                      f"{Path(r['file']).name})" for r in rows[2:])
+          + f". Harness scenario `nominal`, {SAMPLE_TIME * 1e3:g} ms hold; `reduction` = "
+          "1 − F_B vibration RMS / uncontrolled RMS.\n\n"
+          + markdown_table(rows)
+          + "\n| controller | reduction |\n|---|---|\n"
+          + "".join(f"| {r['controller']} | {100 * r['vib_reduction']:.1f} % |\n" for r in rows)
+          + f"\nBest policy at equal or better F_B,eq `{rl['controller']}`: "
+          f"{100 * ratio:.1f} % of the LQR's reduction, "
+          f"F_B,eq {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N (LQR). Its voltage spans "
+          f"{rl['u_min']:.0f}..{rl['u_max']:.0f} V; the linearised closed loop's max Re(lambda) "
+          f"is {rl['closed_loop_max_re']:.3g} 1/s (a nonlinear policy: the linearisation "
+          "at the operating point need not be stable even when the run is quiet; a higher "
+          "F_B,eq than the steady value comes from a higher mean voltage).\n")
+    if top is not rl:
+        md += (f"\nThe largest reduction overall is `{top['controller']}` "
+               f"({100 * top['vib_reduction'] / lqr['vib_reduction']:.1f} % of the LQR's), "
+               f"but at F_B,eq {top['F_B_eq']:.0f} N, below the LQR's.\n")
+    comps = [Comparison(
+        "best RL policy: share of LQR vibration reduction; F_B,eq vs LQR",
+        f"{100 * ratio:.1f} %; {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N",
+        "≥ 90 % at equal or better F_B,eq", "issue 6 target (not in the thesis)",
+        "reproduced (target met)" if met else "NOT reproduced (target missed)")]
+    return SectionResult(title, md, [png], [csv], comps)
