@@ -45,6 +45,7 @@ def test_files_written(result):
     head = (out / "frame_designs.csv").read_text().splitlines()[0]
     assert "re_asym2_original" in head and "F_B_d2" in head
     assert "mu_G" in (out / "frame_contacts.csv").read_text()
+    assert (out / "frame_stop_forces.png").stat().st_size > 10_000
 
 
 def test_verdicts(result):
@@ -62,6 +63,11 @@ def test_verdicts(result):
     assert _verdict(res, "frame: closed contacts").startswith("reproduced")
     # D1 moves the onset down but reaches lower (NOTES)
     assert _verdict(res, "frame D1").startswith("partly")
+    # nonlinear run at 20 km/h: the original's stop forces vibrate left against right
+    # (Fig. 5.6; NOTES: correlation -0.57 in the braking run), D2 stays quiet (Fig. 6.10);
+    # the 0.8 s run of resolution 0.4 ends before the first stop-contact loss
+    assert _verdict(res, "frame, nonlinear") in (
+        "reproduced", "partly (vibration grows, no stop-contact loss yet in this short run)")
 
 
 def test_asym2_window_numbers(result):

@@ -6,8 +6,11 @@ speed grid (72 -> 3 km/h, 14 speeds at resolution 1): the labelled braking-state
 at 20 km/h beside the 8/18/28 Hz targets, Re(lambda) of asym2 and sym1 against speed
 (Fig. 5.3, Figs. 6.5-6.9), the speeds where asym2 crosses zero, the contact status over
 the sliding friction coefficient at e_z = 0.47 mm (linear law, Table 5.2 / Fig. 5.1) and
-the brake and normal forces per design at 20 and 10 km/h (Figs. 6.3/6.4). No nonlinear
-braking run (37 s per run; ``python -m experiments.frame.braking_run``). The section uses
+the brake and normal forces per design at 20 and 10 km/h (Figs. 6.3/6.4), and a short
+nonlinear run of the original design and Design 2 at a constant 20 km/h (2 s at
+resolution 1, ~13 s of CPU; shorter below) for the stop-force vibration of Figs. 5.6/6.10.
+The full 43.2 km/h braking manoeuvre (37 s per run) is
+``python -m experiments.frame.braking_run``. The section uses
 its own preset; the report's ``--preset`` (chapter 4) does not apply. The full studies:
 ``python -m experiments.frame.design_sweep`` and ``mtbctl designs --map``.
 """
@@ -31,12 +34,13 @@ from mtbctl.report.registry import (
     write_csv,
 )
 from plant.frame.analysis import contact_sweep, mode_by_label, speed_sweep
+from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
-__all__ = ["DESIGNS", "FORCE_SPEEDS_KMH", "SPEEDS_KMH", "crossings", "frame_designs",
-           "speed_grid"]
+__all__ = ["DESIGNS", "FORCE_SPEEDS_KMH", "SPEEDS_KMH", "constant_speed_runs", "crossings",
+           "frame_designs", "speed_grid"]
 
 DESIGNS = ("original", "d1", "d2", "d3")
 SPEEDS_KMH = (72.0, 60.0, 50.0, 40.0, 30.0, 25.0, 20.0, 15.0, 12.0, 10.0, 8.0, 6.0, 4.0, 3.0)
@@ -72,6 +76,31 @@ def crossings(speeds: np.ndarray, re: np.ndarray) -> list[float]:
         a, b = re[k], re[k + 1]
         if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
             out.append(float(speeds[k] + (speeds[k + 1] - speeds[k]) * a / (a - b)))
+    return out
+
+
+RUN_KMH = 20.0
+"""Speed of the short nonlinear runs (km/h; inside the original design's asym2 window)."""
+
+
+def constant_speed_runs(base, t_end: float, designs=("original", "d2")) -> dict:
+    """Nonlinear runs at a constant :data:`RUN_KMH` from the steady state nudged by 0.1 mm
+    along asym2 (:func:`plant.frame.manoeuvre.braking_manoeuvre` with a standstill time
+    far beyond ``t_end``: the speed falls by < 1e-5 of itself).
+
+    Returns
+    -------
+    dict
+        Design -> ``t`` (s), ``F_B_A``, ``F_B_C`` (N), ``summary`` (ManoeuvreSummary),
+        ``pp_end`` (peak-to-peak F_B_A over the last quarter, N).
+    """
+    out = {}
+    for d in designs:
+        res, summ = braking_manoeuvre(frame_model(d, base), base, v0_kmh=RUN_KMH,
+                                      t_stop=1e6, t_end=t_end)
+        late = res.t >= 0.75 * t_end
+        out[d] = {"t": res.t, "F_B_A": res["F_B_A"], "F_B_C": res["F_B_C"], "summary": summ,
+                  "pp_end": float(np.ptp(res["F_B_A"][late]))}
     return out
 
 
@@ -122,6 +151,9 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     csw = contact_sweep(frame_model("original", lin), lin, MU_G, [E_Z_CONTACT])
     n_closed = [r["n_closed_left"] for r in csw]
 
+    t_run = 2.0 if ctx.resolution >= 1.0 else max(0.4, 2.0 * ctx.resolution)
+    runs = constant_speed_runs(base, t_run)
+
     # figure: Re asym2 (d2: no asym2-labelled mode, its largest Re) and Re sym1 vs speed
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for d in DESIGNS:
@@ -141,6 +173,18 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
         ax.legend(fontsize=8)
     fig.tight_layout()
     png = atomic_savefig(fig, ctx.out / "frame_re_vs_speed.png", dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.6), sharey=True)
+    for ax, (d, r) in zip(axes, runs.items(), strict=True):
+        ax.plot(r["t"], r["F_B_A"] / 1e3, lw=0.7, label="stop A (left)")
+        ax.plot(r["t"], r["F_B_C"] / 1e3, lw=0.7, label="stop C (right)")
+        ax.set_title(f"{d}, constant {RUN_KMH:g} km/h")
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("stop force F_B (kN)")
+    fig.tight_layout()
+    png_run = atomic_savefig(fig, ctx.out / "frame_stop_forces.png", dpi=110)
     plt.close(fig)
     header, cols = ["speed_kmh"], [speeds]
     for d in DESIGNS:
@@ -188,8 +232,17 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     md += ("Contact status, original design, e_z = 0.47 mm, linear friction law (from rest, "
            "mu_G rising): closed contacts on the left side (of 6) per mu_G: "
            + ", ".join(f"{m:.2f}: {n}" for m, n in zip(MU_G, n_closed, strict=True))
-           + ".\n\nNo nonlinear braking manoeuvre here (37 s per run on 2 cores): "
-           "`python -m experiments.frame.braking_run original,d2`.\n")
+           + ".\n\n")
+    ro, r2 = runs["original"]["summary"], runs["d2"]["summary"]
+    md += (f"Nonlinear runs at a constant {RUN_KMH:g} km/h, {t_run:g} s from the steady state "
+           "nudged 0.1 mm along asym2 (CVODES BDF): original: F_B,A peak-to-peak "
+           f"{runs['original']['pp_end'] / 1e3:.1f} kN over the last quarter, "
+           f"{ro.stop_contact_losses['A']} / {ro.stop_contact_losses['C']} stop-contact "
+           f"losses at A / C, left/right correlation {ro.lr_correlation:+.2f}; Design 2: "
+           f"{runs['d2']['pp_end']:.3g} N peak-to-peak, {r2.stop_contact_losses['A']} / "
+           f"{r2.stop_contact_losses['C']} losses. The full 43.2 km/h braking manoeuvre "
+           "(37 s per run on 2 cores): `python -m experiments.frame.braking_run "
+           "original,d2`.\n")
 
     # comparisons
     hi, lo = win["original"]
@@ -220,6 +273,8 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     sym_low = float(np.nanmax(re_s1["original"][speeds < 35]))
     in_band = all(abs(freqs["original"][lab] - TARGET_HZ[lab]) <= 0.1 * TARGET_HZ[lab]
                   for lab in ("sym1", "asym2"))
+    run_ok = (runs["original"]["pp_end"] > 100 * max(runs["d2"]["pp_end"], 1.0)
+              and ro.lr_correlation < 0)
     comps = [
         Comparison("frame: 28 Hz mode (asym2) unstable window, original (km/h)",
                    f"{_f(lo)}-{_f(hi)}, peak at {pk:g} ({pk_re:+.2f} 1/s)",
@@ -247,11 +302,20 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
                    " ".join(str(n) for n in n_closed) + f" (first opening at {opened:g})",
                    "6 -> 5 -> 4, transition mu_G ≈ 0.16-0.22", "Table 5.2, Fig. 5.1",
                    c_verdict),
+        Comparison(f"frame, nonlinear {RUN_KMH:g} km/h: F_B,A peak-to-peak original / D2 (kN); "
+                   "left/right correlation; stop-contact losses A (original)",
+                   f"{runs['original']['pp_end'] / 1e3:.1f} / {runs['d2']['pp_end'] / 1e3:.2g}; "
+                   f"{ro.lr_correlation:+.2f}; {ro.stop_contact_losses['A']}",
+                   "original: asymmetric stop-force vibration with contact loss; D2: none",
+                   "Figs. 5.6, 6.10",
+                   ("reproduced" if ro.stop_contact_losses["A"] > 0 else
+                    "partly (vibration grows, no stop-contact loss yet in this short run)")
+                   if run_ok else "NOT reproduced"),
         Comparison("frame: sym1 unstable at low speed, max Re below 35 km/h (1/s)",
                    f"{sym_low:+.2f}", "> 0 (unstable below 35 km/h)", "Fig. 5.3",
                    "reproduced" if sym_low > 0 else "NOT reproduced"),
     ]
     return SectionResult(
-        "Four-magnet flexible frame model: modes, contacts and designs", md, [png],
+        "Four-magnet flexible frame model: modes, contacts and designs", md, [png, png_run],
         [csv, csv_c], comps,
     )
