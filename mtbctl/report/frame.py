@@ -154,12 +154,12 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     t_run = 2.0 if ctx.resolution >= 1.0 else max(0.4, 2.0 * ctx.resolution)
     runs = constant_speed_runs(base, t_run)
 
-    # figure: Re asym2 (d2: no asym2-labelled mode, its largest Re) and Re sym1 vs speed
+    # figure: Re asym2 (d2: asym2 unlabelled above 4 km/h, its largest Re) and Re sym1 vs speed
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for d in DESIGNS:
-        y = re_a2[d] if np.any(np.isfinite(re_a2[d])) else max_re[d]
+        y = re_a2[d] if np.all(np.isfinite(re_a2[d])) else max_re[d]
         axes[0].plot(speeds, y, "o-", ms=3,
-                     label=d if np.any(np.isfinite(re_a2[d])) else f"{d} (max Re, all modes)")
+                     label=d if np.all(np.isfinite(re_a2[d])) else f"{d} (max Re, all modes)")
         axes[1].plot(speeds, re_s1[d], marker="o", ms=3, label=d,
                      ls="--" if d == "d3" else "-")
     for ax, title in zip(axes, ("asym2 (28 Hz frame mode)", "sym1 (18 Hz symmetric mode)"),
@@ -207,7 +207,7 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
         rows.append(f"| {d} | " + " | ".join(_f(freqs[d][lab]) for lab in LABELS) + " |")
     md = ("Preset thesis-ch5-frame (mean mu fit, e_z = 0.47 mm, kappa = 1, 88 states). "
           "Labelled braking-state modes at 20 km/h:\n\n" + "\n".join(rows) + "\n\n")
-    win = {d: _window(speeds, re_a2[d] if np.any(np.isfinite(re_a2[d])) else max_re[d])
+    win = {d: _window(speeds, re_a2[d] if np.all(np.isfinite(re_a2[d])) else max_re[d])
            for d in DESIGNS}
     rows = ["| design | asym2 zero crossings (km/h) | unstable window (km/h) | "
             "max Re asym2 (1/s) | max Re sym1 (1/s) | max Re all modes (1/s) |",
@@ -218,8 +218,13 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
         rows.append(f"| {d} | {cr} | {w} | {_f(np.nanmax(re_a2[d]), '+.2f')} | "
                     f"{_f(np.nanmax(re_s1[d]), '+.2f')} | {np.max(max_re[d]):+.2f} |")
     md += (f"Stability along the speed ({speeds[0]:g} -> {speeds[-1]:g} km/h, "
-           f"{len(speeds)} speeds; d2 has no mode labelled asym2, its window is that of "
-           "the largest Re of all modes):\n\n" + "\n".join(rows) + "\n\n")
+           f"{len(speeds)} speeds; a design without an asym2-labelled mode at some speeds, "
+           "d2 above 4 km/h, is plotted and windowed by the largest Re of all modes):\n\n"
+           + "\n".join(rows) + "\n\n")
+    if np.max(max_re["d3"]) > 0:
+        md += (f"d3 removes the asym2 instability but keeps a weakly unstable low-speed mode "
+               f"(max Re {np.max(max_re['d3']):+.2f} 1/s, at "
+               f"{speeds[int(np.argmax(max_re['d3']))]:g} km/h; plant/frame/NOTES.md).\n\n")
     rows = ["| design | " + " | ".join(f"F_B {v:g} km/h (kN) | F_N {v:g} km/h (kN)"
                                        for v in FORCE_SPEEDS_KMH) + " | F_B / original |",
             "|---" * (2 * len(kf) + 2) + "|"]
