@@ -167,6 +167,9 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
           f"is {rl['closed_loop_max_re']:.3g} 1/s (a nonlinear policy: the linearisation "
           "at the operating point need not be stable even when the run is quiet; a higher "
           "F_B,eq than the steady value comes from a higher mean voltage).\n")
+    md += (f"\nIts residual F_B vibration RMS is {rl['F_B_vib_rms']:.0f} N against the LQR's "
+           f"{lqr['F_B_vib_rms']:.3g} N: the share of the reduction hides a "
+           f"{rl['F_B_vib_rms'] / max(lqr['F_B_vib_rms'], 1e-9):.0f}-fold larger residual.\n")
     if top is not rl:
         md += (f"\nThe largest reduction overall is `{top['controller']}` "
                f"({100 * top['vib_reduction'] / lqr['vib_reduction']:.1f} % of the LQR's), "
