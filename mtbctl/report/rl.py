@@ -34,8 +34,10 @@ from mtbctl.report.registry import (
 
 __all__ = ["TRAIN_STEPS", "find_policies", "policy_roots", "rl_policy", "train_small_policy"]
 
-TRAIN_STEPS = 100_000
-"""PPO steps of ``--with-rl`` training (~80 s of learning at ~1250 steps/s on 2 cores)."""
+TRAIN_STEPS = 300_000
+"""PPO steps of ``--with-rl`` training: the budget of the shipped ppo-single-voltage-stack4
+run; ~85 s of learning at ~3500 steps/s on 2 cores (100 000 steps: 28 s, 66 % reduction
+in the harness)."""
 SAMPLE_TIME = 0.002
 """Harness sample time (s): the envs' control period, as in experiments/rl/compare.py."""
 TRAINED_DIR = "rl-policy"
@@ -103,7 +105,7 @@ def train_small_policy(out: Path, steps: int = TRAIN_STEPS, seed: int = 0) -> Pa
     from controllers.rl.train import train
 
     res = train("ppo", "mtb/SingleVoltage-v0", steps, seed, out,
-                env_kwargs={"obs_stack": 4}, progress=False, eval_every=max(steps // 4, 2000))
+                env_kwargs={"obs_stack": 4}, progress=False, eval_every=max(steps // 6, 2000))
     return Path(res.files["best_policy"])
 
 
