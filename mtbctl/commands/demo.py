@@ -6,7 +6,8 @@ four-magnet lever designs, the four-magnet flexible frame model (modes, stabilit
 speed, contacts, forces per design), active vs passive damping and the RL policy (the
 shipped export in experiments/rl/out, or trained with ``--with-rl`` if none is found).
 Each number stands beside the thesis value it reproduces. No cluster, no training
-unless ``--with-rl`` asks for it; about 2-3 min on 2 cores at ``--resolution 1``.
+unless ``--with-rl`` asks for it; about 1 min on 2 cores at ``--resolution 1``
+(``--with-rl`` without a policy: ~1.5 min more).
 """
 
 from __future__ import annotations
