@@ -97,7 +97,7 @@ class StabilityReport:
         return bool(np.max(self.eigen.values.real) < 0)
 
     def as_dict(self) -> dict:
-        """The documented JSON schema of ``mtbctl eig`` (see docs/readme/stability.md).
+        """The documented JSON schema of ``mtbctl eig`` (see docs/stability.md).
 
         Strict JSON: non-finite numbers are ``null`` (``hurwitz_minors`` beyond
         ``hurwitz.finite_order``, polynomial coefficients beyond the float range);
