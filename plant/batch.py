@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,6 +47,7 @@ __all__ = [
     "batch_function",
     "batch_linearize",
     "jit_available",
+    "jit_function_options",
     "param_grid",
     "params_at",
 ]
@@ -278,6 +280,17 @@ def jit_available() -> bool:
     return any(shutil.which(c) for c in ("gcc", "cc", "clang"))
 
 
+def jit_function_options(flags: Sequence[str] = ("-O2",)) -> dict:
+    """casadi Function options for the ``shell`` JIT with its files in the temp dir.
+
+    casadi writes the generated C source and the library into the working directory by
+    default; here they go to the system temp directory and are removed on unloading.
+    """
+    return {"jit": True, "compiler": "shell",
+            "jit_options": {"flags": list(flags), "verbose": False,
+                            "directory": tempfile.gettempdir()}}
+
+
 @lru_cache(maxsize=64)
 def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: bool):
     """``(u, q, p) -> outputs`` where only the parameter rows ``var`` (in ``q``) vary.
@@ -294,9 +307,7 @@ def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: boo
     outs = list(f(u, ca.vertcat(*rows)))
     if jit:
         try:
-            opts = {"jit": True, "compiler": "shell",
-                    "jit_options": {"flags": ["-O2"], "verbose": False}}
-            g = ca.Function("batch_q", [u, q, p], outs, opts)
+            g = ca.Function("batch_q", [u, q, p], outs, jit_function_options(("-O2",)))
             g.map(1)(np.zeros((model.n_inputs, 1)), np.ones((len(var), 1)),
                      np.ones(len(PARAM_NAMES)))
             return g

@@ -33,7 +33,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from plant.batch import batch_function
+from plant.batch import batch_function, jit_function_options
 from plant.operating_point import newton_solve
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -165,8 +165,7 @@ class BatchLinearizer:
                     warnings.simplefilter("ignore")
                     self._fn = ca.Function(
                         "ss_lin", [m.u, m.p], outs,
-                        {"jit": True, "compiler": "shell",
-                         "jit_options": {"flags": ["-O1"], "verbose": False}},
+                        jit_function_options(("-O1",)),
                     )
             except RuntimeError:
                 self._fn = None
