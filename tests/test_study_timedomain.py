@@ -122,6 +122,18 @@ def test_unknown_controller_names_key_and_line():
     assert "scheduled-both" in str(err.value)
 
 
+def test_open_loop_analyses_with_controllers_are_refused():
+    """eig describes the passive brake: pairing it with lqr-voltage would store open-loop
+    results under the controller's name."""
+    text = CTRL_TEXT.replace('analyses = ["braking"]', 'analyses = ["braking", "eig"]')
+    with pytest.raises(StudyError) as err:
+        parse_study(text)
+    assert err.value.key == "study.analyses" and err.value.line == 6
+    assert "['eig']" in str(err.value) and "lqr-voltage" in str(err.value)
+    # passive only: the same analyses are fine
+    parse_study(text.replace('["passive", "lqr-voltage"]', '["passive"]'))
+
+
 def test_braking_study_runs_harness_controllers(tmp_path):
     """passive and lqr-voltage on the single model, short_43 at the preset's mean mu: both
     points store the braking metrics, and the LQR (designed at 20 km/h, mean mu, as the

@@ -202,7 +202,10 @@ class Analysis:
     needs : frozenset of str
         ``"scenario"``: the study must list scenarios (time-domain analyses);
         ``"steady_state"``: uses the steady state / system matrix, so the chunk runner
-        computes them for the whole chunk at once first (:func:`prefill_steady_states`).
+        computes them for the whole chunk at once first (:func:`prefill_steady_states`);
+        ``"closed_loop"``: runs the point's controller (the others describe the passive
+        brake, so a study pairing them with a controller other than ``passive`` is
+        refused).
     batch : callable, optional
         ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised); an
         exception instance in place of a dict marks that point as failed.

@@ -357,6 +357,14 @@ def parse_study(source: str, path: str | None = None) -> Study:
             raise ctx.error(f"analysis {a!r} needs at least one scenario in study.scenarios",
                             "study", "analyses", choices=SCENARIOS or ("(none registered)",))
 
+    active = [c for c in controllers if c != "passive"]
+    open_loop = [a for a in analyses if "closed_loop" not in ANALYSES[a].needs]
+    if active and open_loop:
+        raise ctx.error(
+            f"analyses {open_loop} describe the passive brake and ignore controllers "
+            f"{active}; list only closed-loop analyses (e.g. braking) with them, or put "
+            "the open-loop analyses in a study of their own", "study", "analyses")
+
     params = _params(ctx, data.get("params", {}), preset)
     axes = _axes(ctx, data.get("grid", {}), seed)
     report = _report(ctx, data.get("report", {}))

@@ -173,7 +173,7 @@ register_analysis(
     "braking", _braking,
     "braking manoeuvre (scenario) simulated: F_B vibration RMS / peak-to-peak, lost stop "
     "contact, F_B,eq (1.19), stopping distance, energy; decimated F_B(t)",
-    options={"dt_out": 2e-3, "history_points": 400}, needs=("scenario",),
+    options={"dt_out": 2e-3, "history_points": 400}, needs=("scenario", "closed_loop"),
 )
 
 
