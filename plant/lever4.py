@@ -223,8 +223,7 @@ def _cached(design: Design, frame: FrameParams, options: LeverOptions) -> Symbol
     return build_lever_model(
         MODEL_NAME, frame.frame(design.stiffness_factor), netlist, options,
         magnet_names=FOUR_MAGNETS, param_map=scale_lever,
-        info={"design": design.name, "frame": frame, "patterns": frame.patterns,
-              "sign_patterns": frame.patterns,
+        info={"design": design.name, "frame": frame, "sign_patterns": frame.patterns,
               "lever_factor": lever_factor, "stiffness_factor": design.stiffness_factor},
     )
 
@@ -263,9 +262,8 @@ def four_magnet_lever_model(
     Returns
     -------
     SymbolicModel
-        States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info["patterns"]`` holds
-        the mode patterns for :mod:`plant.symmetry` (also as ``info["sign_patterns"]``,
-        the key the generic eigen labelling reads).
+        States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info["sign_patterns"]``
+        holds the mode patterns read by :mod:`plant.eigen` and :mod:`plant.symmetry`.
     """
     params = params or BrakeParams()
     d = design if isinstance(design, Design) else design_by_name(design)

@@ -276,7 +276,7 @@ def pattern_map(
     base : BrakeParams
         Parameters of every point.
     patterns : dict of str to sign vector, optional
-        Default: ``lin.model.info["patterns"]``.
+        Default: ``lin.model.info["sign_patterns"]``.
     method : {"blocks", "full"}
         ``blocks``: eigenvalues of the per-pattern quarter models (exact for symmetric
         models); ``full``: eigenvalues and eigenvectors of the full matrices, each
@@ -293,7 +293,7 @@ def pattern_map(
         raise ValueError("pattern_map: method 'full' needs a linearizer with full=True")
     if method not in ("blocks", "full"):
         raise ValueError(f"pattern_map: method {method!r}; expected 'blocks' or 'full'")
-    pats = patterns or lin.model.info["patterns"]
+    pats = patterns or lin.model.info["sign_patterns"]
     names = list(axes)
     grids = np.meshgrid(*[np.asarray(axes[k], dtype=float) for k in names], indexing="ij")
     shape = grids[0].shape

@@ -38,6 +38,7 @@ import numpy as np
 from plant import derived
 from plant.errors import ModelError
 from plant.mechanics import lever_inertia
+from plant.symmetry import pattern_matrix
 
 __all__ = ["ModalFrame", "orthonormal_shapes"]
 
@@ -62,23 +63,7 @@ def orthonormal_shapes(shapes: Sequence[Sequence[float]], tol: float = 1e-12) ->
     ModelError
         If the shapes are not a square, orthogonal set of non-zero vectors.
     """
-    S = np.asarray(shapes, dtype=float)
-    if S.ndim != 2 or S.shape[0] != S.shape[1]:
-        raise ModelError(
-            f"frame shapes must be n_magnets vectors of n_magnets entries (a complete "
-            f"modal basis); got an array of shape {S.shape}"
-        )
-    norms = np.linalg.norm(S, axis=1)
-    if np.any(norms == 0.0) or not np.all(np.isfinite(S)):
-        raise ModelError(f"frame shapes must be finite and non-zero; got {S.tolist()}")
-    Q = S / norms[:, None]
-    off = np.abs(Q @ Q.T - np.eye(len(Q))).max()
-    if off > tol:
-        raise ModelError(
-            f"frame shapes {S.tolist()} are not orthogonal (max |psi_i . psi_j| = {off:.3g});"
-            " modal synthesis needs an orthogonal, complete set"
-        )
-    return Q
+    return pattern_matrix({f"mode {k}": v for k, v in enumerate(shapes)}, tol)
 
 
 class ModalFrame:

@@ -15,7 +15,7 @@ blocks vanish exactly when the symmetry holds; :func:`decompose` reports their s
 API (small, for the generic eigen labelling of :mod:`plant.stability` to call):
 
 - ``patterns``: a dict name -> sign vector over the magnets (e.g.
-  :func:`plant.lever4.four_magnet_patterns`, or ``model.info["patterns"]``);
+  :func:`plant.lever4.four_magnet_patterns`, or ``model.info["sign_patterns"]``);
 - :func:`symmetry_transform` -> orthogonal T;
 - :func:`decompose` -> :class:`Decomposition` (blocks, eigenvalues per pattern, coupling);
 - :func:`block_eigvals` -> stacked per-pattern eigenvalues of many state matrices;
@@ -29,6 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from plant.eigen import sign_patterns, symmetry_basis
 from plant.errors import ModelError
 
 __all__ = [
@@ -60,8 +61,8 @@ def pattern_matrix(patterns: Patterns, tol: float = 1e-12) -> np.ndarray:
             f"sign patterns {names} must be n vectors over n magnets; got shape {S.shape}"
         )
     norms = np.linalg.norm(S, axis=1)
-    if np.any(norms == 0.0):
-        raise ModelError(f"sign patterns must be non-zero; got {S.tolist()}")
+    if np.any(norms == 0.0) or not np.all(np.isfinite(S)):
+        raise ModelError(f"sign patterns must be finite and non-zero; got {S.tolist()}")
     H = S / norms[:, None]
     err = np.abs(H @ H.T - np.eye(len(H))).max()
     if err > tol:
@@ -88,6 +89,9 @@ def symmetry_transform(
 ) -> np.ndarray:
     """Orthogonal T with q = T x: q[k*m + i] = sum_j H[k, j] x[magnet_states[j][i]].
 
+    The coordinates are those of :func:`plant.eigen.symmetry_basis` (the one
+    implementation); here they must also be complete and orthogonal.
+
     Parameters
     ----------
     magnet_states : sequence of sequence of int
@@ -105,17 +109,11 @@ def symmetry_transform(
     H = pattern_matrix(patterns)
     n = n_states if n_states is not None else int(np.max(magnet_states)) + 1
     G = _groups(magnet_states, n)
-    n_mag, m = G.shape
-    if H.shape[1] != n_mag:
+    if H.shape[1] != G.shape[0]:
         raise ModelError(
-            f"{H.shape[1]}-magnet patterns do not fit a model with {n_mag} magnets"
+            f"{H.shape[1]}-magnet patterns do not fit a model with {G.shape[0]} magnets"
         )
-    T = np.zeros((n, n))
-    for k in range(n_mag):
-        for j in range(n_mag):
-            for i in range(m):
-                T[k * m + i, G[j, i]] = H[k, j]
-    return T
+    return symmetry_basis(n, G.tolist(), patterns).T
 
 
 class Decomposition(NamedTuple):
@@ -236,27 +234,18 @@ def label_modes(
 
 
 def default_patterns(model) -> dict[str, tuple[int, ...]]:
-    """Sign patterns of a model: ``model.info["sign_patterns"]`` (or ``["patterns"]``),
-    else the n = 1, 2 defaults.
+    """Sign patterns of a model: those of :func:`plant.eigen.sign_patterns`.
 
-    Single model: ``oscillatory`` (+); double models: ``symmetric`` (+,+) and
-    ``asymmetric`` (+,-) in the mirrored convention of (3.4)/(3.5) (the names of the
-    generic labelling in ``plant.eigen``).
+    ``model.info["sign_patterns"]`` wins; otherwise the defaults by the number of magnets
+    (single model ``oscillatory`` (+); double models ``symmetric`` (+,+) and ``asymmetric``
+    (+,-) in the mirrored convention of (3.4)/(3.5)).
 
     Raises
     ------
     ModelError
-        For a model with more magnets and no patterns in its info.
+        For a model with no patterns in its info and no default for its magnet count.
     """
-    for key in ("sign_patterns", "patterns"):
-        if model.info.get(key):
-            return dict(model.info[key])
-    n = len(model.magnet_states)
-    if n == 1:
-        return {"oscillatory": (1,)}
-    if n == 2:
-        return {"symmetric": (1, 1), "asymmetric": (1, -1)}
-    raise ModelError(f"model {model.name!r} has {n} magnets and no sign patterns in its info")
+    return sign_patterns(model)
 
 
 def decompose_model(model, op, patterns: Patterns | None = None) -> Decomposition:

@@ -50,7 +50,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
     maps = {}
     for d in DESIGNS:
         model = four_magnet_lever_model(base, d)
-        lin = BatchLinearizer(model, patterns=model.info["patterns"], full=False)
+        lin = BatchLinearizer(model, patterns=model.info["sign_patterns"], full=False)
         maps[d] = pattern_map(lin, base, kappa=[0.0, kappa, 1.0], v=v)
     pats = maps["original"].patterns
     j2 = pats.index("asym2")
