@@ -74,7 +74,7 @@ def main() -> None:
     rows = []
     t0 = time.perf_counter()
     lin_jit = {th: BatchLinearizer(model, jit=True, threads=th) for th in (1, 2)}
-    pats = model.info["patterns"]
+    pats = model.info["sign_patterns"]
     lin_jit_b = {th: BatchLinearizer(model, jit=True, threads=th, patterns=pats, full=False)
                  for th in (1, 2)}
     t_compile = time.perf_counter() - t0
