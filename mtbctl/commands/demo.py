@@ -20,7 +20,39 @@ import typer
 from mtbctl.common import ConfigOpt, OutOpt, PresetOpt, SetOpt, console, resolve_params
 from mtbctl.report.registry import ReportContext, build_report, load_sections
 
-__all__ = ["register"]
+__all__ = ["QuietOpt", "ResolutionOpt", "SectionOpt", "register", "report_context"]
+
+SectionOpt = Annotated[list[str] | None, typer.Option(
+    "--section", help="Run only these report sections (repeatable).")]
+ResolutionOpt = Annotated[float, typer.Option(
+    "--resolution", help="Scale factor on grid sizes (1 = report quality).")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar.")]
+
+
+def report_context(
+    out: Path | None,
+    default_out: str,
+    preset: str,
+    sets: list[str] | None,
+    config: Path | None,
+    resolution: float,
+    options: dict | None = None,
+) -> ReportContext:
+    """The report context of ``demo`` and ``reproduce`` from their common options.
+
+    Raises
+    ------
+    ParameterError
+        If ``resolution`` is not positive, or for bad parameter overrides.
+    """
+    from plant.errors import ParameterError
+
+    if not resolution > 0:
+        raise ParameterError(f"--resolution must be > 0, got {resolution}")
+    params = resolve_params(preset, sets, config)
+    out_dir = Path(out) if out is not None else Path(default_out)
+    return ReportContext(out=out_dir, params=params, resolution=resolution,
+                         options=dict(options or {}))
 
 
 def register(app: typer.Typer) -> None:
@@ -32,11 +64,9 @@ def register(app: typer.Typer) -> None:
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
         config: ConfigOpt = None,
-        section: Annotated[list[str] | None, typer.Option(
-            "--section", help="Run only these report sections (repeatable).")] = None,
-        resolution: Annotated[float, typer.Option(
-            "--resolution", help="Scale factor on grid sizes (1 = report quality).")] = 1.0,
-        quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        section: SectionOpt = None,
+        resolution: ResolutionOpt = 1.0,
+        quiet: QuietOpt = False,
         with_rl: Annotated[bool, typer.Option(
             "--with-rl", help="If no exported RL policy is found, train a small PPO policy "
             "(~1.5 min) into OUT/rl-policy and evaluate it.")] = False,
@@ -49,14 +79,8 @@ def register(app: typer.Typer) -> None:
         thesis value it reproduces. --preset/--set apply to the chapter-4, time-domain,
         control and RL sections; the four-magnet sections use their own presets.
         """
-        from plant.errors import ParameterError
-
-        if not resolution > 0:
-            raise ParameterError(f"--resolution must be > 0, got {resolution}")
-        params = resolve_params(preset, set_, config)
-        out_dir = Path(out) if out is not None else Path("mtbctl-out")
-        ctx = ReportContext(out=out_dir, params=params, resolution=resolution,
-                            options={"with_rl": with_rl})
+        ctx = report_context(out, "mtbctl-out", preset, set_, config, resolution,
+                             {"with_rl": with_rl})
         path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
-        console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {out_dir}/")
+        console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {ctx.out}/")

@@ -13,11 +13,10 @@ from __future__ import annotations
 import re
 import time
 from importlib import resources
-from pathlib import Path
-from typing import Annotated
 
 import typer
 
+from mtbctl.commands.demo import QuietOpt, ResolutionOpt, SectionOpt, report_context
 from mtbctl.common import (
     ConfigOpt,
     JsonOpt,
@@ -26,10 +25,9 @@ from mtbctl.common import (
     SetOpt,
     console,
     emit,
-    resolve_params,
 )
 from mtbctl.io import atomic_write_json, atomic_write_text
-from mtbctl.report.registry import ReportContext, render_report, run_sections
+from mtbctl.report.registry import render_report, run_sections
 
 __all__ = ["interpretation_notes", "register"]
 
@@ -50,11 +48,9 @@ def register(app: typer.Typer) -> None:
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
         config: ConfigOpt = None,
-        section: Annotated[list[str] | None, typer.Option(
-            "--section", help="Run only these report sections (repeatable).")] = None,
-        resolution: Annotated[float, typer.Option(
-            "--resolution", help="Scale factor on grid sizes (1 = report quality).")] = 1.0,
-        quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+        section: SectionOpt = None,
+        resolution: ResolutionOpt = 1.0,
+        quiet: QuietOpt = False,
         json_: JsonOpt = False,
     ) -> None:
         """Run every thesis reproduction and write the "thesis vs mtbctl" report.
@@ -62,13 +58,8 @@ def register(app: typer.Typer) -> None:
         Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, comparisons.json and the
         PNG/CSV files of each section.
         """
-        from plant.errors import ParameterError
-
-        if not resolution > 0:
-            raise ParameterError(f"--resolution must be > 0, got {resolution}")
-        params = resolve_params(preset, set_, config)
-        out_dir = Path(out) if out is not None else Path("mtbctl-reproduce")
-        ctx = ReportContext(out=out_dir, params=params, resolution=resolution)
+        ctx = report_context(out, "mtbctl-reproduce", preset, set_, config, resolution)
+        out_dir = ctx.out
         t0 = time.perf_counter()
         results = run_sections(ctx, section, progress=not quiet and not json_)
         appendix = "## Interpretation notes\n\n" + interpretation_notes()
