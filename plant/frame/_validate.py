@@ -1,8 +1,14 @@
-"""Shared input validation for the frame sub-package (clear ``ValueError`` messages)."""
+"""Shared input validation for the frame sub-package.
+
+Raises :class:`plant.errors.ParameterError` (a ``ValueError``), the typed error of every
+parameter check in the plant, naming the field, the value and the allowed range.
+"""
 
 from __future__ import annotations
 
 import math
+
+from plant.errors import ParameterError
 
 __all__ = ["check_range"]
 
@@ -16,7 +22,7 @@ def check_range(
     *,
     lo_open: bool = True,
 ) -> None:
-    """Raise ``ValueError`` unless ``value`` is finite and inside the allowed range.
+    """Raise :class:`ParameterError` unless ``value`` is finite and inside the allowed range.
 
     Parameters
     ----------
@@ -34,6 +40,6 @@ def check_range(
     ok_lo = value > lo if lo_open else value >= lo
     if not (isinstance(value, int | float) and math.isfinite(value) and ok_lo and value <= hi):
         bracket = "(" if lo_open else "["
-        raise ValueError(
+        raise ParameterError(
             f"{owner}.{field} = {value!r} is outside the allowed range {bracket}{lo}, {hi}]"
         )

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from plant.errors import ParameterError
 from plant.frame._validate import check_range
 
 __all__ = [
@@ -202,13 +203,13 @@ class FrameGeometry:
         check_range(own, "endpiece_inset", self.endpiece_inset, 0.0, 0.2)
         span = self.magnet_length - 2.0 * self.endpiece_inset
         if not span > 0.0:
-            raise ValueError(
+            raise ParameterError(
                 f"{own}.endpiece_inset = {self.endpiece_inset!r} leaves no room between "
                 f"the endpieces of a {self.magnet_length} m magnet"
             )
         check_range(own, "e_x", self.e_x, 0.0, span)
         if math.isclose(self.e_x, span):
-            raise ValueError(f"{own}.e_x = {self.e_x!r} coincides with the inward endpiece")
+            raise ParameterError(f"{own}.e_x = {self.e_x!r} coincides with the inward endpiece")
         check_range(own, "magnet_gap", self.magnet_gap, 0.0, 2.0)
         check_range(own, "magnet_mass", self.magnet_mass, 0.0, 1000.0)
         for name in ("magnet_width", "magnet_height", "magnet_axis_height"):
@@ -217,11 +218,11 @@ class FrameGeometry:
             check_range(own, name, getattr(self, name), 0.0, 1.0)
         check_range(own, "stop_lever", self.stop_lever, 0.0, self.rail_y, lo_open=False)
         if math.isclose(self.stop_lever, self.rail_y):
-            raise ValueError(f"{own}.stop_lever = {self.stop_lever!r} puts both stops at y = 0")
+            raise ParameterError(f"{own}.stop_lever = {self.stop_lever!r} puts both stops at y = 0")
         for name in ("n_beam_elements", "n_rod_segment_elements"):
             v = getattr(self, name)
             if not (isinstance(v, int) and 1 <= v <= 100):
-                raise ValueError(f"{own}.{name} = {v!r} must be an integer in [1, 100]")
+                raise ParameterError(f"{own}.{name} = {v!r} must be an integer in [1, 100]")
 
     @property
     def rail_y(self) -> float:
