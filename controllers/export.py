@@ -76,9 +76,7 @@ _KINDS = {
 
 def _atomic(path: Path, force: bool):
     """Atomic write context that refuses an existing file unless ``force``."""
-    if path.exists() and not force:
-        raise FileExistsError(f"{path} exists; pass --force to overwrite it")
-    return atomic_target(path)
+    return atomic_target(path, overwrite=force)
 
 
 def _jsonable(obj: Any) -> Any:
