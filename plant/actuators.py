@@ -359,6 +359,17 @@ def _actuate(base, supply, cylinder, name):
         base_model=base.name,
         base_inputs=base.input_names,
     )
+    if base.info.get("steady_state") is not None:
+        # The base has its own steady-state solver (four-magnet frame): solve the base at
+        # the inputs the actuators deliver in steady state and append the actuator states
+        # (which then sit at their clipped commands).
+        new_u = ca.vertcat(*inputs)
+        info["steady_state"] = _BaseSteadyState(
+            base, i_F,
+            ca.Function("to_base", [new_u, base.p],
+                        [ca.vertcat(*u_base_guess), ca.vertcat(*p_guess),
+                         ca.vertcat(*guess_extra)]),
+        )
     return SymbolicModel(
         name=name or f"{base.name}+{kind}",
         x=ca.vertcat(base.x, *new_states),
@@ -376,11 +387,54 @@ def _actuate(base, supply, cylinder, name):
     )
 
 
+class _BaseSteadyState:
+    """Steady-state hook of an actuated model whose base has its own solver.
+
+    ``to_base(u, p) -> (u_base, p_base, x_act)`` maps the actuated inputs to the base
+    inputs (converter output = clipped voltage command, cylinder forces (2.1) of the
+    clipped pressure commands), the packed parameters (``F_cyl`` replaced by the common
+    cylinder force, or 0 with individual cylinders) and the actuator states at rest.
+    """
+
+    def __init__(self, base: SymbolicModel, i_F: int, to_base: ca.Function) -> None:
+        self.base = base
+        self.i_F = i_F
+        self.to_base = to_base
+
+    def __call__(self, model: SymbolicModel, params: BrakeParams, u=None, x0=None):
+        from plant.operating_point import OperatingPoint
+        from plant.symbolic import pack_params
+
+        if u is None:
+            u = nominal_input(model, params)
+        u_vec = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
+        if u_vec.size != model.n_inputs:
+            raise ModelError(f"model {model.name!r} has {model.n_inputs} inputs "
+                             f"({', '.join(model.input_names)}); got {u_vec.size} values")
+        p = pack_params(params)
+        u_b, p_b, x_act = (np.asarray(a, dtype=float).ravel()
+                           for a in self.to_base(u_vec, p))
+        params_b = params
+        if p_b[self.i_F] != p[self.i_F]:
+            params_b = params.replace(F_cyl=float(p_b[self.i_F]))
+        nb = self.base.n_states
+        x0_b = None if x0 is None else np.asarray(x0, dtype=float)[:nb]
+        op_b = self.base.info["steady_state"](self.base, params_b, u=u_b, x0=x0_b)
+        x = np.concatenate([op_b.x, x_act])
+        fx = np.asarray(model.f(x, u_vec, p)).ravel()
+        return OperatingPoint(
+            model_name=model.name, x=x, u=u_vec, p=p, params=params,
+            state_names=model.state_names, outputs=model.output_values(x, u_vec, p),
+            residual=float(np.abs(fx).max()), iterations=op_b.iterations,
+        )
+
+
 def individual_base(model_name: str, params: BrakeParams,
                     design: str = "original") -> SymbolicModel:
-    """Lever model ``model_name`` with one cylinder-force input per magnet.
+    """Model ``model_name`` with one cylinder-force input per magnet.
 
-    Chapter-3 models (single, double-series, double-parallel; ``design`` must be
+    The flexible frame ``four-magnet`` (one input per corner cylinder, any design),
+    chapter-3 models (single, double-series, double-parallel; ``design`` must be
     ``original``, their variants are parameter changes) and the four-magnet lever models
     (``four-magnet-lever``, ``four-magnet-lever-counterphase``, any design).
     """
@@ -390,6 +444,10 @@ def individual_base(model_name: str, params: BrakeParams,
     from plant.models import get_model, lever_options
 
     get_model(model_name, params, design)  # checks the name and the design
+    if model_name == "four-magnet":
+        from plant.frame.model import frame_model
+
+        return frame_model(design, params, cylinder_inputs=True)
     if model_name.startswith("four-magnet-lever"):
         from plant.lever4 import FrameParams, four_magnet_lever_model
 

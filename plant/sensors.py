@@ -23,7 +23,13 @@ Two parts:
 Default noise levels (:data:`DEFAULT_NOISE`, one standard deviation, SI) are typical of
 industrial transducers at the Table 4.1 operating point (i = 10 A, F_B = 2.9 kN):
 current 0.02 A (0.2 %), force 10 N (0.35 %), bending moment 5 N m, acceleration
-0.5 m/s^2, speed 0.05 m/s.
+0.5 m/s^2, speed 0.05 m/s. Frame family (``four-magnet``): strain-gauge proxies
+``bend_*`` 1 µm (a deflection proxy: with a parabolic bend of a rod of length L = 1.4 m
+and section height h = 0.1 m the surface strain is 4 h δ / L², so 1 µm ≈ 0.2 µε, a
+good bridge amplifier), magnet lateral positions ``y_*`` 1 µm (eddy-current
+displacement sensor), stop forces 10 N as above (the frame's are ≈ 16 kN, 0.06 %),
+idealised modal-coordinate measurements ``q_*`` 1e-7 (mass-normalised, ≈ 1e-7 m at a
+magnet) and ``qd_*`` 1e-4 (1/s).
 """
 
 from __future__ import annotations
@@ -58,6 +64,10 @@ DEFAULT_NOISE: dict[str, float] = {
     "alpha": 1e-5,
     "omega": 1e-3,
     "phi": 1e-6,
+    "bend": 1e-6,
+    "y": 1e-6,
+    "q": 1e-7,
+    "qd": 1e-4,
 }
 """One-sigma noise (SI) by signal family (the output name up to its first ``_`` suffix)."""
 
@@ -82,21 +92,45 @@ def _p(model: SymbolicModel, name: str) -> ca.SX:
 def add_sensor_outputs(model: SymbolicModel) -> SymbolicModel:
     """Return ``model`` with the sensor outputs ``M_bend*``, ``acc_y*`` and ``v_vcl``.
 
-    Works for every model whose states include ``alpha[_m]`` and ``omega[_m]`` per
-    magnet and whose parameters include ``C_rot``, ``c_rot0``, ``l`` and ``v``. The
-    result is cached per model; states, inputs and the right-hand side are unchanged.
+    Lever models: needs states ``alpha[_m]`` and ``omega[_m]`` per magnet and the
+    parameters ``C_rot``, ``c_rot0``, ``l`` and ``v``. Frame family (``info["family"] ==
+    "frame"``): ``acc_y_<m>`` at the magnet centres from the point maps; its strain-gauge
+    signals are the base outputs ``bend_*`` (deflection proxies, m). The result is
+    cached per model; states, inputs and the right-hand side are unchanged.
     """
     return _add_sensor_outputs(model)
+
+
+def _frame_sensor_outputs(model: SymbolicModel, outputs: dict, units: dict) -> None:
+    """Sensor outputs of the ``four-magnet`` frame family (plant/frame/model.py).
+
+    The base outputs already hold the stop forces ``F_B_A``, ``F_B_C``, the loop currents
+    ``i_<loop>`` and the member bending proxies ``bend_*`` (lateral midpoint deflection
+    from the chord, m); strain gauges on the rods/beams are represented by these
+    deflections (a bending moment would need EI times curvature of the reduced shape).
+    Added: ``acc_y_<m>`` (m/s^2), lateral acceleration of each magnet centre from the
+    point map and the modal accelerations.
+    """
+    nq = model.info["n_q"]
+    T = model.info["maps"]
+    qdd = model.xdot[nq:2 * nq]
+    for j in model.magnet_names:
+        outputs[f"acc_y_{j}"] = ca.mtimes(ca.DM(T[f"{j}_c"][1]).T, qdd)
+        units[f"acc_y_{j}"] = "m/s^2"
 
 
 @lru_cache(maxsize=64)
 def _add_sensor_outputs(model: SymbolicModel) -> SymbolicModel:
     if "v_vcl" in model.outputs:
         return model
+    if model.info.get("family") == "frame":
+        return _finish(model, _frame_sensor_outputs)
+    return _finish(model, _lever_sensor_outputs)
+
+
+def _lever_sensor_outputs(model: SymbolicModel, outputs: dict, units: dict) -> None:
     c_rot = _p(model, "C_rot") * _p(model, "c_rot0")
     l = _p(model, "l")
-    outputs = dict(model.outputs)
-    units = dict(model.units)
     names = model.state_names
     for sfx in model.magnet_names or ("",):
         a_name = f"alpha_{sfx}" if sfx else "alpha"
@@ -111,6 +145,13 @@ def _add_sensor_outputs(model: SymbolicModel) -> SymbolicModel:
         units[mb] = "N m"
         outputs[ac] = l * omegadot
         units[ac] = "m/s^2"
+
+
+def _finish(model: SymbolicModel, family_outputs) -> SymbolicModel:
+    outputs = dict(model.outputs)
+    units = dict(model.units)
+    names = model.state_names
+    family_outputs(model, outputs, units)
     outputs["v_vcl"] = _p(model, "v")
     units["v_vcl"] = "m/s"
     # Every state is also an output of the same name, so a controller may measure states

@@ -125,12 +125,30 @@ def _continue(model, x, u, p_from, p_to, tol, max_iter):
     return x, s_done >= 1.0, its
 
 
+def _input_vector(model: SymbolicModel, params: BrakeParams, u) -> np.ndarray:
+    """Full input vector from None (nominal), a scalar u_src or a vector."""
+    n = model.n_inputs
+    if u is None or np.ndim(u) == 0:
+        vec = np.zeros(n)
+        vec[model.input_names.index("u_src") if "u_src" in model.input_names else 0] = (
+            float(params.u_src if u is None else u))
+        return vec
+    vec = np.asarray(u, dtype=float).ravel()
+    if vec.size == 1 and n > 1:
+        return _input_vector(model, params, float(vec[0]))
+    if vec.size != n:
+        raise SteadyStateError(
+            f"frame steady state: u has {vec.size} entries, model {model.name!r} has "
+            f"{n} inputs ({', '.join(model.input_names)})")
+    return vec
+
+
 def frame_steady_state(
     model: SymbolicModel,
     params: BrakeParams,
     x0: np.ndarray | None = None,
     *,
-    u: float | None = None,
+    u: float | Sequence[float] | np.ndarray | None = None,
     tol: float = 1e-12,
     max_iter: int = 50,
     path: Sequence[BrakeParams] = (),
@@ -145,8 +163,11 @@ def frame_steady_state(
         Parameters of the wanted steady state.
     x0 : array, optional
         Start (default: the model's guess, frame at rest with contacts closed).
-    u : float, optional
-        Source voltage (V), default ``params.u_src``.
+    u : float or array, optional
+        Source voltage (V), default ``params.u_src``; or the full input vector in the
+        order of ``model.input_names`` (e.g. ``u_src, F_cyl_A … F_cyl_D`` of a model
+        built with ``cylinder_inputs=True``). A scalar sets ``u_src`` and leaves the
+        per-corner cylinder inputs at 0 N (so ``F_cyl`` alone acts).
     tol : float
         Residual reduction relative to the starting residual.
     max_iter : int
@@ -161,7 +182,7 @@ def frame_steady_state(
     SteadyStateError
         If Newton fails along the path.
     """
-    u_vec = np.atleast_1d(float(params.u_src if u is None else u))
+    u_vec = _input_vector(model, params, u)
     p = pack_params(params)
     x = np.asarray(model.guess_fn(u_vec, p)).ravel() if x0 is None else np.asarray(x0, float)
     its = 0

@@ -4,7 +4,9 @@ States (casadi SX): the reduced frame coordinates ``q_*`` and their rates ``qd_*
 (Craig–Bampton, mass-normalised, :func:`plant.frame.reduction.reduce_frame`; only the
 reduced K, M and point maps of :mod:`plant.frame` enter), two fluxes per magnet
 ``phi_A1, phi_A2, …`` (one magnetic circuit per endpiece, (3.15)) and optionally the
-vehicle speed ``v_veh`` (vehicle-mass DoF). Input ``u_src`` (V). Parameters: the packed
+vehicle speed ``v_veh`` (vehicle-mass DoF). Input ``u_src`` (V), with
+``FrameOptions(cylinder_inputs=True)`` also ``F_cyl_A`` … ``F_cyl_D`` (N, one per corner
+cylinder, added to the parameter ``F_cyl``). Parameters: the packed
 :data:`plant.symbolic.PARAM_NAMES` (BrakeParams fields incl. the frame fields ``e_z``,
 ``k_contact`` …).
 
@@ -106,6 +108,11 @@ class FrameOptions:
         with D = 0.01 and force ~10 µs integration steps; it changes Re(asym2) by < 1 %).
     hf_cutoff_hz : float
         Corner frequency of that extra damping (Hz).
+    cylinder_inputs : bool
+        Add one input ``F_cyl_A`` … ``F_cyl_D`` (N) per corner cylinder, added to the
+        parameter ``F_cyl`` at ``cyl_j`` (same names as the lever models'
+        ``LeverOptions.cylinder_inputs``, so :func:`plant.actuators.actuate` puts one
+        valve + cylinder on each corner). Default False (the only input is ``u_src``).
     """
 
     friction_law: str = "fit"
@@ -116,6 +123,7 @@ class FrameOptions:
     preset: str = "thesis-ch5"
     hf_damping: float = 0.3
     hf_cutoff_hz: float = 1000.0
+    cylinder_inputs: bool = False
 
     def __post_init__(self) -> None:
         if self.friction_law not in ("linear", "fit"):
@@ -190,6 +198,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     netlist.validate(4)
     p, P = param_symbols()
     u = ca.SX.sym("u_src")
+    F_cyl_in = {j: ca.SX.sym(f"F_cyl_{j}") for j in MAGNETS} if options.cylinder_inputs \
+        else {j: ca.SX(0) for j in MAGNETS}
     qn = red.coordinate_names
     q = ca.vertcat(*[ca.SX.sym(n) for n in qn])
     qd = ca.vertcat(*[ca.SX.sym("qd_" + n[2:]) for n in qn])
@@ -273,7 +283,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
 
     # --- cylinders, weight, stops ----------------------------------------------------
     for j in MAGNETS:
-        apply(f"cyl_{j}", ca.vertcat(0, 0, -P["F_cyl"]))
+        apply(f"cyl_{j}", ca.vertcat(0, 0, -(P["F_cyl"] + F_cyl_in[j])))
     Q = Q + P["g"] * ca.DM(fr.Q_weight)
     F_stop_x, F_stop_y = {}, {}
     for s in _STOPS:
@@ -300,6 +310,13 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     for nm in state_names:
         units[nm] = "Wb" if nm.startswith("phi") else ("m/s" if nm == "v_veh" else "-")
     units["u_src"] = "V"
+    input_syms = [u]
+    input_names = ["u_src"]
+    if options.cylinder_inputs:
+        for j in MAGNETS:
+            input_syms.append(F_cyl_in[j])
+            input_names.append(f"F_cyl_{j}")
+            units[f"F_cyl_{j}"] = "N"
     put("F_B", F_B_total, "N")
     for s in _STOPS:
         put(f"F_B_{s}", F_stop_x[s], "N")
@@ -353,8 +370,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
 
     phi0_idx = 2 * nq
     return SymbolicModel(
-        name="four-magnet", x=x, u=ca.vertcat(u), p=p, xdot=xdot, outputs=out,
-        state_names=tuple(state_names), input_names=("u_src",), units=units, guess=guess,
+        name="four-magnet", x=x, u=ca.vertcat(*input_syms), p=p, xdot=xdot, outputs=out,
+        state_names=tuple(state_names), input_names=tuple(input_names), units=units, guess=guess,
         magnet_states=tuple((phi0_idx + 2 * m, phi0_idx + 2 * m + 1) for m in range(4)),
         magnet_names=MAGNETS,
         info={"family": "frame", "design": design, "netlist": netlist.name, "options": options,
@@ -367,8 +384,7 @@ def _steady_state(model: SymbolicModel, params: BrakeParams, u=None, x0=None):
     """Hook for :func:`plant.operating_point.find_steady_state` (lazy import)."""
     from plant.frame.analysis import frame_steady_state
 
-    u_val = None if u is None else float(np.atleast_1d(u)[0])
-    return frame_steady_state(model, params, x0, u=u_val)
+    return frame_steady_state(model, params, x0, u=u)
 
 
 @lru_cache(maxsize=32)
