@@ -89,6 +89,33 @@ def _family(name: str) -> str:
     return re.sub(r"_[A-Z]+$", "", name)
 
 
+#: Acceptable lateral vibration amplitude of a magnet point (m) in the frame rule of
+#: :func:`bryson_weights`, before the factor ``rel`` (rel = 10: 0.1 mm, the amplitude of
+#: the asym2 nudge of the braking manoeuvre; the developed limit cycle reaches ~4 mm).
+FRAME_Y_SCALE = 1e-5
+
+
+def _frame_coordinate_scales(plant: LinearPlant, w_osc: float) -> dict[str, float]:
+    """Bryson scales of the reduced frame coordinates q_k, qd_k (before ``rel``).
+
+    q_k: the modal amplitude that moves the most sensitive magnet point (centre or
+    endpiece, lateral) by :data:`FRAME_Y_SCALE`; qd_k: w_osc times that. Coordinates that
+    move no magnet point laterally get 1e6 times the largest of those scales (weight
+    ~0: vertical contact and stop coordinates are stiff and stable).
+    """
+    info = plant.model.info
+    nq = info["n_q"]
+    T = info["maps"]
+    pts = [n for n in T if n.endswith("_c") or n[-1] in "12"]
+    Y = np.abs(np.vstack([np.asarray(T[n][1]) for n in pts])).max(axis=0)
+    s = np.where(Y > 1e-9 * Y.max(), FRAME_Y_SCALE / np.maximum(Y, 1e-300), np.inf)
+    s = np.where(np.isfinite(s), s, 1e6 * s[np.isfinite(s)].max())
+    names = plant.state_names
+    out = {names[k]: float(s[k]) for k in range(nq)}
+    out.update({names[nq + k]: float(w_osc * s[k]) for k in range(nq)})
+    return out
+
+
 def bryson_weights(
     plant: LinearPlant,
     inputs: Sequence[str],
@@ -111,7 +138,13 @@ def bryson_weights(
       eigenvalues with Im lambda != 0) of the open loop;
     - ``phi*``: the steady flux |phi_op|;
     - ``u_conv``, ``u_pade``, ``p_cyl[_m]``: the actuator's input range below;
-    - any other state: |x_op| (1 if that is 0).
+    - any other state: |x_op| (1 if that is 0);
+    - frame family (``four-magnet``): the reduced coordinates ``q_k`` get the modal
+      amplitude that moves the most sensitive magnet point laterally by
+      :data:`FRAME_Y_SCALE` (1e-5 m, so 0.1 mm with rel = 10), ``qd_k`` omega_osc times
+      that (a Bryson rule on the magnets' lateral displacements mapped to the
+      coordinates; coordinates without lateral magnet motion are weighted ~0), the
+      fluxes and actuator states as above.
 
     Acceptable deviation of each controlled input: the distance of the nominal input to
     its nearer limit (for u_cmd with 100 V nominal and [0, 180] V: 80 V). Then
@@ -131,9 +164,13 @@ def bryson_weights(
     osc = eig[np.abs(eig.imag) > 1e-6]
     w_osc = float(np.abs(osc[np.argmax(osc.real)].imag)) if osc.size else 1.0
     scale: dict[str, float] = {}
+    frame_q = _frame_coordinate_scales(plant, w_osc) if plant.model.info.get(
+        "family") == "frame" else {}
     for k, n in enumerate(plant.state_names):
         fam = _family(n)
-        if fam == "alpha":
+        if n in frame_q:
+            s = frame_q[n]
+        elif fam == "alpha":
             s = abs(x_op[k])
         elif fam == "omega":
             s = w_osc * abs(x_op[plant.state_names.index(n.replace("omega", "alpha"))])
