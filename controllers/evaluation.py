@@ -111,6 +111,14 @@ class Scenario:
         Speed at which a braking run ends (brake released), km/h.
     design_v_kmh : float or None
         Design speed of fixed-gain controllers (None: the scenario's speed).
+    e_z : float or None
+        Pick-up welding height (m) of the plant in the run (frame scenarios); None keeps
+        the parameter set's. Designs stay at the parameter set's e_z (0.47 mm in
+        ``thesis-ch5-frame``).
+    family : {"lever", "frame"}
+        Model family the scenario is written for (``frame``: the ``four-magnet``
+        flexible frame; its initial state is a nudge along a labelled mode, ``kick`` is
+        then the lateral amplitude at A1 in m).
     """
 
     name: str
@@ -126,6 +134,8 @@ class Scenario:
     decel: float = 1.6
     v_end_kmh: float = 3.0
     design_v_kmh: float | None = None
+    e_z: float | None = None
+    family: str = "lever"
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -146,8 +156,26 @@ SCENARIOS: dict[str, Scenario] = {
         "range of the scheduling claim)", kind="braking", v0_kmh=70.0, friction="fit",
         mu_level="mean", kick=1e-3, design_v_kmh=20.0,
     ),
+    **{
+        f"frame-brake-ez{tag}": Scenario(
+            f"frame-brake-ez{tag}", f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, "
+            f"mean mu, e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, "
+            "0.47 mm)", kind="braking", v0_kmh=43.2, friction="fit", mu_level="mean",
+            start="mode", kick=1e-4, design_v_kmh=20.0, e_z=ez, family="frame",
+        )
+        for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3))
+    },
+    "frame-const20-ez047": Scenario(
+        "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "
+        "0.1 mm asym2 nudge, 0.5 s (short, for tests)", v0_kmh=20.0, friction="fit",
+        start="mode", kick=1e-4, t_end=0.5, eval_from=0.0, e_z=0.47e-3, family="frame",
+    ),
 }
-"""The scenario set."""
+"""The scenario set. ``frame-*`` scenarios run only on the ``four-magnet`` model, the
+others only on the lever models."""
+
+FRAME_MODELS = ("four-magnet",)
+"""Models of the flexible-frame family (scenarios with ``family="frame"``)."""
 
 
 def scenario_by_name(name: str) -> Scenario:
@@ -168,9 +196,22 @@ def _fit_params(params: BrakeParams, v: float, level: str) -> BrakeParams:
 def scenario_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
     """Plant parameters of the scenario at its initial speed."""
     v0 = kmh_to_ms(sc.v0_kmh)
+    if sc.e_z is not None:
+        params = params.replace(e_z=float(sc.e_z))
     if sc.friction == "fit":
         return _fit_params(params, v0, sc.mu_level)
     return params.replace(v=v0) if sc.kind == "braking" else params
+
+
+def check_scenario_model(sc: Scenario, model_name: str) -> None:
+    """Raise ModelError if the scenario is not written for the model's family."""
+    frame = model_name in FRAME_MODELS
+    if frame != (sc.family == "frame"):
+        names = [n for n, s in SCENARIOS.items() if (s.family == "frame") == frame]
+        raise ModelError(
+            f"scenario {sc.name!r} is for the {sc.family} models, not for {model_name!r}; "
+            f"scenarios for {model_name!r}: {', '.join(names)}"
+        )
 
 
 def design_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
@@ -208,7 +249,7 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
 INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
-                     "four-magnet-lever-counterphase")
+                     "four-magnet-lever-counterphase", "four-magnet")
 """Models evaluated with one cylinder per magnet (plant.actuators.individual_base)."""
 
 ACTUATOR_KEYS = ("u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s")
@@ -410,6 +451,20 @@ def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float
     return _BASELINES[key]
 
 
+def default_params(model_name: str) -> BrakeParams:
+    """Default base parameters of a model in the harness (preset name in the docs)."""
+    if model_name in FRAME_MODELS:
+        return preset("thesis-ch5-frame")
+    return preset("thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4")
+
+
+def _stop_threshold(model_name: str, lp: LinearPlant) -> float | np.ndarray:
+    """Force below which a stop counts as open (plant.metrics.run_metrics)."""
+    if model_name not in FRAME_MODELS:
+        return 0.0
+    return 0.01 * np.array([lp.op.outputs[f"F_B_{s}"] for s in ("A", "C")])
+
+
 def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
     ms = model.magnet_states or ((0,),)
     for j, states in enumerate(ms):
@@ -424,8 +479,11 @@ def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
         sched = {"v": ramp_to_zero(v0, sc.decel)}
     else:
         t_end, sched = sc.t_end, None
+    frame = model.info.get("family") == "frame"
+    # frame: the manoeuvre's tolerances (plant/frame/manoeuvre.py; contact forces ~1e4 N)
+    rtol, atol = (1e-6, 1e-9) if frame else (1e-7, 1e-10)
     sim = Simulator(model, p_run, inputs=dict(zip(model.input_names, u_op, strict=True)),
-                    param_schedules=sched, rtol=1e-7, atol=1e-10)
+                    param_schedules=sched, rtol=rtol, atol=atol)
     return sim.run(t_end, x0, dt_out=Ts, controller=ctrl), t_end
 
 
@@ -449,9 +507,11 @@ def evaluate(
     scenario : str
         Name from :data:`SCENARIOS`.
     model_name : str
-        Registered base model (single, double-series, double-parallel ...).
+        Registered base model (single, double-series, double-parallel, four-magnet-lever,
+        four-magnet ...).
     params : BrakeParams, optional
-        Base parameters (default preset thesis-ch4).
+        Base parameters (default preset thesis-ch4; thesis-ch5-lever4 on the
+        four-magnet lever models, thesis-ch5-frame on ``four-magnet``).
     sample_time : float
         Controller sample time (s).
     noise : bool
@@ -462,7 +522,8 @@ def evaluate(
         Also compute the closed-loop max Re(lambda) over 5-70 km/h (mean mu).
     """
     sc = scenario_by_name(scenario)
-    base = params or preset("thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4")
+    check_scenario_model(sc, model_name)
+    base = params or default_params(model_name)
     passive = controller in PASSIVE
     if not passive and controller not in CONTROLLERS:
         raise ModelError(
@@ -495,6 +556,10 @@ def evaluate(
         if sc.start == "limit_cycle":
             return _limit_cycle_state(lp_.model, p)
         x = lp_.op.x.copy()
+        if sc.start == "mode":
+            from plant.frame.analysis import mode_nudge
+
+            return x + mode_nudge(lp_.model, lp_.op, "asym2", sc.kick)
         _kick(lp_.model, x, sc.kick)
         return x
 
@@ -502,7 +567,8 @@ def evaluate(
     res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u)
     lims = lp.limits()
     n_mag = max(1, len(model.magnet_names))
-    kw = {"u_limits": lims, "n_magnets": n_mag}
+    kw = {"u_limits": lims, "n_magnets": n_mag,
+          "contact_threshold": _stop_threshold(model_name, lp_ref)}
     v_c = None if sc.kind == "braking" else p_run.v
     m = run_metrics(res, sc.eval_from, v=v_c, u_nominal=lp_run.op.u, **kw)
     full = run_metrics(res, 0.0, v=v_c, u_nominal=lp_run.op.u, **kw)
@@ -518,7 +584,7 @@ def evaluate(
         b.update({k: full[k] for k in ACTUATOR_KEYS})
         if speed_range:
             b["closed_loop_max_re"] = closed_loop_max_re(
-                ref, model_ref, base, sample_time=sample_time)["max_re_overall"]
+                ref, model_ref, _ez(base, sc), sample_time=sample_time)["max_re_overall"]
         if len(_BASELINES) > 32:
             _BASELINES.clear()
         _BASELINES[key] = (res_ref, b)
@@ -533,13 +599,18 @@ def evaluate(
     if speed_range:
         inner = ctrl.controller if isinstance(ctrl, MeasuredController) else ctrl
         try:
-            cl = closed_loop_max_re(inner, model, p_base if passive else base, sample_time=
-                                    sample_time)
+            cl = closed_loop_max_re(inner, model, _ez(p_base if passive else base, sc),
+                                    sample_time=sample_time)
         except (DesignError, ModelError) as exc:  # pragma: no cover - reported, not fatal
             cl = {"error": str(exc), "max_re_overall": float("nan")}
         m["closed_loop_max_re"] = cl["max_re_overall"]
         info["speed_range"] = cl
     return EvalRun(controller, sc.name, model_name, m, b, res, res_ref, info)
+
+
+def _ez(params: BrakeParams, sc: Scenario) -> BrakeParams:
+    """``params`` at the scenario's e_z (the plant of the speed-range analysis)."""
+    return params if sc.e_z is None else params.replace(e_z=float(sc.e_z))
 
 
 def evaluate_many(controllers: Sequence[str], scenarios: Sequence[str],

@@ -6,11 +6,10 @@
   amplitude at the outward endpiece A1 is 1 m. It is the rate (m/s) at which one unit of
   input (1 V, 1 bar) drives the mode's A1 amplitude: zero means uncontrollable (PBH),
   and gains of different inputs on one mode can be compared directly.
-- :func:`modal_truncation`: a reduced linear model (eigenvalues below a cutoff
-  frequency plus the actuator states' real poles) for designs on which the full
-  95-state Riccati equation is ill-conditioned.
-
-Both use only the linearisation of the one symbolic model (DESIGN.md §2).
+The full 93-state discrete Riccati equation of the frame (1 ms, Bryson frame rule of
+controllers/lqr.py) is well conditioned (relative residual ~1e-11), so no modal
+truncation is needed for the designs. Uses only the linearisation of the one symbolic
+model (DESIGN.md §2).
 """
 
 from __future__ import annotations
@@ -26,7 +25,7 @@ from controllers.linear_plant import LinearPlant
 from plant.frame.analysis import frame_modes
 from plant.units import BAR
 
-__all__ = ["ModalGain", "input_unit", "modal_controllability", "modal_truncation"]
+__all__ = ["ModalGain", "input_unit", "modal_controllability"]
 
 
 @dataclass(frozen=True)
@@ -45,10 +44,8 @@ class ModalGain:
         |w^H b_k| per input (m/s per input unit, see :func:`input_unit`), A1 amplitude
         normalisation.
     total : float
-        Euclidean norm of the gains over the inputs.
-    cosine : float
-        |w^H B| / (|w| |B|) on the weight-free, unit-scaled inputs (0 = uncontrollable);
-        a scale-free companion of ``total``.
+        Euclidean norm of the gains over the inputs (the gain of the best input
+        pattern of unit norm).
     """
 
     label: str
@@ -56,13 +53,11 @@ class ModalGain:
     freq_hz: float
     gains: dict[str, float]
     total: float
-    cosine: float
 
     def as_dict(self) -> dict:
         """JSON-ready dict."""
         return {"label": self.label, "re": self.eigenvalue.real, "im": self.eigenvalue.imag,
-                "freq_hz": self.freq_hz, "gains": self.gains, "total": self.total,
-                "cosine": self.cosine}
+                "freq_hz": self.freq_hz, "gains": self.gains, "total": self.total}
 
 
 def input_unit(name: str) -> tuple[float, str]:
@@ -115,41 +110,7 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
         v = V[:, k] / (t_a1 @ V[:nq, k])          # A1 lateral amplitude 1 m
         w = W[:, k] / np.conj(np.vdot(W[:, k], v))  # w^H v = 1
         g = np.abs(w.conj() @ B)
-        cos = float(np.linalg.norm(w.conj() @ B)
-                    / (np.linalg.norm(w) * max(np.linalg.norm(B), 1e-300)))
         out[lbl] = ModalGain(lbl, complex(lam[k]), md.freq_hz,
                              dict(zip(inputs, g.tolist(), strict=True)),
-                             float(np.linalg.norm(g)), cos)
+                             float(np.linalg.norm(g)))
     return out
-
-
-def modal_truncation(A: np.ndarray, B: np.ndarray, f_cut_hz: float = 60.0,
-                     re_min: float = -2000.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Real modal truncation of (A, B): keep eigenvalues with |Im| / 2π < ``f_cut_hz``
-    and Re > ``re_min`` (fast contact/stiff-element poles are dropped).
-
-    Returns
-    -------
-    (Ar, Br, T, Tl)
-        Reduced real system z' = Ar z + Br u with x ≈ T z and z = Tl x (T: real and
-        imaginary parts of the kept right eigenvectors; Tl: the matching left
-        eigenvectors, Tl T = I).
-    """
-    lam, W, V = sla.eig(A, left=True, right=True)
-    keep = [i for i in range(len(lam)) if abs(lam[i].imag) / (2 * np.pi) < f_cut_hz
-            and lam[i].real > re_min and lam[i].imag >= -1e-9]
-    cols, rows = [], []
-    for i in keep:
-        v, w = V[:, i], W[:, i]
-        w = w / np.conj(np.vdot(w, v))
-        if abs(lam[i].imag) <= 1e-9:
-            cols.append(v.real / np.linalg.norm(v.real))
-            rows.append(w.real * np.linalg.norm(v.real))
-        else:
-            cols += [v.real, v.imag]
-            rows += [2 * w.real, 2 * w.imag]  # z1 - i z2 = 2 w^H x: x ≈ Re v z1 + Im v z2
-    T = np.column_stack(cols)
-    Tl = np.vstack(rows)
-    Ar = Tl @ A @ T
-    Br = Tl @ B
-    return Ar.real, Br.real, T, Tl

@@ -51,11 +51,19 @@ __all__ = [
 def default_measurements(plant: LinearPlant) -> tuple[str, ...]:
     """Realistic sensors: every coil (loop) current and the stop force of every magnet
     (``i`` + ``F_B`` on the single model; ``i_AB`` + ``F_B_A``, ``F_B_B`` on the series
-    double model: the total F_B alone does not see the asymmetric mode)."""
+    double model: the total F_B alone does not see the asymmetric mode). On the
+    ``four-magnet`` frame also the bending proxies ``bend_*`` (strain gauges) and the
+    magnet accelerations ``acc_y_*``: ``i_AD, i_BC, F_B_A, F_B_C, bend_rod_front,
+    bend_rod_rear, bend_beam_L, bend_beam_R, acc_y_A … acc_y_D``."""
     names = plant.output_names
     cur = [n for n in names if n == "i" or (n.startswith("i_") and n[2:].isalpha())]
     per = [n for n in names if n.startswith("F_B_") and n[4:].isalpha()]
-    return (*cur, *(per or ["F_B"]))
+    extra: list[str] = []
+    if plant.model.info.get("family") == "frame":
+        # frame: + strain-gauge proxies on the rods/beams and magnet accelerometers
+        extra = [n for n in names if n.startswith("bend_")]
+        extra += [n for n in names if n.startswith("acc_y_")]
+    return (*cur, *(per or ["F_B"]), *extra)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,8 @@ Definitions (SI, keys of the returned dict):
 - ``stop_contact_lost_s`` (s): time in the window during which the stop lost contact.
   The lever models have no stop element: the force the joint transmits to the bogie in
   x is F_B (per magnet ``F_B_<m>``); a mechanical stop can only push, so contact is lost
-  where any magnet's joint force is negative;
+  where any magnet's joint force is negative (below ``contact_threshold``: the frame
+  model's stops ``F_B_A``, ``F_B_C`` use 1 % of their steady force);
 - ``stopping_distance_m`` (m): distance of a uniformly decelerated stop from the
   window's initial speed v_0 with the equivalent deceleration a_eq = F_B_eq / m_vcl,
   s = v_0^2 / (2 a_eq), with ``m_vcl`` the vehicle mass braked per magnet (default
@@ -71,6 +72,7 @@ def run_metrics(
     u_limits: tuple[Sequence[float], Sequence[float]] | None = None,
     n_magnets: int = 1,
     m_vcl: float = DEFAULT_VEHICLE_MASS,
+    contact_threshold: float | Sequence[float] = 0.0,
 ) -> dict[str, float]:
     """Metrics of ``res`` over ``[t_start, t_end]`` (see the module docstring).
 
@@ -90,6 +92,12 @@ def run_metrics(
         Magnets braking the vehicle mass ``n_magnets * m_vcl``.
     m_vcl : float
         Vehicle mass braked per magnet (kg).
+    contact_threshold : float or sequence of float
+        Stop force (N, scalar or one per stop force ``F_B_<m>``) below which the stop
+        counts as having lost contact. 0 (default) for the lever joints (a stop can only
+        push); the frame's smoothed unilateral stops never reach exactly 0, so its
+        harness passes 1 % of each steady stop force (as the frame manoeuvre's
+        stop-contact-loss count, plant/frame/manoeuvre.py).
     """
     t_end = res.t[-1] if t_end is None else t_end
     k = (res.t >= t_start - 1e-12) & (res.t <= t_end + 1e-12)
@@ -110,7 +118,8 @@ def run_metrics(
     dist = _trapz(vv, t)
     F_eq = _trapz(fb * vv, t) / dist if dist > 0 else float(np.mean(fb))
     joint = np.column_stack([res[n][k] for n in per_magnet]) if per_magnet else fb[:, None]
-    lost = _trapz((joint.min(axis=1) < 0).astype(float), t)
+    thr = np.broadcast_to(np.asarray(contact_threshold, dtype=float), joint.shape[1:])
+    lost = _trapz(np.any(joint < thr[None, :], axis=1).astype(float), t)
     a_eq = F_eq / (n_magnets * m_vcl)
     v0 = float(vv[0])
     stop = v0**2 / (2 * a_eq) if a_eq > 0 else float("inf")

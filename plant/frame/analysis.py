@@ -38,6 +38,7 @@ __all__ = [
     "frame_modes",
     "frame_steady_state",
     "mode_by_label",
+    "mode_nudge",
     "speed_sweep",
     "stability_map",
 ]
@@ -333,6 +334,32 @@ def mode_by_label(modes: Sequence[FrameMode], label: str) -> FrameMode | None:
         if m.label == label:
             return m
     return None
+
+
+def mode_nudge(model: SymbolicModel, op: OperatingPoint, label: str = "asym2",
+               amplitude: float = 1e-4) -> np.ndarray:
+    """Displacement/velocity perturbation (length ``model.n_states``) along a mode.
+
+    The real part of the labelled mode's eigenvector, phased and scaled so the lateral
+    displacement of the outward endpiece A1 is ``amplitude`` (m); only the frame
+    coordinates and rates are perturbed (fluxes and any actuator states stay at ``op``).
+    The same construction as the braking manoeuvre's initial nudge
+    (plant/frame/manoeuvre.py). Zero if the label is absent.
+    """
+    A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    lam, V = np.linalg.eig(A)
+    target = mode_by_label(frame_modes(model, op, A=A), label)
+    dx = np.zeros(model.n_states)
+    if target is None or amplitude == 0:
+        return dx
+    k = int(np.argmin(np.abs(lam - complex(target.re, target.im))))
+    nq = model.info["n_q"]
+    t_a1 = np.asarray(model.info["maps"]["A1"][1])
+    vec = V[:, k]
+    y = t_a1 @ vec[:nq]
+    vec = (vec * np.conj(y) / abs(y)).real
+    dx[: 2 * nq] = amplitude * vec[: 2 * nq] / abs(t_a1 @ vec[:nq])
+    return dx
 
 
 def speed_sweep(
