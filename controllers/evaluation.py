@@ -72,11 +72,14 @@ __all__ = [
     "Scenario",
     "closed_loop_max_re",
     "controller_lti",
+    "default_params",
+    "default_preset_name",
     "design_controller",
     "evaluate",
     "evaluate_many",
     "metrics_table",
     "robustness",
+    "robustness_ez",
     "scenario_by_name",
 ]
 
@@ -387,6 +390,46 @@ def robustness(ctrl, model: SymbolicModel, params: BrakeParams,
             for lvl in levels}
 
 
+E_Z_GRID_MM: tuple[float, ...] = (0.0, 0.2, 0.4, 0.45, 0.47, 0.5, 0.6, 0.8, 1.0)
+"""Pick-up welding heights (mm) of :func:`robustness_ez`."""
+
+
+def robustness_ez(ctrl, model: SymbolicModel, params: BrakeParams,
+                  e_z_mm: Sequence[float] = E_Z_GRID_MM,
+                  levels: Sequence[str] = ("high", "mean", "low"),
+                  v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
+                  sample_time: float = 1e-3, progress: bool = False) -> dict[str, Any]:
+    """Closed-loop max Re(lambda) of a fixed design over e_z, speed and mu level.
+
+    The frame plant is linearised at every (level, e_z, speed) (steady state by
+    :func:`plant.frame.analysis.frame_steady_state`) and closed with ``ctrl`` as in
+    :func:`closed_loop_max_re`.
+
+    Returns
+    -------
+    dict
+        Per level: ``e_z_mm``, ``max_re`` (max over the speeds per e_z), ``per_speed``
+        (list of closed_loop_max_re results), ``unstable`` (list of [e_z_mm, v_kmh]
+        where max Re > 0), ``stable_e_z_mm`` (e_z values stable at every speed).
+    """
+    from tqdm import tqdm
+
+    out: dict[str, Any] = {}
+    pairs = [(lvl, ez) for lvl in levels for ez in e_z_mm]
+    for lvl, ez in tqdm(pairs, desc="robustness over e_z", disable=not progress):
+        r = closed_loop_max_re(ctrl, model, params.replace(e_z=float(ez) * 1e-3), v_kmh,
+                               lvl, sample_time)
+        d = out.setdefault(lvl, {"e_z_mm": [], "max_re": [], "per_speed": [],
+                                 "unstable": [], "stable_e_z_mm": []})
+        d["e_z_mm"].append(float(ez))
+        d["max_re"].append(r["max_re_overall"])
+        d["per_speed"].append(r)
+        d["unstable"] += [[float(ez), v] for v in r["unstable_v_kmh"]]
+        if not r["unstable_v_kmh"]:
+            d["stable_e_z_mm"].append(float(ez))
+    return out
+
+
 # --- nonlinear runs --------------------------------------------------------------------
 
 @dataclass
@@ -451,11 +494,17 @@ def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float
     return _BASELINES[key]
 
 
-def default_params(model_name: str) -> BrakeParams:
-    """Default base parameters of a model in the harness (preset name in the docs)."""
+def default_preset_name(model_name: str) -> str:
+    """Default preset of a model in the harness: thesis-ch5-frame (four-magnet),
+    thesis-ch5-lever4 (four-magnet-lever*), thesis-ch4 (chapter-3 models)."""
     if model_name in FRAME_MODELS:
-        return preset("thesis-ch5-frame")
-    return preset("thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4")
+        return "thesis-ch5-frame"
+    return "thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4"
+
+
+def default_params(model_name: str) -> BrakeParams:
+    """Default base parameters of a model in the harness (:func:`default_preset_name`)."""
+    return preset(default_preset_name(model_name))
 
 
 def _stop_threshold(model_name: str, lp: LinearPlant) -> float | np.ndarray:

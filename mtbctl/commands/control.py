@@ -289,9 +289,12 @@ def register(app: typer.Typer) -> None:
             "--policy", help="Exported RL policy [NAME=]PATH (policy.json/.npz), run as "
             "controller rl-NAME (repeatable).")] = None,
         scenario: Annotated[list[str] | None, typer.Option(
-            "--scenario", help="Scenario (repeatable); default nominal.")] = None,
+            "--scenario", help="Scenario (repeatable); default nominal (frame-const20-ez047 "
+            "on four-magnet).")] = None,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: Annotated[str | None, typer.Option(
+            "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
+            "four-magnet-lever*, thesis-ch5-frame on four-magnet).")] = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         sample_time: TsOpt = 1e-3,
@@ -307,8 +310,11 @@ def register(app: typer.Typer) -> None:
         names = [*(controller or []), *_register_policies(policy)]
         if not names:
             raise typer.BadParameter("pass at least one --controller or --policy")
-        params = resolve_params(preset, set_, config)
-        runs = evaluate_many(names, scenario or ["nominal"], model, params,
+        from controllers.evaluation import FRAME_MODELS, default_preset_name
+
+        params = resolve_params(preset or default_preset_name(model), set_, config)
+        default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
+        runs = evaluate_many(names, scenario or [default_sc], model, params,
                              progress=not json_, sample_time=sample_time or 1e-3,
                              noise=noise, seed=seed)
         if plot is not None:
