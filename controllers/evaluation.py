@@ -81,6 +81,7 @@ __all__ = [
     "robustness",
     "robustness_ez",
     "scenario_by_name",
+    "split_combination",
 ]
 
 
@@ -573,16 +574,15 @@ def evaluate(
     sc = scenario_by_name(scenario)
     check_scenario_model(sc, model_name)
     base = params or default_params(model_name)
-    passive = controller in PASSIVE
-    if not passive and controller not in CONTROLLERS:
-        raise ModelError(
-            f"controller {controller!r} is unknown; expected one of "
-            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
-        )
+    passive_name, active_name = split_combination(controller)
+    passive = passive_name is not None
     design = "original"
     p_base = base
+    if passive and active_name is not None and not _structural(model_name):
+        raise ModelError(f"combinations {controller!r} (passive + active) need a "
+                         f"structural design variant (four-magnet models), not {model_name!r}")
     if passive and _structural(model_name):
-        design = controller[7:]
+        design = passive_name[7:]
     elif passive:
         if controller == "design-d3":
             raise ModelError("design-d3 (lengthwise series pairs) exists only for the "
@@ -593,7 +593,7 @@ def evaluate(
     p_run = scenario_params(p_base, sc)
     model = build_plant(model_name, p_run, _actuation(model_name), design)
     model_ref = build_plant(model_name, p_run_ref, _actuation(model_name))
-    ctrl_name = "none" if passive else controller
+    ctrl_name = active_name or "none"
     ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time, design)
     if noise and ctrl.measurements:
         ctrl = MeasuredController(ctrl, seed=seed)
@@ -655,6 +655,24 @@ def evaluate(
         m["closed_loop_max_re"] = cl["max_re_overall"]
         info["speed_range"] = cl
     return EvalRun(controller, sc.name, model_name, m, b, res, res_ref, info)
+
+
+def split_combination(controller: str) -> tuple[str | None, str | None]:
+    """(passive design, active controller) of a name: ``design-d2`` -> (design-d2, None),
+    ``lqr-both`` -> (None, lqr-both), ``design-d3+lqr-voltage`` -> both (the controller
+    designed on, and run with, the passive variant; structural variants only)."""
+    if controller in PASSIVE:
+        return controller, None
+    if controller in CONTROLLERS:
+        return None, controller
+    head, plus, tail = controller.partition("+")
+    if plus and head in PASSIVE and tail in CONTROLLERS:
+        return head, tail
+    raise ModelError(
+        f"controller {controller!r} is unknown; expected one of "
+        f"{', '.join([*CONTROLLERS, *PASSIVE])} or DESIGN+CONTROLLER "
+        "(e.g. design-d3+lqr-voltage on the four-magnet models)"
+    )
 
 
 def _ez(params: BrakeParams, sc: Scenario) -> BrakeParams:
