@@ -53,6 +53,7 @@ from controllers.linear_plant import LinearPlant, build_plant, linear_plant
 from controllers.lqr import StateFeedback, design_lqr, discretize
 from controllers.observer import LQGController, design_lqg
 from controllers.scheduling import ScheduledController, design_scheduled, params_at_speed
+from controllers.washout import Washout
 from plant.designs import apply_lever_design, design_by_name
 from plant.errors import ModelError
 from plant.metrics import run_metrics
@@ -238,6 +239,14 @@ def _sched(inputs):
     return make
 
 
+def _hp(factory: ControllerFactory) -> ControllerFactory:
+    """The same design behind a washout on its measurements (controllers/washout.py)."""
+    def make(lp, model, p, Ts):
+        c = factory(lp, model, p, Ts)
+        return Washout(c, [lp.op.outputs[n] for n in c.measurements])
+    return make
+
+
 CONTROLLERS: dict[str, ControllerFactory] = {
     "none": lambda lp, m, p, Ts: design_none(lp, Ts),
     "virtual-damper": lambda lp, m, p, Ts: design_virtual_damper(lp, sample_time=Ts),
@@ -249,7 +258,10 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "lqg-pressure": lambda lp, m, p, Ts: design_lqg(lp, "pressure", sample_time=Ts),
     "scheduled-voltage": _sched("voltage"),
     "scheduled-both": _sched("both"),
+    "scheduled-pressure": _sched("pressure"),
 }
+for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
+    CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
 INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
@@ -316,6 +328,9 @@ def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
     """
     if isinstance(ctrl, MeasuredController):
         ctrl = ctrl.controller
+    if isinstance(ctrl, Washout):
+        Ac, Bc, Cc, Dc, meas, ctl = controller_lti(ctrl.controller, plant, sample_time)
+        return (*ctrl.lti((Ac, Bc, Cc, Dc)), meas, ctl)
     e = np.zeros((0, 0))
     if isinstance(ctrl, NominalInput):
         return e, np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), (), ()

@@ -49,8 +49,10 @@ from plant.units import BAR
 P0 = preset("thesis-ch5-frame")
 P20 = P0.replace(v=20 / 3.6)
 PRESSURES = ("p_cmd_A", "p_cmd_B", "p_cmd_C", "p_cmd_D")
-EVAL_CONTROLLERS = ("none", "design-d1", "design-d2", "design-d3", "lqr-pressure", "lqr-both",
-                    "lqg-pressure", "design-d3+lqr-voltage", "lqr-voltage")
+EVAL_CONTROLLERS = ("none", "design-d1", "design-d2", "design-d3", "lqr-voltage",
+                    "lqr-pressure", "lqr-pressure-hp", "lqr-both-hp", "lqg-pressure",
+                    "lqg-pressure-hp", "scheduled-pressure", "design-d3+lqr-voltage",
+                    "design-d3+lqr-voltage-hp")
 EVAL_SCENARIOS = ("frame-brake-ez045", "frame-brake-ez080")
 COLUMNS = ("scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_eq",
            "stop_contact_lost_s", "stopping_distance_m", "u_min", "u_max", "dp_rms_bar",
@@ -122,10 +124,11 @@ def _plant_with(cyl: PneumaticCylinder):
     return model, linear_plant(model, P20)
 
 
-def part_valve(quick: bool = False) -> dict:
-    """Required valve bandwidth / rate for the pressure LQR on asym2."""
+def part_valve(quick: bool = False, amplitudes=(1e-4, 1e-3), linear: bool = True) -> dict:
+    """Required valve bandwidth / rate for the pressure LQR on asym2 (nudge amplitudes
+    at A1 in m)."""
     out: dict = {"linear": [], "nonlinear": []}
-    for T_p in (0.03, 0.01, 0.003, 0.001):
+    for T_p in (0.03, 0.01, 0.003, 0.001) if linear else ():
         model, lp = _plant_with(PneumaticCylinder(T_p=T_p))
         c = design_lqr(lp, "pressure", sample_time=1e-3, margins=False)
         A, B = np.asarray(lp.sys.A), np.asarray(lp.sys.B)[:, list(c.controlled)]
@@ -148,26 +151,27 @@ def part_valve(quick: bool = False) -> dict:
     grid_T = (0.03, 0.01, 0.003) if not quick else (0.03,)
     grid_r = (50.0, 200.0, 1000.0, 5000.0) if not quick else (50.0,)
     t_end = 1.5 if not quick else 0.3
-    for T_p in grid_T:
-        for r in grid_r:
-            t0 = time.time()
-            model, lp = _plant_with(PneumaticCylinder(T_p=T_p, dp_max=r * BAR))
-            c = design_lqr(lp, "pressure", sample_time=1e-3, margins=False)
-            x0 = lp.op.x + mode_nudge(model, lp.op, "asym2", 1e-4)
-            sim = Simulator(model, P20, inputs=dict(zip(model.input_names, lp.op.u,
-                                                        strict=True)), rtol=1e-6, atol=1e-9)
-            res = sim.run(t_end, x0, dt_out=1e-3, controller=c)
-            y = res["y_A1"] - lp.op.outputs["y_A1"]
-            n = max(int(0.3 / 1e-3), 10)
-            a0, a1 = 0.5 * np.ptp(y[:n]), 0.5 * np.ptp(y[-n:])
-            P = res.u[:, 1:5]
-            sat = float(np.mean(np.any((P <= 0) | (P >= PneumaticCylinder().p_max), axis=1)))
-            row = {"T_p_ms": T_p * 1e3, "dp_max_bar_s": r, "A1_amp_start_mm": a0 * 1e3,
-                   "A1_amp_end_mm": a1 * 1e3, "growth": a1 / a0 if a0 > 0 else float("nan"),
-                   "cmd_saturated_share": sat, "wall_s": time.time() - t0}
-            out["nonlinear"].append(row)
-            print(f"valve nonlinear T_p={T_p * 1e3:g} ms dp_max={r:g} bar/s: A1 "
-                  f"{a0 * 1e3:.3f} -> {a1 * 1e3:.3f} mm, cmd saturated {sat:.0%}", flush=True)
+    for amp, T_p, r in [(a, T, r) for a in amplitudes for T in grid_T for r in grid_r]:
+        t0 = time.time()
+        model, lp = _plant_with(PneumaticCylinder(T_p=T_p, dp_max=r * BAR))
+        c = design_lqr(lp, "pressure", sample_time=1e-3, margins=False)
+        x0 = lp.op.x + mode_nudge(model, lp.op, "asym2", amp)
+        sim = Simulator(model, P20, inputs=dict(zip(model.input_names, lp.op.u, strict=True)),
+                        rtol=1e-6, atol=1e-9)
+        res = sim.run(t_end, x0, dt_out=1e-3, controller=c)
+        y = res["y_A1"] - lp.op.outputs["y_A1"]
+        n = max(int(0.3 / 1e-3), 10)
+        a0, a1 = 0.5 * np.ptp(y[:n]), 0.5 * np.ptp(y[-n:])
+        P = res.u[:, 1:5]
+        sat = float(np.mean(np.any((P < 0) | (P > PneumaticCylinder().p_max), axis=1)))
+        out["nonlinear"].append({
+            "nudge_mm": amp * 1e3, "T_p_ms": T_p * 1e3, "dp_max_bar_s": r,
+            "A1_amp_start_mm": a0 * 1e3, "A1_amp_end_mm": a1 * 1e3,
+            "growth": a1 / a0 if a0 > 0 else float("nan"), "cmd_saturated_share": sat,
+            "wall_s": time.time() - t0})
+        print(f"valve nonlinear nudge {amp * 1e3:g} mm, T_p = {T_p * 1e3:g} ms, dp_max = "
+              f"{r:g} bar/s: A1 {a0 * 1e3:.3f} -> {a1 * 1e3:.3f} mm, command saturated "
+              f"{sat:.0%}", flush=True)
     return out
 
 
@@ -277,10 +281,11 @@ def markdown(results: dict) -> str:
                          f"{d['peak_dp_cmd_bar']:.3g} | {d['peak_dp_cyl_bar']:.3g} |")
         lines += ["", "Nonlinear (limits 0-10 bar and the rate limit), A1 lateral amplitude "
                   "over the first / last 0.3 s:", "",
-                  "| T_p ms | dp_max bar/s | A1 start mm | A1 end mm | growth | command "
-                  "saturated |", "|---|---|---|---|---|---|"]
+                  "| nudge mm | T_p ms | dp_max bar/s | A1 start mm | A1 end mm | growth | "
+                  "command saturated |", "|---|---|---|---|---|---|---|"]
         for d in results["valve"]["nonlinear"]:
-            lines.append(f"| {d['T_p_ms']:g} | {d['dp_max_bar_s']:g} | "
+            lines.append(f"| {d.get('nudge_mm', 0.1):g} | {d['T_p_ms']:g} | "
+                         f"{d['dp_max_bar_s']:g} | "
                          f"{d['A1_amp_start_mm']:.3g} | {d['A1_amp_end_mm']:.3g} | "
                          f"{d['growth']:.3g} | {d['cmd_saturated_share']:.0%} |")
         lines.append("")
@@ -361,6 +366,12 @@ def main(argv: list[str] | None = None) -> int:
             results["design"] = part_design()
         elif part == "valve":
             results["valve"] = part_valve(a.quick)
+        elif part == "valve-large":  # add the 1 and 3 mm nudges to a finished valve part
+            extra = part_valve(a.quick, amplitudes=(1e-3, 3e-3), linear=False)
+            results.setdefault("valve", {"linear": [], "nonlinear": []})
+            results["valve"]["nonlinear"] = [
+                d for d in results["valve"]["nonlinear"] if d.get("nudge_mm", 0.1) < 0.5
+            ] + extra["nonlinear"]
         elif part == "eval":
             results["eval"], runs = part_eval(a.scenarios.split(","), a.controllers.split(","))
         elif part == "robust":

@@ -1,0 +1,105 @@
+"""Washout (high-pass) on the measurements of a fixed-gain controller.
+
+A fixed-gain design u = u_op - K (x - x_op) regulates the *whole* deviation from its
+design operating point, including the static part. Off the design point the steady
+state moves (speed, mu(v), pick-up welding e_z); on the four-magnet frame with the
+Bryson frame rule the LQR on the individual pressures designed at 20 km/h asks for
+-39 bar per corner at the 43.2 km/h steady state and +19 bar at e_z = 0.8 mm, i.e. it
+saturates the valves permanently and loses the cylinders (measured,
+experiments/control/frame_compare.py). For active *damping* only the vibration matters:
+
+    y_hp = y - z,   z(k+1) = a z(k) + (1 - a) y(k),   a = exp(-Ts / tau),
+
+and the wrapped controller sees ``y_op + y_hp`` (its own operating-point measurements
+plus the high-passed deviation), so static offsets are ignored and the nominal input
+stays the static command. z starts at the first measurement (bumpless). The default
+corner tau = 50 ms (3.2 Hz) costs 6.6 degrees of phase at the 27.7 Hz asym2 mode and
+leaves a lag error of about 0.5 bar-equivalents while mu(v) drifts at 1.6 m/s^2
+braking. The linear form (for closed-loop eigenvalues) is in :meth:`Washout.lti`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from controllers.errors import DesignError
+
+__all__ = ["DEFAULT_TAU", "Washout"]
+
+DEFAULT_TAU = 0.05
+"""Washout time constant (s)."""
+
+
+class Washout:
+    """Controller wrapper: high-passed measurements around the design operating point.
+
+    Parameters
+    ----------
+    controller : Controller
+        Sampled controller (``sample_time`` set) to wrap.
+    y_op : sequence of float
+        Its measurements at its design operating point (order of ``measurements``).
+    tau : float
+        Washout time constant (s).
+    """
+
+    kind = "washout"
+
+    def __init__(self, controller, y_op: Sequence[float], tau: float = DEFAULT_TAU) -> None:
+        if controller.sample_time is None:
+            raise DesignError("a washout needs a sampled controller (sample_time > 0)")
+        if not tau > 0:
+            raise DesignError(f"washout time constant tau = {tau!r} s must be > 0")
+        self.controller = controller
+        self.measurements = tuple(controller.measurements)
+        self.y_op = np.asarray(y_op, dtype=float)
+        if self.y_op.shape != (len(self.measurements),):
+            raise DesignError(f"y_op has shape {self.y_op.shape}; expected "
+                              f"({len(self.measurements)},)")
+        self.sample_time = controller.sample_time
+        self.tau = float(tau)
+        self.a = float(np.exp(-self.sample_time / self.tau))
+        self.name = f"{getattr(controller, 'name', 'controller')}-hp"
+        self.design_info: dict[str, Any] = {**getattr(controller, "design_info", {}),
+                                            "washout_tau_s": self.tau}
+        self.reset()
+
+    def reset(self) -> None:
+        """Reset the wrapped controller and the low-pass state."""
+        self.controller.reset()
+        self._z: np.ndarray | None = None
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Input for the measurement ``y`` at time ``t``."""
+        y = np.asarray(y, dtype=float)
+        if self._z is None:
+            self._z = y.copy()
+        u = self.controller(t, self.y_op + (y - self._z))
+        self._z = self.a * self._z + (1.0 - self.a) * y
+        return u
+
+    def lti(self, inner: tuple) -> tuple:
+        """Discrete linear form from the wrapped controller's ``(Ac, Bc, Cc, Dc)``.
+
+        States [z; xc]: z+ = a z + (1 - a) dy, xc+ = Ac xc + Bc (dy - z),
+        du = Cc xc + Dc (dy - z).
+        """
+        Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(m, dtype=float)) for m in inner)
+        p = len(self.measurements)
+        nc = Ac.shape[0] if Ac.size else 0
+        m = Dc.shape[0]
+        A = np.zeros((p + nc, p + nc))
+        A[:p, :p] = self.a * np.eye(p)
+        B = np.zeros((p + nc, p))
+        B[:p] = (1.0 - self.a) * np.eye(p)
+        C = np.zeros((m, p + nc))
+        C[:, :p] = -Dc
+        if nc:
+            A[p:, :p] = -Bc
+            A[p:, p:] = Ac
+            B[p:] = Bc
+            C[:, p:] = Cc
+        return A, B, C, Dc
