@@ -361,16 +361,23 @@ def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
     """Closed-loop max Re(lambda) (1/s) of ``ctrl`` on ``model`` along mu(v).
 
     The plant is linearised at each speed on the fit level ``mu_level`` (the friction
-    law of ``params`` kept: the linear law takes mu and k_mu from the fit there),
+    law of ``params`` kept: the linear law takes mu and k_mu from the fit there; on the
+    frame the steady state is continued from the previous speed, so give the speeds in
+    order, lowest first, where friction selects the outward-endpiece branch),
     discretised with a zero-order hold and closed with :func:`controller_lti`;
     eigenvalues are mapped to the s-plane (log z / T).
     """
     out_v, out_re, out_ol = [], [], []
+    frame = model.info.get("family") == "frame"
+    x_prev = None
     for vk in v_kmh:
         pk = params_at_speed(params, kmh_to_ms(vk), mu_level)
         if pk.friction_law == "fit":
             pk = pk.replace(v_eps=max(pk.v_eps, 0.05))
-        lp = linear_plant(model, pk)
+        # frame: continuation along the speed (one branch of the contact steady states)
+        lp = linear_plant(model, pk, x0=x_prev)
+        if frame:
+            x_prev = lp.op.x
         A, B, C = (np.asarray(m) for m in (lp.sys.A, lp.sys.B, lp.sys.C))
         Ad, Bd = discretize(A, B, sample_time)
         Ac, Bc, Cc, Dc, meas, ctl = controller_lti(ctrl, lp, sample_time)
@@ -503,7 +510,12 @@ def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float
     key = ("steady", model.name, p, sc.name)
     if key not in _BASELINES:
         v_grid = np.linspace(kmh_to_ms(sc.v_end_kmh), kmh_to_ms(sc.v0_kmh), 8)
-        F = [linear_plant(model, p.replace(v=float(v))).op.outputs["F_B"] for v in v_grid]
+        F, x_prev = [], None
+        for v in v_grid:
+            lp_v = linear_plant(model, p.replace(v=float(v)), x0=x_prev)
+            F.append(lp_v.op.outputs["F_B"])
+            if model.info.get("family") == "frame":
+                x_prev = lp_v.op.x
         v_t = np.asarray(res.params["v"])
         F_t = np.interp(v_t, v_grid, F)
         _BASELINES[key] = float(np.trapezoid(F_t * v_t, res.t) / np.trapezoid(v_t, res.t))
@@ -528,6 +540,20 @@ def _stop_threshold(model_name: str, lp: LinearPlant) -> float | np.ndarray:
     if model_name not in FRAME_MODELS:
         return 0.0
     return 0.01 * np.array([lp.op.outputs[f"F_B_{s}"] for s in ("A", "C")])
+
+
+def _run_plant(model: SymbolicModel, p: BrakeParams) -> LinearPlant:
+    """Initial steady state of a run. Frame: continued in the speed from 20 km/h (the
+    design speed, where friction selects the outward-endpiece contact branch) to the
+    run's speed; above ~30 km/h at e_z = 0.8 mm the plain solve from rest lands on the
+    statically unstable inward-endpiece branch (real eigenvalue +30 1/s at 43.2 km/h)."""
+    if model.info.get("family") != "frame" or abs(p.v - kmh_to_ms(20.0)) < 1e-9:
+        return linear_plant(model, p)
+    x = None
+    for v in np.linspace(kmh_to_ms(20.0), p.v, 1 + int(np.ceil(abs(p.v * 3.6 - 20) / 5))):
+        lp = linear_plant(model, p.replace(v=float(v)), x0=x)
+        x = lp.op.x
+    return lp
 
 
 def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
@@ -612,8 +638,8 @@ def evaluate(
     ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time, design)
     if noise and ctrl.measurements:
         ctrl = MeasuredController(ctrl, seed=seed)
-    lp_run = linear_plant(model, p_run)
-    lp_ref = linear_plant(model_ref, p_run_ref)
+    lp_run = _run_plant(model, p_run)
+    lp_ref = _run_plant(model_ref, p_run_ref)
     ref = design_none(lp_ref, sample_time)
 
     def x_start(p, lp_):

@@ -145,6 +145,7 @@ def linear_plant(
     design: str = "original",
     preset_name: str | None = None,
     meta: Mapping[str, Any] | None = None,
+    x0: np.ndarray | None = None,
 ) -> LinearPlant:
     """Find the steady state at the nominal input and linearise there.
 
@@ -163,6 +164,11 @@ def linear_plant(
         Preset the parameters came from (the overrides are stored relative to it).
     meta : mapping, optional
         Extra metadata.
+    x0 : array, optional
+        Start of the steady-state search (continuation from a nearby steady state, e.g.
+        along the speed on the frame model, whose multi-contact steady states are not
+        unique: at e_z = 0.8 mm and small mu the magnets can also rest on the inward
+        endpieces, a statically unstable branch).
     """
     if isinstance(model, str):
         model = build_plant(model, params, actuation, design)
@@ -172,7 +178,7 @@ def linear_plant(
             "actuated_model (inputs u_cmd / p_cmd)"
         )
     u0 = nominal_input(model, params)
-    op = find_steady_state(model, params, u=u0)
+    op = find_steady_state(model, params, u=u0, x0=x0)
     sys = linearize(model, op)
     info = {
         "model": model.name,

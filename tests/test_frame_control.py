@@ -140,3 +140,40 @@ def test_scenario_family_mismatch():
         evaluate("none", "brake-mean", "four-magnet", speed_range=False)
     with pytest.raises(ModelError, match="frame"):
         evaluate("none", "frame-const20-ez047", "single", speed_range=False)
+
+
+def test_robustness_ez_at_design_point_equals_design(lp_ind):
+    from controllers.evaluation import robustness_ez, split_combination
+
+    c = design_lqr(lp_ind, "pressure", sample_time=1e-3, margins=False)
+    r = robustness_ez(c, lp_ind.model, preset("thesis-ch5-frame"), e_z_mm=(0.47,),
+                      levels=("mean",), v_kmh=(20,))
+    # the ZOH closed loop re-linearised at the design point = the design's eigenvalues
+    E = c.design_info["closed_loop_eigenvalues"]
+    assert r["mean"]["max_re"][0] == pytest.approx(E.real.max(), abs=1e-6)
+    assert r["mean"]["stable_e_z_mm"] == [0.47]
+    assert split_combination("design-d3+lqr-voltage-hp") == ("design-d3", "lqr-voltage-hp")
+    with pytest.raises(ModelError):
+        split_combination("design-d3+nonsense")
+
+
+def test_cli_evaluate_four_magnet(capsys):
+    """``mtbctl evaluate --model four-magnet`` (default preset thesis-ch5-frame)."""
+    import json
+
+    from mtbctl.cli import main
+
+    try:
+        main(["evaluate", "--model", "four-magnet", "--scenario", "frame-const20-ez047",
+              "-c", "lqr-pressure-hp", "--json"])
+    except SystemExit as exc:
+        assert int(exc.code or 0) == 0
+    data = json.loads(capsys.readouterr().out)
+    run = data["runs"][0]
+    assert run["model"] == "four-magnet" and run["controller"] == "lqr-pressure-hp"
+    for k in ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s",
+              "stopping_distance_m", "u_rms", "saturated_s", "closed_loop_max_re"):
+        assert k in run["metrics"] and k in run["baseline"]
+    # stable over 5-70 km/h (measured max Re -0.40 1/s); the open loop is not (+2.7)
+    assert run["metrics"]["closed_loop_max_re"] < 0 < run["baseline"]["closed_loop_max_re"]
+    assert run["metrics"]["F_B_vib_rms"] < run["baseline"]["F_B_vib_rms"]

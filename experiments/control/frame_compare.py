@@ -373,7 +373,10 @@ def main(argv: list[str] | None = None) -> int:
                 d for d in results["valve"]["nonlinear"] if d.get("nudge_mm", 0.1) < 0.5
             ] + extra["nonlinear"]
         elif part == "eval":
-            results["eval"], runs = part_eval(a.scenarios.split(","), a.controllers.split(","))
+            rows, runs = part_eval(a.scenarios.split(","), a.controllers.split(","))
+            new = {(r["scenario"], r["controller"]) for r in rows}
+            results["eval"] = [r for r in results.get("eval", [])
+                               if (r["scenario"], r["controller"]) not in new] + rows
         elif part == "robust":
             results["robust"] = part_robust(a.quick)
         else:
