@@ -124,7 +124,8 @@ def _plant_with(cyl: PneumaticCylinder):
     return model, linear_plant(model, P20)
 
 
-def part_valve(quick: bool = False, amplitudes=(1e-4, 1e-3), linear: bool = True) -> dict:
+def part_valve(quick: bool = False, amplitudes=(1e-4,), linear: bool = True,
+               grid_T=(0.03, 0.01, 0.003)) -> dict:
     """Required valve bandwidth / rate for the pressure LQR on asym2 (nudge amplitudes
     at A1 in m)."""
     out: dict = {"linear": [], "nonlinear": []}
@@ -148,7 +149,7 @@ def part_valve(quick: bool = False, amplitudes=(1e-4, 1e-3), linear: bool = True
                               "peak_dp_cyl_bar": dp_cyl / BAR})
         print(f"valve linear T_p={T_p * 1e3:g} ms: max Re {E.real.max():.3f}, peak rate "
               f"{rate / BAR:.0f} bar/s, peak dp_cmd {dp_cmd / BAR:.2f} bar", flush=True)
-    grid_T = (0.03, 0.01, 0.003) if not quick else (0.03,)
+    grid_T = grid_T if not quick else (0.03,)
     grid_r = (50.0, 200.0, 1000.0, 5000.0) if not quick else (50.0,)
     t_end = 1.5 if not quick else 0.3
     for amp, T_p, r in [(a, T, r) for a in amplitudes for T in grid_T for r in grid_r]:
@@ -366,8 +367,9 @@ def main(argv: list[str] | None = None) -> int:
             results["design"] = part_design()
         elif part == "valve":
             results["valve"] = part_valve(a.quick)
-        elif part == "valve-large":  # add the 1 and 3 mm nudges to a finished valve part
-            extra = part_valve(a.quick, amplitudes=(1e-3, 3e-3), linear=False)
+        elif part == "valve-large":  # add the 1 mm nudge to a finished valve part
+            extra = part_valve(a.quick, amplitudes=(1e-3,), linear=False,
+                               grid_T=(0.03, 0.003))
             results.setdefault("valve", {"linear": [], "nonlinear": []})
             results["valve"]["nonlinear"] = [
                 d for d in results["valve"]["nonlinear"] if d.get("nudge_mm", 0.1) < 0.5
