@@ -28,11 +28,22 @@ Scenarios (:data:`SCENARIOS`):
   off-design), scheduled ones along mean mu(v);
 - ``brake70-mean``: the same from 70 km/h (mean mu).
 
+Frame scenarios (``family="frame"``, only on the ``four-magnet`` flexible frame, preset
+thesis-ch5-frame, one valve + cylinder per corner): ``frame-brake-ez045``,
+``frame-brake-ez080`` (braking 43.2 -> 3 km/h at 1.6 m/s^2, mean mu, pick-up welding
+e_z = 0.45 / 0.8 mm, started in the braking steady state (continued in speed from
+20 km/h) nudged by 0.1 mm along asym2 as plant/frame/manoeuvre.py) and
+``frame-const20-ez047`` (20 km/h, 0.5 s, for tests); designs at 20 km/h, mean mu,
+e_z = 0.47 mm; a stop counts as open below 1 % of its steady force.
+
 Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``,
 ``lqr-pressure``, ``lqr-both``, ``lqr-voltage-ct`` (continuous design, evaluated with
 the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pressure``
 (both measuring coil current + brake force only), ``scheduled-voltage``,
-``scheduled-both``, and the passive designs ``design-d1``, ``design-d2`` (uncontrolled,
+``scheduled-both``, ``scheduled-pressure``, the washout variants ``*-hp``
+(controllers/washout.py: only the vibration part of the measurements is fed back), and
+on the four-magnet models passive + active ``design-dX+CONTROLLER``, and the passive
+designs ``design-d1``, ``design-d2`` (uncontrolled,
 parameters changed by plant/designs.py on the chapter-3 models) and ``design-d3``
 (structural variants of the four-magnet models, where the default preset is
 ``thesis-ch5-lever4``).

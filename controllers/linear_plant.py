@@ -122,8 +122,9 @@ def build_plant(
 ) -> SymbolicModel:
     """Actuated model ``model_name`` + ``actuation`` (with sensor outputs).
 
-    ``*-individual`` actuations need a lever model (single, double-*,
-    four-magnet-lever*) built with one cylinder-force input per magnet.
+    ``*-individual`` actuations need a model built with one cylinder-force input per
+    magnet (single, double-*, four-magnet-lever*, and the flexible frame four-magnet with
+    one per corner cylinder; :func:`plant.actuators.individual_base`).
     """
     if actuation.endswith("-individual"):
         return actuated_model(individual_base(model_name, params, design), actuation)

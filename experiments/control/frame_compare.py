@@ -15,6 +15,8 @@ Parts (``--parts``, default all, in this order):
   individual pressures with T_p x dp_max on a grid, A1 amplitude growth;
 - ``eval``: every controller and passive design on ``frame-brake-ez045`` and
   ``frame-brake-ez080`` (controllers/evaluation.py), with the uncontrolled baseline;
+- ``plots``: F_B,A time histories of :data:`PLOT_CONTROLLERS` against the uncontrolled
+  run (re-simulated, no table rows);
 - ``robust``: closed-loop max Re of the fixed designs over e_z = 0-1 mm x 5-70 km/h x
   high/mean/low mu (controllers.evaluation.robustness_ez).
 
@@ -54,6 +56,8 @@ EVAL_CONTROLLERS = ("none", "design-d1", "design-d2", "design-d3", "lqr-voltage"
                     "lqg-pressure-hp", "scheduled-pressure", "design-d3+lqr-voltage",
                     "design-d3+lqr-voltage-hp")
 EVAL_SCENARIOS = ("frame-brake-ez045", "frame-brake-ez080")
+PLOT_CONTROLLERS = ("lqr-pressure", "lqr-pressure-hp", "design-d3", "design-d3+lqr-voltage-hp")
+"""Controllers whose F_B,A time history is plotted against the uncontrolled run."""
 COLUMNS = ("scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_eq",
            "stop_contact_lost_s", "stopping_distance_m", "u_min", "u_max", "dp_rms_bar",
            "saturated_s", "closed_loop_max_re", "baseline_F_B_vib_rms", "baseline_F_B_eq",
@@ -322,8 +326,7 @@ def _plots(results: dict, runs, out: Path) -> None:
             fig, ax = plt.subplots(figsize=(9, 4))
             shown = False
             for r in runs:
-                if r.scenario != s or r.controller not in ("lqr-pressure", "design-d3",
-                                                          "design-d3+lqr-voltage"):
+                if r.scenario != s or r.controller not in PLOT_CONTROLLERS:
                     continue
                 if not shown:
                     ax.plot(r.sim_baseline.t, r.sim_baseline["F_B_A"] / 1e3, "k:", lw=0.6,
@@ -379,6 +382,9 @@ def main(argv: list[str] | None = None) -> int:
             new = {(r["scenario"], r["controller"]) for r in rows}
             results["eval"] = [r for r in results.get("eval", [])
                                if (r["scenario"], r["controller"]) not in new] + rows
+        elif part == "plots":  # time histories only (no table rows)
+            runs = [evaluate(c, s, "four-magnet", speed_range=False)
+                    for s in a.scenarios.split(",") for c in PLOT_CONTROLLERS]
         elif part == "robust":
             results["robust"] = part_robust(a.quick)
         else:
