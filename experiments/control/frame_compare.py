@@ -129,7 +129,7 @@ def _plant_with(cyl: PneumaticCylinder):
 
 
 def part_valve(quick: bool = False, amplitudes=(1e-4,), linear: bool = True,
-               grid_T=(0.03, 0.01, 0.003)) -> dict:
+               grid_T=(0.03, 0.01, 0.003), grid_r=(50.0, 200.0, 1000.0, 5000.0)) -> dict:
     """Required valve bandwidth / rate for the pressure LQR on asym2 (nudge amplitudes
     at A1 in m)."""
     out: dict = {"linear": [], "nonlinear": []}
@@ -154,7 +154,7 @@ def part_valve(quick: bool = False, amplitudes=(1e-4,), linear: bool = True,
         print(f"valve linear T_p={T_p * 1e3:g} ms: max Re {E.real.max():.3f}, peak rate "
               f"{rate / BAR:.0f} bar/s, peak dp_cmd {dp_cmd / BAR:.2f} bar", flush=True)
     grid_T = grid_T if not quick else (0.03,)
-    grid_r = (50.0, 200.0, 1000.0, 5000.0) if not quick else (50.0,)
+    grid_r = grid_r if not quick else (50.0,)
     t_end = 1.5 if not quick else 0.3
     for amp, T_p, r in [(a, T, r) for a in amplitudes for T in grid_T for r in grid_r]:
         t0 = time.time()
@@ -357,6 +357,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", default=",".join(EVAL_CONTROLLERS))
     ap.add_argument("--scenarios", default=",".join(EVAL_SCENARIOS))
     ap.add_argument("--quick", action="store_true", help="smoke run (short grids)")
+    ap.add_argument("--valve-T-ms", default="30,3",
+                    help="valve time constants (ms) of the valve-large part")
+    ap.add_argument("--valve-rates", default="50,200,1000,5000",
+                    help="rate limits (bar/s) of the valve-large part")
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
     path = a.out / "frame_results.json"
@@ -372,11 +376,16 @@ def main(argv: list[str] | None = None) -> int:
             results["valve"] = part_valve(a.quick)
         elif part == "valve-large":  # add the 1 mm nudge to a finished valve part
             extra = part_valve(a.quick, amplitudes=(1e-3,), linear=False,
-                               grid_T=(0.03, 0.003))
+                               grid_T=tuple(float(t) * 1e-3 for t in a.valve_T_ms.split(",")),
+                               grid_r=tuple(float(r) for r in a.valve_rates.split(",")))
             results.setdefault("valve", {"linear": [], "nonlinear": []})
-            results["valve"]["nonlinear"] = [
-                d for d in results["valve"]["nonlinear"] if d.get("nudge_mm", 0.1) < 0.5
-            ] + extra["nonlinear"]
+
+            def key(d):
+                return (d.get("nudge_mm", 0.1), d["T_p_ms"], d["dp_max_bar_s"])
+            new = {key(d) for d in extra["nonlinear"]}
+            results["valve"]["nonlinear"] = sorted(
+                [d for d in results["valve"]["nonlinear"] if key(d) not in new]
+                + extra["nonlinear"], key=lambda d: (key(d)[0], -key(d)[1], key(d)[2]))
         elif part == "eval":
             rows, runs = part_eval(a.scenarios.split(","), a.controllers.split(","))
             new = {(r["scenario"], r["controller"]) for r in rows}
