@@ -198,8 +198,9 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
             f"braking scenarios start from rest (all states zero, brake off) and cannot run "
             f"the multi-contact model {m.name!r}: its stops must start closed in the braking "
             "steady state. Use the frame manoeuvre plant.frame.manoeuvre.braking_manoeuvre "
-            "(starts in the steady state, thesis 5.3) or 'mtbctl designs' for steady states "
-            "and modes over speed"
+            "(thesis 5.3: activation at 0.5 s from the resting brake, or start in the "
+            "steady state) or 'mtbctl designs --braking' (also steady states and modes over "
+            "speed)"
         )
     if m.info.get("options") is not None and m.info["options"].friction_law != "fit":
         raise ParameterError("braking scenarios need a model built with friction_law='fit' "

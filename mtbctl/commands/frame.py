@@ -9,7 +9,11 @@ unless told otherwise, find the braking-state steady state and report:
 - ``contacts``: per contact point A1, A2, AZG, … ``closed`` and ``F_N``; ``--sweep`` gives
   the number of closed contacts over μ̃_G and e_z (Fig. 5.1 / Table 5.2);
 - ``designs``: compares variants (brake force, normal force, real parts of asym2 and sym1
-  along the speed; Figs. 6.3/6.4/6.5 in one table), ``--design-file`` adds user variants.
+  along the speed; Figs. 6.3/6.4/6.5 in one table), ``--design-file`` adds user variants;
+  ``--braking`` adds a braking manoeuvre from 43.2 km/h per design (Figs. 5.5/6.10,
+  :func:`plant.frame.manoeuvre.braking_manoeuvre`; ``--start activation`` is the thesis'
+  protocol: brake off at t = 0, on at 0.5 s, off at 7 s; ``--start steady`` starts in the
+  braking steady state nudged along asym2).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from mtbctl.common import (
     SpeedOpt,
     console,
     emit,
+    err_console,
     resolve_params,
 )
 from mtbctl.io import atomic_path
@@ -251,6 +256,29 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("--map-size", help="Map grid N_SPEEDS x N_EZ (72-2 km/h, "
                               "0-1 mm).")
         ] = "15x11",
+        braking: Annotated[
+            bool, typer.Option("--braking", help="Also a braking manoeuvre 43.2 km/h -> 0 in "
+                               "7.5 s per design (Figs. 5.5/6.10; ~10-40 s each).")
+        ] = False,
+        start: Annotated[
+            str, typer.Option("--start", help="Braking start: 'activation' (brake off, on at "
+                              "--t-on, off at --t-off; thesis 5.3) or 'steady' (braking "
+                              "steady state nudged along asym2).")
+        ] = "activation",
+        t_on: Annotated[float, typer.Option("--t-on", help="Activation time (s).")] = 0.5,
+        t_off: Annotated[float, typer.Option("--t-off", help="Deactivation time (s).")] = 7.0,
+        t_end: Annotated[float, typer.Option("--t-end", help="End of the braking run (s).")
+                         ] = 8.0,
+        y_rest_mm: Annotated[
+            float | None, typer.Option("--y-rest-mm", help="Lateral offset of the resting "
+                                       "frame (mm; activation start; the asymmetric seed; "
+                                       "default 1).")
+        ] = None,
+        nudge_mm: Annotated[
+            float | None, typer.Option("--nudge-mm", help="Initial amplitude at A1 along the "
+                                       "asym2 mode (mm; default 0.1 for steady, 0 for "
+                                       "activation).")
+        ] = None,
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
     ) -> None:
@@ -268,6 +296,11 @@ def register(app: typer.Typer) -> None:
         except ValueError:
             raise ParameterError(f"--speeds-kmh {speeds_kmh!r}: expected numbers") from None
         names = [d.strip() for d in designs.split(",") if d.strip()]
+        if braking:
+            from plant.frame.manoeuvre import STARTS
+
+            if start not in STARTS:
+                raise ParameterError(f"--start {start!r}: expected one of {', '.join(STARTS)}")
         res: dict[str, list[dict]] = {}
         with console.status("designs …"):
             for name in names:
@@ -310,6 +343,27 @@ def register(app: typer.Typer) -> None:
                                   "F_N_total": r["F_N_total"], "F_B": r["F_B"],
                                   "unstable_share": float(np.nanmean(r["max_re"] > 0))}
             data["map"] = maps
+        runs = {}
+        if braking:
+            from rich.progress import Progress
+
+            from plant.frame.manoeuvre import braking_manoeuvre
+            with Progress(console=err_console, transient=True) as prog:
+                task = prog.add_task("braking runs", total=len(names))
+                for name in names:
+                    r, summ = braking_manoeuvre(
+                        frame_model(name, params), params, t_end=t_end, start=start,
+                        t_on=t_on, t_off=t_off,
+                        y_rest_m=None if y_rest_mm is None else y_rest_mm * 1e-3,
+                        nudge_m=None if nudge_mm is None else nudge_mm * 1e-3)
+                    runs[name] = (r, summ)
+                    prog.advance(task)
+            info0 = runs[names[0]][0].info
+            data["braking"] = {"start": start, "t_on": t_on if start == "activation" else 0.0,
+                               "t_off": t_off if start == "activation" else None,
+                               "t_end": t_end, "y_rest_mm": info0["y_rest_m"] * 1e3,
+                               "nudge_mm": info0["nudge_m"] * 1e3,
+                               "designs": {n: s.as_dict() for n, (_, s) in runs.items()}}
 
         def show(d):
             t = Table(title=f"designs (kappa={d['kappa']:g}, e_z={d['e_z'] * 1e3:.2f} mm)")
@@ -328,6 +382,21 @@ def register(app: typer.Typer) -> None:
                 console.print(f"{name}: unstable share of the speed x e_z map "
                               f"{mp['unstable_share'] * 100:.1f} %, max Re "
                               f"{np.nanmax(mp['max_re']):+.2f} 1/s")
+            if "braking" in d:
+                b = d["braking"]
+                t = Table(title=f"braking 43.2 km/h -> 0 (start={b['start']})")
+                for c in ("design", "onset t (s)", "onset v (km/h)", "max env (kN)",
+                          "F_B,A p-p >30/15-25/<10 (kN)", "stop losses A/C",
+                          "losses 15-25 A/C", "L/R corr 15-25"):
+                    t.add_column(c)
+                for name, s in b["designs"].items():
+                    pp = "/".join(f"{s['fb_pp_kN'][k]:.1f}" for k in (">30", "15-25", "<10"))
+                    lb = s["losses_by_band"]["15-25"]
+                    t.add_row(name, f"{s['onset_t']:.2f}", f"{s['onset_kmh']:.1f}",
+                              f"{s['envelope_max_N'] / 1e3:.2f}", pp,
+                              f"{s['stop_contact_losses']['A']}/{s['stop_contact_losses']['C']}",
+                              f"{lb['A']}/{lb['C']}", f"{s['lr_correlation']:+.2f}")
+                console.print(t)
 
         emit(data, as_json, show)
         if plot is not None:
@@ -365,4 +434,19 @@ def register(app: typer.Typer) -> None:
                 for row in ax:
                     row[0].set_ylabel("v (km/h)")
                 _save_plot(fig, plot.with_name(plot.stem + "_map" + plot.suffix))
+                plt.close(fig)
+            if runs:
+                fig, ax = plt.subplots(len(runs) + 1, 1, figsize=(8, 2.4 * (len(runs) + 1)),
+                                       sharex=True, squeeze=False)
+                ax = ax[:, 0]
+                first = next(iter(runs.values()))[0]
+                ax[0].plot(first.t, 3.6 * first["v"])
+                ax[0].set_ylabel("v (km/h)")
+                for k, (name, (r, _)) in enumerate(runs.items(), start=1):
+                    ax[k].plot(r.t, r["F_B_A"] / 1e3, lw=0.5, label="F_B,A")
+                    ax[k].plot(r.t, r["F_B_C"] / 1e3, lw=0.5, label="F_B,C")
+                    ax[k].set_ylabel(f"{name}: F_B (kN)")
+                    ax[k].legend(loc="upper left")
+                ax[-1].set_xlabel("t (s)")
+                _save_plot(fig, plot.with_name(plot.stem + "_braking" + plot.suffix))
                 plt.close(fig)

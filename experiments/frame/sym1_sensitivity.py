@@ -1,0 +1,130 @@
+"""Sensitivity of Re(sym1) and Re(asym2) to the assumed (not-from-the-thesis) parameters.
+
+Thesis 5.2 (Fig. 5.3): Re(λ3) (1st symmetric mode, ~18 Hz) > 0 below 35 km/h with its
+maximum below 8 km/h, where Re(λ3) > Re(λ4). Our frame model keeps sym1 stable. This
+study varies one assumed parameter at a time around the preset ``thesis-ch5-frame``
+(original design, mean μ, e_z = 0.47 mm) and prints Re(sym1) and Re(asym2) at 30, 15, 8
+and 5 km/h, plus the largest Re of any other mode below 60 Hz.
+
+Run ``python -m experiments.frame.sym1_sensitivity [--only NAME,...]`` from the
+repository root (about 1-2 min on one core).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+import numpy as np
+
+from plant.designs import design_by_name
+from plant.errors import SteadyStateError
+from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
+from plant.frame.model import FrameOptions, build_frame_model
+from plant.frame.presets import PRESETS as FRAME_PRESETS
+from plant.presets import preset
+
+SPEEDS_KMH = (30.0, 15.0, 8.0, 5.0)
+
+#: Parameter -> values tried (SI); the first entry of each list is the preset value.
+PARAM_VALUES: dict[str, tuple[float, ...]] = {
+    "k_stop": (5e7, 1e7, 2e8),
+    "c_stop": (0.5, 0.0, 2.0),
+    "k_contact": (2e8, 5e7, 1e9),
+    "c_contact": (0.5, 0.05, 2.0),
+    "k_weld": (6.5e7, 5e7, 8e7),
+    "w_contact": (2e-6, 0.5e-6, 8e-6),
+    "D": (0.01, 0.005, 0.02),
+    "e_z": (0.47e-3, 0.3e-3, 0.6e-3),
+    "kappa": (1.0, 0.5, 0.25),
+}
+#: Structural options (model rebuilt): FrameOptions fields and geometry fields.
+OPTION_VALUES: dict[str, tuple[float, ...]] = {"hf_damping": (0.3, 0.0, 0.6)}
+GEOMETRY_VALUES: dict[str, tuple[float, ...]] = {"magnet_mass": (80.0, 50.0, 120.0)}
+
+
+def _model(options: FrameOptions):
+    return build_frame_model(design_by_name("original"), options)
+
+
+def _row(model, params, base_states=None):
+    """Re(sym1), Re(asym2), max Re of the others, f(sym1) per speed; continuation along v."""
+    out, x, prev = [], None, None
+    for k, vk in enumerate(SPEEDS_KMH):
+        pv = params.replace(v=vk / 3.6)
+        x0 = x if base_states is None else base_states[k][0]
+        path = () if base_states is None else (base_states[k][1],)
+        if prev is not None and base_states is None:
+            path = (prev,)
+        try:
+            op = frame_steady_state(model, pv, x0=x0, path=path)
+        except SteadyStateError:
+            out.append(None)
+            continue
+        x, prev = op.x, pv
+        modes = frame_modes(model, op)
+        s1, a2 = mode_by_label(modes, "sym1"), mode_by_label(modes, "asym2")
+        others = [m.re for m in modes if m.label not in ("sym1", "asym2", "other")
+                  and m.freq_hz < 60]
+        n_closed = sum(op.outputs[f"closed_{c}"] > 0.5 for c in ("A1", "A2", "AZG", "B1",
+                                                                 "B2", "BZG"))
+        out.append({"sym1": s1.re if s1 else np.nan, "asym2": a2.re if a2 else np.nan,
+                    "f_sym1": s1.freq_hz if s1 else np.nan, "other": max(others),
+                    "closed_L": int(n_closed), "x": op.x, "p": pv})
+    return out
+
+
+def _fmt(row) -> str:
+    cells = []
+    for r in row:
+        if r is None:
+            cells.append("   (no steady state)   ")
+        else:
+            cells.append(f"{r['sym1']:+6.2f} {r['asym2']:+6.2f} {r['other']:+6.2f} "
+                         f"[{r['closed_L']}]")
+    return " | ".join(cells)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the sensitivity table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default=None, help="comma-separated parameter names")
+    args = ap.parse_args(argv)
+    only = None if args.only is None else set(args.only.split(","))
+    p = preset("thesis-ch5-frame")
+    base_opts = FrameOptions(friction_law=p.friction_law, mu_level=p.mu_level)
+    model = _model(base_opts)
+    base = _row(model, p)
+    base_states = [(r["x"], r["p"]) for r in base]
+    print("cells per speed " + ", ".join(f"{v:g}" for v in SPEEDS_KMH) + " km/h: Re sym1, "
+          "Re asym2, max Re of the other modes < 60 Hz (1/s) [closed contacts left]")
+    print(f"{'preset':>22s}: {_fmt(base)}   f(sym1) = "
+          + ", ".join(f"{r['f_sym1']:.1f}" for r in base) + " Hz")
+    for name, vals in PARAM_VALUES.items():
+        if only and name not in only:
+            continue
+        for v in vals[1:]:
+            row = _row(model, p.replace(**{name: v}), base_states)
+            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(row)}", flush=True)
+    for name, vals in OPTION_VALUES.items():
+        if only and name not in only:
+            continue
+        for v in vals[1:]:
+            m = _model(replace(base_opts, **{name: v}))
+            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p, base_states))}",
+                  flush=True)
+    for name, vals in GEOMETRY_VALUES.items():
+        if only and name not in only:
+            continue
+        for v in vals[1:]:
+            fp = FRAME_PRESETS[base_opts.preset]
+            key = f"{fp.name}-{name}-{v:g}"
+            FRAME_PRESETS[key] = replace(fp, name=key,
+                                         geometry=replace(fp.geometry, **{name: v}))
+            m = _model(replace(base_opts, preset=key))
+            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p, base_states))}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
