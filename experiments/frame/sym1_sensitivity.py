@@ -64,11 +64,13 @@ def _row(model, params, base_states=None):
         x, prev = op.x, pv
         modes = frame_modes(model, op)
         s1, a2 = mode_by_label(modes, "sym1"), mode_by_label(modes, "asym2")
-        others = [m.re for m in modes if m.label not in ("sym1", "asym2", "other")
+        s2 = mode_by_label(modes, "sym2")
+        others = [m.re for m in modes if m.label not in ("sym1", "sym2", "asym2", "other")
                   and m.freq_hz < 60]
         n_closed = sum(op.outputs[f"closed_{c}"] > 0.5 for c in ("A1", "A2", "AZG", "B1",
                                                                  "B2", "BZG"))
         out.append({"sym1": s1.re if s1 else np.nan, "asym2": a2.re if a2 else np.nan,
+                    "sym2": s2.re if s2 else np.nan, "f_sym2": s2.freq_hz if s2 else np.nan,
                     "f_sym1": s1.freq_hz if s1 else np.nan, "other": max(others),
                     "closed_L": int(n_closed), "x": op.x, "p": pv})
     return out
@@ -78,18 +80,69 @@ def _fmt(row) -> str:
     cells = []
     for r in row:
         if r is None:
-            cells.append("   (no steady state)   ")
+            cells.append("      (no steady state)      ")
         else:
-            cells.append(f"{r['sym1']:+6.2f} {r['asym2']:+6.2f} {r['other']:+6.2f} "
-                         f"[{r['closed_L']}]")
+            cells.append(f"{r['sym1']:+6.2f} {r['sym2']:+6.2f} {r['asym2']:+6.2f} "
+                         f"{r['other']:+6.2f} [{r['closed_L']}]")
     return " | ".join(cells)
+
+
+SWEEP_KMH = (72, 65, 60, 55, 50, 45, 40, 35, 30, 25, 20, 15, 12, 10, 8, 6, 5, 4, 3)
+
+
+def _crossings(v, re) -> str:
+    """Speeds (km/h) where ``re`` changes sign (linear interpolation), as text."""
+    out = []
+    for k in range(len(v) - 1):
+        a, b = re[k], re[k + 1]
+        if np.isfinite(a) and np.isfinite(b) and (a > 0) != (b > 0):
+            out.append(f"{v[k] + (v[k + 1] - v[k]) * a / (a - b):.1f}")
+    return ",".join(out) if out else ("all >0" if np.all(re > 0) else "none")
+
+
+def speed_table(name: str, values, designs=("original", "d2", "d3")) -> None:
+    """Per design and value of ``name``: sign-change speeds and max Re of sym1, sym2,
+    asym2 over :data:`SWEEP_KMH` (mean μ, e_z = 0.47 mm)."""
+    from plant.frame.analysis import speed_sweep
+    from plant.frame.model import frame_model
+
+    p = preset("thesis-ch5-frame")
+    print(f"{name}: sign changes of Re (km/h) and max Re (1/s) at (km/h), "
+          f"speeds {SWEEP_KMH[0]}-{SWEEP_KMH[-1]} km/h")
+    for d in designs:
+        m = frame_model(d, p)
+        for val in values:
+            rows = speed_sweep(m, p.replace(**{name: val}), [v / 3.6 for v in SWEEP_KMH])
+            cells = []
+            for lab in ("sym1", "sym2", "asym2"):
+                re = np.array([(mode_by_label(r["modes"], lab) or _NAN).re for r in rows])
+                k = int(np.nanargmax(re))
+                cells.append(f"{lab}: {_crossings(SWEEP_KMH, re)}; max {re[k]:+.2f} at "
+                             f"{SWEEP_KMH[k]}")
+            fb = rows[SWEEP_KMH.index(20)]["outputs"]["F_B"]
+            print(f"  {d:9s} {name} = {val:g}: " + " | ".join(cells)
+                  + f" | F_B(20 km/h) {fb / 1e3:.1f} kN", flush=True)
+
+
+class _Nan:
+    re = float("nan")
+
+
+_NAN = _Nan()
 
 
 def main(argv: list[str] | None = None) -> None:
     """Print the sensitivity table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default=None, help="comma-separated parameter names")
+    ap.add_argument("--speed-table", default=None, metavar="NAME=V1,V2,...",
+                    help="instead: crossings over 72-3 km/h for original, d2, d3, e.g. "
+                    "k_stop=5e7,1e7")
     args = ap.parse_args(argv)
+    if args.speed_table:
+        name, vals = args.speed_table.split("=")
+        speed_table(name, [float(v) for v in vals.split(",")])
+        return
     only = None if args.only is None else set(args.only.split(","))
     p = preset("thesis-ch5-frame")
     base_opts = FrameOptions(friction_law=p.friction_law, mu_level=p.mu_level)
@@ -97,9 +150,11 @@ def main(argv: list[str] | None = None) -> None:
     base = _row(model, p)
     base_states = [(r["x"], r["p"]) for r in base]
     print("cells per speed " + ", ".join(f"{v:g}" for v in SPEEDS_KMH) + " km/h: Re sym1, "
-          "Re asym2, max Re of the other modes < 60 Hz (1/s) [closed contacts left]")
+          "Re sym2, Re asym2, max Re of the other modes < 60 Hz (1/s) [closed contacts "
+          "left]")
     print(f"{'preset':>22s}: {_fmt(base)}   f(sym1) = "
-          + ", ".join(f"{r['f_sym1']:.1f}" for r in base) + " Hz")
+          + ", ".join(f"{r['f_sym1']:.1f}" for r in base) + " Hz, f(sym2) = "
+          + ", ".join(f"{r['f_sym2']:.1f}" for r in base) + " Hz")
     for name, vals in PARAM_VALUES.items():
         if only and name not in only:
             continue
@@ -111,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
             continue
         for v in vals[1:]:
             m = _model(replace(base_opts, **{name: v}))
-            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p, base_states))}",
+            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p))}",
                   flush=True)
     for name, vals in GEOMETRY_VALUES.items():
         if only and name not in only:
@@ -122,7 +177,7 @@ def main(argv: list[str] | None = None) -> None:
             FRAME_PRESETS[key] = replace(fp, name=key,
                                          geometry=replace(fp.geometry, **{name: v}))
             m = _model(replace(base_opts, preset=key))
-            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p, base_states))}",
+            print(f"{name + ' = ' + format(v, 'g'):>22s}: {_fmt(_row(m, p))}",
                   flush=True)
 
 

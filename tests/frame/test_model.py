@@ -154,6 +154,27 @@ def test_braking_state_frequencies(models):
     assert 9.0 < by["asym1"] < 13.0
 
 
+def test_low_speed_symmetric_instability(models):
+    # Thesis 5.2: a symmetric mode (lambda_3, 18 Hz) becomes unstable at low speed, maximum
+    # below 8 km/h where it exceeds Re(lambda_4). Here the signature sits in the 2nd
+    # symmetric mode (31 Hz): unstable 16.1-4.1 km/h, +0.24 1/s at 8 km/h, > Re(asym2)
+    # at 5 km/h (+0.15 vs -1.68); sym1 (17 Hz) stays stable (-0.45 at 8 km/h).
+    # Sensitivity study: NOTES.md, experiments/frame/sym1_sensitivity.py.
+    s30, s8, s5 = (re_of(models, "original", v, "sym2") for v in (30, 8, 5))
+    assert s30.re < -0.2 and s8.re > 0.1 and s5.re > 0.0
+    assert s8.freq_hz == pytest.approx(31.1, rel=0.05)
+    assert s5.re > re_of(models, "original", 5, "asym2").re
+    assert re_of(models, "original", 8, "sym1").re < 0.0  # not reproduced in sym1
+    # Design 3 leaves it unchanged (symmetric modes, DESIGN.md §6); thesis 6.2.2: a small
+    # unstable area remains for D3 at low speed
+    # (solved here from the original's state, not through the op_at cache, whose
+    # warm starts from the nearest cached speed would change the other tests' branches)
+    op3 = frame_steady_state(models["d3"], P.replace(v=8 * KMH),
+                             x0=op_at(models, "original", 8).x)
+    s8_d3 = mode_by_label(frame_modes(models["d3"], op3), "sym2")
+    assert s8_d3.re == pytest.approx(s8.re, rel=1e-6)
+
+
 # --- chapter 6 designs -------------------------------------------------------------------
 def test_design3_structural_oracle(models):
     # DESIGN.md §6: wiring leaves every left/right-symmetric mode unchanged (the mirror
