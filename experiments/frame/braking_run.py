@@ -37,7 +37,8 @@ def _line(d: str, s, wall: float, cpu: float) -> str:
             f"v = {s.onset_kmh:.1f} km/h; max envelope {s.envelope_max_N / 1e3:.2f} kN RMS "
             f"at t = {s.envelope_max_t:.2f} s; stop-contact losses {s.stop_contact_losses} "
             f"by band {s.losses_by_band}; F_B_A peak-to-peak (kN) {pp}; left/right "
-            f"correlation 15-25 km/h {s.lr_correlation:+.2f}")
+            f"correlation 15-25 km/h {s.lr_correlation:+.2f}; inward endpieces first open "
+            f"at (s) { {k: round(v, 2) for k, v in s.inward_open_t.items()} }")
 
 
 def _plot(res, d: str, out: Path) -> None:
@@ -75,12 +76,17 @@ def main(argv: list[str] | None = None) -> None:
                     help="lateral offset of the resting frame (mm; default 1)")
     ap.add_argument("--nudge-mm", type=float, default=None)
     ap.add_argument("--t-end", type=float, default=8.0)
+    ap.add_argument("--e-z-mm", type=float, default=None,
+                    help="pick-up-welding offset (mm; default the preset's 0.47; thesis "
+                    "Fig. 6.10: 0.45, Design 1 0.375)")
     ap.add_argument("--rtol", type=float, default=1e-6)
     ap.add_argument("--seed-study", type=str, default=None,
                     help="comma-separated lateral offsets of the resting frame (mm)")
     ap.add_argument("--plot", type=Path, default=None)
     args = ap.parse_args(argv)
     p = preset("thesis-ch5-frame")
+    if args.e_z_mm is not None:
+        p = p.replace(e_z=args.e_z_mm * 1e-3)
     nudge = None if args.nudge_mm is None else args.nudge_mm * 1e-3
     for d in args.designs.split(","):
         m = frame_model(d, p)

@@ -109,6 +109,11 @@ class ManoeuvreSummary:
         Largest envelope value after the activation transient (N RMS, either stop).
     envelope_max_t : float
         Window start of that maximum (s).
+    inward_open_t : dict of str to float
+        First time (s) after the activation transient each inward endpiece contact
+        (A2, B2, C2, D2) is open (status < 0.5); NaN if it stays closed, the window start
+        if it is open from there on (thesis 5.3: the inner endpieces lose contact as the
+        vibrations begin).
     """
 
     stop_contact_losses: dict[str, int]
@@ -121,6 +126,7 @@ class ManoeuvreSummary:
     onset_threshold_N: float = ONSET_RMS_N
     envelope_max_N: float = float("nan")
     envelope_max_t: float = float("nan")
+    inward_open_t: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """JSON-ready dict (stable keys: the attribute names)."""
@@ -132,6 +138,7 @@ class ManoeuvreSummary:
             "onset_t": self.onset_t, "onset_kmh": self.onset_kmh,
             "onset_threshold_N": self.onset_threshold_N,
             "envelope_max_N": self.envelope_max_N, "envelope_max_t": self.envelope_max_t,
+            "inward_open_t": dict(self.inward_open_t),
         }
 
 
@@ -392,5 +399,12 @@ def summarise(res: SimResult, steady: dict, *, on_window: tuple[float, float] = 
             onset_kmh = float(np.interp(onset_t, t, v_kmh))
         k = idx[np.nanargmax(env[idx])]
         env_max, env_t = float(env[k]), float(ws[k])
+    inward = {}
+    for c in ("A2", "B2", "C2", "D2"):
+        if f"closed_{c}" not in res.columns:
+            continue
+        open_ = (res[f"closed_{c}"] < 0.5) & on
+        inward[c] = float(t[np.argmax(open_)]) if np.any(open_) else float("nan")
     return ManoeuvreSummary(losses, pp, corr, float(res.info.get("wall_s", float("nan"))),
-                            by_band, onset_t, onset_kmh, onset_threshold_N, env_max, env_t)
+                            by_band, onset_t, onset_kmh, onset_threshold_N, env_max, env_t,
+                            inward)
