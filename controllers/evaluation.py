@@ -70,6 +70,8 @@ __all__ = [
     "SCENARIOS",
     "EvalRun",
     "Scenario",
+    "closed_loop_eigenvalues_s",
+    "closed_loop_matrix",
     "closed_loop_max_re",
     "controller_lti",
     "design_controller",
@@ -295,15 +297,48 @@ def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
     raise ModelError(f"no linear form for controller {type(ctrl).__name__}")
 
 
+def closed_loop_matrix(ctrl, plant: LinearPlant, sample_time: float = 1e-3) -> np.ndarray:
+    """Discrete closed-loop system matrix of ``ctrl`` on the linearised ``plant``.
+
+    The plant is discretised with a zero-order hold of ``sample_time`` (s) and closed
+    with :func:`controller_lti`; the state is the plant state followed by the
+    controller's own state (the observer of an LQG controller). Its eigenvalues ``z``
+    map to the s-plane as ``log(z) / sample_time`` (1/s).
+    """
+    A, B, C = (np.asarray(m) for m in (plant.sys.A, plant.sys.B, plant.sys.C))
+    Ad, Bd = discretize(A, B, sample_time)
+    Ac, Bc, Cc, Dc, meas, ctl = controller_lti(ctrl, plant, sample_time)
+    if not ctl:
+        return Ad
+    n = A.shape[0]
+    Cy = C[[plant.output_names.index(m) for m in meas]]
+    Bu = Bd[:, list(ctl)]
+    nc = Ac.shape[0]
+    Acl = np.zeros((n + nc, n + nc))
+    Acl[:n, :n] = Ad + Bu @ Dc @ Cy
+    Acl[:n, n:] = Bu @ Cc
+    Acl[n:, :n] = Bc @ Cy
+    Acl[n:, n:] = Ac
+    return Acl
+
+
+def closed_loop_eigenvalues_s(ctrl, plant: LinearPlant, sample_time: float = 1e-3
+                              ) -> np.ndarray:
+    """Closed-loop eigenvalues (1/s, s-plane) of ``ctrl`` on ``plant`` (see
+    :func:`closed_loop_matrix`)."""
+    z = np.linalg.eigvals(closed_loop_matrix(ctrl, plant, sample_time)).astype(complex)
+    return np.log(z) / sample_time
+
+
 def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
                        v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
                        mu_level: str = "mean", sample_time: float = 1e-3) -> dict[str, Any]:
     """Closed-loop max Re(lambda) (1/s) of ``ctrl`` on ``model`` along mu(v).
 
     The plant is linearised at each speed on the fit level ``mu_level`` (the friction
-    law of ``params`` kept: the linear law takes mu and k_mu from the fit there),
-    discretised with a zero-order hold and closed with :func:`controller_lti`;
-    eigenvalues are mapped to the s-plane (log z / T).
+    law of ``params`` kept: the linear law takes mu and k_mu from the fit there) and
+    closed with :func:`closed_loop_matrix` (zero-order hold, eigenvalues mapped to the
+    s-plane by log z / T).
     """
     out_v, out_re, out_ol = [], [], []
     for vk in v_kmh:
@@ -311,25 +346,9 @@ def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
         if pk.friction_law == "fit":
             pk = pk.replace(v_eps=max(pk.v_eps, 0.05))
         lp = linear_plant(model, pk)
-        A, B, C = (np.asarray(m) for m in (lp.sys.A, lp.sys.B, lp.sys.C))
-        Ad, Bd = discretize(A, B, sample_time)
-        Ac, Bc, Cc, Dc, meas, ctl = controller_lti(ctrl, lp, sample_time)
-        n = A.shape[0]
-        if not ctl:
-            Acl = Ad
-        else:
-            Cy = C[[lp.output_names.index(m) for m in meas]]
-            Bu = Bd[:, list(ctl)]
-            nc = Ac.shape[0]
-            Acl = np.zeros((n + nc, n + nc))
-            Acl[:n, :n] = Ad + Bu @ Dc @ Cy
-            Acl[:n, n:] = Bu @ Cc
-            Acl[n:, :n] = Bc @ Cy
-            Acl[n:, n:] = Ac
-        z = np.linalg.eigvals(Acl).astype(complex)
         out_v.append(float(vk))
-        out_re.append(float((np.log(z) / sample_time).real.max()))
-        out_ol.append(float(np.linalg.eigvals(A).real.max()))
+        out_re.append(float(closed_loop_eigenvalues_s(ctrl, lp, sample_time).real.max()))
+        out_ol.append(float(np.linalg.eigvals(np.asarray(lp.sys.A)).real.max()))
     re = np.array(out_re)
     return {"v_kmh": out_v, "max_re": out_re, "open_loop_max_re": out_ol,
             "max_re_overall": float(re.max()),
