@@ -396,5 +396,5 @@ register_analysis(
 
 
 # Time-domain analyses register themselves on import (kept in their own module).
-from mtbctl.study import timedomain as _timedomain  # noqa: E402, F401
 from mtbctl.study import closed_loop as _closed_loop  # noqa: E402, F401
+from mtbctl.study import timedomain as _timedomain  # noqa: E402, F401
