@@ -395,6 +395,6 @@ register_analysis(
 )
 
 
-# Time-domain analyses register themselves on import (kept in their own module).
+# Time-domain and closed-loop analyses register themselves on import (own modules).
 from mtbctl.study import closed_loop as _closed_loop  # noqa: E402, F401
 from mtbctl.study import timedomain as _timedomain  # noqa: E402, F401
