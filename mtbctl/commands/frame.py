@@ -389,13 +389,16 @@ def register(app: typer.Typer) -> None:
                           "F_B,A p-p >30/15-25/<10 (kN)", "stop losses A/C",
                           "losses 15-25 A/C", "L/R corr 15-25"):
                     t.add_column(c)
+                def num(z, fmt):
+                    return "-" if z is None or not np.isfinite(z) else format(z, fmt)
+
                 for name, s in b["designs"].items():
-                    pp = "/".join(f"{s['fb_pp_kN'][k]:.1f}" for k in (">30", "15-25", "<10"))
+                    pp = "/".join(num(s["fb_pp_kN"][k], ".1f") for k in (">30", "15-25", "<10"))
                     lb = s["losses_by_band"]["15-25"]
-                    t.add_row(name, f"{s['onset_t']:.2f}", f"{s['onset_kmh']:.1f}",
-                              f"{s['envelope_max_N'] / 1e3:.2f}", pp,
+                    t.add_row(name, num(s["onset_t"], ".2f"), num(s["onset_kmh"], ".1f"),
+                              num(s["envelope_max_N"] / 1e3, ".2f"), pp,
                               f"{s['stop_contact_losses']['A']}/{s['stop_contact_losses']['C']}",
-                              f"{lb['A']}/{lb['C']}", f"{s['lr_correlation']:+.2f}")
+                              f"{lb['A']}/{lb['C']}", num(s["lr_correlation"], "+.2f"))
                 console.print(t)
 
         emit(data, as_json, show)
