@@ -90,6 +90,27 @@ def _cl_summary(ctrl, lp, model, params) -> dict:
             "speed_range": sr}
 
 
+def return_difference(c, lp, n_w: int = 600) -> dict:
+    """Multivariable robustness of a discrete state feedback: min over frequency of
+    sigma_min(I + L(e^{jwT})), L = K (zI - Ad)^-1 Bd broken at all controlled inputs,
+    and the disk margins it guarantees (gain [1/(1+s), 1/(1-s)], phase +-2 asin(s/2));
+    inputs scaled by their Bryson ranges."""
+    A = np.asarray(lp.sys.A)
+    Ad, Bd = discretize(A, np.asarray(lp.sys.B)[:, list(c.controlled)], c.sample_time)
+    n, m = A.shape[0], Bd.shape[1]
+    # inputs scaled by their Bryson ranges (sigma(I + L) is not scale invariant)
+    sc = np.array([c.design_info["input_scale"][c.input_names[i]] for i in c.controlled])
+    s_min = np.inf
+    for w in np.linspace(0.5, np.pi / c.sample_time, n_w):
+        z = np.exp(1j * w * c.sample_time)
+        L = (c.K @ np.linalg.solve(z * np.eye(n) - Ad, Bd * sc[None, :])) / sc[:, None]
+        s_min = min(s_min, float(np.linalg.svd(np.eye(m) + L, compute_uv=False).min()))
+    s = min(s_min, 0.999999)
+    return {"min_sv_I_plus_L": s_min, "gain_margin_db": [float(20 * np.log10(1 / (1 + s))),
+                                                        float(20 * np.log10(1 / (1 - s)))],
+            "phase_margin_deg": float(np.degrees(2 * np.arcsin(s / 2)))}
+
+
 def part_design() -> dict:
     """Designs at 20 km/h, mean mu, e_z = 0.47 mm."""
     out = {}
@@ -104,6 +125,8 @@ def part_design() -> dict:
         c = make()
         out[name] = _cl_summary(c, lp, lp.model, P0)
         out[name]["K_max"] = float(np.abs(c.K).max())
+        if name.startswith("lqr"):
+            out[name]["robustness"] = return_difference(c, lp)
     try:
         design_lqr(lp, "voltage", sample_time=1e-3, margins=False)
     except DesignError as exc:
@@ -112,6 +135,7 @@ def part_design() -> dict:
     out["d3_open_loop_max_re"] = float(np.linalg.eigvals(np.asarray(lp3.sys.A)).real.max())
     c3 = design_lqr(lp3, "voltage", sample_time=1e-3, margins=False)
     out["design-d3+lqr-voltage"] = _cl_summary(c3, lp3, lp3.model, P0)
+    out["design-d3+lqr-voltage"]["robustness"] = return_difference(c3, lp3)
     from controllers.baselines import design_none
     from controllers.evaluation import closed_loop_max_re
 

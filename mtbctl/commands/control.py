@@ -34,7 +34,6 @@ from mtbctl.common import (
     ModelOpt,
     MuLevelOpt,
     PlotOpt,
-    PresetOpt,
     SetOpt,
     SpeedOpt,
     console,
@@ -215,7 +214,9 @@ def register(app: typer.Typer) -> None:
     def design_cmd(
         kind: Annotated[str, typer.Argument(help="lqr, lqg or scheduled")],
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: Annotated[str | None, typer.Option(
+            "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
+            "four-magnet-lever*, thesis-ch5-frame on four-magnet).")] = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         speed_kmh: SpeedOpt = None,
@@ -235,8 +236,10 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Design an LQR, LQG or gain-scheduled controller; print gains, poles, margins."""
+        from controllers.evaluation import default_preset_name
         from controllers.export import export_json
 
+        preset = preset or default_preset_name(model)
         params = resolve_params(preset, set_, config, speed_kmh, mu_level)
         ctrl, lp = _design(kind, model, params, preset, inputs, sample_time or None, rel,
                            measure, actuation)
@@ -349,7 +352,9 @@ def register(app: typer.Typer) -> None:
             "--from", help="Convert this JSON export instead of designing.")] = None,
         force: Annotated[bool, typer.Option("--force", help="Overwrite.")] = False,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: Annotated[str | None, typer.Option(
+            "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
+            "four-magnet-lever*, thesis-ch5-frame on four-magnet).")] = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         speed_kmh: SpeedOpt = None,
@@ -369,6 +374,9 @@ def register(app: typer.Typer) -> None:
         if from_ is not None:
             ctrl = load_json(from_)
         else:
+            from controllers.evaluation import default_preset_name
+
+            preset = preset or default_preset_name(model)
             params = resolve_params(preset, set_, config, speed_kmh, mu_level)
             ctrl, _ = _design(controller, model, params, preset, inputs,
                               sample_time or None, rel, measure, actuation)
