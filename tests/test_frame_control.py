@@ -177,3 +177,27 @@ def test_cli_evaluate_four_magnet(capsys):
     # stable over 5-70 km/h (measured max Re -0.40 1/s); the open loop is not (+2.7)
     assert run["metrics"]["closed_loop_max_re"] < 0 < run["baseline"]["closed_loop_max_re"]
     assert run["metrics"]["F_B_vib_rms"] < run["baseline"]["F_B_vib_rms"]
+
+
+def test_frame_bryson_rule_and_mode_nudge(lp_ind):
+    from controllers.lqr import FRAME_Y_SCALE, bryson_weights
+    from plant.frame.analysis import mode_nudge
+
+    w = bryson_weights(lp_ind, PRESSURES, rel=10.0)
+    nq = lp_ind.model.info["n_q"]
+    T = lp_ind.model.info["maps"]
+    names = lp_ind.state_names
+    s_q = np.array([w.state_scale[n] for n in names[:nq]])
+    # a coordinate at its scale moves the most sensitive magnet point by 10 x 1e-5 m
+    pts = [n for n in T if n.endswith("_c") or n[-1] in "12"]
+    Y = np.abs(np.vstack([T[n][1] for n in pts])).max(axis=0)
+    moving = Y > 1e-9 * Y.max()
+    np.testing.assert_allclose((s_q * Y)[moving], 10 * FRAME_Y_SCALE, rtol=1e-12)
+    assert np.all(s_q[~moving] > 1e5 * s_q[moving].max())
+    s_qd = np.array([w.state_scale[n] for n in names[nq:2 * nq]])
+    np.testing.assert_allclose(s_qd / s_q, s_qd[0] / s_q[0], rtol=1e-12)
+    # inputs: distance of 6.8 bar to the 10 bar limit
+    assert w.input_scale["p_cmd_A"] == pytest.approx(3.2e5, rel=1e-9)
+    dx = mode_nudge(lp_ind.model, lp_ind.op, "asym2", 1e-4)
+    assert abs(T["A1"][1] @ dx[:nq]) == pytest.approx(1e-4, rel=1e-12)
+    assert np.all(dx[2 * nq:] == 0)  # fluxes and actuators untouched
