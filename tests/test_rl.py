@@ -137,8 +137,10 @@ def test_short_ppo_training_improves_the_evaluation_return(tmp_path):
     assert after["r_vib"] > before["r_vib"]  # less vibration penalty
     assert after["F_B_osc_rms"] < before["F_B_osc_rms"]
     for key in ("curve_csv", "curve_png", "policy", "best_policy", "header", "model",
-                "summary"):
+                "summary", "sb3_log"):
         assert res.files[key].exists(), key
+    # SB3's own statistics land in the run folder, not in a temp SB3-<date> folder
+    assert "train/value_loss" in res.files["sb3_log"].read_text().splitlines()[0]
     lines = res.files["curve_csv"].read_text().splitlines()
     assert lines[0].startswith("timesteps,") and len(lines) == 3
     # the exported final policy is the trained one

@@ -222,6 +222,7 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     """
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure as configure_sb3_logger
     from stable_baselines3.common.vec_env import VecMonitor
 
     if int(steps) != steps or steps < 1:
@@ -240,6 +241,9 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     kwargs = {**gym.spec(env_id).kwargs, **(env_kwargs or {})}
     venv = VecMonitor(make_sb3_vec_env(int(hp["n_envs"]), seed=int(seed), **kwargs))
     model = _build(algo, venv, hp, int(seed))
+    # SB3's own training statistics (losses, entropy, ...) go to out/sb3/progress.csv
+    # instead of a fresh SB3-<date> folder in the system temp directory per run.
+    model.set_logger(configure_sb3_logger(str(out / "sb3"), ["csv"]))
     meta = {**env_metadata(env_id, kwargs), "seed": int(seed), "algo_key": algo}
 
     rows: list[dict] = []
@@ -249,7 +253,7 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     files = {"curve_csv": out / "learning_curve.csv", "curve_png": out / "learning_curve.png",
              "policy": out / "policy.json", "best_policy": out / "best_policy.json",
              "header": out / "policy.h", "model": out / "model.zip",
-             "summary": out / "summary.json"}
+             "summary": out / "summary.json", "sb3_log": out / "sb3" / "progress.csv"}
 
     def do_eval(n: int) -> EvalResult:
         t0 = time.perf_counter()
