@@ -52,11 +52,13 @@ def _ppo_rate(env_id: str, steps: int, seed: int = 0) -> float:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     torch.set_num_threads(1)
     venv = make_vec_env(env_id, n_envs=1, seed=seed)
     model = PPO("MlpPolicy", venv, n_steps=512, batch_size=64, n_epochs=4, seed=seed,
                 device="cpu", verbose=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> temp folder
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps)
     return steps / (time.perf_counter() - t0)
