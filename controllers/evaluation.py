@@ -302,15 +302,24 @@ def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
     return c
 
 
-def _actuation(model_name: str) -> str:
-    """Individual cylinders on the chapter-3 lever models, a common one elsewhere."""
+def _actuation(model_name: str, loop_sources: bool = False) -> str:
+    """Individual cylinders on the chapter-3 lever models, a common one elsewhere;
+    ``loop_sources``: one DC converter per electrical loop (``four-magnet`` only)."""
+    if loop_sources:
+        if model_name not in FRAME_MODELS:
+            raise ModelError(f"loop_sources (one converter per loop) exists only for "
+                             f"{', '.join(FRAME_MODELS)}, not for {model_name!r}")
+        return "both-individual-per-loop"
     return "both-individual" if model_name in INDIVIDUAL_MODELS else "both"
 
 
 def design_controller(name: str, model_name: str, params: BrakeParams,
                       scenario: Scenario | str = "nominal", sample_time: float = 1e-3,
-                      design: str = "original"):
+                      design: str = "original", loop_sources: bool = False):
     """Design controller ``name`` for ``scenario``'s design point.
+
+    ``loop_sources``: on the plant with one DC converter per electrical loop
+    (``four-magnet``; inputs ``u_cmd_<loop>``, the alias ``voltage`` selects them all).
 
     Returns
     -------
@@ -323,7 +332,7 @@ def design_controller(name: str, model_name: str, params: BrakeParams,
             f"{', '.join([*CONTROLLERS, *PASSIVE])}"
         )
     p_d = design_params(params, sc)
-    model = build_plant(model_name, p_d, _actuation(model_name), design)
+    model = build_plant(model_name, p_d, _actuation(model_name, loop_sources), design)
     lp = linear_plant(model, p_d, design=design,
                       meta={"design_point": sc.name, "model_name": model_name})
     ctrl = CONTROLLERS[name](lp, model, p_d, sample_time)
@@ -618,6 +627,7 @@ def evaluate(
     noise: bool = True,
     seed: int = 0,
     speed_range: bool = True,
+    loop_sources: bool = False,
 ) -> EvalRun:
     """Run ``controller`` (or a passive design) on ``scenario`` with its baseline.
 
@@ -641,6 +651,11 @@ def evaluate(
         Noise seed.
     speed_range : bool
         Also compute the closed-loop max Re(lambda) over 5-70 km/h (mean mu).
+    loop_sources : bool
+        ``four-magnet`` only: one DC converter per electrical loop (actuation
+        ``both-individual-per-loop``: inputs ``u_cmd_<loop>``, e.g. ``u_cmd_AB``,
+        ``u_cmd_CD`` with ``design-d3``), so voltage controllers act on each loop; the
+        uncontrolled reference stays the original design with one common source.
     """
     sc = scenario_by_name(scenario)
     check_scenario_model(sc, model_name)
@@ -662,10 +677,11 @@ def evaluate(
     # The uncontrolled reference is always the original design.
     p_run_ref = scenario_params(base, sc)
     p_run = scenario_params(p_base, sc)
-    model = build_plant(model_name, p_run, _actuation(model_name), design)
+    model = build_plant(model_name, p_run, _actuation(model_name, loop_sources), design)
     model_ref = build_plant(model_name, p_run_ref, _actuation(model_name))
     ctrl_name = active_name or "none"
-    ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time, design)
+    ctrl, lp, _ = design_controller(ctrl_name, model_name, p_base, sc, sample_time, design,
+                                    loop_sources)
     if noise and ctrl.measurements:
         ctrl = MeasuredController(ctrl, seed=seed)
     lp_run = _run_plant(model, p_run)

@@ -16,7 +16,13 @@ import control
 import numpy as np
 
 from controllers.errors import DesignError
-from plant.actuators import actuated_model, individual_base, input_limits, nominal_input
+from plant.actuators import (
+    actuated_model,
+    individual_base,
+    input_limits,
+    loop_source_base,
+    nominal_input,
+)
 from plant.errors import ModelError
 from plant.linearize import linearize
 from plant.models import get_model
@@ -39,7 +45,9 @@ INPUT_ALIASES: dict[str, tuple[str, ...]] = {
     "pressure": ("p_cmd",),
     "both": ("u_cmd", "p_cmd"),
 }
-"""Controlled-input sets by name (inputs of the actuated models of plant/actuators.py)."""
+"""Controlled-input sets by name (inputs of the actuated models of plant/actuators.py);
+each also selects the suffixed inputs (``voltage``: ``u_cmd`` and every per-loop
+``u_cmd_<loop>``; ``pressure``: ``p_cmd`` and every ``p_cmd_<m>``)."""
 
 
 @dataclass
@@ -124,8 +132,15 @@ def build_plant(
 
     ``*-individual`` actuations need a model built with one cylinder-force input per
     magnet (single, double-*, four-magnet-lever*, and the flexible frame four-magnet with
-    one per corner cylinder; :func:`plant.actuators.individual_base`).
+    one per corner cylinder; :func:`plant.actuators.individual_base`). ``*-per-loop``
+    actuations (``voltage-per-loop``, ``both-individual-per-loop``; ``four-magnet``
+    only) have one DC converter per electrical loop
+    (:func:`plant.actuators.loop_source_base`).
     """
+    if actuation.endswith("-per-loop"):
+        base = loop_source_base(model_name, params, design,
+                                cylinder_inputs="-individual" in actuation)
+        return actuated_model(base, actuation)
     if actuation.endswith("-individual"):
         return actuated_model(individual_base(model_name, params, design), actuation)
     return actuated_model(get_model(model_name, params, design=design), actuation)

@@ -137,7 +137,8 @@ def bryson_weights(
       frequency omega_osc of the least damped oscillatory mode (largest Re lambda among
       eigenvalues with Im lambda != 0) of the open loop;
     - ``phi*``: the steady flux |phi_op|;
-    - ``u_conv``, ``u_pade``, ``p_cyl[_m]``: the actuator's input range below;
+    - ``u_conv[_loop]``, ``u_pade[_loop]``, ``p_cyl[_m]``: the actuator's input range
+      below (of the matching ``u_cmd[_loop]`` / ``p_cmd[_m]``);
     - any other state: |x_op| (1 if that is 0);
     - frame family (``four-magnet``): the reduced coordinates ``q_k`` get the modal
       amplitude that moves the most sensitive magnet point laterally by
@@ -174,8 +175,8 @@ def bryson_weights(
             s = abs(x_op[k])
         elif fam == "omega":
             s = w_osc * abs(x_op[plant.state_names.index(n.replace("omega", "alpha"))])
-        elif n in ("u_conv", "u_pade"):
-            s = in_rng.get("u_cmd", abs(x_op[k]))
+        elif n in ("u_conv", "u_pade") or n.startswith(("u_conv_", "u_pade_")):
+            s = in_rng.get("u_cmd" + n[len("u_conv"):], abs(x_op[k]))
         elif n.startswith("p_cyl"):
             s = in_rng.get(n.replace("p_cyl", "p_cmd", 1), abs(x_op[k]))
         else:

@@ -17,6 +17,8 @@ name              unit     meaning
 ``u_conv``        V        converter output voltage (state), drives the coils
 ``p_cyl``         Pa       cylinder chamber pressure (state), common to all cylinders
 ``u_cmd``         V        voltage command (input)
+``*_<loop>``      V        per-loop converter (``*-per-loop``): ``u_pade_<loop>``,
+                           ``u_conv_<loop>``, ``u_cmd_<loop>`` per base input ``u_src_<loop>``
 ``p_cmd``         Pa       pressure command (input)
 ================  =======  ===================================================
 
@@ -76,6 +78,7 @@ __all__ = [
     "actuated_model",
     "individual_base",
     "input_limits",
+    "loop_source_base",
     "nominal_input",
 ]
 
@@ -192,12 +195,18 @@ ACTUATIONS: dict[str, tuple[bool, bool]] = {
     "both": (True, True),
     "pressure-individual": (False, True),
     "both-individual": (True, True),
+    "voltage-per-loop": (True, False),
+    "both-individual-per-loop": (True, True),
 }
 """Named actuator sets: (voltage supply, pneumatic cylinder). ``pressure`` alone keeps
 the ideal source voltage ``u_src`` as an input. ``*-individual``: one valve + cylinder
 per magnet (the base model must be built with ``LeverOptions(cylinder_inputs=True)``,
 see :func:`individual_base`), so that pressure differences between the magnets can act
-on asymmetric modes, which a common voltage or pressure cannot reach."""
+on asymmetric modes, which a common voltage or pressure cannot reach. ``*-per-loop``
+(flexible frame ``four-magnet`` only): one DC converter per electrical loop (base built
+with ``FrameOptions(loop_sources=True)``, see :func:`loop_source_base`): inputs
+``u_cmd_<loop>``, states ``u_conv_<loop>`` (``u_pade_<loop>``), so that a voltage
+difference between the loops can act on asymmetric modes (Design 3: left/right)."""
 
 
 def _param_index(base: SymbolicModel, name: str) -> int:
@@ -243,9 +252,9 @@ def actuate(
 
 @lru_cache(maxsize=64)
 def _actuate(base, supply, cylinder, name):
-    if "u_src" not in base.input_names:
-        raise ModelError(f"model {base.name!r} has no input 'u_src'; cannot add actuators")
-    i_u = base.input_names.index("u_src")
+    if not any(n == "u_src" or n.startswith("u_src_") for n in base.input_names):
+        raise ModelError(f"model {base.name!r} has no input 'u_src' (or 'u_src_<loop>'); "
+                         "cannot add actuators")
     i_F = _param_index(base, "F_cyl")
 
     new_states: list[ca.SX] = []
@@ -258,34 +267,42 @@ def _actuate(base, supply, cylinder, name):
     input_names = list(base.input_names)
     outputs_extra: dict[str, ca.SX] = {}
 
-    if supply is not None:
-        u_cmd = ca.SX.sym("u_cmd")
+    # voltage inputs: u_src, or one u_src_<loop> per loop (frame loop_sources); each
+    # gets its own converter (u_conv[_<loop>], command u_cmd[_<loop>])
+    volt_idx = [k for k, n in enumerate(base.input_names)
+                if n == "u_src" or n.startswith("u_src_")]
+    u_src_value: dict[int, ca.SX] = {}
+    u_src_guess: dict[int, ca.SX] = {}
+    for k in volt_idx:
+        if supply is None:
+            u_src_value[k] = base.u[k]
+            u_src_guess[k] = base.u[k]
+            continue
+        sfx = base.input_names[k][len("u_src"):]
+        u_cmd = ca.SX.sym(f"u_cmd{sfx}")
         u_in = ca.fmin(ca.fmax(u_cmd, 0.0), supply.u_max)
         if supply.T_delay > 0.0:
-            z = ca.SX.sym("u_pade")
+            z = ca.SX.sym(f"u_pade{sfx}")
             new_states.append(z)
             new_rhs.append((u_in - z) / (0.5 * supply.T_delay))
-            state_names.append("u_pade")
-            units["u_pade"] = "V"
+            state_names.append(f"u_pade{sfx}")
+            units[f"u_pade{sfx}"] = "V"
             guess_extra.append(u_in)
             u_del = 2.0 * z - u_in
         else:
             u_del = u_in
-        u_conv = ca.SX.sym("u_conv")
+        u_conv = ca.SX.sym(f"u_conv{sfx}")
         new_states.append(u_conv)
         new_rhs.append((u_del - u_conv) / supply.T_conv)
-        state_names.append("u_conv")
-        units["u_conv"] = "V"
+        state_names.append(f"u_conv{sfx}")
+        units[f"u_conv{sfx}"] = "V"
         guess_extra.append(u_in)
-        inputs[i_u] = u_cmd
-        input_names[i_u] = "u_cmd"
-        units["u_cmd"] = "V"
-        u_src_value = u_conv
-        u_src_guess = u_in
-        outputs_extra["u_conv"] = u_conv
-    else:
-        u_src_value = base.u[i_u]
-        u_src_guess = base.u[i_u]
+        inputs[k] = u_cmd
+        input_names[k] = f"u_cmd{sfx}"
+        units[f"u_cmd{sfx}"] = "V"
+        u_src_value[k] = u_conv
+        u_src_guess[k] = u_in
+        outputs_extra[f"u_conv{sfx}"] = u_conv
 
     p_sub = [base.p[k] for k in range(base.p.numel())]
     p_guess = list(p_sub)
@@ -337,8 +354,9 @@ def _actuate(base, supply, cylinder, name):
     elif per_magnet:
         raise ModelError(f"model {base.name!r} has per-magnet cylinder inputs; give a cylinder")
 
-    u_base_sub[i_u] = u_src_value
-    u_base_guess[i_u] = u_src_guess
+    for k in volt_idx:
+        u_base_sub[k] = u_src_value[k]
+        u_base_guess[k] = u_src_guess[k]
 
     old = ca.vertcat(base.u, base.p)
     new = ca.vertcat(*u_base_sub, *p_sub)
@@ -352,7 +370,8 @@ def _actuate(base, supply, cylinder, name):
 
     kind = {(True, False): "voltage", (False, True): "pressure", (True, True): "both"}[
         (supply is not None, cylinder is not None)
-    ] + ("-individual" if per_magnet else "")
+    ] + ("-individual" if per_magnet else "") + (
+        "-per-loop" if any(n.startswith("u_src_") for n in base.input_names) else "")
     info = dict(base.info)
     info.update(
         actuators={"supply": supply, "cylinder": cylinder, "kind": kind},
@@ -458,6 +477,25 @@ def individual_base(model_name: str, params: BrakeParams,
     return cached_lever_model(model_name, opts)
 
 
+def loop_source_base(model_name: str, params: BrakeParams, design: str = "original",
+                     cylinder_inputs: bool = False) -> SymbolicModel:
+    """Model ``model_name`` with one source-voltage input ``u_src_<loop>`` per loop.
+
+    Only the flexible frame ``four-magnet`` (``FrameOptions(loop_sources=True)``, any
+    design); ``cylinder_inputs`` adds the per-corner cylinder inputs as
+    :func:`individual_base`.
+    """
+    from plant.models import get_model
+
+    get_model(model_name, params, design)  # checks the name and the design
+    if model_name != "four-magnet":
+        raise ModelError(f"one source per loop exists only for the flexible frame "
+                         f"'four-magnet', not for {model_name!r}")
+    from plant.frame.model import frame_model
+
+    return frame_model(design, params, cylinder_inputs=cylinder_inputs, loop_sources=True)
+
+
 def actuated_model(
     base: SymbolicModel,
     actuation: str = "both",
@@ -477,11 +515,18 @@ def actuated_model(
             f"actuation {actuation!r} is unknown; expected one of {', '.join(ACTUATIONS)}"
         ) from None
     has_inputs = any(n.startswith("F_cyl") for n in base.input_names)
-    if actuation.endswith("-individual") != has_inputs:
+    if ("-individual" in actuation) != has_inputs:
         raise ModelError(
             f"actuation {actuation!r} needs a base model "
             + ("with" if not has_inputs else "without")
             + " per-magnet cylinder inputs (plant.actuators.individual_base)"
+        )
+    has_loops = any(n.startswith("u_src_") for n in base.input_names)
+    if actuation.endswith("-per-loop") != has_loops:
+        raise ModelError(
+            f"actuation {actuation!r} needs a base model "
+            + ("with" if not has_loops else "without")
+            + " one source voltage per loop (plant.actuators.loop_source_base)"
         )
     model = actuate(
         base,
@@ -499,7 +544,8 @@ def _actuators(model: SymbolicModel) -> tuple[VoltageSupply | None, PneumaticCyl
 def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
     """Nominal input vector of ``model`` for ``params`` (SI units).
 
-    Voltage inputs (``u_src``, ``u_cmd``) take ``params.u_src``; the pressure command
+    Voltage inputs (``u_src``, ``u_cmd`` and the per-loop ``u_src_<loop>``,
+    ``u_cmd_<loop>``) take ``params.u_src``; the pressure command
     takes the pressure whose cylinder force equals ``params.F_cyl``.
 
     Raises
@@ -511,9 +557,9 @@ def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
     supply, cylinder = _actuators(model)
     u = []
     for name in model.input_names:
-        if name == "u_src":
+        if name == "u_src" or name.startswith("u_src_"):
             u.append(params.u_src)
-        elif name == "u_cmd":
+        elif name == "u_cmd" or name.startswith("u_cmd_"):
             if not 0.0 < params.u_src < supply.u_max:
                 raise ParameterError(
                     f"nominal voltage u_src = {params.u_src:g} V must lie inside "
@@ -532,13 +578,13 @@ def input_limits(model: SymbolicModel) -> tuple[np.ndarray, np.ndarray]:
     supply, cylinder = _actuators(model)
     lo, hi = [], []
     for name in model.input_names:
-        if name == "u_cmd":
+        if name == "u_cmd" or name.startswith("u_cmd_"):
             lo.append(0.0)
             hi.append(supply.u_max)
         elif name.startswith("p_cmd"):
             lo.append(0.0)
             hi.append(cylinder.p_max)
-        elif name == "u_src":
+        elif name == "u_src" or name.startswith("u_src_"):
             lo.append(0.0)
             hi.append(math.inf)
         else:

@@ -21,6 +21,10 @@ single magnet model the source voltage is doubled"), so the series double model 
 2 R_el and 2 u_src, and its linearisation equals (4.35) with e = N^2 / (2 G R_el).
 Set ``scale_with_coils=False`` for a loop fed by u_src with resistance R_el as printed
 in (3.22)/(3.23).
+
+Per-loop sources: :meth:`Netlist.loop_currents` and :meth:`Netlist.loop_voltages` also
+take one source voltage per loop (one DC converter per loop, e.g. the frame model's
+``FrameOptions(loop_sources=True)``); the same coil-count scaling applies to each.
 """
 
 from __future__ import annotations
@@ -95,8 +99,10 @@ class Netlist:
 
         Parameters
         ----------
-        u_src : scalar or casadi expression
-            Source voltage (V).
+        u_src : scalar, casadi expression, or sequence of them
+            Source voltage (V); or one voltage per loop (in loop order) when each loop
+            has its own source (a loop of n coils then gets n u_src[k] with
+            ``scale_with_coils``).
         R_el : scalar or casadi expression
             Resistance of one coil's share (Ohm).
         N, G : scalar or casadi expression
@@ -111,9 +117,10 @@ class Netlist:
             One current per loop, in loop order.
         """
         currents = []
-        for loop in self.loops:
+        u_loops = self.loop_voltages(u_src)
+        for k, loop in enumerate(self.loops):
             n = len(loop.coils) if self.scale_with_coils else 1
-            u_k = n * u_src
+            u_k = u_loops[k]
             R_k = n * R_el
             m_k = sum(len(circuits[c]) for c in loop.coils)
             drive = sum(R_m * phi for c in loop.coils for phi, R_m in circuits[c])
@@ -121,10 +128,28 @@ class Netlist:
         return currents
 
     def loop_voltages(self, u_src) -> list:
-        """Source voltage (V) applied to each loop."""
+        """Source voltage (V) applied to each loop.
+
+        ``u_src`` is the common source voltage, or a sequence with one source voltage per
+        loop (loop order; each scaled by the loop's coil count like the common one).
+        """
+        if isinstance(u_src, list | tuple):
+            if len(u_src) != len(self.loops):
+                raise ModelError(
+                    f"netlist {self.name!r} has {len(self.loops)} loops; got "
+                    f"{len(u_src)} loop source voltages"
+                )
+            sources = list(u_src)
+        else:
+            sources = [u_src] * len(self.loops)
         return [
-            (len(loop.coils) if self.scale_with_coils else 1) * u_src for loop in self.loops
+            (len(loop.coils) if self.scale_with_coils else 1) * u_k
+            for loop, u_k in zip(self.loops, sources, strict=True)
         ]
+
+    def loop_label(self, k: int, magnet_names: Sequence[str]) -> str:
+        """Label of loop ``k`` from its magnets' names (e.g. ``AD`` for coils 0, 3)."""
+        return "".join(magnet_names[c] for c in self.loops[k].coils)
 
     def loop_resistances(self, R_el) -> list:
         """Resistance (Ohm) of each loop."""

@@ -27,7 +27,8 @@ Definitions (SI, keys of the returned dict):
   1800 kg: the Table 4.1 steady brake force of 2.9 kN then gives the 1.6 m/s^2 of the
   thesis' 43.2 -> 0 km/h manoeuvre in 7.5 s). The speed in the simulation is prescribed
   (rheonomic); this is the distance the brake force that run produced would give;
-- ``u_rms``, ``u_min``, ``u_max`` (V): of the voltage command (``u_cmd`` or ``u_src``);
+- ``u_rms``, ``u_min``, ``u_max`` (V): of the voltage command (``u_cmd`` or ``u_src``;
+  over all per-loop commands ``u_cmd_<loop>`` of a model with one converter per loop);
   ``du_rms`` (V): RMS of its deviation from ``u_nominal``;
 - ``p_rms_bar``, ``dp_rms_bar`` (bar): the same for the pressure command(s), if any
   (RMS over all cylinders);
@@ -134,10 +135,16 @@ def run_metrics(
     names = res.input_names
     U = res.u[k]
     u_nom = np.asarray(U[0] if u_nominal is None else u_nominal, dtype=float)
-    volt = [i for i, n in enumerate(names) if n in ("u_cmd", "u_src")]
+    volt = [i for i, n in enumerate(names)
+            if n in ("u_cmd", "u_src") or n.startswith(("u_cmd_", "u_src_"))]
     pres = [i for i, n in enumerate(names) if n.startswith("p_cmd")]
     nan = float("nan")
-    if volt:
+    if len(volt) > 1:  # one converter per loop: over all loop commands
+        uv = U[:, volt]
+        out.update(u_rms=float(np.sqrt(np.mean(uv**2))),
+                   du_rms=float(np.sqrt(np.mean((uv - u_nom[volt][None, :]) ** 2))),
+                   u_min=float(uv.min()), u_max=float(uv.max()))
+    elif volt:
         uv = U[:, volt[0]]
         out.update(u_rms=float(np.sqrt(np.mean(uv**2))),
                    du_rms=float(np.sqrt(np.mean((uv - u_nom[volt[0]]) ** 2))),

@@ -127,12 +127,17 @@ def _continue(model, x, u, p_from, p_to, tol, max_iter):
 
 
 def _input_vector(model: SymbolicModel, params: BrakeParams, u) -> np.ndarray:
-    """Full input vector from None (nominal), a scalar u_src or a vector."""
+    """Full input vector from None (nominal), a scalar u_src or a vector.
+
+    A scalar (or None: ``params.u_src``) sets ``u_src``, or every per-loop source
+    ``u_src_<loop>`` of a model built with ``loop_sources=True``.
+    """
     n = model.n_inputs
     if u is None or np.ndim(u) == 0:
         vec = np.zeros(n)
-        vec[model.input_names.index("u_src") if "u_src" in model.input_names else 0] = (
-            float(params.u_src if u is None else u))
+        idx = [k for k, nm in enumerate(model.input_names)
+               if nm == "u_src" or nm.startswith("u_src_")] or [0]
+        vec[idx] = float(params.u_src if u is None else u)
         return vec
     vec = np.asarray(u, dtype=float).ravel()
     if vec.size == 1 and n > 1:
@@ -167,7 +172,8 @@ def frame_steady_state(
     u : float or array, optional
         Source voltage (V), default ``params.u_src``; or the full input vector in the
         order of ``model.input_names`` (e.g. ``u_src, F_cyl_A … F_cyl_D`` of a model
-        built with ``cylinder_inputs=True``). A scalar sets ``u_src`` and leaves the
+        built with ``cylinder_inputs=True``). A scalar sets ``u_src`` (every
+        ``u_src_<loop>`` of a ``loop_sources=True`` model) and leaves the
         per-corner cylinder inputs at 0 N (so ``F_cyl`` alone acts).
     tol : float
         Residual reduction relative to the starting residual.

@@ -301,7 +301,9 @@ def braking_manoeuvre(
     else:
         x0 = rest_state(model, params.replace(v=v0), y_rest_m).x
         u_s, f_s = activation_schedules(params.u_src, params.F_cyl, t_on, t_off, t_ramp)
-        inputs["u_src"] = u_s
+        for nm in model.input_names:  # u_src, or every u_src_<loop> (loop_sources)
+            if nm == "u_src" or nm.startswith("u_src_"):
+                inputs[nm] = u_s
         schedules["F_cyl"] = f_s
         on_window = (t_on + SETTLE_S, np.inf if t_off is None else t_off)
     if nudge_m > 0:

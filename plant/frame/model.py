@@ -4,11 +4,13 @@ States (casadi SX): the reduced frame coordinates ``q_*`` and their rates ``qd_*
 (Craig–Bampton, mass-normalised, :func:`plant.frame.reduction.reduce_frame`; only the
 reduced K, M and point maps of :mod:`plant.frame` enter), two fluxes per magnet
 ``phi_A1, phi_A2, …`` (one magnetic circuit per endpiece, (3.15)) and optionally the
-vehicle speed ``v_veh`` (vehicle-mass DoF). Input ``u_src`` (V), with
-``FrameOptions(cylinder_inputs=True)`` also ``F_cyl_A`` … ``F_cyl_D`` (N, one per corner
-cylinder, added to the parameter ``F_cyl``). Parameters: the packed
-:data:`plant.symbolic.PARAM_NAMES` (BrakeParams fields incl. the frame fields ``e_z``,
-``k_contact`` …).
+vehicle speed ``v_veh`` (vehicle-mass DoF). Input ``u_src`` (V) (with
+``FrameOptions(loop_sources=True)`` instead one source voltage ``u_src_<loop>`` per
+netlist loop, named by the loop's magnets: ``u_src_AD``, ``u_src_BC`` (original),
+``u_src_AB``, ``u_src_CD`` (d3)), with ``FrameOptions(cylinder_inputs=True)`` also
+``F_cyl_A`` … ``F_cyl_D`` (N, one per corner cylinder, added to the parameter
+``F_cyl``). Parameters: the packed :data:`plant.symbolic.PARAM_NAMES` (BrakeParams
+fields incl. the frame fields ``e_z``, ``k_contact`` …).
 
 Displacements ``q`` are measured from the undeformed frame resting with every contact
 point on the rail top (z = 0), relative to the bogie that moves at the speed v.
@@ -113,6 +115,12 @@ class FrameOptions:
         parameter ``F_cyl`` at ``cyl_j`` (same names as the lever models'
         ``LeverOptions.cylinder_inputs``, so :func:`plant.actuators.actuate` puts one
         valve + cylinder on each corner). Default False (the only input is ``u_src``).
+    loop_sources : bool
+        One source voltage per netlist loop (one DC converter per electrical loop):
+        inputs ``u_src_<loop>`` (V, loop named by its magnets as the loop currents
+        ``i_<loop>``) replace ``u_src``. Each is scaled by the loop's coil count like the
+        common source (:class:`plant.electrical.Netlist`), so equal loop voltages equal
+        to ``u_src`` give exactly the common-source model. Default False.
     """
 
     friction_law: str = "fit"
@@ -124,6 +132,7 @@ class FrameOptions:
     hf_damping: float = 0.3
     hf_cutoff_hz: float = 1000.0
     cylinder_inputs: bool = False
+    loop_sources: bool = False
 
     def __post_init__(self) -> None:
         if self.friction_law not in ("linear", "fit"):
@@ -197,7 +206,14 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     netlist = netlist_for(design, default="original")
     netlist.validate(4)
     p, P = param_symbols()
-    u = ca.SX.sym("u_src")
+    loop_labels = [netlist.loop_label(k, MAGNETS) for k in range(len(netlist.loops))]
+    if options.loop_sources:
+        u_loops = [ca.SX.sym(f"u_src_{lb}") for lb in loop_labels]
+        u = list(u_loops)  # one source per loop (Netlist takes the sequence)
+        u_syms, u_names = u_loops, [f"u_src_{lb}" for lb in loop_labels]
+    else:
+        u = ca.SX.sym("u_src")
+        u_syms, u_names = [u], ["u_src"]
     F_cyl_in = {j: ca.SX.sym(f"F_cyl_{j}") for j in MAGNETS} if options.cylinder_inputs \
         else {j: ca.SX(0) for j in MAGNETS}
     qn = red.coordinate_names
@@ -309,9 +325,10 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     # --- outputs -------------------------------------------------------------------------
     for nm in state_names:
         units[nm] = "Wb" if nm.startswith("phi") else ("m/s" if nm == "v_veh" else "-")
-    units["u_src"] = "V"
-    input_syms = [u]
-    input_names = ["u_src"]
+    for nm in u_names:
+        units[nm] = "V"
+    input_syms = list(u_syms)
+    input_names = list(u_names)
     if options.cylinder_inputs:
         for j in MAGNETS:
             input_syms.append(F_cyl_in[j])
@@ -362,8 +379,12 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     # --- steady-state guess: frame at rest, centred flux of a closed contact -----------
     R_c = P["R_m0"] + magnetic.reluctance_gap(
         magnetic.air_gap(0.0, P["z0"], P["a_hyp"], P["b_hyp"], P["a_hyp0"]), P["mu0"], P["A"])
-    phi0 = P["N"] * u / (P["R_el"] * R_c)
-    guess_parts = [ca.SX.zeros(2 * nq), ca.repmat(phi0, len(CIRCUITS), 1)]
+    if options.loop_sources:
+        phi0 = ca.vertcat(*[P["N"] * u[netlist.loop_of(m)] / (P["R_el"] * R_c)
+                            for m in range(len(MAGNETS)) for _ in ("1", "2")])
+    else:
+        phi0 = ca.repmat(P["N"] * u / (P["R_el"] * R_c), len(CIRCUITS), 1)
+    guess_parts = [ca.SX.zeros(2 * nq), phi0]
     if options.vehicle_dof:
         guess_parts.append(P["v"])
     guess = ca.vertcat(*guess_parts)
