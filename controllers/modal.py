@@ -14,7 +14,7 @@ model (DESIGN.md §2).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +70,8 @@ def input_unit(name: str) -> tuple[float, str]:
 
 
 def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
-                          labels: Sequence[str] = ("asym2", "sym1", "asym1")
+                          labels: Sequence[str] = ("asym2", "sym1", "asym1"),
+                          combinations: Mapping[str, Mapping[str, float]] | None = None,
                           ) -> dict[str, ModalGain]:
     """PBH measure of the labelled modes of a frame plant for the named inputs.
 
@@ -82,6 +83,11 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
         Input names (e.g. ``("u_cmd",)``, ``("p_cmd_A", …, "p_cmd_D")``).
     labels : sequence of str
         Mode labels to report (absent labels are skipped).
+    combinations : mapping, optional
+        Named input patterns ``{name: {input: coefficient}}`` whose gains
+        ``|w^H sum_k c_k b_k|`` are added to ``gains`` under ``name`` (not to ``total``),
+        e.g. the loop-voltage difference ``{"diff": {"u_cmd_AB": 1, "u_cmd_CD": -1}}``
+        of a plant with one converter per loop.
 
     Returns
     -------
@@ -90,13 +96,19 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
     if plant.model.info.get("family") != "frame":
         raise DesignError(f"modal_controllability needs a four-magnet frame plant, got "
                           f"{plant.model.name!r}")
+    combinations = dict(combinations or {})
     bad = [n for n in inputs if n not in plant.input_names]
+    bad += [n for c in combinations.values() for n in c if n not in plant.input_names]
     if bad:
         raise DesignError(f"inputs {bad} are not inputs of {plant.model.name!r} "
                           f"({', '.join(plant.input_names)})")
     A = np.asarray(plant.sys.A)
     B = np.asarray(plant.sys.B)[:, [plant.input_names.index(n) for n in inputs]]
     B = B * np.array([input_unit(n)[0] for n in inputs])[None, :]
+    B_all = np.asarray(plant.sys.B)
+    B_comb = {name: sum(float(c) * input_unit(n)[0] * B_all[:, plant.input_names.index(n)]
+                        for n, c in coef.items())
+              for name, coef in combinations.items()}
     lam, W, V = sla.eig(A, left=True, right=True)
     modes = frame_modes(plant.model, plant.op, A=A)
     nq = plant.model.info["n_q"]
@@ -110,7 +122,8 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
         v = V[:, k] / (t_a1 @ V[:nq, k])          # A1 lateral amplitude 1 m
         w = W[:, k] / np.conj(np.vdot(W[:, k], v))  # w^H v = 1
         g = np.abs(w.conj() @ B)
-        out[lbl] = ModalGain(lbl, complex(lam[k]), md.freq_hz,
-                             dict(zip(inputs, g.tolist(), strict=True)),
+        gains = dict(zip(inputs, g.tolist(), strict=True))
+        gains.update({name: float(np.abs(w.conj() @ b)) for name, b in B_comb.items()})
+        out[lbl] = ModalGain(lbl, complex(lam[k]), md.freq_hz, gains,
                              float(np.linalg.norm(g)))
     return out
