@@ -732,6 +732,8 @@ def evaluate(
         "design_point": design_params(p_base, sc).v * 3.6,
         "sample_time": sample_time, "noise": noise, "seed": seed,
     }
+    if loop_sources:
+        info["loop_sources"] = True
     if speed_range:
         inner = ctrl.controller if isinstance(ctrl, MeasuredController) else ctrl
         try:

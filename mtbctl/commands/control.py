@@ -192,9 +192,10 @@ def _runs_plot(runs, path: Path) -> None:
                 continue
             axes[0].plot(res.t, res["F_B"] / 1e3, style, lw=0.8, label=lab)
             axes[1].plot(res.t, res.x[:, 0], style, lw=0.8)
-            volt = [i for i, n in enumerate(res.input_names) if n in ("u_cmd", "u_src")]
-            if volt:
-                axes[2].plot(res.t, res.u[:, volt[0]], style, lw=0.8)
+            volt = [i for i, n in enumerate(res.input_names)
+                    if n in ("u_cmd", "u_src") or n.startswith("u_cmd_")]
+            for i in volt:  # one line per converter (per loop with --loop-sources)
+                axes[2].plot(res.t, res.u[:, i], style, lw=0.8)
         shown_base.add(r.scenario)
     axes[0].set_ylabel("F_B (kN)")
     axes[1].set_ylabel(f"{runs[0].sim.state_names[0]} (rad)")
@@ -304,6 +305,9 @@ def register(app: typer.Typer) -> None:
         noise: Annotated[bool, typer.Option("--noise/--no-noise",
                                             help="Seeded sensor noise.")] = True,
         seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+        loop_sources: Annotated[bool, typer.Option(
+            "--loop-sources", help="four-magnet: one DC converter per electrical loop "
+            "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
     ) -> None:
@@ -319,7 +323,8 @@ def register(app: typer.Typer) -> None:
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
         runs = evaluate_many(names, scenario or [default_sc], model, params,
                              progress=not json_, sample_time=sample_time or 1e-3,
-                             noise=noise, seed=seed)
+                             noise=noise, seed=seed,
+                             **({"loop_sources": True} if loop_sources else {}))
         if plot is not None:
             _runs_plot(runs, plot)
         data = {"runs": [r.summary() for r in runs]}
