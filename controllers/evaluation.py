@@ -65,6 +65,7 @@ from controllers.lqr import StateFeedback, design_lqr, discretize
 from controllers.observer import LQGController, design_lqg
 from controllers.scheduling import ScheduledController, design_scheduled, params_at_speed
 from controllers.washout import Washout
+from plant.actuators import input_limits
 from plant.designs import apply_lever_design, design_by_name
 from plant.errors import ModelError
 from plant.metrics import run_metrics
@@ -715,8 +716,10 @@ def evaluate(
         x0_ref = x_start(p_run_ref, lp_ref)
         res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
         v_r = None if sc.kind == "braking" else p_run_ref.v
-        b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw)
-        full = run_metrics(res_ref, 0.0, v=v_r, u_nominal=lp_ref.op.u, **kw)
+        # the reference's own input limits (its inputs differ with loop_sources)
+        kw_ref = {**kw, "u_limits": input_limits(model_ref)}
+        b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw_ref)
+        full = run_metrics(res_ref, 0.0, v=v_r, u_nominal=lp_ref.op.u, **kw_ref)
         b.update({k: full[k] for k in ACTUATOR_KEYS})
         if speed_range:
             b["closed_loop_max_re"] = closed_loop_max_re(
