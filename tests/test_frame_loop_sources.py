@@ -18,6 +18,7 @@ from controllers.evaluation import (
     closed_loop_max_re,
     design_controller,
     design_params,
+    evaluate,
     scenario_by_name,
 )
 from controllers.linear_plant import build_plant, linear_plant, resolve_inputs
@@ -132,3 +133,21 @@ def test_d3_per_loop_voltage_lqr_stabilises_over_speed():
     r = closed_loop_max_re(ctrl, model, BASE)
     assert r["max_re_overall"] < -1.0
     assert not r["unstable_v_kmh"]
+
+
+def test_evaluate_short_run_with_loop_sources():
+    r = evaluate("design-d3+lqr-voltage-hp", "frame-const20-ez047", "four-magnet",
+                 speed_range=False, loop_sources=True)
+    assert r.sim.input_names[:2] == ("u_cmd_AB", "u_cmd_CD")
+    assert r.info["loop_sources"] is True
+    m, b = r.metrics, r.baseline
+    # the original passive frame grows from the 0.1 mm asym2 nudge (1054 N RMS in
+    # 0.5 s); D3 + the loop-voltage difference damps it
+    assert m["F_B_vib_rms"] < 0.4 * b["F_B_vib_rms"]
+    assert m["stop_contact_lost_s"] == 0.0
+    # the two loop commands move oppositely around 120 V, inside [0, 180] V
+    u = r.sim.u[:, :2] - 120.0
+    assert np.corrcoef(u[:, 0], u[:, 1])[0, 1] < -0.5
+    assert 0.0 < m["u_min"] < 120.0 < m["u_max"] < 180.0
+    with pytest.raises(ModelError, match="loop_sources"):
+        evaluate("lqr-voltage", "const20", "single", speed_range=False, loop_sources=True)

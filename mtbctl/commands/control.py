@@ -56,7 +56,9 @@ MeasureOpt = Annotated[
 ]
 ActuationOpt = Annotated[
     str, typer.Option("--actuation", help="Actuators on the plant: voltage, pressure, both, "
-                      "pressure-individual, both-individual (one cylinder per magnet).")
+                      "pressure-individual, both-individual (one cylinder per magnet); "
+                      "four-magnet also voltage-per-loop, both-individual-per-loop (one "
+                      "converter per electrical loop).")
 ]
 
 
