@@ -58,7 +58,7 @@ def test_verdicts(result):
     # asym1 stays at 11.3 Hz, not the shaker's 8 Hz (NOTES: magnetic-centring floor)
     assert _verdict(res, "frame: asym1").startswith("NOT reproduced")
     # the symmetric mode stays stable (thesis: unstable below 35 km/h)
-    assert _verdict(res, "frame: sym1 unstable") == "NOT reproduced"
+    assert _verdict(res, "frame: sym1 unstable").startswith("NOT reproduced")
     # contacts 6 -> 5 -> 4 with the first opening in the thesis' 0.16-0.22 zone (Table 5.2)
     assert _verdict(res, "frame: closed contacts").startswith("reproduced")
     # D1 moves the onset down but reaches lower (NOTES)

@@ -286,11 +286,13 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
                    "< 70, peak ≈ 20, stable < 10", "Fig. 5.3", verdict),
         Comparison("frame: sym1 / asym2 at 20 km/h (Hz)",
                    f"{freqs['original']['sym1']:.1f} / {freqs['original']['asym2']:.1f}",
-                   "18 / 28", "ch. 2.3 (shaker test)",
+                   "18 / 28", "ch. 6.2 (braking state: f(λ3), f(λ4))",
                    "reproduced (±10 %)" if in_band else "NOT reproduced"),
-        Comparison("frame: asym1 at 20 km/h (Hz)", f"{f1:.1f}", "8", "ch. 2.3 (shaker test)",
+        Comparison("frame: asym1 at 20 km/h (Hz)", f"{f1:.1f}", "8",
+                   "ch. 2.3 (shaker test, magnets off)",
                    "reproduced (±10 %)" if abs(f1 - 8) <= 0.8 else
-                   "NOT reproduced (magnetic-centring floor, plant/frame/NOTES.md)"),
+                   "NOT reproduced (braking state: the magnetic centring adds ≈ 11 Hz in "
+                   "quadrature; shaker conditions give 2.6 Hz; plant/frame/NOTES.md)"),
         Comparison("frame D2: max Re(lambda), all modes (1/s); F_B / original at "
                    + " / ".join(f"{v:g}" for v in FORCE_SPEEDS_KMH) + " km/h",
                    f"{d2_max:+.2f}; " + " / ".join(f"{r:.3f}" for r in d2_rel),
@@ -318,7 +320,9 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
                    if run_ok else "NOT reproduced"),
         Comparison("frame: sym1 unstable at low speed, max Re below 35 km/h (1/s)",
                    f"{sym_low:+.2f}", "> 0 (unstable below 35 km/h)", "Fig. 5.3",
-                   "reproduced" if sym_low > 0 else "NOT reproduced"),
+                   "reproduced" if sym_low > 0 else
+                   "NOT reproduced in sym1 (the low-speed symmetric instability appears in "
+                   "sym2, 31 Hz: experiments/frame/sym1_sensitivity.py)"),
     ]
     return SectionResult(
         "Four-magnet flexible frame model: modes, contacts and designs", md, [png, png_run],
