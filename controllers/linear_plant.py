@@ -16,13 +16,8 @@ import control
 import numpy as np
 
 from controllers.errors import DesignError
-from plant.actuators import (
-    actuated_model,
-    individual_base,
-    input_limits,
-    loop_source_base,
-    nominal_input,
-)
+from plant.actuation import actuated_model, input_limits, nominal_input
+from plant.actuator_bases import individual_base, loop_source_base
 from plant.errors import ModelError
 from plant.linearize import linearize
 from plant.models import get_model
@@ -132,10 +127,10 @@ def build_plant(
 
     ``*-individual`` actuations need a model built with one cylinder-force input per
     magnet (single, double-*, four-magnet-lever*, and the flexible frame four-magnet with
-    one per corner cylinder; :func:`plant.actuators.individual_base`). ``*-per-loop``
+    one per corner cylinder; :func:`plant.actuator_bases.individual_base`). ``*-per-loop``
     actuations (``voltage-per-loop``, ``both-individual-per-loop``; ``four-magnet``
     only) have one DC converter per electrical loop
-    (:func:`plant.actuators.loop_source_base`).
+    (:func:`plant.actuator_bases.loop_source_base`).
     """
     if actuation.endswith("-per-loop"):
         base = loop_source_base(model_name, params, design,
@@ -190,7 +185,7 @@ def linear_plant(
         model = build_plant(model, params, actuation, design)
     if "actuators" not in model.info:
         raise ModelError(
-            f"model {model.name!r} has no actuators; build it with plant.actuators."
+            f"model {model.name!r} has no actuators; build it with plant.actuation."
             "actuated_model (inputs u_cmd / p_cmd)"
         )
     u0 = nominal_input(model, params)

@@ -22,7 +22,7 @@ import scipy.linalg as sla
 
 from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant
-from plant.frame.analysis import frame_modes
+from plant.frame.linear_modes import frame_modes
 from plant.units import BAR
 
 __all__ = ["ModalGain", "input_unit", "modal_controllability"]
@@ -35,7 +35,7 @@ class ModalGain:
     Attributes
     ----------
     label : str
-        Mode label (plant/frame/analysis.py).
+        Mode label (plant/frame/linear_modes.py).
     eigenvalue : complex
         Open-loop eigenvalue (1/s).
     freq_hz : float

@@ -14,7 +14,7 @@ model by substitution (no second set of equations), with the sensor outputs of
   command input ``u_cmd`` = ``u_nom + a * u_span`` (default span 0.5 u_nom);
 - ``pressure``: pneumatic cylinder (valve time constant T_p, rate limit, limits
   [0, p_max] in the model), command input ``p_cmd`` = ``p_nom + a * p_span`` with p_nom
-  the pressure of the preset's cylinder force (:func:`plant.actuators.nominal_input`)
+  the pressure of the preset's cylinder force (:func:`plant.actuation.nominal_input`)
   and default span max(p_nom, p_max / 2) (5 bar with the default cylinder: the
   harness' pressure LQR needs ~4 bar RMS; commands below 0 are clipped by the model,
   a = -1 vents the cylinder); the source voltage stays at its
@@ -35,13 +35,8 @@ from typing import Any
 import numpy as np
 
 from envs.compiled import CompiledStep, compiled_step
-from plant.actuators import (
-    PneumaticCylinder,
-    VoltageSupply,
-    actuated_model,
-    input_limits,
-    nominal_input,
-)
+from plant.actuation import actuated_model, input_limits, nominal_input
+from plant.actuators import PneumaticCylinder, VoltageSupply
 from plant.errors import ModelError, ParameterError
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model

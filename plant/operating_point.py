@@ -148,7 +148,7 @@ def find_steady_state(
     -----
     A model whose ``info`` holds a ``"steady_state"`` callable ``(model, params, u=, x0=)
     -> OperatingPoint`` is solved by it (the four-magnet frame model: residual-based
-    Newton with continuation, :func:`plant.frame.analysis.frame_steady_state`).
+    Newton with continuation, :func:`plant.frame.steady.frame_steady_state`).
     """
     custom = model.info.get("steady_state")
     if custom is not None:  # model families with their own solver (four-magnet frame)

@@ -5,15 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.actuators import (
-    PneumaticCylinder,
-    VoltageSupply,
-    actuate,
-    actuated_model,
-    individual_base,
-    input_limits,
-    nominal_input,
-)
+from plant.actuation import actuate, actuated_model, input_limits, nominal_input
+from plant.actuator_bases import individual_base
+from plant.actuators import PneumaticCylinder, VoltageSupply
 from plant.errors import ModelError, ParameterError
 from plant.linearize import linearize
 from plant.models import get_model

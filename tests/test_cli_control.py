@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from controllers import evaluation
+from controllers import catalogue
 from mtbctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,10 +26,10 @@ def _run(argv) -> int:
 @pytest.fixture
 def clean_controllers():
     """register_policy adds to the module-level registry: restore it afterwards."""
-    before = dict(evaluation.CONTROLLERS)
+    before = dict(catalogue.CONTROLLERS)
     yield
-    evaluation.CONTROLLERS.clear()
-    evaluation.CONTROLLERS.update(before)
+    catalogue.CONTROLLERS.clear()
+    catalogue.CONTROLLERS.update(before)
 
 
 def test_evaluate_policy_beside_lqr(capsys, clean_controllers):
@@ -57,7 +57,7 @@ def test_evaluate_policy_named_and_errors(tmp_path, capsys, clean_controllers):
     assert _run(["evaluate", "--policy", f"mine={POLICY.with_suffix('.json')}",
                  "--scenario", "moon"]) == 2
     assert "scenario 'moon' is unknown" in " ".join(capsys.readouterr().err.split())
-    assert "rl-mine" in evaluation.CONTROLLERS
+    assert "rl-mine" in catalogue.CONTROLLERS
     assert _run(["evaluate", "--policy", str(tmp_path / "policy.npz")]) == 2
     assert "no policy export" in " ".join(capsys.readouterr().err.split())
     assert _run(["evaluate"]) == 2

@@ -6,13 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.evaluation import (
-    SCENARIOS,
-    closed_loop_max_re,
-    design_controller,
-    evaluate,
-    robustness,
-)
+from controllers.catalogue import design_controller
+from controllers.closed_loop import closed_loop_max_re
+from controllers.evaluation import evaluate
+from controllers.robustness import robustness
+from controllers.scenarios import SCENARIOS
 from controllers.scheduling import params_at_speed
 from plant.errors import ModelError
 from plant.metrics import METRIC_KEYS, run_metrics

@@ -16,9 +16,9 @@ from controllers.linear_plant import build_plant, linear_plant
 from controllers.lqr import design_lqr
 from controllers.modal import modal_controllability
 from controllers.observer import default_measurements
-from plant.actuators import nominal_input
+from plant.actuation import nominal_input
 from plant.errors import ModelError
-from plant.frame.analysis import frame_steady_state
+from plant.frame.steady import frame_steady_state
 from plant.models import get_model
 from plant.presets import preset
 
@@ -143,7 +143,8 @@ def test_scenario_family_mismatch():
 
 
 def test_robustness_ez_at_design_point_equals_design(lp_ind):
-    from controllers.evaluation import robustness_ez, split_combination
+    from controllers.catalogue import split_combination
+    from controllers.robustness import robustness_ez
 
     c = design_lqr(lp_ind, "pressure", sample_time=1e-3, margins=False)
     r = robustness_ez(c, lp_ind.model, preset("thesis-ch5-frame"), e_z_mm=(0.47,),
@@ -181,7 +182,7 @@ def test_cli_evaluate_four_magnet(capsys):
 
 def test_frame_bryson_rule_and_mode_nudge(lp_ind):
     from controllers.lqr import FRAME_Y_SCALE, bryson_weights
-    from plant.frame.analysis import mode_nudge
+    from plant.frame.linear_modes import mode_nudge
 
     w = bryson_weights(lp_ind, PRESSURES, rel=10.0)
     nq = lp_ind.model.info["n_q"]

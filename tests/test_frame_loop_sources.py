@@ -13,20 +13,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.evaluation import (
-    closed_loop_eigenvalues_s,
-    closed_loop_max_re,
-    design_controller,
-    design_params,
-    evaluate,
-    scenario_by_name,
-)
+from controllers.catalogue import design_controller
+from controllers.closed_loop import closed_loop_eigenvalues_s, closed_loop_max_re
+from controllers.evaluation import evaluate
 from controllers.linear_plant import build_plant, linear_plant, resolve_inputs
 from controllers.modal import modal_controllability
-from plant.actuators import actuated_model, input_limits, nominal_input
+from controllers.scenarios import design_params, scenario_by_name
+from plant.actuation import actuated_model, input_limits, nominal_input
 from plant.errors import ModelError
-from plant.frame.analysis import frame_steady_state
 from plant.frame.model import frame_model
+from plant.frame.steady import frame_steady_state
 from plant.linearize import linearize
 from plant.presets import preset
 

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.evaluation import closed_loop_max_re, design_controller, scenario_by_name
+from controllers.catalogue import design_controller
+from controllers.closed_loop import closed_loop_max_re
+from controllers.scenarios import scenario_by_name
 from mtbctl.study.closed_loop import closed_loop_point
 from mtbctl.study.errors import StudyError
 from mtbctl.study.executors import SerialExecutor

@@ -44,7 +44,7 @@ def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
 def _nominal_inputs(setup: PlantSetup) -> dict[str, float]:
     """Nominal values of every actuator input (voltage and pressure) for the env's
     parameters, so a policy can drive a model with both actuators."""
-    from plant.actuators import actuated_model, nominal_input
+    from plant.actuation import actuated_model, nominal_input
     from plant.models import get_model
 
     cfg = setup.config
@@ -180,7 +180,7 @@ def load_policy_controller(path: str | Path, input_names=None,
 def register_policy(name: str, path: str | Path) -> str:
     """Make an exported policy a controller of the evaluation harness.
 
-    Adds the factory ``rl-<name>`` to :data:`controllers.evaluation.CONTROLLERS`, so
+    Adds the factory ``rl-<name>`` to :data:`controllers.catalogue.CONTROLLERS`, so
     ``controllers.evaluation.evaluate("rl-<name>", scenario, ...)`` (and ``mtbctl
     evaluate``) run it beside LQR/LQG and the passive designs, on the same scenarios,
     noise seeds and metrics. The harness' model has both actuators: the input the policy
@@ -191,7 +191,7 @@ def register_policy(name: str, path: str | Path) -> str:
     str
         The controller name.
     """
-    from controllers import evaluation
+    from controllers import catalogue
 
     policy = load_policy(path)
     key = f"rl-{name}"
@@ -200,5 +200,5 @@ def register_policy(name: str, path: str | Path) -> str:
         nominal = dict(zip(model.input_names, np.asarray(lp.op.u, float).tolist()))
         return PolicyController(policy, model.input_names, nominal)
 
-    evaluation.CONTROLLERS[key] = factory
+    catalogue.CONTROLLERS[key] = factory
     return key

@@ -30,9 +30,12 @@ import time
 
 import numpy as np
 
-from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep, stability_map
+from plant.frame.linear_modes import frame_modes
 from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model
+from plant.frame.stability_map import stability_map
+from plant.frame.steady import frame_steady_state
+from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
 
 

@@ -19,8 +19,10 @@ import json
 import sys
 from pathlib import Path
 
+from controllers.catalogue import CONTROLLERS, PASSIVE
 from controllers.errors import DesignError
-from controllers.evaluation import CONTROLLERS, PASSIVE, SCENARIOS, evaluate, metrics_table
+from controllers.evaluation import evaluate, metrics_table
+from controllers.scenarios import SCENARIOS
 from mtbctl.io import atomic_savefig, atomic_write_text, to_jsonable
 from mtbctl.report.control import bar_chart, markdown_table
 

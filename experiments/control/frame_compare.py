@@ -18,7 +18,7 @@ Parts (``--parts``, default all, in this order):
 - ``plots``: F_B,A time histories of :data:`PLOT_CONTROLLERS` against the uncontrolled
   run (re-simulated, no table rows);
 - ``robust``: closed-loop max Re of the fixed designs over e_z = 0-1 mm x 5-70 km/h x
-  high/mean/low mu (controllers.evaluation.robustness_ez).
+  high/mean/low mu (controllers.robustness.robustness_ez).
 
 Run: ``OMP_NUM_THREADS=1 python -m experiments.control.frame_compare [--out DIR]
 [--parts pbh,design,valve,eval,robust] [--quick]``. Writes ``frame_results.json``,
@@ -35,15 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.catalogue import split_combination
 from controllers.errors import DesignError
-from controllers.evaluation import evaluate, metrics_table, robustness_ez, split_combination
+from controllers.evaluation import evaluate, metrics_table
 from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr, discretize
 from controllers.modal import modal_controllability
 from controllers.observer import design_lqg
+from controllers.robustness import robustness_ez
 from mtbctl.io import atomic_savefig, atomic_write_text, to_jsonable
-from plant.actuators import PneumaticCylinder, actuated_model, individual_base
-from plant.frame.analysis import mode_nudge
+from plant.actuation import actuated_model
+from plant.actuator_bases import individual_base
+from plant.actuators import PneumaticCylinder
+from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator
 from plant.units import BAR
@@ -79,7 +83,7 @@ def part_pbh() -> dict:
 
 
 def _cl_summary(ctrl, lp, model, params) -> dict:
-    from controllers.evaluation import closed_loop_max_re
+    from controllers.closed_loop import closed_loop_max_re
 
     E = np.asarray(ctrl.design_info["closed_loop_eigenvalues"])
     near = E[np.argmin(np.abs(E.imag - 2 * np.pi * 27.7))]
@@ -137,7 +141,7 @@ def part_design() -> dict:
     out["design-d3+lqr-voltage"] = _cl_summary(c3, lp3, lp3.model, P0)
     out["design-d3+lqr-voltage"]["robustness"] = return_difference(c3, lp3)
     from controllers.baselines import design_none
-    from controllers.evaluation import closed_loop_max_re
+    from controllers.closed_loop import closed_loop_max_re
 
     out["design-d3 (passive)"] = {"speed_range": closed_loop_max_re(
         design_none(lp3, 1e-3), lp3.model, P0)}
@@ -230,7 +234,8 @@ def part_eval(scenarios, controllers) -> tuple[list[dict], list]:
 
 def part_robust(quick: bool = False) -> dict:
     """Closed-loop max Re over e_z x speed x mu level of fixed designs."""
-    from controllers.evaluation import design_controller, scenario_by_name
+    from controllers.catalogue import design_controller
+    from controllers.scenarios import scenario_by_name
 
     sc = scenario_by_name("frame-brake-ez045")
     ez = (0.0, 0.47, 1.0) if quick else (0.0, 0.2, 0.4, 0.45, 0.47, 0.5, 0.6, 0.8, 1.0)

@@ -16,8 +16,9 @@ import argparse
 
 import numpy as np
 
-from plant.frame.analysis import mode_by_label, speed_sweep
+from plant.frame.linear_modes import mode_by_label
 from plant.frame.model import frame_model
+from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
 
 SPEEDS_KMH = np.array([80, 70, 60, 55, 50, 45, 40, 30, 25, 20, 15, 12, 10, 8, 7, 6, 5, 4, 3, 2])

@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from plant.frame.analysis import speed_sweep
 from plant.frame.model import frame_model
+from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
 
 SPEEDS_KMH = np.array([72, 60, 50, 40, 30, 25, 20, 15, 10, 7, 5, 3])

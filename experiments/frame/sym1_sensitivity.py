@@ -19,9 +19,10 @@ import numpy as np
 
 from plant.designs import design_by_name
 from plant.errors import SteadyStateError
-from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
+from plant.frame.linear_modes import frame_modes, mode_by_label
 from plant.frame.model import FrameOptions, build_frame_model
 from plant.frame.presets import PRESETS as FRAME_PRESETS
+from plant.frame.steady import frame_steady_state
 from plant.presets import preset
 
 SPEEDS_KMH = (30.0, 15.0, 8.0, 5.0)
@@ -103,8 +104,8 @@ def _crossings(v, re) -> str:
 def speed_table(name: str, values, designs=("original", "d2", "d3")) -> None:
     """Per design and value of ``name``: sign-change speeds and max Re of sym1, sym2,
     asym2 over :data:`SWEEP_KMH` (mean μ, e_z = 0.47 mm)."""
-    from plant.frame.analysis import speed_sweep
     from plant.frame.model import frame_model
+    from plant.frame.sweeps import speed_sweep
 
     p = preset("thesis-ch5-frame")
     print(f"{name}: sign changes of Re (km/h) and max Re (1/s) at (km/h), "

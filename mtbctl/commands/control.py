@@ -239,7 +239,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Design an LQR, LQG or gain-scheduled controller; print gains, poles, margins."""
-        from controllers.evaluation import default_preset_name
+        from controllers.catalogue import default_preset_name
         from controllers.export import export_json
 
         preset = preset or default_preset_name(model)
@@ -248,7 +248,7 @@ def register(app: typer.Typer) -> None:
                            measure, actuation)
         summary = _design_summary(ctrl, lp)
         if robust:
-            from controllers.evaluation import robustness
+            from controllers.robustness import robustness
 
             summary["robustness"] = robustness(ctrl, lp.model, params,
                                                sample_time=ctrl.sample_time or 1e-3)
@@ -319,7 +319,8 @@ def register(app: typer.Typer) -> None:
         names = [*(controller or []), *_register_policies(policy)]
         if not names:
             raise typer.BadParameter("pass at least one --controller or --policy")
-        from controllers.evaluation import FRAME_MODELS, default_preset_name
+        from controllers.catalogue import default_preset_name
+        from controllers.scenarios import FRAME_MODELS
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
@@ -381,7 +382,7 @@ def register(app: typer.Typer) -> None:
         if from_ is not None:
             ctrl = load_json(from_)
         else:
-            from controllers.evaluation import default_preset_name
+            from controllers.catalogue import default_preset_name
 
             preset = preset or default_preset_name(model)
             params = resolve_params(preset, set_, config, speed_kmh, mu_level)

@@ -96,7 +96,9 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Labelled eigenvalues of the four-magnet frame model in its braking state."""
-        from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep
+        from plant.frame.linear_modes import frame_modes
+        from plant.frame.steady import frame_steady_state
+        from plant.frame.sweeps import speed_sweep
 
         model, params = _setup(preset, set_, config, speed_kmh, mu_level, kappa, design,
                                design_file, n_modes)
@@ -176,7 +178,8 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Contact status and normal forces of the magnet–rail contacts."""
-        from plant.frame.analysis import contact_sweep, contacts, frame_steady_state
+        from plant.frame.steady import contacts, frame_steady_state
+        from plant.frame.sweeps import contact_sweep
 
         if sweep:
             set_ = [*(set_ or []), "friction_law=linear"]
@@ -283,8 +286,9 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Compare passive design variants: brake force, normal force, mode real parts."""
-        from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
+        from plant.frame.linear_modes import frame_modes, mode_by_label
         from plant.frame.model import frame_model
+        from plant.frame.steady import frame_steady_state
 
         if design_file is not None:
             load_designs(design_file)
@@ -325,7 +329,7 @@ def register(app: typer.Typer) -> None:
         data = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
         maps = {}
         if with_map:
-            from plant.frame.analysis import stability_map
+            from plant.frame.stability_map import stability_map
 
             try:
                 n_v, n_e = (int(s) for s in map_size.lower().split("x"))

@@ -33,9 +33,10 @@ from mtbctl.report.registry import (
     register_section,
     write_csv,
 )
-from plant.frame.analysis import contact_sweep, mode_by_label, speed_sweep
+from plant.frame.linear_modes import mode_by_label
 from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model
+from plant.frame.sweeps import contact_sweep, speed_sweep
 from plant.presets import preset
 from plant.units import kmh_to_ms
 

@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 
 from controllers.baselines import design_none
-from controllers.evaluation import CONTROLLERS as HARNESS_CONTROLLERS
-from controllers.evaluation import _actuation, closed_loop_eigenvalues_s
+from controllers.catalogue import CONTROLLERS as HARNESS_CONTROLLERS
+from controllers.catalogue import actuation_for
+from controllers.closed_loop import closed_loop_eigenvalues_s
 from controllers.linear_plant import build_plant, linear_plant
 from controllers.scheduling import params_at_speed
 from mtbctl.study.analyses import PointContext, register_analysis
@@ -47,7 +48,7 @@ _MAX_MODES = 12
 @lru_cache(maxsize=64)
 def _designed(controller: str, model_name: str, design: str, params: BrakeParams,
               sample_time: float):
-    model = build_plant(model_name, params, _actuation(model_name), design)
+    model = build_plant(model_name, params, actuation_for(model_name), design)
     lp = linear_plant(model, params, design=design)
     if controller == "passive":
         return design_none(lp, sample_time)
@@ -62,7 +63,7 @@ def closed_loop_point(controller: str, model_name: str, design: str, params: Bra
     Parameters
     ----------
     controller : str
-        ``passive`` or a controller of :data:`controllers.evaluation.CONTROLLERS`.
+        ``passive`` or a controller of :data:`controllers.catalogue.CONTROLLERS`.
     model_name, design : str
         Model and passive design variant.
     params : BrakeParams
@@ -85,7 +86,7 @@ def closed_loop_point(controller: str, model_name: str, design: str, params: Bra
     if design_v_kmh is not None and controller != "passive":
         p_design = params_at_speed(params, kmh_to_ms(float(design_v_kmh)), "mean")
     ctrl = _designed(controller, model_name, design, p_design, float(sample_time))
-    model = build_plant(model_name, params, _actuation(model_name), design)
+    model = build_plant(model_name, params, actuation_for(model_name), design)
     lp = linear_plant(model, params, design=design)
     closed = closed_loop_eigenvalues_s(ctrl, lp, sample_time)
     return closed, np.linalg.eigvals(np.asarray(lp.sys.A))

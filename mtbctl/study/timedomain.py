@@ -16,7 +16,7 @@ Table 4.1 cycle). A point without a limit cycle (the steady state is stable) is 
 as failed with the reason.
 
 Controllers: every controller of the control harness
-(:data:`controllers.evaluation.CONTROLLERS`, e.g. ``lqr-voltage``, ``lqg-voltage``,
+(:data:`controllers.catalogue.CONTROLLERS`, e.g. ``lqr-voltage``, ``lqg-voltage``,
 ``scheduled-both``; not its ``none``, which is ``passive`` here) is a valid study
 controller. A controlled point designs the controller exactly as the harness does for
 its braking scenarios (fixed gains at 20 km/h on mean mu, scheduled ones along mean
@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.evaluation import CONTROLLERS as HARNESS_CONTROLLERS
+from controllers.catalogue import CONTROLLERS as HARNESS_CONTROLLERS
 from mtbctl.study.analyses import (
     PointContext,
     register_analysis,
@@ -119,15 +119,16 @@ def controlled_braking(name: str, model_name: str, params, sc: BrakingScenario,
     -------
     plant.scenarios.BrakingResult
     """
-    from controllers.evaluation import Scenario, _actuation, design_controller
+    from controllers.catalogue import actuation_for, design_controller
     from controllers.linear_plant import build_plant
+    from controllers.scenarios import Scenario
     from plant.scenarios import scenario_params
 
     design_sc = Scenario(f"study-{name}", "study braking design point", kind="braking",
                          v0_kmh=sc.v0 * 3.6, friction="fit", mu_level="mean",
                          decel=sc.decel, design_v_kmh=DESIGN_V_KMH)
     ctrl, lp, _ = design_controller(name, model_name, params, design_sc, SAMPLE_TIME, design)
-    model = build_plant(model_name, scenario_params(params, sc), _actuation(model_name), design)
+    model = build_plant(model_name, scenario_params(params, sc), actuation_for(model_name), design)
     if tuple(model.input_names) != tuple(lp.input_names):  # pragma: no cover - invariant
         raise ModelError(f"design plant inputs {lp.input_names} differ from the run's "
                          f"{model.input_names}")

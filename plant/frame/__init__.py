@@ -7,7 +7,9 @@ with named points (:mod:`~plant.frame.assembly`), linear braking-state supports
 labels (:mod:`~plant.frame.modes`) and the tuned preset ``thesis-ch5``
 (:mod:`~plant.frame.presets`). The symbolic ``four-magnet`` model with contacts, stops,
 circuits and netlist is :mod:`plant.frame.model`; its analyses are in
-:mod:`plant.frame.analysis` and braking runs in :mod:`plant.frame.manoeuvre` (import them
+:mod:`plant.frame.steady` (steady states), :mod:`plant.frame.linear_modes` (labelled
+eigenmodes), :mod:`plant.frame.sweeps`, :mod:`plant.frame.stability_map`, and braking runs
+in :mod:`plant.frame.manoeuvre` (import them
 directly; they are not re-exported here to keep this package free of casadi). See
 ``NOTES.md`` for model notes.
 """

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant.errors import ParameterError
-from plant.frame.analysis import frame_modes, frame_steady_state
+from plant.frame.linear_modes import frame_modes
+from plant.frame.steady import frame_steady_state
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.schedules import Schedule, ramp_to_zero

@@ -113,7 +113,7 @@ class FrameOptions:
     cylinder_inputs : bool
         Add one input ``F_cyl_A`` … ``F_cyl_D`` (N) per corner cylinder, added to the
         parameter ``F_cyl`` at ``cyl_j`` (same names as the lever models'
-        ``LeverOptions.cylinder_inputs``, so :func:`plant.actuators.actuate` puts one
+        ``LeverOptions.cylinder_inputs``, so :func:`plant.actuation.actuate` puts one
         valve + cylinder on each corner). Default False (the only input is ``u_src``).
     loop_sources : bool
         One source voltage per netlist loop (one DC converter per electrical loop):
@@ -403,7 +403,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
 
 def _steady_state(model: SymbolicModel, params: BrakeParams, u=None, x0=None):
     """Hook for :func:`plant.operating_point.find_steady_state` (lazy import)."""
-    from plant.frame.analysis import frame_steady_state
+    from plant.frame.steady import frame_steady_state
 
     return frame_steady_state(model, params, x0, u=u)
 

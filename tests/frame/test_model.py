@@ -11,15 +11,11 @@ import pytest
 
 from plant.designs import Design, load_designs, parse_grouping
 from plant.errors import ModelError, ParameterError
-from plant.frame.analysis import (
-    contact_sweep,
-    contacts,
-    frame_modes,
-    frame_steady_state,
-    mode_by_label,
-    stability_map,
-)
+from plant.frame.linear_modes import frame_modes, mode_by_label
 from plant.frame.model import CONTACT_POINTS, frame_model
+from plant.frame.stability_map import stability_map
+from plant.frame.steady import contacts, frame_steady_state
+from plant.frame.sweeps import contact_sweep
 from plant.linearize import linearize, linearize_at
 from plant.models import get_model
 from plant.presets import preset

@@ -1,0 +1,167 @@
+"""Controller catalogue of the evaluation harness: names -> designs.
+
+Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``,
+``lqr-pressure``, ``lqr-both``, ``lqr-voltage-ct`` (continuous design, evaluated with
+the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pressure``
+(both measuring coil current + brake force only), ``scheduled-voltage``,
+``scheduled-both``, ``scheduled-pressure``, the washout variants ``*-hp``
+(controllers/washout.py: only the vibration part of the measurements is fed back), and
+on the four-magnet models passive + active ``design-dX+CONTROLLER``, and the passive
+designs ``design-d1``, ``design-d2`` (uncontrolled,
+parameters changed by plant/designs.py on the chapter-3 models) and ``design-d3``
+(structural variants of the four-magnet models, where the default preset is
+``thesis-ch5-lever4``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from controllers.baselines import design_none, design_virtual_damper
+from controllers.linear_plant import LinearPlant, build_plant, linear_plant
+from controllers.lqr import StateFeedback, design_lqr
+from controllers.observer import design_lqg
+from controllers.scenarios import FRAME_MODELS, Scenario, design_params, scenario_by_name
+from controllers.scheduling import design_scheduled
+from controllers.washout import Washout
+from plant.errors import ModelError
+from plant.params import BrakeParams
+from plant.presets import preset
+from plant.symbolic import SymbolicModel
+
+__all__ = [
+    "CONTROLLERS",
+    "INDIVIDUAL_MODELS",
+    "PASSIVE",
+    "actuation_for",
+    "default_params",
+    "default_preset_name",
+    "design_controller",
+    "is_structural",
+    "split_combination",
+]
+
+ControllerFactory = Callable[[LinearPlant, SymbolicModel, BrakeParams, float], Any]
+
+
+def _sched(inputs):
+    def make(lp, model, p_design, Ts):
+        return design_scheduled(model, p_design, inputs=inputs, mu_level="mean",
+                                sample_time=Ts, meta=lp.meta)
+    return make
+
+
+def _hp(factory: ControllerFactory) -> ControllerFactory:
+    """The same design behind a washout on its measurements (controllers/washout.py)."""
+    def make(lp, model, p, Ts):
+        c = factory(lp, model, p, Ts)
+        return Washout(c, [lp.op.outputs[n] for n in c.measurements])
+    return make
+
+
+CONTROLLERS: dict[str, ControllerFactory] = {
+    "none": lambda lp, m, p, Ts: design_none(lp, Ts),
+    "virtual-damper": lambda lp, m, p, Ts: design_virtual_damper(lp, sample_time=Ts),
+    "lqr-voltage": lambda lp, m, p, Ts: design_lqr(lp, "voltage", sample_time=Ts),
+    "lqr-pressure": lambda lp, m, p, Ts: design_lqr(lp, "pressure", sample_time=Ts),
+    "lqr-both": lambda lp, m, p, Ts: design_lqr(lp, "both", sample_time=Ts),
+    "lqr-voltage-ct": lambda lp, m, p, Ts: _as_sampled(design_lqr(lp, "voltage"), Ts),
+    "lqg-voltage": lambda lp, m, p, Ts: design_lqg(lp, "voltage", sample_time=Ts),
+    "lqg-pressure": lambda lp, m, p, Ts: design_lqg(lp, "pressure", sample_time=Ts),
+    "scheduled-voltage": _sched("voltage"),
+    "scheduled-both": _sched("both"),
+    "scheduled-pressure": _sched("pressure"),
+}
+for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
+    CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
+"""Controller names -> factory(plant at the design point, model, design params, Ts)."""
+
+INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
+                     "four-magnet-lever-counterphase", "four-magnet")
+"""Models evaluated with one cylinder per magnet (plant.actuator_bases.individual_base)."""
+
+PASSIVE = ("design-d1", "design-d2", "design-d3")
+"""Passive design variants evaluated uncontrolled (plant/designs.py): parameter factors
+on the chapter-3 models, structural variants of the four-magnet models (d3 exists only
+there)."""
+
+
+def is_structural(model_name: str) -> bool:
+    return model_name.startswith("four-magnet")
+
+
+def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
+    """A continuous design run with a zero-order hold (documented in the name)."""
+    c.sample_time = Ts
+    c.name = "lqr-voltage-ct"
+    c.design_info["evaluated_with_zoh_s"] = Ts
+    return c
+
+
+def actuation_for(model_name: str, loop_sources: bool = False) -> str:
+    """Individual cylinders on the chapter-3 lever models, a common one elsewhere;
+    ``loop_sources``: one DC converter per electrical loop (``four-magnet`` only)."""
+    if loop_sources:
+        if model_name not in FRAME_MODELS:
+            raise ModelError(f"loop_sources (one converter per loop) exists only for "
+                             f"{', '.join(FRAME_MODELS)}, not for {model_name!r}")
+        return "both-individual-per-loop"
+    return "both-individual" if model_name in INDIVIDUAL_MODELS else "both"
+
+
+def design_controller(name: str, model_name: str, params: BrakeParams,
+                      scenario: Scenario | str = "nominal", sample_time: float = 1e-3,
+                      design: str = "original", loop_sources: bool = False):
+    """Design controller ``name`` for ``scenario``'s design point.
+
+    ``loop_sources``: on the plant with one DC converter per electrical loop
+    (``four-magnet``; inputs ``u_cmd_<loop>``, the alias ``voltage`` selects them all).
+
+    Returns
+    -------
+    (controller, LinearPlant, SymbolicModel)
+    """
+    sc = scenario_by_name(scenario) if isinstance(scenario, str) else scenario
+    if name not in CONTROLLERS:
+        raise ModelError(
+            f"controller {name!r} is unknown; expected one of "
+            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
+        )
+    p_d = design_params(params, sc)
+    model = build_plant(model_name, p_d, actuation_for(model_name, loop_sources), design)
+    lp = linear_plant(model, p_d, design=design,
+                      meta={"design_point": sc.name, "model_name": model_name})
+    ctrl = CONTROLLERS[name](lp, model, p_d, sample_time)
+    return ctrl, lp, model
+
+
+def default_preset_name(model_name: str) -> str:
+    """Default preset of a model in the harness: thesis-ch5-frame (four-magnet),
+    thesis-ch5-lever4 (four-magnet-lever*), thesis-ch4 (chapter-3 models)."""
+    if model_name in FRAME_MODELS:
+        return "thesis-ch5-frame"
+    return "thesis-ch5-lever4" if is_structural(model_name) else "thesis-ch4"
+
+
+def default_params(model_name: str) -> BrakeParams:
+    """Default base parameters of a model in the harness (:func:`default_preset_name`)."""
+    return preset(default_preset_name(model_name))
+
+
+def split_combination(controller: str) -> tuple[str | None, str | None]:
+    """(passive design, active controller) of a name: ``design-d2`` -> (design-d2, None),
+    ``lqr-both`` -> (None, lqr-both), ``design-d3+lqr-voltage`` -> both (the controller
+    designed on, and run with, the passive variant; structural variants only)."""
+    if controller in PASSIVE:
+        return controller, None
+    if controller in CONTROLLERS:
+        return None, controller
+    head, plus, tail = controller.partition("+")
+    if plus and head in PASSIVE and tail in CONTROLLERS:
+        return head, tail
+    raise ModelError(
+        f"controller {controller!r} is unknown; expected one of "
+        f"{', '.join([*CONTROLLERS, *PASSIVE])} or DESIGN+CONTROLLER "
+        "(e.g. design-d3+lqr-voltage on the four-magnet models)"
+    )

@@ -1,0 +1,162 @@
+"""Labelled eigenmodes of the linearised ``four-magnet`` frame model.
+
+:func:`frame_modes`: eigenvalues of the linearisation with mode labels from the mode
+shapes (:func:`plant.frame.modes.label_modes`), ``real`` for real eigenvalues;
+:func:`mode_nudge`: an initial perturbation along a labelled mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from plant.frame.geometry import MAGNETS
+from plant.frame.modes import label_modes
+from plant.operating_point import OperatingPoint
+from plant.symbolic import SymbolicModel
+
+__all__ = [
+    "F_MAX_LABEL",
+    "FrameMode",
+    "frame_modes",
+    "label_eigen",
+    "mode_by_label",
+    "mode_nudge",
+]
+
+#: Modes above this frequency (Hz) are contact / stiff-element modes, labelled ``other``.
+F_MAX_LABEL = 60.0
+
+
+@dataclass(frozen=True)
+class FrameMode:
+    """One eigenvalue of the linearised frame model with its label.
+
+    Attributes
+    ----------
+    label : str
+        ``lateral``, ``asym1``, ``sym1``, ``asym2``, …, ``real`` or ``other``.
+    freq_hz : float
+        Damped frequency Im λ / 2π (Hz), 0 for real eigenvalues.
+    re, im : float
+        Real part (1/s) and imaginary part (rad/s) of λ.
+    pattern : tuple of float
+        Own-side lateral motion (s_A, s_B, s_C, s_D) at the outward endpieces, max 1.
+    lateral_share : float
+        Kinetic-energy share of the magnets' lateral translation.
+    """
+
+    label: str
+    freq_hz: float
+    re: float
+    im: float
+    pattern: tuple[float, ...]
+    lateral_share: float
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict (stable keys: label, freq_hz, re, im, pattern)."""
+        return {"label": self.label, "freq_hz": self.freq_hz, "re": self.re, "im": self.im,
+                "pattern": list(self.pattern), "lateral_share": self.lateral_share}
+
+
+def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndarray,
+                f_max: float) -> list[FrameMode]:
+    """Labelled modes from the eigen-decomposition ``lam, V`` of the system matrix ``A``.
+
+    Oscillatory pairs below ``f_max`` (Hz) are labelled from their shapes at the
+    magnets' outward endpieces and centroids; real eigenvalues are ``real``, faster
+    pairs ``other``.
+    """
+    nq = model.info["n_q"]
+    T = model.info["maps"]
+    K = np.diag(np.asarray(model.info["reduced"].omega) ** 2)
+    Ks = -(A[nq:2 * nq, :nq] + K)
+    Ks = 0.5 * (Ks + Ks.T)
+    Y1r = np.vstack([T[f"{j}1"][1] for j in MAGNETS])
+    Ycr = np.vstack([T[f"{j}_c"][1] for j in MAGNETS])
+    mj = model.info["frame_preset"].geometry.magnet_mass
+    osc = [i for i in range(len(lam)) if lam[i].imag > 1e-6 and lam[i].imag / (2 * np.pi) < f_max]
+    modes: list[FrameMode] = []
+    if osc:
+        Vq = V[:nq, osc]
+        Y1c, Ycc = Y1r @ Vq, Ycr @ Vq
+        both = np.vstack([Y1c, Ycc])
+        ref = both[np.argmax(np.abs(both), axis=0), np.arange(len(osc))]
+        ph = np.conj(ref) / np.maximum(np.abs(ref), 1e-300)
+        Y1, Yc = (Y1c * ph).real, (Ycc * ph).real
+        kin = np.sum(np.abs(Vq) ** 2, axis=0)
+        lat = mj * np.sum(np.abs(Ycc) ** 2, axis=0) / np.maximum(kin, 1e-300)
+        uf = np.einsum("ij,ij->j", Vq.conj(), K @ Vq).real
+        us = np.einsum("ij,ij->j", Vq.conj(), Ks @ Vq).real
+        strain = uf / np.maximum(np.abs(uf) + np.abs(us), 1e-300)
+        f = lam[osc].imag / (2 * np.pi)
+        infos = label_modes(f, Y1, Yc, lat, strain)
+        for info in infos:
+            lv = lam[osc[info.index]]
+            modes.append(FrameMode(info.label, info.freq_hz, float(lv.real), float(lv.imag),
+                                   info.pattern, info.lateral_share))
+    for i in range(len(lam)):
+        if abs(lam[i].imag) <= 1e-6:
+            modes.append(FrameMode("real", 0.0, float(lam[i].real), 0.0, (), 0.0))
+        elif lam[i].imag / (2 * np.pi) >= f_max:
+            modes.append(FrameMode("other", float(lam[i].imag / (2 * np.pi)),
+                                   float(lam[i].real), float(lam[i].imag), (), 0.0))
+    return modes
+
+
+def frame_modes(model: SymbolicModel, op: OperatingPoint, f_max: float = F_MAX_LABEL,
+                A: np.ndarray | None = None) -> list[FrameMode]:
+    """Labelled eigenvalues of the linearisation at ``op`` (one entry per pair, Im ≥ 0).
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        A ``four-magnet`` model.
+    op : OperatingPoint
+        Steady state (:func:`frame_steady_state`).
+    f_max : float
+        Oscillatory modes above this frequency (Hz) are ``other`` (contact modes).
+    A : array, optional
+        System matrix if already computed.
+    """
+    if A is None:
+        A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    lam, V = sla.eig(A)
+    return label_eigen(model, A, lam, V, f_max)
+
+
+def mode_by_label(modes: Sequence[FrameMode], label: str) -> FrameMode | None:
+    """The mode with ``label`` (None if absent)."""
+    for m in modes:
+        if m.label == label:
+            return m
+    return None
+
+
+def mode_nudge(model: SymbolicModel, op: OperatingPoint, label: str = "asym2",
+               amplitude: float = 1e-4) -> np.ndarray:
+    """Displacement/velocity perturbation (length ``model.n_states``) along a mode.
+
+    The real part of the labelled mode's eigenvector, phased and scaled so the lateral
+    displacement of the outward endpiece A1 is ``amplitude`` (m); only the frame
+    coordinates and rates are perturbed (fluxes and any actuator states stay at ``op``).
+    The same construction as the braking manoeuvre's initial nudge
+    (plant/frame/manoeuvre.py). Zero if the label is absent.
+    """
+    A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    lam, V = np.linalg.eig(A)
+    target = mode_by_label(frame_modes(model, op, A=A), label)
+    dx = np.zeros(model.n_states)
+    if target is None or amplitude == 0:
+        return dx
+    k = int(np.argmin(np.abs(lam - complex(target.re, target.im))))
+    nq = model.info["n_q"]
+    t_a1 = np.asarray(model.info["maps"]["A1"][1])
+    vec = V[:, k]
+    y = t_a1 @ vec[:nq]
+    vec = (vec * np.conj(y) / abs(y)).real
+    dx[: 2 * nq] = amplitude * vec[: 2 * nq] / abs(t_a1 @ vec[:nq])
+    return dx

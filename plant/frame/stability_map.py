@@ -1,0 +1,185 @@
+"""Stability map of the ``four-magnet`` frame model over a speed–e_z grid (Fig. 6.5):
+vectorised Newton + eigenvalues over a grid column with ``casadi.Function.map``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+from plant.errors import SteadyStateError
+from plant.frame.linear_modes import F_MAX_LABEL, label_eigen, mode_by_label
+from plant.frame.steady import RESIDUAL_ATOL, frame_steady_state
+from plant.params import BrakeParams
+from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
+
+__all__ = ["stability_map"]
+
+
+def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40, f_only=None):
+    """Damped Newton on columns: F maps (X, U, P) -> (f, J stacked horizontally).
+
+    ``f_only`` (mapped right-hand side) enables a per-column backtracking line search
+    (residual must decrease), which keeps each column on its own branch next to contact
+    folds instead of jumping to a spurious root.
+    """
+    n, m = x.shape
+    done = np.zeros(m, bool)
+    res0 = None
+    for _ in range(max_iter):
+        fx, Jh = F(x, U, P)
+        fx = np.asarray(fx)
+        J = np.asarray(Jh).reshape(n, m, n).transpose(1, 0, 2)
+        res = np.linalg.norm(fx, axis=0)
+        if res0 is None:
+            res0 = np.maximum(res, 1.0)
+        done = (res <= tol * res0) | (res < RESIDUAL_ATOL)
+        if done.all():
+            break
+        step = np.linalg.solve(J, fx.T[:, :, None])[:, :, 0].T
+        step[:, done] = 0.0
+        if f_only is None:
+            x = x - step
+            continue
+        lam = np.ones(m)
+        for _ in range(10):
+            xt = x - lam * step
+            rt = np.linalg.norm(np.asarray(f_only(xt, U, P)), axis=0)
+            bad = ~(np.isfinite(rt) & (rt <= (1 - 1e-4 * lam) * res)) & ~done
+            if not bad.any():
+                break
+            lam[bad] *= 0.5
+        x = xt
+    fx, Jh = F(x, U, P)
+    res = np.linalg.norm(np.asarray(fx), axis=0)
+    return x, (res <= 1e-6 * res0) | (res < 10 * RESIDUAL_ATOL), np.asarray(Jh)
+
+
+def stability_map(
+    model: SymbolicModel,
+    params: BrakeParams,
+    speeds: Sequence[float],
+    e_z_values: Sequence[float],
+    labels: Sequence[str] = ("asym2", "sym1"),
+    progress: Callable[[int], None] | None = None,
+    max_dv: float = 0.5,
+    max_dez: float = 0.05e-3,
+    saddle_tol: float = 20.0,
+    threads: int = 2,
+) -> dict:
+    """Max real part of the eigenvalues over a speed–e_z grid (Fig. 6.5).
+
+    Vectorised: for each speed the steady states of all e_z columns are solved together
+    by Newton with ``casadi.Function.map`` over the parameter columns (warm-started from
+    the previous speed, continuation in speed from the first, fastest speed); columns
+    where that fails (a contact snapping open) go through :func:`frame_steady_state`'s
+    fallback chain; then the eigenvalues of every point. The continuation takes substeps of
+    at most ``max_dv`` (m/s) and ``max_dez`` (m) between grid points, so coarse grids stay
+    on the branch the brake follows (a big jump can land on the unstable middle branch of
+    a contact fold, which shows up as a large positive real eigenvalue). ``threads``
+    casadi threads evaluate the mapped functions (``Function.map(n, "thread", threads)``).
+
+    Returns
+    -------
+    dict
+        ``speeds`` (m/s), ``e_z`` (m), ``max_re`` (n_v × n_e, all modes below
+        :data:`F_MAX_LABEL`; NaN where no steady state was found), ``re_<label>`` for each
+        label (``labels=()`` skips the eigenvectors: eigenvalues only, ~3× faster),
+        ``converged`` (bool grid), ``F_N_total`` (N) and ``F_B`` (N) grids.
+    """
+    speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
+    ne = len(ez)
+    nt = max(1, min(threads, ne))
+    par = ("thread", nt) if nt > 1 else ("serial",)
+    Fm = model.f_and_dfdx.map(ne, *par)
+    fm = model.f.map(ne, *par)
+    Jm = model.jacobians.map(ne, *par)
+    hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, *par)
+    iv, ie = PARAM_NAMES.index("v"), PARAM_NAMES.index("e_z")
+    base = pack_params(params)
+    U = np.full((1, ne), float(params.u_src))
+    # first column: continuation in e_z at the first speed, one point at a time
+    p0 = params.replace(v=float(speeds[0]))
+    X = np.zeros((model.n_states, ne))
+    x, e_prev = None, None
+    for k, e in enumerate(ez):
+        if e_prev is not None:  # substeps of <= max_dez keep the continuation on its branch
+            n_sub = int(np.ceil(abs(e - e_prev) / max_dez))
+            for e_s in np.linspace(e_prev, e, n_sub + 1)[1:-1]:
+                x = frame_steady_state(model, p0.replace(e_z=float(e_s)), x0=x).x
+        op = frame_steady_state(model, p0.replace(e_z=float(e)), x0=x)
+        X[:, k] = x = op.x
+        e_prev = e
+    out = {"speeds": speeds, "e_z": ez, "max_re": np.full((len(speeds), ne), np.nan),
+           "converged": np.zeros((len(speeds), ne), bool),
+           "F_N_total": np.full((len(speeds), ne), np.nan),
+           "F_B": np.full((len(speeds), ne), np.nan)}
+    for lab in labels:
+        out[f"re_{lab}"] = np.full((len(speeds), ne), np.nan)
+    for i, v in enumerate(speeds):
+        P = np.repeat(base[:, None], ne, axis=1)
+        P[ie, :] = ez
+        if i > 0:  # continuation substeps in speed (no eigenvalues there)
+            n_sub = int(np.ceil(abs(v - speeds[i - 1]) / max_dv))
+            for v_s in np.linspace(speeds[i - 1], v, n_sub + 1)[1:-1]:
+                P[iv, :] = v_s
+                X_s, ok_s, _ = _batched_newton(Fm, X, U, P, f_only=fm)
+                X[:, ok_s] = X_s[:, ok_s]
+        P[iv, :] = v
+        X_prev = X.copy()
+        X, ok, J_last = _batched_newton(Fm, X, U, P, f_only=fm)
+        fixed = np.nonzero(~ok)[0]  # columns for the fallback chain
+        for k in fixed:  # contact snap-through: full fallback chain
+            try:
+                opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
+                                         x0=X_prev[:, k])
+                X[:, k], ok[k] = opk.x, True
+            except SteadyStateError:
+                X[:, k] = X_prev[:, k]
+        if len(fixed):  # their Jacobian is not the one of the batched Newton
+            J_last = np.asarray(Jm(X, U, P)[0])
+        A_all = J_last.reshape(model.n_states, ne, model.n_states)
+        # a large positive real part (beyond any physical mode, saddle_tol) marks a spurious
+        # root of the undamped batched Newton next to a contact fold: re-solve those points
+        # one by one with the damped Newton / fallback chain from the previous speed
+        lam_all = np.linalg.eigvals(np.ascontiguousarray(A_all.transpose(1, 0, 2)))
+        re_max = np.where(np.abs(lam_all.imag) / (2 * np.pi) < F_MAX_LABEL, lam_all.real,
+                          -np.inf).max(axis=1)
+        redo = np.nonzero(ok & (re_max > saddle_tol))[0]
+        for k in redo:
+            try:
+                opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
+                                         x0=X_prev[:, k])
+                X[:, k] = opk.x
+            except SteadyStateError:
+                ok[k] = False
+        if len(redo):
+            A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
+            hv = np.asarray(hsel(X, U, P))
+            out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
+            out["converged"][i] = ok
+        hv = np.asarray(hsel(X, U, P))
+        out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
+        out["converged"][i] = ok
+        A_stack = np.ascontiguousarray(A_all.transpose(1, 0, 2))
+        if labels:
+            for k in range(ne):
+                lam, V = sla.eig(A_stack[k])
+                sel = np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL
+                out["max_re"][i, k] = float(np.max(lam.real[sel]))
+                modes = label_eigen(model, A_stack[k], lam, V, F_MAX_LABEL)
+                for lab in labels:
+                    mm = mode_by_label(modes, lab)
+                    out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
+        else:  # eigenvalues only, one vectorised LAPACK call for the whole column
+            lam = lam_all if not len(redo) else np.linalg.eigvals(A_stack)
+            re = np.where(np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL, lam.real, -np.inf)
+            out["max_re"][i] = re.max(axis=1)
+        bad = ~out["converged"][i]
+        out["max_re"][i, bad] = np.nan
+        for lab in labels:
+            out[f"re_{lab}"][i, bad] = np.nan
+        if progress:
+            progress(i)
+    return out
