@@ -117,6 +117,7 @@ def test_bad_input_exits_2_with_a_clear_message(args, message, capsys):
     assert message in " ".join(capsys.readouterr().err.split())
 
 
+@pytest.mark.slow
 def test_demo_writes_its_files(tmp_path):
     res = runner.invoke(app, ["demo", "--out", str(tmp_path), "--resolution", "0.15",
                               "--quiet"])

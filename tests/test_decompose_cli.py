@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import json
-import warnings
 
 from typer.testing import CliRunner
 
 from mtbctl.cli import app
 
-warnings.simplefilter("ignore", FutureWarning)
 runner = CliRunner()
 
 

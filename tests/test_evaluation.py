@@ -104,6 +104,7 @@ def test_params_at_speed_follows_fit():
     assert p.k_mu < 0
 
 
+@pytest.mark.slow
 def test_braking_double_series_scheduled_keeps_stop_contact():
     """Braking 70 -> 3 km/h, mean mu(v) (the whole 5-70 km/h range): uncontrolled, the
     asymmetric mode grows below ~43 km/h and the stops lose contact periodically; the
@@ -118,6 +119,7 @@ def test_braking_double_series_scheduled_keeps_stop_contact():
     assert SCENARIOS["brake70-mean"].v0_kmh == 70.0
 
 
+@pytest.mark.slow
 def test_report_section_active_vs_passive(tmp_path):
     from mtbctl.report.control import active_vs_passive
     from mtbctl.report.registry import ReportContext

@@ -124,6 +124,7 @@ def test_pressure_lqr_stabilises_at_design_point(lp_ind):
         design_lqr(lp_ind, "voltage", sample_time=1e-3, margins=False)
 
 
+@pytest.mark.slow
 def test_frame_scenario_short_run():
     r = evaluate("lqr-pressure", "frame-const20-ez047", "four-magnet", speed_range=False)
     m, b = r.metrics, r.baseline
@@ -158,6 +159,7 @@ def test_robustness_ez_at_design_point_equals_design(lp_ind):
         split_combination("design-d3+nonsense")
 
 
+@pytest.mark.slow
 def test_cli_evaluate_four_magnet(capsys):
     """``mtbctl evaluate --model four-magnet`` (default preset thesis-ch5-frame)."""
     import json

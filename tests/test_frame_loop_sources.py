@@ -131,6 +131,7 @@ def test_d3_per_loop_voltage_lqr_stabilises_over_speed():
     assert not r["unstable_v_kmh"]
 
 
+@pytest.mark.slow
 def test_evaluate_short_run_with_loop_sources():
     r = evaluate("design-d3+lqr-voltage-hp", "frame-const20-ez047", "four-magnet",
                  speed_range=False, loop_sources=True)

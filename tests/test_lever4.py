@@ -8,7 +8,6 @@ physics that breaks the symmetry or the wiring logic fails them.
 from __future__ import annotations
 
 import math
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -28,8 +27,6 @@ from plant.params import BrakeParams
 from plant.presets import preset
 from plant.symbolic import param_symbols
 from plant.symmetry import block_eigvals, decompose, label_modes, pattern_matrix
-
-warnings.simplefilter("ignore", FutureWarning)
 
 REL = 1e-9
 CH5 = preset("thesis-ch5-lever4").replace(v_eps=0.0)

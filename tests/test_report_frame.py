@@ -39,6 +39,7 @@ def test_crossings_interpolates():
     assert crossings(s, np.array([-1.0, 1.0, 1.0, -1.0])) == pytest.approx([65.0, 5.0])
 
 
+@pytest.mark.slow
 def test_files_written(result):
     out, _ = result
     assert (out / "frame_re_vs_speed.png").stat().st_size > 10_000
@@ -48,6 +49,7 @@ def test_files_written(result):
     assert (out / "frame_stop_forces.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_verdicts(result):
     _, res = result
     # D2 stable everywhere with more brake force (Figs. 6.3-6.5; NOTES: max Re -0.29 1/s,
@@ -70,6 +72,7 @@ def test_verdicts(result):
         "reproduced", "partly (vibration grows, no stop-contact loss yet in this short run)")
 
 
+@pytest.mark.slow
 def test_asym2_window_numbers(result):
     _, res = result
     c = next(c for c in res.comparisons if c.quantity.startswith("frame: 28 Hz"))

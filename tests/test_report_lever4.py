@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from mtbctl.report.lever4 import lever4_designs
 from mtbctl.report.registry import ReportContext
 from plant.lever4_map import unstable_bands
-
-warnings.simplefilter("ignore", FutureWarning)
 
 
 def test_unstable_bands_interpolates_the_edges():

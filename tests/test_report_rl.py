@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
+
 from mtbctl.report import rl as rl_section
 from mtbctl.report.registry import ReportContext, load_sections
 from mtbctl.report.rl import find_policies, policy_roots, rl_policy
@@ -39,6 +41,7 @@ def test_find_policies_needs_json_and_npz(tmp_path):
     assert find_policies([tmp_path], actuator="pressure") == []
 
 
+@pytest.mark.slow
 def test_section_with_shipped_policies(tmp_path):
     res = rl_policy(ReportContext(out=tmp_path, resolution=0.3))
     assert (tmp_path / "rl_bars.png").stat().st_size > 10_000
@@ -58,6 +61,7 @@ def test_section_skipped_without_policy(tmp_path, monkeypatch):
     assert not (tmp_path / "rl_bars.png").exists()
 
 
+@pytest.mark.slow
 def test_with_rl_trains_when_nothing_found(tmp_path, monkeypatch):
     """--with-rl trains into <out>/rl-policy (training replaced by a copy: 100k steps are
     minutes) and the section then evaluates that policy."""

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import pytest
+
 from mtbctl.report.registry import ReportContext, build_report, load_sections
 
 FIGURES = ("td_time_history.png", "td_time_detail.png", "td_phase_portrait.png",
            "td_energy.png", "td_bifurcation.png", "td_braking.png")
 
 
+@pytest.mark.slow
 def test_section_is_registered_and_writes_its_figures(tmp_path):
     assert "timedomain" in {s.key for s in load_sections()}
     path = build_report(ReportContext(out=tmp_path, resolution=0.2), ["timedomain"],

@@ -126,6 +126,7 @@ def test_hyperparams_defaults_and_errors(tmp_path):
         train("ppo", "mtb/Nope-v0", 100, 0, tmp_path)
 
 
+@pytest.mark.slow
 def test_short_ppo_training_improves_the_evaluation_return(tmp_path):
     """PPO with the shipped defaults, 16384 steps (~6 s) on the single-magnet voltage
     env started on the limit cycle: the deterministic evaluation on the fixed seeds

@@ -60,7 +60,9 @@ def local_results(tmp_path_factory):
     return _results(out)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_matches_local_processes(local_results, tmp_path):
+    pytest.importorskip("distributed")
     study = parse_study(STUDY)
     with DaskExecutor(n_local=2) as ex:           # a real 2-process cluster
         assert len(ex._client.nthreads()) == 2

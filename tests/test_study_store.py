@@ -67,6 +67,7 @@ def _chunks_stored(db: Path) -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_without_recomputing(tmp_path):
     study_file = tmp_path / "big.toml"
     study_file.write_text(BIG)

@@ -63,6 +63,7 @@ def test_rest_state_and_lateral_shift(model):
         np.testing.assert_allclose(T @ q, [0.0, 1e-3, 0.0], atol=1e-9, err_msg=name)
 
 
+@pytest.mark.slow
 def test_activation_transient(activation_run, model):
     """Thesis 5.3: "with the activation of the brake, the brake forces F_B,A and F_B,C
     increase" from the weight-only friction to the braking level (ours at 43.2 km/h
@@ -124,6 +125,7 @@ def test_envelope_and_onset_detection():
     assert s.lr_correlation == pytest.approx(-1.0, abs=1e-6)  # C mirrors A: asymmetric
 
 
+@pytest.mark.slow
 def test_cli_designs_braking(tmp_path):
     """``mtbctl designs --braking`` runs the activation protocol per design (JSON keys)."""
     import json

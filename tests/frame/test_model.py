@@ -297,6 +297,7 @@ def test_vehicle_dof_and_map_consistency(models):
     assert r["F_B"][1, 0] == pytest.approx(op.outputs["F_B"], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_cli_designs_map(tmp_path):
     import json
 
