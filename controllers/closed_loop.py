@@ -19,6 +19,7 @@ from controllers.observer import LQGController
 from controllers.scheduling import ScheduledController, params_at_speed
 from controllers.washout import Washout
 from plant.errors import ModelError
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.sensors import MeasuredController
 from plant.symbolic import SymbolicModel
@@ -114,7 +115,7 @@ def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
     s-plane by log z / T).
     """
     out_v, out_re, out_ol = [], [], []
-    frame = model.info.get("family") == "frame"
+    frame = is_frame(model)
     x_prev = None
     for vk in v_kmh:
         pk = params_at_speed(params, kmh_to_ms(vk), mu_level)

@@ -48,6 +48,7 @@ from plant.actuation import input_limits
 from plant.designs import apply_lever_design, design_by_name
 from plant.errors import ModelError
 from plant.metrics import run_metrics
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.schedules import ramp_to_zero
 from plant.sensors import MeasuredController
@@ -126,7 +127,7 @@ def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float
         for v in v_grid:
             lp_v = linear_plant(model, p.replace(v=float(v)), x0=x_prev)
             F.append(lp_v.op.outputs["F_B"])
-            if model.info.get("family") == "frame":
+            if is_frame(model):
                 x_prev = lp_v.op.x
         v_t = np.asarray(res.params["v"])
         F_t = np.interp(v_t, v_grid, F)
@@ -146,7 +147,7 @@ def _run_plant(model: SymbolicModel, p: BrakeParams) -> LinearPlant:
     design speed, where friction selects the outward-endpiece contact branch) to the
     run's speed; above ~30 km/h at e_z = 0.8 mm the plain solve from rest lands on the
     statically unstable inward-endpiece branch (real eigenvalue +30 1/s at 43.2 km/h)."""
-    if model.info.get("family") != "frame" or abs(p.v - kmh_to_ms(20.0)) < 1e-9:
+    if not is_frame(model) or abs(p.v - kmh_to_ms(20.0)) < 1e-9:
         return linear_plant(model, p)
     x = None
     for v in np.linspace(kmh_to_ms(20.0), p.v, 1 + int(np.ceil(abs(p.v * 3.6 - 20) / 5))):
@@ -169,7 +170,7 @@ def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
         sched = {"v": ramp_to_zero(v0, sc.decel)}
     else:
         t_end, sched = sc.t_end, None
-    frame = model.info.get("family") == "frame"
+    frame = is_frame(model)
     # frame: the manoeuvre's tolerances (plant/frame/manoeuvre.py; contact forces ~1e4 N)
     rtol, atol = (1e-6, 1e-9) if frame else (1e-7, 1e-10)
     sim = Simulator(model, p_run, inputs=dict(zip(model.input_names, u_op, strict=True)),

@@ -183,7 +183,8 @@ def linear_plant(
     """
     if isinstance(model, str):
         model = build_plant(model, params, actuation, design)
-    if "actuators" not in model.info:
+    actuators = model.info.actuators
+    if actuators is None:
         raise ModelError(
             f"model {model.name!r} has no actuators; build it with plant.actuation."
             "actuated_model (inputs u_cmd / p_cmd)"
@@ -193,8 +194,8 @@ def linear_plant(
     sys = linearize(model, op)
     info = {
         "model": model.name,
-        "base_model": model.info.get("base_model", model.name),
-        "actuation": model.info["actuators"]["kind"],
+        "base_model": model.info.base_model or model.name,
+        "actuation": actuators.kind,
         "preset": preset_name,
         "overrides": _overrides(params, preset_name),
         "design": design,

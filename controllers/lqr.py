@@ -32,6 +32,7 @@ import numpy as np
 
 from controllers.errors import DesignError
 from controllers.linear_plant import INPUT_ALIASES, LinearPlant, as_array, resolve_inputs
+from plant.model_info import frame_info, is_frame
 
 __all__ = [
     "BrysonWeights",
@@ -103,9 +104,8 @@ def _frame_coordinate_scales(plant: LinearPlant, w_osc: float) -> dict[str, floa
     move no magnet point laterally get 1e6 times the largest of those scales (weight
     ~0: vertical contact and stop coordinates are stiff and stable).
     """
-    info = plant.model.info
-    nq = info["n_q"]
-    T = info["maps"]
+    info = frame_info(plant.model)
+    nq, T = info.n_q, info.maps
     pts = [n for n in T if n.endswith("_c") or n[-1] in "12"]
     Y = np.abs(np.vstack([np.asarray(T[n][1]) for n in pts])).max(axis=0)
     s = np.where(Y > 1e-9 * Y.max(), FRAME_Y_SCALE / np.maximum(Y, 1e-300), np.inf)
@@ -165,8 +165,8 @@ def bryson_weights(
     osc = eig[np.abs(eig.imag) > 1e-6]
     w_osc = float(np.abs(osc[np.argmax(osc.real)].imag)) if osc.size else 1.0
     scale: dict[str, float] = {}
-    frame_q = _frame_coordinate_scales(plant, w_osc) if plant.model.info.get(
-        "family") == "frame" else {}
+    frame_q = _frame_coordinate_scales(plant, w_osc) if is_frame(
+        plant.model) else {}
     for k, n in enumerate(plant.state_names):
         fam = _family(n)
         if n in frame_q:

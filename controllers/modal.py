@@ -23,6 +23,7 @@ import scipy.linalg as sla
 from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant
 from plant.frame.linear_modes import frame_modes
+from plant.model_info import frame_info, is_frame
 from plant.units import BAR
 
 __all__ = ["ModalGain", "input_unit", "modal_controllability"]
@@ -93,7 +94,7 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
     -------
     dict of str to ModalGain
     """
-    if plant.model.info.get("family") != "frame":
+    if not is_frame(plant.model):
         raise DesignError(f"modal_controllability needs a four-magnet frame plant, got "
                           f"{plant.model.name!r}")
     combinations = dict(combinations or {})
@@ -111,8 +112,8 @@ def modal_controllability(plant: LinearPlant, inputs: Sequence[str],
               for name, coef in combinations.items()}
     lam, W, V = sla.eig(A, left=True, right=True)
     modes = frame_modes(plant.model, plant.op, A=A)
-    nq = plant.model.info["n_q"]
-    t_a1 = np.asarray(plant.model.info["maps"]["A1"][1])
+    info = frame_info(plant.model)
+    nq, t_a1 = info.n_q, np.asarray(info.maps["A1"][1])
     out: dict[str, ModalGain] = {}
     for lbl in labels:
         md = next((m for m in modes if m.label == lbl), None)

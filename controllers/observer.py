@@ -37,6 +37,7 @@ from controllers.lqr import (
     discretize,
     riccati_residual,
 )
+from plant.model_info import is_frame
 from plant.sensors import default_noise
 
 __all__ = [
@@ -59,7 +60,7 @@ def default_measurements(plant: LinearPlant) -> tuple[str, ...]:
     cur = [n for n in names if n == "i" or (n.startswith("i_") and n[2:].isalpha())]
     per = [n for n in names if n.startswith("F_B_") and n[4:].isalpha()]
     extra: list[str] = []
-    if plant.model.info.get("family") == "frame":
+    if is_frame(plant.model):
         # frame: + strain-gauge proxies on the rods/beams and magnet accelerometers
         extra = [n for n in names if n.startswith("bend_")]
         extra += [n for n in names if n.startswith("acc_y_")]

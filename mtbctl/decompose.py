@@ -58,7 +58,7 @@ def decomposition_payload(model: SymbolicModel, params: BrakeParams) -> dict[str
     ok = bool(np.abs(joined - np.sort_complex(full)).max() <= 1e-9 * scale)
     return {
         "model": model.name,
-        "design": model.info.get("design", "original"),
+        "design": model.info.design,
         "speed_kmh": float(ms_to_kmh(params.v)),
         "kappa": float(params.kappa),
         "coupling": dec.coupling,

@@ -54,6 +54,7 @@ import numpy as np
 
 from plant.actuators import PneumaticCylinder, VoltageSupply
 from plant.errors import ModelError, ParameterError
+from plant.model_info import ActuatorSet
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.sensors import add_sensor_outputs
@@ -90,9 +91,8 @@ can act on asymmetric modes (Design 3: left/right)."""
 
 
 def _param_index(base: SymbolicModel, name: str) -> int:
-    names = base.info.get("param_names", PARAM_NAMES)
     try:
-        return list(names).index(name)
+        return list(PARAM_NAMES).index(name)
     except ValueError:
         raise ModelError(
             f"model {base.name!r} has no parameter {name!r}; actuators need u_src and F_cyl"
@@ -252,23 +252,22 @@ def _actuate(base, supply, cylinder, name):
         (supply is not None, cylinder is not None)
     ] + ("-individual" if per_magnet else "") + (
         "-per-loop" if any(n.startswith("u_src_") for n in base.input_names) else "")
-    info = dict(base.info)
-    info.update(
-        actuators={"supply": supply, "cylinder": cylinder, "kind": kind},
+    info = base.info.with_(
+        actuators=ActuatorSet(supply, cylinder, kind),
         base_model=base.name,
         base_inputs=base.input_names,
     )
-    if base.info.get("steady_state") is not None:
+    if base.info.steady_state is not None:
         # The base has its own steady-state solver (four-magnet frame): solve the base at
         # the inputs the actuators deliver in steady state and append the actuator states
         # (which then sit at their clipped commands).
         new_u = ca.vertcat(*inputs)
-        info["steady_state"] = _BaseSteadyState(
+        info = info.with_(steady_state=_BaseSteadyState(
             base, i_F,
             ca.Function("to_base", [new_u, base.p],
                         [ca.vertcat(*u_base_guess), ca.vertcat(*p_guess),
                          ca.vertcat(*guess_extra)]),
-        )
+        ))
     return SymbolicModel(
         name=name or f"{base.name}+{kind}",
         x=ca.vertcat(base.x, *new_states),
@@ -315,7 +314,9 @@ class _BaseSteadyState:
             params_b = params.replace(F_cyl=float(p_b[self.i_F]))
         nb = self.base.n_states
         x0_b = None if x0 is None else np.asarray(x0, dtype=float)[:nb]
-        op_b = self.base.info["steady_state"](self.base, params_b, u=u_b, x0=x0_b)
+        hook = self.base.info.steady_state
+        assert hook is not None  # checked when the actuated model was built
+        op_b = hook(self.base, params_b, u=u_b, x0=x0_b)
         x = np.concatenate([op_b.x, x_act])
         fx = np.asarray(model.f(x, u_vec, p)).ravel()
         return OperatingPoint(
@@ -366,8 +367,8 @@ def actuated_model(
 
 
 def _actuators(model: SymbolicModel) -> tuple[VoltageSupply | None, PneumaticCylinder | None]:
-    act = model.info.get("actuators", {})
-    return act.get("supply"), act.get("cylinder")
+    act = model.info.actuators
+    return (act.supply, act.cylinder) if act is not None else (None, None)
 
 
 def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plant.errors import ModelError
+from plant.model_info import LeverInfo
 from plant.symbolic import SymbolicModel
 
 __all__ = [
@@ -79,7 +80,7 @@ def damping_ratio(lam) -> np.ndarray:
 def sign_patterns(model: SymbolicModel) -> dict[str, tuple[int, ...]]:
     """The named sign patterns of ``model``.
 
-    ``model.info["sign_patterns"]`` wins; otherwise :data:`DEFAULT_PATTERNS` by the
+    ``model.info.sign_patterns`` wins; otherwise :data:`DEFAULT_PATTERNS` by the
     number of magnets.
 
     Raises
@@ -87,14 +88,14 @@ def sign_patterns(model: SymbolicModel) -> dict[str, tuple[int, ...]]:
     ModelError
         If the model names no patterns and there is no default for its magnet count.
     """
-    pats = model.info.get("sign_patterns") if model.info else None
+    pats = model.info.sign_patterns if isinstance(model.info, LeverInfo) else None
     if pats:
         return {str(k): tuple(int(s) for s in v) for k, v in dict(pats).items()}
     n = max(1, len(model.magnet_states))
     if n not in DEFAULT_PATTERNS:
         raise ModelError(
             f"model {model.name!r} has {n} magnets and no sign patterns; set "
-            "model.info['sign_patterns'] = {name: (+1/-1 per magnet)}"
+            "LeverInfo.sign_patterns = {name: (+1/-1 per magnet)}"
         )
     return dict(DEFAULT_PATTERNS[n])
 

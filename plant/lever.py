@@ -25,7 +25,7 @@ follow the momentum balance.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -36,6 +36,7 @@ from plant.electrical import Netlist, netlist_by_name
 from plant.errors import ModelError
 from plant.friction import friction_coefficient, speed_magnitude
 from plant.mechanics import DoubleFrame, LeverFrame, SingleFrame
+from plant.model_info import LeverInfo
 from plant.symbolic import SymbolicModel, param_symbols
 
 __all__ = ["LeverOptions", "build_lever_model"]
@@ -104,7 +105,7 @@ def build_lever_model(
     options: LeverOptions = LeverOptions(),
     magnet_names: tuple[str, ...] | None = None,
     param_map: Callable[[dict[str, ca.SX]], dict[str, ca.SX]] | None = None,
-    info: Mapping[str, object] | None = None,
+    info: LeverInfo | None = None,
 ) -> SymbolicModel:
     """Build the symbolic lever model of ``frame`` wired by ``netlist``.
 
@@ -124,8 +125,9 @@ def build_lever_model(
         Maps the name -> symbol dict of the parameter vector to the expressions the
         model uses (e.g. a design's factor on ``a``); the parameter vector itself is
         unchanged, so ``pack_params`` still applies.
-    info : mapping, optional
-        Extra metadata merged into ``SymbolicModel.info``.
+    info : LeverInfo, optional
+        Family metadata (e.g. the four-magnet lever's sign patterns); ``netlist`` and
+        ``options`` are filled in here.
 
     Returns
     -------
@@ -264,7 +266,7 @@ def build_lever_model(
         units=units, guess=guess,
         magnet_states=tuple(tuple(3 * j + k for k in range(3)) for j in range(n)),
         magnet_names=sfx,
-        info={"netlist": netlist.name, "options": options, "family": "lever", **(info or {})},
+        info=(info or LeverInfo()).with_(netlist=netlist.name, options=options),
     )
 
 

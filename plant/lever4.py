@@ -51,6 +51,7 @@ from plant.electrical import netlist_by_name
 from plant.errors import ModelError, ParameterError
 from plant.lever import LeverOptions, build_lever_model
 from plant.modal_frame import ModalFrame
+from plant.model_info import LeverInfo
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel
 
@@ -223,8 +224,8 @@ def _cached(design: Design, frame: FrameParams, options: LeverOptions) -> Symbol
     return build_lever_model(
         MODEL_NAME, frame.frame(design.stiffness_factor), netlist, options,
         magnet_names=FOUR_MAGNETS, param_map=scale_lever,
-        info={"design": design.name, "frame": frame, "sign_patterns": frame.patterns,
-              "lever_factor": lever_factor, "stiffness_factor": design.stiffness_factor},
+        info=LeverInfo(design=design.name, frame=frame, sign_patterns=frame.patterns,
+                       lever_factor=lever_factor, stiffness_factor=design.stiffness_factor),
     )
 
 
@@ -262,7 +263,7 @@ def four_magnet_lever_model(
     Returns
     -------
     SymbolicModel
-        States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info["sign_patterns"]``
+        States alpha_j, omega_j, phi_j for j = A, B, C, D; ``info.sign_patterns``
         holds the mode patterns read by :mod:`plant.eigen` and :mod:`plant.symmetry`.
     """
     params = params or BrakeParams()

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from plant.batch import batch_function, jit_function_options
+from plant.eigen import sign_patterns
 from plant.operating_point import newton_solve
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -276,7 +277,7 @@ def pattern_map(
     base : BrakeParams
         Parameters of every point.
     patterns : dict of str to sign vector, optional
-        Default: ``lin.model.info["sign_patterns"]``.
+        Default: ``lin.model.info.sign_patterns``.
     method : {"blocks", "full"}
         ``blocks``: eigenvalues of the per-pattern quarter models (exact for symmetric
         models); ``full``: eigenvalues and eigenvectors of the full matrices, each
@@ -293,7 +294,7 @@ def pattern_map(
         raise ValueError("pattern_map: method 'full' needs a linearizer with full=True")
     if method not in ("blocks", "full"):
         raise ValueError(f"pattern_map: method {method!r}; expected 'blocks' or 'full'")
-    pats = patterns or lin.model.info["sign_patterns"]
+    pats = patterns or sign_patterns(lin.model)
     names = list(axes)
     grids = np.meshgrid(*[np.asarray(axes[k], dtype=float) for k in names], indexing="ij")
     shape = grids[0].shape

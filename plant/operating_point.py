@@ -146,11 +146,11 @@ def find_steady_state(
 
     Notes
     -----
-    A model whose ``info`` holds a ``"steady_state"`` callable ``(model, params, u=, x0=)
+    A model whose ``info.steady_state`` is a callable ``(model, params, u=, x0=)
     -> OperatingPoint`` is solved by it (the four-magnet frame model: residual-based
     Newton with continuation, :func:`plant.frame.steady.frame_steady_state`).
     """
-    custom = model.info.get("steady_state")
+    custom = model.info.steady_state
     if custom is not None:  # model families with their own solver (four-magnet frame)
         return custom(model, params, u=u, x0=x0)
     p = pack_params(params)

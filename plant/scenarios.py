@@ -193,7 +193,7 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
     """
     p = scenario_params(params, scenario)
     m = get_model(model, p, design) if isinstance(model, str) else model
-    if m.info.get("steady_state") is not None:
+    if m.info.steady_state is not None:
         raise ModelError(
             f"braking scenarios start from rest (all states zero, brake off) and cannot run "
             f"the multi-contact model {m.name!r}: its stops must start closed in the braking "
@@ -202,7 +202,8 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
             "steady state) or 'mtbctl designs --braking' (also steady states and modes over "
             "speed)"
         )
-    if m.info.get("options") is not None and m.info["options"].friction_law != "fit":
+    opts = m.info.options
+    if opts is not None and opts.friction_law != "fit":
         raise ParameterError("braking scenarios need a model built with friction_law='fit' "
                              "(mu follows the speed); pass a model name instead")
     u_on = p.u_src if scenario.u_on is None else scenario.u_on

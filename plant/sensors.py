@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from plant.errors import ModelError, ParameterError
+from plant.model_info import frame_info, is_frame
 from plant.symbolic import PARAM_NAMES, SymbolicModel
 
 __all__ = [
@@ -83,7 +84,7 @@ def default_noise(name: str) -> float:
 
 
 def _p(model: SymbolicModel, name: str) -> ca.SX:
-    names = list(model.info.get("param_names", PARAM_NAMES))
+    names = list(PARAM_NAMES)
     if name not in names:
         raise ModelError(f"model {model.name!r} has no parameter {name!r} for its sensors")
     return model.p[names.index(name)]
@@ -93,10 +94,11 @@ def add_sensor_outputs(model: SymbolicModel) -> SymbolicModel:
     """Return ``model`` with the sensor outputs ``M_bend*``, ``acc_y*`` and ``v_vcl``.
 
     Lever models: needs states ``alpha[_m]`` and ``omega[_m]`` per magnet and the
-    parameters ``C_rot``, ``c_rot0``, ``l`` and ``v``. Frame family (``info["family"] ==
-    "frame"``): ``acc_y_<m>`` at the magnet centres from the point maps; its strain-gauge
-    signals are the base outputs ``bend_*`` (deflection proxies, m). The result is
-    cached per model; states, inputs and the right-hand side are unchanged.
+    parameters ``C_rot``, ``c_rot0``, ``l`` and ``v``. Frame family (a
+    :class:`~plant.model_info.FrameInfo`): ``acc_y_<m>`` at the magnet centres from the
+    point maps; its strain-gauge signals are the base outputs ``bend_*`` (deflection
+    proxies, m). The result is cached per model; states, inputs and the right-hand side
+    are unchanged.
     """
     return _add_sensor_outputs(model)
 
@@ -111,8 +113,8 @@ def _frame_sensor_outputs(model: SymbolicModel, outputs: dict, units: dict) -> N
     Added: ``acc_y_<m>`` (m/s^2), lateral acceleration of each magnet centre from the
     point map and the modal accelerations.
     """
-    nq = model.info["n_q"]
-    T = model.info["maps"]
+    fi = frame_info(model)
+    nq, T = fi.n_q, fi.maps
     qdd = model.xdot[nq:2 * nq]
     for j in model.magnet_names:
         outputs[f"acc_y_{j}"] = ca.mtimes(ca.DM(T[f"{j}_c"][1]).T, qdd)
@@ -123,7 +125,7 @@ def _frame_sensor_outputs(model: SymbolicModel, outputs: dict, units: dict) -> N
 def _add_sensor_outputs(model: SymbolicModel) -> SymbolicModel:
     if "v_vcl" in model.outputs:
         return model
-    if model.info.get("family") == "frame":
+    if is_frame(model):
         return _finish(model, _frame_sensor_outputs)
     return _finish(model, _lever_sensor_outputs)
 
@@ -159,13 +161,11 @@ def _finish(model: SymbolicModel, family_outputs) -> SymbolicModel:
     for k, nm in enumerate(names):
         if nm not in outputs:
             outputs[nm] = model.x[k]
-    info = dict(model.info)
-    info["sensors"] = True
     return SymbolicModel(
         name=model.name, x=model.x, u=model.u, p=model.p, xdot=model.xdot,
         outputs=outputs, state_names=model.state_names, input_names=model.input_names,
         units=units, guess=model.guess, magnet_states=model.magnet_states,
-        magnet_names=model.magnet_names, info=info,
+        magnet_names=model.magnet_names, info=model.info.with_(sensors=True),
     )
 
 

@@ -32,6 +32,7 @@ from plant.criteria import (
 )
 from plant.eigen import BatchLabels, label_eigenvalues_batch, sign_patterns
 from plant.errors import ModelError
+from plant.model_info import LeverInfo
 from plant.symbolic import SymbolicModel
 
 __all__ = [
@@ -139,9 +140,8 @@ def evaluate_grid(
         If an axis varies a parameter the model was built without (``kappa`` on a model
         without lateral friction: set ``kappa > 0`` in the base parameters).
     """
-    opts = model.info.get("options") if model.info else None
-    if "kappa" in grid.axes and opts is not None and not getattr(opts, "lateral_friction",
-                                                                  True):
+    opts = model.info.options if isinstance(model.info, LeverInfo) else None
+    if "kappa" in grid.axes and opts is not None and not opts.lateral_friction:
         raise ModelError(
             f"model {model.name!r} was built without lateral friction, so the axis 'kappa' "
             "would have no effect; set kappa > 0 in the base parameters (--set kappa=0.2)"

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from plant.friction import MU_FIT_LEVELS
+from plant.model_info import ModelInfo
 from plant.params import CORE_FIELDS, FRAME_FIELDS, BrakeParams
 
 __all__ = [
@@ -80,8 +81,9 @@ class SymbolicModel:
         (e.g. alpha, omega, phi); used by symmetry-adapted mode labelling.
     magnet_names : tuple of str
         Names of the magnets (``A``, ``B`` ...), empty suffix for the single model.
-    info : dict
-        Build options and metadata (netlist, conventions) for reports and exports.
+    info : ModelInfo
+        Typed build options and metadata of the model's family (plant/model_info.py:
+        :class:`~plant.model_info.LeverInfo`, :class:`~plant.model_info.FrameInfo`).
     """
 
     name: str
@@ -96,7 +98,7 @@ class SymbolicModel:
     guess: ca.SX
     magnet_states: tuple[tuple[int, ...], ...] = ()
     magnet_names: tuple[str, ...] = ()
-    info: dict = field(default_factory=dict)
+    info: ModelInfo = field(default_factory=ModelInfo)
 
     # --- sizes and names --------------------------------------------------------------
     @property

@@ -15,7 +15,7 @@ blocks vanish exactly when the symmetry holds; :func:`decompose` reports their s
 API (small, for the generic eigen labelling of :mod:`plant.stability` to call):
 
 - ``patterns``: a dict name -> sign vector over the magnets (e.g.
-  :func:`plant.lever4.four_magnet_patterns`, or ``model.info["sign_patterns"]``);
+  :func:`plant.lever4.four_magnet_patterns`, or ``model.info.sign_patterns``);
 - :func:`symmetry_transform` -> orthogonal T;
 - :func:`decompose` -> :class:`Decomposition` (blocks, eigenvalues per pattern, coupling);
 - :func:`block_eigvals` -> stacked per-pattern eigenvalues of many state matrices;
@@ -236,7 +236,7 @@ def label_modes(
 def default_patterns(model) -> dict[str, tuple[int, ...]]:
     """Sign patterns of a model: those of :func:`plant.eigen.sign_patterns`.
 
-    ``model.info["sign_patterns"]`` wins; otherwise the defaults by the number of magnets
+    ``model.info.sign_patterns`` wins; otherwise the defaults by the number of magnets
     (single model ``oscillatory`` (+); double models ``symmetric`` (+,+) and ``asymmetric``
     (+,-) in the mirrored convention of (3.4)/(3.5)).
 

@@ -187,8 +187,8 @@ def test_frame_bryson_rule_and_mode_nudge(lp_ind):
     from plant.frame.linear_modes import mode_nudge
 
     w = bryson_weights(lp_ind, PRESSURES, rel=10.0)
-    nq = lp_ind.model.info["n_q"]
-    T = lp_ind.model.info["maps"]
+    nq = lp_ind.model.info.n_q
+    T = lp_ind.model.info.maps
     names = lp_ind.state_names
     s_q = np.array([w.state_scale[n] for n in names[:nq]])
     # a coordinate at its scale moves the most sensitive magnet point by 10 x 1e-5 m

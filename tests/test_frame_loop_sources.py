@@ -50,7 +50,7 @@ def test_equal_loop_voltages_are_the_common_source(design):
     B1, B2 = np.asarray(s1.B)[:, 0], np.asarray(s2.B)
     np.testing.assert_allclose(B2.sum(axis=1), B1, rtol=0, atol=1e-9 * np.abs(B1).max())
     # each loop's source acts only on its own coils' fluxes
-    nq = m1.info["n_q"]
+    nq = m1.info.n_q
     flux = B2[2 * nq: 2 * nq + 8]
     assert np.all(np.count_nonzero(flux, axis=0) == 4)
 
@@ -60,7 +60,7 @@ def test_per_loop_actuation_names_limits_and_steady_state():
     assert m.input_names == ("u_cmd_AB", "u_cmd_CD", "p_cmd_A", "p_cmd_B", "p_cmd_C",
                              "p_cmd_D")
     assert m.state_names[-6:-4] == ("u_conv_AB", "u_conv_CD")
-    assert m.info["actuators"]["kind"] == "both-individual-per-loop"
+    assert m.info.actuators.kind == "both-individual-per-loop"
     u0 = nominal_input(m, PD)
     np.testing.assert_array_equal(u0[:2], [PD.u_src, PD.u_src])
     lo, hi = input_limits(m)

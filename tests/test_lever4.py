@@ -62,7 +62,7 @@ CH4 = BrakeParams()  # Table 4.1: linear friction law, kappa = 0
 def test_equal_frequencies_parallel_every_pattern_is_the_single_model():
     single = np.linalg.eigvals(_A(get_model("single", CH4), CH4))
     model = four_magnet_lever_model(CH4, "parallel", _equal_frame(CH4))
-    dec = decompose(_A(model, CH4), model.magnet_states, model.info["sign_patterns"])
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info.sign_patterns)
     assert dec.coupling < 1e-12
     for ev in dec.eigenvalues.values():
         _assert_same_eigs(ev, single)
@@ -76,7 +76,7 @@ def test_equal_frequencies_original_wiring_amplifies_opposed_series_pairs():
     ddec = decompose(_A(dmodel, CH4), dmodel.magnet_states, DOUBLE_PATTERNS)
     _assert_same_eigs(ddec.eigenvalues["sym"], single)  # (4.35): symmetric mode = single
     model = four_magnet_lever_model(CH4, "original", _equal_frame(CH4))
-    dec = decompose(_A(model, CH4), model.magnet_states, model.info["sign_patterns"])
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info.sign_patterns)
     # A+D, B+C in series: in asym1 (+,-,-,+) and sym1 (+,+,+,+) the loop partners move
     # alike (parallel-like); in asym2 (+,+,-,-) and sym2 (+,-,+,-) they move oppositely.
     for name in ("asym1", "sym1"):
@@ -91,7 +91,7 @@ def test_equal_frequencies_design3_amplifies_the_lengthwise_opposed_patterns():
     dmodel = get_model("double-series", CH4)
     ddec = decompose(_A(dmodel, CH4), dmodel.magnet_states, DOUBLE_PATTERNS)
     model = four_magnet_lever_model(CH4, "d3", _equal_frame(CH4))
-    dec = decompose(_A(model, CH4), model.magnet_states, model.info["sign_patterns"])
+    dec = decompose(_A(model, CH4), model.magnet_states, model.info.sign_patterns)
     for name in ("asym1", "sym2"):  # A, B opposite
         _assert_same_eigs(dec.eigenvalues[name], ddec.eigenvalues["asym"])
     for name in ("sym1", "asym2"):
@@ -107,7 +107,7 @@ def test_design3_keeps_symmetric_modes_and_its_asym2_is_all_parallel(sym_shape, 
     dec = {}
     for d in ("original", "d3", "parallel"):
         m = four_magnet_lever_model(p, d, frame)
-        dec[d] = decompose(_A(m, p), m.magnet_states, m.info["sign_patterns"])
+        dec[d] = decompose(_A(m, p), m.magnet_states, m.info.sign_patterns)
         assert dec[d].coupling < 1e-12
     for name, pattern in frame.patterns.items():
         if pattern[0] == pattern[2] and pattern[1] == pattern[3]:  # left/right symmetric
@@ -123,13 +123,13 @@ def test_decomposition_reproduces_full_eigenvalues(design):
     m = four_magnet_lever_model(CH5, design)
     A = _A(m, CH5)
     assert A.shape == (12, 12)
-    dec = decompose(A, m.magnet_states, m.info["sign_patterns"])
+    dec = decompose(A, m.magnet_states, m.info.sign_patterns)
     _assert_same_eigs(np.concatenate(list(dec.eigenvalues.values())), np.linalg.eigvals(A))
-    stacked = block_eigvals(A[None], m.magnet_states, m.info["sign_patterns"])[0]
+    stacked = block_eigvals(A[None], m.magnet_states, m.info.sign_patterns)[0]
     for k, name in enumerate(dec.eigenvalues):
         _assert_same_eigs(stacked[k], dec.eigenvalues[name])
     w, V = np.linalg.eig(A)
-    labels, part = label_modes(V, m.magnet_states, m.info["sign_patterns"])
+    labels, part = label_modes(V, m.magnet_states, m.info.sign_patterns)
     assert part.max(axis=1).min() > 1 - 1e-9  # every mode lives in one pattern
     for lam, lab in zip(w, labels):
         assert np.min(np.abs(dec.eigenvalues[lab] - lam)) <= REL * np.abs(w).max()
@@ -138,7 +138,7 @@ def test_decomposition_reproduces_full_eigenvalues(design):
 def test_frequencies_with_magnets_on_are_raised_by_magnetic_centring():
     # DESIGN.md §6: frame-only 8/18/28 Hz become about 14-17/21-24/30-32 Hz
     m = four_magnet_lever_model(CH5)
-    dec = decompose(_A(m, CH5), m.magnet_states, m.info["sign_patterns"])
+    dec = decompose(_A(m, CH5), m.magnet_states, m.info.sign_patterns)
     f = {k: np.abs(ev.imag).max() / (2 * np.pi) for k, ev in dec.eigenvalues.items()}
     assert 14 <= f["asym1"] <= 17.5
     assert 21 <= f["sym1"] <= 24
@@ -254,9 +254,9 @@ def test_modal_synthesis_reproduces_frame_frequencies_and_d1_scales_them():
 def test_design2_shortens_the_lever_inside_the_model():
     m0 = four_magnet_lever_model(CH5, "original")
     m2 = get_model("four-magnet-lever", CH5, design="d2")
-    assert m2.info["lever_factor"] == 0.5
-    dec0 = decompose(_A(m0, CH5), m0.magnet_states, m0.info["sign_patterns"])
-    dec2 = decompose(_A(m2, CH5), m2.magnet_states, m2.info["sign_patterns"])
+    assert m2.info.lever_factor == 0.5
+    dec0 = decompose(_A(m0, CH5), m0.magnet_states, m0.info.sign_patterns)
+    dec2 = decompose(_A(m2, CH5), m2.magnet_states, m2.info.sign_patterns)
     for name in dec0.eigenvalues:  # smaller inertia at the same frame stiffness
         assert (np.abs(dec2.eigenvalues[name].imag).max()
                 > np.abs(dec0.eigenvalues[name].imag).max())
@@ -265,10 +265,10 @@ def test_design2_shortens_the_lever_inside_the_model():
 
 def test_registry_and_names():
     m = get_model("four-magnet-lever", CH5, design="d3")
-    assert m.info["netlist"] == "d3"
+    assert m.info.netlist == "d3"
     assert m.state_names[:3] == ("alpha_A", "omega_A", "phi_A")
     assert {"i_AB", "i_CD", "F_B", "F_B_D"} <= set(m.output_names)
-    assert get_model("four-magnet-lever", CH5).info["netlist"] == "original"
+    assert get_model("four-magnet-lever", CH5).info.netlist == "original"
     assert "i_AD" in get_model("four-magnet-lever", CH5).output_names
     assert list(four_magnet_patterns("counterphase")) == ["asym1", "sym1", "asym2", "sym2"]
     assert four_magnet_patterns("counterphase")["sym1"] == (1, -1, 1, -1)
@@ -351,7 +351,7 @@ def test_named_statespace_and_counterphase_registration():
     from plant.linearize import linearize
 
     m = get_model("four-magnet-lever-counterphase", CH5, design="d3")
-    assert m.info["sign_patterns"]["sym1"] == (1, -1, 1, -1)
+    assert m.info.sign_patterns["sym1"] == (1, -1, 1, -1)
     sys = linearize(m, find_steady_state(m, CH5))
     assert sys.state_labels == list(m.state_names) and sys.nstates == 12
     assert {"F_B", "i_AB", "i_CD"} <= set(sys.output_labels)
@@ -384,7 +384,7 @@ def test_split_lateral_law_is_chapter4_friction_at_kappa0_and_linearises_like_ve
 
 def test_in_function_pattern_blocks_equal_numpy_blocks():
     m = four_magnet_lever_model(CH5, "d3")
-    pats = m.info["sign_patterns"]
+    pats = m.info.sign_patterns
     from plant.lever4_map import param_matrix
 
     P = param_matrix(CH5, v=np.array([70.0, 15.0]) / 3.6)
@@ -410,7 +410,7 @@ def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
     m = four_magnet_lever_model(CH5, "original")
     op = find_steady_state(m, CH5)
     A = linear_matrices(m, op).A
-    s = np.asarray(m.info["sign_patterns"]["asym2"], float) / 2
+    s = np.asarray(m.info.sign_patterns["asym2"], float) / 2
     dx = np.zeros(12)
     dx[0::3] = 1e-6 * s  # alpha of each magnet in the asym2 pattern
     t_end = 0.2
@@ -422,7 +422,7 @@ def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
     x_lin = expm(A * t_end) @ dx
     assert np.abs(x_nl - x_lin).max() <= 1e-3 * np.abs(x_lin).max()
     # the symmetric steady state is not disturbed: the response stays in the pattern
-    T = decompose(A, m.magnet_states, m.info["sign_patterns"]).transform
+    T = decompose(A, m.magnet_states, m.info.sign_patterns).transform
     q = T @ x_nl
     assert np.abs(np.delete(q, [6, 7, 8])).max() <= 1e-6 * np.abs(q[6:9]).max()
 
@@ -434,7 +434,7 @@ def test_batch_fallback_redoes_points_the_unrolled_newton_misses():
     P = param_matrix(CH5, v=np.array([30.0, 3.0]) / 3.6)
     short = BatchLinearizer(m, newton_steps=1, fallback=False)(P, CH5.u_src)
     assert np.all(short.residual > 1e-8) and np.isnan(short.A).all()
-    fixed = BatchLinearizer(m, newton_steps=1, patterns=m.info["sign_patterns"])(P, CH5.u_src)
+    fixed = BatchLinearizer(m, newton_steps=1, patterns=m.info.sign_patterns)(P, CH5.u_src)
     ref = BatchLinearizer(m)(P, CH5.u_src)
     np.testing.assert_allclose(fixed.A, ref.A, rtol=1e-8, atol=1e-8 * np.abs(ref.A).max())
     assert np.all(np.isfinite(fixed.blocks)) and fixed.residual.max() < 1e-8

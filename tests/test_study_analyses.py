@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mtbctl.study.analyses import ANALYSES, PointContext, label_modes, register_analysis
+from mtbctl.study.analyses import label_modes
+from mtbctl.study.catalogue import ANALYSES, PointContext
+from mtbctl.study.registry import register_analysis
 from mtbctl.study.spec import parse_study
 from mtbctl.study.worker import run_chunk
 from plant.params import BrakeParams

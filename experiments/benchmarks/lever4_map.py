@@ -20,6 +20,7 @@ import warnings
 
 import numpy as np
 
+from plant.eigen import sign_patterns
 from plant.lever4 import four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.linearize import linear_matrices
@@ -74,7 +75,7 @@ def main() -> None:
     rows = []
     t0 = time.perf_counter()
     lin_jit = {th: BatchLinearizer(model, jit=True, threads=th) for th in (1, 2)}
-    pats = model.info["sign_patterns"]
+    pats = sign_patterns(model)
     lin_jit_b = {th: BatchLinearizer(model, jit=True, threads=th, patterns=pats, full=False)
                  for th in (1, 2)}
     t_compile = time.perf_counter() - t0

@@ -25,6 +25,7 @@ import numpy as np
 
 from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import write_csv
+from plant.eigen import sign_patterns
 from plant.lever4 import four_magnet_lever_model
 from plant.operating_point import find_steady_state
 from plant.presets import preset
@@ -40,7 +41,7 @@ def run(out: Path, speed_kmh: float = 20.0, design: str = "original",
     params = preset("thesis-ch5-lever4").replace(v=kmh_to_ms(speed_kmh))
     model = four_magnet_lever_model(params, design)
     op = find_steady_state(model, params)
-    pats = model.info["sign_patterns"]
+    pats = sign_patterns(model)
     x = ca.SX.sym("x", model.n_states)
     ts = np.linspace(0.0, t_end, int(500 * t_end) + 1)
     sim = ca.integrator("sim", "cvodes", {"x": x, "ode": model.f(x, op.u, op.p)}, 0.0, ts,

@@ -183,7 +183,7 @@ def check_cmd(
 @study_app.command("analyses")
 def analyses_cmd(json_: JsonOpt = False) -> None:
     """List the registered analyses and their options."""
-    from mtbctl.study.analyses import ANALYSES
+    from mtbctl.study.catalogue import ANALYSES
 
     data = {a.name: {"description": a.description, "options": dict(a.options),
                      "needs": sorted(a.needs)} for a in ANALYSES.values()}

@@ -25,6 +25,7 @@ from mtbctl.report.registry import (
     register_section,
     write_csv,
 )
+from plant.eigen import sign_patterns
 from plant.lever4 import KAPPA_CALIBRATED, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
 from plant.presets import preset
@@ -50,7 +51,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
     maps = {}
     for d in DESIGNS:
         model = four_magnet_lever_model(base, d)
-        lin = BatchLinearizer(model, patterns=model.info["sign_patterns"], full=False)
+        lin = BatchLinearizer(model, patterns=sign_patterns(model), full=False)
         maps[d] = pattern_map(lin, base, kappa=[0.0, kappa, 1.0], v=v)
     pats = maps["original"].patterns
     j2 = pats.index("asym2")

@@ -1,124 +1,30 @@
-"""Registry of study analyses: one point of a study -> a flat dict of plain numbers.
-
-An analysis maps a :class:`PointContext` (model name, design, parameter set, the point's
-grid values and seed) and its options to a flat ``dict`` of floats and small arrays
-(plain numpy / lists: results cross process and network boundaries, and a
-``control.StateSpace`` does not pickle). Keys are prefixed with the analysis name
-(``eig.max_re``, ``steady_state.F_B``).
-
-Shipped analyses:
+"""The shipped point analyses of studies, and the chunk-wise steady-state prefill.
 
 - ``steady_state``: the steady state (operating point) and its outputs (F_B, F_N ...).
 - ``eig``: eigenvalues of the exact AD linearisation at the steady state: the largest
   real part, and real part, frequency and a label for every mode.
 
-Adding one (e.g. ``braking`` once ``plant/simulate.py`` is on main, or ``limit_cycle``)
-takes a function and one :func:`register_analysis` call; an analysis that can evaluate a
+They register into :mod:`mtbctl.study.registry`. Adding one takes a function and one
+:func:`~mtbctl.study.registry.register_analysis` call; an analysis that can evaluate a
 whole chunk at once (a vectorised eigenvalue map) passes ``batch=`` and the chunk runner
 uses it instead of the point-wise loop.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
+from mtbctl.study.registry import PLANT_ERRORS, Outputs, PointContext, register_analysis
 from plant.batch import batch_linearize
 from plant.eigen import REAL_TOL, label_eigenvalues, label_eigenvalues_batch
-from plant.errors import ModelError, ParameterError, SteadyStateError
-from plant.limit_cycle import LimitCycleError
-from plant.linearize import LinearMatrices, linear_matrices
-from plant.models import get_model
-from plant.operating_point import OperatingPoint, find_steady_state
-from plant.params import BrakeParams
+from plant.operating_point import OperatingPoint
 from plant.symbolic import SymbolicModel, pack_params
 
-__all__ = [
-    "ANALYSES",
-    "CONTROLLERS",
-    "PLANT_ERRORS",
-    "SCENARIOS",
-    "Analysis",
-    "PointContext",
-    "analysis_by_name",
-    "label_modes",
-    "prefill_steady_states",
-    "register_analysis",
-    "register_controller",
-    "register_scenario",
-]
-
-Outputs = dict[str, Any]
-"""Flat analysis result: ``name -> float`` or ``name -> list`` (small arrays)."""
-
-PLANT_ERRORS: tuple[type[Exception], ...] = (
-    SteadyStateError, LimitCycleError, ModelError, ParameterError, np.linalg.LinAlgError,
-    ArithmeticError)
-"""Errors that make one point fail (stored with the reason) instead of the whole run."""
-
-
-@dataclass
-class PointContext:
-    """Everything an analysis may use about one study point.
-
-    The model, the steady state and the linear matrices are computed on first use and
-    shared by all analyses of the point (``eig`` reuses the steady state of
-    ``steady_state``).
-
-    Attributes
-    ----------
-    point_id : int
-        Id of the point in the study (row-major order of the grid product).
-    model_name, design : str
-        Model and passive design variant.
-    params : BrakeParams
-        Full parameter set of the point.
-    axes : dict
-        The point's grid values (``{"C_rot": 1.2, "speed_kmh": 20.0}``).
-    seed : int
-        Seed of the point, derived from the study seed and ``point_id``.
-    controller : str
-        Controller name (``passive``: none).
-    scenario : str or None
-        Scenario name for time-domain analyses.
-    """
-
-    point_id: int
-    model_name: str
-    design: str
-    params: BrakeParams
-    axes: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
-    controller: str = "passive"
-    scenario: str | None = None
-
-    @cached_property
-    def model(self) -> SymbolicModel:
-        """The symbolic model (cached per process by the model registry)."""
-        return get_model(self.model_name, self.params, self.design)
-
-    @cached_property
-    def operating_point(self) -> OperatingPoint:
-        """Steady state at the point's parameters (raises SteadyStateError)."""
-        return find_steady_state(self.model, self.params)
-
-    @cached_property
-    def matrices(self) -> LinearMatrices:
-        """Exact linearisation (A, B, C, D) at the steady state."""
-        return linear_matrices(self.model, self.operating_point)
-
-    @cached_property
-    def A(self) -> np.ndarray:
-        """System matrix at the steady state (prefilled by the batch path if it ran)."""
-        return self.matrices.A
-
-    def rng(self) -> np.random.Generator:
-        """A random generator seeded with the point's seed."""
-        return np.random.default_rng(self.seed)
+__all__ = ["label_modes", "prefill_steady_states"]
 
 
 _COND_MAX = 1e12
@@ -181,102 +87,6 @@ def _mapped_h_f(model: SymbolicModel, n: int) -> tuple:
     return model.h.map(n), model.f.map(n)
 
 
-PointFunc = Callable[[PointContext, Mapping[str, Any]], Outputs]
-BatchFunc = Callable[[Sequence[PointContext], Mapping[str, Any]], list[Outputs]]
-
-
-@dataclass(frozen=True)
-class Analysis:
-    """A registered analysis.
-
-    Attributes
-    ----------
-    name : str
-        Name used in study files and as the key prefix of its outputs.
-    func : callable
-        ``(ctx, options) -> flat dict`` for one point.
-    description : str
-        One line for ``mtbctl study analyses`` and error messages.
-    options : dict
-        Option names with their defaults (a study file may set only these).
-    needs : frozenset of str
-        ``"scenario"``: the study must list scenarios (time-domain analyses);
-        ``"steady_state"``: uses the steady state / system matrix, so the chunk runner
-        computes them for the whole chunk at once first (:func:`prefill_steady_states`);
-        ``"closed_loop"``: runs the point's controller (the others describe the passive
-        brake, so a study pairing them with a controller other than ``passive`` is
-        refused).
-    batch : callable, optional
-        ``(contexts, options) -> list of flat dicts`` for a whole chunk (vectorised); an
-        exception instance in place of a dict marks that point as failed.
-    check : callable, optional
-        ``(model, options) -> error text or None``, run once per model when the study
-        file is validated (e.g. unknown output names).
-    """
-
-    name: str
-    func: PointFunc
-    description: str
-    options: Mapping[str, Any] = field(default_factory=dict)
-    needs: frozenset[str] = frozenset()
-    batch: BatchFunc | None = None
-    check: Callable[[SymbolicModel, Mapping[str, Any]], str | None] | None = None
-
-    def run_chunk(self, contexts: Sequence[PointContext],
-                  options: Mapping[str, Any]) -> list[Outputs]:
-        """Evaluate the analysis on every context (batch path if there is one)."""
-        if self.batch is not None:
-            return self.batch(contexts, options)
-        return [self.func(ctx, options) for ctx in contexts]
-
-
-ANALYSES: dict[str, Analysis] = {}
-"""Registered analyses by name."""
-
-
-def register_analysis(
-    name: str,
-    func: PointFunc,
-    description: str,
-    options: Mapping[str, Any] | None = None,
-    needs: Sequence[str] = (),
-    batch: BatchFunc | None = None,
-    check: Callable[[SymbolicModel, Mapping[str, Any]], str | None] | None = None,
-) -> Analysis:
-    """Register (or replace) an analysis and return it (fields as in :class:`Analysis`)."""
-    analysis = Analysis(name, func, description, dict(options or {}), frozenset(needs), batch,
-                        check)
-    ANALYSES[name] = analysis
-    return analysis
-
-
-def analysis_by_name(name: str) -> Analysis:
-    """Return the named analysis; KeyError lists the registered ones."""
-    try:
-        return ANALYSES[name]
-    except KeyError:
-        raise KeyError(f"analysis {name!r} is unknown; expected one of "
-                       f"{', '.join(ANALYSES)}") from None
-
-
-CONTROLLERS: dict[str, str] = {"passive": "no controller (the passive brake)"}
-"""Controller names a study may list, with a description. Controller-aware analyses
-(``braking``) build the controller from the name through the controllers package."""
-
-SCENARIOS: dict[str, str] = {}
-"""Scenario names a study may list (braking manoeuvres), with a description."""
-
-
-def register_controller(name: str, description: str) -> None:
-    """Make ``name`` a valid controller in study files."""
-    CONTROLLERS[name] = description
-
-
-def register_scenario(name: str, description: str) -> None:
-    """Make ``name`` a valid scenario in study files."""
-    SCENARIOS[name] = description
-
-
 # --- mode labelling -------------------------------------------------------------------
 
 
@@ -286,7 +96,7 @@ def label_modes(model: SymbolicModel, A: np.ndarray) -> tuple[np.ndarray, list[s
 
     Labels are ``real`` for real eigenvalues and otherwise the model's symmetry pattern
     (``oscillatory`` for one magnet, ``symmetric``/``asymmetric`` for two, the four-magnet
-    patterns from ``model.info["sign_patterns"]``): from exactly decoupled symmetry blocks
+    patterns from ``model.info.sign_patterns``): from exactly decoupled symmetry blocks
     where the matrix allows it (right also for coinciding modes, e.g. parallel wiring),
     else by projecting the eigenvectors on the pattern subspaces.
 
@@ -393,8 +203,3 @@ register_analysis(
     "frequency (Hz) and label",
     options={"real_modes": False}, needs=("steady_state",), batch=_eig_batch,
 )
-
-
-# Time-domain and closed-loop analyses register themselves on import (own modules).
-from mtbctl.study import closed_loop as _closed_loop  # noqa: E402, F401
-from mtbctl.study import timedomain as _timedomain  # noqa: E402, F401

@@ -34,7 +34,7 @@ from controllers.catalogue import actuation_for
 from controllers.closed_loop import closed_loop_eigenvalues_s
 from controllers.linear_plant import build_plant, linear_plant
 from controllers.scheduling import params_at_speed
-from mtbctl.study.analyses import PointContext, register_analysis
+from mtbctl.study.registry import PointContext, register_analysis
 from plant.errors import ModelError
 from plant.params import BrakeParams
 from plant.units import kmh_to_ms

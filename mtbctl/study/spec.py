@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from mtbctl.common import resolve_params
-from mtbctl.study.analyses import ANALYSES, CONTROLLERS, SCENARIOS
+from mtbctl.study.catalogue import ANALYSES, CONTROLLERS, SCENARIOS
 from mtbctl.study.errors import StudyError
 from mtbctl.study.toml_lines import key_lines, line_of
 from plant.designs import DESIGNS

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from controllers.catalogue import CONTROLLERS as HARNESS_CONTROLLERS
-from mtbctl.study.analyses import (
+from mtbctl.study.registry import (
     PointContext,
     register_analysis,
     register_controller,

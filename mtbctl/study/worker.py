@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from mtbctl.study.analyses import ANALYSES, PLANT_ERRORS, PointContext, prefill_steady_states
+from mtbctl.study.analyses import prefill_steady_states
+from mtbctl.study.catalogue import ANALYSES, PLANT_ERRORS, PointContext
 from mtbctl.study.store import ChunkResult, PointResult, StudyStore, encode_rows
 from plant.params import BrakeParams
 

@@ -32,6 +32,7 @@ from plant.errors import ParameterError
 from plant.frame._validate import check_range
 
 __all__ = [
+    "CONTACT_POINTS",
     "MAGNETS",
     "FrameGeometry",
     "FrameSections",
@@ -41,6 +42,10 @@ __all__ = [
 
 #: Magnet names in the order used by every array in this sub-package.
 MAGNETS: tuple[str, str, str, str] = ("A", "B", "C", "D")
+
+#: Contact points of the magnets on the rail, magnet-major: A1, A2, AZG, B1, ... (the
+#: outward and inward endpieces j1, j2 and the pick-up welding jZG)
+CONTACT_POINTS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2", "ZG"))
 
 
 @dataclass(frozen=True)

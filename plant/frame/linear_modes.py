@@ -15,6 +15,7 @@ import scipy.linalg as sla
 
 from plant.frame.geometry import MAGNETS
 from plant.frame.modes import label_modes
+from plant.model_info import frame_info
 from plant.operating_point import OperatingPoint
 from plant.symbolic import SymbolicModel
 
@@ -70,14 +71,14 @@ def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndar
     magnets' outward endpieces and centroids; real eigenvalues are ``real``, faster
     pairs ``other``.
     """
-    nq = model.info["n_q"]
-    T = model.info["maps"]
-    K = np.diag(np.asarray(model.info["reduced"].omega) ** 2)
+    info = frame_info(model)
+    nq, T = info.n_q, info.maps
+    K = np.diag(np.asarray(info.reduced.omega) ** 2)
     Ks = -(A[nq:2 * nq, :nq] + K)
     Ks = 0.5 * (Ks + Ks.T)
     Y1r = np.vstack([T[f"{j}1"][1] for j in MAGNETS])
     Ycr = np.vstack([T[f"{j}_c"][1] for j in MAGNETS])
-    mj = model.info["frame_preset"].geometry.magnet_mass
+    mj = info.frame_preset.geometry.magnet_mass
     osc = [i for i in range(len(lam)) if lam[i].imag > 1e-6 and lam[i].imag / (2 * np.pi) < f_max]
     modes: list[FrameMode] = []
     if osc:
@@ -153,8 +154,8 @@ def mode_nudge(model: SymbolicModel, op: OperatingPoint, label: str = "asym2",
     if target is None or amplitude == 0:
         return dx
     k = int(np.argmin(np.abs(lam - complex(target.re, target.im))))
-    nq = model.info["n_q"]
-    t_a1 = np.asarray(model.info["maps"]["A1"][1])
+    info = frame_info(model)
+    nq, t_a1 = info.n_q, np.asarray(info.maps["A1"][1])
     vec = V[:, k]
     y = t_a1 @ vec[:nq]
     vec = (vec * np.conj(y) / abs(y)).real

@@ -36,6 +36,7 @@ import numpy as np
 from plant.errors import ParameterError
 from plant.frame.linear_modes import frame_modes
 from plant.frame.steady import frame_steady_state
+from plant.model_info import frame_info
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.schedules import Schedule, ramp_to_zero
@@ -167,7 +168,7 @@ def activation_schedules(u_on: float, f_cyl: float, t_on: float, t_off: float | 
 def lateral_shift(model: SymbolicModel, d: float) -> np.ndarray:
     """Reduced coordinates ``q`` of a lateral rigid-body shift of the frame by ``d`` (m,
     global +y) — exact, the rigid-body motions are in the reduction basis."""
-    T = model.info["maps"]
+    T = frame_info(model).maps
     rows = np.vstack([T[n] for n in T])  # (3 n_points) x n_q
     target = np.tile([0.0, d, 0.0], len(T))
     q, *_ = np.linalg.lstsq(rows, target, rcond=None)
@@ -188,12 +189,12 @@ def rest_state(model: SymbolicModel, params: BrakeParams, y_rest_m: float = 0.0,
     u_eps = 1e-3 * (params.u_src if params.u_src > 0 else 1.0)
     op = frame_steady_state(model, p_off, x_guess, u=u_eps)
     x = op.x.copy()
-    nq = model.info["n_q"]
+    nq = frame_info(model).n_q
     x[2 * nq: 2 * nq + 8] = 0.0
     # the centring at u_eps is weak (1e-6 of nominal): Newton's residual tolerance leaves
     # a rigid lateral offset of ~0.1 µm, an unintended asymmetric seed; remove it (the
     # symmetric deformation has y_A = -y_C, y_B = -y_D in global y)
-    T = model.info["maps"]
+    T = frame_info(model).maps
     ends = [f"{j}{k}" for j in "ABCD" for k in "12"]
     d_err = float(np.mean([T[c][1] @ x[:nq] for c in ends]))
     x[:nq] += lateral_shift(model, y_rest_m - d_err)
@@ -216,10 +217,11 @@ def _asym2_direction(model: SymbolicModel, op: OperatingPoint) -> np.ndarray | N
         return None
     k = int(np.argmin(np.abs(lam - complex(target.re, target.im))))
     vec = V[:, k]
-    nq = model.info["n_q"]
-    yA1 = model.info["maps"]["A1"][1] @ vec[:nq]
+    info = frame_info(model)
+    nq = info.n_q
+    yA1 = info.maps["A1"][1] @ vec[:nq]
     vec = (vec * np.conj(yA1) / abs(yA1)).real
-    return vec[: 2 * nq] / abs(model.info["maps"]["A1"][1] @ vec[:nq])
+    return vec[: 2 * nq] / abs(info.maps["A1"][1] @ vec[:nq])
 
 
 def braking_manoeuvre(

@@ -55,17 +55,18 @@ from plant import magnetic
 from plant.designs import Design, design_by_name, netlist_for
 from plant.errors import ModelError
 from plant.frame.assembly import assemble_frame
-from plant.frame.geometry import MAGNETS
+from plant.frame.geometry import CONTACT_POINTS, MAGNETS
 from plant.frame.presets import PRESETS as FRAME_PRESETS
 from plant.frame.presets import FramePreset
 from plant.frame.reduction import ReducedFrame, reduce_frame
+from plant.frame.steady import frame_steady_state
 from plant.friction import friction_coefficient
+from plant.model_info import FrameInfo
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, param_symbols
 
 __all__ = [
     "CIRCUITS",
-    "CONTACT_POINTS",
     "FrameOptions",
     "build_frame_model",
     "design_preset",
@@ -73,8 +74,6 @@ __all__ = [
     "softplus",
 ]
 
-#: Contact points, magnet-major: A1, A2, AZG, B1, ...
-CONTACT_POINTS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2", "ZG"))
 #: Magnetic circuits (one per endpiece): A1, A2, B1, ...
 CIRCUITS: tuple[str, ...] = tuple(f"{j}{k}" for j in MAGNETS for k in ("1", "2"))
 _STOPS = ("A", "C")
@@ -395,16 +394,13 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         state_names=tuple(state_names), input_names=tuple(input_names), units=units, guess=guess,
         magnet_states=tuple((phi0_idx + 2 * m, phi0_idx + 2 * m + 1) for m in range(4)),
         magnet_names=MAGNETS,
-        info={"family": "frame", "design": design, "netlist": netlist.name, "options": options,
-              "reduced": red, "n_q": nq, "maps": fr.T, "frame_preset": fp,
-              "steady_state": _steady_state},
+        info=FrameInfo(design=design.name, netlist=netlist.name, options=options, reduced=red,
+                       n_q=nq, maps=fr.T, frame_preset=fp, steady_state=_steady_state),
     )
 
 
 def _steady_state(model: SymbolicModel, params: BrakeParams, u=None, x0=None):
-    """Hook for :func:`plant.operating_point.find_steady_state` (lazy import)."""
-    from plant.frame.steady import frame_steady_state
-
+    """Hook for :func:`plant.operating_point.find_steady_state`."""
     return frame_steady_state(model, params, x0, u=u)
 
 

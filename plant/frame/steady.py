@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from plant.errors import SteadyStateError
-from plant.frame.model import CONTACT_POINTS
+from plant.frame.geometry import CONTACT_POINTS
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, pack_params

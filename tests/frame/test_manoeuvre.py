@@ -50,7 +50,7 @@ def test_rest_state_and_lateral_shift(model):
     """Brake off: no flux, only the weight of the brake on the rail (382 kg, NOTES.md),
     frame centred; the lateral shift moves every point by d in y only."""
     op = rest_state(model, P.replace(v=12.0))
-    nq = model.info["n_q"]
+    nq = model.info.n_q
     assert np.all(op.x[2 * nq:2 * nq + 8] == 0.0)
     assert op.outputs["F_N_total"] == pytest.approx(382.0 * P.g, rel=0.01)
     assert abs(op.outputs["y_A1"]) > 1e-5  # symmetric spread of the endpieces under F_B
@@ -59,7 +59,7 @@ def test_rest_state_and_lateral_shift(model):
     # fluxes zeroed: the residual is what the 1e-6 magnetic forces at u_eps leave (~0.01 N)
     assert op.residual < 1e-5 * 382.0 * P.g
     q = lateral_shift(model, 1e-3)
-    for name, T in model.info["maps"].items():
+    for name, T in model.info.maps.items():
         np.testing.assert_allclose(T @ q, [0.0, 1e-3, 0.0], atol=1e-9, err_msg=name)
 
 

@@ -11,8 +11,9 @@ import pytest
 
 from plant.designs import Design, load_designs, parse_grouping
 from plant.errors import ModelError, ParameterError
+from plant.frame.geometry import CONTACT_POINTS
 from plant.frame.linear_modes import frame_modes, mode_by_label
-from plant.frame.model import CONTACT_POINTS, frame_model
+from plant.frame.model import frame_model
 from plant.frame.stability_map import stability_map
 from plant.frame.steady import contacts, frame_steady_state
 from plant.frame.sweeps import contact_sweep
@@ -54,7 +55,7 @@ def re_of(models, design, v_kmh, label, **changes):
 def test_registry_and_pipeline(models):
     m = get_model("four-magnet", P, "d3")
     assert m is models["d3"]
-    assert m.n_states == 2 * m.info["n_q"] + 8
+    assert m.n_states == 2 * m.info.n_q + 8
     assert m.state_names[-8:] == tuple(f"phi_{j}{k}" for j in "ABCD" for k in "12")
     op = op_at(models, "original", 20)
     ss = linearize(models["original"], op, outputs=["F_B_A", "F_B_C", "i_AD", "i_BC"])
@@ -86,7 +87,7 @@ def test_steady_state_force_and_power_balance(models):
 def _frame_mass(model):
     from plant.frame.assembly import assemble_frame
 
-    fp = model.info["frame_preset"]
+    fp = model.info.frame_preset
     return assemble_frame(fp.geometry, fp.sections).total_mass
 
 
@@ -235,7 +236,7 @@ def test_designs_and_bad_input(tmp_path):
     got = load_designs(f)
     assert got["stiff_d3"] == Design("stiff_d3", "user design stiff_d3", "d3", 1.5, 1.0)
     m = frame_model("ring", P)
-    assert m.info["netlist"] == "A+B+C+D" and "i_ABCD" in m.outputs
+    assert m.info.netlist == "A+B+C+D" and "i_ABCD" in m.outputs
     bad = tmp_path / "bad.toml"
     bad.write_text('[designs.x]\nlever_factor = -1\n', encoding="utf-8")
     with pytest.raises(ModelError, match="lever_factor"):
