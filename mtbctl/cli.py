@@ -12,6 +12,7 @@ import sys
 
 import typer
 
+from mtbctl import __version__
 from mtbctl.common import err_console
 from plant.errors import ModelError, ParameterError, SteadyStateError
 
@@ -27,8 +28,17 @@ app = typer.Typer(
 
 
 
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"mtbctl {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_print_version,
+                                 is_eager=True, help="Print the version and exit."),
+) -> None:
     """Magnetic track brake plant, stability analysis, simulation and active damping."""
 
 

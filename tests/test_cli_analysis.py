@@ -139,3 +139,14 @@ def test_out_writes_the_json_documents(tmp_path):
                         str(tmp_path)])
     b = json.loads((tmp_path / "boundary.json").read_text())
     assert b["crossings"][0] == pytest.approx(1.5678, abs=1e-3)  # (4.17), NOTES.md
+
+
+def test_version_option():
+    from importlib.metadata import version
+
+    import mtbctl
+    from mtbctl.cli import app
+
+    out = CliRunner().invoke(app, ["--version"])
+    assert out.exit_code == 0 and out.output.strip() == f"mtbctl {mtbctl.__version__}"
+    assert version("mtbctl") == mtbctl.__version__

@@ -33,7 +33,7 @@ def clean_controllers():
 
 
 def test_evaluate_policy_beside_lqr(capsys, clean_controllers):
-    """The shipped PPO export (experiments/rl/out/results.md: it damps the nominal limit
+    """The shipped PPO export (controllers/rl/policies/results.md: it damps the nominal limit
     cycle) and LQR on the same scenario, seed and baseline."""
     argv = ["evaluate", "-c", "lqr-voltage", "--policy", str(POLICY), "--scenario",
             "nominal", "--json"]

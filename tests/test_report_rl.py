@@ -1,6 +1,6 @@
 """Report section ``rl`` (mtbctl/report/rl.py): shipped policies, discovery and skipping.
 
-Reference numbers: experiments/rl/out/results.md (harness, scenario nominal): LQR voltage
+Reference numbers: controllers/rl/policies/results.md (harness, scenario nominal): LQR voltage
 reduces the F_B vibration RMS by ~100 %, ppo-single-voltage-stack4 by 92 % at
 F_B,eq 5684 N (LQR 2897 N); the issue-6 target is >= 90 % of the LQR's reduction at an
 equal or better F_B,eq.
@@ -23,7 +23,7 @@ def test_registered():
 
 def test_shipped_policies_found():
     roots = policy_roots()
-    assert roots, "experiments/rl/out not found through the experiments package"
+    assert roots, "the shipped policies (controllers/rl/policies) are missing"
     names = [n for n, _ in find_policies(roots)]
     assert "ppo-single-voltage-stack4" in names
     # only single-magnet voltage policies: no pressure or double-magnet ones
@@ -82,3 +82,20 @@ def test_with_rl_trains_when_nothing_found(tmp_path, monkeypatch):
     assert calls == [tmp_path / "rl-policy"]
     assert "rl-rl-policy" in res.markdown
     assert res.comparisons[0].verdict == "reproduced (target met)"
+
+
+def test_policies_ship_as_package_data_of_controllers_rl():
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"]
+    assert "experiments*" not in cfg["setuptools"]["packages"]["find"]["include"]
+    patterns = cfg["setuptools"]["package-data"]["controllers.rl"]
+    assert rl_section.SHIPPED_DIR == root / "controllers" / "rl" / "policies"
+    shipped = {p.relative_to(rl_section.SHIPPED_DIR.parent).as_posix()
+               for p in rl_section.SHIPPED_DIR.rglob("*policy.*")}
+    assert shipped, "no shipped policy"
+    covered = {s for s in shipped
+               if any(Path(s).match(pat) for pat in patterns)}
+    assert covered == {s for s in shipped if s.endswith((".json", ".npz"))}

@@ -8,7 +8,7 @@ started on the limit cycle, seeded sensor noise, metrics of plant/metrics.py) be
 ``design-d1``/``design-d2``. Writes ``results.json``, ``results.md`` and one learning curve
 per run to ``--out``.
 
-Run: ``python experiments/rl/compare.py --out experiments/rl/out [--quick]``.
+Run: ``python experiments/rl/compare.py --out controllers/rl/policies [--quick]``.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def _row(run, name: str) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     """Run the study; returns the results dict."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("experiments/rl/out"))
+    ap.add_argument("--out", type=Path, default=Path("controllers/rl/policies"))
     ap.add_argument("--quick", action="store_true", help="a tenth of the budgets")
     ap.add_argument("--only", nargs="*", help="run names to train")
     args = ap.parse_args(argv)

@@ -4,7 +4,7 @@ Writes ``report.md`` with its PNG and CSV files into ``--out``: the chapter-4 an
 (Figs. 4.1-4.4, 4.14, 4.16), the time domain (limit cycle, energy, Hopf, braking), the
 four-magnet lever designs, the four-magnet flexible frame model (modes, stability vs
 speed, contacts, forces per design), active vs passive damping and the RL policy (the
-shipped export in experiments/rl/out, or trained with ``--with-rl`` if none is found).
+shipped export in controllers/rl/policies, or trained with ``--with-rl`` if none is found).
 Each number stands beside the thesis value it reproduces. No cluster, no training
 unless ``--with-rl`` asks for it; about 1 min on 2 cores at ``--resolution 1``
 (``--with-rl`` without a policy: ~1.5 min more).

@@ -4,8 +4,8 @@ Looks for exported single-magnet voltage policies (``policy.json`` + ``policy.np
 ``best_policy.*``, written by ``mtbctl train`` / controllers/rl/train.py) in
 
 1. ``<out>/rl-policy/`` (trained by ``mtbctl demo --with-rl``),
-2. ``experiments/rl/out/*/`` of the repository, found through the ``experiments``
-   package (or beside the ``mtbctl`` package in a source checkout),
+2. ``controllers/rl/policies/*/``, the policies shipped as package data of
+   ``controllers.rl`` (:data:`SHIPPED_DIR`),
 
 registers each with the evaluation harness (controllers.rl.policy.register_policy) and
 runs it on the ``nominal`` scenario of the single model (Table 4.1 at 2 m/s started on
@@ -43,16 +43,18 @@ SAMPLE_TIME = 0.002
 TRAINED_DIR = "rl-policy"
 """Sub-directory of the report output that ``--with-rl`` trains into."""
 
+_RL_SPEC = importlib.util.find_spec("controllers.rl")
+SHIPPED_DIR = Path(_RL_SPEC.origin if _RL_SPEC and _RL_SPEC.origin else ".").parent / "policies"
+"""The shipped policies: package data ``policies/`` of ``controllers.rl`` (located without
+importing it, which would import stable-baselines3)."""
+
 
 def policy_roots(out: Path | None = None) -> list[Path]:
     """Directories whose sub-directories may hold exported policies (existing ones only)."""
     roots: list[Path] = []
     if out is not None:
         roots.append(Path(out))
-    spec = importlib.util.find_spec("experiments")
-    if spec is not None and spec.submodule_search_locations:
-        roots += [Path(p) / "rl" / "out" for p in spec.submodule_search_locations]
-    roots.append(Path(__file__).resolve().parents[2] / "experiments" / "rl" / "out")
+    roots.append(SHIPPED_DIR)
     seen, uniq = set(), []
     for r in roots:
         key = r.resolve()
@@ -128,7 +130,7 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
     if not cands:
         return SectionResult(title, (
             "Skipped: no exported single-magnet voltage policy (policy.json + policy.npz) "
-            "was found in experiments/rl/out/ or the output directory. Run `mtbctl demo "
+            "was found in controllers/rl/policies/ or the output directory. Run `mtbctl demo "
             "--with-rl` to train a small PPO policy (about 1.5 min), or `mtbctl train`.\n"))
     rows = []
     for c in ("none", "lqr-voltage"):
