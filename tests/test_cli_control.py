@@ -12,7 +12,7 @@ from controllers import catalogue
 from mtbctl.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-POLICY = ROOT / "experiments" / "rl" / "out" / "ppo-single-voltage-stack4" / "policy.npz"
+POLICY = ROOT / "controllers" / "rl" / "policies" / "ppo-single-voltage-stack4" / "policy.npz"
 
 
 def _run(argv) -> int:

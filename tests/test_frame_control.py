@@ -45,7 +45,7 @@ def lp_common():
 def test_per_corner_inputs_add_to_F_cyl(base_op):
     _, op = base_op
     m = build_plant("four-magnet", P20, "both-individual").info
-    assert m["base_inputs"] == ("u_src", "F_cyl_A", "F_cyl_B", "F_cyl_C", "F_cyl_D")
+    assert m.base_inputs == ("u_src", "F_cyl_A", "F_cyl_B", "F_cyl_C", "F_cyl_D")
     from plant.frame.model import frame_model
 
     mi = frame_model("original", P20, cylinder_inputs=True)
