@@ -29,7 +29,7 @@ uses the steady-state filter gain M (the Python filter, filterpy with the steady
 covariance, agrees with it to round-off). The command is not clipped (the converter and
 valve limit it, plant/actuators.py).
 
-All writes are atomic (mtbctl/io.py pattern: temporary file, then rename) and refuse to
+All writes are atomic (plant/atomic_io.py: temporary file, then rename) and refuse to
 overwrite an existing file unless ``force``.
 """
 
@@ -49,7 +49,8 @@ from controllers.errors import DesignError
 from controllers.lqr import StateFeedback
 from controllers.observer import LQGController
 from controllers.scheduling import ScheduledController
-from plant.atomic_io import atomic_target
+from plant.atomic_io import atomic_target, dumps_json, to_jsonable
+from plant.errors import MtbError
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -80,22 +81,16 @@ def _atomic(path: Path, force: bool):
 
 
 def _jsonable(obj: Any) -> Any:
+    """The project's JSON conversion (:func:`plant.atomic_io.to_jsonable`) after dropping
+    the raw ``result`` objects of a design record."""
+    return to_jsonable(_drop_results(obj))
+
+
+def _drop_results(obj: Any) -> Any:
     if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items() if k != "result"}
-    if isinstance(obj, tuple) and hasattr(obj, "_fields"):
-        return {k: _jsonable(v) for k, v in obj._asdict().items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, complex):
-        return {"re": obj.real, "im": obj.imag}
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    if hasattr(obj, "__dataclass_fields__"):
-        return {k: _jsonable(getattr(obj, k)) for k in obj.__dataclass_fields__}
+        return {k: _drop_results(v) for k, v in obj.items() if k != "result"}
+    if isinstance(obj, list):
+        return [_drop_results(v) for v in obj]
     return obj
 
 
@@ -170,7 +165,7 @@ def export_json(ctrl, path: str | Path, force: bool = False,
                 units: Mapping[str, str] | None = None) -> Path:
     """Write ``ctrl`` as JSON atomically; refuse to overwrite unless ``force``."""
     path = _check_path(path, ".json")
-    text = json.dumps(export_dict(ctrl, units), indent=2) + "\n"
+    text = dumps_json(export_dict(ctrl, units)) + "\n"
     with _atomic(path, force) as tmp:
         Path(tmp).write_text(text, encoding="utf-8")
     return path
@@ -183,11 +178,20 @@ def load_json(path: str | Path):
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise DesignError(f"controller file {str(path)!r} does not exist") from None
-    except json.JSONDecodeError as exc:
+    except IsADirectoryError:
+        raise DesignError(f"controller file {str(path)!r} is a folder") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DesignError(f"controller file {str(path)!r} is not valid JSON: {exc}") from None
-    if doc.get("format") != "mtbctl-controller":
-        raise DesignError(f"{str(path)!r} is not an mtbctl controller export")
-    return controller_from_dict(doc)
+    if not isinstance(doc, dict) or doc.get("format") != "mtbctl-controller":
+        raise DesignError(f"{str(path)!r} is not an mtbctl controller export (expected a "
+                          "JSON object with format = 'mtbctl-controller')")
+    try:
+        return controller_from_dict(doc)
+    except MtbError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise DesignError(f"controller file {str(path)!r} has a wrong shape: "
+                          f"{type(exc).__name__}: {exc}") from None
 
 
 def _mat_vars(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from plant.errors import MtbError
+
 __all__ = ["ActionError"]
 
 
-class ActionError(ValueError):
+class ActionError(MtbError, ValueError):
     """An action has the wrong shape or a non-finite value."""

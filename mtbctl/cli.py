@@ -2,18 +2,16 @@
 
 Commands live in :mod:`mtbctl.commands`, one module per command group, each with a
 ``register(app)`` function; this module only assembles them and turns the plant's typed
-errors into a one-line message and exit code 2.
+errors into a one-line message and exit code 2 (:mod:`mtbctl.cli_errors`).
 """
 
 from __future__ import annotations
 
 import importlib
-import sys
 
 import typer
 
-from mtbctl.common import err_console
-from plant.errors import ModelError, ParameterError, SteadyStateError
+from mtbctl.cli_errors import ErrorGroup
 
 __all__ = ["COMMAND_MODULES", "app", "main"]
 
@@ -23,6 +21,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=ErrorGroup,
 )
 
 
@@ -51,9 +50,5 @@ for _mod in COMMAND_MODULES:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script."""
-    try:
-        app(args=argv, standalone_mode=True)
-    except (ParameterError, ModelError, SteadyStateError, FileExistsError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc}")
-        sys.exit(2)
+    """Entry point of the console script (errors: see :mod:`mtbctl.cli_errors`)."""
+    app(args=argv, standalone_mode=True)

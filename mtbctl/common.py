@@ -8,7 +8,6 @@ sense; :func:`resolve_plant` turns the first four into a model and a parameter s
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -17,7 +16,8 @@ from typing import Annotated, Any
 import typer
 from rich.console import Console
 
-from mtbctl.io import to_jsonable
+from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_dir, output_file
+from plant.atomic_io import dumps_json
 from plant.errors import ParameterError
 from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
 from plant.models import get_model
@@ -29,6 +29,7 @@ from plant.units import kmh_to_ms
 __all__ = [
     "ConfigOpt",
     "DesignOpt",
+    "ForceOpt",
     "JsonOpt",
     "ModelOpt",
     "MuLevelOpt",
@@ -56,16 +57,20 @@ SetOpt = Annotated[
     typer.Option("--set", "-s", help="Override a parameter, NAME=VALUE (repeatable)."),
 ]
 ConfigOpt = Annotated[
-    Path | None, typer.Option("--config", help="TOML file with parameter overrides.")
+    Path | None, typer.Option("--config", help="TOML file with parameter overrides.",
+                              callback=input_file)
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")]
-PlotOpt = Annotated[Path | None, typer.Option("--plot", help="Write a plot to this PNG file.")]
-OutOpt = Annotated[Path | None, typer.Option("--out", help="Output directory.")]
+PlotOpt = Annotated[Path | None, typer.Option("--plot", help="Write a plot to this PNG file.",
+                                              callback=output_file())]
+OutOpt = Annotated[Path | None, typer.Option("--out", help="Output directory.",
+                                             callback=output_dir)]
 DesignOpt = Annotated[
     str | None, typer.Option("--design", help="Passive design variant (original, d1, d2, d3 ...).")
 ]
 SpeedOpt = Annotated[
-    float | None, typer.Option("--speed-kmh", help="Vehicle speed in km/h (sets v).")
+    float | None, typer.Option("--speed-kmh", help="Vehicle speed in km/h (sets v).",
+                               callback=nonnegative("km/h"))
 ]
 MuLevelOpt = Annotated[
     str | None,
@@ -87,7 +92,21 @@ def resolve_params(
     friction coefficient ``mu_G`` and slope ``k_mu`` are taken from the fit at ``v``;
     with the fit law it sets ``mu_level``.
     """
-    params = preset(preset_name).with_overrides(sets or (), config)
+    if preset_name not in PRESETS:
+        raise ParameterError(f"--preset {preset_name!r} is unknown; expected one of "
+                             f"{', '.join(PRESETS)}")
+    params = preset(preset_name)
+    if config is not None:
+        params = params.with_overrides((), config)
+    try:
+        params = params.with_overrides(sets or ())
+    except ParameterError as exc:
+        for item in sets or ():  # name the override at fault
+            try:
+                params.with_overrides((item,))
+            except ParameterError as one:
+                raise ParameterError(f"--set {item}: {one}") from None
+        raise ParameterError(f"--set {' '.join(sets or ())}: {exc}") from None
     if speed_kmh is not None:
         params = params.replace(v=kmh_to_ms(speed_kmh))
     if mu_level is not None:
@@ -117,12 +136,13 @@ def resolve_plant(
 ) -> tuple[SymbolicModel, BrakeParams]:
     """Return the model and parameter set the common options describe."""
     params = resolve_params(preset_name, sets, config, speed_kmh, mu_level)
-    return get_model(model_name, params, design=design or "original"), params
+    with about(("--model", model_name), ("--design", design)):
+        return get_model(model_name, params, design=design or "original"), params
 
 
 def emit(data: Any, as_json: bool, show: Callable[[Any], None]) -> None:
     """Print ``data`` as JSON (``as_json``) or through the ``show`` table printer."""
     if as_json:
-        sys.stdout.write(json.dumps(to_jsonable(data), indent=2) + "\n")
+        sys.stdout.write(dumps_json(data) + "\n")
     else:
         show(data)

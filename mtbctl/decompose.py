@@ -103,7 +103,7 @@ def plot_decomposition(data: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mtbctl.io import atomic_savefig
+    from plant.atomic_io import atomic_savefig
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for name, d in data["patterns"].items():

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from plant.errors import ModelError
+from plant.errors import LimitCycleError, ModelError
 from plant.params import BrakeParams
 from plant.schedules import Schedule, step
 from plant.simulate import SimResult, Simulator
@@ -45,11 +45,6 @@ __all__ = [
     "find_limit_cycle",
     "orbit_from_guess",
 ]
-
-
-class LimitCycleError(RuntimeError):
-    """No periodic orbit was found (the run settles to a steady state, diverges, or
-    Newton shooting does not converge)."""
 
 
 @dataclass

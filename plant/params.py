@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from plant import derived
-from plant.errors import ParameterError
+from plant.errors import InputFileError, ParameterError
 
 __all__ = [
     "CHOICE_FIELDS",
@@ -424,9 +424,15 @@ def _read_config(config: str | Path | Mapping[str, Any]) -> dict[str, Any]:
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
-            raise ParameterError(f"config file {str(path)!r} does not exist") from None
+            raise InputFileError(path, "config file does not exist", "--config") from None
+        except IsADirectoryError:
+            raise InputFileError(path, "is a folder; expected a TOML file", "--config") from None
+        except OSError as exc:
+            raise InputFileError(path, f"cannot be read ({exc.strerror})", "--config") from None
+        except UnicodeDecodeError:
+            raise InputFileError(path, "is not a text (TOML) file", "--config") from None
         except tomllib.TOMLDecodeError as exc:
-            raise ParameterError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
+            raise InputFileError(path, f"is not valid TOML: {exc}", "--config") from None
     if "params" in data and isinstance(data["params"], Mapping):
         data = dict(data["params"])
     names = set(field_names())

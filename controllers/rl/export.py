@@ -21,17 +21,20 @@ user's own trained models; deployments load the ``.npz``/``.json``.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_text
+from plant.atomic_io import atomic_target, atomic_write_json, atomic_write_text
+from plant.errors import ModelError, MtbError
 
 __all__ = ["ExportedPolicy", "from_sb3", "load_policy"]
 
 _ACTS = ("tanh", "relu", "identity")
+_POSTS = ("clip", "squash", "unscale")
 FORMAT_VERSION = 1
 
 
@@ -68,6 +71,58 @@ class ExportedPolicy:
     obs_eps: float = 1e-8
     obs_clip: float = 10.0
     meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check the policy completely (layer count and shapes, activations, post-processing,
+        bounds, normalisation); raise :class:`~plant.errors.ModelError` naming the fault."""
+        n = len(self.weights)
+        if n == 0:
+            raise ModelError("policy has no layers")
+        if len(self.biases) != n or len(self.activations) != n:
+            raise ModelError(f"policy has {n} weight matrices, {len(self.biases)} bias "
+                             f"vectors and {len(self.activations)} activations; each layer "
+                             "needs one of each")
+        bad = [a for a in self.activations if a not in _ACTS]
+        if bad:
+            raise ModelError(f"unknown activation(s) {bad}; expected one of {', '.join(_ACTS)}")
+        if self.post not in _POSTS:
+            raise ModelError(f"unknown post-processing post = {self.post!r}; expected one of "
+                             f"{', '.join(_POSTS)}")
+        n_in = None
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            W, b = np.asarray(W), np.asarray(b)
+            if W.ndim != 2 or b.shape != (W.shape[0],):
+                raise ModelError(f"layer {k}: weights of shape {W.shape} and bias of shape "
+                                 f"{b.shape} do not fit")
+            if n_in is not None and W.shape[1] != n_in:
+                raise ModelError(f"layer {k} takes {W.shape[1]} inputs but layer {k - 1} "
+                                 f"gives {n_in}")
+            if not (np.isfinite(W).all() and np.isfinite(b).all()):
+                raise ModelError(f"layer {k}: weights or bias are not finite")
+            n_in = W.shape[0]
+        low, high = np.asarray(self.low, float), np.asarray(self.high, float)
+        if low.shape != (n_in,) or high.shape != (n_in,):
+            raise ModelError(f"action bounds of shape {low.shape}/{high.shape}; the last "
+                             f"layer gives {n_in} actions")
+        if not (np.isfinite(low).all() and np.isfinite(high).all() and (low < high).all()):
+            raise ModelError(f"action bounds must be finite with low < high, got {low}, {high}")
+        if (self.obs_mean is None) != (self.obs_var is None):
+            raise ModelError("observation normalisation needs both obs_mean and obs_var")
+        if self.obs_mean is not None:
+            shape = (int(np.asarray(self.weights[0]).shape[1]),)
+            mean, var = np.asarray(self.obs_mean), np.asarray(self.obs_var)
+            if mean.shape != shape or var.shape != shape:
+                raise ModelError(f"obs_mean/obs_var of shape {mean.shape}/{var.shape}; the "
+                                 f"policy takes {shape[0]} observations")
+            if not (np.isfinite(mean).all() and np.isfinite(var).all() and (var >= 0).all()):
+                raise ModelError("obs_mean/obs_var must be finite with obs_var >= 0")
+        if not (np.isfinite(self.obs_eps) and self.obs_eps > 0
+                and np.isfinite(self.obs_clip) and self.obs_clip > 0):
+            raise ModelError(f"obs_eps = {self.obs_eps} and obs_clip = {self.obs_clip} must "
+                             "be finite and > 0")
 
     @property
     def n_obs(self) -> int:
@@ -124,7 +179,7 @@ class ExportedPolicy:
         if self.obs_mean is not None:
             arrays["obs_mean"], arrays["obs_var"] = self.obs_mean, self.obs_var
         npz = directory / f"{stem}.npz"
-        with atomic_path(npz) as tmp:
+        with atomic_target(npz) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, **arrays)
         meta = {
@@ -226,9 +281,23 @@ def load_policy(path: str | Path) -> ExportedPolicy:
     """
     path = Path(path)
     stem = path.with_suffix("") if path.suffix in (".json", ".npz") else path
+    try:
+        return _load_policy(stem)
+    except MtbError as exc:
+        raise ModelError(f"policy {stem}.json/.npz: {exc}") from None
+    except (OSError, ValueError, KeyError, TypeError, IndexError, zipfile.BadZipFile) as exc:
+        raise ModelError(f"policy {stem}.json/.npz cannot be loaded: "
+                         f"{type(exc).__name__}: {exc}") from None
+
+
+def _load_policy(stem: Path) -> ExportedPolicy:
     meta = json.loads(stem.with_suffix(".json").read_text(encoding="utf-8"))
-    if meta.get("format") != "mtbctl-policy":
-        raise ValueError(f"{stem}.json is not an mtbctl policy export")
+    if not isinstance(meta, dict) or meta.get("format") != "mtbctl-policy":
+        raise ModelError(f"{stem}.json is not an mtbctl policy export (format = "
+                         f"{meta.get('format') if isinstance(meta, dict) else None!r})")
+    if len(meta["activations"]) != len(meta["layers"]):
+        raise ModelError(f"{len(meta['activations'])} activations for "
+                         f"{len(meta['layers'])} layers")
     with np.load(stem.with_suffix(".npz"), allow_pickle=False) as data:
         n = len(meta["layers"])
         weights = [np.asarray(data[f"W{k}"], dtype=float) for k in range(n)]
@@ -241,8 +310,6 @@ def load_policy(path: str | Path) -> ExportedPolicy:
         obs_var = np.asarray(data["obs_var"]) if "obs_var" in data else None
         low, high = np.asarray(data["low"], float), np.asarray(data["high"], float)
     acts = list(meta["activations"])
-    if any(a not in _ACTS for a in acts):
-        raise ValueError(f"unknown activation in {acts}; expected {_ACTS}")
     return ExportedPolicy(weights, biases, acts, meta["post"], low, high, obs_mean, obs_var,
                           float(meta["obs_eps"]), float(meta["obs_clip"]), meta["meta"])
 

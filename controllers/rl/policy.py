@@ -84,7 +84,7 @@ class PolicyController:
         missing = [k for k in ("measurements", "obs_offset", "obs_scale", "cmd_nom")
                    if k not in meta]
         if missing:
-            raise ValueError(f"policy metadata lacks {missing}; export it with env_metadata")
+            raise ModelError(f"policy metadata lacks {missing}; export it with env_metadata")
         self.policy = policy
         self.measurements: tuple[str, ...] = tuple(meta["measurements"])
         self.sample_time: float | None = float(meta["sample_time"])
@@ -93,7 +93,7 @@ class PolicyController:
         self._clip = float(meta["obs_clip"])
         self._n_stack = int(meta.get("obs_stack", 1))
         if policy.n_obs != len(self._offset) * self._n_stack:
-            raise ValueError(
+            raise ModelError(
                 f"policy takes {policy.n_obs} observations but its metadata describes "
                 f"{len(self._offset)} signals x obs_stack {self._n_stack}"
             )
@@ -177,6 +177,12 @@ def load_policy_controller(path: str | Path, input_names=None,
     return PolicyController(load_policy(path), input_names, nominal)
 
 
+POLICY_META_KEYS = ("measurements", "obs_offset", "obs_scale", "obs_clip", "cmd_nom",
+                    "cmd_span", "cmd_limits", "actuator", "input_names", "u_nom",
+                    "sample_time")
+"""Metadata a policy export needs to run as a controller of the harness."""
+
+
 def register_policy(name: str, path: str | Path) -> str:
     """Make an exported policy a controller of the evaluation harness.
 
@@ -194,6 +200,10 @@ def register_policy(name: str, path: str | Path) -> str:
     from controllers import evaluation
 
     policy = load_policy(path)
+    missing = [k for k in POLICY_META_KEYS if k not in policy.meta]
+    if missing:
+        raise ModelError(f"policy {path}: metadata lacks {missing}; export it with "
+                         "mtbctl export-policy or mtbctl train")
     key = f"rl-{name}"
 
     def factory(lp, model, p_design, Ts):

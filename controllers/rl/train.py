@@ -30,10 +30,10 @@ import numpy as np
 import envs  # noqa: F401  (registers the ids)
 from controllers.rl.evaluate import EvalResult, evaluate_policy
 from controllers.rl.export import ExportedPolicy, from_sb3
-from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_text
 from controllers.rl.policy import env_metadata
 from envs.vector import make_sb3_vec_env
-from plant.errors import ParameterError
+from plant.atomic_io import atomic_target, atomic_write_json, atomic_write_text
+from plant.errors import InputFileError, ParameterError
 
 __all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_hyperparams", "train"]
 
@@ -44,8 +44,15 @@ CURVE_FIELDS = ("timesteps", "wall_time_s", "mean_return", "std_return", "r_vib"
 
 
 def _read_toml(path: Path) -> dict:
-    with open(path, "rb") as fh:
-        return tomllib.load(fh)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputFileError(path, "does not exist", "--config") from None
+    except IsADirectoryError:
+        raise InputFileError(path, "is a folder; expected a TOML file", "--config") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(path, f"is not valid TOML: {exc}", "--config") from None
 
 
 def load_hyperparams(algo: str, config: str | Path | dict | None = None) -> dict[str, Any]:
@@ -174,7 +181,7 @@ def _plot_curve(rows: list[dict], path: Path, title: str) -> None:
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    with atomic_path(path) as tmp:
+    with atomic_target(path) as tmp:
         fig.savefig(tmp, format="png")
 
 
@@ -295,7 +302,7 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
                 if self.bar is not None:
                     self.bar.set_postfix(eval_return=f"{res.mean_return:.1f}")
             if n >= self.next_ckpt:
-                with atomic_path(out / "checkpoints" / f"step_{n}.zip") as tmp:
+                with atomic_target(out / "checkpoints" / f"step_{n}.zip") as tmp:
                     model.save(tmp)
                 self.next_ckpt += hp["checkpoint_every"]
             return True
@@ -313,7 +320,7 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     policy = from_sb3(model, meta=meta)
     policy.save(out, "policy")
     policy.to_c_header(files["header"])
-    with atomic_path(files["model"]) as tmp:
+    with atomic_target(files["model"]) as tmp:
         model.save(tmp)
     result = TrainResult(out=out, evals=rows, train_time_s=train_time,
                          steps=int(model.num_timesteps), policy=policy,

@@ -18,7 +18,6 @@ try:
 except ImportError:  # running from a clean clone without installation
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from mtbctl.io import atomic_write_json
 from mtbctl.report.timedomain_plots import (
     plot_bifurcation,
     plot_braking,
@@ -26,6 +25,7 @@ from mtbctl.report.timedomain_plots import (
     plot_phase_portrait,
     plot_time_history,
 )
+from plant.atomic_io import atomic_write_json
 from plant.energy import energy_balance
 from plant.hopf import hopf_analysis
 from plant.limit_cycle import find_limit_cycle

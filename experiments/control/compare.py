@@ -21,8 +21,8 @@ from pathlib import Path
 
 from controllers.errors import DesignError
 from controllers.evaluation import CONTROLLERS, PASSIVE, SCENARIOS, evaluate, metrics_table
-from mtbctl.io import atomic_savefig, atomic_write_text, to_jsonable
 from mtbctl.report.control import bar_chart, markdown_table
+from plant.atomic_io import atomic_savefig, atomic_write_text, to_jsonable
 
 DEFAULT_CONTROLLERS = (
     "none", "design-d1", "design-d2", "virtual-damper", "lqr-voltage", "lqr-pressure",

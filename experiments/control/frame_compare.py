@@ -41,8 +41,8 @@ from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr, discretize
 from controllers.modal import modal_controllability
 from controllers.observer import design_lqg
-from mtbctl.io import atomic_savefig, atomic_write_text, to_jsonable
 from plant.actuators import PneumaticCylinder, actuated_model, individual_base
+from plant.atomic_io import atomic_savefig, atomic_write_text, to_jsonable
 from plant.frame.analysis import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mtbctl.io import atomic_write_json, atomic_write_text
+from plant.atomic_io import atomic_write_json, atomic_write_text
 from plant.lever4 import SYM_SHAPES, FrameParams, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.presets import preset

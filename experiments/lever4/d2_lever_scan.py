@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mtbctl.io import atomic_write_text
+from plant.atomic_io import atomic_write_text
 from plant.designs import Design
 from plant.lever4 import four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map

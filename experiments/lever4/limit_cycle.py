@@ -23,8 +23,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import write_csv
+from plant.atomic_io import atomic_savefig
 from plant.lever4 import four_magnet_lever_model
 from plant.operating_point import find_steady_state
 from plant.presets import preset

@@ -33,7 +33,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig, atomic_write_json, atomic_write_text
+from plant.atomic_io import atomic_savefig, atomic_write_json, atomic_write_text
 from plant.lever4 import KAPPA_CALIBRATED, SYM_SHAPES, FrameParams, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
 from plant.presets import preset

@@ -22,9 +22,9 @@ import numpy as np
 
 from controllers.errors import DesignError
 from controllers.evaluation import evaluate
-from controllers.rl.files import atomic_write_json, atomic_write_text
 from controllers.rl.policy import register_policy
 from controllers.rl.train import train
+from plant.atomic_io import atomic_write_json, atomic_write_text
 from plant.errors import ModelError
 
 __all__ = ["RUNS", "main"]

@@ -32,21 +32,23 @@ from mtbctl.common import (
     err_console,
     resolve_plant,
 )
-from mtbctl.io import atomic_write_json, atomic_write_text
+from mtbctl.validate import ForceOpt, about, count, interval
+from plant.atomic_io import atomic_write_json, atomic_write_text
 from plant.errors import ParameterError
+from plant.validation import check_count, check_memory
 
 __all__ = ["register"]
 
 RangeOpt = Annotated[
-    tuple[float, float], typer.Option("--range", help="LO HI of the swept parameter.")
+    tuple[float, float], typer.Option("--range", help="LO HI of the swept parameter.",
+                                      callback=interval())
 ]
 ParamOpt = Annotated[str, typer.Option("--param", "-p", help="Parameter to sweep (field, "
                                        "d_rot or cx_ratio).")]
 
 
 def _check_n(n: int, name: str, lo: int = 2) -> None:
-    if n < lo:
-        raise ParameterError(f"{name} must be >= {lo}, got {n}")
+    check_count(name, n, lo)
 
 
 def eig_data(model, params) -> dict:
@@ -60,7 +62,8 @@ def boundary_data(model, params, param, lo, hi, criterion, n_scan=201):
     """The ``mtbctl boundary`` JSON document and the Border object."""
     from plant.borders import find_borders
 
-    b = find_borders(model, params, param, lo, hi, criterion, n_scan=n_scan)
+    with about(("--param", param), ("--criterion", criterion)):
+        b = find_borders(model, params, param, lo, hi, criterion, n_scan=n_scan)
     return b.as_dict(), b
 
 
@@ -93,6 +96,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
         decompose: Annotated[bool, typer.Option(
             "--decompose", help="Also split the linearisation into quarter models per "
             "sign pattern (multi-magnet models; JSON key 'decomposition').")] = False,
@@ -158,7 +162,8 @@ def register(app: typer.Typer) -> None:
             "--criterion", "-c",
             help="oscillatory, monotone, a22, max-re or mode:<pattern> (e.g. "
                  "mode:symmetric, mode:asymmetric).")] = "oscillatory",
-        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.")] = 201,
+        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.",
+                                            callback=count(3))] = 201,
         model: ModelOpt = "single",
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
@@ -169,6 +174,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Stability borders along one parameter (bracket + brentq on a criterion).
 
@@ -199,7 +205,8 @@ def register(app: typer.Typer) -> None:
     def rootlocus_cmd(
         param: ParamOpt,
         range_: RangeOpt,
-        n: Annotated[int, typer.Option("--n", help="Number of parameter values.")] = 101,
+        n: Annotated[int, typer.Option("--n", help="Number of parameter values.",
+                                       callback=count(2))] = 101,
         model: ModelOpt = "single",
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
@@ -210,6 +217,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Root locus over one parameter with continuous, labelled tracks.
 
@@ -222,7 +230,9 @@ def register(app: typer.Typer) -> None:
         if not lo < hi:
             raise ParameterError(f"--range needs LO < HI, got {lo} {hi}")
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
-        locus = root_locus(m, p, param, np.linspace(lo, hi, n))
+        check_memory(f"--n {n}", float(n) * (m.n_states * 4 + 8), 8.0, "values")
+        with about(("--param", param)):
+            locus = root_locus(m, p, param, np.linspace(lo, hi, n))
         data = locus.as_dict()
         _write_json(out, "rootlocus.json", data)
         if plot is not None:
@@ -244,12 +254,15 @@ def register(app: typer.Typer) -> None:
     @app.command("map")
     def map_cmd(
         x: Annotated[str, typer.Option("--x", help="Parameter on the horizontal axis.")],
-        x_range: Annotated[tuple[float, float], typer.Option("--x-range", help="LO HI.")],
+        x_range: Annotated[tuple[float, float], typer.Option("--x-range", help="LO HI.",
+                                                             callback=interval())],
         y: Annotated[str, typer.Option("--y", help="Parameter on the vertical axis.")] = "k_mu",
-        y_range: Annotated[tuple[float, float], typer.Option("--y-range", help="LO HI.")] = (
-            -0.1, 0.05),
-        nx: Annotated[int, typer.Option("--nx", help="Points along x.")] = 101,
-        ny: Annotated[int, typer.Option("--ny", help="Points along y.")] = 101,
+        y_range: Annotated[tuple[float, float], typer.Option(
+            "--y-range", help="LO HI.", callback=interval())] = (-0.1, 0.05),
+        nx: Annotated[int, typer.Option("--nx", help="Points along x.",
+                                        callback=count(2))] = 101,
+        ny: Annotated[int, typer.Option("--ny", help="Points along y.",
+                                        callback=count(2))] = 101,
         model: ModelOpt = "single",
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
@@ -260,6 +273,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Stability map over two parameters (vectorised; progress bar on large maps).
 
@@ -274,11 +288,15 @@ def register(app: typer.Typer) -> None:
                 raise ParameterError(f"{name} needs LO < HI, got {lo} {hi}")
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         total = nx * ny
+        # per point: the map's arrays plus the largest chunk's Jacobians and eigenvalues
+        check_memory(f"--nx {nx} x --ny {ny}", float(nx) * float(ny), 8.0 * (8 + 2 * m.n_states),
+                     "grid points")
         prog, cb = _progress_cb(total, enabled=total >= 20_000 and not json_)
         with prog:
-            smap = stability_map(m, p, (x, np.linspace(*x_range, nx)),
-                                 (y, np.linspace(*y_range, ny)), progress=cb,
-                                 chunk=max(5_000, total // 20))
+            with about(("--x", x), ("--y", y)):
+                smap = stability_map(m, p, (x, np.linspace(*x_range, nx)),
+                                     (y, np.linspace(*y_range, ny)), progress=cb,
+                                     chunk=max(5_000, total // 20))
         data = smap.as_dict()
         if plot is not None:
             from mtbctl.report.plots import plot_map

@@ -40,16 +40,19 @@ from mtbctl.common import (
     emit,
     resolve_params,
 )
-from mtbctl.io import atomic_savefig
-from plant.errors import ModelError
+from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_file, positive
+from plant.atomic_io import atomic_savefig
+from plant.errors import ModelError, ParameterError
 
 InputsOpt = Annotated[
     str, typer.Option("--inputs", help="Controlled inputs: voltage, pressure or both.")
 ]
 TsOpt = Annotated[
-    float, typer.Option("--sample-time", help="Sample time in s (0: continuous design).")
+    float, typer.Option("--sample-time", help="Sample time in s (0: continuous design).",
+                        callback=nonnegative("s"))
 ]
-RelOpt = Annotated[float, typer.Option("--rel", help="Bryson factor on the state scales.")]
+RelOpt = Annotated[float, typer.Option("--rel", help="Bryson factor on the state scales.",
+                                       callback=positive())]
 MeasureOpt = Annotated[
     list[str] | None,
     typer.Option("--measure", help="LQG measurement (repeatable); default currents + stop forces."),
@@ -104,14 +107,26 @@ def _eig_list(E) -> list[dict[str, float]]:
     return [{"re": float(np.real(e)), "im": float(np.imag(e))} for e in np.asarray(E)]
 
 
+DESIGN_KINDS = ("lqr", "lqg", "scheduled")
+
+
 def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float | None,
             rel: float, measure, actuation: str):
     from controllers.linear_plant import linear_plant
+
+    if kind not in DESIGN_KINDS:
+        raise ParameterError(f"design kind {kind!r} is unknown; expected lqr, lqg or scheduled")
+    with about(("--model", model), ("--actuation", actuation)):
+        lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
+    with about(("--inputs", inputs), ("--measure", measure)):
+        return _design_on(kind, lp, params, inputs, ts, rel, measure)
+
+
+def _design_on(kind, lp, params, inputs, ts, rel, measure):
     from controllers.lqr import design_lqr
     from controllers.observer import design_lqg
     from controllers.scheduling import design_scheduled
 
-    lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
     if kind == "lqr":
         ctrl = design_lqr(lp, inputs, sample_time=ts, rel=rel)
     elif kind == "lqg":
@@ -229,9 +244,9 @@ def register(app: typer.Typer) -> None:
         rel: RelOpt = 10.0,
         measure: MeasureOpt = None,
         actuation: ActuationOpt = "both",
-        out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.")]
-        = None,
-        force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+        out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.",
+                                                 callback=output_file((".json",)))] = None,
+        force: ForceOpt = False,
         robust: Annotated[bool, typer.Option(
             "--robustness", help="Closed-loop max Re over 5-70 km/h for high/mean/low mu.")]
         = False,
@@ -312,13 +327,25 @@ def register(app: typer.Typer) -> None:
             "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
-        from controllers.evaluation import evaluate_many, metrics_table
+        from controllers.evaluation import (
+            evaluate_many,
+            metrics_table,
+            scenario_by_name,
+            split_combination,
+        )
 
+        for c in controller or []:
+            with about(("--controller", c)):
+                split_combination(c)
+        for sc in scenario or []:
+            with about(("--scenario", sc)):
+                scenario_by_name(sc)
         names = [*(controller or []), *_register_policies(policy)]
         if not names:
-            raise typer.BadParameter("pass at least one --controller or --policy")
+            raise ParameterError("pass at least one --controller or --policy")
         from controllers.evaluation import FRAME_MODELS, default_preset_name
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
@@ -350,14 +377,16 @@ def register(app: typer.Typer) -> None:
 
     @app.command("export")
     def export_cmd(
-        out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).")],
+        out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).",
+                                          callback=output_file())],
         controller: Annotated[str, typer.Option(
             "--controller", "-c", help="lqr, lqg or scheduled.")] = "lqr",
         fmt: Annotated[str | None, typer.Option(
             "--format", help="json, mat or c (default from the suffix).")] = None,
         from_: Annotated[Path | None, typer.Option(
-            "--from", help="Convert this JSON export instead of designing.")] = None,
-        force: Annotated[bool, typer.Option("--force", help="Overwrite.")] = False,
+            "--from", help="Convert this JSON export instead of designing.",
+            callback=input_file)] = None,
+        force: ForceOpt = False,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
             "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
@@ -374,12 +403,16 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
     ) -> None:
         """Export controller gains with metadata as JSON, MATLAB .mat or C header."""
-        from controllers.export import export_controller, load_json
+        from controllers.export import EXPORT_FORMATS, export_controller, load_json
 
         if out.exists() and not force:
             raise FileExistsError(f"{out} exists; pass --force to overwrite it")
+        if fmt is not None and fmt not in EXPORT_FORMATS:
+            raise ParameterError(f"--format {fmt!r} is unknown; expected one of "
+                                 f"{', '.join(EXPORT_FORMATS)}")
         if from_ is not None:
-            ctrl = load_json(from_)
+            with about(("--from", str(from_))):
+                ctrl = load_json(from_)
         else:
             from controllers.evaluation import default_preset_name
 

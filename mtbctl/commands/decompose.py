@@ -22,6 +22,7 @@ from mtbctl.common import (
     resolve_plant,
 )
 from mtbctl.decompose import decomposition_payload, plot_decomposition, show_decomposition
+from mtbctl.validate import ForceOpt
 
 
 def register(app: typer.Typer) -> None:
@@ -38,6 +39,7 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Split the linearisation into one quarter model per sign pattern (asym1, sym1,
         asym2, ... for four magnets; symmetric/asymmetric for two) and check it against the full

@@ -19,13 +19,18 @@ import typer
 
 from mtbctl.common import ConfigOpt, OutOpt, PresetOpt, SetOpt, console, resolve_params
 from mtbctl.report.registry import ReportContext, build_report, load_sections
+from mtbctl.validate import ForceOpt, check_earlier_run, finite
+from plant.errors import ParameterError
+from plant.validation import check_finite
 
-__all__ = ["QuietOpt", "ResolutionOpt", "SectionOpt", "register", "report_context"]
+__all__ = ["QuietOpt", "ResolutionOpt", "SectionOpt", "check_sections", "register",
+           "report_context"]
 
 SectionOpt = Annotated[list[str] | None, typer.Option(
     "--section", help="Run only these report sections (repeatable).")]
 ResolutionOpt = Annotated[float, typer.Option(
-    "--resolution", help="Scale factor on grid sizes (1 = report quality).")]
+    "--resolution", help="Scale factor on grid sizes (1 = report quality; at most 10).",
+    callback=finite("", 0.0, 10.0, lo_open=True))]
 QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar.")]
 
 
@@ -45,14 +50,20 @@ def report_context(
     ParameterError
         If ``resolution`` is not positive, or for bad parameter overrides.
     """
-    from plant.errors import ParameterError
-
-    if not resolution > 0:
-        raise ParameterError(f"--resolution must be > 0, got {resolution}")
+    check_finite("--resolution", resolution, "", 0.0, 10.0, lo_open=True)
     params = resolve_params(preset, sets, config)
     out_dir = Path(out) if out is not None else Path(default_out)
     return ReportContext(out=out_dir, params=params, resolution=resolution,
                          options=dict(options or {}))
+
+
+def check_sections(keys: list[str] | None) -> None:
+    """Refuse unknown ``--section`` names before any work."""
+    known = [s.key for s in load_sections()]
+    bad = [k for k in keys or () if k not in known]
+    if bad:
+        raise ParameterError(f"--section {', '.join(map(repr, bad))} is unknown; expected "
+                             f"one of {', '.join(known)}")
 
 
 def register(app: typer.Typer) -> None:
@@ -67,6 +78,7 @@ def register(app: typer.Typer) -> None:
         section: SectionOpt = None,
         resolution: ResolutionOpt = 1.0,
         quiet: QuietOpt = False,
+        force: ForceOpt = False,
         with_rl: Annotated[bool, typer.Option(
             "--with-rl", help="If no exported RL policy is found, train a small PPO policy "
             "(~1.5 min) into OUT/rl-policy and evaluate it.")] = False,
@@ -79,8 +91,10 @@ def register(app: typer.Typer) -> None:
         thesis value it reproduces. --preset/--set apply to the chapter-4, time-domain,
         control and RL sections; the four-magnet sections use their own presets.
         """
+        check_sections(section)
         ctx = report_context(out, "mtbctl-out", preset, set_, config, resolution,
                              {"with_rl": with_rl})
+        check_earlier_run(ctx.out, ("report.md",))
         path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
         console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {ctx.out}/")

@@ -38,24 +38,29 @@ from mtbctl.common import (
     err_console,
     resolve_params,
 )
-from mtbctl.io import atomic_path
-from plant.designs import load_designs
+from mtbctl.validate import ForceOpt, about, count, finite, input_file, nonnegative, positive
+from plant.atomic_io import atomic_savefig
+from plant.designs import design_by_name, load_designs
 from plant.errors import ParameterError
 from plant.units import ms_to_kmh
+from plant.validation import check_finite, check_nonempty
 
 FramePresetOpt = Annotated[
     str, typer.Option("--preset", help="Parameter preset (default thesis-ch5-frame).")
 ]
 SweepOpt = Annotated[bool, typer.Option("--sweep", help="Sweep (speed / mu and e_z).")]
 DesignFileOpt = Annotated[
-    Path | None, typer.Option("--design-file", help="TOML file with user design variants.")
+    Path | None, typer.Option("--design-file", help="TOML file with user design variants.",
+                              callback=input_file)
 ]
 KappaOpt = Annotated[
     float | None,
     typer.Option("--kappa", help="Lateral-friction share (default: calibrated preset value; "
-                 "1 = full Coulomb friction along the sliding velocity)."),
+                 "1 = full Coulomb friction along the sliding velocity).",
+                 callback=finite("", 0.0, 1.0)),
 ]
-NModesOpt = Annotated[int, typer.Option("--n-modes", help="Craig–Bampton fixed-interface modes.")]
+NModesOpt = Annotated[int, typer.Option("--n-modes", help="Craig–Bampton fixed-interface modes.",
+                                        callback=count(1, 200))]
 
 _SWEEP_KMH = (100, 80, 70, 60, 50, 40, 35, 30, 25, 20, 15, 12, 10, 8, 6, 4, 2)
 
@@ -64,17 +69,18 @@ def _setup(preset, sets, config, speed_kmh, mu_level, kappa, design, design_file
     from plant.frame.model import frame_model
 
     if design_file is not None:
-        load_designs(design_file)
+        with about(("--design-file", str(design_file))):
+            load_designs(design_file)
     params = resolve_params(preset, sets, config, speed_kmh, mu_level)
     if kappa is not None:
         params = params.replace(kappa=kappa)
-    model = frame_model(design or "original", params, n_modes=n_modes)
+    with about(("--design", design)):
+        model = frame_model(design or "original", params, n_modes=n_modes)
     return model, params
 
 
 def _save_plot(fig, path: Path) -> None:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+    atomic_savefig(fig, path, dpi=120)
 
 
 def register(app: typer.Typer) -> None:
@@ -94,6 +100,7 @@ def register(app: typer.Typer) -> None:
         sweep: SweepOpt = False,
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Labelled eigenvalues of the four-magnet frame model in its braking state."""
         from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep
@@ -174,6 +181,7 @@ def register(app: typer.Typer) -> None:
         sweep: SweepOpt = False,
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Contact status and normal forces of the magnet–rail contacts."""
         from plant.frame.analysis import contact_sweep, contacts, frame_steady_state
@@ -265,29 +273,33 @@ def register(app: typer.Typer) -> None:
                               "--t-on, off at --t-off; thesis 5.3) or 'steady' (braking "
                               "steady state nudged along asym2).")
         ] = "activation",
-        t_on: Annotated[float, typer.Option("--t-on", help="Activation time (s).")] = 0.5,
-        t_off: Annotated[float, typer.Option("--t-off", help="Deactivation time (s).")] = 7.0,
-        t_end: Annotated[float, typer.Option("--t-end", help="End of the braking run (s).")
-                         ] = 8.0,
+        t_on: Annotated[float, typer.Option("--t-on", help="Activation time (s).",
+                                            callback=nonnegative("s"))] = 0.5,
+        t_off: Annotated[float, typer.Option("--t-off", help="Deactivation time (s).",
+                                             callback=positive("s"))] = 7.0,
+        t_end: Annotated[float, typer.Option("--t-end", help="End of the braking run (s).",
+                                             callback=positive("s"))] = 8.0,
         y_rest_mm: Annotated[
             float | None, typer.Option("--y-rest-mm", help="Lateral offset of the resting "
                                        "frame (mm; activation start; the asymmetric seed; "
-                                       "default 1).")
+                                       "default 1).", callback=finite("mm"))
         ] = None,
         nudge_mm: Annotated[
             float | None, typer.Option("--nudge-mm", help="Initial amplitude at A1 along the "
                                        "asym2 mode (mm; default 0.1 for steady, 0 for "
-                                       "activation).")
+                                       "activation).", callback=finite("mm"))
         ] = None,
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Compare passive design variants: brake force, normal force, mode real parts."""
         from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
         from plant.frame.model import frame_model
 
         if design_file is not None:
-            load_designs(design_file)
+            with about(("--design-file", str(design_file))):
+                load_designs(design_file)
         params = resolve_params(preset, set_, config, None, mu_level)
         if kappa is not None:
             params = params.replace(kappa=kappa)
@@ -295,12 +307,31 @@ def register(app: typer.Typer) -> None:
             speeds = [float(s) for s in speeds_kmh.split(",") if s.strip()]
         except ValueError:
             raise ParameterError(f"--speeds-kmh {speeds_kmh!r}: expected numbers") from None
+        check_nonempty("--speeds-kmh", speeds, "speed in km/h")
+        for vk in speeds:
+            check_finite("--speeds-kmh", vk, "km/h", lo=0.0, lo_open=True)
         names = [d.strip() for d in designs.split(",") if d.strip()]
+        check_nonempty("--designs", names, "design name")
+        for name in names:
+            with about(("--designs", name)):
+                design_by_name(name)
         if braking:
             from plant.frame.manoeuvre import STARTS
 
             if start not in STARTS:
                 raise ParameterError(f"--start {start!r}: expected one of {', '.join(STARTS)}")
+            if start == "activation" and not t_on < t_off < t_end:
+                raise ParameterError(f"--t-on {t_on:g} s, --t-off {t_off:g} s and --t-end "
+                                     f"{t_end:g} s must increase")
+            if t_on >= t_end:
+                raise ParameterError(f"--t-on {t_on:g} s must be before --t-end {t_end:g} s")
+        if with_map:
+            try:
+                n_v, n_e = (int(s) for s in map_size.lower().split("x"))
+            except ValueError:
+                raise ParameterError(f"--map-size {map_size!r}: expected e.g. 15x11") from None
+            if not (2 <= n_v <= 200 and 2 <= n_e <= 200):
+                raise ParameterError(f"--map-size {map_size!r}: each size must be in [2, 200]")
         res: dict[str, list[dict]] = {}
         with console.status("designs …"):
             for name in names:
@@ -327,12 +358,6 @@ def register(app: typer.Typer) -> None:
         if with_map:
             from plant.frame.analysis import stability_map
 
-            try:
-                n_v, n_e = (int(s) for s in map_size.lower().split("x"))
-            except ValueError:
-                raise ParameterError(f"--map-size {map_size!r}: expected e.g. 15x11") from None
-            if not (2 <= n_v <= 200 and 2 <= n_e <= 200):
-                raise ParameterError(f"--map-size {map_size!r}: each size must be in [2, 200]")
             sp = np.linspace(72.0, 2.0, n_v)
             ez = np.linspace(0.0, 1.0, n_e)
             with console.status("speed x e_z maps …"):

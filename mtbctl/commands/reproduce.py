@@ -16,7 +16,13 @@ from importlib import resources
 
 import typer
 
-from mtbctl.commands.demo import QuietOpt, ResolutionOpt, SectionOpt, report_context
+from mtbctl.commands.demo import (
+    QuietOpt,
+    ResolutionOpt,
+    SectionOpt,
+    check_sections,
+    report_context,
+)
 from mtbctl.common import (
     ConfigOpt,
     JsonOpt,
@@ -26,8 +32,9 @@ from mtbctl.common import (
     console,
     emit,
 )
-from mtbctl.io import atomic_write_json, atomic_write_text
 from mtbctl.report.registry import render_report, run_sections
+from mtbctl.validate import ForceOpt, check_earlier_run
+from plant.atomic_io import atomic_write_json, atomic_write_text
 
 __all__ = ["interpretation_notes", "register"]
 
@@ -51,6 +58,7 @@ def register(app: typer.Typer) -> None:
         section: SectionOpt = None,
         resolution: ResolutionOpt = 1.0,
         quiet: QuietOpt = False,
+        force: ForceOpt = False,
         json_: JsonOpt = False,
     ) -> None:
         """Run every thesis reproduction and write the "thesis vs mtbctl" report.
@@ -58,7 +66,9 @@ def register(app: typer.Typer) -> None:
         Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, comparisons.json and the
         PNG/CSV files of each section.
         """
+        check_sections(section)
         ctx = report_context(out, "mtbctl-reproduce", preset, set_, config, resolution)
+        check_earlier_run(ctx.out, ("thesis-vs-mtbctl.md", "comparisons.json"))
         out_dir = ctx.out
         t0 = time.perf_counter()
         results = run_sections(ctx, section, progress=not quiet and not json_)

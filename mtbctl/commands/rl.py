@@ -16,6 +16,7 @@ JSON output (``--json``), stable keys: ``algo``, ``env_id``, ``seed``, ``steps``
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Annotated
 
@@ -23,7 +24,8 @@ import typer
 from rich.table import Table
 
 from mtbctl.common import console, emit
-from plant.errors import ParameterError
+from mtbctl.validate import ForceOpt, count, input_file, output_dir
+from plant.errors import InputFileError, OutputPathError, ParameterError
 
 __all__ = ["register"]
 
@@ -41,6 +43,40 @@ def _parse_env_args(items: list[str] | None) -> dict:
     return out
 
 
+def _check_env(env: str, kwargs: dict) -> None:
+    """Refuse an unregistered env id before any work."""
+    import gymnasium as gym
+
+    import envs  # noqa: F401  (registers the mtb/ ids)
+
+    if env not in gym.registry:
+        mtb = [k for k in gym.registry if k.startswith("mtb/")]
+        raise ParameterError(f"--env {env!r} is not registered; expected one of "
+                             f"{', '.join(mtb)}")
+
+
+def _check_sb3_zip(path: Path, algo: str) -> None:
+    """Refuse a file that is not an SB3 zip archive, or one saved by another algorithm."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "data" not in z.namelist():
+                raise InputFileError(path, "is a zip file but not a stable-baselines3 model "
+                                     "(no 'data' entry)")
+            data = json.loads(z.read("data").decode("utf-8"))
+    except zipfile.BadZipFile:
+        raise InputFileError(path, "is not a zip file (expected a stable-baselines3 model "
+                             ".zip)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise InputFileError(path, "has an unreadable 'data' entry; not a "
+                             "stable-baselines3 model") from None
+    module = str((data.get("policy_class") or {}).get("__module__", "")) \
+        if isinstance(data, dict) else ""
+    for name in ("ppo", "sac", "td3", "a2c", "dqn", "ddpg"):
+        if f"stable_baselines3.{name}." in module and name != algo:
+            raise InputFileError(path, f"was saved by {name.upper()}, not {algo.upper()}; "
+                                 f"pass --algo {name}", None)
+
+
 def register(app: typer.Typer) -> None:
     """Add ``train`` and ``export-policy`` to ``app``."""
 
@@ -48,23 +84,36 @@ def register(app: typer.Typer) -> None:
     def train_cmd(
         algo: Annotated[str, typer.Option("--algo", help="ppo, sac or td3.")] = "ppo",
         env: Annotated[str, typer.Option("--env", help="Env id.")] = "mtb/SingleVoltage-v0",
-        steps: Annotated[int, typer.Option("--steps", help="Environment steps.")] = 100_000,
-        seed: Annotated[int, typer.Option("--seed", help="Seed.")] = 0,
-        out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("rl_run"),
+        steps: Annotated[int, typer.Option("--steps", help="Environment steps.",
+                                           callback=count(1))] = 100_000,
+        seed: Annotated[int, typer.Option("--seed", help="Seed.", callback=count(0))] = 0,
+        out: Annotated[Path, typer.Option("--out", help="Output directory.",
+                                          callback=output_dir)] = Path("rl_run"),
         config: Annotated[Path | None, typer.Option(
-            "--config", help="TOML overrides (tables train, ppo, sac, td3).")] = None,
+            "--config", help="TOML overrides (tables train, ppo, sac, td3).",
+            callback=input_file)] = None,
         env_arg: Annotated[list[str] | None, typer.Option(
             "--env-arg", help="Env argument NAME=VALUE (JSON value), repeatable.")] = None,
         eval_every: Annotated[int | None, typer.Option(
-            "--eval-every", help="Evaluate every N steps.")] = None,
+            "--eval-every", help="Evaluate every N steps.", callback=count(1))] = None,
         no_progress: Annotated[bool, typer.Option("--no-progress")] = False,
+        force: ForceOpt = False,
         json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Train an RL damping policy and export it (no pickle at the deployment end)."""
-        from controllers.rl.train import train
+        from controllers.rl.train import ALGOS, load_hyperparams, train
 
+        if algo not in ALGOS:
+            raise ParameterError(f"--algo {algo!r} is unknown; expected one of "
+                                 f"{', '.join(ALGOS)}")
+        env_kwargs = _parse_env_args(env_arg)
+        _check_env(env, env_kwargs)
+        load_hyperparams(algo, config)
+        if not force and out.is_dir() and any(out.iterdir()):
+            raise OutputPathError(out, "holds files (an earlier run?); pass --force to "
+                                  "replace them or choose another folder", "--out")
         res = train(algo, env, steps, seed, out, config=config,
-                    env_kwargs=_parse_env_args(env_arg), progress=not no_progress,
+                    env_kwargs=env_kwargs, progress=not no_progress,
                     eval_every=eval_every)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
@@ -88,28 +137,37 @@ def register(app: typer.Typer) -> None:
     @app.command("export-policy")
     def export_cmd(
         model_zip: Annotated[Path, typer.Argument(
-            help="Your own SB3 .zip (pickle inside: load only files you trust).")],
+            help="Your own SB3 .zip (pickle inside: load only files you trust).",
+            callback=input_file)],
         algo: Annotated[str, typer.Option("--algo", help="ppo, sac or td3.")] = "ppo",
         env: Annotated[str, typer.Option("--env", help="Env id it was trained on.")] =
             "mtb/SingleVoltage-v0",
-        out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("."),
+        out: Annotated[Path, typer.Option("--out", help="Output directory.",
+                                          callback=output_dir)] = Path("."),
         env_arg: Annotated[list[str] | None, typer.Option(
             "--env-arg", help="Env argument used in training, NAME=VALUE.")] = None,
+        force: ForceOpt = False,
         json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
     ) -> None:
         """Export an SB3 model to policy.npz/.json and policy.h."""
+        if algo not in ("ppo", "sac", "td3"):
+            raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
+        _check_sb3_zip(model_zip, algo)
+        extra = _parse_env_args(env_arg)
+        _check_env(env, extra)
         import gymnasium as gym
         from stable_baselines3 import PPO, SAC, TD3
 
-        import envs  # noqa: F401
         from controllers.rl.export import from_sb3
         from controllers.rl.policy import env_metadata
 
         classes = {"ppo": PPO, "sac": SAC, "td3": TD3}
-        if algo not in classes:
-            raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
-        model = classes[algo].load(model_zip, device="cpu")
-        kwargs = {**gym.spec(env).kwargs, **_parse_env_args(env_arg)}
+        try:
+            model = classes[algo].load(model_zip, device="cpu")
+        except Exception as exc:  # SB3 raises anything from pickle, zip, torch and asserts
+            raise InputFileError(model_zip, f"cannot be loaded as a stable-baselines3 "
+                                 f"{algo.upper()} model: {type(exc).__name__}: {exc}") from None
+        kwargs = {**gym.spec(env).kwargs, **extra}
         pol = from_sb3(model, meta=env_metadata(env, kwargs))
         n_env = len(pol.meta["obs_scale"]) * pol.meta["obs_stack"]
         if pol.n_obs != n_env:

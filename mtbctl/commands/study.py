@@ -25,6 +25,7 @@ from rich.table import Table
 
 from mtbctl.common import JsonOpt, console, emit, err_console
 from mtbctl.study.errors import StudyError
+from mtbctl.validate import count, output_dir
 
 __all__ = ["register"]
 
@@ -51,14 +52,16 @@ def _typed_errors(func):
 def run_cmd(
     study_file: Annotated[Path, typer.Argument(help="Study file (TOML).")],
     out: Annotated[Path | None, typer.Option(
-        "--out", help="Study folder (default: studies/<study name>).")] = None,
+        "--out", help="Study folder (default: studies/<study name>).",
+        callback=output_dir)] = None,
     workers: Annotated[int | None, typer.Option(
-        "--workers", help="Local worker processes (0: in this process; default: CPUs).")
-    ] = None,
+        "--workers", help="Local worker processes (0: in this process; default: CPUs).",
+        callback=count(0, 1024))] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="Dask scheduler address (tcp://host:8786).")] = None,
     dask_local: Annotated[int | None, typer.Option(
-        "--dask-local", help="Start a Dask LocalCluster with N workers.")] = None,
+        "--dask-local", help="Start a Dask LocalCluster with N workers.",
+        callback=count(1, 1024))] = None,
     report: Annotated[bool, typer.Option(
         "--report/--no-report", help="Build the report when the run finishes.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
@@ -111,7 +114,7 @@ def run_cmd(
 def report_cmd(
     study_dir: Annotated[Path, typer.Argument(help="Study folder (holds study.sqlite).")],
     out: Annotated[Path | None, typer.Option(
-        "--out", help="Report folder (default DIR/report).")] = None,
+        "--out", help="Report folder (default DIR/report).", callback=output_dir)] = None,
     json_: JsonOpt = False,
 ) -> None:
     """Build the Markdown + HTML report from the store alone."""

@@ -18,6 +18,7 @@ from rich.table import Table
 from mtbctl.common import (
     ConfigOpt,
     DesignOpt,
+    ForceOpt,
     JsonOpt,
     ModelOpt,
     MuLevelOpt,
@@ -31,20 +32,24 @@ from mtbctl.common import (
     resolve_params,
     resolve_plant,
 )
-from mtbctl.io import atomic_write_json
+from mtbctl.validate import about, count, finite, input_file, interval, nonnegative, positive
+from plant.atomic_io import atomic_write_json
 from plant.energy import BALANCES, energy_balance
 from plant.errors import ParameterError
-from plant.hopf import hopf_analysis
+from plant.hopf import hopf_analysis, with_param
 from plant.limit_cycle import find_limit_cycle
 from plant.scenarios import BrakingScenario, critical_speed, run_braking
 from plant.schedules import Schedule, step
 from plant.simulate import simulate
 from plant.units import kmh_to_ms
+from plant.validation import check_memory
 
 __all__ = ["register"]
 
-TEndOpt = Annotated[float, typer.Option("--t-end", help="Simulated time (s).")]
-RtolOpt = Annotated[float, typer.Option("--rtol", help="Relative integration tolerance.")]
+TEndOpt = Annotated[float, typer.Option("--t-end", help="Simulated time (s).",
+                                        callback=positive("s"))]
+RtolOpt = Annotated[float, typer.Option("--rtol", help="Relative integration tolerance.",
+                                        callback=finite("", 0.0, 0.1, lo_open=True))]
 
 
 def _limit_cycle(model, params, t_end, rtol):
@@ -70,6 +75,14 @@ def _read_profile(path: Path) -> Schedule:
                              f"(t in s, v in km/h): {exc}") from None
     if data.shape[1] < 2:
         raise ParameterError(f"--profile {path}: expected columns t (s), v (km/h)")
+    if not np.isfinite(data[:, :2]).all():
+        row = int(np.flatnonzero(~np.isfinite(data[:, :2]).all(axis=1))[0])
+        raise ParameterError(f"--profile {path}: row {row + 1} holds a non-finite value "
+                             f"(nan or inf): {data[row, :2].tolist()}")
+    if (data[:, 1] < 0).any():
+        raise ParameterError(f"--profile {path}: speeds must be >= 0 km/h")
+    if not (np.diff(data[:, 0]) > 0).all():
+        raise ParameterError(f"--profile {path}: times must be strictly increasing")
     return Schedule(tuple(data[:, 0]), tuple(kmh_to_ms(data[:, 1])), kind="linear")
 
 
@@ -87,22 +100,32 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         t_end: TEndOpt = 10.0,
         step_time: Annotated[float, typer.Option(
-            "--step-time", help="Time of the voltage step 0 -> u_src (s), Fig. 4.5.")] = 0.3,
-        dt_out: Annotated[float, typer.Option("--dt-out", help="Output interval (s).")] = 5e-4,
+            "--step-time", help="Time of the voltage step 0 -> u_src (s), Fig. 4.5.",
+            callback=nonnegative("s"))] = 0.3,
+        dt_out: Annotated[float, typer.Option("--dt-out", help="Output interval (s).",
+                                              callback=positive("s"))] = 5e-4,
         rtol: RtolOpt = 1e-8,
         method: Annotated[str, typer.Option(
             "--method", help="cvodes, idas, LSODA, BDF or Radau.")] = "cvodes",
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Integrate the model from rest with a voltage step (thesis Fig. 4.5)."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
+        check_memory(f"--t-end {t_end:g} / --dt-out {dt_out:g}", t_end / dt_out + 1.0,
+                     8.0 * (m.n_states + len(m.output_names) + 1), "output samples")
+        if step_time >= t_end:
+            raise ParameterError(f"--step-time = {step_time:g} s must be before --t-end = "
+                                 f"{t_end:g} s")
         x0 = np.zeros(m.n_states)
         if len(m.magnet_states) > 1:
             x0[m.magnet_states[0][0]], x0[m.magnet_states[1][0]] = 1e-4, -1e-4
-        res = simulate(m, p, t_end, inputs={m.input_names[0]: step(step_time, 0.0, p.u_src)},
-                       x0=x0, dt_out=dt_out, rtol=rtol, atol=rtol * 1e-2, method=method)
+        with about(("--method", method)):
+            res = simulate(m, p, t_end, inputs={m.input_names[0]: step(step_time, 0.0,
+                                                                       p.u_src)},
+                           x0=x0, dt_out=dt_out, rtol=rtol, atol=rtol * 1e-2, method=method)
         last = res.window(max(res.t[0], t_end - 1.0))
         names = [*m.state_names, "F_B", *[n for n in ("F_R", "F_Ay", "i") if n in
                                           m.output_names]]
@@ -145,22 +168,27 @@ def register(app: typer.Typer) -> None:
         config: ConfigOpt = None,
         design: DesignOpt = None,
         mu_level: MuLevelOpt = None,
-        v0_kmh: Annotated[float, typer.Option("--v0-kmh", help="Initial speed (km/h).")] = 60.0,
+        v0_kmh: Annotated[float, typer.Option("--v0-kmh", help="Initial speed (km/h).",
+                                              callback=positive("km/h"))] = 60.0,
         decel: Annotated[float, typer.Option(
-            "--decel", help="Constant deceleration (m/s^2).")] = 1.0,
+            "--decel", help="Constant deceleration (m/s^2).",
+            callback=positive("m/s^2"))] = 1.0,
         profile: Annotated[Path | None, typer.Option(
-            "--profile", help="CSV speed profile: t (s), v (km/h); replaces v0/decel.")
-        ] = None,
-        t_on: Annotated[float, typer.Option("--t-on", help="Brake activation (s).")] = 0.3,
+            "--profile", help="CSV speed profile: t (s), v (km/h); replaces v0/decel.",
+            callback=input_file)] = None,
+        t_on: Annotated[float, typer.Option("--t-on", help="Brake activation (s).",
+                                            callback=nonnegative("s"))] = 0.3,
         v_off_kmh: Annotated[float | None, typer.Option(
-            "--v-off-kmh", help="Deactivate below this speed (km/h); <= 0: stays on.")
-        ] = 10.0,
+            "--v-off-kmh", help="Deactivate below this speed (km/h); <= 0: stays on.",
+            callback=finite("km/h"))] = 10.0,
         v_eps: Annotated[float, typer.Option(
-            "--v-eps", help="Friction regularisation speed near standstill (m/s).")] = 0.05,
+            "--v-eps", help="Friction regularisation speed near standstill (m/s).",
+            callback=positive("m/s"))] = 0.05,
         rtol: RtolOpt = 1e-7,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
         p = resolve_params(preset, set_, config)
@@ -220,6 +248,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Converge the limit cycle (shooting), its amplitudes, phases, Floquet multipliers."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -261,6 +290,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Energy balance (4.21)-(4.34) over one period of the limit cycle."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -298,7 +328,8 @@ def register(app: typer.Typer) -> None:
         param: Annotated[str, typer.Option("--param", help="Parameter to vary (SI units).")
                          ] = "C_rot",
         range_: Annotated[tuple[float, float], typer.Option(
-            "--range", help="LO HI of the parameter (SI units).")] = (0.9, 2.0),
+            "--range", help="LO HI of the parameter (SI units).",
+            callback=interval())] = (0.9, 2.0),
         model: ModelOpt = "single",
         preset: PresetOpt = "thesis-ch4",
         set_: SetOpt = None,
@@ -306,18 +337,27 @@ def register(app: typer.Typer) -> None:
         design: DesignOpt = None,
         speed_kmh: SpeedOpt = None,
         mu_level: MuLevelOpt = None,
-        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.")] = 41,
+        n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.",
+                                            callback=count(3))] = 41,
         n_branch: Annotated[int, typer.Option(
-            "--n-branch", help="Orbits on the periodic branch (0: none).")] = 12,
+            "--n-branch", help="Orbits on the periodic branch (0: none).",
+            callback=count(0))] = 12,
         amplitude_of: Annotated[str | None, typer.Option(
             "--amplitude-of", help="State/output whose half p-p is the amplitude.")] = None,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Hopf points along a parameter, Lyapunov coefficient, periodic branch."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         lo, hi = range_
+        with about(("--param", param)):
+            with_param(p, param, lo)
+        names = (*m.state_names, *m.output_names)
+        if amplitude_of is not None and amplitude_of not in names:
+            raise ParameterError(f"--amplitude-of {amplitude_of!r} is not a state or output "
+                                 f"of model {m.name!r}; expected one of {', '.join(names)}")
         with Progress(console=console, transient=True, disable=json_) as prog:
             task = prog.add_task("continuing the periodic branch", total=n_branch)
             hr = hopf_analysis(m, p, param, lo, hi, n_scan=n_scan, n_branch=n_branch,

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import Comparison, ReportContext, SectionResult, register_section
+from plant.atomic_io import atomic_savefig
 
 __all__ = ["REPORT_CONTROLLERS", "active_vs_passive", "bar_chart", "markdown_table"]
 

@@ -25,7 +25,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import (
     Comparison,
     ReportContext,
@@ -33,6 +32,7 @@ from mtbctl.report.registry import (
     register_section,
     write_csv,
 )
+from plant.atomic_io import atomic_savefig
 from plant.frame.analysis import contact_sweep, mode_by_label, speed_sweep
 from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model

@@ -17,7 +17,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import (
     Comparison,
     ReportContext,
@@ -25,6 +24,7 @@ from mtbctl.report.registry import (
     register_section,
     write_csv,
 )
+from plant.atomic_io import atomic_savefig
 from plant.lever4 import KAPPA_CALIBRATED, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
 from plant.presets import preset

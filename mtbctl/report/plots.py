@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
+from plant.atomic_io import atomic_savefig
 
 __all__ = [
     "plot_border",

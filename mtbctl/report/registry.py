@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mtbctl.io import atomic_write_text
+from plant.atomic_io import atomic_write_text
 from plant.params import BrakeParams
 
 __all__ = [

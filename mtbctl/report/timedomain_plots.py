@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
+from plant.atomic_io import atomic_savefig
 from plant.energy import BALANCES, EnergyBalance
 from plant.hopf import HopfResult
 from plant.limit_cycle import LimitCycle

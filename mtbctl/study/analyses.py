@@ -222,6 +222,13 @@ class Analysis:
     batch: BatchFunc | None = None
     check: Callable[[SymbolicModel, Mapping[str, Any]], str | None] | None = None
 
+    def option_lower(self, key: str) -> tuple[float, bool]:
+        """Lower bound ``(value, open)`` of a numeric option: every numeric option is a
+        time, step, speed or count, so it must be finite and >= 0, and > 0 if its
+        default is > 0 (``t_end``, ``dt_out``, ``sample_time``)."""
+        default = self.options.get(key)
+        return 0.0, isinstance(default, int | float) and default > 0
+
     def run_chunk(self, contexts: Sequence[PointContext],
                   options: Mapping[str, Any]) -> list[Outputs]:
         """Evaluate the analysis on every context (batch path if there is one)."""

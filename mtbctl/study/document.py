@@ -19,8 +19,8 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from mtbctl.io import atomic_path, atomic_write_text
 from mtbctl.study.plots import fig_to_png
+from plant.atomic_io import atomic_target, atomic_write_text
 
 __all__ = ["ReportDocument", "format_value"]
 
@@ -157,7 +157,7 @@ class ReportDocument:
         for b in self.blocks:
             if b.kind == "figure":
                 name, png, _ = b.data
-                with atomic_path(out_dir / "figures" / f"{name}.png") as tmp:
+                with atomic_target(out_dir / "figures" / f"{name}.png") as tmp:
                     tmp.write_bytes(png)
         md = atomic_write_text(out_dir / f"{stem}.md", self.markdown())
         page = atomic_write_text(out_dir / f"{stem}.html", self.html())

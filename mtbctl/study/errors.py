@@ -10,10 +10,12 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+from plant.errors import MtbError
+
 __all__ = ["StudyError", "StudyMismatchError"]
 
 
-class StudyError(ValueError):
+class StudyError(MtbError, ValueError):
     """A study file is invalid.
 
     Parameters

@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 
-from mtbctl.io import atomic_write_text
 from mtbctl.study.document import ReportDocument
 from mtbctl.study.plots import (
     pareto_front,
@@ -38,6 +37,7 @@ from mtbctl.study.plots import (
     plot_time_histories,
 )
 from mtbctl.study.store import StudyStore
+from plant.atomic_io import atomic_write_text
 from plant.params import FIELD_SPECS
 
 __all__ = ["PARETO_X", "PARETO_Y", "ReportPaths", "build_report", "column_label",

@@ -88,6 +88,9 @@ EDGE_AXES: dict[str, str] = {
 }
 """Axes that are not BrakeParams fields but are converted at the edge."""
 
+_NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,127}")
+"""Allowed study names: one folder name that cannot leave the studies folder."""
+
 _TOP_KEYS = ("study", "params", "grid", "options", "report")
 _STUDY_KEYS = ("name", "description", "seed", "preset", "models", "designs",
                "controllers", "scenarios", "analyses", "chunk_size")
@@ -317,6 +320,12 @@ def load_study(path: str | Path) -> Study:
         source = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise StudyError("study file does not exist", path=path) from None
+    except IsADirectoryError:
+        raise StudyError("is a folder; expected a study file (TOML)", path=path) from None
+    except OSError as exc:
+        raise StudyError(f"cannot be read ({exc.strerror})", path=path) from None
+    except UnicodeDecodeError:
+        raise StudyError("is not a text (TOML) file", path=path) from None
     return parse_study(source, str(path))
 
 
@@ -336,6 +345,10 @@ def parse_study(source: str, path: str | None = None) -> Study:
     _check_keys(ctx, st, _STUDY_KEYS, ("study",))
 
     name = _get(ctx, st, "name", str, None, "study")
+    if not _NAME_RE.fullmatch(name) or name in (".", ".."):
+        raise ctx.error(f"name {name!r} must be a plain folder name (letters, digits, '.', "
+                        "'_', '-'; no '/', '..' or absolute path): it names the folder "
+                        "studies/<name>", "study", "name")
     description = _get(ctx, st, "description", str, "", "study")
     seed = _get(ctx, st, "seed", int, 0, "study")
     chunk_size = _get(ctx, st, "chunk_size", int, 32, "study")
@@ -471,6 +484,12 @@ def _options(ctx: _Ctx, raw: Any, analyses: list[str]) -> dict[str, dict]:
                     isinstance(defaults[k], float) and isinstance(v, int)):
                 raise ctx.error(f"must be of type {type(defaults[k]).__name__}, got {v!r}",
                                 "options", a, k)
+            if isinstance(v, int | float) and not isinstance(v, bool):
+                low = ANALYSES[a].option_lower(k)
+                if not math.isfinite(v) or v < low[0] or (low[1] and v == low[0]):
+                    op = ">" if low[1] else ">="
+                    raise ctx.error(f"must be a finite number {op} {low[0]:g}, got {v!r}",
+                                    "options", a, k)
         defaults.update(given)
         out[a] = defaults
     return out

@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mtbctl.study.errors import StudyMismatchError
+from mtbctl.study.errors import StudyError, StudyMismatchError
 from mtbctl.study.spec import Study
 
 __all__ = ["SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "StudyStore",
@@ -177,11 +177,39 @@ class StudyStore:
         self.path = Path(path)
         uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
         self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
-        if not readonly:
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=NORMAL")
-            self.conn.executescript(SCHEMA)
-        self.conn.execute("PRAGMA foreign_keys=ON")
+        try:
+            self._check_foreign(readonly)
+            if not readonly:
+                self.conn.execute("PRAGMA journal_mode=WAL")
+                self.conn.execute("PRAGMA synchronous=NORMAL")
+                self.conn.executescript(SCHEMA)
+            self.conn.execute("PRAGMA foreign_keys=ON")
+        except sqlite3.DatabaseError as exc:
+            self.conn.close()
+            raise StudyError(f"is not a study store: the file is corrupt or not SQLite "
+                             f"({exc})", path=self.path) from None
+        except StudyError:
+            self.conn.close()
+            raise
+
+    def _check_foreign(self, readonly: bool) -> None:
+        """Refuse an SQLite file that is not (or not yet, when reading) a study store."""
+        tables = {r[0] for r in self.conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        ours = {"meta", "runs", "chunks", "points"}
+        if readonly and not ours <= tables:
+            raise StudyError(f"is not a study store (tables {sorted(tables) or 'none'}; "
+                             f"expected {sorted(ours)})", path=self.path)
+        if not readonly and tables - ours - {"sqlite_sequence"}:
+            raise StudyError(f"is an SQLite file of something else (tables "
+                             f"{sorted(tables - ours)}); refusing to add study tables to it",
+                             path=self.path)
+        if readonly:
+            meta = dict(self.conn.execute("SELECT key, value FROM meta"))
+            missing = [k for k in ("study_hash", "n_points", "n_chunks") if k not in meta]
+            if missing:
+                raise StudyError(f"is not a complete study store (meta lacks "
+                                 f"{', '.join(missing)})", path=self.path)
 
     # --- opening ----------------------------------------------------------------------
     @classmethod
@@ -226,9 +254,15 @@ class StudyStore:
     @classmethod
     def open_existing(cls, out_dir: str | Path) -> StudyStore:
         """Open the store of an existing study folder read-only."""
-        path = Path(out_dir) / STORE_NAME
-        if not path.exists():
-            raise FileNotFoundError(f"{path} does not exist: not a study folder")
+        folder = Path(out_dir)
+        path = folder / STORE_NAME
+        if not folder.exists():
+            raise StudyError("does not exist; expected a study folder", path=folder)
+        if not folder.is_dir():
+            raise StudyError("is a file; expected a study folder (holding "
+                             f"{STORE_NAME})", path=folder)
+        if not path.is_file():
+            raise StudyError(f"is not a study folder: {STORE_NAME} is missing", path=folder)
         return cls(path, readonly=True)
 
     def close(self) -> None:
