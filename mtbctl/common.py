@@ -141,7 +141,15 @@ def resolve_plant(
 
 
 def emit(data: Any, as_json: bool, show: Callable[[Any], None]) -> None:
-    """Print ``data`` as JSON (``as_json``) or through the ``show`` table printer."""
+    """Print ``data`` as JSON (``as_json``) or through the ``show`` table printer.
+
+    A result flagged ``valid: false`` (outside the model's range, :mod:`plant.validity`)
+    also gets one warning line per problem on stderr.
+    """
+    if isinstance(data, dict) and data.get("valid") is False:
+        for problem in data.get("validity_problems", []):
+            err_console.print(f"[bold yellow]warning:[/] result outside the model's range: "
+                              f"{problem}", highlight=False, soft_wrap=True)
     if as_json:
         sys.stdout.write(dumps_json(data) + "\n")
     else:

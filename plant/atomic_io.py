@@ -255,3 +255,32 @@ def dumps_json(data: Any, indent: int | None = 2, **kwargs) -> str:
 def atomic_write_json(target: str | Path, data: Any, overwrite: bool | None = None) -> Path:
     """Write ``data`` as indented strict JSON to ``target`` atomically."""
     return atomic_write_text(target, dumps_json(data) + "\n", overwrite)
+
+
+MANIFEST_NAME = ".mtbctl-written.json"
+"""File in an output folder listing the files the tool wrote there (relative paths)."""
+
+
+def written_files(folder: str | Path) -> set[str]:
+    """Files (relative to ``folder``) that an earlier run of the tool wrote there."""
+    path = Path(folder) / MANIFEST_NAME
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return set()
+    files = data.get("files", []) if isinstance(data, dict) else []
+    return {str(f) for f in files if isinstance(f, str)}
+
+
+def record_written(folder: str | Path, names: set[str] | list[str]) -> None:
+    """Add ``names`` (relative to ``folder``) to the folder's manifest of written files."""
+    folder = Path(folder)
+    files = sorted(written_files(folder) | {str(n) for n in names})
+    atomic_write_text(folder / MANIFEST_NAME,
+                      json.dumps({"files": files}, indent=1) + "\n", overwrite=True)
+
+
+def owned_write(folder: str | Path, name: str) -> bool | None:
+    """``overwrite`` argument for writing ``folder/name``: True if the tool wrote that
+    file before (regenerating its own output), else None (the current policy)."""
+    return True if name in written_files(folder) else None

@@ -40,7 +40,9 @@ from plant.symbolic import SymbolicModel
 __all__ = [
     "LimitCycle",
     "LimitCycleError",
+    "check_orbit",
     "converge_orbit",
+    "equilibrium_text",
     "estimate_period",
     "find_limit_cycle",
     "orbit_from_guess",
@@ -350,16 +352,66 @@ def converge_orbit(model: SymbolicModel, params: BrakeParams, x_guess: np.ndarra
     X = _orbit_samples(sim, x, T, n_points)
     if np.max(np.ptp(X, axis=0) / np.maximum(scale, 1e-300)) < 1e-3:
         raise LimitCycleError("the orbit collapsed onto the steady state (zero amplitude)")
-    U = np.tile(sim.u_hold, (t.size, 1))
-    Y = sim.outputs(t, X, U)
     floq = np.linalg.eigvals(J[:, :n])
     floq = floq[np.argsort(-np.abs(floq))]
+    check_orbit(X, floq, sim.rtol, sim.atol)
+    U = np.tile(sim.u_hold, (t.size, 1))
+    Y = sim.outputs(t, X, U)
     return LimitCycle(
         model_name=model.name, x0=x, period=T, t=t, x=X, y=Y,
         state_names=model.state_names, output_names=model.output_names,
         units=dict(model.units), floquet=floq, residual=res_norm, iterations=it,
         u=sim.u_hold.copy(), p=sim.p.copy(), info={"rtol": sim.rtol, "atol": sim.atol},
     )
+
+
+TRIVIAL_MULTIPLIER_TOL = 1e-3
+"""Largest distance |mu - 1| of the trivial Floquet multiplier of an accepted orbit."""
+
+AMPLITUDE_NOISE_FACTOR = 1e3
+"""An accepted orbit's peak-to-peak excursion must exceed this many times the integrator's
+error level rtol |x| + atol in at least one state."""
+
+
+def check_orbit(X: np.ndarray, floquet: np.ndarray, rtol: float, atol: float) -> None:
+    """Refuse a converged "orbit" that is not a periodic orbit of the flow.
+
+    A true periodic orbit has the trivial Floquet multiplier 1 (a shift along the orbit
+    maps it onto itself) and an excursion well above the integrator's error. Shooting
+    from a run that decays onto a stable focus can meet its residual test on an orbit
+    of round-off size whose monodromy matrix is exp(A T): every multiplier is then
+    inside the unit circle and none is 1. Both conditions are checked here.
+
+    Raises
+    ------
+    LimitCycleError
+        Naming the violated condition.
+    """
+    gap = float(np.min(np.abs(np.asarray(floquet) - 1.0)))
+    if not gap <= TRIVIAL_MULTIPLIER_TOL:
+        raise LimitCycleError(f"no limit cycle: the converged orbit has no trivial Floquet "
+                              f"multiplier (closest to 1 at distance {gap:.3g}, "
+                              f"tolerance {TRIVIAL_MULTIPLIER_TOL:g})")
+    X = np.asarray(X)
+    noise = rtol * np.abs(X).max(axis=0) + atol
+    ratio = float(np.max(np.ptp(X, axis=0) / noise))
+    if not ratio >= AMPLITUDE_NOISE_FACTOR:
+        raise LimitCycleError(f"no limit cycle: the orbit's amplitude is at the integrator's "
+                              f"error level ({ratio:.3g} x rtol |x| + atol)")
+
+
+def equilibrium_text(model: SymbolicModel, params: BrakeParams) -> str:
+    """``the equilibrium is stable (max Re λ = -3.1 1/s)`` for error messages."""
+    from plant.errors import SteadyStateError
+    from plant.linearize import linearize_at
+
+    try:
+        _, ss = linearize_at(model, params)
+    except (SteadyStateError, ModelError) as exc:
+        return f"no steady state either ({exc})"
+    re = float(np.max(np.linalg.eigvals(np.asarray(ss.A)).real))
+    kind = "stable" if re < 0 else "unstable"
+    return f"the equilibrium is {kind} (max Re λ = {re:.4g} 1/s)"
 
 
 def _orbit_samples(sim: Simulator, x0: np.ndarray, T: float, n: int) -> np.ndarray:
@@ -418,7 +470,13 @@ def find_limit_cycle(model: SymbolicModel, params: BrakeParams, *, t_end: float 
     res = sim.run(t_end, x0, dt_out=2.5e-4)
     if not np.all(np.isfinite(res.x)):
         raise LimitCycleError("the start simulation diverged")
-    T, _, x_c = estimate_period(res)
-    lc = converge_orbit(model, params, x_c, T, rtol=rtol, atol=atol, n_points=n_points)
+    try:
+        T, _, x_c = estimate_period(res)
+        lc = converge_orbit(model, params, x_c, T, rtol=rtol, atol=atol, n_points=n_points)
+    except LimitCycleError as exc:
+        text = str(exc)
+        if not text.startswith("no limit cycle"):
+            text = f"no limit cycle: {text}"
+        raise LimitCycleError(f"{text}; {equilibrium_text(model, params)}") from None
     lc.info.update(start_t_end=t_end)
     return lc, res

@@ -53,7 +53,7 @@ import numpy as np
 
 from plant.atomic_io import atomic_target
 from plant.control_protocol import Controller
-from plant.errors import ModelError, ParameterError
+from plant.errors import ModelError, ParameterError, SimulationError
 from plant.params import FIELD_SPECS, BrakeParams
 from plant.schedules import Schedule
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -314,6 +314,12 @@ class SimResult:
 class Simulator:
     """Integrates one model with fixed schedules, reusable for many runs.
 
+    Every method has a work budget: CVODES/IDAS at most ``max_num_steps`` = 200 000
+    internal steps per segment, the scipy methods at most :attr:`max_rhs_evals`
+    right-hand-side evaluations per run; a run that exceeds it, or an integrator
+    failure, raises :class:`~plant.errors.SimulationError` with the time reached and
+    the state there.
+
     Parameters
     ----------
     model : SymbolicModel
@@ -342,6 +348,7 @@ class Simulator:
             raise ParameterError(f"tolerances must satisfy 0 < rtol < 1, atol > 0 "
                                  f"(got rtol={rtol}, atol={atol})")
         self.model, self.params = model, params
+        self.max_rhs_evals = 250_000  # ~6x a nominal 10 s LSODA run of the single model
         self.p = pack_params(params)
         self.rtol, self.atol, self.method = rtol, atol, method
         u_hold = np.atleast_1d(np.asarray(params.u_src, dtype=float))
@@ -510,8 +517,17 @@ class Simulator:
             local = t_out[(t_out > a + 1e-12) & (t_out < b - 1e-12)]
             taus = np.r_[(local - a) / (b - a), 1.0]
             F = self.integrator(taus)
-            r = F(x0=x, p=self.dae.pack_q(a, b - a, self.u_hold, self.p))
+            try:
+                r = F(x0=x, p=self.dae.pack_q(a, b - a, self.u_hold, self.p))
+            except RuntimeError as exc:
+                raise self._failure(a, b, x, exc) from None
             X = r["xf"].full().T
+            if not np.isfinite(X).all():
+                k = int(np.flatnonzero(~np.isfinite(X).all(axis=1))[0])
+                t_bad = a + (b - a) * taus[k]
+                raise SimulationError(f"{self.method} produced non-finite states",
+                                      t_bad, dict(zip(self.model.state_names,
+                                                      (X[k - 1] if k else x).tolist())))
             x = X[-1]
             keep = X[:-1] if not np.any(np.abs(t_out - b) < 1e-12) else X
             xs.append(keep)
@@ -522,6 +538,28 @@ class Simulator:
               for a, b in itertools.pairwise(edges)],
         ])
         return t_all, np.vstack(xs)
+
+    def _failure(self, a: float, b: float, x: np.ndarray, exc: Exception) -> SimulationError:
+        """Locate where the integrator failed on [a, b] from ``x`` (for the message).
+
+        Re-integrates the segment in 64 pieces; the error names the last time reached,
+        the state there and the integrator's own reason.
+        """
+        reason = _casadi_reason(exc)
+        t_ok, x_ok = a, np.asarray(x, dtype=float)
+        edges = np.linspace(a, b, 65)
+        for c0, c1 in itertools.pairwise(edges):
+            try:
+                x_new = self.advance(x_ok, c0, c1 - c0)
+            except RuntimeError as inner:
+                reason = _casadi_reason(inner) or reason
+                break
+            if not np.isfinite(x_new).all():
+                break
+            t_ok, x_ok = c1, x_new
+        return SimulationError(f"integrator {self.method} failed ({reason}); last time "
+                               f"reached", t_ok, dict(zip(self.model.state_names,
+                                                          x_ok.tolist())))
 
     def _measure(self, controller, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         names = tuple(controller.measurements)
@@ -598,7 +636,13 @@ class Simulator:
         def p_of(t):
             return dae.p_at(np.array([t]), self.p)[0] if dae.param_schedules else self.p
 
+        budget = {"evals": 0, "t": t_start, "x": x0}
+
         def rhs(t, x):
+            budget["evals"] += 1
+            if budget["evals"] > self.max_rhs_evals:
+                raise _BudgetExceeded()
+            budget["t"], budget["x"] = t, x
             return np.asarray(f(x, inputs(t, x), p_of(t))).ravel()
 
         def jac(t, x):
@@ -611,11 +655,20 @@ class Simulator:
         for a, b in itertools.pairwise(edges):
             te = t_out[(t_out > a + 1e-12) & (t_out <= b + 1e-12)]
             te = np.r_[te, b] if te.size == 0 or abs(te[-1] - b) > 1e-12 else te
-            sol = solve_ivp(rhs, (a, b), x, method=method, jac=jac, t_eval=te,
-                            rtol=self.rtol, atol=self.atol)
+            try:
+                sol = solve_ivp(rhs, (a, b), x, method=method, jac=jac, t_eval=te,
+                                rtol=self.rtol, atol=self.atol)
+            except _BudgetExceeded:
+                raise SimulationError(
+                    f"scipy {method} used up its budget of {self.max_rhs_evals} right-hand "
+                    "side evaluations (the system is too stiff or diverges for these "
+                    "tolerances)", float(budget["t"]),
+                    dict(zip(self.model.state_names, np.asarray(budget["x"]).tolist()))
+                ) from None
             if not sol.success:
-                raise ModelError(f"scipy {method} failed at t = {sol.t[-1]:.6g} s: "
-                                 f"{sol.message}")
+                raise SimulationError(f"scipy {method} failed ({sol.message})",
+                                      float(sol.t[-1]), dict(zip(
+                                          self.model.state_names, sol.y[:, -1].tolist())))
             x = sol.y[:, -1]
             ts.append(sol.t)
             xs.append(sol.y.T)
@@ -682,6 +735,22 @@ class Simulator:
             else:
                 hi = mid
         return 0.5 * (lo + hi)
+
+
+class _BudgetExceeded(Exception):
+    """Raised inside scipy's right-hand side when the evaluation budget is used up."""
+
+
+def _casadi_reason(exc: Exception) -> str:
+    """The CVODES/IDAS return flag or last line of a casadi error, without the C++ trace."""
+    text = str(exc)
+    for flag in ("CV_TOO_MUCH_WORK", "CV_CONV_FAILURE", "CV_ERR_FAILURE", "CV_RHSFUNC_FAIL",
+                 "CV_TOO_CLOSE", "CV_LSETUP_FAIL", "CV_LSOLVE_FAIL", "IDA_TOO_MUCH_WORK",
+                 "IDA_CONV_FAIL", "IDA_ERR_FAIL", "IDA_RES_FAIL"):
+        if flag in text:
+            return flag
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1][:160] if lines else type(exc).__name__
 
 
 def simulate(model: SymbolicModel, params: BrakeParams, t_end: float, *,

@@ -36,6 +36,7 @@ from mtbctl.validate import ForceOpt, about, count, interval
 from plant.atomic_io import atomic_write_json, atomic_write_text
 from plant.errors import ParameterError
 from plant.validation import check_count, check_memory
+from plant.validity import validity_record
 
 __all__ = ["register"]
 
@@ -107,6 +108,8 @@ def register(app: typer.Typer) -> None:
         """
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data = eig_data(m, p)
+        data.update(validity_record(list(data["steady_state"]),
+                                    list(data["steady_state"].values())))
         if decompose:
             from mtbctl.decompose import decomposition_payload
 

@@ -320,9 +320,8 @@ def register(app: typer.Typer) -> None:
 
             if start not in STARTS:
                 raise ParameterError(f"--start {start!r}: expected one of {', '.join(STARTS)}")
-            if start == "activation" and not t_on < t_off < t_end:
-                raise ParameterError(f"--t-on {t_on:g} s, --t-off {t_off:g} s and --t-end "
-                                     f"{t_end:g} s must increase")
+            if start == "activation" and not t_on < t_off:
+                raise ParameterError(f"--t-off {t_off:g} s must be after --t-on {t_on:g} s")
             if t_on >= t_end:
                 raise ParameterError(f"--t-on {t_on:g} s must be before --t-end {t_end:g} s")
         if with_map:

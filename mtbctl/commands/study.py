@@ -25,7 +25,7 @@ from rich.table import Table
 
 from mtbctl.common import JsonOpt, console, emit, err_console
 from mtbctl.study.errors import StudyError
-from mtbctl.validate import count, output_dir
+from mtbctl.validate import ForceOpt, count, output_dir
 
 __all__ = ["register"]
 
@@ -65,6 +65,7 @@ def run_cmd(
     report: Annotated[bool, typer.Option(
         "--report/--no-report", help="Build the report when the run finishes.")] = True,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    force: ForceOpt = False,
     json_: JsonOpt = False,
 ) -> None:
     """Run a study (resuming whatever its folder already holds)."""
@@ -115,6 +116,7 @@ def report_cmd(
     study_dir: Annotated[Path, typer.Argument(help="Study folder (holds study.sqlite).")],
     out: Annotated[Path | None, typer.Option(
         "--out", help="Report folder (default DIR/report).", callback=output_dir)] = None,
+    force: ForceOpt = False,
     json_: JsonOpt = False,
 ) -> None:
     """Build the Markdown + HTML report from the store alone."""

@@ -43,6 +43,7 @@ from plant.schedules import Schedule, step
 from plant.simulate import simulate
 from plant.units import kmh_to_ms
 from plant.validation import check_memory
+from plant.validity import validity_record
 
 __all__ = ["register"]
 
@@ -137,6 +138,7 @@ def register(app: typer.Typer) -> None:
                             for n in names},
             "integrator": {k: res.info[k] for k in ("method", "rtol", "atol", "wall_s")},
             "files": {},
+            **validity_record(m.state_names, res.x),
         }
         if out is not None:
             data["files"]["csv"] = str(res.save_csv(Path(out) / "simulation.csv"))
@@ -202,6 +204,7 @@ def register(app: typer.Typer) -> None:
         br = run_braking(model, p, sc, design=design or "original")
         cs = critical_speed(model, p, sc.mu_level, design=design or "original")
         data = br.summary()
+        data.update(validity_record(br.sim.state_names, br.sim.x))
         data["critical_speed_kmh"] = cs["critical_kmh"]
         data["hopf_speeds_kmh"] = cs["crossings_kmh"]
         data["files"] = {}
@@ -254,6 +257,7 @@ def register(app: typer.Typer) -> None:
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         lc, res = _limit_cycle(m, p, t_end, rtol)
         data = lc.summary()
+        data.update(validity_record(lc.state_names, lc.x))
         if out is not None:
             atomic_write_json(Path(out) / "limitcycle.json", data)
         if plot is not None:
@@ -297,6 +301,7 @@ def register(app: typer.Typer) -> None:
         lc, _ = _limit_cycle(m, p, t_end, 1e-10)
         eb = energy_balance(m, p, lc)
         data = eb.summary()
+        data.update(validity_record(lc.state_names, lc.x))
         if out is not None:
             atomic_write_json(Path(out) / "energy.json", data)
         if plot is not None:

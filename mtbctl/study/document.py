@@ -20,7 +20,13 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from mtbctl.study.plots import fig_to_png
-from plant.atomic_io import atomic_target, atomic_write_text
+from plant.atomic_io import (
+    atomic_target,
+    atomic_write_text,
+    check_writable,
+    record_written,
+    written_files,
+)
 
 __all__ = ["ReportDocument", "format_value"]
 
@@ -140,8 +146,11 @@ class ReportDocument:
     def write(self, out_dir: str | Path, stem: str = "report") -> tuple[Path, Path]:
         """Write ``stem.md``, ``stem.html`` and ``figures/*.png`` atomically.
 
-        PNGs in ``figures/`` that this document does not contain (left by an earlier
-        build) are removed, so the Markdown never sits beside stale figures.
+        PNGs in ``figures/`` that an earlier build wrote (listed in the folder's manifest,
+        :func:`plant.atomic_io.record_written`) and this document does not contain are
+        removed, so the Markdown never sits beside stale figures; other files are never
+        touched. Files of an earlier build are replaced; any other existing file is
+        replaced only if overwriting is allowed (``--force``).
 
         Returns
         -------
@@ -149,18 +158,26 @@ class ReportDocument:
             The Markdown and HTML files.
         """
         out_dir = Path(out_dir)
-        (out_dir / "figures").mkdir(parents=True, exist_ok=True)
-        names = {f"{b.data[0]}.png" for b in self.blocks if b.kind == "figure"}
-        for old in (out_dir / "figures").glob("*.png"):
-            if old.name not in names:      # figures of an earlier build of this report
-                old.unlink()
+        ours = written_files(out_dir)
+        figures = {f"figures/{b.data[0]}.png" for b in self.blocks if b.kind == "figure"}
+        targets = [*sorted(figures), f"{stem}.md", f"{stem}.html"]
+        for rel in targets:  # refuse before writing anything
+            check_writable(out_dir / rel, True if rel in ours else None)
+        for rel in sorted(ours):
+            if rel.startswith("figures/") and rel.endswith(".png") and rel not in figures:
+                (out_dir / rel).unlink(missing_ok=True)  # a figure of an earlier build
         for b in self.blocks:
             if b.kind == "figure":
                 name, png, _ = b.data
-                with atomic_target(out_dir / "figures" / f"{name}.png") as tmp:
+                rel = f"figures/{name}.png"
+                with atomic_target(out_dir / rel, True if rel in ours else None) as tmp:
                     tmp.write_bytes(png)
-        md = atomic_write_text(out_dir / f"{stem}.md", self.markdown())
-        page = atomic_write_text(out_dir / f"{stem}.html", self.html())
+        md = atomic_write_text(out_dir / f"{stem}.md", self.markdown(),
+                               True if f"{stem}.md" in ours else None)
+        page = atomic_write_text(out_dir / f"{stem}.html", self.html(),
+                                 True if f"{stem}.html" in ours else None)
+        kept = {r for r in ours if not (r.startswith("figures/") and r not in figures)}
+        record_written(out_dir, kept | set(targets))
         return md, page
 
 

@@ -19,7 +19,10 @@ an interruption loses at most that many chunks of work.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import threading
+import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
@@ -30,8 +33,37 @@ __all__ = ["DaskExecutor", "Executor", "LocalExecutor", "SerialExecutor", "make_
 
 
 def _ignore_sigint() -> None:
-    """Worker initializer: Ctrl-C is handled by the coordinator, which stops the pool."""
+    """Ctrl-C is handled by the coordinator, which stops the pool."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_init(coordinator: int) -> None:
+    """Worker initializer: ignore Ctrl-C and die with the coordinator.
+
+    A worker must not outlive a killed coordinator (it would go on computing and
+    committing chunks after the folder's lock is released). On Linux the kernel kills
+    it (``PR_SET_PDEATHSIG``); everywhere a watchdog thread exits the worker once its
+    parent is gone. The store also refuses chunks of a run that is no longer running.
+    """
+    _ignore_sigint()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != coordinator:  # died before the request took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(coordinator,), daemon=True,
+                     name="mtbctl-parent-watch").start()
+
+
+def _watch_parent(coordinator: int, every_s: float = 0.5) -> None:
+    while True:
+        time.sleep(every_s)
+        if os.getppid() != coordinator:
+            os._exit(1)
 
 
 class Executor:
@@ -88,7 +120,7 @@ class LocalExecutor(Executor):
         self.description = f"local processes x{workers}"
         self._pool = ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_sigint)
+            initializer=_worker_init, initargs=(os.getpid(),))
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

@@ -37,7 +37,7 @@ from mtbctl.study.plots import (
     plot_time_histories,
 )
 from mtbctl.study.store import StudyStore
-from plant.atomic_io import atomic_write_text
+from plant.atomic_io import atomic_write_text, owned_write, record_written
 from plant.params import FIELD_SPECS
 
 __all__ = ["PARETO_X", "PARETO_Y", "ReportPaths", "build_report", "column_label",
@@ -444,8 +444,9 @@ def _write_csv(path: Path, t: _Table) -> Path:
         w.writerow([p["point_id"], p["group"], p["model"], p["design"], p["controller"],
                     p["scenario"] or "", *[p["axes"].get(a, "") for a in t.axes],
                     p["status"], *[_csv_num(p["scalars"].get(c)) for c in t.scalars]])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write_text(path, buf.getvalue())
+    written = atomic_write_text(path, buf.getvalue(), owned_write(path.parent, path.name))
+    record_written(path.parent, [path.name])
+    return written
 
 
 def _csv_num(v: float | None) -> str:

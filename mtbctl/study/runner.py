@@ -24,7 +24,7 @@ from rich.progress import (
 from mtbctl.study.errors import StudyError
 from mtbctl.study.executors import Executor, SerialExecutor
 from mtbctl.study.spec import Study
-from mtbctl.study.store import StudyStore
+from mtbctl.study.store import LOCK_NAME, STORE_NAME, StudyStore
 
 __all__ = ["RunSummary", "pending_points", "run_study"]
 
@@ -117,8 +117,15 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
         If ``out_dir`` holds results of a study with another hash.
     """
     executor = executor or SerialExecutor()
+    created = not Path(out_dir).exists()
     lock = _lock_folder(Path(out_dir), study)
-    store = StudyStore.open_for_run(out_dir, study)
+    try:
+        store = StudyStore.open_for_run(out_dir, study)
+    except BaseException:
+        lock.close()
+        if created:
+            _remove_new_folder(Path(out_dir))
+        raise
     try:
         chunks = study.chunks()
         done = store.finished_chunks()
@@ -161,6 +168,16 @@ def run_study(study: Study, out_dir: str | Path, executor: Executor | None = Non
         lock.close()
 
 
+def _remove_new_folder(out_dir: Path) -> None:
+    """Remove a study folder this run created and could not start (only its own files)."""
+    for name in (STORE_NAME, f"{STORE_NAME}-wal", f"{STORE_NAME}-shm", LOCK_NAME):
+        (out_dir / name).unlink(missing_ok=True)
+    try:
+        out_dir.rmdir()
+    except OSError:
+        pass
+
+
 def _lock_folder(out_dir: Path, study: Study):
     """Hold an exclusive lock on the study folder for the run (released even on kill).
 
@@ -169,7 +186,7 @@ def _lock_folder(out_dir: Path, study: Study):
     import fcntl
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    handle = open(out_dir / ".run.lock", "w")  # held (locked) for the whole run
+    handle = open(out_dir / LOCK_NAME, "w")  # held (locked) for the whole run
     try:
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

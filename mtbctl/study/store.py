@@ -42,8 +42,8 @@ from typing import Any
 from mtbctl.study.errors import StudyError, StudyMismatchError
 from mtbctl.study.spec import Study
 
-__all__ = ["SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "StudyStore",
-           "encode_rows", "software_info"]
+__all__ = ["LOCK_NAME", "SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "RunEndedError",
+           "StudyStore", "encode_rows", "folder_locked", "software_info"]
 
 STORE_NAME = "study.sqlite"
 """File name of the store inside a study folder."""
@@ -65,6 +65,35 @@ CREATE TABLE IF NOT EXISTS points (
     seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT, elapsed_s REAL NOT NULL,
     scalars TEXT NOT NULL, arrays TEXT NOT NULL);
 """
+
+
+class RunEndedError(RuntimeError):
+    """A worker tried to store a chunk of a run that is no longer running (its
+    coordinator finished, was interrupted or died)."""
+
+
+LOCK_NAME = ".run.lock"
+"""Lock file of a study folder, held (flock) by the coordinator of a run."""
+
+
+def folder_locked(folder: str | Path) -> bool:
+    """Whether a coordinator holds the run lock of ``folder``."""
+    import fcntl
+
+    path = Path(folder) / LOCK_NAME
+    if not path.exists():
+        return False
+    try:
+        handle = open(path)
+    except OSError:
+        return False
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        return False
 
 
 def software_info() -> dict[str, str]:
@@ -284,8 +313,20 @@ class StudyStore:
         """All meta entries."""
         return dict(self.conn.execute("SELECT key, value FROM meta"))
 
+    def mark_stale_runs(self) -> int:
+        """Mark runs still recorded as ``running`` as ``stale`` and return how many.
+
+        Called by a new run while it holds the folder's lock: a run recorded as running
+        then belongs to a coordinator that crashed or was killed.
+        """
+        with self._transaction():
+            cur = self.conn.execute("UPDATE runs SET status = 'stale', finished_at = ? "
+                                    "WHERE status = 'running'", (_now(),))
+        return int(cur.rowcount)
+
     def begin_run(self, executor: str, n_chunks: int, n_points: int) -> int:
         """Record the start of a run and return its id."""
+        self.mark_stale_runs()
         with self._transaction():
             cur = self.conn.execute(
                 "INSERT INTO runs (started_at, executor, n_chunks, n_points, status, software)"
@@ -300,10 +341,16 @@ class StudyStore:
                               (_now(), status, run_id))
 
     def runs(self) -> list[dict[str, Any]]:
-        """All runs, oldest first."""
+        """All runs, oldest first; a ``running`` run whose coordinator no longer holds
+        the folder's lock is reported as ``stale`` (the next run records it so)."""
         cur = self.conn.execute("SELECT * FROM runs ORDER BY run_id")
         cols = [c[0] for c in cur.description]
-        return [dict(zip(cols, row)) for row in cur]
+        out = [dict(zip(cols, row)) for row in cur]
+        if any(r["status"] == "running" for r in out) and not folder_locked(self.path.parent):
+            for r in out:
+                if r["status"] == "running":
+                    r["status"] = "stale"
+        return out
 
     # --- chunks -------------------------------------------------------------------------
     def finished_chunks(self) -> set[int]:
@@ -326,6 +373,11 @@ class StudyStore:
             chunk.chunk_id, chunk.points, specs)
         rows = [(r[0], r[1], run_id, *r[2:]) for r in encoded]
         with self._transaction():
+            status = self.conn.execute("SELECT status FROM runs WHERE run_id = ?",
+                                       (run_id,)).fetchone()
+            if status is None or status[0] != "running":
+                raise RunEndedError(f"run {run_id} is {status[0] if status else 'unknown'}; "
+                                    f"chunk {chunk.chunk_id} is not stored")
             self.conn.execute(
                 "INSERT INTO chunks VALUES (?, ?, ?, ?, ?, ?)",
                 (chunk.chunk_id, run_id, len(chunk.points), chunk.elapsed_s, chunk.worker,
