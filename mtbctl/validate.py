@@ -129,7 +129,7 @@ def output_file(suffixes: tuple[str, ...] = ()) -> Callable:
         try:
             check_writable(path, overwrite_allowed())
         except OutputPathError as exc:
-            raise OutputPathError(exc.path, exc.reason, name) from None
+            raise type(exc)(exc.path, exc.reason, name) from None
         return path
 
     return callback

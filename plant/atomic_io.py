@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from plant.errors import OutputPathError
+from plant.errors import OutputExistsError, OutputPathError
 
 __all__ = [
     "TMP_SUFFIX",
@@ -128,7 +128,7 @@ def check_writable(target: str | Path, overwrite: bool | None = None) -> Path:
     if target.is_dir():
         raise OutputPathError(target, "is a folder; expected a file name")
     if target.exists() and not allowed:
-        raise OutputPathError(target, "exists; pass --force to overwrite it")
+        raise OutputExistsError(target, "exists; pass --force to overwrite it")
     p = target.parent
     while not p.exists() and p != p.parent:
         p = p.parent

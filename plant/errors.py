@@ -22,6 +22,7 @@ __all__ = [
     "LimitCycleError",
     "ModelError",
     "MtbError",
+    "OutputExistsError",
     "OutputPathError",
     "ParameterError",
     "SimulationError",
@@ -115,6 +116,10 @@ class OutputPathError(MtbError, OSError):
 
     def __str__(self) -> str:  # OSError would print its errno tuple
         return str(self.args[0])
+
+
+class OutputExistsError(OutputPathError, FileExistsError):
+    """An output file exists and overwriting was not allowed (``--force``)."""
 
 
 class DependencyError(MtbError, ImportError):

@@ -103,7 +103,7 @@ def test_killed_run_resumes_without_recomputing(tmp_path):
         assert store.count("points") == study.n_points
         runs = store.runs()
         assert [r["n_points"] for r in runs] == [study.n_points, study.n_points - k_points]
-        assert runs[0]["status"] == "running"                # killed: never closed
+        assert runs[0]["status"] == "stale"                  # killed: marked on resume
         assert runs[1]["status"] == "finished"
         pts = store.points()
     assert [p["point_id"] for p in pts] == list(range(study.n_points))

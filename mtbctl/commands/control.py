@@ -340,10 +340,10 @@ def register(app: typer.Typer) -> None:
         for c in controller or []:
             with about(("--controller", c)):
                 split_combination(c)
+        names = [*(controller or []), *_register_policies(policy)]
         for sc in scenario or []:
             with about(("--scenario", sc)):
                 scenario_by_name(sc)
-        names = [*(controller or []), *_register_policies(policy)]
         if not names:
             raise ParameterError("pass at least one --controller or --policy")
         from controllers.evaluation import FRAME_MODELS, default_preset_name

@@ -152,9 +152,9 @@ def register(app: typer.Typer) -> None:
         """Export an SB3 model to policy.npz/.json and policy.h."""
         if algo not in ("ppo", "sac", "td3"):
             raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
-        _check_sb3_zip(model_zip, algo)
         extra = _parse_env_args(env_arg)
         _check_env(env, extra)
+        _check_sb3_zip(model_zip, algo)
         import gymnasium as gym
         from stable_baselines3 import PPO, SAC, TD3
 

@@ -286,7 +286,7 @@ class StudyStore:
         folder = Path(out_dir)
         path = folder / STORE_NAME
         if not folder.exists():
-            raise StudyError("does not exist; expected a study folder", path=folder)
+            raise StudyError("does not exist: not a study folder", path=folder)
         if not folder.is_dir():
             raise StudyError("is a file; expected a study folder (holding "
                              f"{STORE_NAME})", path=folder)
