@@ -254,7 +254,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
     ) -> None:
         """Design an LQR, LQG or gain-scheduled controller; print gains, poles, margins."""
-        from controllers.evaluation import default_preset_name
+        from controllers.catalogue import default_preset_name
         from controllers.export import export_json
 
         preset = preset or default_preset_name(model)
@@ -263,7 +263,7 @@ def register(app: typer.Typer) -> None:
                            measure, actuation)
         summary = _design_summary(ctrl, lp)
         if robust:
-            from controllers.evaluation import robustness
+            from controllers.robustness import robustness
 
             summary["robustness"] = robustness(ctrl, lp.model, params,
                                                sample_time=ctrl.sample_time or 1e-3)
@@ -330,12 +330,9 @@ def register(app: typer.Typer) -> None:
         force: ForceOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
-        from controllers.evaluation import (
-            evaluate_many,
-            metrics_table,
-            scenario_by_name,
-            split_combination,
-        )
+        from controllers.catalogue import split_combination
+        from controllers.evaluation import evaluate_many, metrics_table
+        from controllers.scenarios import scenario_by_name
 
         for c in controller or []:
             with about(("--controller", c)):
@@ -346,7 +343,8 @@ def register(app: typer.Typer) -> None:
                 scenario_by_name(sc)
         if not names:
             raise ParameterError("pass at least one --controller or --policy")
-        from controllers.evaluation import FRAME_MODELS, default_preset_name
+        from controllers.catalogue import default_preset_name
+        from controllers.scenarios import FRAME_MODELS
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
@@ -414,7 +412,7 @@ def register(app: typer.Typer) -> None:
             with about(("--from", str(from_))):
                 ctrl = load_json(from_)
         else:
-            from controllers.evaluation import default_preset_name
+            from controllers.catalogue import default_preset_name
 
             preset = preset or default_preset_name(model)
             params = resolve_params(preset, set_, config, speed_kmh, mu_level)

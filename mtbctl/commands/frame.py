@@ -103,7 +103,9 @@ def register(app: typer.Typer) -> None:
         force: ForceOpt = False,
     ) -> None:
         """Labelled eigenvalues of the four-magnet frame model in its braking state."""
-        from plant.frame.analysis import frame_modes, frame_steady_state, speed_sweep
+        from plant.frame.linear_modes import frame_modes
+        from plant.frame.steady import frame_steady_state
+        from plant.frame.sweeps import speed_sweep
 
         model, params = _setup(preset, set_, config, speed_kmh, mu_level, kappa, design,
                                design_file, n_modes)
@@ -184,7 +186,8 @@ def register(app: typer.Typer) -> None:
         force: ForceOpt = False,
     ) -> None:
         """Contact status and normal forces of the magnet–rail contacts."""
-        from plant.frame.analysis import contact_sweep, contacts, frame_steady_state
+        from plant.frame.steady import contacts, frame_steady_state
+        from plant.frame.sweeps import contact_sweep
 
         if sweep:
             set_ = [*(set_ or []), "friction_law=linear"]
@@ -294,8 +297,9 @@ def register(app: typer.Typer) -> None:
         force: ForceOpt = False,
     ) -> None:
         """Compare passive design variants: brake force, normal force, mode real parts."""
-        from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
+        from plant.frame.linear_modes import frame_modes, mode_by_label
         from plant.frame.model import frame_model
+        from plant.frame.steady import frame_steady_state
 
         if design_file is not None:
             with about(("--design-file", str(design_file))):
@@ -355,7 +359,7 @@ def register(app: typer.Typer) -> None:
         data = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
         maps = {}
         if with_map:
-            from plant.frame.analysis import stability_map
+            from plant.frame.stability_map import stability_map
 
             sp = np.linspace(72.0, 2.0, n_v)
             ez = np.linspace(0.0, 1.0, n_e)
