@@ -142,15 +142,33 @@ class HopfResult:
     orbits: list[LimitCycle] = field(default_factory=list, repr=False)
     branch_end: str = ""
 
+    @property
+    def unresolved(self) -> list[float]:
+        """Scan values without a steady state (the scan cannot see a Hopf point there)."""
+        return [float(v) for v, r in zip(self.values, self.real_parts) if not np.isfinite(r)]
+
+    @property
+    def resolution_note(self) -> str:
+        """What the scan could not resolve ("" if every scan point has a steady state)."""
+        bad = self.unresolved
+        if not bad:
+            return ""
+        return (f"no steady state at {len(bad)} of {len(self.values)} scan values of "
+                f"{self.param} (first {bad[0]:.6g}); Hopf points between them and their "
+                "neighbours cannot be detected: narrow --range or raise --n-scan")
+
     def summary(self) -> dict:
-        """The stable JSON of ``mtbctl hopf``."""
+        """The stable JSON of ``mtbctl hopf`` (non-finite scan values are null)."""
         return {"model": self.model_name, "param": self.param,
                 "amplitude_of": self.amplitude_of,
                 "points": [p.summary() for p in self.points],
                 "branch": [b.summary() for b in self.branch],
                 "branch_end": self.branch_end,
                 "scan": {"values": self.values.tolist(),
-                         "max_real_part": self.real_parts.tolist()}}
+                         "max_real_part": self.real_parts.tolist()},
+                "unresolved_values": self.unresolved,
+                "resolved": not self.unresolved,
+                "note": self.resolution_note}
 
 
 def _steady(model, params, x0=None) -> OperatingPoint:
@@ -381,6 +399,10 @@ def hopf_analysis(model: SymbolicModel, params: BrakeParams, name: str, lo: floa
     supercritical point, the stable side for a subcritical one).
     """
     values, re, roots = find_hopf_points(model, params, name, lo, hi, n_scan)
+    if not np.isfinite(re).any():
+        raise SteadyStateError(f"no steady state at any of the {n_scan} scan values of "
+                               f"{name} in [{lo:g}, {hi:g}]; the Hopf scan cannot resolve "
+                               "this range")
     points = []
     for v_h, op in roots:
         l1, w, q = lyapunov_coefficient(model, op)

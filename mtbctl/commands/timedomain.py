@@ -29,6 +29,7 @@ from mtbctl.common import (
     SpeedOpt,
     console,
     emit,
+    err_console,
     resolve_params,
     resolve_plant,
 )
@@ -369,6 +370,9 @@ def register(app: typer.Typer) -> None:
                                amplitude_of=amplitude_of,
                                progress=lambda k: prog.update(task, completed=k + 1))
         data = hr.summary()
+        if data["note"]:
+            err_console.print(f"[bold yellow]warning:[/] {data['note']}", highlight=False,
+                              soft_wrap=True)
         if out is not None:
             atomic_write_json(Path(out) / "hopf.json", data)
         if plot is not None:
