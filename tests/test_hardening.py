@@ -250,7 +250,7 @@ def test_policy_with_missing_activation_or_unknown_post_is_refused():
 def test_shipped_policies_still_load():
     from controllers.rl.export import load_policy
 
-    root = Path(__file__).resolve().parents[1] / "experiments" / "rl" / "out"
+    root = Path(__file__).resolve().parents[1] / "controllers" / "rl" / "policies"
     paths = sorted(root.glob("*/policy.json"))
     assert paths
     for p in paths:
