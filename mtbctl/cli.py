@@ -43,6 +43,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rl",
     "study",
     "frame",
+    "optimize",
 )
 """Modules under mtbctl.commands whose ``register(app)`` adds commands."""
 
