@@ -59,6 +59,7 @@ from typing import Any
 import numpy as np
 
 from controllers.baselines import NominalInput, design_none, design_virtual_damper
+from controllers.envelope_designs import mpc_factory, robust_factory
 from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant, build_plant, linear_plant
 from controllers.lqr import StateFeedback, design_lqr, discretize
@@ -276,6 +277,10 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
     CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
+# envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
+CONTROLLERS["robust-pressure"] = robust_factory("pressure")
+CONTROLLERS["robust-both"] = robust_factory("both")
+CONTROLLERS["mpc-pressure"] = mpc_factory
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
 INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
@@ -372,6 +377,9 @@ def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
         IMH = np.eye(n) - kd.M @ kd.H
         return (Fk @ IMH, Fk @ kd.M, -ctrl.K @ IMH, -ctrl.K @ kd.M, kd.measurements,
                 ctrl.controlled)
+    if getattr(ctrl, "kind", None) == "mpc":  # its unconstrained law
+        return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
+                -ctrl.K, ctrl.measurements, ctrl.controlled)
     if hasattr(ctrl, "G"):
         return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
                 ctrl.G, ctrl.measurements, ctrl.controlled)

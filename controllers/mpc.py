@@ -95,7 +95,7 @@ class LinearMPC:
         ub[nr:] += off
         t0 = time.process_time()
         self._solver.update(q=q, l=lb, u=ub)
-        res = self._solver.solve()
+        res = self._solver.solve(raise_error=False)
         self.solve_times.append(time.process_time() - t0)
         st = str(res.info.status)
         self.status_counts[st] = self.status_counts.get(st, 0) + 1

@@ -174,7 +174,9 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
     weight : float
         Weight of the margin violation against the gain change.
     active_band : float
-        Points whose max Re is within this band (1/s) of the worst enter the problem.
+        Points whose max Re is within this band (1/s) of the worst, and above
+        -(design margin) - 0.5 1/s, enter the problem (the others cannot violate the
+        margin nearby; every round re-checks the whole grid).
     max_rounds, max_iter : int
         Active-set rounds and L-BFGS iterations per round.
 
@@ -228,7 +230,7 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
         if worst.max() <= -margin:
             break
         top = worst.max()
-        act = [g for g, r in zip(grid, worst) if r > min(top - active_band, -margin - 1.0)]
+        act = [g for g, r in zip(grid, worst) if r > max(top - active_band, -target - 0.5)]
         if progress:
             progress(f"round {rounds}: {len(act)} active points, max Re {top:+.3f} 1/s")
         r = so.minimize(objective, theta, args=(act,), jac=True, method="L-BFGS-B",
@@ -279,7 +281,7 @@ def linear_effort(K: np.ndarray, grid: Sequence[GridPlant], controlled: Sequence
         ``rms`` per point (norm over the inputs, reported unit), ``max``, ``mean``,
         ``diverged`` (points whose response grows).
     """
-    steps = int(round(t_end / sample_time))
+    steps = round(t_end / sample_time)
     rms, div = [], 0
     for g in grid:
         Acl = g.Ad - g.Bd[:, list(controlled)] @ K

@@ -73,7 +73,7 @@ class _SymbolicStiffnessFrame(ModalFrame):
         self.__dict__.update(base.__dict__)
         self._factor = factor
 
-    def modal_stiffness(self, p):  # noqa: D102 - same as the base, times the factor
+    def modal_stiffness(self, p):
         return [self._factor * k for k in super().modal_stiffness(p)]
 
 

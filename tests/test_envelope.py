@@ -104,7 +104,7 @@ def test_exact_gradients_match_finite_differences(design_point):
     pp = pack_params(p)
     th = theta_of(p, 1.1, 0.8)
     pt = dm.evaluate(pp, th)
-    s0, ds = soft_abscissa(pt.eigenvalues, pt.d_eigenvalues, beta=20.0)
+    _s0, ds = soft_abscissa(pt.eigenvalues, pt.d_eigenvalues, beta=20.0)
     i = int(np.argmax(pt.eigenvalues.real))
     for k in range(4):
         h = 1e-6 * max(1.0, abs(th[k]))
@@ -152,10 +152,90 @@ def test_optimiser_meets_margin_and_beats_the_original():
     mc = solve_min_change(prob, 0.5, base["F_B"], prob.theta0)
     assert mc is not None and mc.max_re <= -0.5 + 1e-6 and mc.F_B_mean >= base["F_B"] - 1e-6
     # the smallest change is closer to the original than the force-optimal design
-    d = lambda q: sum(((q.theta[k] - prob.theta0[i]) / (prob.upper[j] - prob.lower[j])) ** 2
-                      for j, (i, k) in enumerate(zip(prob.idx, prob.free)))
+    def d(q):
+        return sum(((q.theta[k] - prob.theta0[i]) / (prob.upper[j] - prob.lower[j])) ** 2
+                          for j, (i, k) in enumerate(zip(prob.idx, prob.free)))
     assert d(mc) <= d(pt) + 1e-9
 
 
 def test_front_drops_dominated_and_duplicate_points():
     assert _front([(1.0, 1.0), (2.0, 0.5), (0.5, 0.5), (2.0, 0.5), (0.8, 2.0)]) == [1, 0, 4]
+
+
+SMALL = """\
+[envelope]
+name = "cli"
+speed_kmh = [5.0, 20.0]
+mu_levels = ["high"]
+e_z_mm = [0.47]
+
+[design]
+wiring = ["original"]
+
+[design.lever_factor]
+bounds = [0.4, 1.0]
+
+[constraints]
+margin = 0.5
+pareto_margins = [0.5]
+
+[active]
+controllers = ["lqr-pressure"]
+"""
+
+
+def test_cli_optimize_json_store_report_and_refusal(tmp_path):
+    import json
+    import sqlite3
+
+    from typer.testing import CliRunner
+
+    from mtbctl.cli import app
+
+    f = tmp_path / "env.toml"
+    f.write_text(SMALL)
+    out = tmp_path / "out"
+    runner = CliRunner()
+    res = runner.invoke(app, ["optimize", str(f), "--out", str(out), "--no-verify",
+                              "--json", "--quiet", "--plot", str(tmp_path / "front.png")])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.stdout)
+    assert {"baseline", "points", "front", "optimum", "min_change", "active",
+            "verification", "report", "envelope_hash"} <= set(d)
+    assert d["baseline"]["max_re"] > 0 and d["optimum"]["max_re"] <= -0.5 + 1e-6
+    assert d["optimum"]["F_B_mean"] >= d["baseline"]["F_B_mean"]
+    assert d["active"][0]["controller"] == "lqr-pressure"
+    assert (tmp_path / "front.png").stat().st_size > 0
+    rows = sqlite3.connect(out / "study.sqlite").execute(
+        "SELECT json_extract(axes, '$.kind'), json_extract(scalars, '$.\"opt.max_re\"') "
+        "FROM points ORDER BY point_id").fetchall()
+    assert rows[0][0] == "original" and rows[0][1] == pytest.approx(d["baseline"]["max_re"])
+    assert (out / "report" / "envelope.md").exists() and (out / "report" / "report.html").exists()
+    again = runner.invoke(app, ["optimize", str(f), "--out", str(out), "--no-verify"])
+    assert again.exit_code == 2 and "already holds results" in again.output
+
+
+def test_cli_optimize_bad_spec_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from mtbctl.cli import app
+
+    f = tmp_path / "env.toml"
+    f.write_text(SMALL.replace("bounds = [0.4, 1.0]", "bounds = [0.4, 9.0]"))
+    res = CliRunner().invoke(app, ["optimize", str(f), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "design.lever_factor.bounds" in res.output and "[0.05, 2.0]" in res.output
+
+
+@pytest.mark.slow
+def test_frame_verification_separates_original_and_moved_stops():
+    from mtbctl.envelope.optimize import verify_on_frame
+
+    spec = parse_envelope(SMALL.replace('speed_kmh = [5.0, 20.0]', 'speed_kmh = [20.0]')
+                          .replace('mu_levels = ["high"]', 'mu_levels = ["mean"]'))
+    th = {"stiffness_factor": 1.0, "lever_factor": 1.0, "F_cyl": 3000.0, "u_src": 120.0}
+    orig = verify_on_frame(spec, th, "original")
+    moved = verify_on_frame(spec, {**th, "lever_factor": 0.5}, "original")
+    assert orig["max_re"] > 0 and orig["unstable_points"] == 1     # asym2 at 20 km/h
+    assert moved["max_re"] < 0 and moved["unstable_points"] == 0   # Design 2 family
+    assert moved["F_B_mean"] > orig["F_B_mean"]

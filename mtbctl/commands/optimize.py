@@ -70,7 +70,7 @@ def optimize_cmd(
         raise StudyError(f"the folder {str(out)!r} already holds results; results are never "
                          "overwritten: use a new --out folder, or delete the old one")
     with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-                  console=err_console, disable=quiet or json_ and not err_console.is_terminal
+                  console=err_console, disable=quiet or (json_ and not err_console.is_terminal)
                   ) as bar:
         task = bar.add_task("optimise", total=1.0)
 

@@ -148,26 +148,26 @@ class _Values(ca.Callback):
         self._jac: _Jacobian | None = None
         self.construct("envelope_values", {"enable_fd": False})
 
-    def get_n_in(self):  # noqa: D102
+    def get_n_in(self):
         return 1
 
-    def get_n_out(self):  # noqa: D102
+    def get_n_out(self):
         return 1
 
-    def get_sparsity_in(self, i):  # noqa: D102
+    def get_sparsity_in(self, i):
         return ca.Sparsity.dense(self.nz, 1)
 
-    def get_sparsity_out(self, i):  # noqa: D102
+    def get_sparsity_out(self, i):
         return ca.Sparsity.dense(self.ny, 1)
 
-    def eval(self, arg):  # noqa: D102
+    def eval(self, arg):
         r = self.prob.evaluate(np.asarray(arg[0]).ravel())
         return [ca.DM(np.concatenate([[r["F_B"] / self.F_ref], r["s"]]))]
 
-    def has_jacobian(self):  # noqa: D102
+    def has_jacobian(self):
         return True
 
-    def get_jacobian(self, name, inames, onames, opts):  # noqa: D102
+    def get_jacobian(self, name, inames, onames, opts):
         self._jac = _Jacobian(name, self.prob, self.F_ref, self.nz, self.ny, opts)
         return self._jac
 

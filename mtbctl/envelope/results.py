@@ -18,15 +18,15 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from mtbctl.envelope.optimize import ParetoPoint  # noqa: E402
-from mtbctl.envelope.spec import EnvelopeSpec  # noqa: E402
-from mtbctl.study.document import ReportDocument  # noqa: E402
-from mtbctl.study.errors import StudyError  # noqa: E402
-from mtbctl.study.report import build_report  # noqa: E402
-from mtbctl.study.spec import PointSpec  # noqa: E402
-from mtbctl.study.store import ChunkResult, PointResult, StudyStore  # noqa: E402
+from mtbctl.envelope.optimize import ParetoPoint
+from mtbctl.envelope.spec import EnvelopeSpec
+from mtbctl.study.document import ReportDocument
+from mtbctl.study.errors import StudyError
+from mtbctl.study.report import build_report
+from mtbctl.study.spec import PointSpec
+from mtbctl.study.store import ChunkResult, PointResult, StudyStore
 
 __all__ = ["plot_front", "result_payload", "store_results", "write_envelope_report"]
 

@@ -40,7 +40,6 @@ brake force?" (docs/envelope.md). Example::
     controllers = ["lqr-pressure", "robust-pressure"]
     p_max_bar = 10.0
     dp_max_bar_s = 50.0
-    u_max_V = 180.0
 
 Axes take a list or ``{range = [lo, hi], n = N}`` / ``step`` as in study files. Every
 error is a :class:`~mtbctl.study.errors.StudyError` naming the file, line, key, value and
@@ -79,6 +78,8 @@ ACTIVE_CONTROLLERS: dict[str, str] = {
     "scheduled-pressure": "LQR scheduled over speed on mean mu (controllers/scheduling.py)",
     "robust-pressure": "multi-model (scenario) state feedback stabilising every grid "
                        "point (controllers/robust.py)",
+    "mpc-pressure": "constrained MPC with the valve's rate band and pressure range "
+                    "(controllers/mpc.py); linear check with its unconstrained law",
 }
 """Active alternatives the optimiser can report beside the passive optimum."""
 
@@ -156,8 +157,9 @@ class EnvelopeSpec:
     stop_contact : bool
         Check that no stop contact is lost in the braking scenario.
     active : dict
-        ``controllers`` (names of :data:`ACTIVE_CONTROLLERS`), ``p_max_bar``,
-        ``dp_max_bar_s``, ``u_max_V``.
+        ``controllers`` (names of :data:`ACTIVE_CONTROLLERS`), ``p_max_bar`` and
+        ``dp_max_bar_s`` (the valve limits of the MPC alternative; the linear envelope
+        check of the LQR alternatives does not see limits).
     seed : int
         Seed of the nonlinear checks (sensor noise).
     report : dict
@@ -382,8 +384,7 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
                         "stop_contact")
 
     act = _table(ctx, data, "active")
-    _check_keys(ctx, act, ("controllers", "p_max_bar", "dp_max_bar_s", "u_max_V"),
-                ("active",))
+    _check_keys(ctx, act, ("controllers", "p_max_bar", "dp_max_bar_s"), ("active",))
     active = {
         "controllers": list(_names(ctx, act.get("controllers", ["lqr-pressure",
                                                                 "robust-pressure"]),
@@ -392,8 +393,6 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
                              "p_max_bar", unit=" bar"),
         "dp_max_bar_s": _number(ctx, act.get("dp_max_bar_s", 50.0), 1.0, 1e5, "active",
                                 "dp_max_bar_s", unit=" bar/s"),
-        "u_max_V": _number(ctx, act.get("u_max_V", 180.0), 1.0, 2000.0, "active", "u_max_V",
-                           unit=" V"),
     }
     report = _table(ctx, data, "report")
     _check_keys(ctx, report, ("title",), ("report",))

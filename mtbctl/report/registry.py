@@ -40,6 +40,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.frame",
     "mtbctl.report.control",
     "mtbctl.report.rl",
+    "mtbctl.report.envelope",
 ]
 """Modules whose import registers report sections."""
 
