@@ -133,11 +133,11 @@ def optimize_cmd(
         console.print(t)
         if d["verification"]:
             v = Table(title="verification on the four-magnet frame (speed x mu x e_z)")
-            for c in ("design", "max Re 1/s", "unstable", "F_B mean N"):
+            for c in ("design", "max Re 1/s", "unstable", "asym2 max Re", "F_B mean N"):
                 v.add_column(c)
             for k, r in d["verification"].items():
                 v.add_row(k, f"{r['max_re']:+.2f}", f"{r['unstable_points']}/{r['n_points']}",
-                          f"{r['F_B_mean']:.0f}")
+                          f"{r['max_re_asym2']:+.2f}", f"{r['F_B_mean']:.0f}")
             console.print(v)
         if d["active"]:
             a = Table(title="active alternatives over the envelope (lever model)")

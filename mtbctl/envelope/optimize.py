@@ -433,7 +433,9 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
     Returns
     -------
     dict
-        ``max_re`` (1/s, over the grid), ``unstable_points`` (count), ``n_points``,
+        ``max_re`` (1/s, over the grid, every mode below 60 Hz), ``unstable_points``
+        (count), ``max_re_asym2`` and ``unstable_points_asym2`` (the 28 Hz mode alone;
+        NaN where the labelling finds no asym2), ``n_points``,
         ``F_B_mean`` (N), ``per_level`` {mu: {"max_re", "F_B_mean", "max_re_grid"}},
         ``worst`` {speed_kmh, mu_level, e_z_mm, max_re}, ``wall_s``.
     """
@@ -446,7 +448,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
                lever_factor=float(theta["lever_factor"]))
     out: dict[str, Any] = {"per_level": {}, "design": {"wiring": wiring, **theta}}
     speeds = sorted(spec.speeds_kmh, reverse=True)
-    all_re, all_fb = [], []
+    all_re, all_fb, all_a2 = [], [], []
     worst = {"max_re": -math.inf}
     for k, mu in enumerate(spec.mu_levels):
         if progress:
@@ -456,8 +458,11 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
         p = resolve_params(spec.frame_preset, sets, None, speeds[0], mu)
         model = _frame(d, p)
         sm = stability_map(model, p, [v / 3.6 for v in speeds],
-                           [e * 1e-3 for e in spec.e_z_mm], labels=(), threads=threads)
+                           [e * 1e-3 for e in spec.e_z_mm], labels=("asym2",),
+                           threads=threads)
         re = np.asarray(sm["max_re"])
+        re_a2 = np.asarray(sm["re_asym2"])
+        all_a2.append(re_a2)
         fb = np.asarray(sm["F_B"])
         all_re.append(re)
         all_fb.append(fb)
@@ -466,6 +471,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
             worst = {"speed_kmh": speeds[i], "mu_level": mu, "e_z_mm": spec.e_z_mm[j],
                      "max_re": float(re[i, j])}
         out["per_level"][mu] = {"max_re": float(np.nanmax(re)),
+                                "max_re_asym2": float(np.nanmax(re_a2)),
                                 "F_B_mean": float(np.nanmean(fb)),
                                 "max_re_grid": re.tolist(), "converged": bool(
                                     np.all(sm["converged"]))}
@@ -474,6 +480,8 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
         "speeds_kmh": speeds, "e_z_mm": list(spec.e_z_mm),
         "max_re": float(np.nanmax(re_all)),
         "unstable_points": int(np.sum(re_all > 0)), "n_points": int(re_all.size),
+        "max_re_asym2": float(np.nanmax(np.concatenate([a.ravel() for a in all_a2]))),
+        "unstable_points_asym2": int(np.sum(np.concatenate([a.ravel() for a in all_a2]) > 0)),
         "failed_points": int(np.sum(~np.isfinite(re_all))),
         "F_B_mean": float(np.nanmean(np.concatenate([f.ravel() for f in all_fb]))),
         "worst": worst, "wall_s": time.perf_counter() - t0,

@@ -101,6 +101,7 @@ def store_results(out_dir: str | Path, spec: EnvelopeSpec, result: dict[str, Any
         results.append(PointResult(pid, "ok", None, {
             "opt.F_B_mean": ver["F_B_mean"], "opt.max_re": ver["max_re"],
             "frame.unstable_points": float(ver["unstable_points"]),
+            "frame.max_re_asym2": float(ver.get("max_re_asym2", float("nan"))),
             "frame.n_points": float(ver["n_points"]),
             **{f"design.{k}": float(v) for k, v in ver["design"].items() if k != "wiring"}},
             {"frame.max_re_grid": [ver["per_level"][m]["max_re_grid"]
@@ -188,8 +189,11 @@ def write_envelope_report(out_dir: str | Path, spec: EnvelopeSpec, result: dict[
     doc.table(["design", "wiring", "margin", "F_B N", "F_B rel", "max Re", "variables"],
               rows, caption="Pareto front and smallest changes (lever model)")
     if verification:
-        doc.table(["design", "max Re 1/s", "unstable / points", "F_B mean N", "worst at"],
+        doc.table(["design", "max Re 1/s", "unstable / points", "asym2 max Re",
+                   "asym2 unstable", "F_B mean N", "worst at"],
                   [[k, f"{v['max_re']:+.2f}", f"{v['unstable_points']}/{v['n_points']}",
+                    f"{v.get('max_re_asym2', float('nan')):+.2f}",
+                    f"{v.get('unstable_points_asym2', 0)}/{v['n_points']}",
                     f"{v['F_B_mean']:.0f}",
                     f"{v['worst']['speed_kmh']:.0f} km/h, {v['worst']['mu_level']}, "
                     f"e_z {v['worst']['e_z_mm']:g} mm"] for k, v in verification.items()],
