@@ -46,7 +46,11 @@ pareto_margins = [0.5, 4.0, 8.0]
 @register_section("envelope", "Envelope-robust passive design (four-magnet lever)", 75)
 def envelope_section(ctx: ReportContext) -> SectionResult:
     """Pareto front and smallest change over a small speed x mu envelope."""
-    spec = parse_envelope(DEMO_ENVELOPE, "demo-envelope")
+    text = DEMO_ENVELOPE
+    if ctx.resolution < 0.5:  # quick runs (tests): 3 speeds, the required margin only
+        text = (text.replace("[5.0, 10.0, 20.0, 40.0, 70.0]", "[5.0, 20.0, 60.0]")
+                .replace("[0.5, 4.0, 8.0]", "[0.5]"))
+    spec = parse_envelope(text, "demo-envelope")
     res = optimise_envelope(spec)
     fig = plot_front(res)
     png = atomic_savefig(fig, ctx.out / "envelope_front.png", dpi=110)
