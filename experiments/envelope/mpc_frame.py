@@ -26,8 +26,10 @@ from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr
 from controllers.mpc import design_mpc
 from mtbctl.io import atomic_write_text
-from plant.actuators import PneumaticCylinder, actuated_model, individual_base
-from plant.frame.analysis import mode_nudge
+from plant.actuation import actuated_model
+from plant.actuator_bases import individual_base
+from plant.actuators import PneumaticCylinder
+from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator
 from plant.units import BAR

@@ -31,7 +31,7 @@ from controllers.evaluation import default_params, design_controller
 from controllers.robust import design_multimodel, envelope_abscissa, envelope_plants
 from controllers.scheduling import design_scheduled
 from mtbctl.io import atomic_write_text
-from plant.frame.analysis import mode_nudge
+from plant.frame.linear_modes import mode_nudge
 
 OUT = Path(__file__).parent / "results"
 

@@ -16,7 +16,7 @@ best point seen. The discrete wiring choice is enumerated (derivative-free outer
 
 Solving for every margin of ``pareto_margins`` gives the Pareto front brake force vs
 margin. The optimum at the required margin is then verified on the ``four-magnet``
-flexible frame over speed x mu level x e_z (:func:`plant.frame.analysis.stability_map`),
+flexible frame over speed x mu level x e_z (:func:`plant.frame.stability_map.stability_map`),
 and optionally in the frame braking scenario (stop contact).
 """
 
@@ -440,7 +440,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
         ``worst`` {speed_kmh, mu_level, e_z_mm, max_re}, ``wall_s``.
     """
     from plant.designs import Design
-    from plant.frame.analysis import stability_map
+    from plant.frame.stability_map import stability_map
 
     t0 = time.perf_counter()
     d = Design(name, f"envelope design {name}", netlist=wiring,
