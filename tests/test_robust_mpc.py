@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.evaluation import default_params, design_controller
+from controllers.catalogue import default_params, design_controller
 from controllers.mpc import design_mpc
 from controllers.robust import (
     design_multimodel,

@@ -44,7 +44,7 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
         Per controller: ``controller``, ``max_re`` (1/s), ``unstable_points``,
         ``n_points``, ``effort`` (bar), ``effort_unit``, ``max_re_points``.
     """
-    from controllers.evaluation import design_controller
+    from controllers.catalogue import design_controller
     from controllers.robust import (
         design_multimodel,
         envelope_abscissa,
