@@ -239,4 +239,6 @@ def test_frame_verification_separates_original_and_moved_stops():
     assert orig["max_re"] > 0 and orig["unstable_points"] == 1     # asym2 at 20 km/h
     assert moved["max_re"] < 0 and moved["unstable_points"] == 0   # Design 2 family
     assert moved["F_B_mean"] > orig["F_B_mean"]
-    assert orig["max_re_asym2"] > 0 > moved["max_re_asym2"]
+    assert orig["max_re_asym2"] > 0          # the unstable mode is the 28 Hz asym2
+    # moved stops: every mode stable (asym2 may not be labelled, then NaN)
+    assert not moved["max_re_asym2"] > 0

@@ -471,7 +471,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
             worst = {"speed_kmh": speeds[i], "mu_level": mu, "e_z_mm": spec.e_z_mm[j],
                      "max_re": float(re[i, j])}
         out["per_level"][mu] = {"max_re": float(np.nanmax(re)),
-                                "max_re_asym2": float(np.nanmax(re_a2)),
+                                "max_re_asym2": _nanmax(re_a2),
                                 "F_B_mean": float(np.nanmean(fb)),
                                 "max_re_grid": re.tolist(), "converged": bool(
                                     np.all(sm["converged"]))}
@@ -480,7 +480,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
         "speeds_kmh": speeds, "e_z_mm": list(spec.e_z_mm),
         "max_re": float(np.nanmax(re_all)),
         "unstable_points": int(np.sum(re_all > 0)), "n_points": int(re_all.size),
-        "max_re_asym2": float(np.nanmax(np.concatenate([a.ravel() for a in all_a2]))),
+        "max_re_asym2": _nanmax(np.concatenate([a.ravel() for a in all_a2])),
         "unstable_points_asym2": int(np.sum(np.concatenate([a.ravel() for a in all_a2]) > 0)),
         "failed_points": int(np.sum(~np.isfinite(re_all))),
         "F_B_mean": float(np.nanmean(np.concatenate([f.ravel() for f in all_fb]))),
@@ -489,6 +489,12 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
     if progress:
         progress(f"frame {name}: done", 1.0)
     return out
+
+
+def _nanmax(a: np.ndarray) -> float:
+    """Largest finite value (NaN if none, e.g. no mode labelled asym2)."""
+    a = np.asarray(a, float)
+    return float(np.max(a[np.isfinite(a)])) if np.any(np.isfinite(a)) else float("nan")
 
 
 def _frame(design, params):
