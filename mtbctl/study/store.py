@@ -39,11 +39,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mtbctl.study.errors import StudyMismatchError
+from mtbctl.study.errors import StudyError, StudyMismatchError
 from mtbctl.study.spec import Study
 
-__all__ = ["SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "StudyStore",
-           "encode_rows", "software_info"]
+__all__ = ["LOCK_NAME", "SCHEMA", "STORE_NAME", "ChunkResult", "PointResult", "RunEndedError",
+           "StudyStore", "encode_rows", "folder_locked", "software_info"]
 
 STORE_NAME = "study.sqlite"
 """File name of the store inside a study folder."""
@@ -65,6 +65,35 @@ CREATE TABLE IF NOT EXISTS points (
     seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT, elapsed_s REAL NOT NULL,
     scalars TEXT NOT NULL, arrays TEXT NOT NULL);
 """
+
+
+class RunEndedError(RuntimeError):
+    """A worker tried to store a chunk of a run that is no longer running (its
+    coordinator finished, was interrupted or died)."""
+
+
+LOCK_NAME = ".run.lock"
+"""Lock file of a study folder, held (flock) by the coordinator of a run."""
+
+
+def folder_locked(folder: str | Path) -> bool:
+    """Whether a coordinator holds the run lock of ``folder``."""
+    import fcntl
+
+    path = Path(folder) / LOCK_NAME
+    if not path.exists():
+        return False
+    try:
+        handle = open(path)
+    except OSError:
+        return False
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(handle, fcntl.LOCK_UN)
+        return False
 
 
 def software_info() -> dict[str, str]:
@@ -177,11 +206,39 @@ class StudyStore:
         self.path = Path(path)
         uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
         self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
-        if not readonly:
-            self.conn.execute("PRAGMA journal_mode=WAL")
-            self.conn.execute("PRAGMA synchronous=NORMAL")
-            self.conn.executescript(SCHEMA)
-        self.conn.execute("PRAGMA foreign_keys=ON")
+        try:
+            self._check_foreign(readonly)
+            if not readonly:
+                self.conn.execute("PRAGMA journal_mode=WAL")
+                self.conn.execute("PRAGMA synchronous=NORMAL")
+                self.conn.executescript(SCHEMA)
+            self.conn.execute("PRAGMA foreign_keys=ON")
+        except sqlite3.DatabaseError as exc:
+            self.conn.close()
+            raise StudyError(f"is not a study store: the file is corrupt or not SQLite "
+                             f"({exc})", path=self.path) from None
+        except StudyError:
+            self.conn.close()
+            raise
+
+    def _check_foreign(self, readonly: bool) -> None:
+        """Refuse an SQLite file that is not (or not yet, when reading) a study store."""
+        tables = {r[0] for r in self.conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        ours = {"meta", "runs", "chunks", "points"}
+        if readonly and not ours <= tables:
+            raise StudyError(f"is not a study store (tables {sorted(tables) or 'none'}; "
+                             f"expected {sorted(ours)})", path=self.path)
+        if not readonly and tables - ours - {"sqlite_sequence"}:
+            raise StudyError(f"is an SQLite file of something else (tables "
+                             f"{sorted(tables - ours)}); refusing to add study tables to it",
+                             path=self.path)
+        if readonly:
+            meta = dict(self.conn.execute("SELECT key, value FROM meta"))
+            missing = [k for k in ("study_hash", "n_points", "n_chunks") if k not in meta]
+            if missing:
+                raise StudyError(f"is not a complete study store (meta lacks "
+                                 f"{', '.join(missing)})", path=self.path)
 
     # --- opening ----------------------------------------------------------------------
     @classmethod
@@ -226,9 +283,15 @@ class StudyStore:
     @classmethod
     def open_existing(cls, out_dir: str | Path) -> StudyStore:
         """Open the store of an existing study folder read-only."""
-        path = Path(out_dir) / STORE_NAME
-        if not path.exists():
-            raise FileNotFoundError(f"{path} does not exist: not a study folder")
+        folder = Path(out_dir)
+        path = folder / STORE_NAME
+        if not folder.exists():
+            raise StudyError("does not exist: not a study folder", path=folder)
+        if not folder.is_dir():
+            raise StudyError("is a file; expected a study folder (holding "
+                             f"{STORE_NAME})", path=folder)
+        if not path.is_file():
+            raise StudyError(f"is not a study folder: {STORE_NAME} is missing", path=folder)
         return cls(path, readonly=True)
 
     def close(self) -> None:
@@ -250,8 +313,20 @@ class StudyStore:
         """All meta entries."""
         return dict(self.conn.execute("SELECT key, value FROM meta"))
 
+    def mark_stale_runs(self) -> int:
+        """Mark runs still recorded as ``running`` as ``stale`` and return how many.
+
+        Called by a new run while it holds the folder's lock: a run recorded as running
+        then belongs to a coordinator that crashed or was killed.
+        """
+        with self._transaction():
+            cur = self.conn.execute("UPDATE runs SET status = 'stale', finished_at = ? "
+                                    "WHERE status = 'running'", (_now(),))
+        return int(cur.rowcount)
+
     def begin_run(self, executor: str, n_chunks: int, n_points: int) -> int:
         """Record the start of a run and return its id."""
+        self.mark_stale_runs()
         with self._transaction():
             cur = self.conn.execute(
                 "INSERT INTO runs (started_at, executor, n_chunks, n_points, status, software)"
@@ -266,10 +341,16 @@ class StudyStore:
                               (_now(), status, run_id))
 
     def runs(self) -> list[dict[str, Any]]:
-        """All runs, oldest first."""
+        """All runs, oldest first; a ``running`` run whose coordinator no longer holds
+        the folder's lock is reported as ``stale`` (the next run records it so)."""
         cur = self.conn.execute("SELECT * FROM runs ORDER BY run_id")
         cols = [c[0] for c in cur.description]
-        return [dict(zip(cols, row)) for row in cur]
+        out = [dict(zip(cols, row)) for row in cur]
+        if any(r["status"] == "running" for r in out) and not folder_locked(self.path.parent):
+            for r in out:
+                if r["status"] == "running":
+                    r["status"] = "stale"
+        return out
 
     # --- chunks -------------------------------------------------------------------------
     def finished_chunks(self) -> set[int]:
@@ -292,6 +373,11 @@ class StudyStore:
             chunk.chunk_id, chunk.points, specs)
         rows = [(r[0], r[1], run_id, *r[2:]) for r in encoded]
         with self._transaction():
+            status = self.conn.execute("SELECT status FROM runs WHERE run_id = ?",
+                                       (run_id,)).fetchone()
+            if status is None or status[0] != "running":
+                raise RunEndedError(f"run {run_id} is {status[0] if status else 'unknown'}; "
+                                    f"chunk {chunk.chunk_id} is not stored")
             self.conn.execute(
                 "INSERT INTO chunks VALUES (?, ?, ?, ?, ?, ?)",
                 (chunk.chunk_id, run_id, len(chunk.points), chunk.elapsed_s, chunk.worker,
