@@ -75,6 +75,10 @@ def make_files(tmp: Path) -> dict[str, str]:
     f["policy_acts"] = _policy(tmp / "pol_acts", activations=["tanh", "identity"])
     f["policy_post"] = _policy(tmp / "pol_post", post="sigmoid")
     f["policy_format"] = _policy(tmp / "pol_format", format="something-else")
+    f["env_neg"] = tmp / "env_neg.toml"
+    f["env_neg"].write_text('[envelope]\nname = "e"\n[constraints]\nmargin = -1.0\n')
+    f["env_nan"] = tmp / "env_nan.toml"
+    f["env_nan"].write_text('[envelope]\nname = "e"\nspeed_kmh = [20.0, nan]\n')
     corrupt = tmp / "corrupt_study"
     corrupt.mkdir()
     (corrupt / "study.sqlite").write_bytes(b"this is not a database" * 20)
@@ -310,6 +314,13 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("study status", ["{foreign_store}"], ("foreign_study",)),
     ("study status", ["{file}"], ("plain.txt",)),
     ("study status", ["{empty_dir}"], ("empty_study",)),
+    # optimize (envelope files are validated before anything is computed)
+    ("optimize", ["{missing}"], ("no-such-file",)),
+    ("optimize", ["{bad_toml}"], ("broken.toml",)),
+    ("optimize", ["{dir}"], ("a-folder",)),
+    ("optimize", ["{env_neg}"], ("margin", "-1")),
+    ("optimize", ["{env_nan}"], ("speed_kmh", "nan")),
+    ("optimize", ["{toml_unknown}"], ("no_such_param",)),
     # study check
     ("study check", ["{missing}"], ("no-such-file",)),
     ("study check", ["{bad_toml}"], ("broken.toml",)),

@@ -25,10 +25,10 @@ import numpy as np
 from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr
 from controllers.mpc import design_mpc
-from mtbctl.io import atomic_write_text
 from plant.actuation import actuated_model
 from plant.actuator_bases import individual_base
 from plant.actuators import PneumaticCylinder
+from plant.atomic_io import atomic_write_text
 from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator

@@ -30,7 +30,7 @@ from controllers.catalogue import default_params, design_controller
 from controllers.envelope_designs import ROBUST_E_Z_MM, ROBUST_MARGIN, ROBUST_SPEEDS_KMH
 from controllers.robust import design_multimodel, envelope_abscissa, envelope_plants
 from controllers.scheduling import design_scheduled
-from mtbctl.io import atomic_write_text
+from plant.atomic_io import atomic_write_text
 from plant.frame.linear_modes import mode_nudge
 
 OUT = Path(__file__).parent / "results"

@@ -62,7 +62,7 @@ def optimize_cmd(
         write_envelope_report,
     )
     from mtbctl.envelope.spec import load_envelope
-    from mtbctl.io import atomic_savefig
+    from plant.atomic_io import atomic_savefig
 
     spec = load_envelope(envelope_file)
     out = out or Path("studies") / spec.name

@@ -226,6 +226,10 @@ def load_envelope(path: str | Path) -> EnvelopeSpec:
         source = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise StudyError("envelope file does not exist", path=path) from None
+    except IsADirectoryError:
+        raise StudyError("is a folder, not an envelope file (TOML)", path=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise StudyError(f"cannot read the envelope file: {exc}", path=path) from None
     return parse_envelope(source, str(path))
 
 

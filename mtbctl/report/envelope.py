@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt
 from mtbctl.envelope.optimize import optimise_envelope
 from mtbctl.envelope.results import plot_front
 from mtbctl.envelope.spec import parse_envelope
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import ReportContext, SectionResult, register_section
+from plant.atomic_io import atomic_savefig
 
 DEMO_ENVELOPE = """\
 [envelope]
