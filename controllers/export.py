@@ -47,6 +47,7 @@ import numpy as np
 from controllers.baselines import CurrentFeedback, NominalInput
 from controllers.errors import DesignError
 from controllers.lqr import StateFeedback
+from controllers.mpc import LinearMPC
 from controllers.observer import LQGController
 from controllers.scheduling import ScheduledController
 from plant.atomic_io import atomic_target, dumps_json, to_jsonable
@@ -72,6 +73,7 @@ _KINDS = {
     "scheduled": ScheduledController,
     "output_feedback": CurrentFeedback,
     "none": NominalInput,
+    "mpc": LinearMPC,
 }
 
 

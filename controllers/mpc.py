@@ -124,6 +124,20 @@ class LinearMPC:
                 "median_over_period": float(np.median(t) / self.sample_time),
                 "max_over_period": float(t.max() / self.sample_time)}
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], design: dict[str, Any] | None = None) -> LinearMPC:
+        """Rebuild from :meth:`to_dict` (an export): the same QP, the same moves."""
+        arr = {k: np.asarray(d[k], float) for k in ("H", "F", "A", "lb0", "ub0", "G_rate",
+                                                    "u_scale", "K_unconstrained")}
+        m = len(d["controlled"])
+        return cls(name=d["name"], x_op=d["x_op"], u_op=d["u_op"], controlled=d["controlled"],
+                   measurements=d["measurements"], input_names=d["input_names"],
+                   sample_time=d["sample_time"], F=arr["F"], H=arr["H"], Acon=arr["A"],
+                   lb0=arr["lb0"], ub0=arr["ub0"], G_rate=arr["G_rate"],
+                   n_range=int(d["n_range"]), u_scale=arr["u_scale"],
+                   n_moves=int(d["n_range"]) // max(m, 1), K_lqr=arr["K_unconstrained"],
+                   design=dict(design or {}))
+
     def to_dict(self) -> dict[str, Any]:
         """Numeric content: the condensed QP (export; solve it with any QP solver)."""
         return {"kind": self.kind, "name": self.name, "sample_time": self.sample_time,

@@ -101,3 +101,15 @@ def test_mpc_respects_rate_and_range(lever_plant):
     assert np.abs(P - C).max() >= 0.5 * band                       # and the limit is used
     t = mpc.timing()
     assert t["n"] >= 290 and set(mpc.status_counts) <= {"solved", "solved inaccurate"}
+
+
+def test_mpc_export_round_trip(lever_plant, tmp_path):
+    from controllers.export import export_json, load_json
+
+    _, lp, _, _ = lever_plant
+    mpc = design_mpc(lp, sample_time=1e-3, horizon=20, block=5)
+    back = load_json(export_json(mpc, tmp_path / "mpc.json"))
+    dx = np.zeros(len(lp.state_names))
+    dx[lp.state_names.index("alpha_A")] = 5e-3                # large: constraints active
+    assert np.allclose(back.first_move(dx), mpc.first_move(dx), rtol=1e-6, atol=1e-3)
+    assert back.K.shape == mpc.K.shape and back.sample_time == mpc.sample_time
