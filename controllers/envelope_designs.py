@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from controllers.linear_plant import LinearPlant
 from controllers.lqr import design_lqr
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel
 
@@ -39,7 +40,7 @@ def robust_factory(inputs: str):
         from controllers.robust import design_multimodel, envelope_plants
 
         nominal = design_lqr(lp, inputs, sample_time=Ts, margins=False)
-        frame = model.info.get("family") == "frame"
+        frame = is_frame(model)
         grid = envelope_plants(model, p, ROBUST_SPEEDS_KMH, ("high", "mean", "low"),
                                ROBUST_E_Z_MM if frame else None, sample_time=Ts)
         return design_multimodel(nominal, grid, margin=ROBUST_MARGIN,

@@ -193,7 +193,8 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
         raise DesignError(f"design_mpc constrains pressure commands; inputs {names_u} are "
                           "not all p_cmd*")
     cyl_states = [plant.state_names.index(n.replace("p_cmd", "p_cyl")) for n in names_u]
-    cyl = plant.model.info.get("actuators", {}).get("cylinder")
+    act = plant.model.info.actuators
+    cyl = act.cylinder if act is not None else None
     if p_max is None or rate_band is None:
         from plant.actuators import PneumaticCylinder
 

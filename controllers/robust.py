@@ -39,6 +39,7 @@ from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant, linear_plant
 from controllers.lqr import StateFeedback, discretize
 from controllers.scheduling import params_at_speed
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms
@@ -93,7 +94,7 @@ def envelope_plants(model: SymbolicModel, params: BrakeParams, speeds_kmh: Seque
     the level, the fit law gets v_eps >= 0.05 m/s, and on the frame the steady state is
     continued along the speeds (lowest first) for each (level, e_z).
     """
-    frame = model.info.get("family") == "frame"
+    frame = is_frame(model)
     ez_list: list[float | None] = list(e_z_mm) if e_z_mm is not None else [None]
     speeds = sorted(float(v) for v in speeds_kmh)
     out, k, total = [], 0, len(mu_levels) * len(ez_list) * len(speeds)

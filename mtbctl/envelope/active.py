@@ -76,7 +76,8 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
             from plant.actuators import PneumaticCylinder
             from plant.units import BAR
 
-            cyl = model.info.get("actuators", {}).get("cylinder") or PneumaticCylinder()
+            act = model.info.actuators
+            cyl = (act.cylinder if act is not None else None) or PneumaticCylinder()
             ctrl = design_mpc(lp, sample_time=sample_time,
                               p_max=spec.active["p_max_bar"] * BAR,
                               rate_band=cyl.T_p * spec.active["dp_max_bar_s"] * BAR)
