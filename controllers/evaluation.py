@@ -71,6 +71,7 @@ from plant.errors import ModelError
 from plant.metrics import run_metrics
 from plant.params import BrakeParams
 from plant.presets import preset
+from plant.progress import ProgressFn, report, scaled, tracked
 from plant.schedules import ramp_to_zero
 from plant.sensors import MeasuredController
 from plant.simulate import SimResult, Simulator
@@ -461,7 +462,8 @@ def robustness_ez(ctrl, model: SymbolicModel, params: BrakeParams,
                   e_z_mm: Sequence[float] = E_Z_GRID_MM,
                   levels: Sequence[str] = ("high", "mean", "low"),
                   v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
-                  sample_time: float = 1e-3, progress: bool = False) -> dict[str, Any]:
+                  sample_time: float = 1e-3, progress: ProgressFn | None = None
+                  ) -> dict[str, Any]:
     """Closed-loop max Re(lambda) of a fixed design over e_z, speed and mu level.
 
     The frame plant is linearised at every (level, e_z, speed) (steady state by
@@ -475,11 +477,9 @@ def robustness_ez(ctrl, model: SymbolicModel, params: BrakeParams,
         (list of closed_loop_max_re results), ``unstable`` (list of [e_z_mm, v_kmh]
         where max Re > 0), ``stable_e_z_mm`` (e_z values stable at every speed).
     """
-    from tqdm import tqdm
-
     out: dict[str, Any] = {}
     pairs = [(lvl, ez) for lvl in levels for ez in e_z_mm]
-    for lvl, ez in tqdm(pairs, desc="robustness over e_z", disable=not progress):
+    for lvl, ez in tracked(pairs, progress, len(pairs), "{item}"):
         r = closed_loop_max_re(ctrl, model, params.replace(e_z=float(ez) * 1e-3), v_kmh,
                                lvl, sample_time)
         d = out.setdefault(lvl, {"e_z_mm": [], "max_re": [], "per_speed": [],
@@ -602,7 +602,7 @@ def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
         x[states[0]] += kick * (1 if j % 2 == 0 else -1)
 
 
-def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
+def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op, progress=None):
     Ts = ctrl.sample_time or 1e-3
     if sc.kind == "braking":
         v0 = kmh_to_ms(sc.v0_kmh)
@@ -615,7 +615,7 @@ def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
     rtol, atol = (1e-6, 1e-9) if frame else (1e-7, 1e-10)
     sim = Simulator(model, p_run, inputs=dict(zip(model.input_names, u_op, strict=True)),
                     param_schedules=sched, rtol=rtol, atol=atol)
-    return sim.run(t_end, x0, dt_out=Ts, controller=ctrl), t_end
+    return sim.run(t_end, x0, dt_out=Ts, controller=ctrl, progress=progress), t_end
 
 
 def evaluate(
@@ -629,6 +629,7 @@ def evaluate(
     seed: int = 0,
     speed_range: bool = True,
     loop_sources: bool = False,
+    progress: ProgressFn | None = None,
 ) -> EvalRun:
     """Run ``controller`` (or a passive design) on ``scenario`` with its baseline.
 
@@ -657,6 +658,9 @@ def evaluate(
         ``both-individual-per-loop``: inputs ``u_cmd_<loop>``, e.g. ``u_cmd_AB``,
         ``u_cmd_CD`` with ``design-d3``), so voltage controllers act on each loop; the
         uncontrolled reference stays the original design with one common source.
+    progress : callable, optional
+        ``progress(done, 1, label)`` (plant/progress.py) with the simulated share of the
+        controlled run and of the baseline run.
     """
     sc = scenario_by_name(scenario)
     check_scenario_model(sc, model_name)
@@ -701,7 +705,8 @@ def evaluate(
         return x
 
     x0 = x_start(p_run, lp_run)
-    res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u)
+    res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u,
+                       scaled(progress, 0.0, 0.45, 1.0, "controlled"))
     lims = lp.limits()
     n_mag = max(1, len(model.magnet_names))
     kw = {"u_limits": lims, "n_magnets": n_mag,
@@ -714,7 +719,8 @@ def evaluate(
     if key not in _BASELINES:
         # The uncontrolled reference (original design) is the same for every controller.
         x0_ref = x_start(p_run_ref, lp_ref)
-        res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
+        res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u,
+                               scaled(progress, 0.45, 0.45, 1.0, "uncontrolled"))
         v_r = None if sc.kind == "braking" else p_run_ref.v
         # the reference's own input limits (its inputs differ with loop_sources)
         kw_ref = {**kw, "u_limits": input_limits(model_ref)}
@@ -728,6 +734,7 @@ def evaluate(
             _BASELINES.clear()
         _BASELINES[key] = (res_ref, b)
     res_ref, b = _BASELINES[key]
+    report(progress, 0.9, 1.0, "closed-loop speed range")
     b = dict(b)
     info: dict[str, Any] = {
         "F_B_steady": _steady_eq(model_ref, p_run_ref, sc, res_ref, lp_ref),
@@ -774,16 +781,20 @@ def _ez(params: BrakeParams, sc: Scenario) -> BrakeParams:
 
 def evaluate_many(controllers: Sequence[str], scenarios: Sequence[str],
                   model_name: str = "single", params: BrakeParams | None = None,
-                  progress: bool = False, **kw) -> list[EvalRun]:
-    """:func:`evaluate` over every (controller, scenario) pair, with a progress bar."""
-    from tqdm import tqdm
+                  progress: ProgressFn | None = None, **kw) -> list[EvalRun]:
+    """:func:`evaluate` over every (controller, scenario) pair.
 
+    ``progress(done, total, label)`` (plant/progress.py) counts runs; a run reports
+    the simulated share of its scenario, so the ETA moves during long frame runs.
+    """
     pairs = [(c, s) for s in scenarios for c in controllers]
     for s in scenarios:
         scenario_by_name(s)
     out = []
-    for c, s in tqdm(pairs, desc=f"evaluate {model_name}", disable=not progress):
-        out.append(evaluate(c, s, model_name, params, **kw))
+    for k, (c, s) in enumerate(pairs):
+        sub = scaled(progress, k, 1.0, len(pairs), f"{c} on {s}")
+        out.append(evaluate(c, s, model_name, params, progress=sub, **kw))
+        report(progress, k + 1, len(pairs), f"{c} on {s}")
     return out
 
 

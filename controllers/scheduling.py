@@ -19,13 +19,13 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant, as_array, linear_plant
 from controllers.lqr import design_lqr
 from plant.friction import mu_fit, mu_fit_slope
 from plant.params import BrakeParams
+from plant.progress import ProgressFn, tracked
 from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms
 
@@ -146,7 +146,7 @@ def design_scheduled(
     rel: float = 10.0,
     name: str | None = None,
     meta: Mapping[str, Any] | None = None,
-    progress: bool = False,
+    progress: ProgressFn | None = None,
 ) -> ScheduledController:
     """LQR designs on a speed grid along mu(v), interpolated (see module docstring).
 
@@ -166,6 +166,8 @@ def design_scheduled(
         Sample time (s) of the discrete designs.
     rel : float
         Bryson factor (controllers/lqr.py).
+    progress : callable, optional
+        ``progress(done, total, label)`` after each design speed (plant/progress.py).
     """
     grid = np.asarray(v_grid_kmh, dtype=float)
     if grid.size < 1 or np.any(np.diff(grid) <= 0) or grid[0] <= 0:
@@ -173,7 +175,7 @@ def design_scheduled(
     Ks, xs, us, eigs = [], [], [], []
     plants: list[LinearPlant] = []
     controlled: tuple[int, ...] = ()
-    for v_kmh in tqdm(grid, desc="scheduled designs", disable=not progress):
+    for v_kmh in tracked(grid, progress, grid.size, "{item:g} km/h"):
         pk = params_at_speed(params, kmh_to_ms(v_kmh), mu_level)
         lp = linear_plant(model, pk, meta=meta)
         c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel, margins=False)

@@ -3,19 +3,151 @@
 Commands live in :mod:`mtbctl.commands`, one module per command group, each with a
 ``register(app)`` function; this module only assembles them and turns the plant's typed
 errors into a one-line message and exit code 2.
+
+The command modules import the plant, casadi and python-control, which takes seconds, so
+they are imported only when one of their commands runs (or its own ``--help`` is asked
+for): ``mtbctl --help`` lists the commands from :data:`COMMANDS` alone. A test checks
+that every entry there names a command its module registers, with the same summary.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+from typing import Any
 
+import click
 import typer
+import typer.core
 
-from mtbctl.common import err_console
-from plant.errors import ModelError, ParameterError, SteadyStateError
+__all__ = ["COMMANDS", "COMMAND_MODULES", "app", "main"]
 
-__all__ = ["COMMAND_MODULES", "app", "main"]
+COMMANDS: dict[str, tuple[str, str]] = {
+    "params": ("params", "Show the parameters (after overrides) with units, ranges and "
+               "derived values."),
+    "eig": ("analysis", "Steady state, labelled eigenvalues, thesis coefficients and "
+            "criteria."),
+    "boundary": ("analysis", "Stability borders along one parameter (bracket + brentq on "
+                 "a criterion)."),
+    "rootlocus": ("analysis", "Root locus over one parameter with continuous, labelled "
+                  "tracks."),
+    "map": ("analysis", "Stability map over two parameters (vectorised; progress bar on "
+            "large maps)."),
+    "demo": ("demo", "Write the demo report into --out (default mtbctl-out/)."),
+    "reproduce": ("reproduce", "Run every thesis reproduction and write the \"thesis vs "
+                  "mtbctl\" report."),
+    "decompose": ("decompose", "Split the linearisation into one quarter model per sign "
+                  "pattern and check it."),
+    "simulate": ("timedomain", "Integrate the model from rest with a voltage step (thesis "
+                 "Fig. 4.5)."),
+    "brake": ("timedomain", "Braking manoeuvre to standstill with mu(v) from the fit "
+              "(2.3)."),
+    "limitcycle": ("timedomain", "Converge the limit cycle (shooting), its amplitudes, "
+                   "phases, Floquet multipliers."),
+    "energy": ("timedomain", "Energy balance (4.21)-(4.34) over one period of the limit "
+               "cycle."),
+    "hopf": ("timedomain", "Hopf points along a parameter, Lyapunov coefficient, periodic "
+             "branch."),
+    "design": ("control", "Design an LQR, LQG or gain-scheduled controller; print gains, "
+               "poles, margins."),
+    "evaluate": ("control", "Run controllers on scenarios (nonlinear) against the "
+                 "uncontrolled baseline."),
+    "export": ("control", "Export controller gains with metadata as JSON, MATLAB .mat or "
+               "C header."),
+    "train": ("rl", "Train an RL damping policy and export it (no pickle at the "
+              "deployment end)."),
+    "export-policy": ("rl", "Export an SB3 model to policy.npz/.json and policy.h."),
+    "modes": ("frame", "Labelled eigenvalues of the four-magnet frame model in its braking "
+              "state."),
+    "contacts": ("frame", "Contact status and normal forces of the magnet–rail contacts."),
+    "designs": ("frame", "Compare passive design variants: brake force, normal force, "
+                "mode real parts."),
+    "study": ("study", "Declarative parameter studies: run, resume, report."),
+}
+"""Command name -> (module under mtbctl.commands, one-line summary for ``--help``)."""
+
+COMMAND_MODULES: tuple[str, ...] = tuple(dict.fromkeys(m for m, _ in COMMANDS.values()))
+"""Modules under mtbctl.commands whose ``register(app)`` adds commands."""
+
+_LOADED: dict[str, click.Command] = {}
+
+
+def _no_metavar(opt: Any) -> None:
+    if getattr(opt, "is_flag", False) and getattr(opt, "metavar", "") is None:
+        opt.metavar = ""
+
+
+def _hide_flag_metavars(cmd: click.Command) -> None:
+    """No ``<bool>`` placeholder after an on/off flag (it takes no value)."""
+    for param in cmd.params:
+        _no_metavar(param)
+    get_help_option = cmd.get_help_option
+
+    def help_option(ctx: click.Context) -> click.Option | None:
+        opt = get_help_option(ctx)
+        _no_metavar(opt)
+        return opt
+
+    cmd.get_help_option = help_option  # type: ignore[method-assign]
+    for sub in getattr(cmd, "commands", {}).values():
+        _hide_flag_metavars(sub)
+
+
+def load_module_commands(module: str) -> dict[str, click.Command]:
+    """Import ``mtbctl.commands.<module>`` and return the click commands it registers."""
+    sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False,
+                      rich_markup_mode="markdown")
+
+    @sub.callback()
+    def _unused() -> None:  # a callback keeps typer from collapsing a single command
+        """Sub-application holder."""
+
+    importlib.import_module(f"mtbctl.commands.{module}").register(sub)
+    group = typer.main.get_group(sub)
+    commands = dict(group.commands)
+    for cmd in commands.values():
+        _hide_flag_metavars(cmd)
+    return commands
+
+
+def load_command(name: str) -> click.Command | None:
+    """The click command ``name``, importing its module on first use."""
+    if name not in COMMANDS:
+        return None
+    if name not in _LOADED:
+        _LOADED.update(load_module_commands(COMMANDS[name][0]))
+    return _LOADED.get(name)
+
+
+class LazyGroup(typer.core.TyperGroup):
+    """Root group: lists commands from :data:`COMMANDS`, imports one when it runs."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if ctx.resilient_parsing or getattr(ctx, "_mtbctl_listing", False):
+            if cmd_name in COMMANDS:
+                return click.Command(cmd_name, help=COMMANDS[cmd_name][1])
+            return None
+        return load_command(cmd_name)
+
+    def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        ctx._mtbctl_listing = True  # type: ignore[attr-defined]
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            ctx._mtbctl_listing = False  # type: ignore[attr-defined]
+
+    def get_help_option(self, ctx: click.Context) -> click.Option | None:
+        opt = super().get_help_option(ctx)
+        _no_metavar(opt)
+        return opt
+
+    def resolve_command(self, ctx: click.Context, args: list[str]) -> Any:
+        self.commands = {n: click.Command(n) for n in COMMANDS}  # names for suggestions
+        return super().resolve_command(ctx, args)
+
 
 app = typer.Typer(
     name="mtbctl",
@@ -23,8 +155,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=LazyGroup,
 )
-
 
 
 @app.callback()
@@ -32,28 +164,14 @@ def _root() -> None:
     """Magnetic track brake plant, stability analysis, simulation and active damping."""
 
 
-COMMAND_MODULES: tuple[str, ...] = (
-    "params",
-    "analysis",
-    "demo",
-    "reproduce",
-    "decompose",
-    "timedomain",
-    "control",
-    "rl",
-    "study",
-    "frame",
-)
-"""Modules under mtbctl.commands whose ``register(app)`` adds commands."""
-
-for _mod in COMMAND_MODULES:
-    importlib.import_module(f"mtbctl.commands.{_mod}").register(app)
-
-
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script."""
+    from plant.errors import ModelError, ParameterError, SteadyStateError
+
     try:
         app(args=argv, standalone_mode=True)
     except (ParameterError, ModelError, SteadyStateError, FileExistsError) as exc:
+        from mtbctl.common import err_console
+
         err_console.print(f"[bold red]error:[/] {exc}")
         sys.exit(2)

@@ -37,6 +37,7 @@ __all__ = [
     "PresetOpt",
     "SetOpt",
     "SpeedOpt",
+    "WideOpt",
     "console",
     "emit",
     "resolve_plant",
@@ -59,6 +60,8 @@ ConfigOpt = Annotated[
     Path | None, typer.Option("--config", help="TOML file with parameter overrides.")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")]
+WideOpt = Annotated[bool, typer.Option(
+    "--wide", help="Print tables at their natural width (default: fit 80 columns).")]
 PlotOpt = Annotated[Path | None, typer.Option("--plot", help="Write a plot to this PNG file.")]
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output directory.")]
 DesignOpt = Annotated[

@@ -55,6 +55,7 @@ from plant.atomic_io import atomic_target
 from plant.control_protocol import Controller
 from plant.errors import ModelError, ParameterError
 from plant.params import FIELD_SPECS, BrakeParams
+from plant.progress import ProgressFn, report
 from plant.schedules import Schedule
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 
@@ -428,7 +429,7 @@ class Simulator:
     # --- runs ---------------------------------------------------------------------------
     def run(self, t_end: float, x0=None, *, t_start: float = 0.0, dt_out: float = 5e-4,
             controller: Controller | None = None, events: Sequence[Event] = (),
-            ) -> SimResult:
+            progress: ProgressFn | None = None) -> SimResult:
         """Simulate from ``t_start`` to ``t_end``.
 
         Parameters
@@ -447,6 +448,9 @@ class Simulator:
             Closed loop through the controller protocol.
         events : sequence of Event
             Zero crossings to detect (located by bisection to 1e-9 s).
+        progress : callable, optional
+            ``progress(simulated_s, total_s, label)`` (plant/progress.py), at least
+            every 1 % of the run on the sampled and segment paths.
 
         Returns
         -------
@@ -465,12 +469,13 @@ class Simulator:
             controller.reset()
             self._check_feedthrough(controller, x0)
         if controller is not None and controller.sample_time is not None:
-            t, x, u = self._run_sampled(t_start, t_end, x0, dt_out, controller)
+            t, x, u = self._run_sampled(t_start, t_end, x0, dt_out, controller, progress)
         elif controller is not None or self.method in SCIPY_METHODS:
             t, x, u = self._run_scipy(t_start, t_end, x0, dt_out, controller)
         else:
-            t, x = self._run_segments(t_start, t_end, x0, dt_out)
+            t, x = self._run_segments(t_start, t_end, x0, dt_out, progress)
             u = self.dae.u_at(t, self.u_hold)
+        report(progress, t_end - t_start, t_end - t_start, f"t = {t_end:.3g} s")
         res = self._result(t, x, u, None)
         if events:
             res = self._apply_events(res, events, controller)
@@ -500,7 +505,7 @@ class Simulator:
             t = np.r_[t, t_end]
         return t
 
-    def _run_segments(self, t_start, t_end, x0, dt_out):
+    def _run_segments(self, t_start, t_end, x0, dt_out, progress=None):
         t_out = self._grid(t_start, t_end, dt_out)
         cuts = [b for b in self.dae.breakpoints() if t_start < b < t_end]
         edges = [t_start, *cuts, t_end]
@@ -515,6 +520,7 @@ class Simulator:
             x = X[-1]
             keep = X[:-1] if not np.any(np.abs(t_out - b) < 1e-12) else X
             xs.append(keep)
+            report(progress, b - t_start, t_end - t_start, f"t = {b:.3g} s")
         t_all = np.concatenate([
             [t_start],
             *[np.r_[t_out[(t_out > a + 1e-12) & (t_out < b - 1e-12)],
@@ -551,7 +557,7 @@ class Simulator:
                              "directly (D != 0): the closed loop would be algebraic; "
                              "measure states or outputs without feedthrough")
 
-    def _run_sampled(self, t_start, t_end, x0, dt_out, controller):
+    def _run_sampled(self, t_start, t_end, x0, dt_out, controller, progress=None):
         Ts = float(controller.sample_time)
         if Ts <= 0:
             raise ParameterError(f"controller sample_time must be > 0 (got {Ts})")
@@ -559,7 +565,10 @@ class Simulator:
         xs, us = [x0], []
         x = x0
         bps = self.dae.breakpoints()
+        every = max(1, (t_k.size - 1) // 100)
         for k in range(t_k.size - 1):
+            if progress is not None and k % every == 0:
+                report(progress, t_k[k] - t_start, t_end - t_start, f"t = {t_k[k]:.3g} s")
             u_nom = self.dae.u_at(np.array([t_k[k]]), self.u_hold)[0]
             y_meas = self._measure(controller, t_k[k], x, u_nom)
             u = np.atleast_1d(np.asarray(controller(float(t_k[k]), y_meas), dtype=float))

@@ -131,7 +131,7 @@ def test_short_ppo_training_improves_the_evaluation_return(tmp_path):
     env started on the limit cycle: the deterministic evaluation on the fixed seeds
     improves over the untrained policy through less vibration (a real learning signal,
     seeded; measured: return -387 -> -272 with seed 0, -393 -> -242 with seed 1)."""
-    res = train("ppo", ENV_ID, 16384, seed=0, out=tmp_path, progress=False, eval_every=0)
+    res = train("ppo", ENV_ID, 16384, seed=0, out=tmp_path, progress=None, eval_every=0)
     before, after = res.untrained, res.final
     assert after["mean_return"] > before["mean_return"] + 0.15 * abs(before["mean_return"])
     assert after["r_vib"] > before["r_vib"]  # less vibration penalty

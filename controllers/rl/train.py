@@ -4,7 +4,7 @@
 compiled call), the algorithm with the hyper-parameters of ``defaults.toml`` (overridable
 by a TOML file), and trains with
 
-- a progress bar (tqdm) showing the last evaluation return,
+- progress reports (plant/progress.py protocol) with the last evaluation return,
 - a deterministic evaluation on fixed scenario seeds every ``eval_every`` steps, using
   the exported numpy policy (so the evaluated policy is exactly the deployed one),
 - the learning curve as CSV and PNG (rewritten after every evaluation),
@@ -34,6 +34,7 @@ from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_te
 from controllers.rl.policy import env_metadata
 from envs.vector import make_sb3_vec_env
 from plant.errors import ParameterError
+from plant.progress import ProgressFn, report
 
 __all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_hyperparams", "train"]
 
@@ -189,7 +190,7 @@ def _write_curve(rows: list[dict], path: Path) -> None:
 
 def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
           config: str | Path | dict | None = None, env_kwargs: dict | None = None,
-          progress: bool = True, eval_every: int | None = None,
+          progress: ProgressFn | None = None, eval_every: int | None = None,
           eval_seeds: list[int] | None = None) -> TrainResult:
     """Train ``algo`` on ``env_id`` for ``steps`` env steps and write the results to ``out``.
 
@@ -209,8 +210,9 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
         TOML hyper-parameter overrides (tables ``[train]``, ``[ppo]`` ...).
     env_kwargs : dict, optional
         Env arguments on top of the registered ones.
-    progress : bool
-        Show a progress bar.
+    progress : callable, optional
+        ``progress(done_steps, steps, label)`` (plant/progress.py); the label carries the
+        last evaluation return.
     eval_every : int, optional
         Overrides ``[train].eval_every``.
     eval_seeds : list of int, optional
@@ -273,27 +275,20 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     class _Loop(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            self.bar = None
+            self.label = ""
             self.next_eval = hp["eval_every"] or math.inf
             self.next_ckpt = hp["checkpoint_every"] or math.inf
             self.last = 0
 
-        def _on_training_start(self) -> None:
-            if progress:
-                from tqdm.auto import tqdm
-
-                self.bar = tqdm(total=int(steps), desc=f"{algo} {env_id}", unit="step")
-
         def _on_step(self) -> bool:
             n = self.num_timesteps
-            if self.bar is not None:
-                self.bar.update(n - self.last)
-            self.last = n
+            if n - self.last >= 256 or n >= steps:
+                report(progress, min(n, steps), steps, self.label)
+                self.last = n
             if n >= self.next_eval and n < steps:
                 res = do_eval(n)
                 self.next_eval += hp["eval_every"]
-                if self.bar is not None:
-                    self.bar.set_postfix(eval_return=f"{res.mean_return:.1f}")
+                self.label = f"eval return {res.mean_return:.1f}"
             if n >= self.next_ckpt:
                 with atomic_path(out / "checkpoints" / f"step_{n}.zip") as tmp:
                     model.save(tmp)
@@ -301,8 +296,7 @@ def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
             return True
 
         def _on_training_end(self) -> None:
-            if self.bar is not None:
-                self.bar.close()
+            report(progress, steps, steps, self.label)
 
     do_eval(0)
     t_eval[0] = 0.0

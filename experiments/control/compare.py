@@ -35,16 +35,20 @@ COLUMNS = ("model", "scenario", "controller", "F_B_vib_rms", "F_B_vib_pp", "F_B_
            "baseline_F_B_vib_rms", "baseline_F_B_eq", "F_B_steady", "status")
 
 
-def run_study(models, scenarios, controllers, out: Path, progress: bool = True) -> list[dict]:
-    """Evaluate every (model, scenario, controller); return the table rows."""
-    from tqdm import tqdm
+def run_study(models, scenarios, controllers, out: Path, progress=None) -> list[dict]:
+    """Evaluate every (model, scenario, controller); return the table rows.
+
+    ``progress(done, total, label)`` (plant/progress.py) counts the runs.
+    """
+    from plant.progress import report, scaled
 
     rows: list[dict] = []
     runs = []
     jobs = [(m, s, c) for m in models for s in scenarios for c in controllers]
-    for m, s, c in tqdm(jobs, desc="active vs passive", disable=not progress):
+    for k, (m, s, c) in enumerate(jobs):
+        report(progress, k, len(jobs), f"{c} on {m}/{s}")
         try:
-            r = evaluate(c, s, m)
+            r = evaluate(c, s, m, progress=scaled(progress, k, 1.0, len(jobs), c))
         except DesignError as exc:
             rows.append({"model": m, "scenario": s, "controller": c,
                          "status": f"not designable: {str(exc).split(':')[0]}"})
@@ -100,7 +104,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"unknown controller(s) {bad}", file=sys.stderr)
         return 2
     a.out.mkdir(parents=True, exist_ok=True)
-    rows = run_study(a.models.split(","), a.scenarios.split(","), controllers, a.out)
+    from mtbctl.progress import progress_bar
+
+    with progress_bar("active vs passive") as cb:
+        rows = run_study(a.models.split(","), a.scenarios.split(","), controllers, a.out,
+                         progress=cb)
     lines = [",".join(COLUMNS)]
     for r in rows:
         lines.append(",".join(

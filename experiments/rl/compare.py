@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> dict:
             continue
         n = max(steps // 10, 5000) if args.quick else steps
         t0 = time.perf_counter()
-        res = train(algo, env_id, n, 0, args.out / name, env_kwargs=kw, progress=False,
+        res = train(algo, env_id, n, 0, args.out / name, env_kwargs=kw, progress=None,
                     eval_every=max(n // 10, 2000))
         # the best policy on the training evaluation seeds (1000-1004 of the env); the
         # harness scenario below is a different run (its own start, sensor noise)

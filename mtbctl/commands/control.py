@@ -36,6 +36,7 @@ from mtbctl.common import (
     PlotOpt,
     SetOpt,
     SpeedOpt,
+    WideOpt,
     console,
     emit,
     resolve_params,
@@ -118,8 +119,11 @@ def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float |
         meas = tuple(measure) if measure else None
         ctrl = design_lqg(lp, inputs, meas, sample_time=ts or 1e-3, rel=rel)
     elif kind == "scheduled":
-        ctrl = design_scheduled(lp.model, params, inputs=inputs, sample_time=ts, rel=rel,
-                                meta=lp.meta, progress=True)
+        from mtbctl.progress import progress_bar
+
+        with progress_bar("scheduled designs") as cb:
+            ctrl = design_scheduled(lp.model, params, inputs=inputs, sample_time=ts, rel=rel,
+                                    meta=lp.meta, progress=cb)
     else:
         raise typer.BadParameter(f"design kind {kind!r}; expected lqr, lqg or scheduled")
     return ctrl, lp
@@ -312,6 +316,7 @@ def register(app: typer.Typer) -> None:
             "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        wide: WideOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
         from controllers.evaluation import evaluate_many, metrics_table
@@ -323,28 +328,30 @@ def register(app: typer.Typer) -> None:
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
-        runs = evaluate_many(names, scenario or [default_sc], model, params,
-                             progress=not json_, sample_time=sample_time or 1e-3,
-                             noise=noise, seed=seed,
-                             **({"loop_sources": True} if loop_sources else {}))
+        from mtbctl.progress import progress_bar
+
+        with progress_bar(f"evaluate {model}", enabled=not json_) as cb:
+            runs = evaluate_many(names, scenario or [default_sc], model, params,
+                                 progress=cb, sample_time=sample_time or 1e-3,
+                                 noise=noise, seed=seed,
+                                 **({"loop_sources": True} if loop_sources else {}))
         if plot is not None:
             _runs_plot(runs, plot)
         data = {"runs": [r.summary() for r in runs]}
 
         def show(_):
-            rows = metrics_table(runs)
-            t = Table(title=f"evaluation on {model}")
-            cols = {"scenario": "scenario", "controller": "controller",
-                    "F_B_vib_rms": "vib RMS N", "F_B_vib_pp": "vib pp N",
-                    "F_B_eq": "F_eq N", "stop_contact_lost_s": "lost s",
-                    "u_min": "u min", "u_max": "u max", "saturated_s": "sat s",
-                    "closed_loop_max_re": "max Reλ", "baseline_F_B_vib_rms": "base vib",
-                    "baseline_F_B_eq": "base F_eq"}
-            for c in cols.values():
-                t.add_column(c, justify="right")
-            for r in rows:
-                t.add_row(*[r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in cols])
-            console.print(t)
+            from mtbctl.tables import Col, print_table
+
+            cols = [Col("scenario", "scenario", numeric=False),
+                    Col("controller", "controller", numeric=False),
+                    Col("F_B_vib_rms", "vib RMS", "N"), Col("F_B_vib_pp", "vib p-p", "N"),
+                    Col("F_B_eq", "F_B,eq", "N"), Col("stop_contact_lost_s", "lost", "s"),
+                    Col("u_min", "u min"), Col("u_max", "u max"),
+                    Col("saturated_s", "sat", "s"), Col("closed_loop_max_re", "max Re", "1/s"),
+                    Col("baseline_F_B_vib_rms", "base vib RMS", "N"),
+                    Col("baseline_F_B_eq", "base F_B,eq", "N")]
+            print_table(console, cols, metrics_table(runs), title=f"evaluation on {model}",
+                        wide=wide)
 
         emit(data, json_, show)
 

@@ -39,9 +39,11 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
     ) -> None:
-        """Split the linearisation into one quarter model per sign pattern (asym1, sym1,
-        asym2, ... for four magnets; symmetric/asymmetric for two) and check it against the full
-        eigenvalues."""
+        """Split the linearisation into one quarter model per sign pattern and check it.
+
+        The patterns are asym1, sym1, asym2, ... for four magnets and symmetric/asymmetric
+        for two; the quarter models' eigenvalues are checked against the full ones.
+        """
         m, params = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
         data = decomposition_payload(m, params)
         emit(data, json_, show_decomposition)

@@ -33,6 +33,7 @@ from mtbctl.common import (
     PlotOpt,
     SetOpt,
     SpeedOpt,
+    WideOpt,
     console,
     emit,
     err_console,
@@ -281,6 +282,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
+        wide: WideOpt = False,
     ) -> None:
         """Compare passive design variants: brake force, normal force, mode real parts."""
         from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
@@ -366,40 +368,54 @@ def register(app: typer.Typer) -> None:
                                "designs": {n: s.as_dict() for n, (_, s) in runs.items()}}
 
         def show(d):
-            t = Table(title=f"designs (kappa={d['kappa']:g}, e_z={d['e_z'] * 1e3:.2f} mm)")
-            for c in ("design", "v (km/h)", "F_B (kN)", "F_B rel", "F_N (kN)", "Re asym2",
-                      "Re sym1", "max Re"):
-                t.add_column(c)
-            for name, rows in d["designs"].items():
-                for r in rows:
-                    def fmt(z):
-                        return ("-" if z is None else f"{z:+.3f}")
-                    t.add_row(name, f"{r['speed_kmh']:.0f}", f"{r['F_B'] / 1e3:.2f}",
-                              f"{r['F_B_rel']:.3f}", f"{r['F_N_total'] / 1e3:.1f}",
-                              fmt(r["re_asym2"]), fmt(r["re_sym1"]), fmt(r["max_re"]))
-            console.print(t)
+            from mtbctl.tables import Col, fmt_num, print_table
+
+            def signed(z):
+                return "-" if z is None else f"{z:+.3f}"
+
+            def kilo(z):
+                return fmt_num(z / 1e3)
+
+            cols = [Col("design", "design", numeric=False),
+                    Col("speed_kmh", "v", "km/h", lambda z: f"{z:g}"),
+                    Col("F_B", "F_B", "kN", kilo), Col("F_B_rel", "F_B rel"),
+                    Col("F_N_total", "F_N", "kN", kilo),
+                    Col("re_asym2", "Re asym2", "1/s", signed),
+                    Col("re_sym1", "Re sym1", "1/s", signed),
+                    Col("max_re", "max Re", "1/s", signed)]
+            rows = [{"design": name, **r} for name, rs in d["designs"].items() for r in rs]
+            print_table(console, cols, rows, wide=wide,
+                        title=f"designs (kappa={d['kappa']:g}, e_z={d['e_z'] * 1e3:.2f} mm)")
             for name, mp in d.get("map", {}).items():
                 console.print(f"{name}: unstable share of the speed x e_z map "
                               f"{mp['unstable_share'] * 100:.1f} %, max Re "
                               f"{np.nanmax(mp['max_re']):+.2f} 1/s")
             if "braking" in d:
                 b = d["braking"]
-                t = Table(title=f"braking 43.2 km/h -> 0 (start={b['start']})")
-                for c in ("design", "onset t (s)", "onset v (km/h)", "max env (kN)",
-                          "F_B,A p-p >30/15-25/<10 (kN)", "stop losses A/C",
-                          "losses 15-25 A/C", "L/R corr 15-25"):
-                    t.add_column(c)
+
                 def num(z, fmt):
                     return "-" if z is None or not np.isfinite(z) else format(z, fmt)
 
+                brows = []
                 for name, s in b["designs"].items():
                     pp = "/".join(num(s["fb_pp_kN"][k], ".1f") for k in (">30", "15-25", "<10"))
                     lb = s["losses_by_band"]["15-25"]
-                    t.add_row(name, num(s["onset_t"], ".2f"), num(s["onset_kmh"], ".1f"),
-                              num(s["envelope_max_N"] / 1e3, ".2f"), pp,
-                              f"{s['stop_contact_losses']['A']}/{s['stop_contact_losses']['C']}",
-                              f"{lb['A']}/{lb['C']}", num(s["lr_correlation"], "+.2f"))
-                console.print(t)
+                    brows.append({
+                        "design": name, "onset_t": s["onset_t"], "onset_v": s["onset_kmh"],
+                        "env": s["envelope_max_N"] / 1e3, "pp": pp,
+                        "loss": f"{s['stop_contact_losses']['A']}/"
+                                f"{s['stop_contact_losses']['C']}",
+                        "loss_band": f"{lb['A']}/{lb['C']}",
+                        "corr": num(s["lr_correlation"], "+.2f")})
+                bcols = [Col("design", "design", numeric=False),
+                         Col("onset_t", "onset t", "s"), Col("onset_v", "onset v", "km/h"),
+                         Col("env", "max env", "kN"),
+                         Col("pp", "F_B,A p-p >30/15-25/<10 km/h", "kN", str),
+                         Col("loss", "stop losses A/C", fmt=str),
+                         Col("loss_band", "losses 15-25 km/h A/C", fmt=str),
+                         Col("corr", "L/R corr 15-25 km/h", fmt=str)]
+                print_table(console, bcols, brows, wide=wide,
+                            title=f"braking 43.2 km/h -> 0 (start={b['start']})")
 
         emit(data, as_json, show)
         if plot is not None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import typer
-from rich.table import Table
 
 from mtbctl.common import (
     ConfigOpt,
@@ -12,11 +11,23 @@ from mtbctl.common import (
     PresetOpt,
     SetOpt,
     SpeedOpt,
+    WideOpt,
     console,
     emit,
     resolve_params,
 )
+from mtbctl.tables import Col, print_table
 from plant.params import CHOICE_FIELDS, FIELD_SPECS
+
+#: Unit and meaning of the derived values (BrakeParams.derived_dict).
+DERIVED: dict[str, tuple[str, str]] = {
+    "I_MG0": ("kg m^2", "lever inertia m_MG a^2"),
+    "c_rot": ("N m/rad", "rotational stiffness C_rot c_rot0"),
+    "omega0": ("rad/s", "natural angular frequency sqrt(c_rot / I_MG0)"),
+    "d_rot": ("N m s/rad", "rotational damping (damping_convention, docs/model_notes.md)"),
+    "c_x_eff": ("N/m", "lateral joint stiffness of the double models"),
+    "d_x_eff": ("N s/m", "lateral joint damping of the double models"),
+}
 
 
 def register(app: typer.Typer) -> None:
@@ -30,23 +41,34 @@ def register(app: typer.Typer) -> None:
         speed_kmh: SpeedOpt = None,
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Show the parameters (after overrides) with units, ranges and derived values."""
         p = resolve_params(preset, set_, config, speed_kmh, mu_level)
         data = {"preset": preset, "params": p.to_dict(), "derived": p.derived_dict()}
 
         def show(d):
-            table = Table(title=f"parameters ({preset})")
-            for col in ("name", "value", "unit", "range / choices", "meaning"):
-                table.add_column(col)
+            rows = []
             for name, value in d["params"].items():
                 if name in FIELD_SPECS:
                     spec = FIELD_SPECS[name]
-                    table.add_row(name, f"{value}", spec.unit, spec.range_text(), spec.doc)
+                    rows.append({"name": name, "value": value, "unit": spec.unit,
+                                 "range": spec.range_text(), "meaning": spec.doc})
                 else:
-                    table.add_row(name, str(value), "", " | ".join(CHOICE_FIELDS[name]), "")
+                    rows.append({"name": name, "value": str(value), "unit": "",
+                                 "range": " | ".join(CHOICE_FIELDS[name]), "meaning": ""})
             for name, value in d["derived"].items():
-                table.add_row(f"[dim]{name}[/]", f"{value:.6g}", "", "", "derived")
-            console.print(table)
+                unit, meaning = DERIVED.get(name, ("", ""))
+                rows.append({"name": name, "value": value, "unit": unit, "range": "derived",
+                             "meaning": meaning})
+            cols = [Col("name", "name", numeric=False),
+                    Col("value", "value", fmt=lambda v: v if isinstance(v, str)
+                        else "-" if v is None else f"{v:.6g}"),
+                    Col("unit", "unit", numeric=False), Col("range", "range", numeric=False)]
+            if wide:
+                cols.append(Col("meaning", "meaning", numeric=False))
+            print_table(console, cols, rows, title=f"parameters ({preset})", wide=wide)
+            if not wide:
+                console.print("[dim]--wide adds the meaning of every field[/]")
 
         emit(data, json_, show)

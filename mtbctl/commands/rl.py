@@ -62,10 +62,12 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Train an RL damping policy and export it (no pickle at the deployment end)."""
         from controllers.rl.train import train
+        from mtbctl.progress import progress_bar
 
-        res = train(algo, env, steps, seed, out, config=config,
-                    env_kwargs=_parse_env_args(env_arg), progress=not no_progress,
-                    eval_every=eval_every)
+        with progress_bar(f"{algo} {env}", enabled=not (no_progress or json_)) as cb:
+            res = train(algo, env, steps, seed, out, config=config,
+                        env_kwargs=_parse_env_args(env_arg), progress=cb,
+                        eval_every=eval_every)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
 

@@ -105,7 +105,7 @@ def train_small_policy(out: Path, steps: int = TRAIN_STEPS, seed: int = 0) -> Pa
     from controllers.rl.train import train
 
     res = train("ppo", "mtb/SingleVoltage-v0", steps, seed, out,
-                env_kwargs={"obs_stack": 4}, progress=False, eval_every=max(steps // 6, 2000))
+                env_kwargs={"obs_stack": 4}, progress=None, eval_every=max(steps // 6, 2000))
     return Path(res.files["best_policy"])
 
 

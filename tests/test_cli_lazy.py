@@ -1,0 +1,55 @@
+"""The root command line lists commands without importing them (fast ``--help``)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from mtbctl.cli import COMMAND_MODULES, COMMANDS, app, load_module_commands
+
+runner = CliRunner()
+
+HEAVY = ("plant.models", "casadi", "control", "scipy", "matplotlib", "mtbctl.commands")
+
+
+def _first_paragraph(text: str) -> str:
+    return " ".join(text.strip().split("\n\n")[0].split())
+
+
+@pytest.mark.parametrize("module", COMMAND_MODULES)
+def test_command_table_matches_modules(module):
+    """Every command a module registers is listed, under that module, with its summary."""
+    registered = load_module_commands(module)
+    listed = {n for n, (m, _) in COMMANDS.items() if m == module}
+    assert set(registered) == listed
+    for name, cmd in registered.items():
+        assert _first_paragraph(cmd.help or "") == COMMANDS[name][1], name
+
+
+def test_root_help_imports_no_command_module():
+    code = ("import sys\nfrom mtbctl.cli import main\ntry:\n    main(['--help'])\n"
+            "except SystemExit:\n    pass\n"
+            f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r} "
+            f"or any(m.startswith(h) for h in {HEAVY!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+    for name in COMMANDS:
+        assert name in out
+
+
+def test_flags_have_no_type_placeholder():
+    res = runner.invoke(app, ["demo", "--help"])
+    assert res.exit_code == 0
+    assert "<bool>" not in res.output
+    res = runner.invoke(app, ["study", "--help"])
+    assert "<bool>" not in res.output
+
+
+def test_unknown_command_suggests():
+    res = runner.invoke(app, ["eigx"])
+    assert res.exit_code == 2
+    assert "eig" in res.output
