@@ -6,7 +6,7 @@
   current(s), u = u_op + R_v (i - i_op). With R_v > 0 this is a *negative virtual
   resistance*: the coil circuit behaves like a source with the smaller resistance
   R_el - R_v, the flux becomes stiffer against air-gap changes and the inertial coupling
-  of mechanism (2) (DESIGN.md §1) weakens, so the vibration is damped; the steady state
+  of mechanism (2) (inertial coupling, ch. 4) weakens, so the vibration is damped; the steady state
   is unchanged (i = i_op at rest). Default R_v = 0.9 R_loop. It needs no model beyond
   the nominal current. It cannot act on a mode whose loop current stays constant: the
   asymmetric mode of series-connected magnets (seed NOTES: the two magnets move

@@ -9,7 +9,7 @@
 The full 93-state discrete Riccati equation of the frame (1 ms, Bryson frame rule of
 controllers/lqr.py) is well conditioned (relative residual ~1e-11), so no modal
 truncation is needed for the designs. Uses only the linearisation of the one symbolic
-model (DESIGN.md §2).
+model (README).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@
 that advances the state by one control period ``dt`` with ``n_sub`` fixed RK4 substeps
 (inputs and parameters held constant over the period, zero-order hold) and returns the
 selected outputs at the new state. It is built from the *same* casadi expressions that
-linearisation and simulation use (DESIGN.md §2), once per configuration (module-level
+linearisation and simulation use (README), once per configuration (module-level
 cache), never per environment instance.
 
 Evaluation avoids casadi's per-call ``DM`` conversions: the casadi function and its

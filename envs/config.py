@@ -6,7 +6,7 @@ cache), everything that does not change between episodes or instances: the symbo
 model, the compiled integrator step, the nominal operating point, the limit cycle the
 episodes may start on and the observation scales.
 
-Actuators (DESIGN.md §4) are those of :mod:`plant.actuators`, composed onto the base
+Actuators (README "Models") are those of :mod:`plant.actuators`, composed onto the base
 model by substitution (no second set of equations), with the sensor outputs of
 :mod:`plant.sensors`:
 

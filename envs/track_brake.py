@@ -1,6 +1,6 @@
 """Gymnasium environment: active damping of a magnetic track brake.
 
-The plant is the one symbolic model of :mod:`plant.models` (DESIGN.md §2), integrated by
+The plant is the one symbolic model of :mod:`plant.models` (README), integrated by
 the compiled RK4 step of :mod:`envs.compiled`.
 """
 

@@ -2,7 +2,7 @@
 
 Both are composed onto any base :class:`~plant.symbolic.SymbolicModel` that has the
 input ``u_src`` and the parameter ``F_cyl`` (the single, double and N-magnet lever
-models), WITHOUT editing the base equations (DESIGN.md §2, §4): the base right-hand side
+models), WITHOUT editing the base equations (README): the base right-hand side
 and outputs are taken as they are and ``casadi.substitute`` replaces
 
 - the input ``u_src`` by the converter output state ``u_conv``, and

@@ -1,5 +1,5 @@
 """The controller protocol: how a closed loop reaches the plant without importing
-``controllers`` (DESIGN.md §2).
+``controllers`` (README: dependency rule).
 
 A controller is any object with
 

@@ -47,7 +47,7 @@ def rotational_damping(D, c_rot, I, convention: str = "printed"):
     I : float or array or casadi expression
         Moment of inertia (kg m^2).
     convention : {"printed", "textbook"}
-        ``printed`` is d_rot = 2 omega_0 D as (3.2)/(4.19) print it (seed/NOTES.md: only
+        ``printed`` is d_rot = 2 omega_0 D as (3.2)/(4.19) print it (docs/model_notes.md: only
         this reading reproduces the instability at C_rot = 1); ``textbook`` is
         d_rot = 2 I omega_0 D.
     """

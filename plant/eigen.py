@@ -56,7 +56,7 @@ DEFAULT_PATTERNS: dict[int, dict[str, tuple[int, ...]]] = {
         "asym1": (1, -1, -1, 1),
     },
 }
-"""Named sign patterns by number of magnets (four magnets: order A, B, C, D; DESIGN.md §6:
+"""Named sign patterns by number of magnets (four magnets: order A, B, C, D; docs/model_notes.md:
 (+,+,-,-) is the 2nd asymmetric, (+,-,-,+) the 1st asymmetric mode)."""
 
 REAL_TOL = 1e-9

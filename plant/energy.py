@@ -6,7 +6,7 @@ period as CVODES quadratures (with error control) along the converged orbit, giv
 ``E_<subsystem>_<term>`` in J per period.
 
 Sign convention (the model's): every term is the energy *into* the subsystem its
-prefix names (mech, mag, el); a loss is negative. With the corrections of NOTES.md
+prefix names (mech, mag, el); a loss is negative. With the corrections of docs/model_notes.md
 ((4.23) without alpha'' and with the minus sign of dissipation, (4.24) following the
 -l F_A,y moment of (3.3), (4.29) including 1/2 phi^2 dR_ls/dt) the subsystem balances
 are identities of the model at every instant:

@@ -25,7 +25,7 @@ Beyond the thesis (it lists the nonlinear analysis as future work, 7.2):
   Hopf point so the amplitude steps are about even. Stability from the Floquet
   multipliers.
 
-Library evaluation (issue 3): of the continuation packages on PyPI, ``pycobi`` and
+Library evaluation: of the continuation packages on PyPI, ``pycobi`` and
 ``bifpy`` wrap the Fortran Auto-07p (a toolchain build outside PyPI), ``pydstool``
 (PyCont) was last released in 2020, ``pacopy`` continues steady states only,
 ``bice`` is PDE-oriented with finite-difference Jacobians (findiff/numdifftools), and

@@ -16,7 +16,7 @@ Outputs: per magnet F_R (longitudinal friction force), F_Ry, F_Ay, F_Az, F_N, mu
 (brake force at the joint), the total F_B, loop currents, and the power terms of the
 energy balance (4.21)-(4.34) (see :func:`_power_outputs`).
 
-Brake force sign (seed/NOTES.md on (4.22)): longitudinal momentum of the point mass
+Brake force sign (docs/model_notes.md on (4.22)): longitudinal momentum of the point mass
 m_MG, which sits at the lateral arm a and moves with x-velocity v - a omega, gives
 F_B = F_R - m_MG a alpha''. (4.22) prints + a m_MG alpha''; with that sign F_B would be
 in anti-phase with alpha, while the thesis says (and Fig. 2.6 measures) in phase. We
@@ -281,7 +281,7 @@ def _power_outputs(P, u, netlist, i_loop, phi, phidot, R_ls, F_Ay, F_R, F_Ry, F_
     - electrical: P_el_src + P_el_R + P_el_coil = 0,
 
     and the total is P_mech_B + P_mech_R + P_mech_diss + P_mag_eddy + P_el_src + P_el_R
-    plus the storage terms (4.34). Corrections to the printed equations (NOTES.md):
+    plus the storage terms (4.34). Corrections to the printed equations (docs/model_notes.md):
     (4.23) has no alpha'' and carries the minus sign of dissipation; P_mech_ls follows the
     -l F_A,y moment of (3.3), not (4.24)'s sign; (4.29) includes 1/2 phi^2 dR_ls/dt, which
     is exactly the air-gap mechanical power. The kinetic energy is the inertial-frame

@@ -1,4 +1,4 @@
-"""The reduced four-magnet lever model ``four-magnet-lever`` (DESIGN.md §6).
+"""The reduced four-magnet lever model ``four-magnet-lever`` (docs/model_notes.md).
 
 Four quarter models (3.3), magnets A (left front), B (left rear), C (right front),
 D (right rear), each in its own (mirrored) sign convention, coupled by a modal frame
@@ -146,7 +146,7 @@ class FrameParams:
         Frame-only natural frequencies (Hz) of the modes ``asym1`` (+,-,-,+),
         ``sym1``, ``asym2`` (+,+,-,-) and ``sym2``. Thesis 2.3 / Fig. 5.2: 8, 18, 28 Hz;
         ``sym2`` completes the basis (40 Hz, an assumption). With magnets on, magnetic
-        centring raises them (DESIGN.md §6: 8/18/28 -> about 14-17/21-24/30-32 Hz).
+        centring raises them (docs/model_notes.md: 8/18/28 -> about 14-17/21-24/30-32 Hz).
     sym_shape : {"inphase", "counterphase"}
         Shape of the 1st symmetric mode: (+,+,+,+) or (+,-,+,-).
     lever_ref : float

@@ -7,7 +7,7 @@ parameter matrix. Eigenvalues are taken with numpy on the stacked matrices: eith
 sign-pattern block (:func:`plant.symmetry.block_eigvals`, exact for the symmetric
 multi-magnet models) or of the full matrices.
 
-This is the speed path for large studies (DESIGN.md §6 "Two fidelity levels"); its
+This is the speed path for large studies (docs/model_notes.md); its
 results equal :func:`plant.operating_point.find_steady_state` +
 :func:`plant.linearize.linear_matrices` point by point (tests/test_lever4.py). The
 unrolled Newton iteration and the AD Jacobian are those of

@@ -393,7 +393,7 @@ def find_limit_cycle(model: SymbolicModel, params: BrakeParams, *, t_end: float 
     model, params : SymbolicModel, BrakeParams
         System; the orbit is converged at the constant input ``params.u_src``.
     t_end : float
-        Length of the start simulation (s); NOTES.md: >= 8 s for Table 4.1.
+        Length of the start simulation (s); docs/model_notes.md: >= 8 s for Table 4.1.
     u_step : Schedule, optional
         Input schedule of the start run (default: 0 -> u_src at 0.3 s).
     x0 : array, optional

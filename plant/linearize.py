@@ -1,6 +1,6 @@
 """Linearisation at an operating point into a named ``control.StateSpace``.
 
-The matrices are the exact AD Jacobians of the one symbolic model (DESIGN.md §2); the
+The matrices are the exact AD Jacobians of the one symbolic model (README); the
 thesis' printed matrices (4.3)-(4.9), (4.35), (4.38) are test oracles, not code paths.
 """
 

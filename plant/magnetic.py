@@ -8,7 +8,7 @@ model two per magnet, one at each endpiece (3.15)):
 - Ampère's law with eddy currents (3.9)/(3.15): N i = (R_m,fe + R_m,ls) phi + G dphi/dt,
 - forces (3.13)/(3.14)/(3.16)/(3.17): F_A = phi^2 / (2 mu_0 A) ds/dq for q = y, z.
 
-Reading (seed/NOTES.md): R_m,fe = R_m,0 and the vertical offset enters as 2 z_0 + a_0,
+Reading (docs/model_notes.md): R_m,fe = R_m,0 and the vertical offset enters as 2 z_0 + a_0,
 so with z = z_0 = 0 the gap at y = 0 is a_hyp + a_0 = 0.1 mm for Table 4.1. With
 ds/dz = 2 the attraction is F_A,z = phi^2 / (mu_0 A). F_A,y has the sign of y; the
 mechanics applies it as a restoring moment -l F_A,y (3.3).

@@ -1,4 +1,4 @@
-"""The metric set of DESIGN.md §7 on any simulation result, open or closed loop.
+"""The metric set of docs/model_notes.md on any simulation result, open or closed loop.
 
 One function, :func:`run_metrics`, evaluates a :class:`~plant.simulate.SimResult` over a
 time window; the braking scenarios (plant/scenarios.py) and the active-control harness

@@ -1,6 +1,6 @@
 """A frame coupling N lever magnets, built by modal synthesis from shapes and frequencies.
 
-The frame of the four-magnet lever model (DESIGN.md §6, "Two fidelity levels") is given
+The frame of the four-magnet lever model (docs/model_notes.md) is given
 by its frame-only modes: a shape (one entry per magnet, each magnet in its own mirrored
 sign convention) and a frequency per mode. With the lever inertia M = I_MG,0 1
 (I_MG,0 = m_MG a^2 per magnet, as in the quarter model (3.3)) and mass-normalised shapes

@@ -146,7 +146,7 @@ CHOICE_FIELDS: dict[str, tuple[str, ...]] = {
 class BrakeParams:
     """Parameters of the single, double and N-magnet lever models (SI units).
 
-    The defaults are the thesis' Table 4.1 read as fixed in ``seed/NOTES.md`` (preset
+    The defaults are the thesis' Table 4.1 read as fixed in ``docs/model_notes.md`` (preset
     ``thesis-ch4``).
 
     Attributes
@@ -196,7 +196,7 @@ class BrakeParams:
         default c_x, d_x it does not change any result.
     c_x, d_x : float or None
         Lateral coupling stiffness (N/m) and damping (N s/m) of the double model; ``None``
-        means c_rot/(2 b^2) and d_rot/(2 b^2) (NOTES.md: then the parallel double model
+        means c_rot/(2 b^2) and d_rot/(2 b^2) (docs/model_notes.md: then the parallel double model
         is two copies of the single one).
     friction_law : {"linear", "fit"}
         ``linear``: mu = mu_G + k_mu (|v_slide| - v) (Section 3.1.1); ``fit``: the

@@ -1,6 +1,6 @@
 """Named parameter presets that reproduce the thesis tables.
 
-- ``thesis-ch4``: Table 4.1 read as fixed in seed/NOTES.md (I_MG,0 = m_MG a^2 with
+- ``thesis-ch4``: Table 4.1 read as fixed in docs/model_notes.md (I_MG,0 = m_MG a^2 with
   m_MG = 100 kg; R_m,fe = R_m,0; z_0 = 0 so s(0) = 0.1 mm; printed damping convention;
   c_x, d_x from 2 c_x b^2 = c_rot, 2 d_x b^2 = d_rot; linear friction law; no lateral
   friction).
@@ -9,7 +9,7 @@
   stiffness k_weld = 6.5e7 N/m (chosen so the inward endpieces lift off in the thesis'
   mu range, Fig. 5.1; plant/frame/NOTES.md) and the lateral-friction share kappa = 1
   (full Coulomb friction along the sliding velocity; the calibration against Fig. 5.3
-  ends at this bound, NOTES.md).
+  ends at this bound, docs/model_notes.md).
 - ``thesis-ch5``: the chapter-4 lever with the electrical and magnetic parameters of
   Tables 5.1 + 5.3 (G = 1500 1/Ohm, u_src = 120 V, A = 0.0036 m^2, R_m,0 = 380 000 A/(V s),
   D = 0.01, mean friction fit (2.3), F_cyl = 3000 N per magnet, regularised |v|).

@@ -4,7 +4,7 @@ A :class:`Schedule` is a piecewise-constant (``kind="step"``) or piecewise-linea
 (``kind="linear"``) function of time given by a table of breakpoints. It evaluates on
 floats and numpy arrays and, written once, also as a casadi expression of the symbolic
 time, so the simulator can put it inside the right-hand side of a casadi integrator
-(one definition, DESIGN.md §2). Steps are also reported as breakpoints, where the
+(one definition per system, README). Steps are also reported as breakpoints, where the
 simulator restarts the integrator instead of stepping over a discontinuity.
 """
 

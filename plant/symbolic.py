@@ -1,6 +1,6 @@
 """The symbolic model object every analysis, simulation and environment derives from.
 
-A :class:`SymbolicModel` is the one definition of a system (DESIGN.md §2): casadi SX
+A :class:`SymbolicModel` is the one definition of a system (README): casadi SX
 states ``x``, inputs ``u`` and parameters ``p``, the right-hand side ``xdot = f(x, u, p)``
 and named outputs ``y = h(x, u, p)``. Compiled casadi functions (right-hand side, exact
 AD Jacobians, outputs) are built once per model and cached on it.

@@ -2,7 +2,7 @@
 
 A multi-magnet model whose magnets are equal and whose frame is symmetric (each magnet in
 its own mirrored sign convention) has a linearisation that splits into one quarter model
-per sign pattern of the magnets (DESIGN.md §6). With the orthonormal pattern matrix
+per sign pattern of the magnets (docs/model_notes.md). With the orthonormal pattern matrix
 H (rows h_k = s_k / |s_k|, s_k in {+1, -1}^n) and the magnet state groups of the model
 (:attr:`plant.symbolic.SymbolicModel.magnet_states`, e.g. alpha, omega, phi per magnet),
 the coordinates q = (H kron I_m) x turn the state matrix into

@@ -69,7 +69,7 @@ def test_boundary_negative_range_and_criteria():
     assert len(d["crossings"]) == 1 and d["directions"] == ["stabilising"]
     d = _json(["boundary", "--param", "C_rot", "--range", "0.05", "3", "--criterion", "a22",
                "--json"])
-    assert d["crossings"][0] == pytest.approx(0.156, abs=0.005)  # NOTES.md, not 0.62
+    assert d["crossings"][0] == pytest.approx(0.156, abs=0.005)  # docs/model_notes.md, not 0.62
 
 
 def test_rootlocus_json_matches_api():
@@ -137,4 +137,4 @@ def test_out_writes_the_json_documents(tmp_path):
     runner.invoke(app, ["boundary", "--param", "C_rot", "--range", "1", "2", "--out",
                         str(tmp_path)])
     b = json.loads((tmp_path / "boundary.json").read_text())
-    assert b["crossings"][0] == pytest.approx(1.5678, abs=1e-3)  # (4.17), NOTES.md
+    assert b["crossings"][0] == pytest.approx(1.5678, abs=1e-3)  # (4.17), docs/model_notes.md

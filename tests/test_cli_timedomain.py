@@ -32,7 +32,7 @@ def test_limitcycle_json_keys():
     for key in ("frequency_hz", "period_s", "amplitude", "mean", "phase_deg",
                 "floquet_multipliers"):
         assert key in d
-    assert d["frequency_hz"] == pytest.approx(25.35, abs=0.5)  # NOTES.md: near 25 Hz
+    assert d["frequency_hz"] == pytest.approx(25.35, abs=0.5)  # docs/model_notes.md: near 25 Hz
     assert d["phase_deg"]["alpha"] == pytest.approx(0.0, abs=1e-9)
     assert d["phase_deg"]["phi"] > 0
     assert len(d["floquet_multipliers"]) == 3

@@ -23,7 +23,7 @@ def test_decompose_json_design3_keeps_symmetric_modes_of_original():
         assert out[design]["reproduces_full"] is True
         assert out[design]["coupling"] < 1e-12
         assert list(out[design]["patterns"]) == ["asym1", "sym1", "asym2", "sym2"]
-    for name in ("sym1", "sym2"):  # left/right symmetric: wiring-independent (DESIGN.md §6)
+    for name in ("sym1", "sym2"):  # left/right symmetric: wiring-independent (docs/model_notes.md)
         for e3, e0 in zip(out["d3"]["patterns"][name]["eigenvalues"],
                           out["original"]["patterns"][name]["eigenvalues"], strict=True):
             assert abs(complex(e3["re"], e3["im"]) - complex(e0["re"], e0["im"])) <= 1e-9 * abs(

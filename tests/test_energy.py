@@ -20,7 +20,7 @@ def balance(request):
 
 
 def test_every_balance_closes(balance):
-    """NOTES.md: every subsystem balance and the total close over one period; the issue
+    """docs/model_notes.md: every subsystem balance and the total close over one period; the issue
     asks for < 1e-6 of the largest term."""
     _, _, _, eb = balance
     for name, r in eb.relative_residuals().items():

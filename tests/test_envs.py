@@ -119,7 +119,7 @@ def test_casadi_fallback_equals_compiled():
 
 def test_open_loop_limit_cycle_and_reward_matches_metrics():
     """Open loop on the limit cycle: the brake force vibrates at ~26 Hz and its mean is
-    about a quarter below the steady value (DESIGN.md §7); the vibration reward equals
+    about a quarter below the steady value (docs/model_notes.md); the vibration reward equals
     the harness metric (plant.scenarios.vibration RMS) for the same trajectory."""
     env = envs.TrackBrakeEnv(randomize={}, init_noise=0.0, episode_time=2.0)
     _, info0 = env.reset(seed=0)
@@ -140,7 +140,7 @@ def test_open_loop_limit_cycle_and_reward_matches_metrics():
     rms_metric = np.sqrt(np.mean(vibration(t, F)[half] ** 2))
     rms_reward = F_ref * np.sqrt(np.mean(-np.array(r_vib)[half] / env.config.w_vib))
     assert rms_reward == pytest.approx(rms_metric, rel=0.05)
-    # mean brake force on the limit cycle: ~25 % below steady (DESIGN.md §7), 2112 vs
+    # mean brake force on the limit cycle: ~25 % below steady (docs/model_notes.md), 2112 vs
     # 2897 N here; the deficit term is that loss relative to F_ref
     assert 0.15 < 1 - F[half].mean() / F_ref < 0.35
     assert np.mean(r_def) == pytest.approx(-(1 - F[half].mean() / F_ref), abs=0.03)
@@ -240,7 +240,7 @@ def test_compiled_once_per_configuration():
 @pytest.mark.parametrize("actuator", ["voltage", "pressure"])
 def test_double_series_asymmetric_mode_is_uncontrollable_by_a_common_command(actuator):
     """Why no policy (and no LQR) damps mtb/Double*-v0: the most unstable mode of the
-    series double magnet is the asymmetric one (alpha_A = -alpha_B; NOTES.md: the loop
+    series double magnet is the asymmetric one (alpha_A = -alpha_B; docs/model_notes.md: the loop
     current stays constant in it), and a command common to both magnets (one loop
     voltage, one cylinder pressure) has zero projection on it (PBH test on the env's
     own model)."""

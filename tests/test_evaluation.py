@@ -60,7 +60,7 @@ def test_nominal_run_has_metrics_and_baseline():
     for k in ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s",
               "stopping_distance_m", "u_rms", "saturated_s", "closed_loop_max_re"):
         assert k in s["metrics"] and k in s["baseline"]
-    # Baseline on the limit cycle: F_B,eq a quarter below steady (DESIGN.md §7), contact
+    # Baseline on the limit cycle: F_B,eq a quarter below steady (docs/model_notes.md), contact
     # lost periodically; controlled: vibration gone, brake force back within 5 %.
     F_st = r.info["F_B_steady"]
     assert r.baseline["F_B_eq"] / F_st == pytest.approx(0.76, abs=0.06)
@@ -133,8 +133,8 @@ def test_report_section_active_vs_passive(tmp_path):
 
 
 def test_virtual_damper_cannot_reach_series_asymmetric_mode():
-    """Series loop: the asymmetric mode keeps the loop current constant (NOTES.md,
-    DESIGN.md §6), so current feedback leaves its eigenvalue unchanged; on the single
+    """Series loop: the asymmetric mode keeps the loop current constant (docs/model_notes.md,
+    docs/model_notes.md), so current feedback leaves its eigenvalue unchanged; on the single
     model the same feedback damps the vibration at 20 km/h."""
     c, _, m = design_controller("virtual-damper", "double-series", P4, "brake-mean")
     r = closed_loop_max_re(c, m, P4, v_kmh=(5, 20))

@@ -1,4 +1,4 @@
-"""Active damping on the four-magnet flexible frame (issue 5 on plant/frame/model.py).
+"""Active damping on the four-magnet flexible frame (plant/frame/model.py).
 
 Operating point: preset thesis-ch5-frame (Tables 5.1/5.3), 20 km/h, mean mu (fit 2.3),
 e_z = 0.47 mm, original wiring (A+D, B+C) unless stated. Reference numbers are this
@@ -108,7 +108,7 @@ def test_pbh_common_inputs_cannot_reach_asymmetric_modes(lp_common, lp_ind):
 def test_pbh_design_d3_voltage():
     lp = linear_plant("four-magnet", P20, actuation="both", design="d3")
     g = modal_controllability(lp, ["u_cmd"])
-    # D3 stabilises asym2 passively (NOTES.md -0.43 1/s at 20 km/h) but a common
+    # D3 stabilises asym2 passively (plant/frame/NOTES.md -0.43 1/s at 20 km/h) but a common
     # voltage still cannot reach it; the symmetric mode is unchanged by D3 (exact)
     assert g["asym2"].eigenvalue.real < 0
     assert g["asym2"].total < 1e-8 * g["sym1"].total

@@ -35,7 +35,7 @@ def _hurwitz_border(m, p):
 
 
 def test_hopf_point_is_the_linear_border(c_rot_branch):
-    """NOTES.md: the oscillatory criterion (4.17) changes sign near C_rot ~ 1.57 (thesis
+    """docs/model_notes.md: the oscillatory criterion (4.17) changes sign near C_rot ~ 1.57 (thesis
     1.64); the Hopf point must coincide with it to 1e-6."""
     m, p, hr = c_rot_branch
     assert len(hr.points) == 1
@@ -74,7 +74,7 @@ def test_normal_form_predicts_first_orbit(c_rot_branch):
 
 def test_branch_meets_simulation_at_nominal(c_rot_branch):
     """The continued branch at C_rot = 1 meets the amplitude of the simulation from rest
-    (issue 3: within 2 %)."""
+    (within 2 %)."""
     m, p, hr = c_rot_branch
     assert hr.branch[-1].parameter == pytest.approx(1.0)
     _, res = find_limit_cycle(m, p, t_end=10.0)

@@ -1,6 +1,6 @@
 """Tests of the four-magnet lever model, its modal frame and the symmetry analysis.
 
-Exact structural properties (DESIGN.md §6, "What a reduced four-magnet study found")
+Exact structural properties (docs/model_notes.md)
 are checked to 1e-9 relative; they are identities of the model, so any change of the
 physics that breaks the symmetry or the wiring logic fails them.
 """
@@ -69,7 +69,7 @@ def test_equal_frequencies_parallel_every_pattern_is_the_single_model():
     assert dec.coupling < 1e-12
     for ev in dec.eigenvalues.values():
         _assert_same_eigs(ev, single)
-    # Table 4.1 at C_rot = 1: a complex pair with positive real part (NOTES.md: unstable)
+    # Table 4.1 at C_rot = 1: a complex pair with positive real part (docs/model_notes.md: unstable)
     assert single.real.max() > 0
 
 
@@ -139,7 +139,7 @@ def test_decomposition_reproduces_full_eigenvalues(design):
 
 
 def test_frequencies_with_magnets_on_are_raised_by_magnetic_centring():
-    # DESIGN.md §6: frame-only 8/18/28 Hz become about 14-17/21-24/30-32 Hz
+    # docs/model_notes.md: frame-only 8/18/28 Hz become about 14-17/21-24/30-32 Hz
     m = four_magnet_lever_model(CH5)
     dec = decompose(_A(m, CH5), m.magnet_states, m.info["sign_patterns"])
     f = {k: np.abs(ev.imag).max() / (2 * np.pi) for k, ev in dec.eigenvalues.items()}

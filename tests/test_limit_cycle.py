@@ -16,7 +16,7 @@ from plant.params import BrakeParams
 def nominal():
     p = BrakeParams()
     m = get_model("single", p)
-    lc, res = find_limit_cycle(m, p, t_end=10.0)  # NOTES.md: simulate >= 8 s
+    lc, res = find_limit_cycle(m, p, t_end=10.0)  # docs/model_notes.md: simulate >= 8 s
     return m, p, lc, res
 
 
@@ -37,7 +37,7 @@ def test_stable_limit_cycle_floquet(nominal):
 
 
 def test_frequency_near_unstable_linear_pair(nominal):
-    """NOTES.md: the limit cycle lies near 25 Hz; the unstable linear pair at C_rot = 1
+    """docs/model_notes.md: the limit cycle lies near 25 Hz; the unstable linear pair at C_rot = 1
     is near 26 Hz (thesis 4.1). The nonlinear frequency stays within 5 % of it."""
     m, p, lc, _ = nominal
     A = linear_matrices(m, find_steady_state(m, p)).A
@@ -78,7 +78,7 @@ def test_tolerance_halving_changes_amplitude_little(nominal):
 
 
 def test_stable_equilibrium_has_no_cycle():
-    p = BrakeParams(C_rot=2.0)  # beyond the border 1.57 (NOTES.md): stable
+    p = BrakeParams(C_rot=2.0)  # beyond the border 1.57 (docs/model_notes.md): stable
     m = get_model("single", p)
     with pytest.raises(LimitCycleError):
         find_limit_cycle(m, p, t_end=3.0)
@@ -96,7 +96,7 @@ def test_double_series_limit_cycle_is_asymmetric():
 
 def test_parallel_double_model_has_a_neutral_relative_phase():
     """With 2 c_x b^2 = c_rot the parallel double model is two uncoupled single models
-    (NOTES.md): same cycle as the single model, plus a neutral multiplier (relative
+    (docs/model_notes.md): same cycle as the single model, plus a neutral multiplier (relative
     phase of the two magnets)."""
     p = BrakeParams()
     m = get_model("double-parallel", p)

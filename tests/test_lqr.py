@@ -1,5 +1,5 @@
 """LQR designs (controllers/lqr.py) on the linearised actuated plant, and the
-nonlinear closed loop on Table 4.1 (DESIGN.md §7 sanity check)."""
+nonlinear closed loop on Table 4.1 (docs/model_notes.md sanity check)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def limit_cycle(lp):
 
 
 def test_open_loop_unstable_at_table_4_1(lp):
-    # Thesis 4.2 / NOTES.md: at C_rot = 1 a complex pair with small positive real part.
+    # Thesis 4.2 / docs/model_notes.md: at C_rot = 1 a complex pair with small positive real part.
     ev = np.linalg.eigvals(np.asarray(lp.sys.A))
     osc = ev[np.abs(ev.imag) > 1]
     assert osc.real.max() == pytest.approx(1.29, abs=0.05)
@@ -96,7 +96,7 @@ def test_riccati_residual_detects_wrong_solution(lp):
 
 
 def test_voltage_lqr_damps_limit_cycle(lp, limit_cycle):
-    """DESIGN.md §7: on the Table 4.1 limit cycle the mean brake force is about a quarter
+    """docs/model_notes.md: on the Table 4.1 limit cycle the mean brake force is about a quarter
     below its steady value; a Bryson voltage LQR damps it within the converter limits
     and gives the brake force back (mean within 5 % of the steady value)."""
     lc = limit_cycle
@@ -112,7 +112,7 @@ def test_voltage_lqr_damps_limit_cycle(lp, limit_cycle):
     assert res["F_B"][late].mean() == pytest.approx(F_steady, rel=0.05)
     u = res["u_cmd"]
     assert u.min() > 0.0 and u.max() < 180.0  # inside the converter limits, no saturation
-    assert 40.0 < u.min() and u.max() < 155.0  # cf. DESIGN.md "about 55 V ... 120 V"
+    assert 40.0 < u.min() and u.max() < 155.0  # cf. docs/model_notes.md "about 55 ... 120 V"
     # Amplitude down by 10x within 1.5 s ("a few seconds").
     k = (res.t > 1.25) & (res.t < 1.5)
     assert 0.5 * np.ptp(res["alpha"][k]) < 0.1 * alpha_lc

@@ -1,7 +1,7 @@
 """AD linearisation of the symbolic models against the thesis' closed forms.
 
 Oracles: (4.3)-(4.9) single magnet, (4.35) double series, (4.38) double parallel,
-written independently in tests/thesis_ch4_oracle.py. Tolerance rtol 1e-8 (issue 2); the
+written independently in tests/thesis_ch4_oracle.py. Tolerance rtol 1e-8; the
 two implementations share only the equations, so agreement to ~1e-12 is expected.
 """
 
@@ -69,7 +69,7 @@ def test_double_with_unequal_lateral_coupling(series):
 
 
 def test_series_coupling_is_e_equal_1_5():
-    """NOTES.md: the circuit-derived series model has e = N^2 / (2 G R_el) = 1.5."""
+    """docs/model_notes.md: the circuit-derived series model has e = N^2 / (2 G R_el) = 1.5."""
     params = BrakeParams()
     _, lin = _lin("double-series", params)
     k = oracle.coefficients(params.to_dict())
@@ -79,7 +79,7 @@ def test_series_coupling_is_e_equal_1_5():
 
 
 def test_table_4_1_roots():
-    """Thesis 4.2 / Fig. 4.1 with NOTES.md: real root near -45 1/s, unstable pair ~26 Hz."""
+    """Thesis 4.2 / Fig. 4.1 (docs/model_notes.md): real root near -45 1/s, pair ~26 Hz."""
     _, lin = _lin("single", BrakeParams())
     ev = np.linalg.eigvals(lin.A)
     real = ev[np.abs(ev.imag) < 1e-9].real
@@ -90,14 +90,14 @@ def test_table_4_1_roots():
 
 
 def test_a23_negative_and_a31_positive():
-    """NOTES.md: a23 < 0 for Table 4.1 (ds/dalpha << 2 a mu); a31 > 0."""
+    """docs/model_notes.md: a23 < 0 for Table 4.1 (ds/dalpha << 2 a mu); a31 > 0."""
     _, lin = _lin("single", BrakeParams())
     assert -lin.A[1, 2] < 0
     assert -lin.A[2, 0] > 0
 
 
 def test_textbook_damping_convention_is_stable():
-    """NOTES.md: d_rot = 2 I omega0 D makes C_rot = 1 stable; the printed form does not."""
+    """docs/model_notes.md: d_rot = 2 I omega0 D makes C_rot = 1 stable; printed does not."""
     printed = np.linalg.eigvals(_lin("single", BrakeParams())[1].A)
     textbook = np.linalg.eigvals(
         _lin("single", BrakeParams(damping_convention="textbook"))[1].A

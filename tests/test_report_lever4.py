@@ -26,7 +26,7 @@ def test_lever4_section_writes_files_and_keeps_the_structural_findings(tmp_path)
     assert all(p.stat().st_size > 1000 for p in res.figures)
     assert res.files[0].read_text().startswith("speed_kmh,re_original_asym1")
     verdicts = {c.quantity: c.verdict for c in res.comparisons}
-    # exact structural properties and the calibrated low-speed recovery (DESIGN.md §6)
+    # exact structural properties and the calibrated low-speed recovery (docs/model_notes.md)
     assert verdicts["D3: symmetric modes unchanged"] == "reproduced"
     assert verdicts["D2: largest Re(lambda) of all modes (1/s)"] == "reproduced"
     assert verdicts["kappa = 0: asym2 rises monotonically as speed falls"] == "reproduced"

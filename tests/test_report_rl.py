@@ -2,8 +2,8 @@
 
 Reference numbers: experiments/rl/out/results.md (harness, scenario nominal): LQR voltage
 reduces the F_B vibration RMS by ~100 %, ppo-single-voltage-stack4 by 92 % at
-F_B,eq 5684 N (LQR 2897 N); the issue-6 target is >= 90 % of the LQR's reduction at an
-equal or better F_B,eq.
+F_B,eq 5684 N (LQR 2897 N), i.e. by raising the mean voltage; the project's RL target is
+>= 90 % of the LQR's reduction at an equal F_B,eq (within 2 %, docs/model_notes.md).
 """
 
 from __future__ import annotations
@@ -44,10 +44,15 @@ def test_section_with_shipped_policies(tmp_path):
     assert (tmp_path / "rl_bars.png").stat().st_size > 10_000
     assert "lqr-voltage" in (tmp_path / "rl_table.csv").read_text()
     (c,) = res.comparisons
-    # stack4 policy: 92 % of LQR's reduction at F_B,eq 5684 N >= 2897 N (results.md)
-    assert c.verdict == "reproduced (target met)"
-    share = float(c.model.split("%")[0])
-    assert 90.0 <= share <= 100.0
+    assert c.kind == "control"
+    # no shipped policy brakes like the LQR (within 2 %): the target is not met, and the
+    # stack4 policy's 92 % come with a raised mean force, reported as such
+    assert c.verdict.startswith("target not met")
+    row = next(line for line in res.markdown.splitlines()
+               if line.startswith("| rl-ppo-single-voltage-stack4 |") and "mean force" in line)
+    assert "raises the mean force" in row
+    share = float(row.split("|")[2].strip().rstrip(" %"))
+    assert 85.0 <= share <= 100.0
 
 
 def test_section_skipped_without_policy(tmp_path, monkeypatch):
@@ -77,4 +82,5 @@ def test_with_rl_trains_when_nothing_found(tmp_path, monkeypatch):
     res = rl_policy(ReportContext(out=tmp_path, resolution=0.3, options={"with_rl": True}))
     assert calls == [tmp_path / "rl-policy"]
     assert "rl-rl-policy" in res.markdown
-    assert res.comparisons[0].verdict == "reproduced (target met)"
+    # the stack4 policy wins by raising the mean force: reported, not counted as met
+    assert res.comparisons[0].verdict.startswith("target not met: the policy raises F_B,eq")

@@ -17,7 +17,7 @@ def test_section_is_registered_and_writes_its_figures(tmp_path):
     for name in FIGURES:
         assert (tmp_path / name).stat().st_size > 10_000
         assert f"({name})" in text
-    # thesis statements the section checks (Fig. 4.13, 4.3.1, 4.4; NOTES.md 25 Hz)
+    # thesis statements the section checks (Fig. 4.13, 4.3.1, 4.4; docs/model_notes.md 25 Hz)
     assert "| energy inputs over one period | E_el_src, E_mech_B |" in text
     assert "| limit-cycle frequency (single) | 25.35 Hz | near 25 Hz |" in text
     assert "supercritical" in text

@@ -44,7 +44,7 @@ def test_single_stable_at_high_speed_vibrates_below_critical(single_run):
     # Above: the activation transient decays as the speed falls; below: growth.
     assert np.all(np.diff(w["rms"][hi]) > 0)  # windows ascending in v: decays in time
     assert w["rms"][lo].max() > 100 * w["rms"][hi].min()
-    # Peak of the PSD near the 25 Hz of the limit cycle (NOTES.md)
+    # Peak of the PSD near the 25 Hz of the limit cycle (docs/model_notes.md)
     assert w["peak_frequency_hz"][lo].mean() == pytest.approx(25.0, abs=2.0)
 
 
@@ -63,7 +63,7 @@ def test_series_asymmetric_mode_loses_stability_at_higher_speed():
     v_p = critical_speed("double-parallel", p)["critical_kmh"]
     v_1 = critical_speed("single", p)["critical_kmh"]
     assert v_s > v_p + 10.0
-    assert v_p == pytest.approx(v_1, abs=1e-6)  # parallel = two single models (NOTES.md)
+    assert v_p == pytest.approx(v_1, abs=1e-6)  # parallel = two single models (docs/model_notes.md)
     sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=0.5)
     br = run_braking("double-series", p, sc)
     asym = br.sim["alpha_A"] - br.sim["alpha_B"]

@@ -1,7 +1,7 @@
 """Chapter-4 stability analysis: labels, criteria, Hurwitz, borders, loci, maps.
 
 Reference numbers: thesis ch. 4 (Fig. 4.1, 4.2, 4.3, 4.4, 4.14, 4.16) read as fixed in
-seed/NOTES.md (canonical reading of Table 4.1).
+docs/model_notes.md (canonical reading of Table 4.1).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def models():
 
 # --- eigenvalues and labels ---------------------------------------------------------
 def test_roots_at_c_rot_1(models):
-    """Fig. 4.1: one negative real root, an unstable pair near 26 Hz (NOTES.md: -45.4)."""
+    """Fig. 4.1: one negative real root, an unstable pair near 26 Hz (model notes: -45.4)."""
     rep = analyse(models["single"], P0)
     real = [e for e in rep.eigen.eigenvalues if e.label == "real"]
     pair = [e for e in rep.eigen.eigenvalues if e.label != "real"]
@@ -196,7 +196,7 @@ def test_parallel_hurwitz_minor_touches_zero_without_sign_change(models):
 
 # --- borders (thesis values) ------------------------------------------------------------
 def test_oscillatory_border_and_parallel_border(models):
-    """(4.17) changes sign near C_rot = 1.64 (Fig. 4.2(g); NOTES.md: 1.57 under the
+    """(4.17) changes sign near C_rot = 1.64 (Fig. 4.2(g); docs/model_notes.md: 1.57 under the
     canonical reading, within 5 %); the parallel model (Fig. 4.16(d), printed 1.66) crosses
     at the same value to 1e-3."""
     c17 = find_borders(models["single"], P0, "C_rot", 0.5, 3.0, "oscillatory").crossings
@@ -225,7 +225,7 @@ def test_monotone_criterion_positive(models):
 
 def test_a22_border_is_not_062(models):
     """Fig. 4.3(b) prints a22 < 0 for C_rot < 0.62; the canonical reading gives ≈ 0.16
-    (NOTES.md). The border is where a22 changes sign (checked against the AD matrix)."""
+    (docs/model_notes.md). The border is where a22 changes sign (checked against the AD matrix)."""
     b = find_borders(models["single"], P0, "C_rot", 0.05, 3.0, "a22")
     assert len(b.crossings) == 1
     assert b.crossings[0] == pytest.approx(0.16, abs=0.01)
@@ -374,7 +374,7 @@ class _FourFrame:
 
 
 def test_four_magnet_lever_patterns_and_batch(models):
-    """DESIGN.md §6 structural facts on a four-magnet lever model wired A+D, B+C: the
+    """docs/model_notes.md structural facts on a four-magnet lever model wired A+D, B+C: the
     linearisation splits into one quarter model per sign pattern; patterns where the
     series partners A, D move oppositely (sym2, asym2) are amplified like the double
     series model's asymmetric mode, the others equal the single magnet. The batch path

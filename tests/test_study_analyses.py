@@ -1,4 +1,4 @@
-"""Study analyses against the chapter-4 numbers (thesis 4.1-4.2, read as in NOTES.md)."""
+"""Study analyses against the chapter-4 numbers (thesis 4.1-4.2, read as in docs/model_notes.md)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def _eig(model: str, **params) -> dict:
 
 
 def test_single_magnet_at_crot_1_is_oscillatory_unstable():
-    # Thesis 4.1 / NOTES.md: one real eigenvalue near -45 1/s, a complex pair with small
+    # Thesis 4.1 / docs/model_notes.md: one real eigenvalue near -45 1/s, a complex pair with small
     # positive real part near 26 Hz.
     out = _eig("single", C_rot=1.0)
     assert out["eig.label"] == ["oscillatory", "real"]
@@ -175,7 +175,7 @@ speed_kmh = [3.0, 20.0, 60.0]
 
 
 def test_four_magnet_designs_structural_facts():
-    # DESIGN.md §6: Design 3 makes the 2nd asymmetric mode equal to all-parallel wiring
+    # docs/model_notes.md: Design 3 makes the 2nd asymmetric mode equal to all-parallel wiring
     # and leaves the symmetric modes unchanged; the original series wiring amplifies it.
     text = """
 [study]

@@ -1,5 +1,5 @@
 """Time-domain study analyses: braking (scenarios validated, metrics equal a direct run)
-and limit_cycle (thesis 4.3.1 / DESIGN.md §7 numbers)."""
+and limit_cycle (thesis 4.3.1 / docs/model_notes.md numbers)."""
 
 from __future__ import annotations
 
@@ -73,11 +73,11 @@ C_rot = [1.0, 2.0]
     with StudyStore.open_existing(tmp_path) as store:
         unstable, stable = store.points()
     s = unstable["scalars"]
-    # Thesis 4.3.1 / NOTES.md: a stable limit cycle near 25 Hz at C_rot = 1 ...
+    # Thesis 4.3.1 / docs/model_notes.md: a stable limit cycle near 25 Hz at C_rot = 1 ...
     assert s["limit_cycle.stable"] == 1.0
     assert s["limit_cycle.frequency_hz"] == pytest.approx(25.0, abs=1.5)
     # ... on which the mean brake force is roughly a quarter below the steady value
-    # (DESIGN.md §7)
+    # (docs/model_notes.md)
     assert 0.65 < s["limit_cycle.F_B_mean_over_steady"] < 0.85
     # C_rot = 2 is linearly stable (C_rot > 1.57): no cycle, stored as failed with why
     assert stable["status"] == "failed" and "limit_cycle" in stable["error"]

@@ -56,7 +56,7 @@ def test_forces_are_coenergy_derivatives():
         fy, fz = (float(v) for v in dWdy(yv, 0.0))
         assert magnetic.force_y(phi, yv, mu0, A, 0.0021, 0.01) == pytest.approx(fy, abs=1e-9)
         assert magnetic.force_z(phi, mu0, A) == pytest.approx(fz)
-    # Centred gap: s(0, 0) = a_hyp + a0 = 0.1 mm (NOTES.md).
+    # Centred gap: s(0, 0) = a_hyp + a0 = 0.1 mm (docs/model_notes.md).
     assert magnetic.air_gap(0.0, 0.0, **pars) == pytest.approx(1e-4)
 
 

@@ -1,7 +1,7 @@
 """Independent closed forms of thesis chapter 4, used only as test oracles.
 
 Written from the printed equations (4.1)-(4.9), (4.35)-(4.38) with the readings of
-seed/NOTES.md, in plain numpy and without any import from the plant package, so that the
+docs/model_notes.md, in plain numpy and without any import from the plant package, so that the
 AD linearisation of the symbolic model is checked against a separate implementation.
 """
 

@@ -1,4 +1,4 @@
-"""Benchmark of the four-magnet frame model (issue 4).
+"""Benchmark of the four-magnet frame model.
 
 Run ``python -m experiments.benchmarks.frame [--quick]`` from the repository root.
 

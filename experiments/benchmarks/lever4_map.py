@@ -9,7 +9,7 @@ virtual machine, and compiled to C with ``jit``), 1 and 2 threads, and eigenvalu
 per-pattern 3 x 3 blocks or of the full 12 x 12 matrices.
 
 Run: ``python experiments/benchmarks/lever4_map.py`` (prints points/s, ratios to the
-baseline and peak memory). Target (issue 8): >= 20 000 points/s on 2 cores.
+baseline and peak memory). Target: >= 20 000 points/s on 2 cores.
 """
 
 from __future__ import annotations

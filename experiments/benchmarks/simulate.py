@@ -1,6 +1,6 @@
 """Benchmark: simulated seconds per wall second of plant.simulate vs a plain-Python baseline.
 
-Cases (issue 3):
+Cases:
 
 1. 10 s of the Table 4.1 single model from rest, voltage step at 0.3 s (Fig. 4.5).
 2. A double-series braking manoeuvre: 60 km/h -> standstill at 1 m/s^2, mean mu (2.3),

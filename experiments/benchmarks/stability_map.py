@@ -9,7 +9,7 @@ Baseline, measured in the same run on a random subset and extrapolated: per poin
 verdicts on the subset, and the peak resident memory.
 
 Run: ``python -m experiments.benchmarks.stability_map [--n 200] [--naive 400]``.
-Targets (issue 2): >= 200 000 points/s and >= 50x the naive loop on 2 cores.
+Targets: >= 200 000 points/s and >= 50x the naive loop on 2 cores.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ The map is speed x kappa x design on the four-magnet lever model (preset
 thesis-ch5-lever4, designs original/d1/d2/d3/parallel), analyses ``eig`` +
 ``steady_state``. The issue asks for speed x e_z x design; e_z (pick-up-welding height)
 arrives with the flexible frame model, so the second axis is the lateral-friction share
-kappa, the model-uncertainty parameter of DESIGN.md §6.
+kappa, the model-uncertainty parameter of docs/model_notes.md.
 
 All executors are started and warmed up (workers spawned, models compiled) first, so
 the ratio measures the parallel work, not process start-up (printed separately). The

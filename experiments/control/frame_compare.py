@@ -1,4 +1,4 @@
-"""Active damping on the four-magnet flexible frame (issue 5 on plant/frame/model.py).
+"""Active damping on the four-magnet flexible frame (plant/frame/model.py).
 
 Parts (``--parts``, default all, in this order):
 

@@ -1,4 +1,4 @@
-"""Speed sweeps of the frame designs (numbers for NOTES.md): modes, contacts, forces.
+"""Speed sweeps of the frame designs (numbers for plant/frame/NOTES.md): modes, contacts, forces.
 
 Run ``python -m experiments.frame.design_sweep original,d1,d2,d3 [kappa,...]`` from the
 repository root (preset ``thesis-ch5-frame``: mean mu, e_z = 0.47 mm).

@@ -346,7 +346,7 @@ def register(app: typer.Typer) -> None:
                     Col("controller", "controller", numeric=False),
                     Col("F_B_vib_rms", "vib RMS", "N"), Col("F_B_vib_pp", "vib p-p", "N"),
                     Col("F_B_eq", "F_B,eq", "N"), Col("stop_contact_lost_s", "lost", "s"),
-                    Col("u_min", "u min"), Col("u_max", "u max"),
+                    Col("u_min", "u min", "V"), Col("u_max", "u max", "V"),
                     Col("saturated_s", "sat", "s"), Col("closed_loop_max_re", "max Re", "1/s"),
                     Col("baseline_F_B_vib_rms", "base vib RMS", "N"),
                     Col("baseline_F_B_eq", "base F_B,eq", "N")]

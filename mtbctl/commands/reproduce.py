@@ -31,7 +31,7 @@ from mtbctl.report.registry import render_report, run_sections
 
 __all__ = ["interpretation_notes", "register"]
 
-_NOT_REPRODUCED = re.compile(r"\bnot reproduced\b", re.IGNORECASE)
+_NOT_REPRODUCED = re.compile(r"\bnot reproduced\b|\btarget not met\b", re.IGNORECASE)
 
 
 def interpretation_notes() -> str:
@@ -67,7 +67,7 @@ def register(app: typer.Typer) -> None:
         report = atomic_write_text(out_dir / "thesis-vs-mtbctl.md", text)
         comps = [
             {"section": sec.key, "quantity": c.quantity, "model": c.model,
-             "thesis": c.thesis, "source": c.source, "verdict": c.verdict}
+             "thesis": c.thesis, "source": c.source, "verdict": c.verdict, "kind": c.kind}
             for sec, res, _ in results for c in res.comparisons
         ]
         data = {
@@ -82,11 +82,13 @@ def register(app: typer.Typer) -> None:
             bad = [c for c in d["comparisons"] if _NOT_REPRODUCED.search(c["verdict"])]
             console.print(
                 f"wrote [bold]{d['report']}[/] ({len(d['sections'])} sections, "
-                f"{len(d['comparisons'])} comparisons, {len(bad)} not reproduced) in "
+                f"{len(d['comparisons'])} comparisons, {len(bad)} not reproduced or "
+                f"target not met) in "
                 f"{d['wall_time_s']:.0f} s"
             )
             for c in bad:
-                console.print(f"  [yellow]not reproduced[/]: {c['quantity']} "
+                tag = "not reproduced" if c["kind"] == "thesis" else "target not met"
+                console.print(f"  [yellow]{tag}[/]: {c['quantity']} "
                               f"({c['source']}): {c['model']} vs {c['thesis']}")
 
         emit(data, json_, show)

@@ -70,7 +70,7 @@ def fig4_1(ctx: ReportContext) -> SectionResult:
           f"phi = {d['steady_state']['phi']:.5g} Wb):\n\n" + "\n".join(rows)
           + "\n\nCoefficients read off the AD matrix (4.4)-(4.9):\n\n" + coeffs + "\n")
     comps = [
-        Comparison("real root λ1 (1/s)", f"{real[0]['re']:.2f}", "< 0 (≈ -45, NOTES.md)",
+        Comparison("real root λ1 (1/s)", f"{real[0]['re']:.2f}", "< 0",
                    "Fig. 4.1", "reproduced" if real[0]["re"] < 0 else "NOT reproduced"),
         Comparison("complex pair Re λ2 (1/s)", f"{pair[0]['re']:.3f}", "> 0 (unstable)",
                    "Fig. 4.1", "reproduced" if pair[0]["re"] > 0 else "NOT reproduced"),
@@ -106,6 +106,28 @@ def _single_sweep(ctx: ReportContext, C: np.ndarray) -> dict:
     }
 
 
+CURVE_LABELS: dict[str, tuple[str, str]] = {
+    "alpha": ("steady deflection α", "α (rad)"),
+    "phi": ("steady flux φ", "φ (Wb)"),
+    "s": ("air gap s (3.11)", "s (m)"),
+    "ds_dalpha": ("air-gap slope ∂s/∂α", "∂s/∂α (m/rad)"),
+    "d_rot": ("rotational damping d_rot = 2 ω0 D", "d_rot (N m s/rad)"),
+    "monotone_4_16": ("(4.16) monotone criterion (> 0 stable)", "a21 a33 − a23 a31 (1/s³)"),
+    "oscillatory_4_17": ("(4.17) oscillatory criterion (> 0 stable)", "(4.17) (1/s³)"),
+    "a21": ("a21 (stiffness)", "a21 (1/s²)"),
+    "a22": ("a22 (damping)", "a22 (1/s)"),
+    "a23": ("a23 (flux → moment)", "a23 (rad/(Wb s²))"),
+    "a31": ("a31 (deflection → flux)", "a31 (Wb/(rad s))"),
+    "a33": ("a33 (flux decay)", "a33 (1/s)"),
+    "a21_a33": ("addend a21 a33 of (4.16)", "a21 a33 (1/s³)"),
+    "minus_a23_a31": ("addend −a23 a31 of (4.16)", "−a23 a31 (1/s³)"),
+    "a23_a31": ("addend a23 a31 of (4.17)", "a23 a31 (1/s³)"),
+    "a22_term": ("addend a22 (a21 + a22 a33 + a33²) of (4.17)", "(1/s³)"),
+}
+"""Panel title and y label (with unit) of every curve of Figs. 4.2/4.3. States
+(α rad, ω rad/s, φ Wb): ω̇ = −a21 α − a22 ω − a23 φ, φ̇ = −a31 α − a33 φ."""
+
+
 @register_section("fig4_2", "Steady state and criteria against C_rot (Fig. 4.2)", 20)
 def fig4_2(ctx: ReportContext) -> SectionResult:
     """Fig. 4.2 and the borders of (4.17) and (4.16) over C_rot."""
@@ -117,10 +139,11 @@ def fig4_2(ctx: ReportContext) -> SectionResult:
     osc = find_borders(m, p, "C_rot", 0.5, 3.0, "oscillatory").crossings
     mono = find_borders(m, p, "C_rot", 0.5, 3.0, "monotone")
     osc_v = osc[0] if osc else float("nan")
-    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_2_criteria.png",
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot (-)",
+                      ctx.out / "fig4_2_criteria.png",
                       f"Fig. 4.2: steady state and criteria (4.16)/(4.17) vs C_rot "
                       f"(dashed: (4.17) border {osc_v:.3f}; thesis 1.64)",
-                      marks={"(4.17) border": osc_v})
+                      marks={f"(4.17) border {osc_v:.3f}": osc_v}, labels=CURVE_LABELS)
     csv = write_csv(ctx.out / "fig4_2.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     comps = [
         Comparison("(4.17) changes sign at C_rot", f"{osc_v:.4f}", "1.64", "Fig. 4.2(g)",
@@ -136,7 +159,7 @@ def fig4_2(ctx: ReportContext) -> SectionResult:
           "(4.19). Borders by bracketing and brentq on the coefficients read off the AD "
           "matrix. (4.17) is negative (oscillatory instability) below the border and "
           "positive above; (4.16) stays positive. The border lies at "
-          f"{osc_v:.4f} instead of the printed 1.64 (NOTES.md: 1.57 under the canonical "
+          f"{osc_v:.4f} instead of the printed 1.64 (docs/model_notes.md: 1.57 under the canonical "
           "reading of Table 4.1).\n")
     return SectionResult("Fig. 4.2: steady state and criteria vs C_rot", md, [fig], [csv],
                          comps)
@@ -153,16 +176,17 @@ def fig4_3(ctx: ReportContext) -> SectionResult:
             "a22_term")
     a22 = find_borders(m, p, "C_rot", 0.05, 3.0, "a22").crossings
     a22_v = a22[0] if a22 else float("nan")
-    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot", ctx.out / "fig4_3_coefficients.png",
+    fig = plot_curves(C, {k: d[k] for k in keys}, "C_rot (-)",
+                      ctx.out / "fig4_3_coefficients.png",
                       "Fig. 4.3: coefficients a_ij and addends of the criteria vs C_rot "
                       f"(dashed: a22 = 0 at {a22_v:.3f}; thesis prints 0.62)",
-                      marks={"a22 = 0": a22_v})
+                      marks={f"a22 = 0 at {a22_v:.3f}": a22_v}, labels=CURVE_LABELS)
     csv = write_csv(ctx.out / "fig4_3.csv", ["C_rot", *keys], [C, *(d[k] for k in keys)])
     signs = (np.all(d["a23"] < 0) and np.all(d["a31"] > 0) and np.all(d["a21"] > 0)
              and np.all(d["a33"] > 0))
     comps = [
         Comparison("a22 < 0 below C_rot", f"{a22_v:.4f}", "0.62", "Fig. 4.3(b)",
-                   "not reproduced by any reading of Table 4.1 (NOTES.md)"),
+                   "not reproduced by any reading of Table 4.1 (docs/model_notes.md)"),
         Comparison("signs a21 > 0, a23 < 0, a31 > 0, a33 > 0", "yes" if signs else "no",
                    "a23 negative, a31 positive", "Fig. 4.3(c,d)",
                    "reproduced" if signs else "NOT reproduced"),
@@ -170,7 +194,7 @@ def fig4_3(ctx: ReportContext) -> SectionResult:
     md = ("The a22 sign change lies at C_rot ≈ "
           f"{a22_v:.3f}, not at 0.62 as printed: with Table 4.1 the friction-slope term "
           "φ²a²k_μ/(μ0A) is small against d_rot = 2 ω0 D except at very low stiffness "
-          "(NOTES.md; no parameter is tuned to force 0.62). a23 is negative "
+          "(docs/model_notes.md; no parameter is tuned to force 0.62). a23 is negative "
           "(∂s/∂α < 2aμ̃_G), a31 positive, a33 nearly constant.\n")
     return SectionResult("Fig. 4.3: coefficients vs C_rot", md, [fig], [csv], comps)
 
@@ -291,7 +315,8 @@ def fig4_14(ctx: ReportContext) -> SectionResult:
         loc = root_locus(get_model(name, p), p, "cx_ratio", ratio)
         loci[name] = loc
         figs.append(plot_rootlocus(loc, ctx.out / f"fig4_14_{name}.png",
-                                   f"Fig. 4.14: {name}, 2 c_x b²/c_rot = 0.5 ... 2"))
+                                   f"Fig. 4.14: {name}, 2 c_x b²/c_rot = 0.5 ... 2",
+                                   param_label="stiffness ratio 2 c_x b²/c_rot (-)"))
         cols, header = [ratio], ["cx_ratio"]
         for j in range(loc.tracks.shape[1]):
             cols += [loc.tracks[:, j].real, loc.tracks[:, j].imag]
@@ -344,9 +369,13 @@ def fig4_16(ctx: ReportContext) -> SectionResult:
         axes[1].plot(C, r["re_asym"], st, color="tab:red", label=f"λ4 asym, {name}")
         axes[2].plot(C, r["criterion"], st,
                      label=f"{'(4.40)' if 'series' in name else '(4.42)'} {name}")
-    for ax, t in zip(axes, ("(c) coupling e (4.37)", "(d) real parts", "(e) criteria")):
+    panels = (("(c) flux coupling e (4.37)", "e (-)"),
+              ("(d) real parts of the oscillatory pairs", "Re λ (1/s)"),
+              ("(e) oscillatory criteria (> 0 stable)", "(4.40) / (4.42) (1/s³)"))
+    for ax, (t, ylab) in zip(axes, panels):
         ax.axhline(0, color="0.5", lw=0.8)
-        ax.set_xlabel("C_rot")
+        ax.set_xlabel("C_rot (-)")
+        ax.set_ylabel(ylab)
         ax.set_title(t)
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)

@@ -1,4 +1,5 @@
-"""Report section "active vs passive" for ``mtbctl demo`` (DESIGN.md §7).
+"""Report section "active vs passive" for ``mtbctl demo`` (docs/model_notes.md, "Active
+control": metric set and braking-force contract).
 
 Runs the evaluation harness (controllers/evaluation.py) on the single model: the
 uncontrolled Table 4.1 limit cycle, the passive Designs 1 and 2, the virtual damper,
@@ -87,7 +88,7 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-@register_section("control", "Active vs passive damping (DESIGN.md §7)", 80)
+@register_section("control", "Active vs passive damping", 80)
 def active_vs_passive(ctx: ReportContext) -> SectionResult:
     """Evaluate :data:`REPORT_CONTROLLERS` on the single model (see module docstring)."""
     from controllers.evaluation import evaluate, metrics_table
@@ -114,21 +115,21 @@ def active_vs_passive(ctx: ReportContext) -> SectionResult:
           "zero-order hold, seeded sensor noise). `none` is the uncontrolled limit cycle "
           f"of Table 4.1; the steady brake force is {base['F_B_steady']:.0f} N.\n\n"
           + markdown_table(rows))
+    src = "docs/model_notes.md (active control)"
     comps = [
         Comparison("F_B,eq on the limit cycle / steady F_B",
                    f"{base['F_B_eq'] / base['F_B_steady']:.3f}",
-                   "≈ 0.75 (\"a quarter below\", DESIGN.md §7)", "DESIGN.md §7",
-                   "reproduced" if abs(base["F_B_eq"] / base["F_B_steady"] - 0.75) < 0.08
-                   else "NOT reproduced"),
+                   "≈ 0.75 (\"about a quarter below\")", src,
+                   "as expected" if abs(base["F_B_eq"] / base["F_B_steady"] - 0.75) < 0.08
+                   else "differs", kind="control"),
         Comparison("voltage LQR (Bryson): command range (V)",
-                   f"{lqr['u_min']:.0f} ... {lqr['u_max']:.0f}", "≈ 55 ... 120",
-                   "DESIGN.md §7",
-                   "wider than stated, inside [0, 180] V" if lqr["u_min"] < 55
-                   or lqr["u_max"] > 120 else "reproduced"),
+                   f"{lqr['u_min']:.0f} ... {lqr['u_max']:.0f}", "≈ 55 ... 120", src,
+                   "wider than expected, inside [0, 180] V" if lqr["u_min"] < 55
+                   or lqr["u_max"] > 120 else "as expected", kind="control"),
         Comparison("voltage LQR: F_B,eq / steady F_B", f"{lqr['F_B_eq'] / lqr['F_B_steady']:.4f}",
-                   "within 5 % of 1", "issue 5",
-                   "reproduced" if abs(lqr["F_B_eq"] / lqr["F_B_steady"] - 1) < 0.05
-                   else "NOT reproduced"),
+                   "within 5 % of 1", src,
+                   "target met" if abs(lqr["F_B_eq"] / lqr["F_B_steady"] - 1) < 0.05
+                   else "target not met", kind="control"),
     ]
     return SectionResult("Active vs passive damping", md, figs, [csv], comps)
 

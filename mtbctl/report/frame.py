@@ -53,7 +53,7 @@ E_Z_CONTACT = 0.47e-3
 """Pick-up-welding height of the contact sweep (m, Table 5.3)."""
 LABELS = ("lateral", "asym1", "sym1", "asym2")
 TARGET_HZ = {"asym1": 8.0, "sym1": 18.0, "asym2": 28.0}
-"""Braking-state frequency targets (Hz, thesis ch. 2.3 / DESIGN.md §6)."""
+"""Braking-state frequency targets (Hz, thesis ch. 2.3 / docs/model_notes.md)."""
 
 
 def speed_grid(resolution: float) -> np.ndarray:

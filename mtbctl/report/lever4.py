@@ -115,8 +115,9 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
                    else "NOT reproduced"),
         Comparison("kappa = 0: asym2 rises monotonically as speed falls",
                    str(bool(np.all(np.diff(re0[::-1]) > 0))), "-",
-                   "DESIGN.md §6", "reproduced" if np.all(np.diff(re0[::-1]) > 0)
-                   else "NOT reproduced"),
+                   "docs/model_notes.md (lateral friction share)",
+                   "as expected" if np.all(np.diff(re0[::-1]) > 0) else "differs",
+                   kind="model"),
         Comparison("D1: asym2 unstable band width (km/h)",
                    f"{width['d1']:.1f} vs {width['original']:.1f}", "smaller than original",
                    "Fig. 6.5(b)", "reproduced" if width["d1"] < width["original"]
@@ -134,7 +135,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
         Comparison("asym1 (8 Hz frame mode) stable", _band_text(bands["original"]["asym1"]),
                    "stable (λ2 < 0)", "Fig. 6.6",
                    "reproduced" if not bands["original"]["asym1"] else
-                   "NOT reproduced (lever-model limitation, DESIGN.md §6)"),
+                   "NOT reproduced (lever-model limitation, docs/model_notes.md)"),
     ]
     return SectionResult(
         "Four-magnet lever model: designs and lateral friction", md, [png], [csv], comps,

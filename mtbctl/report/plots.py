@@ -63,8 +63,13 @@ def plot_curves(
     title: str = "",
     marks: Mapping[str, float] | None = None,
     ncols: int = 3,
+    labels: Mapping[str, tuple[str, str]] | None = None,
 ) -> Path:
-    """One small panel per curve against ``x`` (Figs. 4.2/4.3), optional vertical marks."""
+    """One small panel per curve against ``x`` (Figs. 4.2/4.3), optional vertical marks.
+
+    ``labels`` maps a curve name to (panel title, y-axis label with unit); without an
+    entry the panel is titled with the name.
+    """
     n = len(curves)
     nrows = int(np.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(4 * ncols, 2.8 * nrows), squeeze=False)
@@ -73,9 +78,14 @@ def plot_curves(
         ax.axhline(0, color="0.5", lw=0.8)
         for lab, v in (marks or {}).items():
             ax.axvline(v, ls="--", color="tab:red", lw=0.8, label=lab)
-        ax.set_title(name, fontsize=9)
+        head, ylab = (labels or {}).get(name, (name, ""))
+        ax.set_title(head, fontsize=9, pad=10)
+        if ylab:
+            ax.set_ylabel(ylab, fontsize=8)
         ax.set_xlabel(xlabel)
         ax.grid(alpha=0.3)
+    if marks:
+        axes.flat[0].legend(fontsize=7)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
     if title:
@@ -116,8 +126,12 @@ def plot_map(smap, path: str | Path, title: str = "", xlabel: str | None = None,
     return save(fig, path)
 
 
-def plot_rootlocus(locus, path: str | Path, title: str = "", real_parts: bool = True) -> Path:
-    """Root locus (left) and real parts of the oscillatory tracks (right), Fig. 4.14."""
+def plot_rootlocus(locus, path: str | Path, title: str = "", real_parts: bool = True,
+                   param_label: str | None = None) -> Path:
+    """Root locus (left) and real parts of the oscillatory tracks (right), Fig. 4.14.
+
+    ``param_label`` is the x-axis label of the right panel (default the parameter name).
+    """
     ncols = 2 if real_parts else 1
     fig, axes = plt.subplots(1, ncols, figsize=(5 * ncols, 4), squeeze=False)
     ax = axes[0, 0]
@@ -146,7 +160,7 @@ def plot_rootlocus(locus, path: str | Path, title: str = "", real_parts: bool = 
             ax.plot(locus.values, locus.tracks[:, j].real, color=_COLORS.get(pat, "tab:green"),
                     label=pat)
         ax.axhline(0, color="0.5", lw=0.8)
-        ax.set_xlabel(locus.param)
+        ax.set_xlabel(param_label or locus.param)
         ax.set_ylabel("Re λ (1/s)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
@@ -165,7 +179,7 @@ def plot_border(border, path: str | Path, title: str = "") -> Path:
         ax.annotate(f"{c:.4g}", (c, 0), textcoords="offset points", xytext=(4, 6),
                     fontsize=8)
     ax.set_xlabel(border.param)
-    ax.set_ylabel(f"{border.criterion} (> 0 stable)")
+    ax.set_ylabel(f"{border.criterion} (> 0 stable; 1/s³ for (4.16)/(4.17))")
     ax.set_title(title or f"{border.criterion} along {border.param}")
     ax.grid(alpha=0.3)
     return save(fig, path)

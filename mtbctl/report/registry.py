@@ -20,6 +20,7 @@ from mtbctl.io import atomic_write_text
 from plant.params import BrakeParams
 
 __all__ = [
+    "COMPARISON_KINDS",
     "SECTIONS",
     "SECTION_MODULES",
     "Comparison",
@@ -44,15 +45,35 @@ SECTION_MODULES: list[str] = [
 """Modules whose import registers report sections."""
 
 
+COMPARISON_KINDS: dict[str, str] = {
+    "thesis": "thesis",
+    "model": "expected",
+    "control": "target",
+}
+"""Kinds of comparison and the heading of their reference column: ``thesis`` items
+reproduce a statement or number of the thesis; ``model`` items check a documented
+property of the models that the thesis does not state (docs/model_notes.md);
+``control`` items judge the active
+control and RL results (beyond the thesis) against the project's own targets and
+expectations (docs/model_notes.md, "Active control")."""
+
+
 @dataclass(frozen=True)
 class Comparison:
-    """One reproduced number beside the thesis value."""
+    """One result beside its reference: a thesis value, or (``kind="control"``) a
+    project target for active control that the thesis does not give."""
 
     quantity: str
     model: str
     thesis: str
     source: str
     verdict: str = ""
+    kind: str = "thesis"
+
+    def __post_init__(self) -> None:
+        if self.kind not in COMPARISON_KINDS:
+            raise ValueError(f"comparison kind {self.kind!r}; expected one of "
+                             f"{', '.join(COMPARISON_KINDS)}")
 
 
 @dataclass
@@ -126,12 +147,18 @@ def write_csv(path: Path, header: Sequence[str], columns: Sequence) -> Path:
 
 
 def _comparison_table(comps: list[Comparison]) -> str:
-    if not comps:
-        return ""
-    rows = ["| quantity | this model | thesis | source | verdict |", "|---|---|---|---|---|"]
-    rows += [f"| {c.quantity} | {c.model} | {c.thesis} | {c.source} | {c.verdict} |"
-             for c in comps]
-    return "\n".join(rows) + "\n"
+    """One Markdown table per kind present (thesis items first)."""
+    parts = []
+    for kind, ref in COMPARISON_KINDS.items():
+        mine = [c for c in comps if c.kind == kind]
+        if not mine:
+            continue
+        rows = [f"| quantity | this model | {ref} | source | verdict |",
+                "|---|---|---|---|---|"]
+        rows += [f"| {c.quantity} | {c.model} | {c.thesis} | {c.source} | {c.verdict} |"
+                 for c in mine]
+        parts.append("\n".join(rows) + "\n")
+    return "\n".join(parts)
 
 
 def run_sections(
@@ -185,8 +212,23 @@ def render_report(
              "(sections on the four-magnet models use their own presets, named in the "
              "section).\n"]
     summary = [c for _, r, _ in results for c in r.comparisons]
-    parts.append("## Summary: reproduced values\n")
-    parts.append(_comparison_table(summary))
+    thesis = [c for c in summary if c.kind == "thesis"]
+    model = [c for c in summary if c.kind == "model"]
+    control = [c for c in summary if c.kind == "control"]
+    if thesis:
+        parts.append("## Summary: thesis vs mtbctl\n")
+        parts.append("Every row reproduces a statement or number of the thesis (equation, "
+                     "figure or section in the source column).\n")
+        parts.append(_comparison_table(thesis))
+    if model:
+        parts.append("## Summary: model checks (no thesis number)\n")
+        parts.append(_comparison_table(model))
+    if control:
+        parts.append("## Summary: active control and RL (beyond the thesis)\n")
+        parts.append("The thesis names active control as future work and gives no numbers "
+                     "for it; these rows judge the controllers against the project's own "
+                     "targets (docs/model_notes.md, \"Active control\").\n")
+        parts.append(_comparison_table(control))
     for _sec, res, dt in results:
         parts.append(f"## {res.title}\n")
         parts.append(res.markdown.strip() + "\n")

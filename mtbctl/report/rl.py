@@ -10,10 +10,13 @@ Looks for exported single-magnet voltage policies (``policy.json`` + ``policy.np
 registers each with the evaluation harness (controllers.rl.policy.register_policy) and
 runs it on the ``nominal`` scenario of the single model (Table 4.1 at 2 m/s started on
 the limit cycle, seeded sensor noise, 2 ms hold: the policies' sample time) beside
-``lqr-voltage`` and ``none``. The target of issue 6: the best RL policy reaches ≥ 90 % of
-the LQR's vibration reduction at an equal or better brake force. Without a policy the
-section is skipped with a note, unless ``ctx.options["with_rl"]`` asks to train a small
-PPO policy (:data:`TRAIN_STEPS` steps, about 1.5 min on 2 cores) into ``<out>/rl-policy``.
+``lqr-voltage`` and ``none``. The project's target (not a thesis item): the best RL policy
+reaches ≥ 90 % of the LQR's vibration reduction at an equal brake force (F_B,eq within
+2 % of the LQR's, the braking-force contract of docs/model_notes.md); a policy that wins
+by raising the mean voltage, and with it the mean brake force, is reported as such.
+Without a policy the section is skipped with a note, unless ``ctx.options["with_rl"]``
+asks to train a small PPO policy (:data:`TRAIN_STEPS` steps, about 1.5 min on 2 cores)
+into ``<out>/rl-policy``.
 """
 
 from __future__ import annotations
@@ -32,7 +35,32 @@ from mtbctl.report.registry import (
     write_csv,
 )
 
-__all__ = ["TRAIN_STEPS", "find_policies", "policy_roots", "rl_policy", "train_small_policy"]
+__all__ = ["FORCE_TOL", "TRAIN_STEPS", "find_policies", "policy_roots", "rl_policy",
+           "train_small_policy"]
+
+FORCE_TOL = 0.02
+"""Relative F_B,eq band within which two controllers count as braking equally."""
+
+
+def _equal_force(row: dict, ref: dict) -> bool:
+    return abs(row["F_B_eq"] / ref["F_B_eq"] - 1.0) <= FORCE_TOL
+
+
+def _contract_verdict(row: dict, lqr: dict) -> str:
+    if _equal_force(row, lqr):
+        return "equal force: comparable"
+    if row["F_B_eq"] > lqr["F_B_eq"]:
+        return "raises the mean force (higher mean voltage): not a damping success"
+    return "lower mean force: brakes less"
+
+
+def _mean_voltage(run) -> float:
+    """Mean source command (V) of a run over its evaluation window."""
+    sim = run.sim
+    names = [n for n in sim.input_names if n in ("u_cmd", "u_src")]
+    if not names:
+        return float("nan")
+    return float(np.mean(sim.u[:, sim.input_names.index(names[0])]))
 
 TRAIN_STEPS = 300_000
 """PPO steps of ``--with-rl`` training: the budget of the shipped ppo-single-voltage-stack4
@@ -109,7 +137,7 @@ def train_small_policy(out: Path, steps: int = TRAIN_STEPS, seed: int = 0) -> Pa
     return Path(res.files["best_policy"])
 
 
-@register_section("rl", "RL damping policy vs LQR (issue 6)", 90)
+@register_section("rl", "RL damping policy vs LQR", 90)
 def rl_policy(ctx: ReportContext) -> SectionResult:
     """Evaluate the best available RL policy beside lqr-voltage and none."""
     from controllers.evaluation import evaluate, metrics_table
@@ -136,24 +164,28 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
         rows.append({**metrics_table([r])[0], "status": "ok",
                      "vib_reduction": 1.0 - r.metrics["F_B_vib_rms"]
                      / r.baseline["F_B_vib_rms"]})
+    u_mean = {}
     for name, f in cands:
         key = register_policy(name, f)
         r = evaluate(key, "nominal", "single", ctx.params, sample_time=SAMPLE_TIME)
         rows.append({**metrics_table([r])[0], "status": "ok",
                      "vib_reduction": 1.0 - r.metrics["F_B_vib_rms"]
                      / r.baseline["F_B_vib_rms"], "file": str(f)})
+        u_mean[rows[-1]["controller"]] = _mean_voltage(r)
     png = bar_chart(rows, ctx.out / "rl_bars.png", "nominal")
     cols = ["controller", "F_B_vib_rms", "vib_reduction", "F_B_eq", "F_B_steady", "u_min",
             "u_max", "closed_loop_max_re"]
     csv = write_csv(ctx.out / "rl_table.csv", cols, [[r[c] for r in rows] for c in cols])
     lqr = rows[1]
-    # best: largest reduction among the policies that keep at least the LQR's F_B,eq
-    # (the target's condition); if none does, the largest reduction overall
-    keep = [r for r in rows[2:] if r["F_B_eq"] >= lqr["F_B_eq"]] or rows[2:]
+    # best: largest reduction among the policies at equal F_B,eq (within 2 % of the
+    # LQR's, the braking-force contract); if none is, the largest reduction overall
+    keep = [r for r in rows[2:] if _equal_force(r, lqr)] or rows[2:]
     rl = max(keep, key=lambda r: r["vib_reduction"])
     top = max(rows[2:], key=lambda r: r["vib_reduction"])
     ratio = rl["vib_reduction"] / lqr["vib_reduction"]
-    met = ratio >= 0.9 and rl["F_B_eq"] >= lqr["F_B_eq"]
+    equal = _equal_force(rl, lqr)
+    met = ratio >= 0.9 and equal
+    raised = rl["F_B_eq"] > (1 + FORCE_TOL) * lqr["F_B_eq"]
     md = (note + "Policies evaluated (exported MLP, no pickle; controllers/rl/policy.py): "
           + ", ".join(f"`{r['controller']}` ({Path(r['file']).parent.name}/"
                       f"{Path(r['file']).name})" for r in rows[2:])
@@ -162,9 +194,11 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
           + markdown_table(rows)
           + "\n| controller | reduction |\n|---|---|\n"
           + "".join(f"| {r['controller']} | {100 * r['vib_reduction']:.1f} % |\n" for r in rows)
-          + f"\nBest policy at equal or better F_B,eq `{rl['controller']}`: "
+          + f"\nBest policy {'at equal' if equal else 'found (none at equal)'} F_B,eq "
+          f"`{rl['controller']}`: "
           f"{100 * ratio:.1f} % of the LQR's reduction, "
-          f"F_B,eq {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N (LQR). Its voltage spans "
+          f"F_B,eq {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N (LQR), mean voltage "
+          f"{u_mean[rl['controller']]:.1f} V (nominal {ctx.params.u_src:g} V). Its voltage spans "
           f"{rl['u_min']:.0f}..{rl['u_max']:.0f} V; the linearised closed loop's max Re(lambda) "
           f"is {rl['closed_loop_max_re']:.3g} 1/s (a nonlinear policy: the linearisation "
           "at the operating point need not be stable even when the run is quiet; a higher "
@@ -172,13 +206,30 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
     md += (f"\nIts residual F_B vibration RMS is {rl['F_B_vib_rms']:.0f} N against the LQR's "
            f"{lqr['F_B_vib_rms']:.3g} N: the share of the reduction hides a "
            f"{rl['F_B_vib_rms'] / max(lqr['F_B_vib_rms'], 1e-9):.0f}-fold larger residual.\n")
+    md += ("\nBraking-force contract (F_B,eq within 2 % of the LQR's counts as equal):\n\n"
+           "| policy | reduction / LQR's | F_B,eq / LQR's | mean voltage (V) | verdict |\n"
+           "|---|---|---|---|---|\n")
+    for r in rows[2:]:
+        md += (f"| {r['controller']} | {100 * r['vib_reduction'] / lqr['vib_reduction']:.1f} % "
+               f"| {r['F_B_eq'] / lqr['F_B_eq']:.3f} | {u_mean[r['controller']]:.1f} | "
+               f"{_contract_verdict(r, lqr)} |\n")
     if top is not rl:
         md += (f"\nThe largest reduction overall is `{top['controller']}` "
                f"({100 * top['vib_reduction'] / lqr['vib_reduction']:.1f} % of the LQR's), "
                f"but at F_B,eq {top['F_B_eq']:.0f} N, below the LQR's.\n")
+    if met:
+        verdict = "target met"
+    elif raised:
+        verdict = (f"target not met: the policy raises F_B,eq by "
+                   f"{100 * (rl['F_B_eq'] / lqr['F_B_eq'] - 1):.0f} % (mean voltage "
+                   f"{u_mean[rl['controller']]:.0f} V), not a damping success")
+    elif not equal:
+        verdict = "target not met: lower F_B,eq than the LQR"
+    else:
+        verdict = "target not met: smaller reduction"
     comps = [Comparison(
         "best RL policy: share of LQR vibration reduction; F_B,eq vs LQR",
         f"{100 * ratio:.1f} %; {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N",
-        "≥ 90 % at equal or better F_B,eq", "issue 6 target (not in the thesis)",
-        "reproduced (target met)" if met else "NOT reproduced (target missed)")]
+        "≥ 90 % at equal F_B,eq (± 2 %)", "project target (docs/model_notes.md)",
+        verdict, kind="control")]
     return SectionResult(title, md, [png], [csv], comps)

@@ -24,7 +24,7 @@ def timedomain(ctx: ReportContext) -> SectionResult:
                                 "E_el_src", "E_el_R") if terms[k] > 0)
     comps = [
         Comparison("limit-cycle frequency (single)", f"{n['frequency_hz']:.2f} Hz",
-                   "near 25 Hz", "NOTES.md, Fig. 4.5",
+                   "near 25 Hz", "docs/model_notes.md, Fig. 4.5",
                    "ok" if abs(n["frequency_hz"] - 25.0) < 1.5 else "differs"),
         Comparison("phase of phi vs alpha", f"{n['phase_phi_deg']:+.0f} deg", "phi leads",
                    "4.3.1, Fig. 4.6", "ok" if n["phase_phi_deg"] > 0 else "differs"),
@@ -32,8 +32,8 @@ def timedomain(ctx: ReportContext) -> SectionResult:
                    "E_el_src, E_mech_B", "Fig. 4.13",
                    "ok" if inputs == ["E_el_src", "E_mech_B"] else "differs"),
         Comparison("Hopf point along C_rot (single)", f"{n['hopf_C_rot']:.4f} ({n['hopf_type']})",
-                   "1.64 (linear border)", "(4.17), Fig. 4.2; NOTES.md: 1.57",
-                   "read-off difference (NOTES.md)"),
+                   "1.64 (linear border)", "(4.17), Fig. 4.2; docs/model_notes.md: 1.57",
+                   "read-off difference (docs/model_notes.md)"),
         Comparison("critical speed, series vs parallel", f"{vc['double-series']:.1f} vs "
                    f"{vc['double-parallel']:.1f} km/h", "series less stable", "4.4",
                    "ok" if vc["double-series"] > vc["double-parallel"] else "differs"),

@@ -22,6 +22,7 @@ from mtbctl.report.timedomain_plots import (
     plot_phase_portrait,
     plot_time_history,
 )
+from mtbctl.report.timedomain_plots import TRANSIENT_S
 from plant.energy import energy_balance
 from plant.hopf import hopf_analysis
 from plant.limit_cycle import find_limit_cycle
@@ -77,11 +78,14 @@ def timedomain_section(out_dir: str | Path, params: BrakeParams | None = None,
     figs.append(plot_energy_bars(eb, out / "td_energy.png"))
     hr = hopf_analysis(m, p, "C_rot", 0.9, 2.0, n_branch=6 if quick else 12, branch_to=1.0)
     figs.append(plot_bifurcation(hr, out / "td_bifurcation.png"))
-    sc = BrakingScenario(v0=kmh_to_ms(40.0 if quick else 60.0), decel=1.0)
-    br = run_braking("single", p, sc)
-    figs.append(plot_braking(br, out / "td_braking.png"))
     v_crit = {name: critical_speed(name, p)["critical_kmh"]
               for name in ("single", "double-series", "double-parallel")}
+    # Demo braking: from 40 km/h at 0.4 m/s² down to 4 km/h, so the run spends long
+    # enough below the critical speed for the growth to show (10 s below 24.6 km/h).
+    sc = BrakingScenario(v0=kmh_to_ms(30.0 if quick else 40.0), decel=0.4 if not quick
+                         else 0.8, v_off=kmh_to_ms(4.0))
+    br = run_braking("single", p, sc)
+    figs.append(plot_braking(br, out / "td_braking.png", v_crit_kmh=v_crit["single"]))
 
     ph = lc.phase_deg()
     amp = lc.amplitude
@@ -105,15 +109,15 @@ Run from rest with the voltage step at 0.3 s (Table 4.1, single magnet, CVODES):
 ![time history](td_time_history.png)
 ![detail](td_time_detail.png)
 
-| quantity | this model | thesis / NOTES.md |
+| quantity | this model | thesis (model notes: docs/model_notes.md) |
 |---|---|---|
-| limit-cycle frequency | {lc.frequency:.2f} Hz | near 25 Hz (NOTES.md) |
+| limit-cycle frequency | {lc.frequency:.2f} Hz | near 25 Hz (Fig. 4.5) |
 | amplitude of alpha (half p-p) | {amp['alpha']:.4g} rad | Fig. 4.5 |
 | Floquet multipliers abs | {floq} | stable cycle (Fig. 4.7b) |
 | phase of phi vs alpha | {ph['phi']:+.1f} deg | phi leads alpha (4.3.1) |
 | phase of F_R vs alpha | {ph['F_R']:+.1f} deg | F_R leads alpha (4.3.1) |
 | phase of F_A,y vs alpha | {ph['F_Ay']:+.1f} deg | nearly in phase (Fig. 4.6e) |
-| phase of F_B vs alpha | {ph['F_B']:+.1f} deg | in phase (Fig. 2.6; F_B sign, NOTES.md) |
+| phase of F_B vs alpha | {ph['F_B']:+.1f} deg | in phase (Fig. 2.6; F_B sign: model notes) |
 
 ![phase portrait](td_phase_portrait.png)
 
@@ -133,11 +137,14 @@ The branch continued to C_rot = 1 reaches amplitude {hr.branch[-1].amplitude:.4g
 
 ![bifurcation](td_bifurcation.png)
 
-Braking from {sc.v0 * 3.6:.0f} km/h at 1 m/s^2, mean mu (2.3), brake off below 10 km/h:
-F_B,eq (1.19) = {br.metrics['F_B_eq']:.0f} N, vibration RMS
+Braking from {sc.v0 * 3.6:.0f} km/h at {sc.decel:g} m/s², mean mu (2.3), brake off below
+{sc.v_off * 3.6:.0f} km/h: F_B,eq (1.19) = {br.metrics['F_B_eq']:.0f} N, vibration RMS
 {br.metrics['F_B_vibration_rms']:.1f} N. Critical speeds (Hopf along v, fit (2.3)):
 single {v_crit['single']:.1f} km/h, double parallel {v_crit['double-parallel']:.1f} km/h,
-double series (asymmetric mode) {v_crit['double-series']:.1f} km/h.
+double series (asymmetric mode) {v_crit['double-series']:.1f} km/h. Above the critical
+speed the vibration excited by switching on decays; below it the steady state is
+unstable and the vibration grows towards the limit cycle (RMS per 1 km/h window, lower
+left; windows within {TRANSIENT_S:g} s of switching are hollow and left out of the PSD).
 
 ![braking](td_braking.png)
 """

@@ -29,12 +29,14 @@ from plant.simulate import SimResult
 from plant.units import ms_to_kmh
 
 __all__ = [
+    "TRANSIENT_S",
     "plot_bifurcation",
     "plot_braking",
     "plot_energy_bars",
     "plot_phase_portrait",
     "plot_time_history",
     "save",
+    "transient_mask",
 ]
 
 
@@ -64,19 +66,36 @@ def plot_time_history(res: SimResult, path: str | Path, names: Sequence[str] | N
     return save(fig, path)
 
 
+STATE_UNITS: dict[str, str] = {"alpha": "rad", "omega": "rad/s", "phi": "Wb"}
+"""Units of the lever states (fallback when no simulation result gives them)."""
+
+STATE_MEANING: dict[str, str] = {"alpha": "deflection α", "omega": "angular velocity ω",
+                                 "phi": "flux φ"}
+
+
+def _state_label(name: str, units: dict | None = None) -> str:
+    base = name.split("_")[0]
+    unit = (units or {}).get(name) or STATE_UNITS.get(base, "")
+    text = STATE_MEANING.get(base, name)
+    if base != name:
+        text = f"{text} ({name[len(base) + 1:]})"
+    return f"{text} ({unit})" if unit else text
+
+
 def plot_phase_portrait(lc: LimitCycle, path: str | Path, res: SimResult | None = None,
                         names: tuple[str, str, str] | None = None) -> Path:
     """Projections of the phase trajectory and the converged cycle (Fig. 4.7)."""
     a, w, p = names or tuple(lc.state_names[:3])
-    fig = plt.figure(figsize=(11, 3.4))
+    units = res.units if res is not None else None
+    fig = plt.figure(figsize=(12, 3.8))
     pairs = [(w, p), (a, p), (a, w)]
     for k, (n1, n2) in enumerate(pairs):
         ax = fig.add_subplot(1, 4, k + 1)
         if res is not None:
-            ax.plot(res[n1], res[n2], lw=0.3, color="0.6", label="from rest")
+            ax.plot(res[n1], res[n2], lw=0.3, color="0.6", label="run from rest")
         ax.plot(lc[n1], lc[n2], lw=1.5, color="tab:red", label="limit cycle")
-        ax.set_xlabel(n1)
-        ax.set_ylabel(n2)
+        ax.set_xlabel(_state_label(n1, units))
+        ax.set_ylabel(_state_label(n2, units))
         ax.grid(alpha=0.3)
         if k == 0:
             ax.legend(fontsize=7)
@@ -84,9 +103,10 @@ def plot_phase_portrait(lc: LimitCycle, path: str | Path, res: SimResult | None 
     if res is not None:
         ax.plot(res[a], res[w], res[p], lw=0.3, color="0.6")
     ax.plot(lc[a], lc[w], lc[p], lw=1.5, color="tab:red")
-    ax.set_xlabel(a)
-    ax.set_ylabel(w)
-    ax.set_zlabel(p)
+    ax.set_xlabel(f"{a} ({(units or {}).get(a) or STATE_UNITS.get(a, '')})", labelpad=6)
+    ax.set_ylabel(f"{w} ({(units or {}).get(w) or STATE_UNITS.get(w, '')})", labelpad=6)
+    ax.set_zlabel(f"{p} ({(units or {}).get(p) or STATE_UNITS.get(p, '')})", labelpad=10)
+    ax.tick_params(labelsize=7)
     fig.suptitle(f"{lc.model_name}: limit cycle {lc.frequency:.2f} Hz")
     fig.tight_layout()
     return save(fig, path)
@@ -94,18 +114,28 @@ def plot_phase_portrait(lc: LimitCycle, path: str | Path, res: SimResult | None 
 
 def plot_energy_bars(eb: EnergyBalance, path: str | Path) -> Path:
     """Energy per period of each balance (Figs. 4.10-4.13); positive = into it."""
-    fig, axes = plt.subplots(1, 4, figsize=(14, 3.6))
+    fig, axes = plt.subplots(1, 4, figsize=(14, 4.0))
     for ax, (name, terms) in zip(axes, BALANCES.items()):
         labels = list(terms)
-        vals = [terms[n] * eb.terms[n] for n in labels]
+        vals = np.array([terms[n] * eb.terms[n] for n in labels])
         colors = ["tab:green" if v > 0 else "tab:red" for v in vals]
         ax.bar(range(len(vals)), vals, color=colors)
+        # symmetric log scale: the small terms (damper, eddy currents) stay visible
+        # beside the large ones; every bar carries its value
+        nonzero = np.abs(vals[np.abs(vals) > 0])
+        if nonzero.size and nonzero.max() / nonzero.min() > 20:
+            ax.set_yscale("symlog", linthresh=float(nonzero.min()) / 2)
+        for k, v in enumerate(vals):
+            ax.annotate(f"{v:+.3g}", (k, v), ha="center", va="bottom" if v >= 0 else "top",
+                        fontsize=7, xytext=(0, 2 if v >= 0 else -2), textcoords="offset points")
+        ax.margins(y=0.25)
         ax.set_xticks(range(len(vals)))
         ax.set_xticklabels([("−" if terms[n] < 0 else "") + n[2:] for n in labels],
                            rotation=45, ha="right", fontsize=8)
         ax.axhline(0, color="k", lw=0.6)
         ax.set_title(f"{name}\nresidual {eb.balances[name]:.2e} J", fontsize=9)
-        ax.set_ylabel("J per period")
+        ax.set_ylabel("energy per period (J)" + (", symlog" if ax.get_yscale() == "symlog"
+                                                 else ""))
         ax.grid(alpha=0.3, axis="y")
     fig.suptitle(f"{eb.model_name}: energy balance over one period "
                  f"({eb.period * 1e3:.2f} ms)")
@@ -147,41 +177,92 @@ def plot_bifurcation(hr: HopfResult, path: str | Path) -> Path:
     return save(fig, path)
 
 
-def plot_braking(br: BrakingResult, path: str | Path, signal: str = "F_B") -> Path:
-    """Braking manoeuvre: speed, brake force, RMS and PSD over speed windows."""
+TRANSIENT_S = 1.0
+"""Time after switch-on, and after switch-off, whose speed windows are marked as
+transients in :func:`plot_braking` (the switching excites F_B far above the vibration
+the friction slope drives)."""
+
+
+def transient_mask(br: BrakingResult, transient_s: float = TRANSIENT_S) -> np.ndarray:
+    """True for the speed windows of ``br`` that lie in a switching transient."""
+    w = br.windows
+    if not w.get("v_kmh", np.array([])).size:
+        return np.zeros(0, dtype=bool)
+    r = br.sim
+    v = ms_to_kmh(np.asarray(r.params["v"]))
+    # window centre speed -> time (the speed falls monotonically)
+    t_c = np.interp(-np.asarray(w["v_kmh"]), -v, r.t)
+    mask = t_c < br.t_on + transient_s
+    if br.t_off is not None:
+        mask |= t_c > br.t_off - 0.5 * transient_s
+    return mask
+
+
+def plot_braking(br: BrakingResult, path: str | Path, signal: str = "F_B",
+                 v_crit_kmh: float | None = None) -> Path:
+    """Braking manoeuvre: speed, brake force, RMS and PSD over 1 km/h speed windows.
+
+    Windows within :data:`TRANSIENT_S` of switch-on/off are drawn hollow and left out of
+    the PSD map; ``v_crit_kmh`` (the linear critical speed) is marked, so the decay above
+    it and the growth below it can be read off.
+    """
     r = br.sim
     w = br.windows
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7))
+    tr = transient_mask(br)
+    fig, axes = plt.subplots(2, 2, figsize=(12, 7.5))
     ax = axes[0, 0]
-    ax.plot(r.t, ms_to_kmh(r.params["v"]), "k")
+    ax.plot(r.t, ms_to_kmh(r.params["v"]), "k", label="v")
     ax.set_ylabel("v (km/h)")
     ax.set_xlabel("t (s)")
     ax2 = ax.twinx()
     ax2.plot(r.t, r.u[:, 0], color="tab:orange", lw=0.8)
-    ax2.set_ylabel("u_src (V)", color="tab:orange")
+    ax2.set_ylabel(f"{r.input_names[0]} (V)", color="tab:orange")
+    ax.set_title("speed (black) and source voltage (orange)", fontsize=10)
     ax.grid(alpha=0.3)
     ax = axes[0, 1]
     ax.plot(r.t, r[signal], lw=0.4)
+    ax.axvspan(br.t_on, br.t_on + TRANSIENT_S, color="0.85", label="switching transient")
+    if br.t_off is not None:
+        ax.axvspan(br.t_off - 0.5 * TRANSIENT_S, r.t[-1], color="0.85")
+    if v_crit_kmh is not None:
+        t_c = float(np.interp(-v_crit_kmh, -ms_to_kmh(np.asarray(r.params["v"])), r.t))
+        ax.axvline(t_c, color="tab:purple", ls="--", lw=1,
+                   label=f"critical speed {v_crit_kmh:.1f} km/h")
     ax.set_ylabel(f"{signal} (N)")
     ax.set_xlabel("t (s)")
-    ax.set_title(f"F_B,eq = {br.metrics['F_B_eq']:.0f} N")
+    ax.set_title(f"brake force; F_B,eq = {br.metrics['F_B_eq']:.0f} N", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
     ax.grid(alpha=0.3)
     ax = axes[1, 0]
     if w["rms"].size:
-        ax.semilogy(w["v_kmh"], np.maximum(w["rms"], 1e-6), "o-", ms=3)
-    ax.set_xlabel("v (km/h), 1 km/h windows")
-    ax.set_ylabel(f"RMS of {signal} vibration (N)")
+        rms = np.where(np.asarray(w["rms"]) > 0, w["rms"], np.nan)  # no 0 on a log axis
+        v_w = np.asarray(w["v_kmh"])
+        ax.semilogy(v_w[~tr], rms[~tr], "o-", ms=3, label="1 km/h window")
+        if tr.any():
+            ax.semilogy(v_w[tr], rms[tr], "o", ms=4, mfc="none", color="0.5",
+                        label="switching transient")
+    if v_crit_kmh is not None:
+        ax.axvline(v_crit_kmh, color="tab:purple", ls="--", lw=1)
+        ax.axvspan(0, v_crit_kmh, color="tab:red", alpha=0.06,
+                   label=f"linearly unstable (v < {v_crit_kmh:.1f} km/h)")
+    ax.set_xlabel("v (km/h)")
+    ax.set_ylabel(f"RMS of the {signal} vibration (N)")
+    ax.set_title("vibration level per speed window", fontsize=10)
     ax.invert_xaxis()
+    ax.legend(fontsize=7)
     ax.grid(alpha=0.3, which="both")
     ax = axes[1, 1]
     if w["rms"].size:
-        psd = np.log10(np.maximum(np.asarray(w["psd"]), 1e-12))
-        ax.pcolormesh(w["v_kmh"], w["freq_hz"], psd.T, shading="nearest", cmap="viridis")
+        psd = np.log10(np.maximum(np.asarray(w["psd"], dtype=float), 1e-12))
+        psd[tr] = np.nan
+        mesh = ax.pcolormesh(w["v_kmh"], w["freq_hz"], psd.T, shading="nearest",
+                             cmap="viridis")
+        fig.colorbar(mesh, ax=ax, label=f"log10 PSD of {signal} (N²/Hz)")
         ax.invert_xaxis()
     ax.set_xlabel("v (km/h)")
     ax.set_ylabel("f (Hz)")
     ax.set_ylim(0, 100)
-    ax.set_title(f"log10 PSD of {signal} (N²/Hz)")
+    ax.set_title(f"PSD of {signal} per speed window (transients blank)", fontsize=10)
     fig.suptitle(f"{r.model_name}: braking from {ms_to_kmh(r.params['v'][0]):.0f} km/h, "
                  f"mu {br.scenario.mu_level}")
     fig.tight_layout()

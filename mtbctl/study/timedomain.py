@@ -11,7 +11,7 @@ for the report.
 ``limit_cycle`` simulates from rest with the voltage step of Fig. 4.5 and converges the
 periodic orbit by shooting (:func:`plant.limit_cycle.find_limit_cycle`): frequency,
 Floquet stability, amplitude and mean of chosen signals, and the mean brake force on
-the cycle relative to the steady one (DESIGN.md §7: about a quarter lower on the
+the cycle relative to the steady one (docs/model_notes.md: about a quarter lower on the
 Table 4.1 cycle). A point without a limit cycle (the steady state is stable) is stored
 as failed with the reason.
 

@@ -1,4 +1,4 @@
-"""Flexible structure of the four-magnet brake frame (thesis 3.1.2, ch. 5–6; DESIGN.md §6).
+"""Flexible structure of the four-magnet brake frame (thesis 3.1.2, ch. 5–6; docs/model_notes.md).
 
 Independent of the electro-magnetic core: geometry and sections
 (:mod:`~plant.frame.geometry`), 3-D beam elements (:mod:`~plant.frame.beams`), assembly
@@ -9,7 +9,7 @@ labels (:mod:`~plant.frame.modes`) and the tuned preset ``thesis-ch5``
 circuits and netlist is :mod:`plant.frame.model`; its analyses are in
 :mod:`plant.frame.analysis` and braking runs in :mod:`plant.frame.manoeuvre` (import them
 directly; they are not re-exported here to keep this package free of casadi). See
-``NOTES.md`` for model notes.
+``plant/frame/NOTES.md`` for model notes.
 """
 
 from plant.frame.assembly import FrameModel, assemble_frame

@@ -1,4 +1,4 @@
-"""Analyses of the ``four-magnet`` frame model (thesis ch. 5–6, DESIGN.md §6).
+"""Analyses of the ``four-magnet`` frame model (thesis ch. 5–6, docs/model_notes.md).
 
 - :func:`frame_steady_state`: steady state by damped Newton with the exact AD Jacobian
   and a residual-based stop (the frame's modal coordinates are ~1e-5 while contact forces

@@ -271,7 +271,7 @@ def braking_manoeuvre(
         Lateral rigid-body offset of the resting frame (m, ``"activation"`` only; default
         :data:`Y_REST_DEFAULT` = 1 mm, a brake dropped off-centre inside its ±5 mm stop
         clearance; 0 = exactly centred: the asymmetric modes then start from round-off
-        only, see NOTES.md for the onset against the offset).
+        only, see plant/frame/NOTES.md for the onset against the offset).
     onset_threshold_N : float
         Envelope threshold of the onset (N RMS).
 

@@ -1,4 +1,4 @@
-"""The ``four-magnet`` flexible-frame model: one symbolic definition (DESIGN.md §2, §6).
+"""The ``four-magnet`` flexible-frame model: one symbolic definition (docs/model_notes.md).
 
 States (casadi SX): the reduced frame coordinates ``q_*`` and their rates ``qd_*``
 (Craig–Bampton, mass-normalised, :func:`plant.frame.reduction.reduce_frame`; only the
@@ -25,7 +25,7 @@ Force elements (generalised forces ``Σ_p T_p^T F_p`` with the 3×n_q translatio
   the welding contact has its own stiffness ``k_weld``;
 - friction (3.6)/(3.7) at j1, j2 from the sliding-velocity vector
   ``(v + u̇_x, u̇_y)`` with μ(|v|) (2.3) or the linear law; the lateral component carries
-  the share ``kappa`` of the normal force (documented model uncertainty, DESIGN.md §6);
+  the share ``kappa`` of the normal force (documented model uncertainty, docs/model_notes.md);
   at jZG longitudinal only (3.8);
 - magnetic circuits at j1, j2: gap (3.11) from the local lateral offset ``u_y`` and the
   vertical gap ``z⁺ = w_g·ln(1 + e^{u_z/w_g})`` (w_g = 1 µm; open part of the endpiece

@@ -1,6 +1,6 @@
 """Automatic labelling of frame modes from the magnets' lateral motion.
 
-Sign convention ("each side's own sign convention", DESIGN.md §6): the lateral motion of
+Sign convention ("each side's own sign convention", docs/model_notes.md): the lateral motion of
 magnet j is taken at its *outward endpiece* j1 (the end at the track rod, which carries a
 magnetic circuit and the dominant lateral slip of the 28 Hz mode) and counted positive
 *outward* from the track centre, i.e. ``s = (y_A1, y_B1, −y_C1, −y_D1)`` with global y to

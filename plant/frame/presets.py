@@ -24,7 +24,7 @@ from plant.frame.supports import BrakingSupports
 __all__ = ["PRESETS", "TARGETS_HZ", "FramePreset", "braking_state_modes", "tune_sections"]
 
 #: Braking-state target frequencies (Hz), thesis 2.3 (8 and 28 Hz measured on the shaker,
-#: 28 Hz in service), 5.2 / Fig. 5.2 (mode order), 18 Hz from DESIGN.md §6.
+#: 28 Hz in service), 5.2 / Fig. 5.2 (mode order), 18 Hz from docs/model_notes.md.
 TARGETS_HZ: dict[str, float] = {"asym1": 8.0, "sym1": 18.0, "asym2": 28.0}
 
 #: Tunable section fields, "member.field".
@@ -42,7 +42,7 @@ START_SECTIONS = FrameSections(
 #: params=("rod.Iz", "beam.Iz", "rod.J", "beam.Iy"), weights={"asym1": 0.3})``
 #: (bounds factor 4, braking-state supports of :class:`BrakingSupports`), rounded to three
 #: digits; reached (unreduced model): lateral 9.89 Hz, asym1 11.3 Hz (target 8, missed:
-#: magnetic centring floor, NOTES.md), sym1 18.2 Hz, asym2 27.5 Hz.
+#: magnetic centring floor, plant/frame/NOTES.md), sym1 18.2 Hz, asym2 27.5 Hz.
 #: ``experiments/frame/tune_frame.py`` re-runs the tuning and prints the table.
 THESIS_CH5_SECTIONS = FrameSections(
     beam=Section(A=2.4e-3, Iy=3.02e-6, Iz=3.42e-7, J=5.0e-7),
@@ -118,8 +118,8 @@ def tune_sections(
         in-plane ``Iz`` ≥ 1e-8 m⁴ (a 120 mm × 10 mm flat bar of the rod's area), i.e.
         excludes mechanism-like rods.
     weights : mapping of str to float, optional
-        Residual weights per label (default 1; ``asym1`` cannot reach 8 Hz, see NOTES.md,
-        so the preset was tuned with weight 0.3 on it).
+        Residual weights per label (default 1; ``asym1`` cannot reach 8 Hz,
+        plant/frame/NOTES.md, so the preset was tuned with weight 0.3 on it).
 
     Returns
     -------

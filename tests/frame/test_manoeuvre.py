@@ -47,7 +47,7 @@ def test_schedules():
 
 
 def test_rest_state_and_lateral_shift(model):
-    """Brake off: no flux, only the weight of the brake on the rail (382 kg, NOTES.md),
+    """Brake off: no flux, only the weight of the brake on the rail (382 kg, plant/frame/NOTES.md),
     frame centred; the lateral shift moves every point by d in y only."""
     op = rest_state(model, P.replace(v=12.0))
     nq = model.info["n_q"]

@@ -116,7 +116,7 @@ def test_contact_status_vs_mu_and_ez(contact_rows):
     assert set(hi["closed"]) >= {"A1", "AZG", "B1", "BZG"}
     # e_z = 0.8 mm: four contacts per side, one endpiece per magnet plus jZG (Table 5.2
     # orange: j1 and jZG). At mu = 0.08 this model rests on j2 + jZG (tilt bistability,
-    # NOTES.md); from mu = 0.20 on it is j1 + jZG as in the thesis.
+    # plant/frame/NOTES.md); from mu = 0.20 on it is j1 + jZG as in the thesis.
     assert _row(contact_rows, 0.08, 0.8e-3)["n_closed_left"] == 4
     assert {"AZG", "BZG"} <= set(_row(contact_rows, 0.08, 0.8e-3)["closed"])
     assert set(c for c in _row(contact_rows, 0.26, 0.8e-3)["closed"] if c[0] in "AB") == {
@@ -145,7 +145,7 @@ def test_asym2_unstable_window(models):
 
 def test_braking_state_frequencies(models):
     # Targets (thesis 2.3/5.2): asym1 ~8, sym1 ~18, asym2 ~28 Hz. Reached at 20 km/h:
-    # lateral 8.5, asym1 11.3 (missed, NOTES.md), sym1 17.0, asym2 27.7 Hz.
+    # lateral 8.5, asym1 11.3 (missed, plant/frame/NOTES.md), sym1 17.0, asym2 27.7 Hz.
     op = op_at(models, "original", 20)
     by = {m.label: m.freq_hz for m in frame_modes(models["original"], op)}
     assert by["sym1"] == pytest.approx(18.0, rel=0.10)
@@ -159,13 +159,13 @@ def test_low_speed_symmetric_instability(models):
     # below 8 km/h where it exceeds Re(lambda_4). Here the signature sits in the 2nd
     # symmetric mode (31 Hz): unstable 16.1-4.1 km/h, +0.24 1/s at 8 km/h, > Re(asym2)
     # at 5 km/h (+0.15 vs -1.68); sym1 (17 Hz) stays stable (-0.45 at 8 km/h).
-    # Sensitivity study: NOTES.md, experiments/frame/sym1_sensitivity.py.
+    # Sensitivity study: plant/frame/NOTES.md, experiments/frame/sym1_sensitivity.py.
     s30, s8, s5 = (re_of(models, "original", v, "sym2") for v in (30, 8, 5))
     assert s30.re < -0.2 and s8.re > 0.1 and s5.re > 0.0
     assert s8.freq_hz == pytest.approx(31.1, rel=0.05)
     assert s5.re > re_of(models, "original", 5, "asym2").re
     assert re_of(models, "original", 8, "sym1").re < 0.0  # not reproduced in sym1
-    # Design 3 leaves it unchanged (symmetric modes, DESIGN.md §6); thesis 6.2.2: a small
+    # Design 3 leaves it unchanged (symmetric modes, docs/model_notes.md); thesis 6.2.2: a small
     # unstable area remains for D3 at low speed
     # (solved here from the original's state, not through the op_at cache, whose
     # warm starts from the nearest cached speed would change the other tests' branches)
@@ -177,7 +177,7 @@ def test_low_speed_symmetric_instability(models):
 
 # --- chapter 6 designs -------------------------------------------------------------------
 def test_design3_structural_oracle(models):
-    # DESIGN.md §6: wiring leaves every left/right-symmetric mode unchanged (the mirror
+    # docs/model_notes.md: wiring leaves every left/right-symmetric mode unchanged (the mirror
     # A<->C, B<->D maps both netlists onto themselves and in the symmetric subspace every
     # loop carries the same current) -> equal to round-off.
     s0 = re_of(models, "original", 20, "sym1")
@@ -206,7 +206,7 @@ def test_design2_stable_with_higher_brake_force(models):
 def test_design1_shifts_onset(models):
     # Thesis: Design 1 shrinks the unstable region. Here the onset moves from ~66 to
     # ~57 km/h (at 60 km/h: original +0.12, d1 -0.10 1/s) but the window reaches lower
-    # (~4 km/h instead of ~6), NOTES.md.
+    # (~4 km/h instead of ~6), plant/frame/NOTES.md.
     assert re_of(models, "original", 60, "asym2").re > 0.05
     assert re_of(models, "d1", 60, "asym2").re < -0.05
     # stiffer frame at equal mass: asym2 27.6 -> 29.8 Hz

@@ -23,9 +23,9 @@ def test_tuned_preset_braking_state_modes():
     # thesis 2.3 / 5.2 targets (±10 %) for sym1 and asym2
     assert by["sym1"].freq_hz == pytest.approx(TARGETS_HZ["sym1"], rel=0.10)
     assert by["asym2"].freq_hz == pytest.approx(TARGETS_HZ["asym2"], rel=0.10)
-    # asym1 misses 8 Hz (magnetic centring floor, NOTES.md); regression value 11.34 Hz
+    # asym1 misses 8 Hz (magnetic centring floor, plant/frame/NOTES.md); regression value 11.34 Hz
     assert by["asym1"].freq_hz == pytest.approx(11.34, rel=0.02)
-    # sign patterns in each side's own (outward-positive) convention, DESIGN.md §6
+    # sign patterns in each side's own (outward-positive) convention, docs/model_notes.md
     assert _sgn(by["asym1"].pattern) == (1, -1, -1, 1)
     assert _sgn(by["asym2"].pattern) == (1, 1, -1, -1)
     assert _sgn(by["lateral"].pattern) == (1, 1, -1, -1)
