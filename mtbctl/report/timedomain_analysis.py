@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from mtbctl.report.timedomain_plots import (
+    TRANSIENT_S,
     plot_bifurcation,
     plot_braking,
     plot_energy_bars,
     plot_phase_portrait,
     plot_time_history,
 )
-from mtbctl.report.timedomain_plots import TRANSIENT_S
 from plant.energy import energy_balance
 from plant.hopf import hopf_analysis
 from plant.limit_cycle import find_limit_cycle
