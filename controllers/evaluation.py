@@ -70,6 +70,7 @@ from plant.designs import apply_lever_design, design_by_name
 from plant.errors import ModelError
 from plant.metrics import run_metrics
 from plant.params import BrakeParams
+from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
 from plant.progress import ProgressFn, report, scaled, tracked
 from plant.schedules import ramp_to_zero
@@ -567,7 +568,7 @@ def default_preset_name(model_name: str) -> str:
     thesis-ch5-lever4 (four-magnet-lever*), thesis-ch4 (chapter-3 models)."""
     if model_name in FRAME_MODELS:
         return "thesis-ch5-frame"
-    return "thesis-ch5-lever4" if _structural(model_name) else "thesis-ch4"
+    return plant_default_preset(model_name)
 
 
 def default_params(model_name: str) -> BrakeParams:

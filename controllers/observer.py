@@ -308,6 +308,47 @@ class LQGController:
                    d["x0_hat"], d["name"], design)
 
 
+def lqg_loop_margins(kd: KalmanDesign, K: np.ndarray, controlled: Sequence[int],
+                     sample_time: float) -> list[dict[str, float]]:
+    """Gain and phase margins of the LQG loop (plant + Kalman predictor + LQR gain)
+    broken at each controlled plant input, the other loops closed.
+
+    The estimator keeps using the controller's own command, so the broken loop is
+    ``x+ = F x - B_o K_o x^ + B_k u_k``, ``x^+ = L H x + (F - B K - L H) x^`` with loop
+    output ``K_k x^``; closing ``u_k = -K_k x^`` gives the LQG closed loop. Unlike the
+    state-feedback margins of the LQR alone, these include the estimator, so they are
+    the margins the implemented controller has. Returns per input ``gm_db``, ``pm_deg``,
+    ``w_gm``, ``w_pm`` (rad/s) as :func:`controllers.lqr.loop_margins`, and ``sm``, the
+    stability margin min |1 + L(e^{jωT})| = 1/‖S‖∞ (unambiguous also when the open loop
+    is unstable, where a negative ``gm_db`` is the factor by which the gain may fall).
+    """
+    import warnings
+
+    import control
+
+    F, H, L = kd.F, kd.H, kd.L
+    Bd = kd.B[:, list(controlled)]
+    K = np.atleast_2d(K)
+    n = F.shape[0]
+    out = []
+    for k in range(Bd.shape[1]):
+        others = [j for j in range(Bd.shape[1]) if j != k]
+        top = np.hstack([F, -Bd[:, others] @ K[others, :] if others else np.zeros((n, n))])
+        bot = np.hstack([L @ H, F - Bd @ K - L @ H])
+        A = np.vstack([top, bot])
+        B = np.vstack([Bd[:, [k]], np.zeros((n, 1))])
+        C = np.hstack([np.zeros((1, n)), K[[k], :]])
+        sys = control.ss(A, B, C, 0, dt=sample_time)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            gm, pm, sm, wcg, wcp, _ = control.stability_margins(sys)
+        out.append({
+            "gm_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else float("inf"),
+            "pm_deg": float(pm), "w_gm": float(wcg), "w_pm": float(wcp), "sm": float(sm),
+        })
+    return out
+
+
 def design_lqg(
     plant: LinearPlant,
     inputs: str | Sequence[str] | None = "voltage",
@@ -341,8 +382,12 @@ def design_lqg(
     E_cl = np.log(np.linalg.eigvals(Acl).astype(complex)) / sample_time
     E_cl = E_cl[np.argsort(-E_cl.real)]
     design = dict(sf.design_info)
+    inputs_c = [plant.input_names[i] for i in controlled]
     design.update(
         type="lqg",
+        state_feedback_margins=design.get("margins", {}),
+        margins=dict(zip(inputs_c, lqg_loop_margins(kd, sf.K, controlled, sample_time),
+                         strict=True)),
         measurements=list(kd.measurements),
         L=kd.L, M=kd.M, Qn=kd.Qn, Rn=kd.Rn, q=q,
         sensor_noise=dict(zip(kd.measurements, np.sqrt(np.diag(kd.Rn)).tolist(),

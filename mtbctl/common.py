@@ -22,7 +22,7 @@ from plant.errors import ParameterError
 from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
 from plant.models import get_model
 from plant.params import BrakeParams
-from plant.presets import PRESETS, preset
+from plant.presets import PRESETS, default_preset_name, preset
 from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms
 
@@ -50,7 +50,10 @@ ModelOpt = Annotated[
     str, typer.Option("--model", "-m", help="Model: single, double-series, double-parallel, ...")
 ]
 PresetOpt = Annotated[
-    str, typer.Option("--preset", help=f"Parameter preset ({', '.join(PRESETS)}).")
+    str | None, typer.Option("--preset", help=f"Parameter preset ({', '.join(PRESETS)}); "
+                             "default: the model's own (thesis-ch4 for single/double, "
+                             "thesis-ch5-lever4 for four-magnet-lever, thesis-ch5-frame for "
+                             "four-magnet).")
 ]
 SetOpt = Annotated[
     list[str] | None,
@@ -78,20 +81,28 @@ MuLevelOpt = Annotated[
 
 
 def resolve_params(
-    preset_name: str,
+    preset_name: str | None,
     sets: list[str] | None,
     config: Path | None,
     speed_kmh: float | None = None,
     mu_level: str | None = None,
+    model_name: str = "single",
 ) -> BrakeParams:
     """Preset, then config file, then ``--set`` overrides, then speed and friction level.
+
+    Without a preset name the model's natural preset is used
+    (:func:`plant.presets.default_preset_name`).
 
     ``speed_kmh`` sets ``v``. ``mu_level`` selects the fit (2.3): with the linear law the
     friction coefficient ``mu_G`` and slope ``k_mu`` are taken from the fit at ``v``;
     with the fit law it sets ``mu_level``.
     """
-    params = preset(preset_name).with_overrides(sets or (), config)
+    params = preset(preset_name or default_preset_name(model_name)).with_overrides(
+        sets or (), config)
     if speed_kmh is not None:
+        if not speed_kmh >= 0:  # also NaN; in km/h, as the user typed it
+            raise ParameterError(f"--speed-kmh = {speed_kmh:g} km/h is out of range; "
+                                 "expected a speed >= 0 km/h")
         params = params.replace(v=kmh_to_ms(speed_kmh))
     if mu_level is not None:
         if mu_level not in MU_FIT_LEVELS:
@@ -111,7 +122,7 @@ def resolve_params(
 
 def resolve_plant(
     model_name: str,
-    preset_name: str,
+    preset_name: str | None,
     sets: list[str] | None,
     config: Path | None,
     design: str | None = None,
@@ -119,7 +130,7 @@ def resolve_plant(
     mu_level: str | None = None,
 ) -> tuple[SymbolicModel, BrakeParams]:
     """Return the model and parameter set the common options describe."""
-    params = resolve_params(preset_name, sets, config, speed_kmh, mu_level)
+    params = resolve_params(preset_name, sets, config, speed_kmh, mu_level, model_name)
     return get_model(model_name, params, design=design or "original"), params
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 from plant.errors import ParameterError
 from plant.params import BrakeParams
 
-__all__ = ["PRESETS", "preset"]
+__all__ = ["PRESETS", "default_preset_name", "preset"]
 
 PRESETS: dict[str, BrakeParams] = {
     "thesis-ch4": BrakeParams(),
@@ -44,6 +44,17 @@ PRESETS["thesis-ch5-lever4"] = PRESETS["thesis-ch5"].replace(kappa=0.15)
 PRESETS["thesis-ch5-frame"] = PRESETS["thesis-ch5"].replace(
     e_z=0.47e-3, k_weld=6.5e7, kappa=1.0,
 )
+
+
+def default_preset_name(model_name: str) -> str:
+    """The natural preset of a model: ``thesis-ch5-frame`` for the flexible frame
+    (``four-magnet``), ``thesis-ch5-lever4`` for the four-magnet lever models, else
+    ``thesis-ch4`` (Table 4.1, the single and double models of chapter 4)."""
+    if model_name == "four-magnet" or model_name.startswith("four-magnet-frame"):
+        return "thesis-ch5-frame"
+    if model_name.startswith("four-magnet"):
+        return "thesis-ch5-lever4"
+    return "thesis-ch4"
 
 
 def preset(name: str) -> BrakeParams:

@@ -53,7 +53,28 @@ def eig_data(model, params) -> dict:
     """The ``mtbctl eig`` JSON document for ``model`` and ``params``."""
     from plant.stability import analyse
 
-    return analyse(model, params).as_dict()
+    rep = analyse(model, params)
+    data = rep.as_dict()
+    if model.info.get("family") == "frame":
+        _frame_labels(model, rep, data)
+    return data
+
+
+def _frame_labels(model, rep, data: dict) -> None:
+    """Label the frame model's eigenvalues from its mode shapes, as ``mtbctl modes`` does
+    (plant.frame.analysis.frame_modes: lateral, asym1, sym1, asym2, ... by the magnets'
+    own-side lateral pattern), instead of the lever models' sign-pattern projection."""
+    import numpy as np
+
+    from plant.frame.analysis import frame_modes
+
+    modes = frame_modes(model, rep.op, A=rep.A)
+    lam = np.array([complex(m.re, m.im) for m in modes])
+    for e in data["eigenvalues"]:
+        z = complex(e["re"], abs(e["im"]))
+        k = int(np.argmin(np.abs(lam - z)))
+        e["label"] = modes[k].label
+    data["label_method"] = "frame mode shapes (as mtbctl modes)"
 
 
 def boundary_data(model, params, param, lo, hi, criterion, n_scan=201):
@@ -84,7 +105,7 @@ def register(app: typer.Typer) -> None:
     @app.command("eig")
     def eig_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -160,7 +181,7 @@ def register(app: typer.Typer) -> None:
                  "mode:symmetric, mode:asymmetric).")] = "oscillatory",
         n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.")] = 201,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -201,7 +222,7 @@ def register(app: typer.Typer) -> None:
         range_: RangeOpt,
         n: Annotated[int, typer.Option("--n", help="Number of parameter values.")] = 101,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -251,7 +272,7 @@ def register(app: typer.Typer) -> None:
         nx: Annotated[int, typer.Option("--nx", help="Points along x.")] = 101,
         ny: Annotated[int, typer.Option("--ny", help="Points along y.")] = 101,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,

@@ -280,9 +280,22 @@ def register(app: typer.Typer) -> None:
             for ev in s["closed_loop_eigenvalues"][:8]:
                 e.add_row(f"{ev['re']:.4g}", f"{ev['im'] / (2 * np.pi):.4g}")
             console.print(e)
+            loop = "LQG loop (plant + Kalman predictor + gain)" if s["type"] == "lqg" \
+                else "state-feedback loop"
             for n, mg in (s.get("margins") or {}).items():
-                console.print(f"margins at {n}: gain {mg['gm_db']:.3g} dB, "
-                              f"phase {mg['pm_deg']:.3g} deg")
+                sm = f", stability margin min|1+L| {mg['sm']:.3g}" if "sm" in mg else ""
+                console.print(f"margins of the {loop} at {n}: gain {mg['gm_db']:.3g} dB, "
+                              f"phase {mg['pm_deg']:.3g} deg{sm}")
+            if s["type"] == "lqg":
+                from mtbctl.tables import Col, print_table
+
+                L = np.asarray(s["L"])
+                meas = s["measurements"]
+                rows = [{"state": n, **{m: L[i, j] for j, m in enumerate(meas)}}
+                        for i, n in enumerate(s["state_names"][: L.shape[0]])]
+                print_table(console, [Col("state", "state", numeric=False),
+                                      *[Col(m, m) for m in meas]], rows,
+                            title="Kalman predictor gain L (x^+ = F x^ + B u + L (y - H x^))")
             if "riccati_residual" in s:
                 console.print(f"Riccati residual {s['riccati_residual']:.2e}")
             for lvl, r in (s.get("robustness") or {}).items():

@@ -7,6 +7,7 @@ import typer
 from mtbctl.common import (
     ConfigOpt,
     JsonOpt,
+    ModelOpt,
     MuLevelOpt,
     PresetOpt,
     SetOpt,
@@ -18,6 +19,7 @@ from mtbctl.common import (
 )
 from mtbctl.tables import Col, print_table
 from plant.params import CHOICE_FIELDS, FIELD_SPECS
+from plant.presets import default_preset_name
 
 #: Unit and meaning of the derived values (BrakeParams.derived_dict).
 DERIVED: dict[str, tuple[str, str]] = {
@@ -35,7 +37,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command("params")
     def params_cmd(
-        preset: PresetOpt = "thesis-ch4",
+        model: ModelOpt = "single",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         speed_kmh: SpeedOpt = None,
@@ -44,7 +47,8 @@ def register(app: typer.Typer) -> None:
         wide: WideOpt = False,
     ) -> None:
         """Show the parameters (after overrides) with units, ranges and derived values."""
-        p = resolve_params(preset, set_, config, speed_kmh, mu_level)
+        p = resolve_params(preset, set_, config, speed_kmh, mu_level, model)
+        preset = preset or default_preset_name(model)
         data = {"preset": preset, "params": p.to_dict(), "derived": p.derived_dict()}
 
         def show(d):

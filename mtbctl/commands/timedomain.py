@@ -79,7 +79,7 @@ def register(app: typer.Typer) -> None:
     @app.command("simulate")
     def simulate_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -140,7 +140,7 @@ def register(app: typer.Typer) -> None:
     @app.command("brake")
     def brake_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -163,7 +163,7 @@ def register(app: typer.Typer) -> None:
         out: OutOpt = None,
     ) -> None:
         """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
-        p = resolve_params(preset, set_, config)
+        p = resolve_params(preset, set_, config, model_name=model)
         sc = BrakingScenario(
             v0=kmh_to_ms(v0_kmh), decel=decel,
             profile=_read_profile(profile) if profile else None,
@@ -209,7 +209,7 @@ def register(app: typer.Typer) -> None:
     @app.command("limitcycle")
     def limitcycle_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -251,7 +251,7 @@ def register(app: typer.Typer) -> None:
     @app.command("energy")
     def energy_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -300,7 +300,7 @@ def register(app: typer.Typer) -> None:
         range_: Annotated[tuple[float, float], typer.Option(
             "--range", help="LO HI of the parameter (SI units).")] = (0.9, 2.0),
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
