@@ -65,7 +65,6 @@ def _frame_labels(model, rep, data: dict) -> None:
     (plant.frame.analysis.frame_modes: lateral, asym1, sym1, asym2, ... by the magnets'
     own-side lateral pattern), instead of the lever models' sign-pattern projection."""
     import numpy as np
-
     from plant.frame.analysis import frame_modes
 
     modes = frame_modes(model, rep.op, A=rep.A)
