@@ -63,6 +63,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "designs": ("frame", "Compare passive design variants: brake force, normal force, "
                 "mode real parts."),
     "study": ("study", "Declarative parameter studies: run, resume, report."),
+    "campbell": ("views", "Campbell diagram: frequency and damping of every labelled mode "
+                 "against speed."),
+    "loop": ("views", "Bode, Nyquist and sensitivity of a designed controller's loop "
+             "(python-control)."),
+    "compare": ("views", "Compare a measured braking run with a simulation: RMS and PSD "
+                "peak per window."),
 }
 """Command name -> (module under mtbctl.commands, one-line summary for ``--help``)."""
 

@@ -112,14 +112,21 @@ def speed_magnitude(v_x, v_y=0.0, v_eps=0.0):
 
 
 def friction_coefficient(v_abs, law: str, *, mu_G=None, k_mu=None, v_ref=None,
-                         level: str = "mean", k_level=None):
+                         level: str = "mean", k_level=None, table=None):
     """Friction coefficient at sliding-speed magnitude ``v_abs`` (m/s) for ``law``.
 
     ``law == "linear"`` needs ``mu_G``, ``k_mu`` and ``v_ref`` (the speed the linear law
-    is expanded about); ``law == "fit"`` uses (2.3) at ``level``.
+    is expanded about); ``law == "fit"`` uses (2.3) at ``level``; ``law == "table"``
+    uses the tabulated μ(v) ``table`` (:class:`plant.friction_table.MuTable`, a casadi
+    B-spline inside symbolic models, so k_μ = dμ/dv comes from AD).
     """
     if law == "linear":
         return mu_linear(v_abs, mu_G, k_mu, v_ref)
     if law == "fit":
         return mu_fit(v_abs, level, k_level)
-    raise ModelError(f"friction law {law!r} is unknown; expected 'linear' or 'fit'")
+    if law == "table":
+        if table is None:
+            raise ModelError("friction law 'table' needs a mu table (parameter mu_table)")
+        return table(v_abs)
+    raise ModelError(f"friction law {law!r} is unknown; expected 'linear', 'fit' or "
+                     "'table'")

@@ -78,6 +78,8 @@ class LeverOptions:
     lateral_friction: bool = False
     cylinder_inputs: bool = False
     lateral_law: str = "vector"
+    mu_table: object = None
+    """Tabulated μ(v) (:class:`plant.friction_table.MuTable`) of ``friction_law="table"``."""
 
 
 def _suffixes(n: int) -> tuple[str, ...]:
@@ -178,7 +180,7 @@ def build_lever_model(
     mu = [
         friction_coefficient(
             v_abs[j], options.friction_law, mu_G=P["mu_G"], k_mu=P["k_mu"], v_ref=P["v"],
-            level=options.mu_level, k_level=P["mu_k_level"],
+            level=options.mu_level, k_level=P["mu_k_level"], table=options.mu_table,
         )
         for j in range(n)
     ]
@@ -189,6 +191,7 @@ def build_lever_model(
             friction_coefficient(
                 v_long[j], options.friction_law, mu_G=P["mu_G"], k_mu=P["k_mu"],
                 v_ref=P["v"], level=options.mu_level, k_level=P["mu_k_level"],
+                table=options.mu_table,
             )
             for j in range(n)
         ]

@@ -207,6 +207,7 @@ def _options(params: BrakeParams, lateral_law: str) -> LeverOptions:
         mu_level=params.mu_level,
         lateral_friction=True,
         lateral_law=lateral_law,
+        mu_table=params.friction_table(),
     )
 
 

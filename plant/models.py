@@ -35,6 +35,7 @@ def lever_options(params: BrakeParams, lateral_friction: bool | None = None) -> 
         friction_law=params.friction_law,
         mu_level=params.mu_level,
         lateral_friction=lateral_friction,
+        mu_table=params.friction_table(),
     )
 
 

@@ -29,6 +29,7 @@ __all__ = [
     "CORE_FIELDS",
     "FIELD_SPECS",
     "FRAME_FIELDS",
+    "TEXT_FIELDS",
     "BrakeParams",
     "FieldSpec",
     "parse_overrides",
@@ -136,10 +137,16 @@ FIELD_SPECS.update(_FRAME_SPECS)
 
 CHOICE_FIELDS: dict[str, tuple[str, ...]] = {
     "damping_convention": ("printed", "textbook"),
-    "friction_law": ("linear", "fit"),
+    "friction_law": ("linear", "fit", "table"),
     "mu_level": ("high", "mean", "low"),
 }
 """Every text field with its allowed values."""
+
+TEXT_FIELDS: dict[str, str] = {
+    "mu_table": "CSV file of the tabulated friction law (columns v_kmh, mu); used when "
+                "friction_law = table",
+}
+"""Free text fields (file paths) with their meaning."""
 
 
 @dataclass(frozen=True)
@@ -198,9 +205,12 @@ class BrakeParams:
         Lateral coupling stiffness (N/m) and damping (N s/m) of the double model; ``None``
         means c_rot/(2 b^2) and d_rot/(2 b^2) (docs/model_notes.md: then the parallel double model
         is two copies of the single one).
-    friction_law : {"linear", "fit"}
+    friction_law : {"linear", "fit", "table"}
         ``linear``: mu = mu_G + k_mu (|v_slide| - v) (Section 3.1.1); ``fit``: the
-        velocity-dependent fit (2.3) with Table 2.2 at level ``mu_level``.
+        velocity-dependent fit (2.3) with Table 2.2 at level ``mu_level``; ``table``: the
+        tabulated mu(v) of the CSV file ``mu_table`` (plant/friction_table.py).
+    mu_table : str or None
+        CSV file (columns ``v_kmh``, ``mu``) of the ``table`` friction law.
     mu_level : {"high", "mean", "low"}
         Level of the fit (2.3) (Table 2.2), used when ``friction_law == "fit"``.
     v_eps : float
@@ -249,6 +259,7 @@ class BrakeParams:
     d_x: float | None = None
     friction_law: str = "linear"
     mu_level: str = "mean"
+    mu_table: str | None = None
     v_eps: float = 0.0
     kappa: float = 0.0
     F_cyl: float = 0.0
@@ -274,6 +285,23 @@ class BrakeParams:
                     f"parameter {name!r} = {value!r} is not allowed; expected one of "
                     f"{', '.join(choices)}"
                 )
+        if self.mu_table is not None and not isinstance(self.mu_table, str):
+            raise ParameterError(f"parameter 'mu_table' = {self.mu_table!r}: expected the "
+                                 "path of a CSV file (v_kmh, mu)")
+        if self.friction_law == "table":
+            if self.mu_table is None:
+                raise ParameterError("friction_law = 'table' needs mu_table = PATH (a CSV "
+                                     "file with columns v_kmh, mu)")
+            self.friction_table()  # read and check it now: errors name the file
+
+    def friction_table(self):
+        """The tabulated mu(v) of ``mu_table`` (:class:`plant.friction_table.MuTable`),
+        or None when the law is not ``table``."""
+        if self.friction_law != "table":
+            return None
+        from plant.friction_table import load_mu_table
+
+        return load_mu_table(self.mu_table)
 
     # --- derived values -------------------------------------------------------------
     @property
@@ -315,21 +343,29 @@ class BrakeParams:
         return dataclasses.replace(self, **changes)
 
     def with_overrides(
-        self, sets: Iterable[str] = (), config: str | Path | Mapping[str, Any] | None = None
+        self, sets: Iterable[str] | Mapping[str, Any] = (),
+        config: str | Path | Mapping[str, Any] | None = None
     ) -> BrakeParams:
-        """Apply a TOML config (file or mapping) and then ``NAME=VALUE`` strings.
+        """Apply a TOML config (file or mapping) and then ``NAME=VALUE`` overrides.
 
         Parameters
         ----------
-        sets : iterable of str
-            Overrides like ``"C_rot=1.5"``; later ones win.
+        sets : iterable of str, or mapping
+            Overrides like ``"C_rot=1.5"`` (later ones win), or a mapping
+            ``{"C_rot": 1.5}``; both are validated like every other field.
         config : path or mapping, optional
             A TOML file (top-level keys, or a ``[params]`` table) or an equivalent mapping.
         """
         changes: dict[str, Any] = {}
         if config is not None:
             changes.update(_read_config(config))
-        changes.update(parse_overrides(sets))
+        if isinstance(sets, Mapping):
+            unknown = sorted(set(sets) - set(field_names()))
+            if unknown:
+                raise ParameterError(_unknown_text(unknown))
+            changes.update(sets)
+        else:
+            changes.update(parse_overrides(sets))
         return self.replace(**changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -384,8 +420,8 @@ def _check_number(name: str, value: Any, spec: FieldSpec) -> None:
 
 
 def _coerce(name: str, text: str) -> Any:
-    if name in CHOICE_FIELDS:
-        return text
+    if name in CHOICE_FIELDS or name in TEXT_FIELDS:
+        return None if name in TEXT_FIELDS and text.strip().lower() == "none" else text
     if text.strip().lower() in ("none", "default") and FIELD_SPECS[name].optional:
         return None
     try:

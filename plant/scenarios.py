@@ -166,7 +166,8 @@ class BrakingResult:
 
 def scenario_params(params: BrakeParams, scenario: BrakingScenario) -> BrakeParams:
     """Parameters of the manoeuvre: friction fit (2.3) at the level, regularised |v|."""
-    return params.replace(friction_law="fit", mu_level=scenario.mu_level,
+    law = "table" if params.friction_law == "table" else "fit"
+    return params.replace(friction_law=law, mu_level=scenario.mu_level,
                           v_eps=scenario.v_eps, v=float(scenario.speed_profile()(0.0)))
 
 
@@ -202,8 +203,10 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
             "steady state) or 'mtbctl designs --braking' (also steady states and modes over "
             "speed)"
         )
-    if m.info.get("options") is not None and m.info["options"].friction_law != "fit":
+    if m.info.get("options") is not None and m.info["options"].friction_law not in (
+            "fit", "table"):
         raise ParameterError("braking scenarios need a model built with friction_law='fit' "
+                             "or 'table' "
                              "(mu follows the speed); pass a model name instead")
     u_on = p.u_src if scenario.u_on is None else scenario.u_on
     t_off = scenario.off_time()

@@ -83,4 +83,5 @@ def register(app: typer.Typer) -> None:
                              {"with_rl": with_rl})
         path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
-        console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {ctx.out}/")
+        console.print(f"wrote [bold]{path}[/] ({n} sections), its figures and the "
+                      f"self-contained {path.with_suffix('.html').name} into {ctx.out}/")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from typing import Annotated
+
 import typer
 
 from mtbctl.common import (
@@ -18,7 +21,7 @@ from mtbctl.common import (
     resolve_params,
 )
 from mtbctl.tables import Col, print_table
-from plant.params import CHOICE_FIELDS, FIELD_SPECS
+from plant.params import CHOICE_FIELDS, FIELD_SPECS, TEXT_FIELDS
 from plant.presets import default_preset_name
 
 #: Unit and meaning of the derived values (BrakeParams.derived_dict).
@@ -45,10 +48,19 @@ def register(app: typer.Typer) -> None:
         mu_level: MuLevelOpt = None,
         json_: JsonOpt = False,
         wide: WideOpt = False,
+        template: Annotated[bool, typer.Option(
+            "--template", help="Print a commented TOML file of every field (unit, range, "
+            "meaning; the values after overrides) to edit and pass back with --config.")
+        ] = False,
     ) -> None:
         """Show the parameters (after overrides) with units, ranges and derived values."""
         p = resolve_params(preset, set_, config, speed_kmh, mu_level, model)
         preset = preset or default_preset_name(model)
+        if template:
+            from mtbctl.params_template import params_template
+
+            sys.stdout.write(params_template(p, preset))
+            return
         data = {"preset": preset, "params": p.to_dict(), "derived": p.derived_dict()}
 
         def show(d):
@@ -58,9 +70,12 @@ def register(app: typer.Typer) -> None:
                     spec = FIELD_SPECS[name]
                     rows.append({"name": name, "value": value, "unit": spec.unit,
                                  "range": spec.range_text(), "meaning": spec.doc})
-                else:
+                elif name in CHOICE_FIELDS:
                     rows.append({"name": name, "value": str(value), "unit": "",
                                  "range": " | ".join(CHOICE_FIELDS[name]), "meaning": ""})
+                else:
+                    rows.append({"name": name, "value": str(value), "unit": "",
+                                 "range": "path", "meaning": TEXT_FIELDS.get(name, "")})
             for name, value in d["derived"].items():
                 unit, meaning = DERIVED.get(name, ("", ""))
                 rows.append({"name": name, "value": value, "unit": unit, "range": "derived",

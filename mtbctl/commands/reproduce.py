@@ -55,8 +55,9 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run every thesis reproduction and write the "thesis vs mtbctl" report.
 
-        Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, comparisons.json and the
-        PNG/CSV files of each section.
+        Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, its self-contained HTML
+        version thesis-vs-mtbctl.html, comparisons.json and the PNG/CSV files of each
+        section.
         """
         ctx = report_context(out, "mtbctl-reproduce", preset, set_, config, resolution)
         out_dir = ctx.out
@@ -65,6 +66,9 @@ def register(app: typer.Typer) -> None:
         appendix = "## Interpretation notes\n\n" + interpretation_notes()
         text = render_report(ctx, results, title="Thesis vs mtbctl", appendix=appendix)
         report = atomic_write_text(out_dir / "thesis-vs-mtbctl.md", text)
+        from mtbctl.report.html import write_html_report
+
+        write_html_report(report)
         comps = [
             {"section": sec.key, "quantity": c.quantity, "model": c.model,
              "thesis": c.thesis, "source": c.source, "verdict": c.verdict, "kind": c.kind}

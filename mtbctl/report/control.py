@@ -20,15 +20,21 @@ import numpy as np
 from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import Comparison, ReportContext, SectionResult, register_section
 
-__all__ = ["REPORT_CONTROLLERS", "active_vs_passive", "bar_chart", "markdown_table"]
+__all__ = ["REPORT_CONTROLLERS", "active_vs_passive", "bar_chart", "markdown_table",
+           "stopping_chart", "time_histories"]
 
 REPORT_CONTROLLERS = ("none", "design-d1", "design-d2", "virtual-damper", "lqr-voltage",
                       "lqr-pressure", "lqg-voltage", "scheduled-both")
 """Controllers and passive designs of the demo section."""
 
 
-def bar_chart(rows: list[dict], path: Path, scenario: str) -> Path:
-    """Bar chart of F_B vibration RMS and F_B,eq per controller for ``scenario``."""
+def bar_chart(rows: list[dict], path: Path, scenario: str, title: str | None = None) -> Path:
+    """Bar chart of F_B vibration RMS and F_B,eq per controller for ``scenario``.
+
+    The RMS axis is logarithmic down to a tenth of the smallest non-negligible value
+    (rows below that, e.g. a fully damped run, are marked at the axis floor with their
+    value), so one quiet row does not stretch the axis over many decades.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -40,13 +46,23 @@ def bar_chart(rows: list[dict], path: Path, scenario: str) -> Path:
     width = 0.8 / max(1, len(models))
     ctrls = list(dict.fromkeys(r["controller"] for r in ok))
     x = np.arange(len(ctrls))
+    all_vib = np.array([r["F_B_vib_rms"] for r in ok], dtype=float)
+    top = np.nanmax(all_vib) if all_vib.size and np.any(np.isfinite(all_vib)) else 1.0
+    floor = max(top * 1e-4, 1e-3)
+    meaningful = all_vib[all_vib > floor]
+    floor = meaningful.min() / 10 if meaningful.size else floor
     for k, m in enumerate(models):
         by = {r["controller"]: r for r in ok if r["model"] == m}
-        vib = [by[c]["F_B_vib_rms"] if c in by else np.nan for c in ctrls]
+        vib = np.array([by[c]["F_B_vib_rms"] if c in by else np.nan for c in ctrls])
         eq = [by[c]["F_B_eq"] / by[c]["F_B_steady"] if c in by else np.nan for c in ctrls]
-        axes[0].bar(x + k * width, vib, width, label=m)
+        axes[0].bar(x + k * width, np.maximum(vib, floor), width, label=m, bottom=0)
+        for j, vv in enumerate(vib):
+            if np.isfinite(vv) and vv < floor * 1.0001:
+                axes[0].annotate(f"{vv:.2g}", (x[j] + k * width, floor), ha="center",
+                                 va="bottom", fontsize=6)
         axes[1].bar(x + k * width, eq, width, label=m)
     axes[0].set_yscale("log")
+    axes[0].set_ylim(floor, top * 3)
     axes[0].set_ylabel("F_B vibration RMS (N)")
     axes[1].set_ylabel("F_B,eq / steady F_B (-)")
     axes[1].axhline(1.0, color="k", lw=0.8)
@@ -54,7 +70,65 @@ def bar_chart(rows: list[dict], path: Path, scenario: str) -> Path:
         ax.set_xticks(x + 0.4 - width / 2)
         ax.set_xticklabels(ctrls, rotation=60, ha="right", fontsize=7)
         ax.legend(fontsize=7)
-    fig.suptitle(f"active vs passive, scenario {scenario}")
+    fig.suptitle(title or f"active vs passive, scenario {scenario}")
+    atomic_savefig(fig, path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def time_histories(runs, path: Path) -> Path:
+    """Closed-loop time histories of u, p and F_B, active against passive (one scenario)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for r in runs:
+        res = r.sim
+        axes[0].plot(res.t, res["F_B"], lw=0.7, label=r.controller)
+        u = [n for n in res.input_names if n in ("u_cmd", "u_src")]
+        if u:
+            axes[1].plot(res.t, res.u[:, res.input_names.index(u[0])], lw=0.7)
+        p_col = next((c for c in ("p_cyl", "p_cmd") if c in res.columns), None)
+        if p_col is not None:
+            axes[2].plot(res.t, np.asarray(res[p_col]) / 1e5, lw=0.7)
+    axes[0].set_ylabel("brake force F_B (N)")
+    axes[1].set_ylabel("voltage command (V)")
+    axes[2].set_ylabel("cylinder pressure (bar)")
+    axes[2].set_xlabel("t (s)")
+    axes[0].set_title(f"closed loop vs passive, scenario {runs[0].scenario} (single magnet)",
+                      fontsize=10)
+    axes[0].legend(fontsize=7, ncol=len(runs))
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    atomic_savefig(fig, path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def stopping_chart(rows: list[dict], path: Path, scenario: str) -> Path:
+    """Stopping distance per controller (from the equivalent brake force (1.19))."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["scenario"] == scenario and r.get("status") == "ok"
+          and np.isfinite(r.get("stopping_distance_m", np.nan))]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    names = [r["controller"] for r in ok]
+    d = [r["stopping_distance_m"] for r in ok]
+    ax.bar(range(len(d)), d, color=["0.5" if n == "none" else "tab:blue" for n in names])
+    for k, v in enumerate(d):
+        ax.annotate(f"{v:.0f}", (k, v), ha="center", va="bottom", fontsize=7)
+    if d:
+        ax.set_ylim(0.9 * min(d), 1.05 * max(d))
+    ax.set_xticks(range(len(d)))
+    ax.set_xticklabels(names, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("stopping distance (m)")
+    ax.set_title(f"stopping distance from F_B,eq (1.19), scenario {scenario}", fontsize=10)
+    ax.grid(alpha=0.3, axis="y")
     atomic_savefig(fig, path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
@@ -96,14 +170,20 @@ def active_vs_passive(ctx: ReportContext) -> SectionResult:
     scenarios = ["nominal"] if ctx.resolution < 1.0 else ["nominal", "brake-mean"]
     ctrls = REPORT_CONTROLLERS if ctx.resolution >= 0.5 else (
         "none", "lqr-voltage", "lqr-pressure")
-    rows = []
+    rows, runs = [], {}
     for sc in scenarios:
         for c in ctrls:
             r = evaluate(c, sc, "single", ctx.params)
             row = metrics_table([r])[0]
             row["status"] = "ok"
             rows.append(row)
+            runs[(c, sc)] = r
     figs = [bar_chart(rows, ctx.out / f"control_bars_{sc}.png", sc) for sc in scenarios]
+    shown = [c for c in ("none", "design-d2", "lqr-voltage", "lqr-pressure") if c in ctrls]
+    figs.append(time_histories([runs[(c, "nominal")] for c in shown],
+                               ctx.out / "control_time_histories.png"))
+    if "brake-mean" in scenarios:
+        figs.append(stopping_chart(rows, ctx.out / "control_stopping.png", "brake-mean"))
     csv = ctx.out / "control_table.csv"
     cols = [k for k in rows[0] if k != "status"]
     from mtbctl.report.registry import write_csv

@@ -5,7 +5,8 @@ A section is a function ``run(ctx) -> SectionResult`` registered under a key wit
 :data:`SECTION_MODULES` and imported on first use, so colleagues add a time-domain,
 four-magnet or active-control section by writing a module and appending its name.
 :func:`build_report` runs the sections in order with a progress bar and writes
-``report.md`` atomically beside the PNG and CSV files the sections wrote.
+``report.md`` atomically beside the PNG and CSV files the sections wrote, and the same
+report as one self-contained ``report.html`` (mtbctl/report/html.py).
 """
 
 from __future__ import annotations
@@ -248,12 +249,17 @@ def build_report(
     keys: Sequence[str] | None = None,
     progress: bool = True,
 ) -> Path:
-    """Run the sections (all, or ``keys``) and write ``ctx.out / "report.md"``.
+    """Run the sections (all, or ``keys``) and write ``ctx.out / "report.md"`` and its
+    self-contained HTML version ``report.html`` (figures embedded).
 
-    Returns the path of the report.
+    Returns the path of the Markdown report.
     """
+    from mtbctl.report.html import write_html_report
+
     results = run_sections(ctx, keys, progress)
-    return atomic_write_text(ctx.out / "report.md", render_report(ctx, results))
+    path = atomic_write_text(ctx.out / "report.md", render_report(ctx, results))
+    write_html_report(path)
+    return path
 
 
 def _overrides(params: BrakeParams) -> str:

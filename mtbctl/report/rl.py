@@ -172,7 +172,9 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
                      "vib_reduction": 1.0 - r.metrics["F_B_vib_rms"]
                      / r.baseline["F_B_vib_rms"], "file": str(f)})
         u_mean[rows[-1]["controller"]] = _mean_voltage(r)
-    png = bar_chart(rows, ctx.out / "rl_bars.png", "nominal")
+    png = bar_chart(rows, ctx.out / "rl_bars.png", "nominal",
+                    title="RL policies beside the voltage LQR and the open loop "
+                          "(single magnet, scenario nominal)")
     cols = ["controller", "F_B_vib_rms", "vib_reduction", "F_B_eq", "F_B_steady", "u_min",
             "u_max", "closed_loop_max_re"]
     csv = write_csv(ctx.out / "rl_table.csv", cols, [[r[c] for r in rows] for c in cols])

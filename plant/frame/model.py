@@ -133,10 +133,12 @@ class FrameOptions:
     hf_cutoff_hz: float = 1000.0
     cylinder_inputs: bool = False
     loop_sources: bool = False
+    mu_table: object = None
 
     def __post_init__(self) -> None:
-        if self.friction_law not in ("linear", "fit"):
-            raise ModelError(f"friction_law {self.friction_law!r}; expected 'linear' or 'fit'")
+        if self.friction_law not in ("linear", "fit", "table"):
+            raise ModelError(f"friction_law {self.friction_law!r}; expected 'linear', 'fit' "
+                             "or 'table'")
         if self.mu_level not in ("high", "mean", "low"):
             raise ModelError(f"mu_level {self.mu_level!r}; expected high, mean or low")
         if self.preset not in FRAME_PRESETS:
@@ -291,7 +293,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
             v_abs = (vx**2 + vy**2 + P["v_eps"] ** 2) ** 0.5
         mu_c[c] = friction_coefficient(
             v_abs, options.friction_law, mu_G=P["mu_G"], k_mu=P["k_mu"], v_ref=P["v"],
-            level=options.mu_level, k_level=P["mu_k_level"],
+            level=options.mu_level, k_level=P["mu_k_level"], table=options.mu_table,
         )
         F_fx[c] = -mu_c[c] * F_N[c] * vx / v_abs
         F_fy[c] = ca.SX(0) if weld else -P["kappa"] * mu_c[c] * F_N[c] * vy / v_abs
@@ -425,5 +427,6 @@ def frame_model(
     """
     d = design_by_name(design) if isinstance(design, str) else design
     params = params or BrakeParams()
-    opts = FrameOptions(friction_law=params.friction_law, mu_level=params.mu_level, **options)
+    opts = FrameOptions(friction_law=params.friction_law, mu_level=params.mu_level,
+                        mu_table=params.friction_table(), **options)
     return _cached(d, opts)
