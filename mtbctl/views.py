@@ -66,6 +66,7 @@ def campbell_data(model_name: str, params: BrakeParams, speeds_kmh: Sequence[flo
         per_speed: list[dict[str, dict]] = []
         if model_name == "four-magnet":
             from plant.frame.analysis import speed_sweep
+
             from plant.frame.model import frame_model
 
             m = frame_model(design, params)
