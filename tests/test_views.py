@@ -155,3 +155,22 @@ def test_measured_file_errors(tmp_path):
     f.write_text("t,F_B\n0,1\n0.1,x\n0.2,3\n")
     with pytest.raises(ParameterError, match="row 3"):
         load_measured(f)
+
+
+def test_train_steady_force_differs_from_the_harness_only_by_randomisation():
+    """The env's F_B reference is the steady state of its episode's plant: the nominal
+    plant's without domain randomisation (the harness value), else spread around it."""
+    import gymnasium as gym
+
+    import envs  # noqa: F401
+    from plant.operating_point import find_steady_state
+
+    p = preset("thesis-ch4")
+    F_nom = find_steady_state(get_model("single", p), p).outputs["F_B"]
+    fixed = gym.make("mtb/SingleVoltage-v0", randomize=())
+    refs = [fixed.reset(seed=s)[1]["F_B_ref"] for s in range(3)]
+    assert refs == pytest.approx([F_nom] * 3, rel=1e-6)
+    rand = gym.make("mtb/SingleVoltage-v0")
+    refs = np.array([rand.reset(seed=s)[1]["F_B_ref"] for s in range(6)])
+    assert np.ptp(refs) > 0.02 * F_nom  # each episode brakes with its own steady force
+    assert abs(refs.mean() / F_nom - 1) < 0.1

@@ -134,13 +134,15 @@ def register(app: typer.Typer) -> None:
             plot_roots(data["eigenvalues"], f"roots of the {model} model", plot)
 
         def show(d):
-            t = Table(title=f"eigenvalues ({model}, label method: {d['label_method']})")
-            for c in ("Re (1/s)", "Im (1/s)", "f (Hz)", "damping ratio", "label"):
-                t.add_column(c)
-            for e in d["eigenvalues"]:
-                t.add_row(f"{e['re']:.6g}", f"{e['im']:.6g}", f"{e['freq_hz']:.4g}",
-                          f"{e['damping_ratio']:.4g}", e["label"])
-            console.print(t)
+            from mtbctl.tables import Col, print_table
+
+            # one row per pair (Im >= 0); the conjugate adds nothing
+            rows = [e for e in d["eigenvalues"] if e["im"] >= 0]
+            print_table(console, [Col("re", "Re", "1/s"), Col("im", "Im", "1/s"),
+                                  Col("freq_hz", "f", "Hz"), Col("damping_ratio", "ζ"),
+                                  Col("label", "label", numeric=False)], rows,
+                        title=f"eigenvalues ({model}, labels: {d['label_method']}; one row "
+                              "per conjugate pair)")
             t2 = Table(title="steady state, coefficients, criteria")
             t2.add_column("name")
             t2.add_column("value")

@@ -83,7 +83,10 @@ def register(app: typer.Typer) -> None:
                           f"{r['r_def']:.1f}", f"{r['r_u']:.2f}", f"{r['F_B_mean']:.0f}",
                           f"{r['F_B_osc_rms']:.0f}")
             console.print(t)
-            console.print(f"steady F_B: {d['final']['F_B_ref']:.0f} N; files in {d['out']}")
+            console.print(f"steady F_B {d['final']['F_B_ref']:.0f} N: the mean over the "
+                          "evaluation plants, whose mu_G and k_mu are drawn by the env's "
+                          "domain randomisation (the harness' steady F_B is the nominal "
+                          f"plant's, 2897 N on Table 4.1); files in {d['out']}")
 
         emit(data, json_, show)
 

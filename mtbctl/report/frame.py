@@ -155,13 +155,17 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     t_run = 2.0 if ctx.resolution >= 1.0 else max(0.4, 2.0 * ctx.resolution)
     runs = constant_speed_runs(base, t_run)
 
-    # figure: Re asym2 (d2: asym2 unlabelled above 4 km/h, its largest Re) and Re sym1 vs speed
+    # figure: Re asym2 (d2: asym2 unlabelled above 4 km/h, its largest Re) and Re sym1 vs
+    # speed, on a dense grid (>= 40 speeds at resolution 1; the table keeps its speeds)
+    dense = np.linspace(SPEEDS_KMH[0], SPEEDS_KMH[-1], max(12, ctx.n(42, 12)))
+    dsw = {d: speed_sweep(frame_model(d, base), base, kmh_to_ms(dense)) for d in DESIGNS}
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for d in DESIGNS:
-        y = re_a2[d] if np.all(np.isfinite(re_a2[d])) else max_re[d]
-        axes[0].plot(speeds, y, "o-", ms=3,
-                     label=d if np.all(np.isfinite(re_a2[d])) else f"{d} (max Re, all modes)")
-        axes[1].plot(speeds, re_s1[d], marker="o", ms=3, label=d,
+        ra2 = _re(dsw[d], "asym2")
+        y = ra2 if np.all(np.isfinite(ra2)) else _max_re(dsw[d])
+        axes[0].plot(dense, y, "-", lw=1.2,
+                     label=d if np.all(np.isfinite(ra2)) else f"{d} (max Re, all modes)")
+        axes[1].plot(dense, _re(dsw[d], "sym1"), lw=1.2, label=d,
                      ls="--" if d == "d3" else "-")
     for ax, title in zip(axes, ("asym2 (28 Hz frame mode)", "sym1 (18 Hz symmetric mode)"),
                          strict=True):

@@ -116,8 +116,14 @@ def plot_map(smap, path: str | Path, title: str = "", xlabel: str | None = None,
         ax.plot(xs, ys, label=lab, **style)
     for xm, ym, lab in markers:
         ax.plot(xm, ym, "o", color="tab:blue", ms=7, label=lab)
-    if extra or markers:
-        ax.legend(fontsize=8)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles, _ = ax.get_legend_handles_labels()
+    handles += [Patch(color="#a8dba8", label="stable (max Re λ < 0)"),
+                Patch(color="#f4a3a3", label="unstable"),
+                Line2D([], [], color="k", lw=1.2, label="border (max Re λ = 0)")]
+    ax.legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
     ax.set_xlim(smap.x[0], smap.x[-1])
     ax.set_ylim(smap.y[0], smap.y[-1])
     ax.set_xlabel(xlabel or smap.x_name)

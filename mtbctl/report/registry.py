@@ -41,6 +41,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.lever4",
     "mtbctl.report.frame",
     "mtbctl.report.control",
+    "mtbctl.report.views",
     "mtbctl.report.rl",
 ]
 """Modules whose import registers report sections."""
