@@ -2,7 +2,7 @@
 
 Commands live in :mod:`mtbctl.commands`, one module per command group, each with a
 ``register(app)`` function; this module only assembles them and turns the plant's typed
-errors into a one-line message and exit code 2.
+errors into a one-line message and exit code 2 (:mod:`mtbctl.cli_errors`).
 
 The command modules import the plant, casadi and python-control, which takes seconds, so
 they are imported only when one of their commands runs (or its own ``--help`` is asked
@@ -13,12 +13,13 @@ that every entry there names a command its module registers, with the same summa
 from __future__ import annotations
 
 import importlib
-import sys
 from typing import Any
 
 import click
 import typer
 import typer.core
+
+from mtbctl.cli_errors import ErrorGroup
 
 __all__ = ["COMMANDS", "COMMAND_MODULES", "app", "main"]
 
@@ -125,8 +126,9 @@ def load_command(name: str) -> click.Command | None:
     return _LOADED.get(name)
 
 
-class LazyGroup(typer.core.TyperGroup):
-    """Root group: lists commands from :data:`COMMANDS`, imports one when it runs."""
+class LazyGroup(ErrorGroup):
+    """Root group: lists commands from :data:`COMMANDS`, imports one when it runs; errors
+    and the output policy as :class:`mtbctl.cli_errors.ErrorGroup`."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         return list(COMMANDS)
@@ -171,13 +173,5 @@ def _root() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script."""
-    from plant.errors import ModelError, ParameterError, SteadyStateError
-
-    try:
-        app(args=argv, standalone_mode=True)
-    except (ParameterError, ModelError, SteadyStateError, FileExistsError) as exc:
-        from mtbctl.common import err_console
-
-        err_console.print(f"[bold red]error:[/] {exc}")
-        sys.exit(2)
+    """Entry point of the console script (errors: see :mod:`mtbctl.cli_errors`)."""
+    app(args=argv, standalone_mode=True)

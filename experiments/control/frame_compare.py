@@ -43,10 +43,10 @@ from controllers.lqr import design_lqr, discretize
 from controllers.modal import modal_controllability
 from controllers.observer import design_lqg
 from controllers.robustness import robustness_ez
-from mtbctl.io import atomic_savefig, atomic_write_text, to_jsonable
 from plant.actuation import actuated_model
 from plant.actuator_bases import individual_base
 from plant.actuators import PneumaticCylinder
+from plant.atomic_io import atomic_savefig, atomic_write_text, to_jsonable
 from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator
