@@ -21,7 +21,6 @@ import click
 import typer
 from typer.core import TyperGroup
 
-from plant.atomic_io import overwrite_policy
 from plant.errors import DependencyError, MtbError
 
 __all__ = ["EXIT_BAD_INPUT", "OPTIONAL_EXTRAS", "ErrorGroup", "one_line", "reported_errors"]
@@ -77,5 +76,7 @@ class ErrorGroup(TyperGroup):
     ``--force`` (see :mod:`plant.atomic_io`)."""
 
     def invoke(self, ctx: click.Context):
+        from plant.atomic_io import overwrite_policy  # numpy: not for a bare --help
+
         with overwrite_policy(False), reported_errors():
             return super().invoke(ctx)
