@@ -141,11 +141,25 @@ class LazyGroup(ErrorGroup):
         return load_command(cmd_name)
 
     def format_help(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
-        ctx._mtbctl_listing = True  # type: ignore[attr-defined]
-        try:
-            super().format_help(ctx, formatter)
-        finally:
-            ctx._mtbctl_listing = False  # type: ignore[attr-defined]
+        """Plain click layout for the root help: typer's rich layout imports rich's
+        Markdown and Pygments (~0.3 s), more than the whole rest of ``mtbctl --help``.
+        Each command's own ``--help`` keeps the rich layout."""
+        formatter.write_usage(ctx.command_path, "[OPTIONS] COMMAND [ARGS]...")
+        formatter.write_paragraph()
+        with formatter.indentation():
+            formatter.write_text(self.help or "")
+        with formatter.section("Options"):
+            formatter.write_dl([("--help", "Show this message and exit.")])
+        with formatter.section("Commands"):
+            formatter.write_dl([(name, summary) for name, (_, summary) in COMMANDS.items()])
+        formatter.write_paragraph()
+        formatter.write_text("Run 'mtbctl COMMAND --help' for the options of a command.")
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if not args and not ctx.resilient_parsing:  # bare ``mtbctl``: the help
+            click.echo(ctx.get_help(), color=ctx.color)
+            ctx.exit(0)
+        return super().parse_args(ctx, args)
 
     def get_help_option(self, ctx: click.Context) -> click.Option | None:
         opt = super().get_help_option(ctx)
