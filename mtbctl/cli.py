@@ -13,6 +13,7 @@ that every entry there names a command its module registers, with the same summa
 from __future__ import annotations
 
 import importlib
+from collections.abc import Iterator, MutableMapping
 from typing import Any
 
 import click
@@ -126,6 +127,29 @@ def load_command(name: str) -> click.Command | None:
     return _LOADED.get(name)
 
 
+class LazyCommands(MutableMapping):
+    """``group.commands`` of the root group: the names of :data:`COMMANDS`, each command
+    imported only when it is looked up (iterating yields names and imports nothing)."""
+
+    def __getitem__(self, name: str) -> click.Command:
+        cmd = load_command(name)
+        if cmd is None:
+            raise KeyError(name)
+        return cmd
+
+    def __setitem__(self, name: str, cmd: click.Command) -> None:
+        _LOADED[name] = cmd
+
+    def __delitem__(self, name: str) -> None:
+        raise TypeError("the root commands are fixed by mtbctl.cli.COMMANDS")
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(COMMANDS)
+
+    def __len__(self) -> int:
+        return len(COMMANDS)
+
+
 class LazyGroup(ErrorGroup):
     """Root group: lists commands from :data:`COMMANDS`, imports one when it runs; errors
     and the output policy as :class:`mtbctl.cli_errors.ErrorGroup`."""
@@ -166,9 +190,9 @@ class LazyGroup(ErrorGroup):
         _no_metavar(opt)
         return opt
 
-    def resolve_command(self, ctx: click.Context, args: list[str]) -> Any:
-        self.commands = {n: click.Command(n) for n in COMMANDS}  # names for suggestions
-        return super().resolve_command(ctx, args)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.commands = LazyCommands()
 
 
 app = typer.Typer(

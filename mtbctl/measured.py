@@ -178,7 +178,7 @@ def plot_comparison(meas: Measured, sim, cmp: dict, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mtbctl.io import atomic_savefig
+    from plant.atomic_io import atomic_savefig
 
     sig, unit = cmp["signal"], cmp["unit"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 9))

@@ -116,7 +116,7 @@ def plot_campbell(data: dict, path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mtbctl.io import atomic_savefig
+    from plant.atomic_io import atomic_savefig
 
     v = np.asarray(data["speeds_kmh"])
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
@@ -214,7 +214,7 @@ def plot_loop(data: dict, path: str | Path, title: str) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mtbctl.io import atomic_savefig
+    from plant.atomic_io import atomic_savefig
 
     n = len(data)
     fig, axes = plt.subplots(n, 3, figsize=(14, 3.8 * n), squeeze=False)

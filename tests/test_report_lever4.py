@@ -25,5 +25,6 @@ def test_lever4_section_writes_files_and_keeps_the_structural_findings(tmp_path)
     # exact structural properties and the calibrated low-speed recovery (docs/model_notes.md)
     assert verdicts["D3: symmetric modes unchanged"] == "reproduced"
     assert verdicts["D2: largest Re(lambda) of all modes (1/s)"] == "reproduced"
-    assert verdicts["kappa = 0: asym2 rises monotonically as speed falls"] == "reproduced"
+    # a model check (no thesis number), in the model-check table
+    assert verdicts["kappa = 0: asym2 rises monotonically as speed falls"] == "as expected"
     assert verdicts["asym2 stable again below (km/h)"].startswith("reproduced")

@@ -32,7 +32,12 @@ from controllers.rl.evaluate import EvalResult, evaluate_policy
 from controllers.rl.export import ExportedPolicy, from_sb3
 from controllers.rl.policy import env_metadata
 from envs.vector import make_sb3_vec_env
-from plant.atomic_io import atomic_target, atomic_write_json, atomic_write_text
+from plant.atomic_io import (
+    atomic_target,
+    atomic_write_json,
+    atomic_write_text,
+    overwrite_policy,
+)
 from plant.errors import InputFileError, ParameterError
 from plant.progress import ProgressFn, report
 
@@ -195,7 +200,18 @@ def _write_curve(rows: list[dict], path: Path) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
+def train(*args, **kwargs) -> TrainResult:
+    """Train and export a policy into ``out`` (see :func:`_train` for the parameters).
+
+    A run rewrites its own files as it goes (learning curve, best policy, checkpoints),
+    so it runs with the overwrite policy on for its folder; the command line checks
+    before the run that ``--out`` holds no earlier run unless ``--force``.
+    """
+    with overwrite_policy(True):
+        return _train(*args, **kwargs)
+
+
+def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
           config: str | Path | dict | None = None, env_kwargs: dict | None = None,
           progress: ProgressFn | None = None, eval_every: int | None = None,
           eval_seeds: list[int] | None = None) -> TrainResult:

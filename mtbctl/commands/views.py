@@ -18,6 +18,7 @@ import typer
 
 from mtbctl.common import (
     ConfigOpt,
+    ForceOpt,
     JsonOpt,
     ModelOpt,
     PlotOpt,
@@ -28,8 +29,26 @@ from mtbctl.common import (
     emit,
     resolve_params,
 )
+from mtbctl.validate import input_file, nonnegative, positive
 
 __all__ = ["register"]
+
+SIGNAL_CHOICES = ("F_B", "acc", "i")
+
+
+def _designs(text: str) -> list[str]:
+    from plant.designs import design_by_name
+    from plant.errors import ParameterError
+
+    names = [d.strip() for d in text.split(",") if d.strip()]
+    if not names:
+        raise ParameterError(f"--designs {text!r}: give at least one design name")
+    for n in names:
+        try:
+            design_by_name(n)
+        except Exception as exc:  # the registry's own message lists the valid names
+            raise ParameterError(f"--designs {n!r}: {exc}") from None
+    return names
 
 
 def _speeds(text: str) -> list[float]:
@@ -66,6 +85,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         wide: WideOpt = False,
+        force: ForceOpt = False,
     ) -> None:
         """Campbell diagram: frequency and damping of every labelled mode against speed.
 
@@ -74,12 +94,18 @@ def register(app: typer.Typer) -> None:
         on the lever models, 1-2 s per speed on four-magnet (plus its build).
         """
         from mtbctl.progress import progress_bar
+        from mtbctl.validate import about
         from mtbctl.views import campbell_data, plot_campbell
+        from plant.models import get_model
 
         params = resolve_params(preset, set_, config, model_name=model)
-        names = [d.strip() for d in designs.split(",") if d.strip()]
-        with progress_bar("campbell", enabled=not json_) as cb:
-            data = campbell_data(model, params, _speeds(speeds_kmh), names, progress=cb)
+        names = _designs(designs)
+        speeds = _speeds(speeds_kmh)
+        if model != "four-magnet":
+            with about(("--model", model)):
+                get_model(model, params)  # an unknown model fails before any work
+        with progress_bar("campbell", enabled=not json_) as cb, about(("--model", model)):
+            data = campbell_data(model, params, speeds, names, progress=cb)
         if plot is not None:
             plot_campbell(data, plot)
 
@@ -116,9 +142,11 @@ def register(app: typer.Typer) -> None:
         inputs: Annotated[str, typer.Option(
             "--inputs", help="voltage, pressure or both.")] = "voltage",
         sample_time: Annotated[float, typer.Option(
-            "--sample-time", help="Controller sample time (s).")] = 1e-3,
+            "--sample-time", help="Controller sample time (s).",
+            callback=positive("s"))] = 1e-3,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Bode, Nyquist and sensitivity of a designed controller's loop (python-control).
 
@@ -129,11 +157,17 @@ def register(app: typer.Typer) -> None:
         from controllers.linear_plant import linear_plant
         from controllers.lqr import design_lqr
         from controllers.observer import design_lqg
+        from mtbctl.validate import about
         from mtbctl.views import loop_frequency_data, plot_loop
         from plant.errors import ParameterError
 
+        if kind not in ("lqr", "lqg"):
+            raise ParameterError(f"loop kind {kind!r}: expected lqr or lqg")
+        if inputs not in ("voltage", "pressure", "both"):
+            raise ParameterError(f"--inputs {inputs!r}: expected voltage, pressure or both")
         params = resolve_params(preset, set_, config, model_name=model)
-        lp = linear_plant(model, params, actuation="both")
+        with about(("--model", model)):
+            lp = linear_plant(model, params, actuation="both")
         if kind == "lqr":
             ctrl = design_lqr(lp, inputs, sample_time=sample_time)
         elif kind == "lqg":
@@ -160,23 +194,28 @@ def register(app: typer.Typer) -> None:
     @app.command("compare")
     def compare_cmd(
         measured: Annotated[Path, typer.Argument(
-            help="CSV with t (s) and F_B (N), acc (m/s^2) or i (A); optional v_kmh.")],
+            help="CSV with t (s) and F_B (N), acc (m/s^2) or i (A); optional v_kmh.",
+            callback=input_file)],
         signal: Annotated[str, typer.Option("--signal", help="F_B, acc or i.")] = "F_B",
         model: ModelOpt = "single",
         preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         v0_kmh: Annotated[float | None, typer.Option(
-            "--v0-kmh", help="Initial speed of the simulation (km/h; default: the "
-            "measured speed at the start).")] = None,
+            "--v0-kmh", help="Initial speed of the simulation (km/h) when the file has no "
+            "speed column (default 40).", callback=positive("km/h"))] = None,
         decel: Annotated[float, typer.Option(
-            "--decel", help="Deceleration (m/s^2) when the file has no speed.")] = 1.0,
-        t_on: Annotated[float, typer.Option("--t-on", help="Brake activation (s).")] = 0.3,
+            "--decel", help="Deceleration (m/s^2) when the file has no speed.",
+            callback=positive("m/s^2"))] = 1.0,
+        t_on: Annotated[float, typer.Option("--t-on", help="Brake activation (s).",
+                                            callback=nonnegative("s"))] = 0.3,
         window_kmh: Annotated[float, typer.Option(
-            "--window-kmh", help="Speed window width (km/h).")] = 5.0,
+            "--window-kmh", help="Speed window width (km/h).",
+            callback=positive("km/h"))] = 5.0,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         wide: WideOpt = False,
+        force: ForceOpt = False,
     ) -> None:
         """Compare a measured braking run with a simulation: RMS and PSD peak per window.
 
@@ -189,6 +228,9 @@ def register(app: typer.Typer) -> None:
         from plant.schedules import Schedule
         from plant.units import kmh_to_ms
 
+        if signal not in SIGNAL_CHOICES:
+            raise ParameterError(f"--signal {signal!r}: expected one of "
+                                 f"{', '.join(SIGNAL_CHOICES)}")
         meas = load_measured(measured)
         params = resolve_params(preset, set_, config, model_name=model)
         if meas.v_kmh is not None:

@@ -14,7 +14,7 @@ import html
 import re
 from pathlib import Path
 
-from mtbctl.io import atomic_write_text
+from plant.atomic_io import atomic_write_text
 
 __all__ = ["CSS", "markdown_to_html", "write_html_report"]
 
