@@ -65,6 +65,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "designs": ("frame", "Compare passive design variants: brake force, normal force, "
                 "mode real parts."),
     "study": ("study", "Declarative parameter studies: run, resume, report."),
+    "optimize": ("optimize", "Optimise a passive design over an envelope; Pareto front brake "
+                 "force vs margin."),
     "campbell": ("views", "Campbell diagram: frequency and damping of every labelled mode "
                  "against speed."),
     "loop": ("views", "Bode, Nyquist and sensitivity of a designed controller's loop "

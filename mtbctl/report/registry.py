@@ -43,6 +43,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.control",
     "mtbctl.report.views",
     "mtbctl.report.rl",
+    "mtbctl.report.envelope",
 ]
 """Modules whose import registers report sections."""
 
