@@ -28,6 +28,7 @@ from controllers.scheduling import design_scheduled
 from controllers.washout import Washout
 from plant.errors import ModelError
 from plant.params import BrakeParams
+from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
 from plant.symbolic import SymbolicModel
 
@@ -146,7 +147,7 @@ def default_preset_name(model_name: str) -> str:
     thesis-ch5-lever4 (four-magnet-lever*), thesis-ch4 (chapter-3 models)."""
     if model_name in FRAME_MODELS:
         return "thesis-ch5-frame"
-    return "thesis-ch5-lever4" if is_structural(model_name) else "thesis-ch4"
+    return plant_default_preset(model_name)
 
 
 def default_params(model_name: str) -> BrakeParams:

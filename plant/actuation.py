@@ -3,7 +3,8 @@
 The voltage supply and the cylinder are composed onto any base
 :class:`~plant.symbolic.SymbolicModel` that has the input ``u_src`` and the parameter
 ``F_cyl`` (the single, double and N-magnet lever models), WITHOUT editing the base
-equations (DESIGN.md §2, §4): the base right-hand side and outputs are taken as they are
+equations (README: one symbolic model per system): the base right-hand side and outputs
+are taken as they are
 and ``casadi.substitute`` replaces
 
 - the input ``u_src`` by the converter output state ``u_conv``, and
@@ -123,7 +124,7 @@ def actuate(
     SymbolicModel
         States: base states, then ``u_pade`` (if a delay), ``u_conv``, ``p_cyl``; inputs
         ``u_cmd`` (or ``u_src``) and ``p_cmd``; outputs: base outputs plus ``u_conv``,
-        ``p_cyl``, ``F_cyl``. ``info["actuators"]`` holds the actuator objects.
+        ``p_cyl``, ``F_cyl``. ``info.actuators`` holds the actuator objects.
     """
     if supply is None and cylinder is None:
         raise ModelError("actuate() needs a voltage supply, a cylinder or both")
