@@ -6,7 +6,7 @@
   :data:`HURWITZ_DIGITS`-digit arithmetic (mpmath, unbounded exponent), from the
   coefficients or, better for large models, from the eigenvalues (the polynomial is then
   expanded in the same precision and never overflows). In float64 the minors of an
-  88-state model overflow (H_k grows like |λ|^(k(k+1)/2)) and the float determinants of
+  72-state model overflow (H_k grows like |λ|^(k(k+1)/2)) and the float determinants of
   an order-40 Hurwitz matrix already get the signs wrong; :class:`HurwitzMinors` keeps the
   sign and log10|H_k| of every minor and the float value only where it is representable.
 - :func:`block_coefficients` reads the thesis coefficients a21, a22, a23, a31, a33, b3

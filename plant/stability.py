@@ -64,7 +64,7 @@ class StabilityReport:
         Characteristic polynomial [1, a1, ..., an].
     hurwitz_minors : numpy.ndarray
         H_1 ... H_n as float64 (``±inf`` where they exceed the float range, e.g. beyond
-        about H_13 of the 88-state four-magnet model).
+        about H_13 of the 72-state four-magnet model).
     stodola : bool
         All polynomial coefficients positive.
     coefficients : dict of str to float

@@ -108,7 +108,7 @@ def main() -> None:
     model = assemble_frame(preset.geometry, preset.sections)
     ks = preset.supports.k_stop_x
     print(f"preset thesis-ch5: frame mass {model.total_mass:.1f} kg, k_stop {ks:.3g} N/m, "
-          f"k_centring {preset.supports.k_centring:.4g} N/m per endpiece")
+          f"k_centring {preset.supports.centring():.4g} N/m per endpiece")
     _table("shaker/FE BCs: no magnets, vertical contacts, stops fixed x+y (preset k_stop)",
            model, _shaker_springs(ks))
     _table("shaker/FE BCs with rigid stops (1e10 N/m)", model, _shaker_springs(1e10))

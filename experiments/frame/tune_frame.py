@@ -86,7 +86,7 @@ def main() -> None:
         preset = tuned
     model = assemble_frame(preset.geometry, preset.sections)
     print(f"frame mass {model.total_mass:.1f} kg, {model.n_dof} DoF, "
-          f"k_centring {preset.supports.k_centring:.4g} N/m per endpiece")
+          f"k_centring {preset.supports.centring():.4g} N/m per endpiece")
     braking = preset.supports.springs()
     _table("braking state (contacts closed, magnetic centring, x-stops A/C closed)",
            full_modes(model, braking, 8))

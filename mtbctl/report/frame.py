@@ -205,7 +205,7 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
         freqs[d] = {lab: (m.freq_hz if (m := mode_by_label(ms, lab)) else np.nan)
                     for lab in LABELS}
         rows.append(f"| {d} | " + " | ".join(_f(freqs[d][lab]) for lab in LABELS) + " |")
-    md = ("Preset thesis-ch5-frame (mean mu fit, e_z = 0.47 mm, kappa = 1, 88 states). "
+    md = ("Preset thesis-ch5-frame (mean mu fit, e_z = 0.47 mm, kappa = 1, 72 states). "
           "Labelled braking-state modes at 20 km/h:\n\n" + "\n".join(rows) + "\n\n")
     win = {d: _window(speeds, re_a2[d] if np.all(np.isfinite(re_a2[d])) else max_re[d])
            for d in DESIGNS}

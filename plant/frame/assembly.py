@@ -3,14 +3,16 @@
 The frame is assembled from :mod:`plant.frame.beams` elements on the geometry of
 :class:`~plant.frame.geometry.FrameGeometry`:
 
-- per magnet j ∈ {A, B, C, D} a chain of stiff massless segments on the magnet axis through
-  the nodes ``j_end`` (outer end, where the track rod is attached), ``j1``, ``jZG``, ``j2``
-  and ``j_c`` (centroid, merged with a coincident node), plus the magnet's rigid-body
-  mass and inertia at the centroid;
+- per magnet j ∈ {A, B, C, D} one rigid body: a node ``j_c`` at the centroid carrying the
+  magnet's mass and inertia, with the stations ``j_end`` (outer end, where the track rod
+  is attached), ``j1``, ``jZG`` and ``j2`` as rigid offsets of it (an elastic magnet
+  ``Section`` instead gives a chain of massless segments through nodes at those
+  stations);
 - per side one connecting beam at ``beam_height`` from above the front magnet's centroid
-  to above the rear one's, joined to both centroids by stiff brackets;
+  to above the rear one's, joined to both magnet bodies by rigid brackets (elastic ones
+  with a ``sections.bracket`` Section);
 - front and rear track rods at ``rod_height`` across the frame ends, joined to the magnet
-  ends by stiff brackets; the front rod carries the stop nodes at ``±(rail_y − a)``.
+  ends by rigid brackets; the front rod carries the stop nodes at ``±(rail_y − a)``.
 
 Named points (all returned by :meth:`FrameModel.point_map` as a 6×n matrix mapping the
 generalised coordinates to ``[ux, uy, uz, rx, ry, rz]`` of the point, small rotations):
@@ -161,13 +163,16 @@ class FrameModel:
         return d @ self.point_map(name)[0:3]
 
 
+_End = tuple[int, np.ndarray]
+
+
 class _Builder:
     def __init__(self) -> None:
         self.names: list[str] = []
         self.xyz: list[np.ndarray] = []
-        self.elements: list[tuple[int, int, Section, str]] = []
+        self.elements: list[tuple[_End, _End, Section, str]] = []
 
-    def node(self, name: str, xyz: tuple[float, float, float]) -> int:
+    def node(self, name: str, xyz: tuple[float, float, float] | np.ndarray) -> int:
         p = np.asarray(xyz, float)
         for i, q in enumerate(self.xyz):
             if np.linalg.norm(p - q) < _TOL:
@@ -176,20 +181,46 @@ class _Builder:
         self.xyz.append(p)
         return len(self.names) - 1
 
-    def line(self, i: int, j: int, n_el: int, sec: Section, group: str, prefix: str) -> list[int]:
-        pi, pj = self.xyz[i], self.xyz[j]
-        ids = [i]
+    def pos(self, end: _End) -> np.ndarray:
+        return self.xyz[end[0]] + end[1]
+
+    def element(self, a: _End, c: _End, sec: Section, group: str) -> None:
+        self.elements.append((a, c, sec, group))
+
+    def line(self, a: _End, c: _End, n_el: int, sec: Section, group: str,
+             prefix: str) -> list[_End]:
+        pi, pj = self.pos(a), self.pos(c)
+        ends = [a]
         for k in range(1, n_el):
-            ids.append(self.node(f"{prefix}{k}", tuple(pi + (pj - pi) * k / n_el)))
-        ids.append(j)
-        for a, b in itertools.pairwise(ids):
-            self.elements.append((a, b, sec, group))
-        return ids
+            ends.append(_at(self.node(f"{prefix}{k}", pi + (pj - pi) * k / n_el)))
+        ends.append(c)
+        for e0, e1 in itertools.pairwise(ends):
+            self.element(e0, e1, sec, group)
+        return ends
+
+
+def _at(node: int) -> _End:
+    return (node, np.zeros(3))
+
+
+def _offset_map(offset: np.ndarray) -> np.ndarray:
+    """6×6 map of a rigid offset: ``[u; θ]_point = T @ [u; θ]_node``."""
+    T = np.eye(6)
+    T[0:3, 3:6] = -skew(offset)
+    return T
 
 
 @lru_cache(maxsize=64)
 def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameModel:
     """Assemble the frame (cached on the frozen inputs).
+
+    Rigid magnets (``sections.magnet is None``, the default) are one node at the
+    centroid: the endpieces, the intermediate element and the bracket ends are rigid
+    offsets of it, and every element attached there is transformed exactly
+    (``Tᵀ K T`` with the rigid offset map ``T``), so no stiff penalty elements enter the
+    matrices. Rigid brackets (``sections.bracket is None``) attach the connecting-beam
+    and track-rod ends to the magnet body the same way. A :class:`Section` instead of
+    ``None`` gives the older flexible chain / bracket elements.
 
     Parameters
     ----------
@@ -208,7 +239,8 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
     hm = g.magnet_axis_height
     points: dict[str, tuple[int, np.ndarray]] = {}
     magnet_nodes: dict[str, int] = {}
-    end_nodes: dict[str, int] = {}
+    end_at: dict[str, _End] = {}
+    centre_at: dict[str, _End] = {}
     for j in MAGNETS:
         y, fs = g.side_y(j), g.front_sign(j)
         cx = g.contact_x(j)
@@ -220,49 +252,70 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
             f"{j}_c": xc,
             f"{j}2": cx["2"],
         }
-        ids = {name: b.node(name, (x, y, hm)) for name, x in stations.items()}
-        chain = sorted(set(ids.values()), key=lambda i: -fs * b.xyz[i][0])
-        for a, c in itertools.pairwise(chain):
-            b.elements.append((a, c, s.magnet, "magnet"))
-        magnet_nodes[j] = ids[f"{j}_c"]
-        end_nodes[j] = ids[f"{j}_end"]
+        if s.magnet is None:
+            c = b.node(f"{j}_c", (xc, y, hm))
+            at = {name: (c, np.array([x - xc, 0.0, 0.0])) for name, x in stations.items()}
+        else:
+            ids = {name: b.node(name, (x, y, hm)) for name, x in stations.items()}
+            chain = sorted(set(ids.values()), key=lambda i: -fs * b.xyz[i][0])
+            for a, c2 in itertools.pairwise(chain):
+                b.element(_at(a), _at(c2), s.magnet, "magnet")
+            at = {name: _at(i) for name, i in ids.items()}
+        magnet_nodes[j] = at[f"{j}_c"][0]
+        end_at[j] = at[f"{j}_end"]
+        centre_at[j] = at[f"{j}_c"]
         for k in ("1", "2", "ZG"):
-            points[f"{j}{k}"] = (ids[f"{j}{k}"], np.array([0.0, 0.0, -hm]))
-        points[f"{j}_c"] = (ids[f"{j}_c"], np.zeros(3))
-        points[f"cyl_{j}"] = (ids[f"{j}1"], np.array([0.0, 0.0, g.cylinder_height - hm]))
+            n, off = at[f"{j}{k}"]
+            points[f"{j}{k}"] = (n, off + np.array([0.0, 0.0, -hm]))
+        points[f"{j}_c"] = (magnet_nodes[j], np.zeros(3))
+        n, off = at[f"{j}1"]
+        points[f"cyl_{j}"] = (n, off + np.array([0.0, 0.0, g.cylinder_height - hm]))
+
+    def bracket(base: _End, name: str, xyz: tuple[float, float, float]) -> _End:
+        """End of a bracket from ``base`` to ``xyz``: a rigid offset or a new node."""
+        if s.bracket is None:
+            return (base[0], base[1] + (np.asarray(xyz, float) - b.pos(base)))
+        n = _at(b.node(name, xyz))
+        b.element(base, n, s.bracket, "bracket")
+        return n
+
     # connecting beams
     for side, (jf, jr) in (("L", ("A", "B")), ("R", ("C", "D"))):
         y = g.side_y(jf)
-        nf = b.node(f"beam_{side}_f", (g.magnet_centre_x(jf), y, g.beam_height))
-        nr = b.node(f"beam_{side}_r", (g.magnet_centre_x(jr), y, g.beam_height))
-        b.elements.append((magnet_nodes[jf], nf, s.bracket, "bracket"))
-        b.elements.append((magnet_nodes[jr], nr, s.bracket, "bracket"))
-        ids = b.line(nf, nr, g.n_beam_elements, s.beam, "beam", f"beam_{side}_")
-        mid = _nearest(b, ids, np.array([0.0, y, g.beam_height]))
-        points[f"beam_{side}_mid"] = (mid, b.xyz[mid] - np.array([0.0, y, g.beam_height]) * 0)
+        ef = bracket(centre_at[jf], f"beam_{side}_f", (g.magnet_centre_x(jf), y, g.beam_height))
+        er = bracket(centre_at[jr], f"beam_{side}_r", (g.magnet_centre_x(jr), y, g.beam_height))
+        ends = b.line(ef, er, g.n_beam_elements, s.beam, "beam", f"beam_{side}_")
+        mid = min(ends, key=lambda e: float(np.linalg.norm(b.pos(e)
+                                                           - np.array([0.0, y, g.beam_height]))))
+        points[f"beam_{side}_mid"] = (mid[0], mid[1].copy())
     # track rods
     ry, ys = g.rail_y, g.rail_y - g.stop_lever
     breaks = sorted({ry, ys, 0.0, -ys, -ry}, reverse=True)
     for rod, (jl, jr), fs in (("front", ("A", "C"), 1.0), ("rear", ("B", "D"), -1.0)):
         x = fs * g.x_outer
-        key = {}
+        key: dict[float, _End] = {}
+        key[ry] = bracket(end_at[jl], f"rod_{rod}_y{ry:+.3f}", (x, ry, g.rod_height))
+        key[-ry] = bracket(end_at[jr], f"rod_{rod}_y{-ry:+.3f}", (x, -ry, g.rod_height))
         for yb in breaks:
-            key[yb] = b.node(f"rod_{rod}_y{yb:+.3f}", (x, yb, g.rod_height))
-        b.elements.append((end_nodes[jl], key[ry], s.bracket, "bracket"))
-        b.elements.append((end_nodes[jr], key[-ry], s.bracket, "bracket"))
+            if yb not in key:
+                key[yb] = _at(b.node(f"rod_{rod}_y{yb:+.3f}", (x, yb, g.rod_height)))
         for k, (y0, y1) in enumerate(itertools.pairwise(breaks)):
             b.line(key[y0], key[y1], g.n_rod_segment_elements, s.rod, "rod", f"rod_{rod}_{k}_")
-        points[f"rod_{rod}_mid"] = (key[0.0], np.zeros(3))
+        points[f"rod_{rod}_mid"] = (key[0.0][0], key[0.0][1].copy())
         if rod == "front":
             dz = np.array([0.0, 0.0, g.stop_height - g.rod_height])
-            points["stop_A"] = (key[ys], dz)
-            points["stop_C"] = (key[-ys], dz)
+            points["stop_A"] = (key[ys][0], key[ys][1] + dz)
+            points["stop_C"] = (key[-ys][0], key[-ys][1] + dz)
     n = 6 * len(b.names)
     K, M = np.zeros((n, n)), np.zeros((n, n))
     groups = {"beam", "rod", "magnet", "bracket"}
     K_members = {grp: np.zeros((n, n)) for grp in groups}
-    for i, j, sec, grp in b.elements:
-        ke, me = element_matrices(b.xyz[i], b.xyz[j], sec)
+    for (i, oi), (j, oj), sec, grp in b.elements:
+        ke, me = element_matrices(b.xyz[i] + oi, b.xyz[j] + oj, sec)
+        T = np.zeros((12, 12))
+        T[0:6, 0:6] = _offset_map(oi)
+        T[6:12, 6:12] = _offset_map(oj)
+        ke, me = T.T @ ke @ T, T.T @ me @ T
         idx = np.r_[6 * i:6 * i + 6, 6 * j:6 * j + 6]
         K_members[grp][np.ix_(idx, idx)] += ke
         M[np.ix_(idx, idx)] += me
@@ -278,10 +331,6 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
     xyz = np.array(b.xyz)
     xyz.setflags(write=False)
     return FrameModel(g, s, tuple(b.names), xyz, K, M, K_members, points, magnet_nodes)
-
-
-def _nearest(b: _Builder, ids: list[int], p: np.ndarray) -> int:
-    return min(ids, key=lambda i: float(np.linalg.norm(b.xyz[i] - p)))
 
 
 def rigid_body_modes(model: FrameModel, about: np.ndarray | None = None) -> np.ndarray:
@@ -312,9 +361,9 @@ def rigid_body_modes(model: FrameModel, about: np.ndarray | None = None) -> np.n
 def massless_condensation(K: np.ndarray, M: np.ndarray) -> np.ndarray:
     """Exact static condensation of the DoFs that carry no mass.
 
-    The stiff magnet segments are massless (the magnet mass is a rigid body at its
-    centroid), so ``M`` is singular; eigen-analysis and reduction therefore work on the
-    DoFs with mass, the massless ones following statically.
+    Elastic magnet segments and brackets are massless (the magnet mass is a rigid body
+    at its centroid), so ``M`` can be singular; eigen-analysis and reduction therefore
+    work on the DoFs with mass, the massless ones following statically.
 
     Parameters
     ----------

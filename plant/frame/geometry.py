@@ -26,7 +26,7 @@ Where the numbers come from (defaults of :class:`FrameGeometry`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from plant.errors import ParameterError
 from plant.frame._validate import check_range
@@ -37,6 +37,8 @@ __all__ = [
     "FrameSections",
     "Section",
     "rectangular_section",
+    "stiff_bracket_section",
+    "stiff_magnet_section",
 ]
 
 #: Magnet names in the order used by every array in this sub-package.
@@ -263,15 +265,18 @@ class FrameGeometry:
                 m * (L * L + b * b) / 12.0)
 
 
-def _default_magnet_section() -> Section:
-    # Stiff, massless segment (the magnet mass is added as a rigid body): solid steel
-    # core 0.12 m × 0.12 m, stiffness × 10 to represent the core, coil body and endpieces
-    # bolted into one stiff body (assumed).
+def stiff_magnet_section() -> Section:
+    """Flexible stand-in for a magnet segment (the model before rigid magnets).
+
+    Solid steel core 0.12 m × 0.12 m, stiffness × 10, massless (the magnet mass is a
+    rigid body at the centroid). With it the frame's modes sit 0.05–0.3 % below those of
+    exactly rigid magnets (docs/frame.md, "Beam-model regression").
+    """
     return rectangular_section(0.12, 0.12, rho=0.0).scaled(10.0)
 
 
-def _default_bracket_section() -> Section:
-    # Short vertical brackets joining beams/rods to the magnets: stiff and massless.
+def stiff_bracket_section() -> Section:
+    """Flexible stand-in for a bracket: solid 0.08 m × 0.08 m, stiffness × 10, massless."""
     return rectangular_section(0.08, 0.08, rho=0.0).scaled(10.0)
 
 
@@ -286,20 +291,28 @@ class FrameSections:
         centre).
     rod : Section
         Front and rear track rods (left to right at the frame ends).
-    magnet : Section
-        Stiff magnet segments (massless; the magnet mass is a rigid body at its centroid).
-    bracket : Section
-        Stiff massless brackets between beam/rod axes and the magnet axis.
+    magnet : Section or None
+        ``None`` (default): each magnet is an exactly rigid body (its mass and inertia at
+        the centroid, contact points and bracket ends as rigid offsets). A
+        :class:`Section` gives a chain of massless elastic segments instead
+        (:func:`stiff_magnet_section` is the former default).
+    bracket : Section or None
+        Brackets between the beam/rod axes and the magnet axis: ``None`` (default) rigid,
+        or a massless elastic :class:`Section` (:func:`stiff_bracket_section`).
     """
 
     beam: Section
     rod: Section
-    magnet: Section = field(default_factory=_default_magnet_section)
-    bracket: Section = field(default_factory=_default_bracket_section)
+    magnet: Section | None = None
+    bracket: Section | None = None
 
     def scaled(self, stiffness: float) -> FrameSections:
-        """All sections with stiffness scaled by ``stiffness`` at equal mass (Design 1)."""
+        """All sections with stiffness scaled by ``stiffness`` at equal mass (Design 1).
+
+        Rigid parts (``None``) stay rigid.
+        """
         return FrameSections(
             self.beam.scaled(stiffness), self.rod.scaled(stiffness),
-            self.magnet.scaled(stiffness), self.bracket.scaled(stiffness),
+            None if self.magnet is None else self.magnet.scaled(stiffness),
+            None if self.bracket is None else self.bracket.scaled(stiffness),
         )

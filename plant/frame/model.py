@@ -106,8 +106,8 @@ class FrameOptions:
     hf_damping : float
         Extra modal damping ratio of the reduced coordinates far above the modes of
         interest: D_i = D + hf_damping·r⁴/(1 + r⁴), r = f_i / hf_cutoff_hz (numerical
-        measure: the stiff magnet/boundary coordinates at 5–11 kHz would otherwise ring
-        with D = 0.01 and force ~10 µs integration steps; it changes Re(asym2) by < 1 %).
+        measure: the stiff boundary coordinates on the closed contacts would otherwise ring
+        with D = 0.01 and force tiny integration steps; it changes Re(asym2) by < 1 %).
     hf_cutoff_hz : float
         Corner frequency of that extra damping (Hz).
     cylinder_inputs : bool

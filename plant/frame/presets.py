@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -21,7 +22,17 @@ from plant.frame.geometry import FrameGeometry, FrameSections, Section
 from plant.frame.reduction import full_modes
 from plant.frame.supports import BrakingSupports
 
-__all__ = ["PRESETS", "TARGETS_HZ", "FramePreset", "braking_state_modes", "tune_sections"]
+if TYPE_CHECKING:
+    from plant.params import BrakeParams
+
+__all__ = [
+    "PRESETS",
+    "SECTION_SETS",
+    "TARGETS_HZ",
+    "FramePreset",
+    "braking_state_modes",
+    "tune_sections",
+]
 
 #: Braking-state target frequencies (Hz), thesis 2.3 (8 and 28 Hz measured on the shaker,
 #: 28 Hz in service), 5.2 / Fig. 5.2 (mode order), 18 Hz from DESIGN.md §6.
@@ -48,6 +59,13 @@ THESIS_CH5_SECTIONS = FrameSections(
     beam=Section(A=2.4e-3, Iy=3.02e-6, Iz=3.42e-7, J=5.0e-7),
     rod=Section(A=1.2e-3, Iy=3.6e-7, Iz=4.03e-8, J=8.44e-8),
 )
+
+
+#: Named section sets. ``"ch5-2026"`` holds the sections of preset ``thesis-ch5`` that an
+#: independent space-frame FE (another code, magnets as exact rigid bodies) checked:
+#: tests/frame/test_fe_regression.py pins the beam model on it, so re-tuning a preset
+#: (which should get a new set) cannot silently change the structural model.
+SECTION_SETS: dict[str, FrameSections] = {"ch5-2026": THESIS_CH5_SECTIONS}
 
 
 @dataclass(frozen=True)
@@ -85,10 +103,23 @@ def _with_values(sections: FrameSections, values: Mapping[str, float]) -> FrameS
     return replace(sections, beam=new["beam"], rod=new["rod"])
 
 
-def braking_state_modes(preset: FramePreset, n: int = 12) -> list:
-    """Labelled braking-state modes (unreduced model) of a preset."""
+def braking_state_modes(
+    preset: FramePreset, n: int = 12, brake_params: BrakeParams | None = None
+) -> list:
+    """Labelled braking-state modes (unreduced model) of a preset.
+
+    Parameters
+    ----------
+    preset : FramePreset
+        Frame preset.
+    n : int
+        Number of lowest modes.
+    brake_params : BrakeParams, optional
+        Parameters of the magnetic centring (default preset ``thesis-ch5``); any override
+        of the magnetic or electric fields changes the centring and hence the modes.
+    """
     model = assemble_frame(preset.geometry, preset.sections)
-    return full_modes(model, preset.supports.springs(), n)
+    return full_modes(model, preset.supports.springs(brake_params), n)
 
 
 def tune_sections(
@@ -97,6 +128,7 @@ def tune_sections(
     targets: Mapping[str, float] = TARGETS_HZ,
     bounds_factor: float = 4.0,
     weights: Mapping[str, float] | None = None,
+    brake_params: BrakeParams | None = None,
 ) -> tuple[FramePreset, dict[str, float], dict[str, float]]:
     """Tune section parameters so the braking-state modes approach the targets.
 
@@ -120,6 +152,8 @@ def tune_sections(
     weights : mapping of str to float, optional
         Residual weights per label (default 1; ``asym1`` cannot reach 8 Hz, see NOTES.md,
         so the preset was tuned with weight 0.3 on it).
+    brake_params : BrakeParams, optional
+        Parameters of the magnetic centring, see :func:`braking_state_modes`.
 
     Returns
     -------
@@ -134,7 +168,7 @@ def tune_sections(
 
     def freqs(x: np.ndarray) -> dict[str, float]:
         secs = _with_values(preset.sections, dict(zip(params, np.exp(x))))
-        modes = braking_state_modes(replace(preset, sections=secs), 16)
+        modes = braking_state_modes(replace(preset, sections=secs), 16, brake_params)
         return {m.label: m.freq_hz for m in modes}
 
     def resid(x: np.ndarray) -> np.ndarray:

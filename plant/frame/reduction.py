@@ -34,18 +34,37 @@ from plant.frame.supports import support_stiffness
 
 __all__ = [
     "DEFAULT_BOUNDARY",
+    "RIGID_MAGNET_BOUNDARY",
     "ReducedFrame",
     "convergence_study",
+    "default_boundary",
     "full_modes",
     "reduce_frame",
     "supported_modes",
 ]
 
-#: Default Craig–Bampton boundary coordinates: (point, direction).
-DEFAULT_BOUNDARY: tuple[tuple[str, str], ...] = (
-    *((f"{j}{c}", d) for j in MAGNETS for c in ("1", "2", "ZG") for d in ("y", "z")),
+_STOPS: tuple[tuple[str, str], ...] = (
     ("stop_A", "x"), ("stop_A", "y"), ("stop_C", "x"), ("stop_C", "y"),
 )
+
+#: Craig–Bampton boundary coordinates of a frame with elastic magnet segments:
+#: (point, direction), all contact points in y and z plus the stops in x and y (28).
+DEFAULT_BOUNDARY: tuple[tuple[str, str], ...] = (
+    *((f"{j}{c}", d) for j in MAGNETS for c in ("1", "2", "ZG") for d in ("y", "z")),
+    *_STOPS,
+)
+
+#: Boundary coordinates of a frame with rigid magnets (the default): the endpieces j1, j2
+#: in y and z (jZG moves with them: its coordinates would be dependent) plus the stops (20).
+RIGID_MAGNET_BOUNDARY: tuple[tuple[str, str], ...] = (
+    *((f"{j}{c}", d) for j in MAGNETS for c in ("1", "2") for d in ("y", "z")),
+    *_STOPS,
+)
+
+
+def default_boundary(model: FrameModel) -> tuple[tuple[str, str], ...]:
+    """Default Craig–Bampton boundary of ``model`` (rigid or elastic magnets)."""
+    return RIGID_MAGNET_BOUNDARY if model.sections.magnet is None else DEFAULT_BOUNDARY
 
 _BASES = ("free-interface", "craig-bampton")
 
@@ -182,7 +201,7 @@ def reduce_frame(
     basis: str = "craig-bampton",
     n_modes: int = 12,
     damping_ratio: float = 0.01,
-    boundary: Sequence[tuple[str, str]] = DEFAULT_BOUNDARY,
+    boundary: Sequence[tuple[str, str]] | None = None,
 ) -> ReducedFrame:
     """Reduce the frame to rigid-body motions plus elastic modes (cached).
 
@@ -196,8 +215,9 @@ def reduce_frame(
         Elastic free-interface modes, or fixed-interface modes for Craig–Bampton, ≥ 0.
     damping_ratio : float
         Modal damping ratio D of the elastic coordinates, [0, 1). Table 5.3: 0.01.
-    boundary : sequence of (str, str)
-        Craig–Bampton boundary coordinates ``(point, "x"|"y"|"z")``.
+    boundary : sequence of (str, str), optional
+        Craig–Bampton boundary coordinates ``(point, "x"|"y"|"z")``; default
+        :func:`default_boundary` (20 with rigid magnets, 28 with elastic ones).
 
     Returns
     -------
@@ -209,6 +229,8 @@ def reduce_frame(
     if not (isinstance(n_modes, int) and 0 <= n_modes <= 500):
         raise ValueError(f"n_modes = {n_modes!r} must be an integer in [0, 500]")
     check_range("reduce_frame", "damping_ratio", damping_ratio, 0.0, 0.999, lo_open=False)
+    if boundary is None:
+        boundary = default_boundary(model)
     bnd = tuple((str(p), str(d)) for p, d in boundary)
     for p, _ in bnd:
         model.point_map(p)  # raises KeyError for unknown points

@@ -38,7 +38,7 @@ def test_point_map_rigid_rotation(model):
     theta = np.array([0.01, -0.02, 0.03])
     R = rigid_body_modes(model)
     q = R[:, 3:6] @ theta
-    for name in ("A1", "C2", "DZG", "stop_A", "cyl_B"):
+    for name in ("A1", "C2", "DZG", "stop_A", "cyl_B", "beam_L_mid", "rod_rear_mid"):
         node, off = model.points[name]
         r = model.node_xyz[node] + off
         u = model.point_map(name) @ q
@@ -59,7 +59,11 @@ def test_named_points_at_documented_positions(model):
     node, off = model.points["stop_C"]
     pos = model.node_xyz[node] + off
     assert pos == pytest.approx([g.x_outer, -(g.rail_y - g.stop_lever), g.stop_height])
-    assert len(model.dof_names) == model.n_dof and "A1.uy" in model.dof_names
+    for side, y in (("L", g.rail_y), ("R", -g.rail_y)):
+        node, off = model.points[f"beam_{side}_mid"]
+        assert model.node_xyz[node] + off == pytest.approx([0.0, y, g.beam_height])
+        assert np.allclose(off, 0.0)  # a node of the beam, no lever arm
+    assert len(model.dof_names) == model.n_dof and "A_c.uy" in model.dof_names
 
 
 def test_assembly_is_cached_and_read_only(model):

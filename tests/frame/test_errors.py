@@ -5,6 +5,7 @@ import pytest
 from plant.frame.geometry import FrameGeometry, Section
 from plant.frame.presets import PRESETS, tune_sections
 from plant.frame.supports import BrakingSupports, magnetic_centring_stiffness
+from plant.presets import preset
 
 
 @pytest.mark.parametrize(
@@ -34,7 +35,7 @@ def test_bad_section_and_supports():
     with pytest.raises(ValueError, match="contacts"):
         BrakingSupports(contacts=("3",))
     with pytest.raises(ValueError, match="air gap"):
-        magnetic_centring_stiffness(a0=-0.01)
+        magnetic_centring_stiffness(preset("thesis-ch5").replace(a_hyp0=-0.01))
     with pytest.raises(ValueError, match="bounds_factor"):
         tune_sections(PRESETS["thesis-ch5"], bounds_factor=1.0)
 

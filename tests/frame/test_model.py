@@ -34,14 +34,20 @@ def models():
 
 
 _OPS: dict = {}
+#: Speed ladder (km/h) of the continuation behind :func:`op_at`, as in a braking run.
+_LADDER = (80, 72, 65, 60, 55, 50, 45, 40, 35, 30, 25, 20, 15, 12, 10, 8, 7, 6, 5, 4, 3, 2)
 
 
 def op_at(models, design: str, v_kmh: float, **changes):
-    """Cached steady state (warm-started from the nearest cached speed of the design)."""
+    """Cached steady state, continued down the fixed speed ladder from 80 km/h.
+
+    The branch (contact pattern) can depend on the start (snap-through folds); a fixed
+    path makes every test see the same state whatever order the tests run in.
+    """
     key = (design, v_kmh, tuple(sorted(changes.items())))
     if key not in _OPS:
-        near = [k for k in _OPS if k[0] == design and k[2] == key[2]]
-        x0 = _OPS[min(near, key=lambda k: abs(k[1] - v_kmh))].x if near else None
+        above = [v for v in _LADDER if v > v_kmh]
+        x0 = op_at(models, design, above[-1], **changes).x if above else None
         _OPS[key] = frame_steady_state(models[design], P.replace(v=v_kmh * KMH, **changes),
                                        x0=x0)
     return _OPS[key]

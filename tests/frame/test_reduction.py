@@ -33,13 +33,13 @@ def test_free_interface_converges_towards_full_model(model):
 
 def test_reduced_matrices_and_maps(model):
     red = reduce_frame(model, "craig-bampton", 8, damping_ratio=0.01)
-    assert red.n_q == 28 + 8
+    assert red.n_q == 20 + 8  # rigid magnets: j1, j2 in y, z + stops
     assert np.allclose(red.Phi.T @ model.M @ red.Phi, np.eye(red.n_q), atol=1e-8)
     assert np.allclose(red.Phi.T @ model.K @ red.Phi, red.K, atol=1e-6 * red.K.max())
     assert np.all(red.omega[:6] == 0) and np.all(red.omega[6:] > 0)
     assert np.allclose(np.diag(red.C), 0.02 * red.omega)
     assert np.allclose(red.point_map("stop_A"), model.point_map("stop_A") @ red.Phi)
-    assert red.coordinate_names[:2] == ("q_rb1", "q_rb2") and len(red.coordinate_names) == 36
+    assert red.coordinate_names[:2] == ("q_rb1", "q_rb2") and len(red.coordinate_names) == 28
     assert reduce_frame(model, "craig-bampton", 8, damping_ratio=0.01) is red
 
 
