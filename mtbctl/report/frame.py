@@ -18,6 +18,8 @@ its own preset; the report's ``--preset`` (chapter 4) does not apply. The full s
 from __future__ import annotations
 
 import itertools
+import json
+from importlib import resources
 
 import matplotlib
 
@@ -34,8 +36,11 @@ from mtbctl.report.registry import (
     write_csv,
 )
 from plant.frame.analysis import contact_sweep, mode_by_label, speed_sweep
+from plant.frame.assembly import assemble_frame
 from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model
+from plant.frame.presets import PRESETS as FRAME_PRESETS
+from plant.frame.shaker import shaker_frequencies
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -54,6 +59,44 @@ E_Z_CONTACT = 0.47e-3
 LABELS = ("lateral", "asym1", "sym1", "asym2")
 TARGET_HZ = {"asym1": 8.0, "sym1": 18.0, "asym2": 28.0}
 """Braking-state frequency targets (Hz, thesis ch. 2.3 / DESIGN.md §6)."""
+
+
+ENSEMBLE_FILE = "frame_onset_ensemble.json"
+"""Stored seed-ensemble result (package data of mtbctl.report, written by
+``python -m experiments.frame.onset_ensemble --json``): 8 braking runs cost minutes, too
+long for the report, so the report shows the stored statistics and says so."""
+
+
+def _ensemble_rows() -> list[Comparison]:
+    """Onset and low-speed amplitude rows from the stored seed ensemble."""
+    try:
+        doc = json.loads(resources.files("mtbctl.report").joinpath(ENSEMBLE_FILE)
+                         .read_text("utf-8"))
+    except (FileNotFoundError, ValueError):
+        note = "not available (run python -m experiments.frame.onset_ensemble)"
+        return [Comparison("frame braking run: onset speed over a seed ensemble (km/h)",
+                           note, "≈ 20", "ch. 5.3, Fig. 5.5", "not run")]
+    st, n = doc["stats"], doc["n_done"]
+    on, rat = st["onset_kmh"], st["env_ratio_lt10"]
+    src = f"stored ensemble, {n} seeds, {doc.get('commit', 'unknown commit')}"
+    onset_ok = on["n"] > 0 and abs(on["median"] - 20) <= 5
+    return [
+        Comparison("frame braking run: onset speed, median [min, max] over seeds (km/h)",
+                   f"{on['median']:.1f} [{on['min']:.1f}, {on['max']:.1f}] ({src})",
+                   "≈ 20 (t ≈ 4 s)", "ch. 5.3, Fig. 5.5",
+                   "reproduced (median within ±5 km/h)" if onset_ok else
+                   "NOT reproduced: the linear asym2 mode is unstable from ≈ 65 km/h, so "
+                   "the onset is a growth time from the seed; no candidate changes that "
+                   "(docs/frame.md, Physical candidates)"),
+        Comparison("frame braking run: envelope below 10 km/h / 15-25 km/h, median "
+                   "[min, max]",
+                   f"{rat['median']:.2f} [{rat['min']:.2f}, {rat['max']:.2f}] ({src})",
+                   "< 1 (smaller amplitudes below 10 km/h)", "ch. 5.3, Fig. 5.5",
+                   "reproduced" if rat["n"] > 0 and rat["max"] < 1 else
+                   "partly (smaller in some seeds)" if rat["n"] > 0 and rat["min"] < 1 else
+                   "NOT reproduced: the impacting limit cycle persists below the linear "
+                   "recovery (docs/frame.md, Physical candidates)"),
+    ]
 
 
 def speed_grid(resolution: float) -> np.ndarray:
@@ -275,6 +318,8 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
     c_verdict = ("reproduced (qualitatively)" if n_closed[0] == 6 and n_closed[-1] < 6 and mono
                  and 0.12 <= opened <= 0.24 else "NOT reproduced")
     f1 = freqs["original"]["asym1"]
+    fp = FRAME_PRESETS["thesis-ch5"]
+    shaker = shaker_frequencies(assemble_frame(fp.geometry, fp.sections))
     sym_low = float(np.nanmax(re_s1["original"][speeds < 35]))
     in_band = all(abs(freqs["original"][lab] - TARGET_HZ[lab]) <= 0.1 * TARGET_HZ[lab]
                   for lab in ("sym1", "asym2"))
@@ -288,11 +333,17 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
                    f"{freqs['original']['sym1']:.1f} / {freqs['original']['asym2']:.1f}",
                    "18 / 28", "ch. 6.2 (braking state: f(λ3), f(λ4))",
                    "reproduced (±10 %)" if in_band else "NOT reproduced"),
-        Comparison("frame: asym1 at 20 km/h (Hz)", f"{f1:.1f}", "8",
-                   "ch. 2.3 (shaker test, magnets off)",
-                   "reproduced (±10 %)" if abs(f1 - 8) <= 0.8 else
-                   "NOT reproduced (braking state: the magnetic centring adds ≈ 11 Hz in "
-                   "quadrature; shaker conditions give 2.6 Hz; plant/frame/NOTES.md)"),
+        Comparison("frame: asymmetric modes in the thesis' shaker case (magnets off, "
+                   "stops fixed x+y), 8 Hz / 28 Hz type (Hz); asym1 braking, 20 km/h",
+                   f"{shaker['asym_8hz_type']:.2f} / {shaker['asym_28hz_type']:.1f}; "
+                   f"{f1:.1f}",
+                   "8 / 28 (shaker); braking asym1 not stated", "ch. 2.3, Fig. 2.15",
+                   "reproduced (±10 %)" if abs(shaker["asym_8hz_type"] - 8) <= 0.8 and
+                   abs(shaker["asym_28hz_type"] - 28) <= 2.8 else
+                   "NOT reproduced: no physical track-rod section gives both (rod stiff "
+                   "enough for 8 Hz puts the 28 Hz type at ≈ 38 Hz and the braking asym2 "
+                   "above 40 Hz); no candidate changes it (docs/frame.md, Physical "
+                   "candidates)"),
         Comparison("frame D2: max Re(lambda), all modes (1/s); F_B / original at "
                    + " / ".join(f"{v:g}" for v in FORCE_SPEEDS_KMH) + " km/h",
                    f"{d2_max:+.2f}; " + " / ".join(f"{r:.3f}" for r in d2_rel),
@@ -322,7 +373,9 @@ def frame_designs(ctx: ReportContext) -> SectionResult:
                    f"{sym_low:+.2f}", "> 0 (unstable below 35 km/h)", "Fig. 5.3",
                    "reproduced" if sym_low > 0 else
                    "NOT reproduced in sym1 (the low-speed symmetric instability appears in "
-                   "sym2, 31 Hz: experiments/frame/sym1_sensitivity.py)"),
+                   "sym2, 31 Hz); candidates that move it into sym1 (stop compliance) "
+                   "break the asym2 onset (docs/frame.md, Physical candidates)"),
+        *_ensemble_rows(),
     ]
     return SectionResult(
         "Four-magnet flexible frame model: modes, contacts and designs", md, [png, png_run],

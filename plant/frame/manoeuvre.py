@@ -46,6 +46,7 @@ __all__ = [
     "BANDS_KMH",
     "ENVELOPE_WINDOW_S",
     "ONSET_RMS_N",
+    "SETTLE_S",
     "STARTS",
     "Y_REST_DEFAULT",
     "ManoeuvreSummary",

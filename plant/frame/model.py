@@ -115,6 +115,13 @@ class FrameOptions:
         parameter ``F_cyl`` at ``cyl_j`` (same names as the lever models'
         ``LeverOptions.cylinder_inputs``, so :func:`plant.actuators.actuate` puts one
         valve + cylinder on each corner). Default False (the only input is ``u_src``).
+    lateral_relaxation_m : float
+        Lateral contact law at the endpieces. 0 (default): Coulomb friction along the
+        sliding-velocity vector (3.6)/(3.7). > 0: brush / pre-sliding law with this
+        relaxation length σ (m): one state ``xi_<endpiece>`` per endpiece, ξ̇ = v_y −
+        |v|·ξ/σ, F_y = −κ·μ·F_N·ξ/σ, i.e. the lateral force follows Coulomb's with a lag
+        of σ/|v| (σ ≈ μF_N/k_t, k_t the lateral contact shear stiffness; a physical
+        candidate, docs/frame.md). In [0, 1] m.
     loop_sources : bool
         One source voltage per netlist loop (one DC converter per electrical loop):
         inputs ``u_src_<loop>`` (V, loop named by its magnets as the loop currents
@@ -133,12 +140,16 @@ class FrameOptions:
     hf_cutoff_hz: float = 1000.0
     cylinder_inputs: bool = False
     loop_sources: bool = False
+    lateral_relaxation_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.friction_law not in ("linear", "fit"):
             raise ModelError(f"friction_law {self.friction_law!r}; expected 'linear' or 'fit'")
         if self.mu_level not in ("high", "mean", "low"):
             raise ModelError(f"mu_level {self.mu_level!r}; expected high, mean or low")
+        if not (0.0 <= self.lateral_relaxation_m <= 1.0):
+            raise ModelError(f"lateral_relaxation_m {self.lateral_relaxation_m!r} m; expected "
+                             "a value in [0, 1] (0 = Coulomb along the sliding velocity)")
         if self.preset not in FRAME_PRESETS:
             raise ModelError(f"frame preset {self.preset!r} is unknown; expected one of "
                              f"{', '.join(FRAME_PRESETS)}")
@@ -222,6 +233,11 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     phi = {c: ca.SX.sym(f"phi_{c}") for c in CIRCUITS}
     states = [q, qd, ca.vertcat(*phi.values())]
     state_names = [*qn, *("qd_" + n[2:] for n in qn), *(f"phi_{c}" for c in CIRCUITS)]
+    sigma_y = options.lateral_relaxation_m
+    xi = {c: ca.SX.sym(f"xi_{c}") for c in CIRCUITS} if sigma_y > 0 else {}
+    if xi:
+        states.append(ca.vertcat(*xi.values()))
+        state_names.extend(f"xi_{c}" for c in CIRCUITS)
     if options.vehicle_dof:
         v_veh = ca.SX.sym("v_veh")
         states.append(v_veh)
@@ -274,6 +290,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
 
     # --- contacts and friction -----------------------------------------------------
     F_N, mu_c, F_fx, F_fy, status, pen = {}, {}, {}, {}, {}, {}
+    xidot = {}
     for c in CONTACT_POINTS:
         r, rd = pos(c), vel(c)
         weld = c.endswith("ZG")
@@ -294,7 +311,15 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
             level=options.mu_level, k_level=P["mu_k_level"],
         )
         F_fx[c] = -mu_c[c] * F_N[c] * vx / v_abs
-        F_fy[c] = ca.SX(0) if weld else -P["kappa"] * mu_c[c] * F_N[c] * vy / v_abs
+        if weld:
+            F_fy[c] = ca.SX(0)
+        elif xi:
+            # brush / pre-sliding law: the lateral bristle deflection relaxes over the
+            # sliding distance sigma_y; steady sliding gives xi = sigma_y vy/|v| (Coulomb)
+            xidot[c] = vy - v_abs * xi[c] / sigma_y
+            F_fy[c] = -P["kappa"] * mu_c[c] * F_N[c] * xi[c] / sigma_y
+        else:
+            F_fy[c] = -P["kappa"] * mu_c[c] * F_N[c] * vy / v_abs
         apply(c, ca.vertcat(F_fx[c], F_fy[c], F_N[c]))
 
     # --- cylinders, weight, stops ----------------------------------------------------
@@ -317,6 +342,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     Cd = 2.0 * ca.DM(omega) * P["D"] + ca.DM(2.0 * omega * options.hf_damping * r4 / (1 + r4))
     qdd = Q - Kd * q - Cd * qd
     xdot_parts = [qd, qdd, ca.vertcat(*phidot.values())]
+    if xi:
+        xdot_parts.append(ca.vertcat(*(xidot[c] for c in CIRCUITS)))
     F_B_total = F_stop_x["A"] + F_stop_x["C"]
     if options.vehicle_dof:
         xdot_parts.append(-F_B_total / P["m_veh"] * _sigmoid(v_veh, 1e-3))
@@ -324,7 +351,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
 
     # --- outputs -------------------------------------------------------------------------
     for nm in state_names:
-        units[nm] = "Wb" if nm.startswith("phi") else ("m/s" if nm == "v_veh" else "-")
+        units[nm] = "Wb" if nm.startswith("phi") else ("m/s" if nm == "v_veh" else
+                                                       "m" if nm.startswith("xi_") else "-")
     for nm in u_names:
         units[nm] = "V"
     input_syms = list(u_syms)
@@ -385,6 +413,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     else:
         phi0 = ca.repmat(P["N"] * u / (P["R_el"] * R_c), len(CIRCUITS), 1)
     guess_parts = [ca.SX.zeros(2 * nq), phi0]
+    if xi:
+        guess_parts.append(ca.SX.zeros(len(xi)))
     if options.vehicle_dof:
         guess_parts.append(P["v"])
     guess = ca.vertcat(*guess_parts)

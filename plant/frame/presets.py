@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from plant.frame.assembly import assemble_frame
-from plant.frame.geometry import FrameGeometry, FrameSections, Section
+from plant.frame.geometry import FrameGeometry, FrameSections, Section, rectangular_section
 from plant.frame.reduction import full_modes
 from plant.frame.supports import BrakingSupports
 
@@ -31,6 +31,7 @@ __all__ = [
     "TARGETS_HZ",
     "FramePreset",
     "braking_state_modes",
+    "segmented_magnets",
     "tune_sections",
 ]
 
@@ -185,4 +186,26 @@ def tune_sections(
     return tuned, values, freqs(sol.x)
 
 
+def segmented_magnets(factor: float) -> FramePreset:
+    """Preset ``thesis-ch5`` with elastic (segmented) magnets.
+
+    Each magnet becomes a chain of massless segments with the section of a solid steel
+    core 0.12 m × 0.12 m whose stiffness is multiplied by ``factor`` (a physical candidate:
+    a real magnet is endpieces and intermediate elements held in a coil body, thesis
+    3.1.2 and Fig. 3.3, far softer than solid steel; docs/frame.md). Brackets stay rigid.
+
+    Parameters
+    ----------
+    factor : float
+        Stiffness factor on solid steel, (0, 10]; 10 is the former stiff default.
+    """
+    if not 0.0 < factor <= 10.0:
+        raise ValueError(f"segmented_magnets: factor = {factor!r} must be in (0, 10]")
+    sec = rectangular_section(0.12, 0.12, rho=0.0).scaled(factor)
+    return FramePreset(f"thesis-ch5-segmented-{factor:g}",
+                       sections=replace(THESIS_CH5_SECTIONS, magnet=sec))
+
+
 PRESETS: dict[str, FramePreset] = {"thesis-ch5": FramePreset("thesis-ch5")}
+for _f in (0.1, 0.03):
+    PRESETS[f"thesis-ch5-segmented-{_f:g}"] = segmented_magnets(_f)
