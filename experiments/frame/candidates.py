@@ -104,12 +104,12 @@ def _crossings(v, re):
     return out
 
 
-def evaluate(c: Candidate) -> dict:
-    """Speed sweeps of the original, D2 and D3 for one candidate; summary row."""
+def evaluate(c: Candidate, designs: tuple[str, ...] = DESIGNS) -> dict:
+    """Speed sweeps of the original (and D2, D3 if in ``designs``); summary row."""
     p = preset("thesis-ch5-frame").replace(**c.params)
     v = np.array(SPEEDS_KMH, float)
     sweeps = {}
-    for d in DESIGNS:
+    for d in designs:
         m = frame_model(d, p, **c.options)
         try:
             sweeps[d] = speed_sweep(m, p, kmh_to_ms(v))
@@ -117,6 +117,8 @@ def evaluate(c: Candidate) -> dict:
             return {"name": c.name, "error": f"{d}: {exc}"}
 
     def series(d, label, what="re"):
+        if d not in sweeps:
+            return np.full(v.size, np.nan)
         return np.array([getattr(_first(r["modes"], label), what, np.nan)
                          if _first(r["modes"], label) else np.nan for r in sweeps[d]])
 
@@ -125,7 +127,7 @@ def evaluate(c: Candidate) -> dict:
     s1 = series("original", "sym1")
     low = v < 35
     d2max = np.array([max((m.re for m in r["modes"] if m.freq_hz < 60), default=np.nan)
-                      for r in sweeps["d2"]])
+                      for r in sweeps["d2"]]) if "d2" in sweeps else np.full(v.size, np.nan)
     s1_d3 = series("d3", "sym1")
     row = {
         "name": c.name,
@@ -138,8 +140,9 @@ def evaluate(c: Candidate) -> dict:
         "asym2_crossings_kmh": _crossings(v, a2),
         "asym2_peak_re": float(np.nanmax(a2)),
         "asym2_peak_kmh": float(v[np.nanargmax(a2)]),
-        "d2_max_re": float(np.nanmax(d2max)),
-        "d3_asym2_max_re": float(np.nanmax(series("d3", "asym2"))),
+        "d2_max_re": float(np.nanmax(d2max)) if np.any(np.isfinite(d2max)) else np.nan,
+        "d3_asym2_max_re": float(np.nanmax(series("d3", "asym2")))
+        if "d3" in sweeps else np.nan,
         "d3_sym1_dev_20": float(abs(s1_d3[k20] - s1[k20])),
         "closed_per_side": [int(sum(1 for k, cc in r["contacts"].items()
                                     if cc["closed"] and k[0] in "AB"))
@@ -152,15 +155,18 @@ def main(argv: list[str] | None = None) -> None:
     """Evaluate the candidates and print the table."""
     ap = argparse.ArgumentParser(description="frame physics candidates (eigen-analysis)")
     ap.add_argument("--only", default=None, help="comma-separated candidate names")
+    ap.add_argument("--designs", default=",".join(DESIGNS),
+                    help="designs to sweep (original always first; d2, d3 optional)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
+    designs = tuple(args.designs.split(","))
     names = None if args.only is None else set(args.only.split(","))
     rows = []
     for c in CANDIDATES:
         if names is not None and c.name not in names:
             continue
         t0 = time.process_time()
-        r = evaluate(c)
+        r = evaluate(c, designs)
         r["cpu_s"] = time.process_time() - t0
         rows.append(r)
         if "error" in r:

@@ -98,3 +98,18 @@ def test_magnetic_override_changes_braking_state_modes():
     # and the default parameters are Table 5.1 (preset thesis-ch5)
     dflt = {m.label: m.freq_hz for m in braking_state_modes(fp, 6)}
     assert dflt == pytest.approx(base, rel=1e-12)
+
+
+def test_thesis_shaker_case_and_bending_moment_criterion(model):
+    from plant.frame.shaker import identify_modes, shaker_frequencies, shaker_supports
+
+    sf = shaker_frequencies(model)
+    # the 8 Hz type of Fig. 2.15 (rods in phase) is the racking mode, the 28 Hz type
+    # (rods opposite) the third mode; both with L/R connecting beams in opposition
+    assert sf["asym_8hz_type"] == pytest.approx(SHAKER_HZ[0], rel=3e-4)
+    assert sf["asym_28hz_type"] == pytest.approx(SHAKER_HZ[2], rel=3e-4)
+    assert sf["sym"] == pytest.approx(SHAKER_HZ[1], rel=3e-4)
+    types = [m.thesis_type for m in identify_modes(model, shaker_supports().springs(), 4)]
+    assert types == ["8 Hz type", "symmetric", "28 Hz type", "symmetric"]
+    # the shaker case is exactly the BC set: same springs
+    assert sorted(shaker_supports().springs()) == sorted(SHAKER_SPRINGS)
