@@ -30,8 +30,8 @@ import numpy as np
 
 from plant.atomic_io import atomic_write_json
 from plant.errors import SteadyStateError
-from plant.frame.analysis import speed_sweep
 from plant.frame.model import frame_model
+from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
 from plant.units import kmh_to_ms
 

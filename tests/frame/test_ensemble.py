@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from plant.errors import ModelError, ParameterError
-from plant.frame.analysis import frame_modes, frame_steady_state, mode_by_label
 from plant.frame.ensemble import (
     SeedMember,
     band_envelopes,
@@ -14,7 +13,9 @@ from plant.frame.ensemble import (
     onset_ensemble,
     seed_members,
 )
+from plant.frame.linear_modes import frame_modes, mode_by_label
 from plant.frame.model import FrameOptions, frame_model
+from plant.frame.steady import frame_steady_state
 from plant.presets import preset
 
 P = preset("thesis-ch5-frame")
