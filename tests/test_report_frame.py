@@ -57,8 +57,12 @@ def test_verdicts(result):
     assert _verdict(res, "frame D2") == "reproduced"
     # D3: asym2 stable, symmetric mode unchanged (exact structural oracle, Fig. 6.9)
     assert _verdict(res, "frame D3") == "reproduced"
-    # asym1 stays at 11.3 Hz, not the shaker's 8 Hz (NOTES: magnetic-centring floor)
-    assert _verdict(res, "frame: asym1").startswith("NOT reproduced")
+    # the thesis' 8 / 28 Hz belong to the shaker case (magnets off): 2.57 / 23.2 Hz here,
+    # and no physical rod section gives both (docs/frame.md)
+    assert _verdict(res, "frame: asymmetric modes in the thesis' shaker").startswith(
+        "NOT reproduced")
+    c = next(c for c in res.comparisons if c.quantity.startswith("frame: asymmetric modes"))
+    assert c.model.startswith("2.57 / 23.2;")
     # the symmetric mode stays stable (thesis: unstable below 35 km/h)
     assert _verdict(res, "frame: sym1 unstable").startswith("NOT reproduced")
     # contacts 6 -> 5 -> 4 with the first opening in the thesis' 0.16-0.22 zone (Table 5.2)
@@ -79,5 +83,6 @@ def test_asym2_window_numbers(result):
     lo, hi = (float(x) for x in c.model.split(",")[0].split("-"))
     assert hi == pytest.approx(65.0, abs=3.0)  # NOTES: onset ≈ 65 km/h (thesis 70)
     assert lo == pytest.approx(6.6, abs=1.0)   # NOTES: ≈ 6.6 km/h (thesis 10)
-    assert "peak at 12 " in c.model            # NOTES: peak ≈ 12 km/h (thesis 20)
+    # rigid magnets: peak at 15 km/h, where B2/D2 lift off (NOTES; thesis 20)
+    assert "peak at 15 " in c.model
     assert c.verdict.startswith("partly")

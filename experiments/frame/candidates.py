@@ -84,9 +84,17 @@ CANDIDATES: tuple[Candidate, ...] = (
               options={"preset": "thesis-ch5-segmented-0.1"}),
     Candidate("segmented-0.03", "segmented magnet body, 0.03 of solid steel",
               options={"preset": "thesis-ch5-segmented-0.03"}),
+    Candidate("segmented-0.03-weld-2e8", "segmented magnet body (0.03 of solid steel) with "
+              "the welding as stiff as the endpiece contacts (k_weld = k_contact = 2e8; the "
+              "calibrated 6.5e7 stood for the magnet's own compliance, NOTES.md)",
+              params={"k_weld": 2e8}, options={"preset": "thesis-ch5-segmented-0.03"}),
+    Candidate("segmented-0.03-weld-1e8", "segmented magnet body (0.03), k_weld = 1e8",
+              params={"k_weld": 1e8}, options={"preset": "thesis-ch5-segmented-0.03"}),
+    Candidate("segmented-0.1-weld-2e8", "segmented magnet body (0.1), k_weld = 2e8",
+              params={"k_weld": 2e8}, options={"preset": "thesis-ch5-segmented-0.1"}),
     Candidate("mu-high", "friction level high mu_G (Fig. 2.16; 5.3 ALT mu_G oscillates "
-              "between low and high)", options={"mu_level": "high"}),
-    Candidate("mu-low", "friction level low mu_G", options={"mu_level": "low"}),
+              "between low and high)", params={"mu_level": "high"}),
+    Candidate("mu-low", "friction level low mu_G", params={"mu_level": "low"}),
 )
 
 

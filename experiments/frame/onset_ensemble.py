@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -51,6 +52,14 @@ def _pairs(items: list[str], what: str) -> dict:
     return out
 
 
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown commit"
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the ensemble and print the statistics."""
     ap = argparse.ArgumentParser(description="braking-run onset over a seed ensemble")
@@ -71,8 +80,15 @@ def main(argv: list[str] | None = None) -> None:
     def progress(k: int, n: int) -> None:
         print(f"  member {k}/{n} done", file=sys.stderr, flush=True)
 
+    def save(partial) -> None:
+        if args.json is not None:
+            doc = partial.as_dict()
+            doc.update(design=args.design, set=args.set, options=args.option, seed=args.seed,
+                       commit=_commit())
+            atomic_write_json(args.json, doc)
+
     res = onset_ensemble(m, p, members, cpu_budget_s=args.cpu_budget_s, rtol=args.rtol,
-                         progress=progress)
+                         progress=progress, on_member=save)
     print(f"{args.design}, {len(res.members)}/{res.n_requested} members, "
           f"{res.cpu_s:.0f} s CPU; set {args.set or '-'}; options {args.option or '-'}")
     print(f"{'y_rest (mm)':>12} {'nudge (um)':>10} {'onset km/h':>10} {'env max kN':>10} "
@@ -85,10 +101,7 @@ def main(argv: list[str] | None = None) -> None:
     for k, unit in MEASURES.items():
         s = res.stats[k]
         print(f"{k:18} {s['median']:9.3g} {s['min']:9.3g} {s['max']:9.3g} {s['n']:3d}  {unit}")
-    if args.json is not None:
-        doc = res.as_dict()
-        doc.update(design=args.design, set=args.set, options=args.option, seed=args.seed)
-        atomic_write_json(args.json, doc)
+    save(res)
 
 
 if __name__ == "__main__":

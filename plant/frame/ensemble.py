@@ -212,6 +212,7 @@ def onset_ensemble(
     *,
     cpu_budget_s: float = np.inf,
     progress: Callable[[int, int], None] | None = None,
+    on_member: Callable[[EnsembleResult], None] | None = None,
     **run_kwargs,
 ) -> EnsembleResult:
     """Braking runs (thesis activation protocol) for every seed, with statistics.
@@ -229,6 +230,9 @@ def onset_ensemble(
         holds fewer members than requested (``n_requested`` says how many were asked).
     progress : callable, optional
         Called as ``progress(done, total)`` after each member.
+    on_member : callable, optional
+        Called with the partial result (statistics of the members so far) after each
+        member, e.g. to save it, so a time-boxed run keeps what it finished.
     **run_kwargs
         Passed to :func:`~plant.frame.manoeuvre.braking_manoeuvre` (``t_on``, ``t_off``,
         ``rtol`` …); ``start`` is always ``"activation"``.
@@ -252,6 +256,10 @@ def onset_ensemble(
                                        time.process_time() - c1))
         if progress is not None:
             progress(k + 1, len(mem))
+        if on_member is not None:
+            out.stats = ensemble_stats(out.members)
+            out.cpu_s = time.process_time() - c0
+            on_member(out)
     out.stats = ensemble_stats(out.members)
     out.cpu_s = time.process_time() - c0
     return out
