@@ -74,7 +74,7 @@ def test_actuated_steady_state_is_the_base_one(base_op, actuation):
 
 
 def test_linearisation_names_and_sizes(lp_ind):
-    assert lp_ind.sys.A.shape == (93, 93)  # 88 frame + u_conv + 4 p_cyl
+    assert lp_ind.sys.A.shape == (77, 77)  # 72 frame + u_conv + 4 p_cyl
     assert lp_ind.input_names == ("u_cmd", *PRESSURES)
     assert lp_ind.state_names[-5:] == ("u_conv", "p_cyl_A", "p_cyl_B", "p_cyl_C", "p_cyl_D")
     meas = default_measurements(lp_ind)

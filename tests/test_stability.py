@@ -434,7 +434,7 @@ def test_hurwitz_minors_of_order_40_agree_with_roots():
 
 
 def test_eig_four_magnet_json_is_strict(capsys):
-    """mtbctl eig on the 88-state four-magnet model: strict JSON (no Infinity/NaN), the
+    """mtbctl eig on the 72-state four-magnet model: strict JSON (no Infinity/NaN), the
     minors beyond the float range are null with their sign and log10 magnitude kept, and
     the signs count the unstable eigenvalues (Routh)."""
     import json
@@ -451,7 +451,7 @@ def test_eig_four_magnet_json_is_strict(capsys):
     json.dumps(d, allow_nan=False)
     hz = d["hurwitz"]
     n = len(d["eigenvalues"])
-    assert n == 88 and len(hz["sign"]) == len(hz["log10_abs"]) == n
+    assert n == 72 and len(hz["sign"]) == len(hz["log10_abs"]) == n
     m = hz["finite_order"]
     assert 0 < m < n and hz["values"][m] is None and d["hurwitz_minors"][m] is None
     assert all(v is not None for v in hz["values"][:m]) and "exceed" in hz["note"]
