@@ -27,7 +27,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from mtbctl.io import atomic_savefig
 from mtbctl.report.registry import (
     Comparison,
     ReportContext,
@@ -35,6 +34,7 @@ from mtbctl.report.registry import (
     register_section,
     write_csv,
 )
+from plant.atomic_io import atomic_savefig
 from plant.frame.assembly import assemble_frame
 from plant.frame.linear_modes import mode_by_label
 from plant.frame.manoeuvre import braking_manoeuvre
