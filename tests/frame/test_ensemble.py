@@ -99,3 +99,14 @@ def test_brush_lateral_law_tends_to_coulomb():
     assert res[1e-2].re > a0.re + 0.1
     with pytest.raises(ModelError, match="lateral_relaxation_m"):
         FrameOptions(lateral_relaxation_m=-1.0)
+
+
+def test_report_rows_read_the_stored_ensemble():
+    from mtbctl.report.frame import _ensemble_rows
+
+    rows = _ensemble_rows()
+    assert [r.quantity.split(":")[0] for r in rows] == ["frame braking run"] * len(rows)
+    on = rows[0]
+    assert "of 8 seeds" in on.model and on.thesis.startswith("≈ 20")
+    med = float(on.model.split()[0])
+    assert 5.0 < med < 43.2  # an onset inside the run's speed range
