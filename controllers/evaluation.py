@@ -176,13 +176,14 @@ SCENARIOS: dict[str, Scenario] = {
         mu_level="mean", kick=1e-3, design_v_kmh=20.0,
     ),
     **{
-        f"frame-brake-ez{tag}": Scenario(
-            f"frame-brake-ez{tag}", f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, "
-            f"mean mu, e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, "
-            "0.47 mm)", kind="braking", v0_kmh=43.2, friction="fit", mu_level="mean",
+        f"frame-brake-ez{tag}{'' if lvl == 'mean' else '-' + lvl}": Scenario(
+            f"frame-brake-ez{tag}{'' if lvl == 'mean' else '-' + lvl}",
+            f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
+            f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, "
+            "0.47 mm)", kind="braking", v0_kmh=43.2, friction="fit", mu_level=lvl,
             start="mode", kick=1e-4, design_v_kmh=20.0, e_z=ez, family="frame",
         )
-        for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3))
+        for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3)) for lvl in ("mean", "high")
     },
     "frame-const20-ez047": Scenario(
         "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "

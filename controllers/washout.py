@@ -20,7 +20,7 @@ braking. The linear form (for closed-loop eigenvalues) is in :meth:`Washout.lti`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -66,6 +66,39 @@ class Washout:
         self.design_info: dict[str, Any] = {**getattr(controller, "design_info", {}),
                                             "washout_tau_s": self.tau}
         self.reset()
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """All plant inputs (those of the wrapped controller)."""
+        return tuple(self.controller.input_names)
+
+    @property
+    def controlled(self) -> tuple[int, ...]:
+        """Indices of the controlled inputs (those of the wrapped controller)."""
+        return tuple(getattr(self.controller, "controlled", ()))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Exact numeric content (for controllers/export.py): the wrapped controller's
+        own document under ``inner``, ``y_op`` and ``tau``."""
+        return {"kind": self.kind, "name": self.name, "tau": self.tau, "a": self.a,
+                "y_op": self.y_op.tolist(), "measurements": list(self.measurements),
+                "input_names": list(self.input_names), "sample_time": self.sample_time,
+                "controlled": list(self.controlled), "inner": self.controller.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], design: Mapping[str, Any] | None = None
+                  ) -> Washout:
+        """Rebuild from :meth:`to_dict` output (the wrapped controller included)."""
+        from controllers.export import controller_from_dict
+
+        inner = controller_from_dict(d["inner"])
+        if design is not None:
+            inner.design_info = {k: v for k, v in design.items() if k != "washout_tau_s"}
+        w = cls(inner, d["y_op"], float(d["tau"]))
+        w.name = str(d["name"])
+        if design is not None:
+            w.design_info = dict(design)
+        return w
 
     def reset(self) -> None:
         """Reset the wrapped controller and the low-pass state."""

@@ -27,11 +27,13 @@ from typing import Any
 
 import numpy as np
 
+from controllers.c_source import c_comment, c_double, c_ident
 from controllers.rl.files import atomic_path, atomic_write_json, atomic_write_text
 
 __all__ = ["ExportedPolicy", "from_sb3", "load_policy"]
 
 _ACTS = ("tanh", "relu", "identity")
+_POSTS = ("clip", "squash", "unscale")
 FORMAT_VERSION = 1
 
 
@@ -68,6 +70,66 @@ class ExportedPolicy:
     obs_eps: float = 1e-8
     obs_clip: float = 10.0
     meta: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self) -> None:
+        """Check the layer shapes, activations and post-processing.
+
+        Raises
+        ------
+        ValueError
+            Naming the first inconsistency (layer count, shapes, unknown names).
+        """
+        n = len(self.weights)
+        if n == 0 or len(self.biases) != n or len(self.activations) != n:
+            raise ValueError(f"policy has {n} weight matrices, {len(self.biases)} bias "
+                             f"vectors and {len(self.activations)} activations; expected "
+                             "the same number (>= 1)")
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            if W.ndim != 2 or b.shape != (W.shape[0],):
+                raise ValueError(f"layer {k}: weights {W.shape} and bias {b.shape} do not fit")
+            if k and W.shape[1] != self.weights[k - 1].shape[0]:
+                raise ValueError(f"layer {k} takes {W.shape[1]} inputs; layer {k - 1} gives "
+                                 f"{self.weights[k - 1].shape[0]}")
+            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
+                raise ValueError(f"layer {k} holds non-finite numbers")
+        bad = [a for a in self.activations if a not in _ACTS]
+        if bad:
+            raise ValueError(f"unknown activation(s) {bad}; expected one of {_ACTS}")
+        if self.post not in _POSTS:
+            raise ValueError(f"unknown post-processing {self.post!r}; expected one of {_POSTS}")
+        n_act = self.weights[-1].shape[0]
+        if self.low.shape != (n_act,) or self.high.shape != (n_act,):
+            raise ValueError(f"action bounds of shape {self.low.shape}/{self.high.shape}; "
+                             f"expected ({n_act},)")
+        if self.obs_mean is not None and (
+                self.obs_var is None or self.obs_mean.shape != (self.n_obs,)
+                or self.obs_var.shape != (self.n_obs,)):
+            raise ValueError(f"observation statistics do not have {self.n_obs} entries")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every number and name as JSON-ready lists (exact: doubles round-trip)."""
+        return {
+            "weights": [W.tolist() for W in self.weights],
+            "biases": [b.tolist() for b in self.biases],
+            "activations": list(self.activations), "post": self.post,
+            "low": self.low.tolist(), "high": self.high.tolist(),
+            "obs_mean": None if self.obs_mean is None else self.obs_mean.tolist(),
+            "obs_var": None if self.obs_var is None else self.obs_var.tolist(),
+            "obs_eps": self.obs_eps, "obs_clip": self.obs_clip, "meta": self.meta,
+        }
+
+    @classmethod
+    def from_dict(cls, q: dict[str, Any]) -> ExportedPolicy:
+        """Rebuild (and :meth:`validate`) from :meth:`to_dict` output."""
+        def arr(v):
+            return None if v is None else np.asarray(v, dtype=float)
+
+        pol = cls([arr(W) for W in q["weights"]], [arr(b) for b in q["biases"]],
+                  list(q["activations"]), str(q["post"]), arr(q["low"]), arr(q["high"]),
+                  arr(q.get("obs_mean")), arr(q.get("obs_var")), float(q["obs_eps"]),
+                  float(q["obs_clip"]), dict(q.get("meta", {})))
+        pol.validate()
+        return pol
 
     @property
     def n_obs(self) -> int:
@@ -148,9 +210,12 @@ class ExportedPolicy:
         if real not in ("float", "double"):
             raise ValueError(f"real = {real!r}; expected 'float' or 'double'")
         fx = "f" if real == "float" else ""
+        self.validate()
+        prefix = c_ident(prefix)
         lines = [
-            f"/* Exported by mtbctl: deterministic policy ({self.meta.get('algo', '?')}), "
-            f"env {self.meta.get('env_id', '?')}. */",
+            f"/* Exported by mtbctl: deterministic policy "
+            f"({c_comment(self.meta.get('algo', '?'))}), "
+            f"env {c_comment(self.meta.get('env_id', '?'))}. */",
             f"#ifndef {prefix.upper()}_H", f"#define {prefix.upper()}_H", "#include <math.h>",
             f"#define {prefix.upper()}_N_OBS {self.n_obs}",
             f"#define {prefix.upper()}_N_ACT {self.n_act}",
@@ -180,9 +245,9 @@ class ExportedPolicy:
         if self.obs_mean is not None:
             lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) {{")
             lines.append(f"    {R} z = (obs[i] - {prefix}_obs_mean[i]) / "
-                         f"sqrt{fx}({prefix}_obs_var[i] + ({R}){self.obs_eps!r});")
-            lines.append(f"    in[i] = z > {self.obs_clip!r} ? {self.obs_clip!r} : "
-                         f"(z < -{self.obs_clip!r} ? -{self.obs_clip!r} : z);")
+                         f"sqrt{fx}({prefix}_obs_var[i] + ({R}){c_double(self.obs_eps)});")
+            cl = c_double(self.obs_clip)
+            lines.append(f"    in[i] = z > {cl} ? {cl} : (z < -{cl} ? -{cl} : z);")
             lines.append("  }")
         else:
             lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) in[i] = obs[i];")
@@ -240,11 +305,11 @@ def load_policy(path: str | Path) -> ExportedPolicy:
         obs_mean = np.asarray(data["obs_mean"]) if "obs_mean" in data else None
         obs_var = np.asarray(data["obs_var"]) if "obs_var" in data else None
         low, high = np.asarray(data["low"], float), np.asarray(data["high"], float)
-    acts = list(meta["activations"])
-    if any(a not in _ACTS for a in acts):
-        raise ValueError(f"unknown activation in {acts}; expected {_ACTS}")
-    return ExportedPolicy(weights, biases, acts, meta["post"], low, high, obs_mean, obs_var,
-                          float(meta["obs_eps"]), float(meta["obs_clip"]), meta["meta"])
+    pol = ExportedPolicy(weights, biases, list(meta["activations"]), meta["post"], low, high,
+                         obs_mean, obs_var, float(meta["obs_eps"]), float(meta["obs_clip"]),
+                         meta["meta"])
+    pol.validate()
+    return pol
 
 
 def _act_name(module) -> str:

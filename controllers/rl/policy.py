@@ -20,7 +20,22 @@ from controllers.rl.export import ExportedPolicy, load_policy
 from envs.config import EnvConfig, PlantSetup, plant_setup
 from plant.errors import ModelError
 
-__all__ = ["PolicyController", "env_metadata", "load_policy_controller", "register_policy"]
+__all__ = ["PolicyController", "env_metadata", "load_policy_controller", "policy_commands",
+           "register_policy"]
+
+_LEGACY_COMMANDS = {"voltage": ("u_cmd",), "pressure": ("p_cmd",)}
+
+
+def policy_commands(meta: dict) -> tuple[str, ...]:
+    """The model inputs a policy commands, in action order (``meta["commands"]``, or
+    ``u_cmd`` / ``p_cmd`` for exports of a single-actuator env)."""
+    if meta.get("commands"):
+        return tuple(str(c) for c in meta["commands"])
+    try:
+        return _LEGACY_COMMANDS[meta["actuator"]]
+    except KeyError:
+        raise ValueError(f"policy metadata names no commanded inputs (actuator "
+                         f"{meta.get('actuator')!r}, no 'commands')") from None
 
 
 def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
@@ -38,6 +53,8 @@ def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
         "cmd_unit": "V" if cfg.actuator == "voltage" else "Pa",
         "input_names": list(setup.model.input_names), "u_nom": setup.u_nom.tolist(),
         "nominal_inputs": _nominal_inputs(setup),
+        "units": {n: setup.model.units.get(n, "") for n in
+                  (*setup.meas_names, *setup.model.input_names)},
     }
 
 
@@ -98,25 +115,68 @@ class PolicyController:
                 f"{len(self._offset)} signals x obs_stack {self._n_stack}"
             )
         self._hist: list[np.ndarray] = []
-        self._nom, self._span = float(meta["cmd_nom"]), float(meta["cmd_span"])
-        self._lo, self._hi = (float(v) for v in meta["cmd_limits"])
-        cmd = {"voltage": "u_cmd", "pressure": "p_cmd"}.get(meta["actuator"])
+        self.commands: tuple[str, ...] = policy_commands(meta)
+        n_c = len(self.commands)
+        self._nom = np.broadcast_to(np.asarray(meta["cmd_nom"], float), (n_c,)).copy()
+        self._span = np.broadcast_to(np.asarray(meta["cmd_span"], float), (n_c,)).copy()
+        if policy.n_act != n_c:
+            raise ValueError(f"policy has {policy.n_act} actions but its metadata names "
+                             f"{n_c} commanded input(s) {list(self.commands)}")
         names = tuple(input_names) if input_names is not None else tuple(meta["input_names"])
-        if cmd not in names:
+        absent = [c for c in self.commands if c not in names]
+        if absent:
             raise ModelError(
-                f"the policy commands {cmd!r} ({meta['actuator']} actuator), which is not "
-                f"an input of the model (inputs {list(names)})"
+                f"the policy commands {absent} ({meta.get('actuator')} actuator), which "
+                f"is not an input of the model (inputs {list(names)})"
             )
         values = {**dict(zip(meta["input_names"], meta["u_nom"])),
                   **meta.get("nominal_inputs", {}), **(nominal or {})}
-        missing = [n for n in names if n != cmd and n not in values]
+        missing = [n for n in names if n not in self.commands and n not in values]
         if missing:
             raise ModelError(f"no nominal value for input(s) {missing}; pass nominal=")
         self.input_names: tuple[str, ...] = names
-        self._i = names.index(cmd)
-        self._u_nom = np.array([self._nom if n == cmd else float(values[n]) for n in names])
-        self.controlled: tuple[int, ...] = (self._i,)
-        self.name = f"rl-{meta.get('algo', 'policy').lower()}"
+        self._idx = np.array([names.index(c) for c in self.commands], dtype=int)
+        self._u_nom = np.array([float(values[n]) if n not in self.commands else 0.0
+                                for n in names])
+        self._u_nom[self._idx] = self._nom
+        self.nominal = {n: float(v) for n, v in zip(names, self._u_nom)}
+        self.controlled: tuple[int, ...] = tuple(int(i) for i in self._idx)
+        self.name = str(meta.get("name") or f"rl-{meta.get('algo', 'policy').lower()}")
+        self.design_info: dict = {
+            "plant": {k: meta.get(k) for k in ("env_id", "model", "actuator", "env_kwargs")},
+            "algo": meta.get("algo"), "type": "rl-policy",
+            "operating_point": {"y": dict(zip(self.measurements, self._offset.tolist())),
+                                "u": dict(zip(names, self._u_nom.tolist()))},
+            "units": dict(meta.get("units", {})),
+            "observation": "clip((y - y_op) / scale, +-obs_clip), stacked obs_stack times",
+            "command": "u[commands] = cmd_nom + action * cmd_span (limits: actuator model)",
+        }
+
+    kind = "policy"
+
+    def to_dict(self) -> dict:
+        """Exact content (for controllers/export.py): weights, normalisation, scaling."""
+        p = self.policy
+        return {
+            "kind": self.kind, "name": self.name, "sample_time": self.sample_time,
+            "measurements": list(self.measurements), "input_names": list(self.input_names),
+            "controlled": list(self.controlled), "commands": list(self.commands),
+            "u_nom": self._u_nom.tolist(), "nominal": dict(self.nominal),
+            "obs_offset": self._offset.tolist(), "obs_inv_scale": self._inv_scale.tolist(),
+            "obs_clip": self._clip, "obs_stack": self._n_stack,
+            "cmd_nom": self._nom.tolist(), "cmd_span": self._span.tolist(),
+            "policy": p.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, d, design=None) -> PolicyController:
+        """Rebuild from :meth:`to_dict` output (no pickle: numbers and names only)."""
+        pol = ExportedPolicy.from_dict(d["policy"])
+        c = cls(pol, d["input_names"], d.get("nominal"))
+        c.name = str(d["name"])
+        if design is not None:
+            c.design_info = dict(design)
+        return c
 
     def reset(self) -> None:
         """Forget the observation history (``obs_stack`` > 1)."""
@@ -135,10 +195,9 @@ class PolicyController:
             # the env's reset
             self._hist = [*(self._hist or [obs] * self._n_stack)[1:], obs]
             obs = np.concatenate(self._hist)
-        a = float(self.policy.forward(obs)[0])
-        cmd = self._nom + a * self._span  # limits: enforced by the actuator model
+        a = self.policy.forward(obs)
         u = self._u_nom.copy()
-        u[self._i] = cmd
+        u[self._idx] = self._nom + a * self._span  # limits: enforced by the actuator model
         return u
 
     @property
@@ -149,9 +208,9 @@ class PolicyController:
         With ``obs_stack`` > 1 this is the static (DC) gain only: every stacked copy is
         perturbed alike, so the rate information the history carries is not in G.
         """
-        y0 = np.asarray(self.policy.meta["obs_offset"], float)
+        y0 = self._offset
         n = len(y0)
-        G = np.zeros((1, n))
+        G = np.zeros((len(self.commands), n))
         for k in range(n):
             h = 1e-4 / self._inv_scale[k]
             yp, ym = y0.copy(), y0.copy()
@@ -161,8 +220,8 @@ class PolicyController:
                                  self._clip), self._n_stack)
             om = np.tile(np.clip((ym - self._offset) * self._inv_scale, -self._clip,
                                  self._clip), self._n_stack)
-            da = (self.policy.forward(op, np.float64)[0] - self.policy.forward(om, np.float64)[0])
-            G[0, k] = self._span * da / (2 * h)
+            da = (self.policy.forward(op, np.float64) - self.policy.forward(om, np.float64))
+            G[:, k] = self._span * da / (2 * h)
         return G
 
     @property

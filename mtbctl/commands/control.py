@@ -352,11 +352,22 @@ def register(app: typer.Typer) -> None:
     def export_cmd(
         out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).")],
         controller: Annotated[str, typer.Option(
-            "--controller", "-c", help="lqr, lqg or scheduled.")] = "lqr",
+            "--controller", "-c", help="lqr, lqg or scheduled (design options below), or "
+            "any controller of `mtbctl evaluate` (e.g. lqr-pressure-hp, "
+            "design-d3+lqr-voltage-hp) designed at --scenario's design point.")] = "lqr",
         fmt: Annotated[str | None, typer.Option(
             "--format", help="json, mat or c (default from the suffix).")] = None,
         from_: Annotated[Path | None, typer.Option(
             "--from", help="Convert this JSON export instead of designing.")] = None,
+        policy: Annotated[Path | None, typer.Option(
+            "--policy", help="Export this RL policy (policy.json/.npz) as a controller.")
+        ] = None,
+        scenario: Annotated[str | None, typer.Option(
+            "--scenario", help="Design point of an evaluate controller (default nominal, "
+            "frame-brake-ez045 on four-magnet).")] = None,
+        loop_sources: Annotated[bool, typer.Option(
+            "--loop-sources", help="four-magnet: one DC converter per electrical loop.")
+        ] = False,
         force: Annotated[bool, typer.Option("--force", help="Overwrite.")] = False,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
@@ -380,6 +391,28 @@ def register(app: typer.Typer) -> None:
             raise FileExistsError(f"{out} exists; pass --force to overwrite it")
         if from_ is not None:
             ctrl = load_json(from_)
+        elif policy is not None:
+            from controllers.rl.policy import load_policy_controller
+
+            ctrl = load_policy_controller(policy)
+        elif controller not in ("lqr", "lqg", "scheduled"):
+            from controllers.evaluation import (
+                FRAME_MODELS,
+                default_preset_name,
+                design_controller,
+                split_combination,
+            )
+
+            preset = preset or default_preset_name(model)
+            params = resolve_params(preset, set_, config, speed_kmh, mu_level)
+            passive, active = split_combination(controller)
+            if active is None:
+                raise typer.BadParameter(f"--controller {controller!r} is a passive design "
+                                         "(no gains to export)")
+            sc = scenario or ("frame-brake-ez045" if model in FRAME_MODELS else "nominal")
+            ctrl, _, _ = design_controller(active, model, params, sc, sample_time or 1e-3,
+                                           passive[7:] if passive else "original",
+                                           loop_sources)
         else:
             from controllers.evaluation import default_preset_name
 

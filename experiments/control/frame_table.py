@@ -1,0 +1,210 @@
+"""The four-magnet evaluation table: every controller on the frame braking scenarios.
+
+Nonlinear braking runs of the flexible four-magnet frame (``four-magnet``, preset
+``thesis-ch5-frame``; 43.2 -> 3 km/h at 1.6 m/s^2, 0.1 mm asym2 nudge, seeded sensor
+noise) on e_z = 0.45 / 0.8 mm and mean / high mu (the scenarios
+``frame-brake-ez045``, ``frame-brake-ez045-high``, ``frame-brake-ez080``,
+``frame-brake-ez080-high`` of controllers/evaluation.py). Fixed designs are made at
+20 km/h, mean mu, e_z = 0.47 mm, so every run is off its design point.
+
+Rows: uncontrolled, the passive designs D1-D3, LQR / LQG on the four individual cylinder
+pressures (with and without the measurement washout ``-hp``), the scheduled pressure
+LQR, Design 3 with one converter per electrical loop and a voltage LQR (washout), and
+every RL policy given with ``--policy NAME=PATH`` (exported ``policy.json``).
+
+Braking-force contract: the brake control unit demands the force of the vibration-free
+steady states along v(t) (nominal voltage and cylinder force), so ``F_eq/dem`` is
+F_B,eq over that demand; a controller more than 2 % away from it is not compared at
+equal brake force (flagged in the table).
+
+Usage::
+
+    nice python -m experiments.control.frame_table [--only SCEN:CTRL,...] [--jobs 1]
+    python -m experiments.control.frame_table --table   # render only
+
+Each run is stored as ``runs/<scenario>__<label>.json`` under ``--out``
+(resumable: finished runs are skipped unless ``--redo``); ``table.md`` and
+``table.json`` are written from the stored runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from plant.atomic_io import atomic_write_text, to_jsonable
+
+SCENARIOS = ("frame-brake-ez045", "frame-brake-ez045-high", "frame-brake-ez080",
+             "frame-brake-ez080-high")
+"""Scenario names (e_z 0.45 / 0.8 mm x mean / high mu)."""
+
+ROWS: tuple[tuple[str, str, bool], ...] = (
+    ("none", "none", False),
+    ("design-d1", "design-d1", False),
+    ("design-d2", "design-d2", False),
+    ("design-d3", "design-d3", False),
+    ("lqr-pressure", "lqr-pressure", False),
+    ("lqr-pressure-hp", "lqr-pressure-hp", False),
+    ("lqg-pressure", "lqg-pressure", False),
+    ("lqg-pressure-hp", "lqg-pressure-hp", False),
+    ("scheduled-pressure", "scheduled-pressure", False),
+    ("d3+lqr-voltage-hp per loop", "design-d3+lqr-voltage-hp", True),
+)
+"""(label, evaluation-harness controller name, one converter per loop)."""
+
+FIXED_GAIN_LINEAR = ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure", "lqg-pressure-hp",
+                     "d3+lqr-voltage-hp per loop")
+"""Fixed-gain linear controllers (the envelope comparison of RL policies)."""
+
+DEFAULT_OUT = Path("experiments/control/results/frame_table")
+KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s", "u_rms", "du_rms",
+        "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s", "closed_loop_max_re")
+
+
+def _file(out: Path, scenario: str, label: str) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in label)
+    return out / "runs" / f"{scenario}__{safe}.json"
+
+
+def run_one(scenario: str, label: str, controller: str, loop_sources: bool,
+            seed: int = 0) -> dict:
+    """One nonlinear run as a JSON-ready record (metrics, baseline, demand)."""
+    from controllers.errors import DesignError
+    from controllers.evaluation import evaluate
+
+    t0, c0 = time.time(), time.process_time()
+    rec = {"scenario": scenario, "label": label, "controller": controller,
+           "loop_sources": loop_sources, "seed": seed}
+    try:
+        r = evaluate(controller, scenario, "four-magnet", seed=seed,
+                     loop_sources=loop_sources, speed_range=not label.startswith("rl-"))
+    except DesignError as exc:
+        rec["status"] = f"not designable: {exc}"
+        return rec
+    rec.update(status="ok", metrics=dict(r.metrics), baseline=dict(r.baseline),
+               F_B_demand=float(r.info["F_B_steady"]),
+               speed_range=r.info.get("speed_range"),
+               wall_s=time.time() - t0, cpu_s=time.process_time() - c0)
+    return rec
+
+
+def _fmt(v, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "–"
+    return f"{v:.{digits}g}"
+
+
+def load_runs(out: Path) -> list[dict]:
+    """Every stored run record under ``out``."""
+    return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+
+
+def table_markdown(runs: list[dict]) -> str:
+    """The evaluation table (markdown) and the envelope summary."""
+    cols = ("vib rms N", "vib p-p N", "F_eq/dem", "lost s", "u V", "dp rms bar",
+            "sat s", "max Re 1/s")
+    lines = ["| scenario | controller | " + " | ".join(cols) + " |",
+             "|---|---|" + "---|" * len(cols)]
+    order = {lab: i for i, (lab, _, _) in enumerate(ROWS)}
+    runs = sorted(runs, key=lambda r: (SCENARIOS.index(r["scenario"])
+                                       if r["scenario"] in SCENARIOS else 99,
+                                       order.get(r["label"], 50), r["label"]))
+    for r in runs:
+        sc = r["scenario"].replace("frame-brake-", "")
+        if r["status"] != "ok":
+            lines.append(f"| {sc} | {r['label']} | {r['status'][:60]} |" + " |" * (len(cols) - 1))
+            continue
+        m = r["metrics"]
+        ratio = m["F_B_eq"] / r["F_B_demand"]
+        flag = "" if abs(ratio - 1) <= 0.02 else "*"
+        volt = (f"{m['u_min']:.0f}–{m['u_max']:.0f}" if np.isfinite(m.get("u_min", np.nan))
+                else "–")
+        lines.append(
+            f"| {sc} | {r['label']} | {_fmt(m['F_B_vib_rms'])} | {_fmt(m['F_B_vib_pp'])} | "
+            f"{ratio:.3f}{flag} | {_fmt(m['stop_contact_lost_s'], 3)} | {volt} | "
+            f"{_fmt(m['dp_rms_bar'], 3)} | {_fmt(m['saturated_s'], 3)} | "
+            f"{_fmt(m.get('closed_loop_max_re'), 3)} |")
+    return "\n".join(lines)
+
+
+def envelope(runs: list[dict]) -> dict:
+    """Worst case over the scenarios per controller: max vibration RMS, max lost
+    contact, max |F_eq/dem - 1|, and the scenarios covered."""
+    out: dict[str, dict] = {}
+    for r in runs:
+        if r["status"] != "ok":
+            continue
+        d = out.setdefault(r["label"], {"worst_vib_rms": 0.0, "worst_lost_s": 0.0,
+                                        "worst_force_dev": 0.0, "scenarios": []})
+        m = r["metrics"]
+        d["worst_vib_rms"] = max(d["worst_vib_rms"], m["F_B_vib_rms"])
+        d["worst_lost_s"] = max(d["worst_lost_s"], m["stop_contact_lost_s"])
+        d["worst_force_dev"] = max(d["worst_force_dev"], abs(m["F_B_eq"] / r["F_B_demand"] - 1))
+        d["scenarios"].append(r["scenario"])
+    return out
+
+
+def envelope_markdown(env: dict) -> str:
+    """Worst case over the scenarios (markdown)."""
+    lines = ["| controller | scenarios | worst vib rms N | worst lost s | "
+             "worst abs(F_eq/dem − 1) |", "|---|---|---|---|---|"]
+    for lab, d in env.items():
+        lines.append(f"| {lab} | {len(d['scenarios'])} | {_fmt(d['worst_vib_rms'])} | "
+                     f"{_fmt(d['worst_lost_s'], 3)} | {d['worst_force_dev']:.3f} |")
+    return "\n".join(lines)
+
+
+def write_table(out: Path) -> str:
+    """Render ``table.md`` / ``table.json`` from the stored runs; return the markdown."""
+    runs = load_runs(out)
+    env = envelope(runs)
+    md = table_markdown(runs) + "\n\nWorst case over the scenarios run:\n\n" + \
+        envelope_markdown(env) + "\n"
+    atomic_write_text(out / "table.md", md)
+    atomic_write_text(out / "table.json", json.dumps(to_jsonable(
+        {"runs": runs, "envelope": env}), indent=1) + "\n")
+    return md
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--rows", default=",".join(lab for lab, _, _ in ROWS),
+                    help="labels of ROWS to run (comma separated)")
+    ap.add_argument("--policy", action="append", default=[],
+                    help="NAME=PATH of an exported policy.json (repeatable): row rl-NAME")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--redo", action="store_true", help="re-run stored runs")
+    ap.add_argument("--table", action="store_true", help="only render the table")
+    a = ap.parse_args(argv)
+    rows = [r for r in ROWS if r[0] in a.rows.split(",")] if a.rows else []
+    for spec in a.policy:
+        from controllers.rl.policy import register_policy
+
+        name, _, path = spec.partition("=")
+        key = register_policy(name, path)
+        rows.append((key, key, False))
+    if not a.table:
+        for sc in a.scenarios.split(","):
+            for label, ctrl, loops in rows:
+                f = _file(a.out, sc, label)
+                if f.exists() and not a.redo:
+                    continue
+                rec = run_one(sc, label, ctrl, loops, a.seed)
+                atomic_write_text(f, json.dumps(to_jsonable(rec), indent=1) + "\n")
+                m = rec.get("metrics", {})
+                print(f"{sc} {label}: {rec['status'][:40]} vib "
+                      f"{m.get('F_B_vib_rms', float('nan')):.1f} N "
+                      f"({rec.get('cpu_s', 0):.0f} s cpu)", flush=True)
+    print(write_table(a.out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
