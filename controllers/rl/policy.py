@@ -39,18 +39,33 @@ def policy_commands(meta: dict) -> tuple[str, ...]:
 
 
 def env_metadata(env_id: str | None, env_kwargs: dict) -> dict:
-    """Metadata an exported policy needs to run outside the env (JSON-ready)."""
+    """Metadata an exported policy needs to run outside the env (JSON-ready).
+
+    ``commands`` lists the commanded model inputs in action order; ``cmd_nom``,
+    ``cmd_span`` are per channel (V or Pa), ``cmd_limits`` [lo, hi] (per channel if
+    more than one).
+    """
     setup = plant_setup(EnvConfig.from_kwargs(env_kwargs))
     cfg = setup.config
+    names = tuple(getattr(setup, "cmd_names", ()))
+    if names:
+        nom, span = setup.cmd_nom_v.tolist(), setup.cmd_span_v.tolist()
+        lo, hi = setup.cmd_lo_v.tolist(), setup.cmd_hi_v.tolist()
+    else:  # an env with one command channel
+        names = _LEGACY_COMMANDS[cfg.actuator]
+        nom, span, lo, hi = ([v] for v in (setup.cmd_nom, setup.cmd_span, setup.cmd_lo,
+                                           setup.cmd_hi))
+    single = len(names) == 1
     return {
         "env_id": env_id, "env_kwargs": env_kwargs, "model": cfg.model,
-        "actuator": cfg.actuator, "sample_time": cfg.dt,
+        "design": getattr(cfg, "design", "original"),
+        "actuator": cfg.actuator, "sample_time": cfg.dt, "commands": list(names),
         "measurements": list(setup.meas_names), "obs_offset": setup.obs_offset.tolist(),
         "obs_scale": setup.obs_scale.tolist(), "obs_clip": cfg.obs_clip,
         "obs_stack": int(cfg.obs_stack),
-        "cmd_nom": setup.cmd_nom, "cmd_span": setup.cmd_span,
-        "cmd_limits": [setup.cmd_lo, setup.cmd_hi],
-        "cmd_unit": "V" if cfg.actuator == "voltage" else "Pa",
+        "cmd_nom": nom[0] if single else nom, "cmd_span": span[0] if single else span,
+        "cmd_limits": [lo[0], hi[0]] if single else [lo, hi],
+        "cmd_unit": ["V" if n.startswith("u_") else "Pa" for n in names],
         "input_names": list(setup.model.input_names), "u_nom": setup.u_nom.tolist(),
         "nominal_inputs": _nominal_inputs(setup),
         "units": {n: setup.model.units.get(n, "") for n in
