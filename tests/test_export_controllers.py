@@ -14,8 +14,8 @@ import pytest
 from scipy.io import loadmat
 
 from controllers.c_source import c_comment, c_double, c_ident, c_int, c_string
+from controllers.catalogue import default_params, design_controller
 from controllers.errors import DesignError
-from controllers.evaluation import default_params, design_controller
 from controllers.export import (
     c_header_text,
     export_c,

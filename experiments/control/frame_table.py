@@ -4,7 +4,7 @@ Nonlinear braking runs of the flexible four-magnet frame (``four-magnet``, prese
 ``thesis-ch5-frame``; 43.2 -> 3 km/h at 1.6 m/s^2, 0.1 mm asym2 nudge, seeded sensor
 noise) on e_z = 0.45 / 0.8 mm and mean / high mu (the scenarios
 ``frame-brake-ez045``, ``frame-brake-ez045-high``, ``frame-brake-ez080``,
-``frame-brake-ez080-high`` of controllers/evaluation.py). Fixed designs are made at
+``frame-brake-ez080-high`` of controllers/scenarios.py). Fixed designs are made at
 20 km/h, mean mu, e_z = 0.47 mm, so every run is off its design point.
 
 Rows: uncontrolled, the passive designs D1-D3, LQR / LQG on the four individual cylinder
