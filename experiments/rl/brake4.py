@@ -55,13 +55,17 @@ def run_dir(out: Path, tag: str, seed: int) -> Path:
     return out / f"{tag}-s{seed}"
 
 
-def train_group(group: str, out: Path, steps: int | None = None) -> list[dict]:
-    """Train every run of ``group`` not yet finished; return their records."""
+def train_group(group: str, out: Path, steps: int | None = None,
+                only: str | None = None) -> list[dict]:
+    """Train every run of ``group`` not yet finished (``only``: just ``TAG:SEED``);
+    return their records."""
     from controllers.rl.train import train
 
     recs = []
     for tag, algo, env_id, n, seeds in GROUPS[group]:
         for seed in seeds:
+            if only is not None and only != f"{tag}:{seed}":
+                continue
             d = run_dir(out, tag, seed)
             if not (d / "summary.json").exists():
                 c0, t0 = time.process_time(), time.time()
@@ -179,6 +183,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--group", action="append", default=[], choices=list(GROUPS))
     ap.add_argument("--steps", type=int, default=None, help="override every budget")
+    ap.add_argument("--only", default=None, metavar="TAG:SEED",
+                    help="train only this run of the groups (parallel processes)")
     ap.add_argument("--table", action="store_true", help="only render runs.md")
     ap.add_argument("--evaluate", action="append", default=[], metavar="LABEL=POLICY",
                     help="harness runs on the lever model with these policies (repeatable;"
@@ -186,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if not a.table:
         for g in a.group:
-            train_group(g, a.out, a.steps)
+            train_group(g, a.out, a.steps, a.only)
     if a.evaluate:
         pols = dict(e.split("=", 1) for e in a.evaluate if "=" in e)
         evaluate_lever4(a.out, pols)

@@ -40,16 +40,19 @@ from mtbctl.common import (
     emit,
     resolve_params,
 )
-from mtbctl.io import atomic_savefig
-from plant.errors import ModelError
+from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_file, positive
+from plant.atomic_io import atomic_savefig
+from plant.errors import ModelError, ParameterError
 
 InputsOpt = Annotated[
     str, typer.Option("--inputs", help="Controlled inputs: voltage, pressure or both.")
 ]
 TsOpt = Annotated[
-    float, typer.Option("--sample-time", help="Sample time in s (0: continuous design).")
+    float, typer.Option("--sample-time", help="Sample time in s (0: continuous design).",
+                        callback=nonnegative("s"))
 ]
-RelOpt = Annotated[float, typer.Option("--rel", help="Bryson factor on the state scales.")]
+RelOpt = Annotated[float, typer.Option("--rel", help="Bryson factor on the state scales.",
+                                       callback=positive())]
 MeasureOpt = Annotated[
     list[str] | None,
     typer.Option("--measure", help="LQG measurement (repeatable); default currents + stop forces."),
@@ -104,14 +107,26 @@ def _eig_list(E) -> list[dict[str, float]]:
     return [{"re": float(np.real(e)), "im": float(np.imag(e))} for e in np.asarray(E)]
 
 
+DESIGN_KINDS = ("lqr", "lqg", "scheduled")
+
+
 def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float | None,
             rel: float, measure, actuation: str):
     from controllers.linear_plant import linear_plant
+
+    if kind not in DESIGN_KINDS:
+        raise ParameterError(f"design kind {kind!r} is unknown; expected lqr, lqg or scheduled")
+    with about(("--model", model), ("--actuation", actuation)):
+        lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
+    with about(("--inputs", inputs), ("--measure", measure)):
+        return _design_on(kind, lp, params, inputs, ts, rel, measure)
+
+
+def _design_on(kind, lp, params, inputs, ts, rel, measure):
     from controllers.lqr import design_lqr
     from controllers.observer import design_lqg
     from controllers.scheduling import design_scheduled
 
-    lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
     if kind == "lqr":
         ctrl = design_lqr(lp, inputs, sample_time=ts, rel=rel)
     elif kind == "lqg":
@@ -229,9 +244,9 @@ def register(app: typer.Typer) -> None:
         rel: RelOpt = 10.0,
         measure: MeasureOpt = None,
         actuation: ActuationOpt = "both",
-        out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.")]
-        = None,
-        force: Annotated[bool, typer.Option("--force", help="Overwrite --out.")] = False,
+        out: Annotated[Path | None, typer.Option("--out", help="Also export JSON here.",
+                                                 callback=output_file((".json",)))] = None,
+        force: ForceOpt = False,
         robust: Annotated[bool, typer.Option(
             "--robustness", help="Closed-loop max Re over 5-70 km/h for high/mean/low mu.")]
         = False,
@@ -312,13 +327,22 @@ def register(app: typer.Typer) -> None:
             "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
         json_: JsonOpt = False,
         plot: PlotOpt = None,
+        force: ForceOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
+        from controllers.catalogue import split_combination
         from controllers.evaluation import evaluate_many, metrics_table
+        from controllers.scenarios import scenario_by_name
 
+        for c in controller or []:
+            with about(("--controller", c)):
+                split_combination(c)
         names = [*(controller or []), *_register_policies(policy)]
+        for sc in scenario or []:
+            with about(("--scenario", sc)):
+                scenario_by_name(sc)
         if not names:
-            raise typer.BadParameter("pass at least one --controller or --policy")
+            raise ParameterError("pass at least one --controller or --policy")
         from controllers.catalogue import default_preset_name
         from controllers.scenarios import FRAME_MODELS
 
@@ -351,7 +375,8 @@ def register(app: typer.Typer) -> None:
 
     @app.command("export")
     def export_cmd(
-        out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).")],
+        out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).",
+                                          callback=output_file())],
         controller: Annotated[str, typer.Option(
             "--controller", "-c", help="lqr, lqg or scheduled (design options below), or "
             "any controller of `mtbctl evaluate` (e.g. lqr-pressure-hp, "
@@ -359,17 +384,18 @@ def register(app: typer.Typer) -> None:
         fmt: Annotated[str | None, typer.Option(
             "--format", help="json, mat or c (default from the suffix).")] = None,
         from_: Annotated[Path | None, typer.Option(
-            "--from", help="Convert this JSON export instead of designing.")] = None,
+            "--from", help="Convert this JSON export instead of designing.",
+            callback=input_file)] = None,
         policy: Annotated[Path | None, typer.Option(
-            "--policy", help="Export this RL policy (policy.json/.npz) as a controller.")
-        ] = None,
+            "--policy", help="Export this RL policy (policy.json/.npz) as a controller.",
+            callback=input_file)] = None,
         scenario: Annotated[str | None, typer.Option(
             "--scenario", help="Design point of an evaluate controller (default nominal, "
             "frame-brake-ez045 on four-magnet).")] = None,
         loop_sources: Annotated[bool, typer.Option(
             "--loop-sources", help="four-magnet: one DC converter per electrical loop.")
         ] = False,
-        force: Annotated[bool, typer.Option("--force", help="Overwrite.")] = False,
+        force: ForceOpt = False,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
             "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
@@ -386,16 +412,21 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
     ) -> None:
         """Export controller gains with metadata as JSON, MATLAB .mat or C header."""
-        from controllers.export import export_controller, load_json
+        from controllers.export import EXPORT_FORMATS, export_controller, load_json
 
         if out.exists() and not force:
             raise FileExistsError(f"{out} exists; pass --force to overwrite it")
+        if fmt is not None and fmt not in EXPORT_FORMATS:
+            raise ParameterError(f"--format {fmt!r} is unknown; expected one of "
+                                 f"{', '.join(EXPORT_FORMATS)}")
         if from_ is not None:
-            ctrl = load_json(from_)
+            with about(("--from", str(from_))):
+                ctrl = load_json(from_)
         elif policy is not None:
             from controllers.rl.policy import load_policy_controller
 
-            ctrl = load_policy_controller(policy)
+            with about(("--policy", str(policy))):
+                ctrl = load_policy_controller(policy)
         elif controller not in ("lqr", "lqg", "scheduled"):
             from controllers.catalogue import (
                 default_preset_name,
