@@ -160,8 +160,9 @@ def test_cli_train_json(tmp_path):
 
     from mtbctl.cli import app
 
+    # the run folder must be new or empty (the data-safety rule): the config lives beside it
     r = CliRunner().invoke(app, ["train", "--algo", "td3", "--steps", "300", "--out",
-                                 str(tmp_path), "--no-progress", "--json", "--env-arg",
+                                 str(tmp_path / "run"), "--no-progress", "--json", "--env-arg",
                                  "episode_time=0.2", "--config", str(_td3_config(tmp_path))])
     assert r.exit_code == 0, r.output
     data = json.loads(r.output[r.output.index("{"):])

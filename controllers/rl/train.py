@@ -32,7 +32,12 @@ from controllers.rl.evaluate import EvalResult, evaluate_policy
 from controllers.rl.export import ExportedPolicy, from_sb3
 from controllers.rl.policy import env_metadata
 from envs.vector import make_sb3_vec_env
-from plant.atomic_io import atomic_target, atomic_write_json, atomic_write_text
+from plant.atomic_io import (
+    atomic_target,
+    atomic_write_json,
+    atomic_write_text,
+    overwrite_policy,
+)
 from plant.errors import InputFileError, ParameterError
 
 __all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_hyperparams", "train"]
@@ -195,6 +200,18 @@ def _write_curve(rows: list[dict], path: Path) -> None:
 
 
 def train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
+          *args, **kwargs) -> TrainResult:
+    """Train ``algo`` on ``env_id``; see :func:`_train` for the parameters.
+
+    The run rewrites its own files (learning curve, best policy) as it goes: within the
+    run folder (which the CLI requires to be new or empty unless ``--force``) those
+    writes replace the earlier versions.
+    """
+    with overwrite_policy(True):
+        return _train(algo, env_id, steps, seed, out, *args, **kwargs)
+
+
+def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
           config: str | Path | dict | None = None, env_kwargs: dict | None = None,
           progress: bool = True, eval_every: int | None = None,
           eval_seeds: list[int] | None = None) -> TrainResult:
