@@ -62,6 +62,9 @@ def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
         IMH = np.eye(n) - kd.M @ kd.H
         return (Fk @ IMH, Fk @ kd.M, -ctrl.K @ IMH, -ctrl.K @ kd.M, kd.measurements,
                 ctrl.controlled)
+    if getattr(ctrl, "kind", None) == "mpc":  # its unconstrained law
+        return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
+                -ctrl.K, ctrl.measurements, ctrl.controlled)
     if hasattr(ctrl, "G"):
         return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
                 ctrl.G, ctrl.measurements, ctrl.controlled)

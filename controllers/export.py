@@ -49,6 +49,7 @@ from controllers.baselines import CurrentFeedback, NominalInput
 from controllers.c_source import c_comment, c_double, c_ident, c_int, c_string
 from controllers.errors import DesignError
 from controllers.lqr import StateFeedback
+from controllers.mpc import LinearMPC
 from controllers.observer import LQGController
 from controllers.scheduling import ScheduledController
 from controllers.washout import Washout
@@ -76,6 +77,7 @@ _KINDS = {
     "output_feedback": CurrentFeedback,
     "none": NominalInput,
     "washout": Washout,
+    "mpc": LinearMPC,
 }
 
 
@@ -287,6 +289,10 @@ def _c_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
     """Arrays, state type, reset and update of one controller (``d`` = its
     ``to_dict``) under the identifier prefix ``mtbctl_<nm>``; ``ny`` measurements."""
     kind = d["kind"]
+    if kind not in ("state_feedback", "lqg", "scheduled", "output_feedback", "none",
+                    "washout", "policy"):
+        raise DesignError(f"controller kind {kind!r} has no C header export (JSON and "
+                          ".mat only)")
     p = f"mtbctl_{nm}"
     inputs = d["input_names"]
     nu = len(inputs)
