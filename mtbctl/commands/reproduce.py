@@ -38,7 +38,7 @@ from plant.atomic_io import atomic_write_json, atomic_write_text
 
 __all__ = ["interpretation_notes", "register"]
 
-_NOT_REPRODUCED = re.compile(r"\bnot reproduced\b", re.IGNORECASE)
+_NOT_REPRODUCED = re.compile(r"\bnot reproduced\b|\btarget not met\b", re.IGNORECASE)
 
 
 def interpretation_notes() -> str:
@@ -63,8 +63,9 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run every thesis reproduction and write the "thesis vs mtbctl" report.
 
-        Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, comparisons.json and the
-        PNG/CSV files of each section.
+        Output (default mtbctl-reproduce/): thesis-vs-mtbctl.md, its self-contained HTML
+        version thesis-vs-mtbctl.html, comparisons.json and the PNG/CSV files of each
+        section.
         """
         check_sections(section)
         ctx = report_context(out, "mtbctl-reproduce", preset, set_, config, resolution)
@@ -75,9 +76,12 @@ def register(app: typer.Typer) -> None:
         appendix = "## Interpretation notes\n\n" + interpretation_notes()
         text = render_report(ctx, results, title="Thesis vs mtbctl", appendix=appendix)
         report = atomic_write_text(out_dir / "thesis-vs-mtbctl.md", text)
+        from mtbctl.report.html import write_html_report
+
+        write_html_report(report)
         comps = [
             {"section": sec.key, "quantity": c.quantity, "model": c.model,
-             "thesis": c.thesis, "source": c.source, "verdict": c.verdict}
+             "thesis": c.thesis, "source": c.source, "verdict": c.verdict, "kind": c.kind}
             for sec, res, _ in results for c in res.comparisons
         ]
         data = {
@@ -92,11 +96,13 @@ def register(app: typer.Typer) -> None:
             bad = [c for c in d["comparisons"] if _NOT_REPRODUCED.search(c["verdict"])]
             console.print(
                 f"wrote [bold]{d['report']}[/] ({len(d['sections'])} sections, "
-                f"{len(d['comparisons'])} comparisons, {len(bad)} not reproduced) in "
+                f"{len(d['comparisons'])} comparisons, {len(bad)} not reproduced or "
+                f"target not met) in "
                 f"{d['wall_time_s']:.0f} s"
             )
             for c in bad:
-                console.print(f"  [yellow]not reproduced[/]: {c['quantity']} "
+                tag = "not reproduced" if c["kind"] == "thesis" else "target not met"
+                console.print(f"  [yellow]{tag}[/]: {c['quantity']} "
                               f"({c['source']}): {c['model']} vs {c['thesis']}")
 
         emit(data, json_, show)
