@@ -56,7 +56,27 @@ def eig_data(model, params) -> dict:
     """The ``mtbctl eig`` JSON document for ``model`` and ``params``."""
     from plant.stability import analyse
 
-    return analyse(model, params).as_dict()
+    rep = analyse(model, params)
+    data = rep.as_dict()
+    if model.info.get("family") == "frame":
+        _frame_labels(model, rep, data)
+    return data
+
+
+def _frame_labels(model, rep, data: dict) -> None:
+    """Label the frame model's eigenvalues from its mode shapes, as ``mtbctl modes`` does
+    (plant.frame.analysis.frame_modes: lateral, asym1, sym1, asym2, ... by the magnets'
+    own-side lateral pattern), instead of the lever models' sign-pattern projection."""
+    import numpy as np
+    from plant.frame.analysis import frame_modes
+
+    modes = frame_modes(model, rep.op, A=rep.A)
+    lam = np.array([complex(m.re, m.im) for m in modes])
+    for e in data["eigenvalues"]:
+        z = complex(e["re"], abs(e["im"]))
+        k = int(np.argmin(np.abs(lam - z)))
+        e["label"] = modes[k].label
+    data["label_method"] = "frame mode shapes (as mtbctl modes)"
 
 
 def boundary_data(model, params, param, lo, hi, criterion, n_scan=201):
@@ -88,7 +108,7 @@ def register(app: typer.Typer) -> None:
     @app.command("eig")
     def eig_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -121,13 +141,15 @@ def register(app: typer.Typer) -> None:
             plot_roots(data["eigenvalues"], f"roots of the {model} model", plot)
 
         def show(d):
-            t = Table(title=f"eigenvalues ({model}, label method: {d['label_method']})")
-            for c in ("Re (1/s)", "Im (1/s)", "f (Hz)", "damping ratio", "label"):
-                t.add_column(c)
-            for e in d["eigenvalues"]:
-                t.add_row(f"{e['re']:.6g}", f"{e['im']:.6g}", f"{e['freq_hz']:.4g}",
-                          f"{e['damping_ratio']:.4g}", e["label"])
-            console.print(t)
+            from mtbctl.tables import Col, print_table
+
+            # one row per pair (Im >= 0); the conjugate adds nothing
+            rows = [e for e in d["eigenvalues"] if e["im"] >= 0]
+            print_table(console, [Col("re", "Re", "1/s"), Col("im", "Im", "1/s"),
+                                  Col("freq_hz", "f", "Hz"), Col("damping_ratio", "ζ"),
+                                  Col("label", "label", numeric=False)], rows,
+                        title=f"eigenvalues ({model}, labels: {d['label_method']}; one row "
+                              "per conjugate pair)")
             t2 = Table(title="steady state, coefficients, criteria")
             t2.add_column("name")
             t2.add_column("value")
@@ -168,7 +190,7 @@ def register(app: typer.Typer) -> None:
         n_scan: Annotated[int, typer.Option("--n-scan", help="Scan points.",
                                             callback=count(3))] = 201,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -211,7 +233,7 @@ def register(app: typer.Typer) -> None:
         n: Annotated[int, typer.Option("--n", help="Number of parameter values.",
                                        callback=count(2))] = 101,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -267,7 +289,7 @@ def register(app: typer.Typer) -> None:
         ny: Annotated[int, typer.Option("--ny", help="Points along y.",
                                         callback=count(2))] = 101,
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,

@@ -1,4 +1,4 @@
-"""Flexible structure of the four-magnet brake frame (thesis 3.1.2, ch. 5–6; DESIGN.md §6).
+"""Flexible structure of the four-magnet brake frame (thesis 3.1.2, ch. 5–6; docs/model_notes.md).
 
 Independent of the electro-magnetic core: geometry and sections
 (:mod:`~plant.frame.geometry`), 3-D beam elements (:mod:`~plant.frame.beams`), assembly
@@ -11,7 +11,7 @@ circuits and netlist is :mod:`plant.frame.model`; its analyses are in
 eigenmodes), :mod:`plant.frame.sweeps`, :mod:`plant.frame.stability_map`, and braking runs
 in :mod:`plant.frame.manoeuvre` (import them
 directly; they are not re-exported here to keep this package free of casadi). See
-``NOTES.md`` for model notes.
+``plant/frame/NOTES.md`` for model notes.
 """
 
 from plant.frame.assembly import FrameModel, assemble_frame
