@@ -86,7 +86,7 @@ CANDIDATES: tuple[Candidate, ...] = (
               options={"preset": "thesis-ch5-segmented-0.03"}),
     Candidate("segmented-0.03-weld-2e8", "segmented magnet body (0.03 of solid steel) with "
               "the welding as stiff as the endpiece contacts (k_weld = k_contact = 2e8; the "
-              "calibrated 6.5e7 stood for the magnet's own compliance, NOTES.md)",
+              "calibrated 6.5e7 stood for the magnet's own compliance, plant/frame/NOTES.md)",
               params={"k_weld": 2e8}, options={"preset": "thesis-ch5-segmented-0.03"}),
     Candidate("segmented-0.03-weld-1e8", "segmented magnet body (0.03), k_weld = 1e8",
               params={"k_weld": 1e8}, options={"preset": "thesis-ch5-segmented-0.03"}),

@@ -65,10 +65,11 @@ def eig_data(model, params) -> dict:
 
 def _frame_labels(model, rep, data: dict) -> None:
     """Label the frame model's eigenvalues from its mode shapes, as ``mtbctl modes`` does
-    (plant.frame.analysis.frame_modes: lateral, asym1, sym1, asym2, ... by the magnets'
+    (plant.frame.linear_modes.frame_modes: lateral, asym1, sym1, asym2, ... by the magnets'
     own-side lateral pattern), instead of the lever models' sign-pattern projection."""
     import numpy as np
-    from plant.frame.analysis import frame_modes
+
+    from plant.frame.linear_modes import frame_modes
 
     modes = frame_modes(model, rep.op, A=rep.A)
     lam = np.array([complex(m.re, m.im) for m in modes])
