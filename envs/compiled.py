@@ -10,12 +10,12 @@ selected outputs at the new state. It is built from the *same* casadi expression
 linearisation and simulation use (DESIGN.md §2), once per configuration (module-level
 cache), never per environment instance.
 
-Evaluation avoids casadi's per-call ``DM`` conversions: the casadi function and its
-``map(N)`` for batches are generated as C (``casadi.CodeGenerator``), compiled with
-``cc -O2`` into a shared library (cached on disk under a hash of the source) and called
-through ``ctypes`` on numpy buffers, ~1 µs per call. Without a C compiler (or with
-``MTBCTL_NO_CC=1``) the plain casadi function is used instead: same numbers, ~30 µs per
-call.
+Evaluation avoids casadi's per-call ``DM`` conversions: the casadi function (for N
+plants in a C loop over the rows) is generated as C and compiled by :mod:`plant.compiled` (the
+suite's one compile cache, keyed by a hash of the source) and called through ``ctypes``
+on numpy buffers, ~1 µs per call. Without a C compiler (or with ``MTBCTL_COMPILE=0``,
+the one switch of every compiled path) the plain casadi function is used instead: same
+numbers, ~30 µs per call.
 
 Stiffness (measured on ``single``/``thesis-ch4``): the eigenvalues at the operating point
 are -45 s⁻¹ (flux/eddy-current time constant ≈ 22 ms) and 1.3 ± 165i s⁻¹ (26 Hz mode), so
@@ -25,30 +25,21 @@ implicit method is needed.
 
 from __future__ import annotations
 
-import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from plant import compiled
 from plant.symbolic import SymbolicModel
 
 __all__ = ["CompiledStep", "cache_dir", "clear_cache", "compiled_step"]
 
-_DP = ctypes.POINTER(ctypes.c_double)
-
 
 def cache_dir() -> Path:
-    """Directory of the compiled shared libraries (``MTBCTL_CACHE`` or ~/.cache/mtbctl)."""
-    root = os.environ.get("MTBCTL_CACHE")
-    base = Path(root) if root else Path.home() / ".cache" / "mtbctl"
-    return base / "envs"
+    """Directory of the compiled shared libraries (:func:`plant.compiled.cache_dir`)."""
+    return compiled.cache_dir()
 
 
 def _rk4_step(model: SymbolicModel, dt: float, n_sub: int) -> ca.Function:
@@ -80,8 +71,8 @@ class CompiledStep:
     outputs : sequence of str
         Names of the outputs (``model.outputs``) or states returned at the new state.
     use_cc : bool, optional
-        Compile to C and call through ctypes (default: if a compiler is found and
-        ``MTBCTL_NO_CC`` is not set).
+        Compile to C and call through ctypes (default: :func:`plant.compiled.enabled`,
+        a compiler is found and ``MTBCTL_COMPILE`` is not ``0``).
 
     Attributes
     ----------
@@ -115,21 +106,17 @@ class CompiledStep:
         self.n_x, self.n_u, self.n_p = model.n_states, model.n_inputs, int(p.numel())
         self.n_y = len(self.output_names)
         self._maps: dict[int, ca.Function] = {}
-        self._lib = None
-        self._cfuncs: dict[int, object] = {}
+        self._lib: compiled.Library | None = None
+        self._raw: compiled.RawFunction | None = None
         if use_cc is None:
-            use_cc = os.environ.get("MTBCTL_NO_CC", "") in ("", "0") and _compiler() is not None
+            use_cc = compiled.enabled()
         self.backend = "casadi"
         if use_cc:
-            try:
-                self._compile()
+            self._compile()
+            if self._lib is not None:
                 self.backend = "cc"
-            except (OSError, subprocess.CalledProcessError):
-                self._lib = None
 
     # --- batched functions ------------------------------------------------------------
-    _CC_BATCHES = (1,)
-
     def mapped(self, n: int) -> ca.Function:
         """The casadi function for ``n`` plants in one call (``Function.map(n)``)."""
         if n == 1:
@@ -138,34 +125,9 @@ class CompiledStep:
             self._maps[n] = self.fn.map(n)
         return self._maps[n]
 
-    def _compile(self, batches: Sequence[int] = ()) -> None:
-        funcs = [self.fn] + [self.mapped(n) for n in sorted(set(batches)) if n > 1]
-        cg = ca.CodeGenerator("mtb_step", {"with_header": False})
-        for fn in funcs:
-            cg.add(fn)
-        src = cg.dump()
-        digest = hashlib.sha256(src.encode()).hexdigest()[:20]
-        target = cache_dir() / f"mtb_{digest}.so"
-        if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-                c_file = Path(tmp) / "mtb_step.c"
-                c_file.write_text(src)
-                so = Path(tmp) / "mtb_step.so"
-                subprocess.run(
-                    [_compiler(), "-O2", "-fPIC", "-shared", str(c_file), "-o", str(so)],
-                    check=True, capture_output=True,
-                )
-                os.replace(so, target)  # atomic: no half-written library under the name
-        self._lib = ctypes.CDLL(str(target))
-        self._cfuncs = {}
-        for fn in funcs:
-            cfun = getattr(self._lib, fn.name())
-            cfun.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
-            cfun.restype = ctypes.c_int
-            n = 1 if fn is self.fn else int(fn.name().split("_")[0][3:])
-            self._cfuncs[n] = (cfun, int(fn.sz_arg()), int(fn.sz_res()),
-                               int(fn.sz_iw()), int(fn.sz_w()))
+    def _compile(self) -> None:
+        self._lib = compiled.compile_functions([self.fn], "mtb_step", ("-O2",))
+        self._raw = None if self._lib is None else self._lib.raw(self.fn.name())
 
     def bind(self, x: np.ndarray, u: np.ndarray, p: np.ndarray,
              x_next: np.ndarray, y: np.ndarray):
@@ -180,23 +142,11 @@ class CompiledStep:
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise ValueError("buffers must be C-contiguous float64 arrays")
         n = 1 if x.ndim == 1 else x.shape[0]
-        if self._lib is not None:
-            if n not in self._cfuncs:
-                self._compile((*tuple(k for k in self._cfuncs if k > 1), n))
-            cfun, sz_arg, sz_res, sz_iw, sz_w = self._cfuncs[n]
-            arg = (_DP * max(sz_arg, 3))(*(a.ctypes.data_as(_DP) for a in (x, u, p)))
-            res = (_DP * max(sz_res, 2))(*(a.ctypes.data_as(_DP) for a in (x_next, y)))
-            iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
-            w = np.zeros(max(sz_w, 1))
-            keep = (arg, res, iw, w, arrays)  # keep the buffers alive with the closure
-            a_p, r_p = ctypes.cast(arg, ctypes.c_void_p), ctypes.cast(res, ctypes.c_void_p)
-            iw_p, w_p = iw.ctypes.data, w.ctypes.data
-
-            def call() -> None:
-                cfun(a_p, r_p, iw_p, w_p, 0)
-                _ = keep
-
-            return call
+        if self._raw is not None:
+            if n == 1:
+                return self._raw.bind([x, u, p], [x_next, y])
+            # N plants: one C loop over the rows (no compile per batch size)
+            return self._raw.bind_batch([x, u, p], [x_next, y])
         fn = self.mapped(n)
         xT = x.reshape(n, -1)
         uT, pT = u.reshape(n, -1), p.reshape(n, -1)
@@ -208,10 +158,6 @@ class CompiledStep:
             yT[...] = np.asarray(yy).T
 
         return call_casadi
-
-
-def _compiler() -> str | None:
-    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
 _CACHE: dict[tuple, CompiledStep] = {}

@@ -8,7 +8,8 @@ instead of 40 000 (per-call overhead, not arithmetic, dominates the naive loop).
 
 Only the parameter rows that vary cross the numpy/casadi boundary (the shared column is a
 non-mapped input); maps of at least :data:`JIT_MIN_POINTS` points use a C-compiled copy
-of the function when a compiler is available (``MTBCTL_JIT=0`` disables it).
+of the function (:mod:`plant.compiled`: compiled once, cached on disk;
+``MTBCTL_COMPILE=0`` switches it off).
 
 Points whose last Newton step is not negligible are redone with the robust per-point
 solver :func:`plant.operating_point.find_steady_state` (damped Newton, voltage
@@ -24,9 +25,6 @@ fields, the pseudo axes of :data:`PSEUDO_AXES` (``d_rot``, ``cx_ratio``) are acc
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -34,9 +32,10 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from plant import derived
+from plant import compiled, derived
 from plant.errors import ParameterError, SteadyStateError
-from plant.operating_point import find_steady_state, newton_solve
+from plant.newton import damped_newton, solve_with_fallbacks, unrolled_newton
+from plant.operating_point import find_steady_state
 from plant.params import FIELD_SPECS, BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 
@@ -47,7 +46,6 @@ __all__ = [
     "batch_function",
     "batch_linearize",
     "jit_available",
-    "jit_function_options",
     "param_grid",
     "params_at",
 ]
@@ -234,15 +232,8 @@ def params_at(grid: ParamGrid, k: int) -> BrakeParams:
 def _batch_function_cached(model: SymbolicModel, n_newton: int) -> ca.Function:
     x, u, p = model.x, model.u, model.p
     n = model.n_states
-    F = ca.Function("F", [x, u, p], [model.xdot, ca.jacobian(model.xdot, x)])
-    xk = model.guess  # expression of (u, p)
-    step = ca.SX(0)
-    for _ in range(n_newton):
-        fk, Jk = F(xk, u, p)
-        dx = ca.solve(Jk, fk)
-        xk = xk - dx
-        step = ca.norm_inf(dx) / ca.fmax(ca.norm_inf(xk), 1e-300)
-    fk, Jk = F(xk, u, p)
+    xk, step = unrolled_newton(model, n_newton)
+    fk = ca.Function("f", [x, u, p], [model.xdot])(xk, u, p)
     jac = ca.Function("jac_AB", [x, u, p], [ca.jacobian(model.xdot, x), ca.jacobian(model.xdot, u)])
     A, B = jac(xk, u, p)
     return ca.Function(
@@ -273,22 +264,8 @@ compiler is available; below it the casadi virtual machine is faster than compil
 
 
 def jit_available() -> bool:
-    """True if casadi's ``shell`` JIT can be used (a C compiler on PATH, not disabled
-    by ``MTBCTL_JIT=0``)."""
-    if os.environ.get("MTBCTL_JIT", "1").strip() in ("0", "false", "no"):
-        return False
-    return any(shutil.which(c) for c in ("gcc", "cc", "clang"))
-
-
-def jit_function_options(flags: Sequence[str] = ("-O2",)) -> dict:
-    """casadi Function options for the ``shell`` JIT with its files in the temp dir.
-
-    casadi writes the generated C source and the library into the working directory by
-    default; here they go to the system temp directory and are removed on unloading.
-    """
-    return {"jit": True, "compiler": "shell",
-            "jit_options": {"flags": list(flags), "verbose": False,
-                            "directory": tempfile.gettempdir()}}
+    """True if compiled paths are on and a C compiler exists (:func:`plant.compiled.enabled`)."""
+    return compiled.enabled()
 
 
 @lru_cache(maxsize=64)
@@ -296,8 +273,9 @@ def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: boo
     """``(u, q, p) -> outputs`` where only the parameter rows ``var`` (in ``q``) vary.
 
     Only the varying data cross the numpy/casadi boundary (the conversion, not the
-    arithmetic, is the cost of a map). With ``jit`` the function is compiled to C; if
-    compiling fails, the virtual-machine function is returned.
+    arithmetic, is the cost of a map). With ``jit`` the function is compiled to C
+    (:func:`plant.compiled.compile_function`, cached on disk); if compiling is off or
+    fails, the virtual-machine function is returned.
     """
     f = batch_function(model, n_newton)
     u = ca.SX.sym("u", model.n_inputs)
@@ -305,15 +283,8 @@ def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: boo
     q = ca.SX.sym("q", len(var))
     rows = [q[var.index(i)] if i in var else p[i] for i in range(len(PARAM_NAMES))]
     outs = list(f(u, ca.vertcat(*rows)))
-    if jit:
-        try:
-            g = ca.Function("batch_q", [u, q, p], outs, jit_function_options(("-O2",)))
-            g.map(1)(np.zeros((model.n_inputs, 1)), np.ones((len(var), 1)),
-                     np.ones(len(PARAM_NAMES)))
-            return g
-        except RuntimeError:  # no working compiler: fall back to the VM
-            pass
-    return ca.Function("batch_q", [u, q, p], outs)
+    g = ca.Function("batch_q", [u, q, p], outs)
+    return compiled.compile_function(g, "batch", ("-O2",)) if jit else g
 
 
 @lru_cache(maxsize=64)
@@ -473,15 +444,11 @@ def _per_point(model, p, u, grid, k):
 
 
 def _solve_packed(model, p, u):
-    """Damped Newton with voltage continuation on a packed parameter vector."""
+    """The operating-point solver chain (:func:`plant.newton.solve_with_fallbacks`) on a
+    packed parameter vector."""
     x0 = np.asarray(model.guess_fn(u, p)).ravel()
-    x, _, ok = newton_solve(model, x0, u, p)
-    if not ok:
-        x = x0
-        for frac in np.linspace(0.1, 1.0, 10):
-            x, _, ok = newton_solve(model, x, frac * u, p)
-            if not ok:
-                break
-    if not ok:
+    r, _ = solve_with_fallbacks(model, x0, np.atleast_1d(u), p,
+                                lambda xs, uu, pp: damped_newton(model, xs, uu, pp))
+    if not r.converged:
         raise SteadyStateError("no steady state found")
-    return x
+    return r.x

@@ -16,14 +16,14 @@ than :func:`plant.batch.batch_linearize` on lever maps (experiments/benchmarks/
 lever4_map.py: 53 000 vs 8 300 points/s on a 100 x 100 map): the per-pattern blocks
 computed inside the casadi function, JIT also for small maps, and threads.
 
-With ``jit=True`` the function is compiled to C (casadi's shell compiler, needs a C
-compiler; about 3 s once per model and process) and runs about 8x faster than casadi's
-virtual machine; without a compiler it falls back to the virtual machine.
+With ``jit=True`` the function is compiled to C (:mod:`plant.compiled`: once per model
+structure, cached on disk; ``MTBCTL_COMPILE=0`` switches it off) and runs about 8x
+faster than casadi's virtual machine; without a compiler it falls back to the virtual
+machine.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -33,8 +33,9 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from plant.batch import batch_function, jit_function_options
-from plant.operating_point import newton_solve
+from plant import compiled
+from plant.batch import batch_function
+from plant.newton import damped_newton
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 from plant.symmetry import block_eigvals, symmetry_transform
@@ -124,7 +125,7 @@ class BatchLinearizer:
         of n^2 numbers per point).
     fallback : bool
         Redo points whose residual exceeds ``tol`` with the damped Newton iteration of
-        :func:`plant.operating_point.newton_solve`; points that still fail get NaN.
+        :func:`plant.newton.damped_newton`; points that still fail get NaN.
     """
 
     model: SymbolicModel
@@ -158,19 +159,9 @@ class BatchLinearizer:
                 ca.reshape(Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm], -1, 1)
                 for k in range(self._n_pat)
             ]))
-        self._fn = None
+        self._fn = ca.Function("ss_lin", [m.u, m.p], outs)
         if self.jit:
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    self._fn = ca.Function(
-                        "ss_lin", [m.u, m.p], outs,
-                        jit_function_options(("-O1",)),
-                    )
-            except RuntimeError:
-                self._fn = None
-        if self._fn is None:
-            self._fn = ca.Function("ss_lin", [m.u, m.p], outs)
+            self._fn = compiled.compile_function(self._fn, "ss_lin")
         self._maps: dict[int, ca.Function] = {}
 
     def _mapped(self, n: int) -> ca.Function:
@@ -215,7 +206,7 @@ class BatchLinearizer:
         return BatchResult(x, A, res, blocks)
 
     def _redo(self, idx, U, P, x, res, A, blocks) -> None:
-        """Damped Newton per point (plant.operating_point.newton_solve) where the
+        """Damped Newton per point (plant.newton.damped_newton) where the
         unrolled iteration did not converge; results are written in place."""
         if idx.size == 0:
             return
@@ -225,9 +216,10 @@ class BatchLinearizer:
         for i in idx:
             u_i, p_i = U[:, i], P[:, i]
             x0 = np.asarray(m.guess_fn(u_i, p_i)).ravel()
-            xi, _, ok = newton_solve(m, x0, u_i, p_i)
-            if not ok:
+            r = damped_newton(m, x0, u_i, p_i)
+            if not r.converged:
                 continue
+            xi = r.x
             fx, J = (np.asarray(v) for v in m.f_and_dfdx(xi, u_i, p_i))
             x[i], res[i] = xi, float(np.abs(fx).max())
             if A is not None:

@@ -2,9 +2,13 @@
 
 The steady state solves f(x, u, p) = 0 by Newton's method with the exact AD Jacobian,
 started from the model's guess (magnets centred, flux of the centred circuit). If the
-plain iteration fails, the source voltage is ramped up from a small value
-(continuation). A steady state whose Jacobian is (numerically) singular is rejected:
-there the implicit-function theorem does not guarantee a unique steady state nearby.
+plain iteration fails, the fallbacks of :func:`plant.newton.solve_with_fallbacks` run
+before the finder gives up: continuation in the source voltage from a tenth of its
+value, the Newton homotopy, and continuation in speed from a solved neighbour at a
+higher speed (e.g. the low-speed steady states of the four-magnet lever model, where the
+steep friction characteristic puts the root far from the centred guess). A steady
+state whose Jacobian is (numerically) singular is rejected: there the
+implicit-function theorem does not guarantee a unique steady state nearby.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant.errors import SteadyStateError
+from plant.newton import damped_newton, solve_with_fallbacks
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, pack_params
 
@@ -66,51 +71,20 @@ class OperatingPoint:
 
 
 def newton_solve(model: SymbolicModel, x0, u, p, tol: float = 1e-13, max_iter: int = 60):
-    """Damped Newton iteration on f(x, u, p) = 0.
-
-    Parameters
-    ----------
-    model : SymbolicModel
-        The model.
-    x0, u, p : array_like
-        Start, inputs and packed parameters.
-    tol : float
-        Relative step tolerance (a step smaller than ``tol`` times the state scale ends
-        the iteration).
-    max_iter : int
-        Maximum number of iterations.
+    """Damped Newton iteration on f(x, u, p) = 0 (:func:`plant.newton.damped_newton`
+    with its step criterion).
 
     Returns
     -------
     x : numpy.ndarray
-        The solution.
+        The last iterate.
     iterations : int
         Iterations used.
     converged : bool
         Whether the step tolerance was reached with a finite state.
     """
-    x = np.asarray(x0, dtype=float).copy()
-    scale = np.maximum(np.abs(x), 1e-12)
-    for k in range(1, max_iter + 1):
-        fx, J = (np.asarray(v) for v in model.f_and_dfdx(x, u, p))
-        fx = fx.ravel()
-        try:
-            step = np.linalg.solve(J, fx)
-        except np.linalg.LinAlgError:
-            return x, k, False
-        lam = 1.0
-        norm0 = np.linalg.norm(fx)
-        while lam > 1e-4:
-            x_new = x - lam * step
-            f_new = np.asarray(model.f(x_new, u, p)).ravel()
-            if np.all(np.isfinite(f_new)) and np.linalg.norm(f_new) <= (1 - 1e-4 * lam) * norm0:
-                break
-            lam *= 0.5
-        x = x_new
-        scale = np.maximum(scale, np.abs(x))
-        if np.all(np.abs(lam * step) <= tol * np.maximum(scale, 1e-300)):
-            return x, k, bool(np.all(np.isfinite(x)))
-    return x, max_iter, False
+    r = damped_newton(model, x0, u, p, step_tol=tol, max_iter=max_iter)
+    return r.x, r.iterations, r.converged
 
 
 def find_steady_state(
@@ -157,21 +131,16 @@ def find_steady_state(
     u_vec = np.atleast_1d(np.asarray(params.u_src if u is None else u, dtype=float))
     if x0 is None:
         x0 = np.asarray(model.guess_fn(u_vec, p)).ravel()
-    x, its, ok = newton_solve(model, x0, u_vec, p)
-    if not ok:
-        # Continuation in the source voltage from a tenth of its value.
-        x = np.asarray(x0, dtype=float)
-        for frac in np.linspace(0.1, 1.0, 10):
-            x0_k = np.asarray(model.guess_fn(frac * u_vec, p)).ravel() if frac == 0.1 else x
-            x, k, ok = newton_solve(model, x0_k, frac * u_vec, p)
-            its += k
-            if not ok:
-                break
+    r, _method = solve_with_fallbacks(
+        model, np.asarray(x0, dtype=float), u_vec, p,
+        lambda xs, uu, pp: damped_newton(model, xs, uu, pp))
+    x, its, ok = r.x, r.iterations, r.converged
     fx = np.asarray(model.f(x, u_vec, p)).ravel()
     if not ok or not np.all(np.isfinite(x)):
         raise SteadyStateError(
             f"no steady state of model {model.name!r} found for u = {u_vec.tolist()} "
-            f"(Newton and voltage continuation failed; last residual {np.abs(fx).max():.3g})"
+            f"(Newton, voltage and speed continuation and the Newton homotopy failed; last "
+            f"residual {np.abs(fx).max():.3g})"
         )
     J = np.asarray(model.f_and_dfdx(x, u_vec, p)[1])
     cond = np.linalg.cond(J)

@@ -99,7 +99,7 @@ def test_jit_path_equals_virtual_machine(monkeypatch):
     g = param_grid(p, {"C_rot": np.linspace(0.5, 3, 40), "k_mu": np.linspace(-0.1, 0.05, 30)})
     monkeypatch.setattr(batch, "JIT_MIN_POINTS", 10)
     a = batch.batch_linearize(m, g.P, grid=g)
-    monkeypatch.setenv("MTBCTL_JIT", "0")
+    monkeypatch.setenv("MTBCTL_COMPILE", "0")
     b = batch.batch_linearize(m, g.P, grid=g)
     np.testing.assert_allclose(a.A, b.A, rtol=1e-12, atol=1e-12)
 
