@@ -371,6 +371,8 @@ def model_library(model, part: str, extra: Sequence[ca.Function] = ()
     Library or None
         None when compiling is off or impossible (see :func:`compile_functions`).
     """
+    if os.environ.get(SWITCH, "1").strip().lower() in _OFF:
+        return None
     key = (id(model), part)
     hit = _MODEL_LIBS.get(key)
     if hit is not None and hit[0] is model:

@@ -50,8 +50,9 @@ METHODS = ("trapezoidal", "rk4")
 class ModelKernels:
     """Row-wise evaluation of f, df/dx and the outputs of one model on (N, ·) arrays.
 
-    Uses the compiled libraries of :func:`plant.compiled.model_library` (one C loop per
-    call) or, without them, the casadi functions of the model.
+    Uses compiled libraries (:func:`plant.compiled.model_library`; one C loop per call;
+    the right-hand side is the one of the fixed-step library) or, without them, the
+    casadi functions of the model.
     """
 
     def __init__(self, model: SymbolicModel) -> None:
@@ -75,15 +76,11 @@ class ModelKernels:
     @property
     def compiled(self) -> bool:
         """True if the right-hand side runs compiled."""
-        return self._raw("f") is not None
+        return _calls(self.model).compiled
 
     def f(self, X: np.ndarray, U: np.ndarray, P: np.ndarray, out: np.ndarray) -> None:
         """``out[k] = f(X[k], U[k], P[k])`` (U, P may be 1-D: shared by all rows)."""
-        raw = self._raw("f")
-        if raw is not None:
-            raw.bind_batch([X, U, P], [out])()
-            return
-        self._vm(self.model.f, X, U, P, out)
+        _calls(self.model)("rhs_only", [X, U, P], [out])
 
     def h(self, X: np.ndarray, U: np.ndarray, P: np.ndarray) -> np.ndarray:
         """All outputs, (N, n_y)."""
@@ -210,7 +207,8 @@ def _step_functions(model: SymbolicModel) -> list[ca.Function]:
         # error left after the last correction: rate theta of the (linearly convergent)
         # simplified Newton iteration times the last correction (Hairer & Wanner IV.8)
         theta = norms[-1] / ca.fmax(norms[-2], 1e-300)
-        err = ca.if_else(theta < 0.9, norms[-1] * theta / (1 - theta), 1e300)
+        # (a rate near or above 1 with tiny corrections is round-off: 10x the correction)
+        err = norms[-1] * ca.if_else(theta < 0.9, theta / (1 - theta), 10.0)
         out.append(ca.Function(f"trap{k}", [x, fx, wv, ub, pb, c], [z, f(z, ub, pb), err]))
     um, pm = 0.5 * (ua + ub), 0.5 * (pa + pb)
     k1 = f(x, ua, pa)
@@ -242,7 +240,8 @@ class _Calls:
             fn = self.fns[name]
             n = outputs[0].shape[0]
             fm = fn.map(n) if n > 1 else fn
-            args = [a.T if a.ndim == 2 else a[:, None] for a in inputs]
+            args = [a.reshape(a.shape[0], -1).T if a.ndim >= 2 else a[:, None]
+                    for a in inputs]
             res = fm(*args)
             res = res if isinstance(res, (list, tuple)) else [res]
             for o, r in zip(outputs, res, strict=True):
