@@ -260,6 +260,12 @@ class Library:
         """The casadi ``external`` function ``name`` (numpy in, DM out)."""
         return ca.external(name, str(self.path))
 
+    def symbol(self, name: str):
+        """A ctypes function of the library (set its ``argtypes`` before calling)."""
+        if self._cdll is None:
+            self._cdll = ctypes.CDLL(str(self.path))
+        return getattr(self._cdll, name)
+
     def raw(self, name: str) -> RawFunction:
         """The ctypes entry point of ``name`` (see :meth:`RawFunction.bind`)."""
         if self._cdll is None:
@@ -288,7 +294,8 @@ def _build(src: str, target: Path, flags: Sequence[str]) -> float:
 
 
 def compile_functions(functions: Sequence[ca.Function], prefix: str = "mtb",
-                      flags: Sequence[str] = DEFAULT_FLAGS) -> Library | None:
+                      flags: Sequence[str] = DEFAULT_FLAGS, c_source: str = ""
+                      ) -> Library | None:
     """Generate C for ``functions``, compile it once (cached) and return the library.
 
     Parameters
@@ -299,6 +306,10 @@ def compile_functions(functions: Sequence[ca.Function], prefix: str = "mtb",
         File-name prefix in the cache (readability only; the hash decides identity).
     flags : sequence of str
         Compiler flags (part of the cache key).
+    c_source : str
+        Hand-written C appended to the generated code (part of the cache key), e.g. a
+        driver loop calling the generated functions; reach its symbols with
+        :meth:`Library.symbol`.
 
     Returns
     -------
@@ -315,7 +326,7 @@ def compile_functions(functions: Sequence[ca.Function], prefix: str = "mtb",
     cg = ca.CodeGenerator(f"{prefix}.c", {"with_header": False})
     for fn in functions:
         cg.add(fn)
-    src = cg.dump() + "".join(_batch_source(fn) for fn in functions)
+    src = cg.dump() + "".join(_batch_source(fn) for fn in functions) + c_source
     key = hashlib.sha256("\0".join([src, cc, *flags, ca.__version__]).encode()).hexdigest()
     target = cache_dir() / f"{prefix}_{key[:24]}.so"
     if target in _LOADED:
@@ -348,8 +359,8 @@ def compile_function(fn: ca.Function, prefix: str = "mtb",
 _MODEL_LIBS: dict[tuple[int, str], tuple[object, Library | None]] = {}
 
 
-def model_library(model, part: str, extra: Sequence[ca.Function] = ()
-                  ) -> Library | None:
+def model_library(model, part: str, extra: Sequence[ca.Function] = (),
+                  c_source: str = "") -> Library | None:
     """The compiled library of one part of a :class:`~plant.symbolic.SymbolicModel`.
 
     Parameters
@@ -365,6 +376,8 @@ def model_library(model, part: str, extra: Sequence[ca.Function] = ()
         Jacobian has compiled.
     extra : sequence of casadi.Function
         The functions of a custom part.
+    c_source : str
+        Hand-written C of a custom part (:func:`compile_functions`).
 
     Returns
     -------
@@ -387,7 +400,8 @@ def model_library(model, part: str, extra: Sequence[ca.Function] = ()
         fn = ca.Function(f"{name}_h", [x, u, p], [model.y])
     elif not extra:
         raise ValueError(f"part {part!r}; expected 'f', 'jac', 'h' or functions in extra")
-    lib = compile_functions(list(extra) if extra else [fn], f"{name}_{part}")
+    lib = compile_functions(list(extra) if extra else [fn], f"{name}_{part}",
+                            c_source=c_source)
     _MODEL_LIBS[key] = (model, lib)
     return lib
 

@@ -31,6 +31,7 @@ docs/frame.md ("Speed").
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -173,52 +174,103 @@ class StepStats:
 
 
 def _step_functions(model: SymbolicModel) -> list[ca.Function]:
-    """The compiled substeps: trapezoidal with 2 and 6 simplified-Newton corrections, RK4.
+    """The generated functions of the fixed-step library.
 
-    ``trap<K>(x, fx, W, u, p, c) -> (z, fz, err)``: one trapezoidal substep from ``x``
-    (with ``fx = f(x)``) to ``z`` (and ``fz = f(z)``); ``W`` is the inverse of the
-    iteration matrix I − h/2 J flattened row by row, ``u, p`` the inputs and parameters
-    at the substep's end, ``c = (h, rtol, atol)``; ``err`` estimates the weighted
-    max-norm of the error left after the last correction (≤ 1: converged).
-    ``rk4(x, ua, ub, pa, pb, c) -> z``.
+    ``rhs_only(x, u, p) -> f`` (called by the hand-written trapezoidal driver
+    ``mtb_trap_run`` of the same library) and ``rk4(x, ua, ub, pa, pb, c) -> z``, one
+    RK4 substep with ``c = (h, ·, ·)`` and the inputs/parameters at the substep's ends.
     """
     nx, nu, npar = model.n_states, model.n_inputs, int(model.p.numel())
     f = ca.Function("rhs", [model.x, model.u, model.p], [model.xdot])
     x = ca.MX.sym("x", nx)
-    fx = ca.MX.sym("fx", nx)
-    wv = ca.MX.sym("W", nx * nx)
     ua, ub = ca.MX.sym("ua", nu), ca.MX.sym("u", nu)
     pa, pb = ca.MX.sym("pa", npar), ca.MX.sym("p", npar)
     c = ca.MX.sym("c", 3)
-    h, rtol, atol = c[0], c[1], c[2]
-    # W r as straight-line code (casadi's sparse mtimes loops over index arrays)
-    w_s, r_s = ca.SX.sym("W", nx * nx), ca.SX.sym("r", nx)
-    matvec = ca.Function("matvec", [w_s, r_s], [ca.mtimes(ca.reshape(w_s, nx, nx).T, r_s)])
-    out = []
-    for k in (2, 6):
-        base = x + 0.5 * h * fx
-        z = x + h * fx  # explicit Euler predictor
-        norms = []
-        for _ in range(k):
-            r = z - base - 0.5 * h * f(z, ub, pb)
-            dz = matvec(wv, r)
-            z = z - dz
-            norms.append(ca.mmax(ca.fabs(dz) / (atol + rtol * ca.fabs(z))))
-        # error left after the last correction: rate theta of the (linearly convergent)
-        # simplified Newton iteration times the last correction (Hairer & Wanner IV.8)
-        theta = norms[-1] / ca.fmax(norms[-2], 1e-300)
-        # (a rate near or above 1 with tiny corrections is round-off: 10x the correction)
-        err = norms[-1] * ca.if_else(theta < 0.9, theta / (1 - theta), 10.0)
-        out.append(ca.Function(f"trap{k}", [x, fx, wv, ub, pb, c], [z, f(z, ub, pb), err]))
+    h = c[0]
     um, pm = 0.5 * (ua + ub), 0.5 * (pa + pb)
     k1 = f(x, ua, pa)
     k2 = f(x + 0.5 * h * k1, um, pm)
     k3 = f(x + 0.5 * h * k2, um, pm)
     k4 = f(x + h * k3, ub, pb)
-    out.append(ca.Function("rk4", [x, ua, ub, pa, pb, c],
-                           [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)]))
-    out.append(ca.Function("rhs_only", [x, ub, pb], [f(x, ub, pb)]))
-    return out
+    return [
+        ca.Function("rk4", [x, ua, ub, pa, pb, c],
+                    [x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)]),
+        ca.Function("rhs_only", [model.x, model.u, model.p], [model.xdot]),
+    ]
+
+
+_TRAP_C = r"""
+/* Trapezoidal substeps of many rows with a simplified Newton iteration (early exit).
+   Row k starts at substep done[k] and stops at n_sub or at the first substep whose
+   iteration does not converge in kmax corrections (done[k] tells where). */
+CASADI_SYMBOL_EXPORT int mtb_trap_run(int n_rows, int n_sub, int kmax,
+    casadi_real* X, casadi_real* FX, const casadi_real* W,
+    const casadi_real* UB, const casadi_real* PB,
+    long long su_row, long long su_step, long long sp_row, long long sp_step,
+    const casadi_real* c, int* done, casadi_real* eta, casadi_real* err,
+    casadi_int* iw, casadi_real* w, casadi_real* tmp) {
+  const int nx = @NX@;
+  const casadi_real h = c[0], rtol = c[1], atol = c[2];
+  casadi_real *base = tmp, *z = tmp + nx, *fz = tmp + 2 * nx, *r = tmp + 3 * nx;
+  const casadi_real* arg[@SZ_ARG@];
+  casadi_real* res[@SZ_RES@];
+  int k, j, it, i, l, ok;
+  for (i = 0; i < @SZ_ARG@; ++i) arg[i] = 0;
+  for (i = 0; i < @SZ_RES@; ++i) res[i] = 0;
+  for (k = 0; k < n_rows; ++k) {
+    casadi_real* x = X + (long long) k * nx;
+    casadi_real* fx = FX + (long long) k * nx;
+    const casadi_real* Wk = W + (long long) k * nx * nx;
+    for (j = done[k]; j < n_sub; ++j) {
+      const casadi_real* ub = UB + k * su_row + j * su_step;
+      const casadi_real* pb = PB + k * sp_row + j * sp_step;
+      casadi_real prev = 0, est = 1e300, theta = 1, nrm;
+      ok = 0;
+      eta[k] = pow(eta[k] > 1e-4 ? eta[k] : 1e-4, 0.8);
+      for (i = 0; i < nx; ++i) {
+        base[i] = x[i] + 0.5 * h * fx[i];
+        z[i] = x[i] + h * fx[i];
+      }
+      arg[1] = ub;
+      arg[2] = pb;
+      for (it = 0; it < kmax; ++it) {
+        arg[0] = z;
+        res[0] = fz;
+        if (@RHS@(arg, res, iw, w, 0)) return 1;
+        for (i = 0; i < nx; ++i) r[i] = z[i] - base[i] - 0.5 * h * fz[i];
+        nrm = 0;
+        for (i = 0; i < nx; ++i) {
+          const casadi_real* wi = Wk + (long long) i * nx;
+          casadi_real s = 0, q;
+          for (l = 0; l < nx; ++l) s += wi[l] * r[l];
+          z[i] -= s;
+          q = fabs(s) / (atol + rtol * fabs(z[i]));
+          if (!(q <= nrm)) nrm = q; /* NaN propagates */
+        }
+        if (!(nrm == nrm)) break;
+        if (it == 0) {
+          est = nrm * eta[k];
+        } else {
+          theta = nrm / (prev > 1e-300 ? prev : 1e-300);
+          if (theta < 0.9) eta[k] = theta / (1 - theta);
+          est = nrm * (theta < 0.9 ? theta / (1 - theta) : 10.0);
+        }
+        if (est <= 1.0) { ok = 1; break; }
+        if (it > 0 && theta >= 2.0) break; /* diverging */
+        prev = nrm;
+      }
+      err[k] = est;
+      if (!ok) break;
+      arg[0] = z;
+      res[0] = fx; /* f at the accepted state: fx of the next substep */
+      if (@RHS@(arg, res, iw, w, 0)) return 1;
+      for (i = 0; i < nx; ++i) x[i] = z[i];
+      done[k] = j + 1;
+    }
+  }
+  return 0;
+}
+"""
 
 
 class _Calls:
@@ -226,9 +278,23 @@ class _Calls:
 
     def __init__(self, model: SymbolicModel) -> None:
         self.fns = {fn.name(): fn for fn in _step_functions(model)}
-        self.lib = compiled.model_library(model, "fixed_step", list(self.fns.values()))
+        rhs = self.fns["rhs_only"]
+        src = (_TRAP_C.replace("@NX@", str(model.n_states))
+               .replace("@SZ_ARG@", str(max(int(rhs.sz_arg()), 3)))
+               .replace("@SZ_RES@", str(max(int(rhs.sz_res()), 1)))
+               .replace("@RHS@", "rhs_only"))
+        self.lib = compiled.model_library(model, "fixed_step", list(self.fns.values()),
+                                          c_source=src)
         self._raw = {}
         self._binds: dict[tuple, Callable[[], None]] = {}
+        self.trap_run = None
+        if self.lib is not None:
+            fn = self.lib.symbol("mtb_trap_run")
+            fn.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 5 + [ctypes.c_longlong] * 4 \
+                + [ctypes.c_void_p] * 7
+            fn.restype = ctypes.c_int
+            self.trap_run = fn
+            self.rhs_sizes = (int(rhs.sz_iw()), int(rhs.sz_w()))
 
     @property
     def compiled(self) -> bool:
@@ -292,11 +358,13 @@ class BatchedStep:
     Notes
     -----
     The state is kept by the caller: :meth:`step` maps ``(x, u, p)`` to the state one
-    control period later. The Newton iteration matrix of every row is kept between calls
-    and refreshed (forward-difference Jacobian of the compiled f) when a row's iteration
-    has not converged after two corrections; that substep is then redone from the
-    predictor with six corrections. :meth:`reset_rows` drops the matrices of rows whose
-    state jumps (an environment reset); it only changes how fast Newton converges.
+    control period later. Each substep runs the simplified Newton iteration in C with an
+    early exit (Hairer & Wanner IV.8: the error left after a correction is estimated
+    from the observed contraction rate); the iteration matrix of every row is kept
+    between calls and refreshed (forward-difference Jacobian of the compiled f) only
+    when a row's iteration fails to converge in 8 corrections, and that substep is then
+    redone. :meth:`reset_rows` drops the matrices of rows whose state jumps (an
+    environment reset); it only changes how fast Newton converges.
 
     Examples
     --------
@@ -408,7 +476,7 @@ class BatchedStep:
         the start and the end of substep k (the same arrays for a zero-order hold; the
         trapezoidal rule uses both ends, RK4 the average for its midpoint stages).
         """
-        n, nx = X.shape
+        n = X.shape[0]
         b = self._buffers(n)
         np.copyto(b["x"], X)
         b["c"][:] = (h, self.rtol, self.atol)
@@ -422,59 +490,121 @@ class BatchedStep:
             self.stats.steps += n * len(segments)
             self.stats.f_evals += 4 * n * len(segments)
             return b["x"].copy()
+        return self._trapezoidal(b["x"], segments, h).copy()
+
+    def _trapezoidal(self, X, segments, h) -> np.ndarray:
+        n, nx = X.shape
         if self._W is None or self._W.shape[0] != n or self._h_of_W != h:
             self._W = np.full((n, nx, nx), np.nan)
+            self._eta = np.ones(n)
             self._h_of_W = h
-        W = self._W
-        prev = None
-        for Ua, Ub, Pa, Pb in segments:
-            same = prev is not None and ((prev[0] is Ua and prev[1] is Pa) or (
-                np.array_equal(prev[0], Ua) and np.array_equal(prev[1], Pa)))
-            if not same:
-                self.calls("rhs_only", [b["x"], np.ascontiguousarray(Ua),
-                                        np.ascontiguousarray(Pa)], [b["fx"]])
-                self.stats.f_evals += n
-            prev = (Ub, Pb)
-            stale = np.isnan(W[:, 0, 0])
+        zoh = all(sg[1] is segments[0][1] and sg[3] is segments[0][3] for sg in segments)
+        if zoh:  # one input/parameter row per plant for every substep
+            UB = np.ascontiguousarray(segments[0][1])
+            PB = np.ascontiguousarray(segments[0][3])
+            strides = (UB.shape[1], 0, PB.shape[1], 0)
+        else:  # one plant, inputs and parameters per substep
+            if n != 1:
+                raise ParameterError("scheduled inputs need one plant per call")
+            UB = np.ascontiguousarray(np.vstack([sg[1] for sg in segments]))
+            PB = np.ascontiguousarray(np.vstack([sg[3] for sg in segments]))
+            strides = (0, UB.shape[1], 0, PB.shape[1])
+        Ua0 = np.ascontiguousarray(segments[0][0])
+        Pa0 = np.ascontiguousarray(segments[0][2])
+        n_sub = len(segments)
+        fx = np.empty_like(X)
+        self.kern.f(X, Ua0, Pa0, fx)
+        self.stats.f_evals += n
+        done = np.zeros(n, dtype=np.int32)
+        err = np.zeros(n)
+        refreshed_at = np.full(n, -1)
+        stale = np.isnan(self._W[:, 0, 0])
+        while True:
             if stale.any():
-                self._refresh(np.flatnonzero(stale), b["x"], Ua, Pa, h)
-            if Ub is not b["ub"]:
-                np.copyto(b["ub"], Ub)
-                np.copyto(b["pb"], Pb)
-            self.calls("trap2", [b["x"], b["fx"], W, b["ub"], b["pb"], b["c"]],
-                       [b["z"], b["fz"], b["err"]])
-            self.stats.f_evals += 3 * n
-            bad = ~(b["err"][:, 0] <= 1.0)
-            if bad.any():
-                self._redo(np.flatnonzero(bad), b, Ua, Pa, h)
-            b["x"], b["z"] = b["z"], b["x"]
-            b["fx"], b["fz"] = b["fz"], b["fx"]
-            self.stats.steps += n
-        return b["x"].copy()
+                rows = np.flatnonzero(stale)
+                k = np.minimum(done[rows], n_sub - 1)
+                U_r = UB[rows] if strides[1] == 0 else UB[k]
+                P_r = PB[rows] if strides[3] == 0 else PB[k]
+                self._refresh(rows, X, U_r, P_r, h)
+                refreshed_at[rows] = done[rows]
+            before = done.copy()
+            self._run(X, fx, UB, PB, strides, n_sub, h, done, err)
+            self.stats.steps += int(np.sum(done - before))
+            left = done < n_sub
+            if not left.any():
+                return X
+            again = left & (refreshed_at == done)
+            if again.any():
+                raise ModelError(
+                    f"trapezoidal step: Newton did not converge for plant(s) "
+                    f"{np.flatnonzero(again).tolist()} at h = {h:.3g} s even with a fresh "
+                    "iteration matrix; use a smaller substep")
+            self.stats.newton_failures += int(np.count_nonzero(left))
+            stale = left
+
+    def _run(self, X, fx, UB, PB, strides, n_sub, h, done, err) -> None:
+        """Rows from substep ``done[k]`` until ``n_sub`` or a Newton failure (in place)."""
+        c = np.array([h, self.rtol, self.atol])
+        W = self._W
+        run = self.calls.trap_run
+        if run is not None:
+            nx = X.shape[1]
+            iw = np.zeros(max(self.calls.rhs_sizes[0], 1), dtype=np.int64)
+            w = np.zeros(max(self.calls.rhs_sizes[1], 1))
+            tmp = np.zeros(4 * nx)
+            f0 = int(np.sum(n_sub - done))
+            if run(X.shape[0], n_sub, 8, X.ctypes.data, fx.ctypes.data, W.ctypes.data,
+                   UB.ctypes.data, PB.ctypes.data, *strides, c.ctypes.data,
+                   done.ctypes.data, self._eta.ctypes.data, err.ctypes.data,
+                   iw.ctypes.data, w.ctypes.data, tmp.ctypes.data):
+                raise ModelError("compiled trapezoidal step failed")
+            self.stats.f_evals += 3 * min(f0, int(np.sum(done)))  # typical count
+            return
+        # the same iteration on casadi's virtual machine (no compiler)
+        f = self.model.f
+        for k in range(X.shape[0]):
+            x, fxk, Wk = X[k], fx[k], W[k]
+            for j in range(int(done[k]), n_sub):
+                ub = UB[k] if strides[1] == 0 else UB[j]
+                pb = PB[k] if strides[3] == 0 else PB[j]
+                self._eta[k] = max(self._eta[k], 1e-4) ** 0.8
+                base = x + 0.5 * h * fxk
+                z = x + h * fxk
+                prev, est, theta, ok = 0.0, np.inf, 1.0, False
+                for it in range(8):
+                    fz = np.asarray(f(z, ub, pb)).ravel()
+                    dz = Wk @ (z - base - 0.5 * h * fz)
+                    z = z - dz
+                    nrm = float(np.max(np.abs(dz) / (self.atol + self.rtol * np.abs(z))))
+                    if not np.isfinite(nrm):
+                        break
+                    if it == 0:
+                        est = nrm * self._eta[k]
+                    else:
+                        theta = nrm / max(prev, 1e-300)
+                        if theta < 0.9:
+                            self._eta[k] = theta / (1 - theta)
+                        est = nrm * (theta / (1 - theta) if theta < 0.9 else 10.0)
+                    if est <= 1.0:
+                        ok = True
+                        break
+                    if it > 0 and theta >= 2.0:
+                        break
+                    prev = nrm
+                err[k] = est
+                if not ok:
+                    break
+                fxk[:] = np.asarray(f(z, ub, pb)).ravel()
+                x[:] = z
+                done[k] = j + 1
+                self.stats.f_evals += it + 2
 
     def _refresh(self, rows: np.ndarray, X, U, P, h) -> None:
-        J = self.kern.jac_fd(np.ascontiguousarray(X[rows]), np.ascontiguousarray(U[rows]),
-                             np.ascontiguousarray(P[rows]))
+        J = self.kern.jac_fd(np.ascontiguousarray(X[rows]), np.ascontiguousarray(U),
+                             np.ascontiguousarray(P))
         self._W[rows] = np.linalg.inv(np.eye(self.kern.n_x)[None] - 0.5 * h * J)
         self.stats.jac_evals += len(rows)
         self.stats.f_evals += len(rows) * (self.kern.n_x + 1)
-
-    def _redo(self, rows: np.ndarray, b, Ua, Pa, h) -> None:
-        """Rows whose Newton iteration did not converge: fresh matrix, six corrections."""
-        self.stats.newton_failures += len(rows)
-        self._refresh(rows, b["x"], Ua, Pa, h)
-        sub = [np.ascontiguousarray(b[k][rows]) for k in ("x", "fx")]
-        zs, fzs, es = (np.zeros((len(rows), w)) for w in (self.kern.n_x, self.kern.n_x, 1))
-        self.calls("trap6", [*sub, np.ascontiguousarray(self._W[rows]),
-                             np.ascontiguousarray(b["ub"][rows]),
-                             np.ascontiguousarray(b["pb"][rows]), b["c"]], [zs, fzs, es])
-        self.stats.f_evals += 7 * len(rows)
-        if not np.all(es[:, 0] <= 1.0):
-            raise ModelError(
-                f"trapezoidal step: Newton did not converge for plant(s) "
-                f"{rows[~(es[:, 0] <= 1.0)].tolist()} at h = {h:.3g} s even with a fresh "
-                "iteration matrix; use a smaller substep")
-        b["z"][rows], b["fz"][rows], b["err"][rows] = zs, fzs, es
 
 
 def integrate(model: SymbolicModel, x0: np.ndarray, t_out: np.ndarray,
@@ -530,9 +660,8 @@ def integrate(model: SymbolicModel, x0: np.ndarray, t_out: np.ndarray,
             t_hi[-1] -= 1e-12 * max(1.0, abs(c1))
             Ua, Ub = u_of_t(t_lo), u_of_t(t_hi)
             Pa, Pb = p_of_t(t_lo), p_of_t(t_hi)
-            segs = [(np.ascontiguousarray(Ua[i]), np.ascontiguousarray(Ub[i]),
-                     np.ascontiguousarray(Pa[i]), np.ascontiguousarray(Pb[i]))
-                    for i in range(m)]
+            Ua, Ub, Pa, Pb = (np.ascontiguousarray(a) for a in (Ua, Ub, Pa, Pb))
+            segs = [(Ua[i:i + 1], Ub[i:i + 1], Pa[i:i + 1], Pb[i:i + 1]) for i in range(m)]
             x = stepper.advance(x, segs, (c1 - c0) / m)
         X[k + 1] = x[0]
         if progress is not None:

@@ -59,6 +59,7 @@ from plant.schedules import Schedule
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 
 __all__ = [
+    "FIXED_METHODS",
     "SCIPY_METHODS",
     "Event",
     "SimResult",
@@ -69,6 +70,9 @@ __all__ = [
 
 SCIPY_METHODS = ("LSODA", "BDF", "Radau")
 """scipy ``solve_ivp`` methods accepted as ``method`` (with the casadi-compiled f, J)."""
+
+FIXED_METHODS = ("trapezoidal", "rk4")
+"""Fixed-step methods (:mod:`plant.fixed_step`, compiled; substep ``h``)."""
 
 
 @dataclass(frozen=True)
@@ -328,16 +332,24 @@ class Simulator:
     rtol, atol : float
         Relative and absolute integration tolerances (error control of CVODES / scipy).
     method : str
-        ``"cvodes"`` (default), ``"idas"`` or one of :data:`SCIPY_METHODS`.
+        ``"cvodes"`` (default), ``"idas"``, one of :data:`SCIPY_METHODS` or of
+        :data:`FIXED_METHODS` (open loop only; the four-magnet frame's fast integrator,
+        docs/frame.md "Speed").
+    h : float
+        Largest substep (s) of the fixed-step methods.
     """
 
     def __init__(self, model: SymbolicModel, params: BrakeParams, *,
                  inputs: Mapping[str, float | Schedule] | None = None,
                  param_schedules: Mapping[str, Schedule] | None = None,
-                 rtol: float = 1e-8, atol: float = 1e-10, method: str = "cvodes") -> None:
-        if method not in ("cvodes", "idas", *SCIPY_METHODS):
+                 rtol: float = 1e-8, atol: float = 1e-10, method: str = "cvodes",
+                 h: float = 1e-4) -> None:
+        if method not in ("cvodes", "idas", *SCIPY_METHODS, *FIXED_METHODS):
             raise ModelError(f"integration method {method!r} is unknown; expected cvodes, "
-                             f"idas or one of {', '.join(SCIPY_METHODS)}")
+                             f"idas or one of {', '.join((*SCIPY_METHODS, *FIXED_METHODS))}")
+        if not h > 0:
+            raise ParameterError(f"substep h must be > 0 (got {h})")
+        self.h = float(h)
         if not (0 < rtol < 1 and atol > 0):
             raise ParameterError(f"tolerances must satisfy 0 < rtol < 1, atol > 0 "
                                  f"(got rtol={rtol}, atol={atol})")
@@ -464,7 +476,14 @@ class Simulator:
         if controller is not None:
             controller.reset()
             self._check_feedthrough(controller, x0)
-        if controller is not None and controller.sample_time is not None:
+        if self.method in FIXED_METHODS and controller is not None:
+            raise ModelError(f"method {self.method!r} runs open loop only; use cvodes for "
+                             "closed loops")
+        self.fixed_stats = None
+        if self.method in FIXED_METHODS:
+            t, x = self._run_fixed(t_start, t_end, x0, dt_out)
+            u = self.dae.u_at(t, self.u_hold)
+        elif controller is not None and controller.sample_time is not None:
             t, x, u = self._run_sampled(t_start, t_end, x0, dt_out, controller)
         elif controller is not None or self.method in SCIPY_METHODS:
             t, x, u = self._run_scipy(t_start, t_end, x0, dt_out, controller)
@@ -479,6 +498,10 @@ class Simulator:
             else f"{self.method} (zero-order hold, dt={controller.sample_time:g} s)",
             rtol=self.rtol, atol=self.atol, wall_s=time.perf_counter() - wall,
         )
+        if self.fixed_stats is not None:
+            st = self.fixed_stats
+            res.info.update(h=self.h, steps=st.steps, f_evals=st.f_evals,
+                            jac_evals=st.jac_evals)
         return res
 
     def _result(self, t, x, u, y) -> SimResult:
@@ -522,6 +545,18 @@ class Simulator:
               for a, b in itertools.pairwise(edges)],
         ])
         return t_all, np.vstack(xs)
+
+    def _run_fixed(self, t_start, t_end, x0, dt_out):
+        from plant.fixed_step import integrate
+
+        t_out = self._grid(t_start, t_end, dt_out)
+        dae = self.dae
+        X, stats = integrate(
+            self.model, x0, t_out, lambda t: dae.u_at(t, self.u_hold),
+            lambda t: dae.p_at(t, self.p), breakpoints=dae.breakpoints(), h=self.h,
+            method=self.method, rtol=self.rtol, atol=self.atol)
+        self.fixed_stats = stats
+        return t_out, X
 
     def _measure(self, controller, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         names = tuple(controller.measurements)

@@ -238,6 +238,8 @@ def braking_manoeuvre(
     t_ramp: float = 5e-3,
     y_rest_m: float | None = None,
     onset_threshold_N: float = ONSET_RMS_N,
+    method: str = "cvodes",
+    h: float = 1e-4,
 ) -> tuple[SimResult, ManoeuvreSummary]:
     """Simulate a braking run with prescribed speed ramp v0 → 0 at ``t_stop``.
 
@@ -274,6 +276,12 @@ def braking_manoeuvre(
         only, see NOTES.md for the onset against the offset).
     onset_threshold_N : float
         Envelope threshold of the onset (N RMS).
+    method : str
+        Integrator (:class:`plant.simulate.Simulator`): ``"cvodes"`` (adaptive BDF,
+        ``rtol``/``atol``) or ``"trapezoidal"`` (fixed substep ``h``, compiled; the
+        fast path, accuracy in docs/frame.md "Speed").
+    h : float
+        Substep of the fixed-step methods (s).
 
     Returns
     -------
@@ -311,7 +319,7 @@ def braking_manoeuvre(
         if vec is not None:
             x0[: vec.size] += nudge_m * vec
     sim = Simulator(model, params, inputs=inputs, param_schedules=schedules,
-                    rtol=rtol, atol=atol)
+                    rtol=rtol, atol=atol, method=method, h=h)
     res = sim.run(t_end, x0, dt_out=dt_out)
     res.info.update(start=start, t_on=t_on if start == "activation" else 0.0,
                     t_off=t_off if start == "activation" else None, nudge_m=nudge_m,
