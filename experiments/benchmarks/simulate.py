@@ -1,4 +1,4 @@
-"""Benchmark: simulated seconds per wall second of plant.simulate vs a plain-Python baseline.
+"""Benchmark: plant.simulate against scipy with a hand-written plain-Python baseline.
 
 Cases (issue 3):
 
@@ -9,13 +9,16 @@ Cases (issue 3):
 Ours: :func:`plant.simulate.simulate` / :func:`plant.scenarios.run_braking` (casadi
 CVODES on the symbolic model, wall time including integrator construction and the
 evaluation of all 21-40 outputs). Baseline: ``scipy.integrate.solve_ivp`` with a
-hand-written numpy right-hand side (written here only, as the baseline; checked
-against the casadi model at random points), no Jacobian, integrated piecewise between
-the schedule breakpoints, LSODA (``--all-methods`` adds RK45 and BDF, which were slower
-in every case measured) at several tolerances; its wall time is interpolated (log-log)
-to the error of our run against a tight-tolerance reference ("equal accuracy"). Every
-timing is the best of a few runs. Errors are max |x - x_ref| over the run, scaled by each state's
-range. Run: ``python experiments/benchmarks/simulate.py [--integrators] [--all-methods]``
+hand-written right-hand side (written here only, as the baseline; checked against the
+casadi model at random points) — for the single model in plain Python floats (``math``,
+no numpy inside the function: ~4 µs per call instead of ~45 µs for the numpy version),
+for the double model in numpy —, no Jacobian, integrated piecewise between the schedule
+breakpoints, with DOP853 and LSODA (``--all-methods`` adds RK45 and BDF) at several
+tolerances; the fastest method's time is interpolated (log-log) to the error of our
+run against a tight-tolerance reference ("equal accuracy"). Every timing is CPU time
+(``time.process_time``), the median of 3 runs; the machine load is printed. Errors
+are max |x - x_ref| over the run, scaled by each state's range. Run:
+``python experiments/benchmarks/simulate.py [--integrators] [--all-methods]``
 (``--integrators`` adds the CVODES / IDAS / scipy comparison behind the integrator
 choice documented in plant/simulate.py).
 """
@@ -23,6 +26,8 @@ choice documented in plant/simulate.py).
 from __future__ import annotations
 
 import itertools
+import math
+import os
 import resource
 import time
 
@@ -88,34 +93,72 @@ class NumpyLever:
         return out
 
 
-METHODS = ["LSODA"]
-"""Baseline methods; ``--all-methods`` adds RK45 and BDF (never faster here)."""
-REPEATS = 2
-"""Each timing is the best of this many runs (the machine is shared)."""
+class FloatSingle:
+    """The single lever model's right-hand side in plain Python floats (baseline only;
+    the project's one definition is plant.lever), linear friction law."""
+
+    def __init__(self, p: BrakeParams):
+        self.p = p
+        self.I = p.m_MG * p.a**2
+        self.c = p.C_rot * p.c_rot0
+        w0 = math.sqrt(self.c / self.I)
+        self.d = 2 * w0 * p.D if p.damping_convention == "printed" else 2 * self.I * w0 * p.D
+        self.k_mA = 1.0 / (p.mu0 * p.A)
+
+    def rhs(self, al, om, ph, u):
+        p = self.p
+        y = p.l * al
+        root = math.sqrt(p.b_hyp * p.b_hyp + y * y)
+        s = p.a_hyp * root / p.b_hyp + 2 * p.z0 + p.a_hyp0
+        Rm = p.R_m0 + s * self.k_mA
+        F_Ay = ph * ph * 0.5 * self.k_mA * p.a_hyp * y / (p.b_hyp * root)
+        F_N = ph * ph * self.k_mA + p.F_cyl
+        i = (u + p.N * Rm * ph / p.G) / (p.R_el + p.N * p.N / p.G)
+        phd = (p.N * i - Rm * ph) / p.G
+        vx = p.v - p.a * om
+        vabs = math.sqrt(vx * vx + p.v_eps * p.v_eps)
+        mu = p.mu_G + p.k_mu * (vabs - p.v)
+        F_R = mu * F_N * vx / vabs
+        tau = p.a * F_R - p.l * F_Ay
+        return om, (tau - self.d * om - self.c * al) / self.I, phd
+
+
+METHODS = ["DOP853", "LSODA"]
+"""Baseline methods; ``--all-methods`` adds RK45 and BDF."""
+REPEATS = 3
+"""Each timing is the median CPU time of this many runs (the machine is shared)."""
 
 
 def _baseline(fun, edges, x0, t_eval, rtol):
     best = None
-    for method in METHODS * REPEATS:
-        t0 = time.perf_counter()
-        xs, x = [], np.asarray(x0, float)
-        ok = True
-        for a, b in itertools.pairwise(edges):
-            te = t_eval[(t_eval >= a) & (t_eval < b)] if b < edges[-1] else \
-                t_eval[(t_eval >= a) & (t_eval <= b)]
-            sol = solve_ivp(fun, (a, b), x, method=method, t_eval=te, rtol=rtol,
-                            atol=rtol * 1e-2, dense_output=False)
-            if not sol.success:
-                ok = False
+    for method in METHODS:
+        cpus = []
+        for _ in range(REPEATS):
+            out = _baseline_once(fun, edges, x0, t_eval, rtol, method)
+            if out is None:
                 break
-            end = solve_ivp(fun, (a, b), x, method=method, rtol=rtol, atol=rtol * 1e-2,
-                            t_eval=[b]) if te.size == 0 or te[-1] < b else sol
-            xs.append(sol.y.T)
-            x = end.y[:, -1]
-        wall = time.perf_counter() - t0
-        if ok and (best is None or wall < best[1]):
-            best = (method, wall, np.vstack(xs))
+            cpus.append(out[0])
+        if len(cpus) == REPEATS and (best is None or np.median(cpus) < best[1]):
+            best = (method, float(np.median(cpus)), out[1])
     return best
+
+
+def _baseline_once(fun, edges, x0, t_eval, rtol, method):
+    """One piecewise solve_ivp run: (CPU s, states at t_eval) or None on failure."""
+    t0 = time.process_time()
+    xs, x = [], np.asarray(x0, float)
+    for a, b in itertools.pairwise(edges):
+        te = t_eval[(t_eval >= a) & (t_eval < b)] if b < edges[-1] else \
+            t_eval[(t_eval >= a) & (t_eval <= b)]
+        sol = solve_ivp(fun, (a, b), x, method=method, t_eval=te, rtol=rtol,
+                        atol=rtol * 1e-2, dense_output=False)
+        if not sol.success:
+            return None
+        end = solve_ivp(fun, (a, b), x, method=method, rtol=rtol, atol=rtol * 1e-2,
+                        t_eval=[b]) if te.size == 0 or te[-1] < b else sol
+        xs.append(sol.y.T)
+        x = end.y[:, -1]
+    return time.process_time() - t0, np.vstack(xs)
 
 
 def _err(x, ref):
@@ -139,18 +182,24 @@ def case_single():
     ref = simulate(m, p, T, rtol=1e-12, atol=1e-14, **kw)
 
     def ours(rtol):
-        best = (np.inf, np.inf, 0.0)
-        for _ in range(REPEATS + 1):
-            t0 = time.perf_counter()
+        ws, wa = [], []
+        for _ in range(REPEATS):
+            t0 = time.process_time()
             r = simulate(m, p, T, rtol=rtol, atol=rtol * 1e-2, **kw)
-            w_states = time.perf_counter() - t0
+            ws.append(time.process_time() - t0)
             _ = r.y  # all 21 outputs
-            w_all = time.perf_counter() - t0
-            best = (min(best[0], w_states), min(best[1], w_all), _err(r.x, ref.x))
-        return best
+            wa.append(time.process_time() - t0)
+        return float(np.median(ws)), float(np.median(wa)), _err(r.x, ref.x)
+
+    fl = FloatSingle(p)
+    for _ in range(5):
+        x = rng.normal(size=3) * [0.02, 3.0, 0.005]
+        np.testing.assert_allclose(fl.rhs(*x, 100.0), m.rhs(x, 100.0, pk), rtol=1e-9,
+                                   atol=1e-9)
+    t_step = 0.3
 
     def fun(t, x):
-        return nl.rhs(x, sched(t), p.v)
+        return fl.rhs(x[0], x[1], x[2], 100.0 if t >= t_step else 0.0)
 
     return _compare("single, 10 s, step at 0.3 s", T, ours,
                     lambda rtol: _baseline(fun, [0.0, 0.3, T], np.zeros(3), ref.t, rtol),
@@ -165,11 +214,12 @@ def case_braking():
 
     def ours(rtol):
         sc_r = BrakingScenario(v0=sc.v0, decel=sc.decel, rtol=rtol)
-        w = np.inf
-        for _ in range(REPEATS + 1):
-            t0 = time.perf_counter()
+        ws = []
+        for _ in range(REPEATS):
+            t0 = time.process_time()
             r = run_braking("double-series", base, sc_r)  # outputs used and metrics
-            w = min(w, time.perf_counter() - t0)
+            ws.append(time.process_time() - t0)
+        w = float(np.median(ws))
         return w, w, _err(r.sim.x, ref.sim.x)
 
     p = scenario_params(base, sc)
@@ -214,18 +264,18 @@ def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs"):
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         method, wall, x = run_baseline(rtol)
         rows.append((rtol, method, wall, _err(x, ref_x)))
-    print(f"\n== {name} ==")
+    print(f"\n== {name} (load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores) ==")
     for rtol, method, wall, e in rows:
-        print(f"  baseline rtol {rtol:.0e}: fastest {method:5s} {T / wall:8.2f} sim-s/s "
-              f"(wall {wall:.2f} s, error {e:.2e})")
+        print(f"  baseline rtol {rtol:.0e}: fastest {method:6s} {T / wall:8.2f} sim-s per "
+              f"CPU-s (CPU {wall:.2f} s, error {e:.2e})")
     ratios = []
     for rtol in (1e-7, 1e-8, 1e-9):
         w_states, w_all, e = ours(rtol)
         wb = _interp_wall(rows, e)
         ratios.append((rtol, wb / w_states, wb / w_all))
-        print(f"  ours CVODES rtol {rtol:.0e}: {T / w_states:8.1f} sim-s/s states only, "
-              f"{T / w_all:8.1f} {label} (error {e:.2e}); baseline at that error "
-              f"{T / wb:6.2f} sim-s/s -> {wb / w_states:.1f}x / {wb / w_all:.1f}x")
+        print(f"  ours CVODES rtol {rtol:.0e}: {T / w_states:8.1f} sim-s per CPU-s states "
+              f"only, {T / w_all:8.1f} {label} (error {e:.2e}); baseline at that error "
+              f"{T / wb:6.2f} sim-s per CPU-s -> {wb / w_states:.1f}x / {wb / w_all:.1f}x")
     r = ratios[1][2]
     print(f"speed-up at equal accuracy (ours rtol 1e-8, {label}): {r:.1f}x "
           f"{'(target >= 10x met)' if r >= 10 else '(below the 10x target)'}")
@@ -251,7 +301,7 @@ def main() -> None:
     import sys
 
     if "--all-methods" in sys.argv:
-        METHODS[:] = ["RK45", "LSODA", "BDF"]
+        METHODS[:] = ["DOP853", "RK45", "LSODA", "BDF"]
     if "--integrators" in sys.argv:
         integrator_choice()
     r1 = case_single()
