@@ -208,7 +208,7 @@ CASADI_SYMBOL_EXPORT int mtb_trap_run(int n_rows, int n_sub, int kmax,
     const casadi_real* UB, const casadi_real* PB,
     long long su_row, long long su_step, long long sp_row, long long sp_step,
     const casadi_real* c, int* done, casadi_real* eta, casadi_real* err,
-    casadi_int* iw, casadi_real* w, casadi_real* tmp) {
+    casadi_int* iw, casadi_real* w, casadi_real* tmp, long long* nf) {
   const int nx = @NX@;
   const casadi_real h = c[0], rtol = c[1], atol = c[2];
   casadi_real *base = tmp, *z = tmp + nx, *fz = tmp + 2 * nx, *r = tmp + 3 * nx;
@@ -237,6 +237,7 @@ CASADI_SYMBOL_EXPORT int mtb_trap_run(int n_rows, int n_sub, int kmax,
         arg[0] = z;
         res[0] = fz;
         if (@RHS@(arg, res, iw, w, 0)) return 1;
+        ++*nf;
         for (i = 0; i < nx; ++i) r[i] = z[i] - base[i] - 0.5 * h * fz[i];
         nrm = 0;
         for (i = 0; i < nx; ++i) {
@@ -264,6 +265,7 @@ CASADI_SYMBOL_EXPORT int mtb_trap_run(int n_rows, int n_sub, int kmax,
       arg[0] = z;
       res[0] = fx; /* f at the accepted state: fx of the next substep */
       if (@RHS@(arg, res, iw, w, 0)) return 1;
+      ++*nf;
       for (i = 0; i < nx; ++i) x[i] = z[i];
       done[k] = j + 1;
     }
@@ -291,7 +293,7 @@ class _Calls:
         if self.lib is not None:
             fn = self.lib.symbol("mtb_trap_run")
             fn.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 5 + [ctypes.c_longlong] * 4 \
-                + [ctypes.c_void_p] * 7
+                + [ctypes.c_void_p] * 8
             fn.restype = ctypes.c_int
             self.trap_run = fn
             self.rhs_sizes = (int(rhs.sz_iw()), int(rhs.sz_w()))
@@ -552,13 +554,13 @@ class BatchedStep:
             iw = np.zeros(max(self.calls.rhs_sizes[0], 1), dtype=np.int64)
             w = np.zeros(max(self.calls.rhs_sizes[1], 1))
             tmp = np.zeros(4 * nx)
-            f0 = int(np.sum(n_sub - done))
+            nf = np.zeros(1, dtype=np.int64)
             if run(X.shape[0], n_sub, 8, X.ctypes.data, fx.ctypes.data, W.ctypes.data,
                    UB.ctypes.data, PB.ctypes.data, *strides, c.ctypes.data,
                    done.ctypes.data, self._eta.ctypes.data, err.ctypes.data,
-                   iw.ctypes.data, w.ctypes.data, tmp.ctypes.data):
+                   iw.ctypes.data, w.ctypes.data, tmp.ctypes.data, nf.ctypes.data):
                 raise ModelError("compiled trapezoidal step failed")
-            self.stats.f_evals += 3 * min(f0, int(np.sum(done)))  # typical count
+            self.stats.f_evals += int(nf[0])
             return
         # the same iteration on casadi's virtual machine (no compiler)
         f = self.model.f

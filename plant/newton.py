@@ -80,6 +80,7 @@ def damped_newton(
     max_iter: int = 60,
     min_lambda: float = 1e-4,
     shift: np.ndarray | None = None,
+    check_start: bool = True,
 ) -> NewtonResult:
     """Damped Newton iteration on f(x, u, p) − shift = 0.
 
@@ -103,6 +104,8 @@ def damped_newton(
         a criterion already holds).
     shift : array, optional
         Constant subtracted from f (used by :func:`newton_homotopy`).
+    check_start : bool
+        Accept ``x0`` without an iteration if it meets the residual criterion.
 
     Returns
     -------
@@ -118,7 +121,7 @@ def damped_newton(
     def res_ok(nrm: float) -> bool:
         return res_rtol is not None and nrm <= max(res_rtol * n0, res_atol)
 
-    if res_ok(norm) and np.all(np.isfinite(x)):
+    if check_start and res_ok(norm) and np.all(np.isfinite(x)):
         return NewtonResult(x, 0, True, norm)
     for k in range(1, max_iter + 1):
         try:
@@ -172,7 +175,8 @@ def parameter_continuation(
     p_from, p_to : numpy.ndarray
         Packed parameter vectors.
     ds0, ds_min, ds_max : float
-        Initial, smallest and largest step in the path parameter s ∈ [0, 1].
+        Initial step, the step at or below which the continuation gives up, and the
+        largest step in the path parameter s ∈ [0, 1].
 
     Returns
     -------
@@ -180,7 +184,7 @@ def parameter_continuation(
         Last solution, whether ``p_to`` was reached, Newton iterations used.
     """
     s_done, ds, its = 0.0, ds0, 0
-    while s_done < 1.0 and ds >= ds_min:
+    while s_done < 1.0 and ds > ds_min:
         s_new = min(1.0, s_done + ds)
         r = solve(x, (1 - s_new) * p_from + s_new * p_to)
         its += r.iterations

@@ -103,8 +103,8 @@ def test_compiled_equals_vm_lever_models(name):
 
 
 def _frame(design):
-    from plant.frame.analysis import frame_steady_state
     from plant.frame.model import frame_model
+    from plant.frame.steady import frame_steady_state
     from plant.presets import preset
 
     p = preset("thesis-ch5-frame").replace(v=20 / 3.6)

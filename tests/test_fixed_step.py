@@ -11,8 +11,9 @@ from plant.params import BrakeParams
 
 @pytest.fixture(scope="module")
 def frame():
-    from plant.frame.analysis import frame_steady_state, mode_nudge
+    from plant.frame.linear_modes import mode_nudge
     from plant.frame.model import frame_model
+    from plant.frame.steady import frame_steady_state
     from plant.presets import preset
 
     p = preset("thesis-ch5-frame").replace(v=20 / 3.6)
@@ -108,3 +109,33 @@ def test_bad_arguments():
     st = BatchedStep(m, dt=1e-3)
     with pytest.raises(ParameterError, match="expected shape"):
         st.step(np.zeros((2, m.n_states)), np.zeros((3, 1)), np.zeros(60))
+
+
+def _brake(method, **kw):
+    from plant.frame.manoeuvre import braking_manoeuvre
+    from plant.frame.model import frame_model
+    from plant.presets import preset
+
+    p = preset("thesis-ch5-frame")
+    return braking_manoeuvre(frame_model("original", p), p, method=method, **kw)[1]
+
+
+def test_fast_braking_run_reproduces_cvodes_short():
+    """0.6 s from the nudged braking steady state at 43.2 km/h (vibration growing):
+    envelope and brake-force peak-to-peak as CVODES (rtol 1e-6) within 1 %."""
+    fast = _brake("trapezoidal", t_end=0.6)
+    ref = _brake("cvodes", t_end=0.6)
+    assert fast.envelope_max_N == pytest.approx(ref.envelope_max_N, rel=0.01)
+    assert fast.fb_pp_kN[">30"] == pytest.approx(ref.fb_pp_kN[">30"], rel=0.01)
+    assert fast.stop_contact_losses == ref.stop_contact_losses
+
+
+@pytest.mark.slow
+def test_fast_braking_run_reproduces_cvodes_8s():
+    """The thesis protocol (activation, 8 s): onset within 1 km/h, envelope maximum within
+    5 % of CVODES (rtol 1e-6); the run is round-off sensitive after the onset, so the
+    statistics, not the trajectories, are compared."""
+    fast = _brake("trapezoidal", t_end=8.0, start="activation")
+    ref = _brake("cvodes", t_end=8.0, start="activation")
+    assert abs(fast.onset_kmh - ref.onset_kmh) <= 1.0
+    assert fast.envelope_max_N == pytest.approx(ref.envelope_max_N, rel=0.05)

@@ -56,7 +56,7 @@ def run(method: str, seed: int, t_end: float, rtol: float, h: float, model, para
                                y_rest_m=1e-3 * (1 + 1e-6 * seed), method=method,
                                rtol=rtol, atol=1e-3 * rtol, h=h)
     cpu = time.process_time() - c0
-    from plant.frame.analysis import frame_steady_state
+    from plant.frame.steady import frame_steady_state
     from plant.units import kmh_to_ms
 
     steady = frame_steady_state(model, params.replace(v=kmh_to_ms(43.2))).outputs
@@ -74,18 +74,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--h", type=float, default=1e-4)
     ap.add_argument("--ref-rtol", type=float, default=1e-8)
-    ap.add_argument("--skip-reference", action="store_true")
-    ap.add_argument("--skip-baseline", action="store_true")
+    ap.add_argument("--only", type=str, default="fast,baseline,reference",
+                    help="comma-separated subset of fast, baseline, reference")
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args(argv)
     p = preset("thesis-ch5-frame")
     m = frame_model("original", p)
-    braking_manoeuvre(m, p, t_end=0.01, method="trapezoidal")  # compile outside the clock
-    plan = [("fast", "trapezoidal", 1e-6)]
-    if not args.skip_baseline:
-        plan.append(("baseline", "cvodes", 1e-6))
-    if not args.skip_reference:
-        plan.append(("reference", "cvodes", args.ref_rtol))
+    wanted = set(args.only.split(","))
+    if "fast" in wanted:  # compile outside the clock
+        braking_manoeuvre(m, p, t_end=0.01, method="trapezoidal")
+    plan = [(lbl, meth, tol) for lbl, meth, tol in (
+        ("fast", "trapezoidal", 1e-6), ("baseline", "cvodes", 1e-6),
+        ("reference", "cvodes", args.ref_rtol)) if lbl in wanted]
     out: dict = {"t_end": args.t_end, "h": args.h, "load_start": os.getloadavg()[0]}
     for label, method, rtol in plan:
         cpus, stats = [], []

@@ -11,6 +11,7 @@ import scipy.linalg as sla
 from plant.errors import SteadyStateError
 from plant.frame.linear_modes import F_MAX_LABEL, label_eigen, mode_by_label
 from plant.frame.steady import RESIDUAL_ATOL, frame_steady_state
+from plant.newton import batched_newton
 from plant.params import BrakeParams
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 
@@ -18,42 +19,9 @@ __all__ = ["stability_map"]
 
 
 def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40, f_only=None):
-    """Damped Newton on columns: F maps (X, U, P) -> (f, J stacked horizontally).
-
-    ``f_only`` (mapped right-hand side) enables a per-column backtracking line search
-    (residual must decrease), which keeps each column on its own branch next to contact
-    folds instead of jumping to a spurious root.
-    """
-    n, m = x.shape
-    done = np.zeros(m, bool)
-    res0 = None
-    for _ in range(max_iter):
-        fx, Jh = F(x, U, P)
-        fx = np.asarray(fx)
-        J = np.asarray(Jh).reshape(n, m, n).transpose(1, 0, 2)
-        res = np.linalg.norm(fx, axis=0)
-        if res0 is None:
-            res0 = np.maximum(res, 1.0)
-        done = (res <= tol * res0) | (res < RESIDUAL_ATOL)
-        if done.all():
-            break
-        step = np.linalg.solve(J, fx.T[:, :, None])[:, :, 0].T
-        step[:, done] = 0.0
-        if f_only is None:
-            x = x - step
-            continue
-        lam = np.ones(m)
-        for _ in range(10):
-            xt = x - lam * step
-            rt = np.linalg.norm(np.asarray(f_only(xt, U, P)), axis=0)
-            bad = ~(np.isfinite(rt) & (rt <= (1 - 1e-4 * lam) * res)) & ~done
-            if not bad.any():
-                break
-            lam[bad] *= 0.5
-        x = xt
-    fx, Jh = F(x, U, P)
-    res = np.linalg.norm(np.asarray(fx), axis=0)
-    return x, (res <= 1e-6 * res0) | (res < 10 * RESIDUAL_ATOL), np.asarray(Jh)
+    """:func:`plant.newton.batched_newton` with the frame's absolute residual."""
+    return batched_newton(F, x, U, P, tol=tol, atol=RESIDUAL_ATOL, max_iter=max_iter,
+                          f_only=f_only)
 
 
 def stability_map(

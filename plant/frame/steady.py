@@ -17,6 +17,7 @@ import numpy as np
 
 from plant.errors import SteadyStateError
 from plant.frame.model import CONTACT_POINTS
+from plant.newton import NewtonResult, damped_newton, parameter_continuation, pseudo_transient
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, pack_params
@@ -29,78 +30,31 @@ RESIDUAL_ATOL = 1e-6
 
 
 def _newton(model: SymbolicModel, x, u, p, tol: float, max_iter: int):
-    x = np.asarray(x, float).copy()
-    fx = np.asarray(model.f(x, u, p)).ravel()
-    n0 = np.linalg.norm(fx)
-    best = n0
-    for k in range(1, max_iter + 1):
-        J = np.asarray(model.f_and_dfdx(x, u, p)[1])
-        try:
-            step = np.linalg.solve(J, fx)
-        except np.linalg.LinAlgError:
-            return x, k, False, best
-        lam = 1.0
-        while lam > 1e-6:
-            xn = x - lam * step
-            fn = np.asarray(model.f(xn, u, p)).ravel()
-            nn = np.linalg.norm(fn)
-            if np.all(np.isfinite(fn)) and nn <= (1 - 1e-4 * lam) * best:
-                break
-            lam *= 0.5
-        else:
-            return x, k, best <= max(tol * n0, RESIDUAL_ATOL), best
-        x, fx, best = xn, fn, nn
-        if best <= max(tol * n0, RESIDUAL_ATOL):
-            return x, k, True, best
-    return x, max_iter, False, best
+    """The frame's Newton criterion (:func:`plant.newton.damped_newton`): residual
+    reduced by ``tol`` relative or below :data:`RESIDUAL_ATOL`; (x, its, ok, residual)."""
+    r = damped_newton(model, x, u, p, step_tol=None, res_rtol=tol, res_atol=RESIDUAL_ATOL,
+                      max_iter=max_iter, min_lambda=1e-6, check_start=False)
+    return r.x, r.iterations, r.converged, r.residual
 
 
-def _ptc(model: SymbolicModel, x, u, p, max_iter: int = 400):
-    """Pseudo-transient continuation: implicit-Euler steps with a growing time step.
-
-    Follows the (damped) dynamics towards an equilibrium and so jumps over folds of the
-    steady-state branch (snap-through of a contact), where plain Newton has no nearby
-    root. The result is polished by Newton.
-    """
-    x = np.asarray(x, float).copy()
-    n = len(x)
-    fx = np.asarray(model.f(x, u, p)).ravel()
-    res = np.linalg.norm(fx)
-    dt = 1e-4
-    for _ in range(max_iter):
-        J = np.asarray(model.f_and_dfdx(x, u, p)[1])
-        try:
-            dx = np.linalg.solve(np.eye(n) / dt - J, fx)
-        except np.linalg.LinAlgError:
-            return x, False
-        xn = x + dx
-        fn = np.asarray(model.f(xn, u, p)).ravel()
-        rn = np.linalg.norm(fn)
-        if not np.all(np.isfinite(fn)) or rn > 1e3 * max(res, 1.0):
-            dt *= 0.25
-            if dt < 1e-12:
-                return x, False
-            continue
-        dt = min(dt * min(max(res / max(rn, 1e-300), 0.5), 4.0), 1e6)
-        x, fx, res = xn, fn, rn
-        if res < 1e-3:
-            break
-    x, _, ok, _ = _newton(model, x, u, p, 1e-12, 50)
-    return x, ok
+def _ptc(model: SymbolicModel, x, u, p):
+    """Pseudo-transient continuation (:func:`plant.newton.pseudo_transient`) polished by
+    the frame's Newton; (x, ok)."""
+    r = pseudo_transient(model, x, u, p, polish=lambda xs: damped_newton(
+        model, xs, u, p, step_tol=None, res_rtol=1e-12, res_atol=RESIDUAL_ATOL,
+        max_iter=50, min_lambda=1e-6, check_start=False))
+    return r.x, r.converged
 
 
 def _continue(model, x, u, p_from, p_to, tol, max_iter):
-    """Adaptive continuation x(p_from) -> x(p_to) along the straight parameter path."""
-    s_done, ds, its, ok = 0.0, 0.25, 0, False
-    while s_done < 1.0 and ds > 1.0 / 512:
-        s_new = min(1.0, s_done + ds)
-        xt, k, ok, _ = _newton(model, x, u, (1 - s_new) * p_from + s_new * p_to, tol, max_iter)
-        its += k
-        if ok:
-            x, s_done, ds = xt, s_new, min(0.5, 2 * ds)
-        else:
-            ds *= 0.5
-    return x, s_done >= 1.0, its
+    """Adaptive continuation x(p_from) -> x(p_to) (:func:`plant.newton.parameter_continuation`)."""
+    def solve(xs, pp):
+        xx, k, ok, res = _newton(model, xs, u, pp, tol, max_iter)
+        return NewtonResult(xx, k, ok, res)
+
+    x, ok, its = parameter_continuation(solve, x, p_from, p_to, ds0=0.25, ds_min=1.0 / 512,
+                                        ds_max=0.5)
+    return x, ok, its
 
 
 def _input_vector(model: SymbolicModel, params: BrakeParams, u) -> np.ndarray:
