@@ -19,6 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 from controllers.baselines import design_none, design_virtual_damper
+from controllers.envelope_designs import mpc_factory, robust_factory
 from controllers.linear_plant import LinearPlant, build_plant, linear_plant
 from controllers.lqr import StateFeedback, design_lqr
 from controllers.observer import design_lqg
@@ -27,6 +28,7 @@ from controllers.scheduling import design_scheduled
 from controllers.washout import Washout
 from plant.errors import ModelError
 from plant.params import BrakeParams
+from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
 from plant.symbolic import SymbolicModel
 
@@ -75,6 +77,10 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
     CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
+# envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
+CONTROLLERS["robust-pressure"] = robust_factory("pressure")
+CONTROLLERS["robust-both"] = robust_factory("both")
+CONTROLLERS["mpc-pressure"] = mpc_factory
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
 INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",
@@ -141,7 +147,7 @@ def default_preset_name(model_name: str) -> str:
     thesis-ch5-lever4 (four-magnet-lever*), thesis-ch4 (chapter-3 models)."""
     if model_name in FRAME_MODELS:
         return "thesis-ch5-frame"
-    return "thesis-ch5-lever4" if is_structural(model_name) else "thesis-ch4"
+    return plant_default_preset(model_name)
 
 
 def default_params(model_name: str) -> BrakeParams:

@@ -112,9 +112,11 @@ def register(app: typer.Typer) -> None:
         if not force and out.is_dir() and any(out.iterdir()):
             raise OutputPathError(out, "holds files (an earlier run?); pass --force to "
                                   "replace them or choose another folder", "--out")
-        res = train(algo, env, steps, seed, out, config=config,
-                    env_kwargs=env_kwargs, progress=not no_progress,
-                    eval_every=eval_every)
+        from mtbctl.progress import progress_bar
+
+        with progress_bar(f"{algo} {env}", enabled=not (no_progress or json_)) as cb:
+            res = train(algo, env, steps, seed, out, config=config,
+                        env_kwargs=env_kwargs, progress=cb, eval_every=eval_every)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
 
@@ -130,7 +132,10 @@ def register(app: typer.Typer) -> None:
                           f"{r['r_def']:.1f}", f"{r['r_u']:.2f}", f"{r['F_B_mean']:.0f}",
                           f"{r['F_B_osc_rms']:.0f}")
             console.print(t)
-            console.print(f"steady F_B: {d['final']['F_B_ref']:.0f} N; files in {d['out']}")
+            console.print(f"steady F_B {d['final']['F_B_ref']:.0f} N: the mean over the "
+                          "evaluation plants, whose mu_G and k_mu are drawn by the env's "
+                          "domain randomisation (the harness' steady F_B is the nominal "
+                          f"plant's, 2897 N on Table 4.1); files in {d['out']}")
 
         emit(data, json_, show)
 
