@@ -13,7 +13,6 @@ file, an unwritable folder) and an existing output file unless ``--force``
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -28,6 +27,8 @@ from plant.validation import check_count, check_finite, check_interval
 __all__ = [
     "ForceOpt",
     "about",
+    "check_earlier_run",
+    "check_input_file",
     "count",
     "finite",
     "input_file",
@@ -175,27 +176,6 @@ def check_input_file(path: str | Path, option: str | None = None) -> Path:
     except OSError as exc:
         raise InputFileError(p, f"cannot be read ({exc.strerror})", option) from None
     return p
-
-
-def input_dir(param: typer.CallbackParam, value: Path | None) -> Path | None:
-    """Callback: the path names an existing folder."""
-    if value is None:
-        return None
-    p = Path(value)
-    name = option_name(param)
-    if not p.exists():
-        raise InputFileError(p, "does not exist", name)
-    if not p.is_dir():
-        raise InputFileError(p, "is a file; expected a folder", name)
-    return p
-
-
-def is_finite(x: float) -> bool:
-    """``math.isfinite`` that accepts anything convertible to float."""
-    try:
-        return math.isfinite(float(x))
-    except (TypeError, ValueError):
-        return False
 
 
 @contextmanager

@@ -20,6 +20,7 @@ import typer
 from mtbctl.common import ConfigOpt, OutOpt, PresetOpt, SetOpt, console, resolve_params
 from mtbctl.report.registry import ReportContext, build_report, load_sections
 from mtbctl.validate import ForceOpt, check_earlier_run, finite
+from plant.atomic_io import overwrite_policy
 from plant.errors import ParameterError
 from plant.validation import check_finite
 
@@ -95,6 +96,7 @@ def register(app: typer.Typer) -> None:
         ctx = report_context(out, "mtbctl-out", preset, set_, config, resolution,
                              {"with_rl": with_rl})
         check_earlier_run(ctx.out, ("report.md",))
-        path = build_report(ctx, section, progress=not quiet)
+        with overwrite_policy(True):  # checked above; sections may rewrite their files
+            path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
         console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {ctx.out}/")

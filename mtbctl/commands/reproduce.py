@@ -34,7 +34,7 @@ from mtbctl.common import (
 )
 from mtbctl.report.registry import render_report, run_sections
 from mtbctl.validate import ForceOpt, check_earlier_run
-from plant.atomic_io import atomic_write_json, atomic_write_text
+from plant.atomic_io import atomic_write_json, atomic_write_text, overwrite_policy
 
 __all__ = ["interpretation_notes", "register"]
 
@@ -71,7 +71,8 @@ def register(app: typer.Typer) -> None:
         check_earlier_run(ctx.out, ("thesis-vs-mtbctl.md", "comparisons.json"))
         out_dir = ctx.out
         t0 = time.perf_counter()
-        results = run_sections(ctx, section, progress=not quiet and not json_)
+        with overwrite_policy(True):  # checked above; sections may rewrite their files
+            results = run_sections(ctx, section, progress=not quiet and not json_)
         appendix = "## Interpretation notes\n\n" + interpretation_notes()
         text = render_report(ctx, results, title="Thesis vs mtbctl", appendix=appendix)
         report = atomic_write_text(out_dir / "thesis-vs-mtbctl.md", text)

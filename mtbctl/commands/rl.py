@@ -24,8 +24,9 @@ import typer
 from rich.table import Table
 
 from mtbctl.common import console, emit
-from mtbctl.validate import ForceOpt, count, input_file, output_dir
-from plant.errors import InputFileError, OutputPathError, ParameterError
+from mtbctl.validate import ForceOpt, check_earlier_run, count, input_file, output_dir
+from plant.atomic_io import overwrite_policy
+from plant.errors import InputFileError, ParameterError
 
 __all__ = ["register"]
 
@@ -109,12 +110,12 @@ def register(app: typer.Typer) -> None:
         env_kwargs = _parse_env_args(env_arg)
         _check_env(env, env_kwargs)
         load_hyperparams(algo, config)
-        if not force and out.is_dir() and any(out.iterdir()):
-            raise OutputPathError(out, "holds files (an earlier run?); pass --force to "
-                                  "replace them or choose another folder", "--out")
-        res = train(algo, env, steps, seed, out, config=config,
-                    env_kwargs=env_kwargs, progress=not no_progress,
-                    eval_every=eval_every)
+        check_earlier_run(out, ("policy.json", "policy.npz", "summary.json",
+                                "learning_curve.csv", "best_policy.json"))
+        with overwrite_policy(True):  # the run rewrites its own curve and checkpoints
+            res = train(algo, env, steps, seed, out, config=config,
+                        env_kwargs=env_kwargs, progress=not no_progress,
+                        eval_every=eval_every)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
 
