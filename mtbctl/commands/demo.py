@@ -99,4 +99,5 @@ def register(app: typer.Typer) -> None:
         with overwrite_policy(True):  # checked above; sections may rewrite their files
             path = build_report(ctx, section, progress=not quiet)
         n = len(section) if section else len(load_sections())
-        console.print(f"wrote [bold]{path}[/] ({n} sections) and its figures into {ctx.out}/")
+        console.print(f"wrote [bold]{path}[/] ({n} sections), its figures and the "
+                      f"self-contained {path.with_suffix('.html').name} into {ctx.out}/")

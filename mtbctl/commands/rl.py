@@ -112,10 +112,13 @@ def register(app: typer.Typer) -> None:
         load_hyperparams(algo, config)
         check_earlier_run(out, ("policy.json", "policy.npz", "summary.json",
                                 "learning_curve.csv", "best_policy.json"))
-        with overwrite_policy(True):  # the run rewrites its own curve and checkpoints
+        from mtbctl.progress import progress_bar
+
+        # the run rewrites its own curve and checkpoints (checked above)
+        with overwrite_policy(True), progress_bar(
+                f"{algo} {env}", enabled=not (no_progress or json_)) as cb:
             res = train(algo, env, steps, seed, out, config=config,
-                        env_kwargs=env_kwargs, progress=not no_progress,
-                        eval_every=eval_every)
+                        env_kwargs=env_kwargs, progress=cb, eval_every=eval_every)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
 
@@ -131,7 +134,10 @@ def register(app: typer.Typer) -> None:
                           f"{r['r_def']:.1f}", f"{r['r_u']:.2f}", f"{r['F_B_mean']:.0f}",
                           f"{r['F_B_osc_rms']:.0f}")
             console.print(t)
-            console.print(f"steady F_B: {d['final']['F_B_ref']:.0f} N; files in {d['out']}")
+            console.print(f"steady F_B {d['final']['F_B_ref']:.0f} N: the mean over the "
+                          "evaluation plants, whose mu_G and k_mu are drawn by the env's "
+                          "domain randomisation (the harness' steady F_B is the nominal "
+                          f"plant's, 2897 N on Table 4.1); files in {d['out']}")
 
         emit(data, json_, show)
 
