@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.c_source import c_comment, c_double, c_ident
 from plant.atomic_io import atomic_target, atomic_write_json, atomic_write_text
 from plant.errors import ModelError, MtbError
 
@@ -124,6 +125,29 @@ class ExportedPolicy:
             raise ModelError(f"obs_eps = {self.obs_eps} and obs_clip = {self.obs_clip} must "
                              "be finite and > 0")
 
+    def to_dict(self) -> dict[str, Any]:
+        """Every number and name as JSON-ready lists (exact: doubles round-trip)."""
+        return {
+            "weights": [np.asarray(W).tolist() for W in self.weights],
+            "biases": [np.asarray(b).tolist() for b in self.biases],
+            "activations": list(self.activations), "post": self.post,
+            "low": np.asarray(self.low).tolist(), "high": np.asarray(self.high).tolist(),
+            "obs_mean": None if self.obs_mean is None else np.asarray(self.obs_mean).tolist(),
+            "obs_var": None if self.obs_var is None else np.asarray(self.obs_var).tolist(),
+            "obs_eps": self.obs_eps, "obs_clip": self.obs_clip, "meta": self.meta,
+        }
+
+    @classmethod
+    def from_dict(cls, q: dict[str, Any]) -> ExportedPolicy:
+        """Rebuild (and validate) from :meth:`to_dict` output."""
+        def arr(v):
+            return None if v is None else np.asarray(v, dtype=float)
+
+        return cls([arr(W) for W in q["weights"]], [arr(b) for b in q["biases"]],
+                   list(q["activations"]), str(q["post"]), arr(q["low"]), arr(q["high"]),
+                   arr(q.get("obs_mean")), arr(q.get("obs_var")), float(q["obs_eps"]),
+                   float(q["obs_clip"]), dict(q.get("meta", {})))
+
     @property
     def n_obs(self) -> int:
         """Observation size."""
@@ -203,9 +227,12 @@ class ExportedPolicy:
         if real not in ("float", "double"):
             raise ValueError(f"real = {real!r}; expected 'float' or 'double'")
         fx = "f" if real == "float" else ""
+        self.validate()
+        prefix = c_ident(prefix)
         lines = [
-            f"/* Exported by mtbctl: deterministic policy ({self.meta.get('algo', '?')}), "
-            f"env {self.meta.get('env_id', '?')}. */",
+            f"/* Exported by mtbctl: deterministic policy "
+            f"({c_comment(self.meta.get('algo', '?'))}), "
+            f"env {c_comment(self.meta.get('env_id', '?'))}. */",
             f"#ifndef {prefix.upper()}_H", f"#define {prefix.upper()}_H", "#include <math.h>",
             f"#define {prefix.upper()}_N_OBS {self.n_obs}",
             f"#define {prefix.upper()}_N_ACT {self.n_act}",
@@ -235,9 +262,9 @@ class ExportedPolicy:
         if self.obs_mean is not None:
             lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) {{")
             lines.append(f"    {R} z = (obs[i] - {prefix}_obs_mean[i]) / "
-                         f"sqrt{fx}({prefix}_obs_var[i] + ({R}){self.obs_eps!r});")
-            lines.append(f"    in[i] = z > {self.obs_clip!r} ? {self.obs_clip!r} : "
-                         f"(z < -{self.obs_clip!r} ? -{self.obs_clip!r} : z);")
+                         f"sqrt{fx}({prefix}_obs_var[i] + ({R}){c_double(self.obs_eps)});")
+            cl = c_double(self.obs_clip)
+            lines.append(f"    in[i] = z > {cl} ? {cl} : (z < -{cl} ? -{cl} : z);")
             lines.append("  }")
         else:
             lines.append(f"  for (i = 0; i < {self.n_obs}; ++i) in[i] = obs[i];")

@@ -398,12 +398,23 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).",
                                           callback=output_file())],
         controller: Annotated[str, typer.Option(
-            "--controller", "-c", help="lqr, lqg or scheduled.")] = "lqr",
+            "--controller", "-c", help="lqr, lqg or scheduled (design options below), or "
+            "any controller of `mtbctl evaluate` (e.g. lqr-pressure-hp, "
+            "design-d3+lqr-voltage-hp) designed at --scenario's design point.")] = "lqr",
         fmt: Annotated[str | None, typer.Option(
             "--format", help="json, mat or c (default from the suffix).")] = None,
         from_: Annotated[Path | None, typer.Option(
             "--from", help="Convert this JSON export instead of designing.",
             callback=input_file)] = None,
+        policy: Annotated[Path | None, typer.Option(
+            "--policy", help="Export this RL policy (policy.json/.npz) as a controller.",
+            callback=input_file)] = None,
+        scenario: Annotated[str | None, typer.Option(
+            "--scenario", help="Design point of an evaluate controller (default nominal, "
+            "frame-brake-ez045 on four-magnet).")] = None,
+        loop_sources: Annotated[bool, typer.Option(
+            "--loop-sources", help="four-magnet: one DC converter per electrical loop.")
+        ] = False,
         force: ForceOpt = False,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
@@ -431,6 +442,29 @@ def register(app: typer.Typer) -> None:
         if from_ is not None:
             with about(("--from", str(from_))):
                 ctrl = load_json(from_)
+        elif policy is not None:
+            from controllers.rl.policy import load_policy_controller
+
+            with about(("--policy", str(policy))):
+                ctrl = load_policy_controller(policy)
+        elif controller not in ("lqr", "lqg", "scheduled"):
+            from controllers.catalogue import (
+                default_preset_name,
+                design_controller,
+                split_combination,
+            )
+            from controllers.scenarios import FRAME_MODELS
+
+            preset = preset or default_preset_name(model)
+            params = resolve_params(preset, set_, config, speed_kmh, mu_level)
+            passive, active = split_combination(controller)
+            if active is None:
+                raise typer.BadParameter(f"--controller {controller!r} is a passive design "
+                                         "(no gains to export)")
+            sc = scenario or ("frame-brake-ez045" if model in FRAME_MODELS else "nominal")
+            ctrl, _, _ = design_controller(active, model, params, sc, sample_time or 1e-3,
+                                           passive[7:] if passive else "original",
+                                           loop_sources)
         else:
             from controllers.catalogue import default_preset_name
 
