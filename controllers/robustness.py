@@ -8,6 +8,7 @@ from typing import Any
 
 from controllers.closed_loop import closed_loop_max_re
 from plant.params import BrakeParams
+from plant.progress import ProgressFn, tracked
 from plant.symbolic import SymbolicModel
 
 __all__ = ["E_Z_GRID_MM", "robustness", "robustness_ez"]
@@ -31,7 +32,8 @@ def robustness_ez(ctrl, model: SymbolicModel, params: BrakeParams,
                   e_z_mm: Sequence[float] = E_Z_GRID_MM,
                   levels: Sequence[str] = ("high", "mean", "low"),
                   v_kmh: Sequence[float] = (5, 10, 15, 20, 25, 30, 40, 50, 60, 70),
-                  sample_time: float = 1e-3, progress: bool = False) -> dict[str, Any]:
+                  sample_time: float = 1e-3, progress: ProgressFn | None = None
+                  ) -> dict[str, Any]:
     """Closed-loop max Re(lambda) of a fixed design over e_z, speed and mu level.
 
     The frame plant is linearised at every (level, e_z, speed) (steady state by
@@ -45,11 +47,9 @@ def robustness_ez(ctrl, model: SymbolicModel, params: BrakeParams,
         (list of closed_loop_max_re results), ``unstable`` (list of [e_z_mm, v_kmh]
         where max Re > 0), ``stable_e_z_mm`` (e_z values stable at every speed).
     """
-    from tqdm import tqdm
-
     out: dict[str, Any] = {}
     pairs = [(lvl, ez) for lvl in levels for ez in e_z_mm]
-    for lvl, ez in tqdm(pairs, desc="robustness over e_z", disable=not progress):
+    for lvl, ez in tracked(pairs, progress, len(pairs), "{item}"):
         r = closed_loop_max_re(ctrl, model, params.replace(e_z=float(ez) * 1e-3), v_kmh,
                                lvl, sample_time)
         d = out.setdefault(lvl, {"e_z_mm": [], "max_re": [], "per_speed": [],

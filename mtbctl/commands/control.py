@@ -36,6 +36,7 @@ from mtbctl.common import (
     PlotOpt,
     SetOpt,
     SpeedOpt,
+    WideOpt,
     console,
     emit,
     resolve_params,
@@ -133,8 +134,11 @@ def _design_on(kind, lp, params, inputs, ts, rel, measure):
         meas = tuple(measure) if measure else None
         ctrl = design_lqg(lp, inputs, meas, sample_time=ts or 1e-3, rel=rel)
     elif kind == "scheduled":
-        ctrl = design_scheduled(lp.model, params, inputs=inputs, sample_time=ts, rel=rel,
-                                meta=lp.meta, progress=True)
+        from mtbctl.progress import progress_bar
+
+        with progress_bar("scheduled designs") as cb:
+            ctrl = design_scheduled(lp.model, params, inputs=inputs, sample_time=ts, rel=rel,
+                                    meta=lp.meta, progress=cb)
     else:
         raise typer.BadParameter(f"design kind {kind!r}; expected lqr, lqg or scheduled")
     return ctrl, lp
@@ -291,9 +295,22 @@ def register(app: typer.Typer) -> None:
             for ev in s["closed_loop_eigenvalues"][:8]:
                 e.add_row(f"{ev['re']:.4g}", f"{ev['im'] / (2 * np.pi):.4g}")
             console.print(e)
+            loop = "LQG loop (plant + Kalman predictor + gain)" if s["type"] == "lqg" \
+                else "state-feedback loop"
             for n, mg in (s.get("margins") or {}).items():
-                console.print(f"margins at {n}: gain {mg['gm_db']:.3g} dB, "
-                              f"phase {mg['pm_deg']:.3g} deg")
+                sm = f", stability margin min|1+L| {mg['sm']:.3g}" if "sm" in mg else ""
+                console.print(f"margins of the {loop} at {n}: gain {mg['gm_db']:.3g} dB, "
+                              f"phase {mg['pm_deg']:.3g} deg{sm}")
+            if s["type"] == "lqg":
+                from mtbctl.tables import Col, print_table
+
+                L = np.asarray(s["L"])
+                meas = s["measurements"]
+                rows = [{"state": n, **{m: L[i, j] for j, m in enumerate(meas)}}
+                        for i, n in enumerate(s["state_names"][: L.shape[0]])]
+                print_table(console, [Col("state", "state", numeric=False),
+                                      *[Col(m, m) for m in meas]], rows,
+                            title="Kalman predictor gain L (x^+ = F x^ + B u + L (y - H x^))")
             if "riccati_residual" in s:
                 console.print(f"Riccati residual {s['riccati_residual']:.2e}")
             for lvl, r in (s.get("robustness") or {}).items():
@@ -328,6 +345,7 @@ def register(app: typer.Typer) -> None:
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
         from controllers.catalogue import split_combination
@@ -348,28 +366,30 @@ def register(app: typer.Typer) -> None:
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
-        runs = evaluate_many(names, scenario or [default_sc], model, params,
-                             progress=not json_, sample_time=sample_time or 1e-3,
-                             noise=noise, seed=seed,
-                             **({"loop_sources": True} if loop_sources else {}))
+        from mtbctl.progress import progress_bar
+
+        with progress_bar(f"evaluate {model}", enabled=not json_) as cb:
+            runs = evaluate_many(names, scenario or [default_sc], model, params,
+                                 progress=cb, sample_time=sample_time or 1e-3,
+                                 noise=noise, seed=seed,
+                                 **({"loop_sources": True} if loop_sources else {}))
         if plot is not None:
             _runs_plot(runs, plot)
         data = {"runs": [r.summary() for r in runs]}
 
         def show(_):
-            rows = metrics_table(runs)
-            t = Table(title=f"evaluation on {model}")
-            cols = {"scenario": "scenario", "controller": "controller",
-                    "F_B_vib_rms": "vib RMS N", "F_B_vib_pp": "vib pp N",
-                    "F_B_eq": "F_eq N", "stop_contact_lost_s": "lost s",
-                    "u_min": "u min", "u_max": "u max", "saturated_s": "sat s",
-                    "closed_loop_max_re": "max Reλ", "baseline_F_B_vib_rms": "base vib",
-                    "baseline_F_B_eq": "base F_eq"}
-            for c in cols.values():
-                t.add_column(c, justify="right")
-            for r in rows:
-                t.add_row(*[r[c] if isinstance(r[c], str) else f"{r[c]:.4g}" for c in cols])
-            console.print(t)
+            from mtbctl.tables import Col, print_table
+
+            cols = [Col("scenario", "scenario", numeric=False),
+                    Col("controller", "controller", numeric=False),
+                    Col("F_B_vib_rms", "vib RMS", "N"), Col("F_B_vib_pp", "vib p-p", "N"),
+                    Col("F_B_eq", "F_B,eq", "N"), Col("stop_contact_lost_s", "lost", "s"),
+                    Col("u_min", "u min", "V"), Col("u_max", "u max", "V"),
+                    Col("saturated_s", "sat", "s"), Col("closed_loop_max_re", "max Re", "1/s"),
+                    Col("baseline_F_B_vib_rms", "base vib RMS", "N"),
+                    Col("baseline_F_B_eq", "base F_B,eq", "N")]
+            print_table(console, cols, metrics_table(runs), title=f"evaluation on {model}",
+                        wide=wide)
 
         emit(data, json_, show)
 
@@ -378,12 +398,23 @@ def register(app: typer.Typer) -> None:
         out: Annotated[Path, typer.Option("--out", help="Target file (.json, .mat, .h).",
                                           callback=output_file())],
         controller: Annotated[str, typer.Option(
-            "--controller", "-c", help="lqr, lqg or scheduled.")] = "lqr",
+            "--controller", "-c", help="lqr, lqg or scheduled (design options below), or "
+            "any controller of `mtbctl evaluate` (e.g. lqr-pressure-hp, "
+            "design-d3+lqr-voltage-hp) designed at --scenario's design point.")] = "lqr",
         fmt: Annotated[str | None, typer.Option(
             "--format", help="json, mat or c (default from the suffix).")] = None,
         from_: Annotated[Path | None, typer.Option(
             "--from", help="Convert this JSON export instead of designing.",
             callback=input_file)] = None,
+        policy: Annotated[Path | None, typer.Option(
+            "--policy", help="Export this RL policy (policy.json/.npz) as a controller.",
+            callback=input_file)] = None,
+        scenario: Annotated[str | None, typer.Option(
+            "--scenario", help="Design point of an evaluate controller (default nominal, "
+            "frame-brake-ez045 on four-magnet).")] = None,
+        loop_sources: Annotated[bool, typer.Option(
+            "--loop-sources", help="four-magnet: one DC converter per electrical loop.")
+        ] = False,
         force: ForceOpt = False,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
@@ -411,6 +442,29 @@ def register(app: typer.Typer) -> None:
         if from_ is not None:
             with about(("--from", str(from_))):
                 ctrl = load_json(from_)
+        elif policy is not None:
+            from controllers.rl.policy import load_policy_controller
+
+            with about(("--policy", str(policy))):
+                ctrl = load_policy_controller(policy)
+        elif controller not in ("lqr", "lqg", "scheduled"):
+            from controllers.catalogue import (
+                default_preset_name,
+                design_controller,
+                split_combination,
+            )
+            from controllers.scenarios import FRAME_MODELS
+
+            preset = preset or default_preset_name(model)
+            params = resolve_params(preset, set_, config, speed_kmh, mu_level)
+            passive, active = split_combination(controller)
+            if active is None:
+                raise typer.BadParameter(f"--controller {controller!r} is a passive design "
+                                         "(no gains to export)")
+            sc = scenario or ("frame-brake-ez045" if model in FRAME_MODELS else "nominal")
+            ctrl, _, _ = design_controller(active, model, params, sc, sample_time or 1e-3,
+                                           passive[7:] if passive else "original",
+                                           loop_sources)
         else:
             from controllers.catalogue import default_preset_name
 

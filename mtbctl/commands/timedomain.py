@@ -94,7 +94,7 @@ def register(app: typer.Typer) -> None:
     @app.command("simulate")
     def simulate_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -166,7 +166,7 @@ def register(app: typer.Typer) -> None:
     @app.command("brake")
     def brake_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -194,7 +194,7 @@ def register(app: typer.Typer) -> None:
         force: ForceOpt = False,
     ) -> None:
         """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
-        p = resolve_params(preset, set_, config)
+        p = resolve_params(preset, set_, config, model_name=model)
         sc = BrakingScenario(
             v0=kmh_to_ms(v0_kmh), decel=decel,
             profile=_read_profile(profile) if profile else None,
@@ -241,7 +241,7 @@ def register(app: typer.Typer) -> None:
     @app.command("limitcycle")
     def limitcycle_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -285,7 +285,7 @@ def register(app: typer.Typer) -> None:
     @app.command("energy")
     def energy_cmd(
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
@@ -337,7 +337,7 @@ def register(app: typer.Typer) -> None:
             "--range", help="LO HI of the parameter (SI units).",
             callback=interval())] = (0.9, 2.0),
         model: ModelOpt = "single",
-        preset: PresetOpt = "thesis-ch4",
+        preset: PresetOpt = None,
         set_: SetOpt = None,
         config: ConfigOpt = None,
         design: DesignOpt = None,
