@@ -1,13 +1,17 @@
 """Gymnasium environments of the magnetic track brake (registered in the ``mtb`` namespace).
 
-Importing :mod:`envs` registers
+Importing :mod:`envs` registers the ids of :data:`envs.ids.ENV_TABLE` (the table
+with model, actuators, observation, reward and episode of each is in docs/envs.md):
 
-- ``mtb/TrackBrake-v0``: the general env, keyword arguments ``model``, ``actuator``,
-  ``scenario`` and more (see :class:`envs.track_brake.TrackBrakeEnv`);
-- presets ``mtb/{Single,Double,Four}{Voltage,Pressure}-v0`` (constant speed, start on
-  the limit cycle; ``Double`` is the series-wired double magnet, ``Four`` the
-  ``four-magnet-lever`` model and only registered when that model exists) and
-  ``mtb/SingleVoltageBraking-v0`` (43.2 km/h to standstill).
+- ``mtb/TrackBrake-v1``: the general env, keyword arguments ``model``, ``actuator``,
+  ``scenario`` and more (see :class:`envs.track_brake.TrackBrakeEnv`); ``-v0`` the same
+  with the v0 reward and measurements;
+- ``-v1`` presets for every actuation of the evaluation harness: ``Single{Voltage,
+  Pressure,Both}``, ``DoubleSeries{Pressure2,Both2}``, ``DoubleParallel{Voltage2,
+  Pressure2,Both2}``, ``FourLever{Pressure4,Voltage2,D3Voltage2,Both,D3Both}``, each
+  as constant-speed windows and as ``...Braking`` (43.2 km/h to standstill);
+- the ``-v0`` presets ``{Single,Double,Four}{Voltage,Pressure}`` and
+  ``SingleVoltageBraking`` (common command only), kept for the policies trained on them.
 
 Each id also has a ``vector_entry_point`` (:func:`envs.vector.make_vector_env`), so
 ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` steps
@@ -19,6 +23,7 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 from envs.config import EnvConfig
+from envs.ids import ENV_TABLE
 from envs.track_brake import TrackBrakeEnv
 from envs.vector import (
     BatchedTrackBrake,
@@ -26,7 +31,6 @@ from envs.vector import (
     make_sb3_vec_env,
     make_vector_env,
 )
-from plant.models import MODEL_NAMES
 
 __all__ = [
     "ENV_IDS",
@@ -40,23 +44,7 @@ __all__ = [
     "register_envs",
 ]
 
-_MODELS = {"Single": "single", "Double": "double-series", "Four": "four-magnet-lever"}
-_ACTUATORS = {"Voltage": "voltage", "Pressure": "pressure"}
-
-
-def _preset_kwargs() -> dict[str, dict]:
-    out: dict[str, dict] = {"mtb/TrackBrake-v0": {}}
-    for mname, model in _MODELS.items():
-        if model not in MODEL_NAMES:
-            continue
-        for aname, act in _ACTUATORS.items():
-            out[f"mtb/{mname}{aname}-v0"] = {"model": model, "actuator": act}
-    out["mtb/SingleVoltageBraking-v0"] = {"model": "single", "actuator": "voltage",
-                                          "scenario": "braking"}
-    return out
-
-
-PRESET_KWARGS: dict[str, dict] = _preset_kwargs()
+PRESET_KWARGS: dict[str, dict] = ENV_TABLE
 """Registered ids and their keyword arguments."""
 
 ENV_IDS: tuple[str, ...] = tuple(PRESET_KWARGS)
@@ -72,7 +60,7 @@ def register_envs() -> None:
             id=env_id,
             entry_point="envs.track_brake:TrackBrakeEnv",
             vector_entry_point="envs.vector:make_vector_env",
-            max_episode_steps=EnvConfig(**kwargs).n_steps,
+            max_episode_steps=EnvConfig.from_kwargs(kwargs).n_steps,
             kwargs=dict(kwargs),
         )
 

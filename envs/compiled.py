@@ -1,26 +1,21 @@
-"""The environment's integrator: one control period of the symbolic plant, compiled once.
+"""Compiled evaluation of the environments' casadi functions on numpy buffers.
 
-:func:`compiled_step` turns a :class:`~plant.symbolic.SymbolicModel` into a function
+:class:`CompiledFunction` wraps a casadi function (the control-period kernel of
+:mod:`envs.kernel`) and its ``map(N)`` batches. Evaluation avoids casadi's per-call
+``DM`` conversions: the functions are generated as C (``casadi.CodeGenerator``),
+compiled with ``cc -O2`` into a shared library (cached on disk under a hash of the
+source, so a changed model rebuilds) and called through ``ctypes`` on numpy buffers.
+Without a C compiler (or with ``MTBCTL_NO_CC=1``, or ``use_cc=False``) the plain casadi
+function is used instead: same numbers to round-off, several times slower.
 
-    (x, u, p) -> (x_next, y)
-
-that advances the state by one control period ``dt`` with ``n_sub`` fixed RK4 substeps
-(inputs and parameters held constant over the period, zero-order hold) and returns the
-selected outputs at the new state. It is built from the *same* casadi expressions that
-linearisation and simulation use (DESIGN.md §2), once per configuration (module-level
-cache), never per environment instance.
-
-Evaluation avoids casadi's per-call ``DM`` conversions: the casadi function and its
-``map(N)`` for batches are generated as C (``casadi.CodeGenerator``), compiled with
-``cc -O2`` into a shared library (cached on disk under a hash of the source) and called
-through ``ctypes`` on numpy buffers, ~1 µs per call. Without a C compiler (or with
-``MTBCTL_NO_CC=1``) the plain casadi function is used instead: same numbers, ~30 µs per
-call.
+:func:`compiled_function` caches one instance per configuration key in the process, so
+every environment instance of a configuration shares it.
 
 Stiffness (measured on ``single``/``thesis-ch4``): the eigenvalues at the operating point
 are -45 s⁻¹ (flux/eddy-current time constant ≈ 22 ms) and 1.3 ± 165i s⁻¹ (26 Hz mode), so
 explicit RK4 with h = 1 ms has |λ h| ≤ 0.17, far inside its stability region; no
-implicit method is needed.
+implicit method is needed for the lever models (the converter lag T_conv = 1 ms adds
+-1000 s⁻¹: |λ h| = 1, still inside RK4's region).
 """
 
 from __future__ import annotations
@@ -37,9 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from plant.symbolic import SymbolicModel
-
-__all__ = ["CompiledStep", "cache_dir", "clear_cache", "compiled_step"]
+__all__ = ["CompiledFunction", "cache_dir", "clear_cache", "compiled_function"]
 
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -51,34 +44,13 @@ def cache_dir() -> Path:
     return base / "envs"
 
 
-def _rk4_step(model: SymbolicModel, dt: float, n_sub: int) -> ca.Function:
-    """Casadi function (x, u, p) -> x after ``n_sub`` RK4 steps of ``dt / n_sub``."""
-    x, u, p = model.x, model.u, model.p
-    f = model.f
-    h = dt / n_sub
-    xk = x
-    for _ in range(n_sub):
-        k1 = f(xk, u, p)
-        k2 = f(xk + 0.5 * h * k1, u, p)
-        k3 = f(xk + 0.5 * h * k2, u, p)
-        k4 = f(xk + h * k3, u, p)
-        xk = xk + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return ca.Function("rk4", [x, u, p], [xk])
-
-
-class CompiledStep:
-    """One control period of a model, callable on numpy buffers.
+class CompiledFunction:
+    """A casadi function (and its ``map(N)`` batches) callable on numpy buffers.
 
     Parameters
     ----------
-    model : SymbolicModel
-        The plant.
-    dt : float
-        Control period (s).
-    n_sub : int
-        RK4 substeps per control period.
-    outputs : sequence of str
-        Names of the outputs (``model.outputs``) or states returned at the new state.
+    fn : casadi.Function
+        Dense inputs and outputs (vectors).
     use_cc : bool, optional
         Compile to C and call through ctypes (default: if a compiler is found and
         ``MTBCTL_NO_CC`` is not set).
@@ -87,36 +59,14 @@ class CompiledStep:
     ----------
     backend : {"cc", "casadi"}
         The evaluation path in use.
-    n_x, n_u, n_p, n_y : int
-        Sizes of state, input, parameter and output vectors.
     """
 
-    def __init__(self, model: SymbolicModel, dt: float, n_sub: int,
-                 outputs: Sequence[str], use_cc: bool | None = None) -> None:
-        self.model = model
-        self.dt = float(dt)
-        self.n_sub = int(n_sub)
-        self.output_names = tuple(outputs)
-        x, u, p = model.x, model.u, model.p
-        x_next = _rk4_step(model, dt, n_sub)(x, u, p)
-        exprs = []
-        for name in self.output_names:
-            if name in model.outputs:
-                exprs.append(ca.substitute(model.outputs[name], x, x_next))
-            elif name in model.state_names:
-                exprs.append(x_next[model.state_names.index(name)])
-            else:
-                raise KeyError(
-                    f"{name!r} is neither an output nor a state of model {model.name!r}"
-                )
-        self.fn = ca.Function(
-            "mtb_step", [x, u, p], [x_next, ca.vertcat(*exprs)], ["x", "u", "p"], ["xn", "y"]
-        ).expand()
-        self.n_x, self.n_u, self.n_p = model.n_states, model.n_inputs, int(p.numel())
-        self.n_y = len(self.output_names)
+    def __init__(self, fn: ca.Function, use_cc: bool | None = None) -> None:
+        self.fn = fn
+        self.n_in, self.n_out = int(fn.n_in()), int(fn.n_out())
         self._maps: dict[int, ca.Function] = {}
         self._lib = None
-        self._cfuncs: dict[int, object] = {}
+        self._cfuncs: dict[int, tuple] = {}
         if use_cc is None:
             use_cc = os.environ.get("MTBCTL_NO_CC", "") in ("", "0") and _compiler() is not None
         self.backend = "casadi"
@@ -127,11 +77,8 @@ class CompiledStep:
             except (OSError, subprocess.CalledProcessError):
                 self._lib = None
 
-    # --- batched functions ------------------------------------------------------------
-    _CC_BATCHES = (1,)
-
     def mapped(self, n: int) -> ca.Function:
-        """The casadi function for ``n`` plants in one call (``Function.map(n)``)."""
+        """The casadi function for ``n`` rows in one call (``Function.map(n)``)."""
         if n == 1:
             return self.fn
         if n not in self._maps:
@@ -140,7 +87,7 @@ class CompiledStep:
 
     def _compile(self, batches: Sequence[int] = ()) -> None:
         funcs = [self.fn] + [self.mapped(n) for n in sorted(set(batches)) if n > 1]
-        cg = ca.CodeGenerator("mtb_step", {"with_header": False})
+        cg = ca.CodeGenerator(self.fn.name(), {"with_header": False})
         for fn in funcs:
             cg.add(fn)
         src = cg.dump()
@@ -149,9 +96,9 @@ class CompiledStep:
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-                c_file = Path(tmp) / "mtb_step.c"
+                c_file = Path(tmp) / "mtb_fn.c"
                 c_file.write_text(src)
-                so = Path(tmp) / "mtb_step.so"
+                so = Path(tmp) / "mtb_fn.so"
                 subprocess.run(
                     [_compiler(), "-O2", "-fPIC", "-shared", str(c_file), "-o", str(so)],
                     check=True, capture_output=True,
@@ -167,25 +114,27 @@ class CompiledStep:
             self._cfuncs[n] = (cfun, int(fn.sz_arg()), int(fn.sz_res()),
                                int(fn.sz_iw()), int(fn.sz_w()))
 
-    def bind(self, x: np.ndarray, u: np.ndarray, p: np.ndarray,
-             x_next: np.ndarray, y: np.ndarray):
-        """Return a zero-argument callable evaluating the step on these buffers.
+    def bind(self, *arrays: np.ndarray):
+        """Return a zero-argument callable evaluating the function on these buffers.
 
-        The buffers hold ``N`` plants as C-contiguous float64 arrays of shape
-        ``(N, n_x)``, ``(N, n_u)``, ``(N, n_p)``, ``(N, n_x)``, ``(N, n_y)`` (for
-        ``N = 1`` also 1-D). The callable writes ``x_next`` and ``y`` in place.
+        ``arrays`` are the inputs then the outputs, each a C-contiguous float64 array of
+        shape ``(N, size)`` for N rows (for ``N = 1`` also 1-D). The callable writes the
+        outputs in place.
         """
-        arrays = (x, u, p, x_next, y)
+        if len(arrays) != self.n_in + self.n_out:
+            raise ValueError(f"bind needs {self.n_in} inputs and {self.n_out} outputs")
         for a in arrays:
             if a.dtype != np.float64 or not a.flags.c_contiguous:
                 raise ValueError("buffers must be C-contiguous float64 arrays")
-        n = 1 if x.ndim == 1 else x.shape[0]
+        first = arrays[0]
+        n = 1 if first.ndim == 1 else first.shape[0]
+        ins, outs = arrays[:self.n_in], arrays[self.n_in:]
         if self._lib is not None:
             if n not in self._cfuncs:
                 self._compile((*tuple(k for k in self._cfuncs if k > 1), n))
             cfun, sz_arg, sz_res, sz_iw, sz_w = self._cfuncs[n]
-            arg = (_DP * max(sz_arg, 3))(*(a.ctypes.data_as(_DP) for a in (x, u, p)))
-            res = (_DP * max(sz_res, 2))(*(a.ctypes.data_as(_DP) for a in (x_next, y)))
+            arg = (_DP * max(sz_arg, self.n_in))(*(a.ctypes.data_as(_DP) for a in ins))
+            res = (_DP * max(sz_res, self.n_out))(*(a.ctypes.data_as(_DP) for a in outs))
             iw = np.zeros(max(sz_iw, 1), dtype=np.int64)
             w = np.zeros(max(sz_w, 1))
             keep = (arg, res, iw, w, arrays)  # keep the buffers alive with the closure
@@ -198,14 +147,15 @@ class CompiledStep:
 
             return call
         fn = self.mapped(n)
-        xT = x.reshape(n, -1)
-        uT, pT = u.reshape(n, -1), p.reshape(n, -1)
-        xnT, yT = x_next.reshape(n, -1), y.reshape(n, -1)
+        ins_T = [a.reshape(n, -1) for a in ins]
+        outs_T = [a.reshape(n, -1) for a in outs]
 
         def call_casadi() -> None:
-            xn, yy = fn(xT.T, uT.T, pT.T)
-            xnT[...] = np.asarray(xn).T
-            yT[...] = np.asarray(yy).T
+            res = fn(*(a.T for a in ins_T))
+            if self.n_out == 1:
+                res = (res,)
+            for dst, val in zip(outs_T, res, strict=True):
+                dst[...] = np.asarray(val).T
 
         return call_casadi
 
@@ -214,16 +164,18 @@ def _compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
 
 
-_CACHE: dict[tuple, CompiledStep] = {}
+_CACHE: dict[tuple, CompiledFunction] = {}
 
 
-def compiled_step(model: SymbolicModel, dt: float, n_sub: int, outputs: Sequence[str],
-                  use_cc: bool | None = None) -> CompiledStep:
-    """Return the (module-level cached) :class:`CompiledStep` for this configuration."""
-    key = (id(model), model.name, float(dt), int(n_sub), tuple(outputs), use_cc)
-    if key not in _CACHE:
-        _CACHE[key] = CompiledStep(model, dt, n_sub, outputs, use_cc)
-    return _CACHE[key]
+def compiled_function(key: tuple, build, use_cc: bool | None = None) -> CompiledFunction:
+    """Return the (module-level cached) :class:`CompiledFunction` of ``key``.
+
+    ``build()`` returns the casadi function; it is called only on a cache miss.
+    """
+    full = (*key, use_cc)
+    if full not in _CACHE:
+        _CACHE[full] = CompiledFunction(build(), use_cc)
+    return _CACHE[full]
 
 
 def clear_cache() -> None:

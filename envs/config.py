@@ -3,25 +3,29 @@
 :class:`EnvConfig` holds every keyword argument of :class:`envs.track_brake.TrackBrakeEnv`
 with its validation; :func:`plant_setup` builds, once per configuration (module-level
 cache), everything that does not change between episodes or instances: the symbolic
-model, the compiled integrator step, the nominal operating point, the limit cycle the
-episodes may start on and the observation scales.
+model, the compiled control-period kernel (:mod:`envs.kernel`), the nominal operating
+point, the limit cycle the episodes may start on and the observation scales.
 
-Actuators (DESIGN.md §4) are those of :mod:`plant.actuators`, composed onto the base
-model by substitution (no second set of equations), with the sensor outputs of
-:mod:`plant.sensors`:
+Actuations (the named sets of :data:`plant.actuators.ACTUATIONS`, the same the
+evaluation harness uses), composed onto the base model by substitution (no second set
+of equations), with the sensor outputs of :mod:`plant.sensors`:
 
-- ``voltage``: DC converter (first-order lag T_conv, limits [0, u_max] in the model),
-  command input ``u_cmd`` = ``u_nom + a * u_span`` (default span 0.5 u_nom);
-- ``pressure``: pneumatic cylinder (valve time constant T_p, rate limit, limits
-  [0, p_max] in the model), command input ``p_cmd`` = ``p_nom + a * p_span`` with p_nom
-  the pressure of the preset's cylinder force (:func:`plant.actuators.nominal_input`)
-  and default span max(p_nom, p_max / 2) (5 bar with the default cylinder: the
-  harness' pressure LQR needs ~4 bar RMS; commands below 0 are clipped by the model,
-  a = -1 vents the cylinder); the source voltage stays at its
-  nominal value.
+- ``voltage``: one DC converter for all coils (command ``u_cmd``);
+- ``pressure``: one valve for all cylinders (``p_cmd``), the source voltage held;
+- ``both``: both of the above;
+- ``pressure-individual``: one valve + cylinder per magnet (``p_cmd_<m>``; per corner on
+  the four-magnet models), the source voltage held;
+- ``both-individual``: common converter + one cylinder per magnet;
+- ``voltage-per-loop``: one converter per electrical loop (``u_cmd_<loop>``: ``A``,
+  ``B`` on ``double-parallel``; ``AD``, ``BC`` on the original four-magnet wiring,
+  ``AB``, ``CD`` with ``design="d3"``), the cylinder force held;
+- ``both-individual-per-loop``: one converter per loop and one cylinder per magnet.
 
-``actuator_params`` overrides fields of :class:`plant.actuators.VoltageSupply` or
-:class:`plant.actuators.PneumaticCylinder`.
+Each command channel c is ``nominal_c + a_c * span_c`` with the nominal voltage
+``u_src`` of the preset (span ``u_span``, default 0.5 u_src) or the pressure of the
+preset's cylinder force (:func:`plant.actuators.nominal_input`; span ``p_span_bar``,
+default max(p_nom, p_max / 2)). ``actuator_params`` overrides fields of
+:class:`plant.actuators.VoltageSupply` and/or :class:`plant.actuators.PneumaticCylinder`.
 """
 
 from __future__ import annotations
@@ -29,17 +33,22 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
-from envs.compiled import CompiledStep, compiled_step
+from envs.compiled import CompiledFunction, compiled_function
+from envs.kernel import K_HEAD, KernelLayout, env_kernel
 from plant.actuators import (
+    ACTUATIONS,
     PneumaticCylinder,
     VoltageSupply,
     actuated_model,
+    individual_base,
     input_limits,
+    loop_source_base,
     nominal_input,
 )
 from plant.errors import ModelError, ParameterError
@@ -47,14 +56,43 @@ from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
 from plant.operating_point import OperatingPoint, find_steady_state
 from plant.params import FIELD_SPECS, BrakeParams
-from plant.presets import preset
+from plant.presets import PRESETS, preset
+from plant.sensors import default_noise
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 from plant.units import bar_to_pa, kmh_to_ms
 
-__all__ = ["ACTUATORS", "SCENARIOS", "EnvConfig", "PlantSetup", "plant_setup"]
+__all__ = ["ACTUATORS", "OBSERVE", "REWARDS", "SCENARIOS", "EnvConfig", "PlantSetup",
+           "plant_setup"]
 
-ACTUATORS = ("voltage", "pressure")
+ACTUATORS: tuple[str, ...] = tuple(ACTUATIONS)
+"""Actuations (:data:`plant.actuators.ACTUATIONS`)."""
+
 SCENARIOS = ("constant", "braking")
+"""``constant``: a constant-speed window; ``braking``: a stop to standstill."""
+
+REWARDS = ("contract", "deficit")
+"""``contract``: damping at the demanded mean force (two-sided force deviation and a
+mean-command term); ``deficit``: the v0 reward (one-sided brake-force deficit)."""
+
+OBSERVE = ("sensors", "legacy")
+"""Default measurement sets (when ``measurements`` is not given): ``sensors`` = stop
+forces per magnet, loop currents, strain gauges, accelerometers, actuator outputs;
+``legacy`` = the v0 set (total F_B, loop currents, strain gauges, actuator outputs)."""
+
+FRAME_MODELS = ("four-magnet",)
+"""Flexible-frame models (stiff contacts: they need an implicit integrator step)."""
+
+
+def _pair(value, name: str) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} = {value!r} must be a pair (low, high)") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        raise ParameterError(f"{name} = ({lo}, {hi}) must be finite with low <= high")
+    return (lo, hi)
 
 
 @dataclass(frozen=True)
@@ -81,14 +119,22 @@ class EnvConfig:
     actuator_params: tuple[tuple[str, float], ...] = ()
     measurements: tuple[str, ...] | None = None
     full_state: bool = False
+    observe: str = "sensors"
     obs_noise: float = 0.0
+    sensor_noise: float = 0.0
+    sensor_period: float | None = None
     obs_delay: int = 0
     obs_stack: int = 1
     obs_clip: float = 10.0
     randomize: tuple[tuple[str, float, float], ...] | None = None
+    mu_levels: tuple[str, ...] | None = None
+    speed_range_kmh: tuple[float, float] | None = None
+    deceleration_range: tuple[float, float] | None = None
     init_noise: float = 0.05
+    reward: str = "contract"
     w_vib: float = 0.1
     w_def: float = 1.0
+    w_cmd: float = 1.0
     w_u: float = 0.01
     tau_mean: float = 0.1
     alpha_max: float = 0.2
@@ -115,22 +161,25 @@ class EnvConfig:
         kw = dict(kwargs)
         if kw.get("measurements") is not None:
             kw["measurements"] = tuple(kw["measurements"])
+        if kw.get("mu_levels") is not None:
+            lv = kw["mu_levels"]
+            kw["mu_levels"] = (lv,) if isinstance(lv, str) else tuple(lv)
+        for name in ("speed_range_kmh", "deceleration_range"):
+            kw[name] = _pair(kw.get(name), name)
         if kw.get("randomize") is not None:
             rnd = kw["randomize"]
             items = rnd.items() if isinstance(rnd, dict) else [(r[0], r[1:]) for r in rnd]
             norm = []
             for name, rng in items:
-                lo, hi = (float(v) for v in (rng if len(rng) == 2 else rng[0]))
+                pair = rng if len(rng) == 2 else rng[0]
+                lo, hi = _pair(pair, f"randomize[{name!r}]")
                 norm.append((str(name), lo, hi))
             kw["randomize"] = tuple(sorted(norm))
-        if isinstance(kw.get("actuator_params"), dict):
-            kw["actuator_params"] = tuple(sorted(kw["actuator_params"].items()))
-        elif kw.get("actuator_params") is not None:
-            kw["actuator_params"] = tuple(tuple(o) for o in kw["actuator_params"])
-        if isinstance(kw.get("overrides"), dict):
-            kw["overrides"] = tuple(sorted(kw["overrides"].items()))
-        elif kw.get("overrides") is not None:
-            kw["overrides"] = tuple(tuple(o) for o in kw["overrides"])
+        for name in ("actuator_params", "overrides"):
+            if isinstance(kw.get(name), dict):
+                kw[name] = tuple(sorted(kw[name].items()))
+            elif kw.get(name) is not None:
+                kw[name] = tuple(tuple(o) for o in kw[name])
         cfg = cls(**kw)
         cfg.validate()
         return cfg
@@ -141,13 +190,17 @@ class EnvConfig:
             raise ModelError(
                 f"model {self.model!r} is unknown; expected one of {', '.join(MODEL_NAMES)}"
             )
-        if self.actuator not in ACTUATORS:
-            raise ModelError(
-                f"actuator {self.actuator!r} is unknown; expected one of {', '.join(ACTUATORS)}"
-            )
-        if self.scenario not in SCENARIOS:
-            raise ModelError(
-                f"scenario {self.scenario!r} is unknown; expected one of {', '.join(SCENARIOS)}"
+        for field, value, valid in (("actuator", self.actuator, ACTUATORS),
+                                    ("scenario", self.scenario, SCENARIOS),
+                                    ("reward", self.reward, REWARDS),
+                                    ("observe", self.observe, OBSERVE)):
+            if value not in valid:
+                raise ModelError(
+                    f"{field} {value!r} is unknown; expected one of {', '.join(valid)}"
+                )
+        if self.preset is not None and self.preset not in PRESETS:
+            raise ParameterError(
+                f"preset {self.preset!r} is unknown; expected one of {', '.join(PRESETS)}"
             )
         positive = {
             "dt": self.dt, "episode_time": self.episode_time, "tau_mean": self.tau_mean,
@@ -159,15 +212,23 @@ class EnvConfig:
                 raise ParameterError(f"{name} = {value!r} must be finite and > 0")
         nonneg = {
             "speed_kmh": self.speed_kmh, "obs_noise": self.obs_noise, "w_vib": self.w_vib,
-            "w_def": self.w_def, "w_u": self.w_u, "init_noise": self.init_noise,
+            "w_def": self.w_def, "w_cmd": self.w_cmd, "w_u": self.w_u,
+            "init_noise": self.init_noise, "sensor_noise": self.sensor_noise,
         }
-        for name in ("u_span", "p_span_bar"):
+        for name in ("u_span", "p_span_bar", "sensor_period"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} = {value!r} must be finite and > 0")
         for name, value in nonneg.items():
             if not (math.isfinite(value) and value >= 0):
                 raise ParameterError(f"{name} = {value!r} must be finite and >= 0")
+        if self.sensor_period is not None:
+            m = self.sensor_period / self.dt
+            if abs(m - round(m)) > 1e-9 or round(m) < 1:
+                raise ParameterError(
+                    f"sensor_period = {self.sensor_period!r} s must be a whole multiple of "
+                    f"the control period dt = {self.dt!r} s"
+                )
         if int(self.n_sub) != self.n_sub or self.n_sub < 1:
             raise ParameterError(f"n_sub = {self.n_sub!r} must be an integer >= 1")
         if int(self.obs_stack) != self.obs_stack or self.obs_stack < 1:
@@ -179,14 +240,31 @@ class EnvConfig:
                 f"RK4 substep dt/n_sub = {self.dt / self.n_sub:g} s is too long; keep it "
                 "<= 2 ms (26 Hz mode, 22 ms flux time constant)"
             )
-        for name, lo, hi in self.randomize or ():
+        for name, _lo, _hi in self.randomize or ():
             if name not in FIELD_SPECS and name != "mu_k_level":
                 raise ParameterError(
-                    f"randomize: {name!r} is not a parameter of the lever models; valid: "
+                    f"randomize: {name!r} is not a parameter; valid: "
                     f"{', '.join(n for n in PARAM_NAMES)}"
                 )
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ParameterError(f"randomize: range of {name!r} = ({lo}, {hi}) is invalid")
+        for lvl in self.mu_levels or ():
+            if lvl not in MU_FIT_LEVELS:
+                raise ParameterError(
+                    f"mu_levels: {lvl!r} is not a friction level; expected some of "
+                    f"{', '.join(MU_FIT_LEVELS)}"
+                )
+        if self.mu_levels is not None and not self.mu_levels:
+            raise ParameterError("mu_levels must name at least one level (or be None)")
+        if self.speed_range_kmh is not None:
+            if self.scenario != "constant":
+                raise ParameterError("speed_range_kmh applies to scenario 'constant' only")
+            if self.speed_range_kmh[0] <= 0:
+                raise ParameterError(f"speed_range_kmh = {self.speed_range_kmh} must be > 0")
+        if self.deceleration_range is not None:
+            if self.scenario != "braking":
+                raise ParameterError("deceleration_range applies to scenario 'braking' only")
+            if self.deceleration_range[0] <= 0:
+                raise ParameterError(
+                    f"deceleration_range = {self.deceleration_range} must be > 0 m/s^2")
 
     @property
     def preset_name(self) -> str:
@@ -197,10 +275,17 @@ class EnvConfig:
 
     @property
     def n_steps(self) -> int:
-        """Control periods per episode (the time limit)."""
+        """Control periods per episode (the time limit; braking: the slowest stop)."""
         if self.scenario == "braking":
-            return math.ceil(kmh_to_ms(self.braking_start_kmh) / self.deceleration / self.dt)
+            dec = self.deceleration if self.deceleration_range is None \
+                else self.deceleration_range[0]
+            return math.ceil(kmh_to_ms(self.braking_start_kmh) / dec / self.dt - 1e-9)
         return round(self.episode_time / self.dt)
+
+    @property
+    def hold_steps(self) -> int:
+        """Control periods per sensor sample (sample-and-hold)."""
+        return 1 if self.sensor_period is None else round(self.sensor_period / self.dt)
 
     def replace(self, **changes: Any) -> EnvConfig:
         """Return a validated copy with ``changes``."""
@@ -219,17 +304,19 @@ class PlantSetup:
     ----------
     config : EnvConfig
     model : SymbolicModel
+        The actuated model with sensor outputs.
     params : BrakeParams
-        Nominal parameters (preset, overrides, speed, nominal cylinder force).
+        Nominal parameters (preset, overrides, speed).
     p_nom : numpy.ndarray
         Packed nominal parameter vector.
     op : OperatingPoint
         Steady state at the nominal command.
-    step : CompiledStep
-        The compiled control period.
-    y_names : tuple of str
-        Outputs of ``step``: ``F_B``, the per-magnet brake forces (``vib_names``), the
-        measurements, then the alpha states.
+    kernel : CompiledFunction
+        The compiled control period (:func:`envs.kernel.env_kernel`).
+    layout : KernelLayout
+        Sizes of the kernel's vectors.
+    k_nom : numpy.ndarray
+        The kernel's constant vector (its ``F_dem`` entry is set per episode/period).
     vib_names : tuple of str
         The brake forces whose oscillation the reward penalises (one per magnet).
     lc_F_c_mean : numpy.ndarray
@@ -238,12 +325,17 @@ class PlantSetup:
         The observed signals.
     obs_offset, obs_scale : numpy.ndarray
         Normalisation: obs = (signal - offset) / scale.
-    cmd_nom, cmd_span, cmd_lo, cmd_hi : float
-        Nominal command, action scale and actuator limits (V or Pa).
+    obs_noise_std : numpy.ndarray
+        Noise per observed signal in normalised units (``sensor_noise`` times the
+        sensor's SI level of :data:`plant.sensors.DEFAULT_NOISE`, plus ``obs_noise``).
+    cmd_names : tuple of str
+        Commanded model inputs, in action order.
+    cmd_idx : tuple of int
+        Their indices in the model inputs.
+    cmd_nom_v, cmd_span_v, cmd_lo_v, cmd_hi_v : numpy.ndarray
+        Nominal command, action scale and actuator limits per channel (V or Pa).
     u_nom : numpy.ndarray
         Nominal model input vector.
-    cmd_index : tuple of (str, int)
-        Where the command goes: ``("u", i)`` model input or ``("p", i)`` parameter.
     lc_states : numpy.ndarray
         States over one limit-cycle period (rows), the episode start pool.
     lc_F_B_mean, lc_F_B_rms : float
@@ -256,26 +348,44 @@ class PlantSetup:
     params: BrakeParams
     p_nom: np.ndarray
     op: OperatingPoint
-    step: CompiledStep
-    y_names: tuple[str, ...]
+    kernel: CompiledFunction
+    layout: KernelLayout
+    k_nom: np.ndarray
     vib_names: tuple[str, ...]
     lc_F_c_mean: np.ndarray
     meas_names: tuple[str, ...]
     obs_offset: np.ndarray
     obs_scale: np.ndarray
-    cmd_nom: float
-    cmd_span: float
-    cmd_lo: float
-    cmd_hi: float
+    obs_noise_std: np.ndarray
+    cmd_names: tuple[str, ...]
+    cmd_idx: tuple[int, ...]
+    cmd_nom_v: np.ndarray
+    cmd_span_v: np.ndarray
+    cmd_lo_v: np.ndarray
+    cmd_hi_v: np.ndarray
     u_nom: np.ndarray
-    cmd_index: tuple[str, int]
     v_index: int
-    alpha_idx: tuple[int, ...]
+    alpha_names: tuple[str, ...]
     lc_states: np.ndarray
     lc_F_B_mean: float
     lc_F_B_rms: float
     lc_periodic: bool
     randomize: tuple[tuple[str, float, float], ...]
+
+    @cached_property
+    def meas_fn(self) -> ca.Function:
+        """Casadi function (x, u, p) -> the observed signals (unnormalised)."""
+        return self.model.output_fn(self.meas_names)
+
+    @property
+    def step(self) -> CompiledFunction:
+        """The compiled control period (alias of ``kernel``)."""
+        return self.kernel
+
+    @property
+    def n_act(self) -> int:
+        """Number of command channels (action size)."""
+        return len(self.cmd_idx)
 
     @property
     def n_meas(self) -> int:
@@ -287,15 +397,63 @@ class PlantSetup:
         """Length of the observation vector (signals times ``obs_stack``)."""
         return len(self.obs_scale) * int(self.config.obs_stack)
 
-    def episode_params(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
-        """Sample the episode's parameter vector (domain randomisation) from ``rng``."""
-        if not self.randomize:
-            return self.p_nom.copy(), {}
-        draws = {name: float(rng.uniform(lo, hi)) for name, lo, hi in self.randomize}
+    def _single(self, name: str) -> float:
+        if self.n_act != 1:
+            raise ModelError(f"{name}: actuator {self.config.actuator!r} has {self.n_act} "
+                             f"command channels ({', '.join(self.cmd_names)}); use "
+                             f"{name}_v (one value per channel)")
+        return float(getattr(self, f"{name}_v")[0])
+
+    @property
+    def cmd_nom(self) -> float:
+        """Nominal command of a one-channel actuator (V or Pa)."""
+        return self._single("cmd_nom")
+
+    @property
+    def cmd_span(self) -> float:
+        """Action scale of a one-channel actuator (V or Pa)."""
+        return self._single("cmd_span")
+
+    @property
+    def cmd_lo(self) -> float:
+        """Lower command limit of a one-channel actuator."""
+        return self._single("cmd_lo")
+
+    @property
+    def cmd_hi(self) -> float:
+        """Upper command limit of a one-channel actuator."""
+        return self._single("cmd_hi")
+
+    @property
+    def cmd_index(self) -> tuple[str, int]:
+        """``("u", i)``: the model input of a one-channel actuator."""
+        self._single("cmd_nom")
+        return ("u", self.cmd_idx[0])
+
+    def episode_params(self, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, Any]]:
+        """Sample the episode's parameter vector (domain randomisation) from ``rng``.
+
+        Order of the draws (fixed, so a seed reproduces an episode): the ``randomize``
+        ranges (sorted by name), the friction level, the speed (constant) or the
+        deceleration (braking).
+        """
+        cfg = self.config
+        draws: dict[str, Any] = {name: float(rng.uniform(lo, hi))
+                                 for name, lo, hi in self.randomize}
         fields = {k: v for k, v in draws.items() if k != "mu_k_level"}
         p = pack_params(self.params.replace(**fields)) if fields else self.p_nom.copy()
         if "mu_k_level" in draws:
             p[PARAM_NAMES.index("mu_k_level")] = draws["mu_k_level"]
+        if cfg.mu_levels is not None:
+            lvl = cfg.mu_levels[int(rng.integers(len(cfg.mu_levels)))]
+            draws["mu_level"] = lvl
+            p[PARAM_NAMES.index("mu_k_level")] = MU_FIT_LEVELS[lvl].k_level
+        if cfg.speed_range_kmh is not None:
+            v_kmh = float(rng.uniform(*cfg.speed_range_kmh))
+            draws["v_kmh"] = v_kmh
+            p[self.v_index] = kmh_to_ms(v_kmh)
+        if cfg.deceleration_range is not None:
+            draws["deceleration"] = float(rng.uniform(*cfg.deceleration_range))
         return p, draws
 
     def steady_F_B(self, p: np.ndarray, speeds: np.ndarray | None = None) -> np.ndarray:
@@ -320,51 +478,82 @@ class PlantSetup:
         return out
 
 
-def _default_randomize(params: BrakeParams) -> tuple[tuple[str, float, float], ...]:
+def _default_randomize(params: BrakeParams, config: EnvConfig
+                       ) -> tuple[tuple[str, float, float], ...]:
     if params.friction_law == "fit":
+        if config.mu_levels is not None:
+            return ()
         return (("mu_k_level", MU_FIT_LEVELS["low"].k_level, MU_FIT_LEVELS["high"].k_level),)
     return (("k_mu", 1.2 * params.k_mu, 0.8 * params.k_mu) if params.k_mu < 0
             else ("k_mu", 0.8 * params.k_mu, 1.2 * params.k_mu),
             ("mu_G", 0.9 * params.mu_G, 1.1 * params.mu_G))
 
 
-def _default_measurements(model: SymbolicModel, actuator: str) -> tuple[str, ...]:
-    """Stop force F_B, the coil (loop) currents, the strain-gauge bending moments
-    M_bend_j and the actuator output (converter voltage u_conv or pressure p_cyl)."""
-    currents = tuple(n for n in model.output_names if n == "i" or n.startswith("i_"))
-    bending = tuple(n for n in model.output_names if n.startswith("M_bend"))
-    act = ("u_conv",) if actuator == "voltage" else ("p_cyl",)
-    return ("F_B", *currents, *bending, *act)
+def default_measurements(model: SymbolicModel, observe: str) -> tuple[str, ...]:
+    """The default observed signals of ``model`` (see :data:`OBSERVE`)."""
+    outs = model.output_names
+    currents = tuple(n for n in outs if n == "i" or n.startswith("i_"))
+    bending = tuple(n for n in outs if n.startswith("M_bend") or n.startswith("bend_"))
+    act = tuple(n for n in outs if n.startswith(("u_conv", "p_cyl")))
+    if observe == "legacy":
+        return ("F_B", *currents, *bending, *act)
+    if len(model.magnet_names) > 1:
+        stops = tuple(f"F_B_{m}" for m in model.magnet_names if f"F_B_{m}" in outs)
+    else:
+        stops = ("F_B",)
+    acc = tuple(n for n in outs if n.startswith("acc_y"))
+    return (*stops, *currents, *bending, *acc, *act)
 
 
-def _actuated(base: SymbolicModel, config: EnvConfig) -> SymbolicModel:
+def _actuated(config: EnvConfig, params: BrakeParams) -> SymbolicModel:
     fields = dict(config.actuator_params)
-    cls = VoltageSupply if config.actuator == "voltage" else PneumaticCylinder
-    valid = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(fields) - valid)
+    with_supply, with_cyl = ACTUATIONS[config.actuator]
+    classes = [c for c, on in ((VoltageSupply, with_supply), (PneumaticCylinder, with_cyl))
+               if on]
+    valid = {f.name: c for c in classes for f in dataclasses.fields(c)}
+    unknown = sorted(set(fields) - set(valid))
     if unknown:
         raise ParameterError(
-            f"actuator_params {unknown} are not fields of {cls.__name__}; valid: "
-            f"{', '.join(sorted(valid))}"
+            f"actuator_params {unknown} are not fields of "
+            f"{' or '.join(c.__name__ for c in classes)}; valid: {', '.join(sorted(valid))}"
         )
-    act = cls(**fields)
-    if config.actuator == "voltage":
-        return actuated_model(base, "voltage", supply=act)
-    return actuated_model(base, "pressure", cylinder=act)
+    supply = VoltageSupply(**{k: v for k, v in fields.items() if valid[k] is VoltageSupply}) \
+        if with_supply else None
+    cyl = PneumaticCylinder(**{k: v for k, v in fields.items()
+                               if valid[k] is PneumaticCylinder}) if with_cyl else None
+    act = config.actuator
+    individual = "-individual" in act
+    if act.endswith("-per-loop"):
+        base = loop_source_base(config.model, params, config.design, cylinder_inputs=individual)
+    elif individual:
+        base = individual_base(config.model, params, config.design)
+    else:
+        base = get_model(config.model, params, design=config.design)
+    return actuated_model(base, act, supply=supply, cylinder=cyl)
 
 
-def _simulate(call, x_buf, xn_buf, n: int) -> np.ndarray:
-    out = np.empty((n, len(x_buf)))
-    for k in range(n):
-        call()
-        x_buf[:] = xn_buf
-        out[k] = x_buf
-    return out
+def _check_randomized(model: SymbolicModel, names) -> None:
+    """Each randomised parameter must enter the model (else the draw does nothing)."""
+    pnames = list(model.info.get("param_names", PARAM_NAMES))
+    for name in names:
+        if name not in pnames or not ca.depends_on(model.xdot, model.p[pnames.index(name)]):
+            hint = (" (the pick-up welding offset enters only the flexible frame "
+                    "'four-magnet')" if name == "e_z" else "")
+            raise ParameterError(
+                f"randomize: parameter {name!r} does not enter model {model.name!r}; "
+                f"drawing it would change nothing{hint}"
+            )
 
 
 @lru_cache(maxsize=32)
 def plant_setup(config: EnvConfig) -> PlantSetup:
     """Build (once per configuration) the shared plant setup of an environment."""
+    if config.model in FRAME_MODELS:
+        raise ModelError(
+            f"model {config.model!r} (flexible frame, contact eigenvalues up to ~7e4 1/s) "
+            "needs an implicit batched frame step, which this build does not have; use "
+            "'four-magnet-lever' (same actuations and sensors)"
+        )
     params = preset(config.preset_name).with_overrides(
         [f"{k}={v}" for k, v in config.overrides]
     )
@@ -375,84 +564,135 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
             "scenario 'braking' reaches standstill; the preset needs v_eps > 0 (regularised "
             f"|v|), got v_eps = 0 with preset {config.preset_name!r}"
         )
-    base = get_model(config.model, params, design=config.design)
-    model = _actuated(base, config)
+    if config.mu_levels is not None and params.friction_law != "fit":
+        raise ParameterError(
+            f"mu_levels needs the friction fit (2.3); preset {config.preset_name!r} has "
+            f"friction_law = {params.friction_law!r} (use a thesis-ch5 preset or "
+            "overrides={'friction_law': 'fit'})"
+        )
+    model = _actuated(config, params)
     p_nom = pack_params(params)
     u_nom = nominal_input(model, params)
     op = find_steady_state(model, params, u=u_nom)
+    randomize = config.randomize if config.randomize is not None \
+        else _default_randomize(params, config)
+    _check_randomized(model, [n for n, _, _ in randomize if n != "mu_k_level"])
 
-    cmd_name = "u_cmd" if config.actuator == "voltage" else "p_cmd"
-    i_cmd = model.input_names.index(cmd_name)
-    lo, hi = input_limits(model)
-    cmd_nom = float(u_nom[i_cmd])
-    if config.actuator == "voltage":
-        cmd_span = float(config.u_span if config.u_span is not None else 0.5 * cmd_nom)
-    else:
-        cmd_span = float(bar_to_pa(config.p_span_bar) if config.p_span_bar is not None
-                         else max(cmd_nom, 0.5 * float(hi[i_cmd])))
-    cmd_lo, cmd_hi = float(lo[i_cmd]), float(hi[i_cmd])
-    cmd_index = ("u", i_cmd)
+    cmd_idx = tuple(i for i, n in enumerate(model.input_names)
+                    if n.startswith(("u_cmd", "p_cmd")))
+    cmd_names = tuple(model.input_names[i] for i in cmd_idx)
+    lo_all, hi_all = input_limits(model)
+    nom = np.array([u_nom[i] for i in cmd_idx])
+    span = np.empty(len(cmd_idx))
+    for j, (i, name) in enumerate(zip(cmd_idx, cmd_names, strict=True)):
+        if name.startswith("u_cmd"):
+            span[j] = config.u_span if config.u_span is not None else 0.5 * nom[j]
+        else:
+            span[j] = (bar_to_pa(config.p_span_bar) if config.p_span_bar is not None
+                       else max(nom[j], 0.5 * float(hi_all[i])))
+    lo = np.array([lo_all[i] for i in cmd_idx])
+    hi = np.array([hi_all[i] for i in cmd_idx])
 
     if config.full_state:
         meas = tuple(model.state_names)
     else:
-        meas = config.measurements or _default_measurements(model, config.actuator)
+        meas = config.measurements or default_measurements(model, config.observe)
     alphas = tuple(n for n in model.state_names if n.startswith("alpha"))
-    if len(model.magnet_names) > 1:
-        vib = tuple(f"F_B_{m}" for m in model.magnet_names)
-    else:
-        vib = ("F_B",)
-    y_names = ("F_B", *vib, *meas, *alphas)
-    step = compiled_step(model, config.dt, config.n_sub, y_names, config.use_cc)
+    vib = tuple(f"F_B_{m}" for m in model.magnet_names) if len(model.magnet_names) > 1 \
+        else ("F_B",)
+    key = ("env_kernel", model.name, id(model), float(config.dt), int(config.n_sub),
+           cmd_idx, tuple(u_nom.tolist()), meas, vib, alphas, tuple(lo), tuple(hi))
+    layout_box: list[KernelLayout] = []
+
+    def build():
+        fn, lay = env_kernel(model, config.dt, config.n_sub, cmd_idx, u_nom, meas, vib,
+                             alphas, lo, hi)
+        layout_box.append(lay)
+        return fn
+
+    kernel = compiled_function(key, build, config.use_cc)
+    fn = kernel.fn
+    layout = KernelLayout(model.n_states, len(cmd_idx), int(model.p.numel()), len(meas),
+                          len(vib))
+    if int(fn.size1_in(3)) != layout.n_z or int(fn.size1_in(4)) != layout.n_k:
+        raise ModelError("internal: kernel layout mismatch")  # pragma: no cover
+    v_index = list(model.info.get("param_names", PARAM_NAMES)).index("v")
 
     # Limit cycle: open loop at the nominal command, from a perturbed steady state, at
     # the episode speed (constant) or at 20 km/h (braking: only for the scales).
     p_lc = p_nom.copy()
-    v_index = PARAM_NAMES.index("v")
     if config.scenario == "braking":
         p_lc[v_index] = kmh_to_ms(20.0)
-    x_buf = op.x.copy()
-    a0 = model.state_names.index(alphas[0])
-    x_buf[a0] += 1e-3
-    xn_buf = np.zeros_like(x_buf)
-    y_buf = np.zeros(len(y_names))
-    u_buf = u_nom.copy()
-    call = step.bind(x_buf, u_buf, p_lc, xn_buf, y_buf)
-    n_settle = round(12.0 / config.dt)
-    _simulate(call, x_buf, xn_buf, n_settle)
+    k_raw = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span,
+                      np.zeros(len(meas)), np.ones(len(meas)), clip=1e300)
+    X = op.x.copy()
+    X[model.state_names.index(alphas[0])] += 1e-3
+    A = np.zeros(layout.n_a)
+    Z = np.zeros(layout.n_z)
+    Xn, Zn = np.zeros_like(X), np.zeros_like(Z)
+    OBS, R, INFO = np.zeros(len(meas)), np.zeros(1), np.zeros(layout.n_info)
+    call = kernel.bind(X, A, p_lc, Z, k_raw, Xn, Zn, OBS, R, INFO)
+    for _ in range(round(12.0 / config.dt)):
+        call()
+        X[:] = Xn
     n_rec = round(0.2 / config.dt)
-    ys = np.empty((n_rec, len(y_names)))
-    xs = np.empty((n_rec, len(x_buf)))
+    sig = np.empty((n_rec, len(meas)))
+    xs = np.empty((n_rec, len(X)))
     for k in range(n_rec):
         call()
-        x_buf[:] = xn_buf
-        xs[k] = x_buf
-        ys[k] = y_buf
+        X[:] = Xn
+        xs[k] = X
+        sig[k] = OBS
     if not np.all(np.isfinite(xs)):
         raise ModelError(f"open-loop simulation of {config.model!r} diverged (no limit cycle)")
-    F_c = ys[:, 1:1 + len(vib)]
+    out_fn = model.output_fn(("F_B", *vib))
+    ys = np.array([np.asarray(out_fn(x, u_nom, p_lc)).ravel() for x in xs])
+    F_c = ys[:, 1:]
     lc_mean = float(ys[:, 0].mean())
     lc_rms = float(np.sqrt(np.mean(np.sum((F_c - F_c.mean(axis=0)) ** 2, axis=1))))
     periodic = lc_rms > 1e-3 * abs(op.outputs["F_B"])
 
     # Observation scales: half the limit-cycle range, or a tenth of the steady value.
     y_ss = np.array([op.outputs[n] if n in op.outputs else op.state(n) for n in meas])
-    nv = len(vib)
-    sig = ys[:, 1 + nv:1 + nv + len(meas)]
-    lc_mean_c = ys[:, 1:1 + nv].mean(axis=0)
     half = 0.5 * (sig.max(axis=0) - sig.min(axis=0))
     fallback = np.maximum(0.1 * np.abs(y_ss), 1e-6)
     scale = np.where(half > 1e-3 * fallback, half, fallback)
+    noise = np.full(len(meas), config.obs_noise)
+    if config.sensor_noise > 0:
+        noise = noise + config.sensor_noise * np.array(
+            [_noise_level(n) for n in meas]) / scale
 
+    k_nom = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span, y_ss, 1.0 / scale,
+                      clip=config.obs_clip)
     return PlantSetup(
-        config=config, model=model, params=params, p_nom=p_nom, op=op, step=step,
-        y_names=y_names, vib_names=vib, lc_F_c_mean=lc_mean_c, meas_names=meas,
-        obs_offset=y_ss, obs_scale=scale,
-        cmd_nom=cmd_nom, cmd_span=cmd_span, cmd_lo=cmd_lo, cmd_hi=cmd_hi, u_nom=u_nom,
-        cmd_index=cmd_index, v_index=v_index,
-        alpha_idx=tuple(y_names.index(a, 1 + nv + len(meas)) for a in alphas),
+        config=config, model=model, params=params, p_nom=p_nom, op=op, kernel=kernel,
+        layout=layout, k_nom=k_nom, vib_names=vib, lc_F_c_mean=F_c.mean(axis=0),
+        meas_names=meas, obs_offset=y_ss, obs_scale=scale, obs_noise_std=noise,
+        cmd_names=cmd_names, cmd_idx=cmd_idx, cmd_nom_v=nom, cmd_span_v=span,
+        cmd_lo_v=lo, cmd_hi_v=hi, u_nom=u_nom, v_index=v_index, alpha_names=alphas,
         lc_states=xs if periodic else op.x[None, :].copy(), lc_F_B_mean=lc_mean,
-        lc_F_B_rms=lc_rms, lc_periodic=bool(periodic),
-        randomize=config.randomize if config.randomize is not None
-        else _default_randomize(params),
+        lc_F_B_rms=lc_rms, lc_periodic=bool(periodic), randomize=randomize,
     )
+
+
+def _noise_level(name: str) -> float:
+    """SI noise level of a sensor; states without a sensor family get none."""
+    try:
+        return default_noise(name)
+    except ModelError:
+        return 0.0
+
+
+def _k_vector(lay: KernelLayout, F_dem: float, config: EnvConfig, nom, span, offset,
+              inv_scale, clip: float) -> np.ndarray:
+    from envs.reward import ema_gain
+
+    head = {
+        "F_dem": F_dem, "gain": ema_gain(config.dt, config.tau_mean), "w_vib": config.w_vib,
+        "w_def": config.w_def, "w_cmd": config.w_cmd if config.reward == "contract" else 0.0,
+        "w_u": config.w_u, "two_sided": 1.0 if config.reward == "contract" else 0.0,
+        "alpha_max": config.alpha_max, "obs_clip": clip,
+    }
+    k = np.concatenate([[head[n] for n in K_HEAD], nom, span, offset, inv_scale])
+    assert k.size == lay.n_k
+    return np.ascontiguousarray(k, dtype=float)

@@ -28,15 +28,19 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from envs.config import EnvConfig, plant_setup
-from envs.episode import sample_episode, speed_table
+from envs.episode import sample_episode
 from envs.errors import ActionError
-from envs.reward import ema_gain, mean_update, reward_terms
+from envs.kernel import INFO_HEAD
+from envs.reward import contract_summary
+from envs.track_brake import measure_at
 
 __all__ = ["BatchedTrackBrake", "TrackBrakeSB3VecEnv", "TrackBrakeVectorEnv"]
 
 INFO_KEYS = ("t", "F_B", "F_B_mean", "F_B_ref", "cmd", "cmd_applied", "saturated",
-             "r_vib", "r_def", "r_u", "r_term")
-"""Per-step info entries (arrays over the plants)."""
+             "r_vib", "r_def", "r_cmd", "r_u", "r_term")
+"""Per-step info entries (arrays over the plants; ``cmd``, ``cmd_applied`` (N, n_a))."""
+
+_I_CMD = len(INFO_HEAD)
 
 
 class BatchedTrackBrake:
@@ -59,30 +63,36 @@ class BatchedTrackBrake:
         self.config = EnvConfig.from_kwargs(kwargs)
         s = self.setup = plant_setup(self.config)
         cfg = self.config
-        self.single_action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        lay = s.layout
+        self._n_a = lay.n_a
+        self.single_action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
         self.single_observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
                                                    np.float32)
         self.X = np.tile(s.op.x, (n, 1))
-        self.U = np.tile(s.u_nom, (n, 1))
+        self.A = np.zeros((n, lay.n_a))
         self.P = np.tile(s.p_nom, (n, 1))
+        self.Z = np.zeros((n, lay.n_z))
+        self.K = np.tile(s.k_nom, (n, 1))
         self.Xn = np.zeros_like(self.X)
-        self.Y = np.zeros((n, len(s.y_names)))
-        self._call = s.step.bind(self.X, self.U, self.P, self.Xn, self.Y)
-        self._nm = len(s.meas_names)
-        self._nv = len(s.vib_names)
-        self._inv_scale = 1.0 / s.obs_scale
-        self._gain = ema_gain(cfg.dt, cfg.tau_mean)
-        self._v_tab = speed_table(s)
-        self._cmd_i = s.cmd_index[1]
-        self._alpha_idx = list(s.alpha_idx)
-        self._n_steps = cfg.n_steps
+        self.Zn = np.zeros_like(self.Z)
+        self.OBS = np.zeros((n, lay.n_m))
+        self.R = np.zeros((n, 1))
+        self.INFO = np.zeros((n, lay.n_info))
+        self._call = s.kernel.bind(self.X, self.A, self.P, self.Z, self.K, self.Xn, self.Zn,
+                                   self.OBS, self.R, self.INFO)
+        self._nm = lay.n_m
+        self._braking = cfg.scenario == "braking"
+        n_max = cfg.n_steps
+        self.V_TAB = np.zeros((n, n_max)) if self._braking else None
+        self.F_REF = np.zeros((n, n_max if self._braking else 1))
+        self.n_steps = np.full(n, n_max, dtype=np.int64)
         self.k = np.zeros(n, dtype=np.int64)
-        self.mean = np.zeros((n, len(s.vib_names)))
-        n_ref = self._n_steps if self._v_tab is not None else 1
-        self.F_ref = np.ones((n, n_ref))
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
+        self._hold = cfg.hold_steps
+        self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
         self.delay = np.zeros((n, cfg.obs_delay + 1, s.n_meas), np.float32)
         self.stack = np.zeros((n, int(cfg.obs_stack), s.n_meas), np.float32)
+        self.held = np.zeros((n, s.n_meas), np.float32)
         self._rows = np.arange(n)
         self.draws: list[dict] = [{} for _ in range(n)]
 
@@ -98,18 +108,20 @@ class BatchedTrackBrake:
         ep = sample_episode(s, self.rngs[i])
         self.X[i] = ep.x0
         self.P[i] = ep.p
-        self.U[i] = s.u_nom
+        self.Z[i] = ep.z0
+        self.K[i, 0] = ep.F_ref[0]
         self.k[i] = 0
-        self.mean[i] = ep.mean0
-        self.F_ref[i] = ep.F_ref
+        self.n_steps[i] = ep.n_steps
+        if self._braking:
+            self.V_TAB[i] = 0.0
+            self.V_TAB[i, :ep.n_steps] = ep.v_tab
+            self.F_REF[i] = ep.F_ref[-1]
+            self.F_REF[i, :ep.n_steps] = ep.F_ref
         self.draws[i] = dict(ep.draws)
-        x0 = self.X[i:i + 1].copy()
-        y0 = self._outputs_at(x0, i)
-        self.Y[i] = y0
-        obs = self._normalise(y0[None, 1 + self._nv:1 + self._nv + self._nm])[0]
+        obs = self._sensed_row(measure_at(s, ep.x0, ep.p), i, 0)
         self.delay[i] = obs
         info = {"t": 0.0, "F_B_ref": float(ep.F_ref[0]), "draws": dict(ep.draws)}
-        self.stack[i] = self._noisy_row(obs, i)
+        self.stack[i] = obs
         return self.stack[i].reshape(-1).copy(), info
 
     def reset_all(self) -> tuple[np.ndarray, list[dict]]:
@@ -123,114 +135,106 @@ class BatchedTrackBrake:
 
     # --- stepping -----------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
-        """Validate ``actions`` (shape (N, 1) or (N,)) and clip them to [-1, 1]."""
+        """Validate ``actions`` (shape (N, n_a), or (N,) for one channel)."""
         a = np.asarray(actions, dtype=float)
-        if a.shape == (self.num_envs,):
+        na = self._n_a
+        if na == 1 and a.shape == (self.num_envs,):
             a = a[:, None]
-        if a.shape != (self.num_envs, 1):
+        if a.shape != (self.num_envs, na):
             raise ActionError(
-                f"actions have shape {a.shape}; expected ({self.num_envs}, 1) "
-                "(one normalised command in [-1, 1] per plant)"
+                f"actions have shape {a.shape}; expected ({self.num_envs}, {na}) "
+                f"(normalised commands in [-1, 1] for {', '.join(self.setup.cmd_names)}, "
+                "one row per plant)"
             )
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.isfinite(a[:, 0])).tolist()
-            raise ActionError(f"actions of plant(s) {bad} are not finite")
-        return np.minimum(np.maximum(a[:, 0], -1.0), 1.0)
+        return a
 
     def step(self, actions):
         """Advance every plant one period (no reset); returns obs, r, term, trunc, info."""
-        a = self.check_actions(actions)
-        s = self.setup
+        if type(actions) is np.ndarray and actions.shape == self.A.shape:
+            self.A[...] = actions
+        else:
+            self.A[...] = self.check_actions(actions)
         cfg = self.config
-        cmd = s.cmd_nom + a * s.cmd_span
-        applied = np.minimum(np.maximum(cmd, s.cmd_lo), s.cmd_hi)
-        self.U[:, self._cmd_i] = cmd
         k = self.k
-        if self._v_tab is not None:
-            kc = np.minimum(k, self._n_steps - 1)
-            self.P[:, s.v_index] = self._v_tab[kc]
-            F_ref = self.F_ref[self._rows, kc]
-        else:
-            F_ref = self.F_ref[:, 0]
+        if self._braking:
+            kc = np.minimum(k, self.n_steps - 1)
+            self.P[:, self.setup.v_index] = self.V_TAB[self._rows, kc]
+            self.K[:, 0] = self.F_REF[self._rows, kc]
         self._call()
+        INFO = self.INFO
+        if not INFO[:, 7].all():
+            bad = np.flatnonzero(INFO[:, 7] < 0.5).tolist()
+            raise ActionError(f"actions of plant(s) {bad} are not finite")
         self.X[...] = self.Xn
+        self.Z[...] = self.Zn
         k += 1
-        F_B = self.Y[:, 0].copy()
-        nv = self._nv
-        F_c = self.Y[:, 1:1 + nv].copy()
-        mean_c = mean_update(self.mean, F_c, self._gain)
-        self.mean = mean_c
-        mean = mean_c[:, 0] if nv == 1 else mean_c.sum(axis=-1)
-        if nv == 1:
-            r_vib, r_def, r_u = reward_terms(F_c[:, 0], mean, F_ref, a * a, cfg.w_vib,
-                                             cfg.w_def, cfg.w_u)
-        else:
-            r_vib, r_def, r_u = reward_terms(F_c, mean_c, F_ref, a * a, cfg.w_vib, cfg.w_def,
-                                             cfg.w_u, per_magnet=True)
-        finite = np.isfinite(self.Xn.sum(axis=1)) & np.isfinite(F_B)
-        with np.errstate(invalid="ignore"):
-            intact = finite & np.all(np.abs(self.Y[:, self._alpha_idx]) <= cfg.alpha_max,
-                                     axis=1)
-        obs = self._normalise(self.Y[:, 1 + nv:1 + nv + self._nm])
-        reward = r_vib + r_def + r_u
+        reward = self.R[:, 0].copy()
+        intact = INFO[:, 6] > 0.5
+        obs = self.OBS.astype(np.float32)
+        r_vib, r_def, r_cmd, r_u = (INFO[:, j].copy() for j in (2, 3, 4, 5))
         r_term = np.zeros(self.num_envs)
+        n = self.n_steps
         terminated = np.zeros(self.num_envs, dtype=bool)
         if not intact.all():
             broken = ~intact
-            r_term[broken] = -(self._n_steps - k[broken] + 1).astype(float)
-            r_vib = np.where(finite, r_vib, 0.0)
-            r_def = np.where(finite, r_def, 0.0)
-            reward = np.where(finite, r_term + (r_vib + r_def + r_u), r_term)
+            finite = np.isfinite(self.X.sum(axis=1)) & np.isfinite(INFO[:, 0])
+            r_term[broken] = -(n[broken] - k[broken] + 1).astype(float)
+            lost = broken & ~finite
+            r_vib[lost] = r_def[lost] = r_cmd[lost] = 0.0
+            reward = np.where(broken, r_term + r_vib + r_def + r_cmd + r_u, reward)
             obs[broken] = 0.0
             terminated |= broken
-        if self._v_tab is not None:
-            terminated |= k >= self._n_steps
-        truncated = ~terminated & (k >= self._n_steps)
+        if self._braking:
+            terminated |= k >= n
+        truncated = ~terminated & (k >= n)
+        if self._noise is not None or self._hold > 1:
+            for i in range(self.num_envs):
+                obs[i] = self._sensed_row(obs[i], i, int(k[i]))
         if cfg.obs_delay:
             self.delay[:, :-1] = self.delay[:, 1:]
             self.delay[:, -1] = obs
             obs = self.delay[:, 0].copy()
-        if cfg.obs_noise > 0:
-            for i in range(self.num_envs):
-                obs[i] = self._noisy_row(obs[i], i)
         if cfg.obs_stack > 1:
             self.stack[:, :-1] = self.stack[:, 1:]
             self.stack[:, -1] = obs
             obs = self.stack.reshape(self.num_envs, -1).copy()
+        na = self._n_a
+        cmd = INFO[:, _I_CMD:_I_CMD + na].copy()
+        applied = INFO[:, _I_CMD + na:_I_CMD + 2 * na].copy()
+        if na == 1:
+            cmd, applied = cmd[:, 0], applied[:, 0]
+            saturated = applied != cmd
+        else:
+            saturated = np.any(applied != cmd, axis=1)
         info = {
-            "t": k * cfg.dt, "F_B": F_B, "F_B_mean": mean.copy(), "F_B_ref": F_ref,
-            "cmd": cmd, "cmd_applied": applied, "saturated": applied != cmd,
-            "r_vib": r_vib, "r_def": r_def, "r_u": r_u, "r_term": r_term,
+            "t": k * cfg.dt, "F_B": INFO[:, 0].copy(), "F_B_mean": INFO[:, 1].copy(),
+            "F_B_ref": self.K[:, 0].copy(), "cmd": cmd, "cmd_applied": applied,
+            "saturated": saturated, "r_vib": r_vib, "r_def": r_def, "r_cmd": r_cmd,
+            "r_u": r_u, "r_term": r_term,
         }
-        return obs, reward.astype(float), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
+
+    def contract(self, i: int) -> dict:
+        """Braking-force contract metrics of plant ``i``'s episode so far."""
+        s = self.setup
+        return contract_summary(self.Z[i], s.layout, int(self.k[i]), self.config.dt,
+                                s.cmd_names)
 
     # --- helpers ------------------------------------------------------------------------
-    def _normalise(self, meas: np.ndarray) -> np.ndarray:
-        t = np.subtract(meas, self.setup.obs_offset)
-        np.multiply(t, self._inv_scale, out=t)
-        c = self.config.obs_clip
-        np.minimum(t, c, out=t)
-        np.maximum(t, -c, out=t)
-        return t.astype(np.float32)
-
-    def _noisy_row(self, obs: np.ndarray, i: int) -> np.ndarray:
-        sd = self.config.obs_noise
-        if sd > 0:
+    def _sensed_row(self, obs: np.ndarray, i: int, k: int) -> np.ndarray:
+        if self._hold > 1 and k % self._hold:
+            return self.held[i].copy()
+        if self._noise is not None:
             c = self.config.obs_clip
-            out = np.clip(obs + sd * self.rngs[i].standard_normal(obs.shape), -c, c)
-            return out.astype(np.float32)
+            obs = np.clip(obs + self._noise * self.rngs[i].standard_normal(obs.shape),
+                          -c, c).astype(np.float32)
+        self.held[i] = obs
         return obs
-
-    def _outputs_at(self, x: np.ndarray, i: int) -> np.ndarray:
-        s = self.setup
-        model = s.model
-        vals = np.asarray(model.h(x[0], self.U[i], self.P[i])).ravel()
-        return np.asarray([vals[model.output_names.index(n)] if n in model.outputs
-                           else x[0, model.state_names.index(n)] for n in s.y_names])
 
 
 def _split_info(info: dict, i: int) -> dict:
-    return {k: (v[i].item() if isinstance(v, np.ndarray) else v[i]) for k, v in info.items()}
+    return {k: ((v[i].item() if v.ndim == 1 else v[i].copy()) if isinstance(v, np.ndarray)
+                else v[i]) for k, v in info.items()}
 
 
 class TrackBrakeVectorEnv(VectorEnv):
@@ -282,6 +286,7 @@ class TrackBrakeVectorEnv(VectorEnv):
             for i in idx:
                 final_obs[i] = obs[i].copy()
                 final_info[i] = _split_info(info, i)
+                final_info[i]["contract"] = b.contract(int(i))
                 obs[i], _ = b.reset_one(int(i))
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
@@ -344,6 +349,7 @@ def _sb3_class():
                      for i in range(self.num_envs)]
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["contract"] = b.contract(int(i))
                 infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                 obs[i], self.reset_infos[i] = b.reset_one(int(i))
             return obs, reward.astype(np.float32), done, infos

@@ -203,8 +203,9 @@ the ideal source voltage ``u_src`` as an input. ``*-individual``: one valve + cy
 per magnet (the base model must be built with ``LeverOptions(cylinder_inputs=True)``,
 see :func:`individual_base`), so that pressure differences between the magnets can act
 on asymmetric modes, which a common voltage or pressure cannot reach. ``*-per-loop``
-(flexible frame ``four-magnet`` only): one DC converter per electrical loop (base built
-with ``FrameOptions(loop_sources=True)``, see :func:`loop_source_base`): inputs
+(models with more than one electrical loop: ``double-parallel``, the four-magnet lever
+models and the flexible frame): one DC converter per electrical loop (base from
+:func:`loop_source_base`): inputs
 ``u_cmd_<loop>``, states ``u_conv_<loop>`` (``u_pade_<loop>``), so that a voltage
 difference between the loops can act on asymmetric modes (Design 3: left/right)."""
 
@@ -481,19 +482,35 @@ def loop_source_base(model_name: str, params: BrakeParams, design: str = "origin
                      cylinder_inputs: bool = False) -> SymbolicModel:
     """Model ``model_name`` with one source-voltage input ``u_src_<loop>`` per loop.
 
-    Only the flexible frame ``four-magnet`` (``FrameOptions(loop_sources=True)``, any
-    design); ``cylinder_inputs`` adds the per-corner cylinder inputs as
-    :func:`individual_base`.
+    The flexible frame ``four-magnet`` (``FrameOptions(loop_sources=True)``), the
+    four-magnet lever models (loops A+D, B+C of the original wiring, A+B, C+D of Design
+    3) and ``double-parallel`` (loops A, B) (``LeverOptions(loop_sources=True)``); not
+    ``single`` or ``double-series`` (one loop). ``cylinder_inputs`` adds the per-magnet
+    cylinder inputs as :func:`individual_base`.
     """
-    from plant.models import get_model
+    import dataclasses
+
+    from plant.lever import cached_lever_model
+    from plant.models import get_model, lever_options
 
     get_model(model_name, params, design)  # checks the name and the design
-    if model_name != "four-magnet":
-        raise ModelError(f"one source per loop exists only for the flexible frame "
-                         f"'four-magnet', not for {model_name!r}")
-    from plant.frame.model import frame_model
+    if model_name == "four-magnet":
+        from plant.frame.model import frame_model
 
-    return frame_model(design, params, cylinder_inputs=cylinder_inputs, loop_sources=True)
+        return frame_model(design, params, cylinder_inputs=cylinder_inputs,
+                           loop_sources=True)
+    if model_name.startswith("four-magnet-lever"):
+        from plant.lever4 import FrameParams, four_magnet_lever_model
+
+        shape = "counterphase" if model_name.endswith("counterphase") else "inphase"
+        return four_magnet_lever_model(params, design, FrameParams(sym_shape=shape),
+                                       cylinder_inputs=cylinder_inputs, loop_sources=True)
+    if model_name in ("single", "double-series"):
+        raise ModelError(f"model {model_name!r} has one electrical loop; one source per "
+                         "loop needs double-parallel or a four-magnet model")
+    opts = dataclasses.replace(lever_options(params), cylinder_inputs=cylinder_inputs,
+                               loop_sources=True)
+    return cached_lever_model(model_name, opts)
 
 
 def actuated_model(

@@ -78,6 +78,7 @@ class LeverOptions:
     lateral_friction: bool = False
     cylinder_inputs: bool = False
     lateral_law: str = "vector"
+    loop_sources: bool = False
 
 
 def _suffixes(n: int) -> tuple[str, ...]:
@@ -137,7 +138,20 @@ def build_lever_model(
     p, P = param_symbols()
     if param_map is not None:
         P = param_map(dict(P))
-    u = ca.SX.sym("u_src")
+    if options.loop_sources:
+        if len(netlist.loops) < 2:
+            raise ModelError(
+                f"loop_sources: netlist {netlist.name!r} of model {name!r} has one loop; "
+                "one source per loop needs at least two loops (e.g. double-parallel, "
+                "four-magnet-lever)"
+            )
+        u_names = tuple("u_src_" + netlist.loop_label(k, sfx) for k in range(len(netlist.loops)))
+        u_in = [ca.SX.sym(nm) for nm in u_names]
+        u = list(u_in)
+    else:
+        u_names = ("u_src",)
+        u_in = [ca.SX.sym("u_src")]
+        u = u_in[0]
 
     alpha = [ca.SX.sym(_name("alpha", s)) for s in sfx]
     omega = [ca.SX.sym(_name("omega", s)) for s in sfx]
@@ -219,7 +233,8 @@ def build_lever_model(
     units: dict[str, str] = {}
     for nm, unit in zip(state_names, ("rad", "rad/s", "Wb") * n, strict=True):
         units[nm] = unit
-    units["u_src"] = "V"
+    for nm in u_names:
+        units[nm] = "V"
     for f in f_in:
         units[f.name()] = "N"
     m_a = P["m_MG"] * a
@@ -255,12 +270,13 @@ def build_lever_model(
     R_m_centre = P["R_m0"] + magnetic.reluctance_gap(
         magnetic.air_gap(0.0, P["z0"], P["a_hyp"], P["b_hyp"], P["a_hyp0"]), P["mu0"], P["A"]
     )
-    phi0 = P["N"] * u / (P["R_el"] * R_m_centre)
-    guess = ca.vertcat(*[v for _ in range(n) for v in (ca.SX(0), ca.SX(0), phi0)])
+    u_mag = [u[netlist.loop_of(j)] for j in range(n)] if options.loop_sources else [u] * n
+    phi0 = [P["N"] * u_mag[j] / (P["R_el"] * R_m_centre) for j in range(n)]
+    guess = ca.vertcat(*[v for j in range(n) for v in (ca.SX(0), ca.SX(0), phi0[j])])
 
     return SymbolicModel(
-        name=name, x=x, u=ca.vertcat(u, *f_in), p=p, xdot=xdot, outputs=outputs,
-        state_names=state_names, input_names=("u_src", *(f.name() for f in f_in)),
+        name=name, x=x, u=ca.vertcat(*u_in, *f_in), p=p, xdot=xdot, outputs=outputs,
+        state_names=state_names, input_names=(*u_names, *(f.name() for f in f_in)),
         units=units, guess=guess,
         magnet_states=tuple(tuple(3 * j + k for k in range(3)) for j in range(n)),
         magnet_names=sfx,

@@ -234,6 +234,7 @@ def four_magnet_lever_model(
     frame: FrameParams | None = None,
     lateral_law: str = "split",
     cylinder_inputs: bool = False,
+    loop_sources: bool = False,
 ) -> SymbolicModel:
     """Return the (cached) four-magnet lever model for a design.
 
@@ -270,4 +271,6 @@ def four_magnet_lever_model(
     opts = _options(params, lateral_law)
     if cylinder_inputs:
         opts = dataclasses.replace(opts, cylinder_inputs=True)
+    if loop_sources:
+        opts = dataclasses.replace(opts, loop_sources=True)
     return _cached(d, frame or FrameParams(), opts)

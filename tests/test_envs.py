@@ -21,7 +21,7 @@ def test_check_env_every_registered_id(env_id):
     check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=False)
     assert env.spec.max_episode_steps == env.unwrapped.config.n_steps
-    assert env.spec.namespace == "mtb" and env.spec.version == 0
+    assert env.spec.namespace == "mtb" and env.spec.version in (0, 1)
 
 
 def _rollout(env, seed, n, actions):
@@ -41,6 +41,7 @@ def test_seeded_determinism_and_randomisation():
     rng = np.random.default_rng(1)
     acts = rng.uniform(-1, 1, (300, 1)).astype(np.float32)
     e1, e2 = gym.make("mtb/SingleVoltage-v0"), gym.make("mtb/SingleVoltage-v0")
+    e1, e2 = e1.unwrapped, e2.unwrapped
     o1, r1 = _rollout(e1, 7, 300, acts)
     o2, r2 = _rollout(e2, 7, 300, acts)
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
@@ -109,7 +110,7 @@ def test_make_vec_uses_the_batched_env():
 def test_casadi_fallback_equals_compiled():
     a = envs.TrackBrakeEnv(use_cc=False)
     b = envs.TrackBrakeEnv(use_cc=True)
-    assert a.setup.step.backend == "casadi"
+    assert a.setup.kernel.backend == "casadi"
     acts = np.random.default_rng(2).uniform(-1, 1, (50, 1)).astype(np.float32)
     oa, ra = _rollout(a, 0, 50, acts)
     ob, rb = _rollout(b, 0, 50, acts)
@@ -121,7 +122,8 @@ def test_open_loop_limit_cycle_and_reward_matches_metrics():
     """Open loop on the limit cycle: the brake force vibrates at ~26 Hz and its mean is
     about a quarter below the steady value (DESIGN.md §7); the vibration reward equals
     the harness metric (plant.scenarios.vibration RMS) for the same trajectory."""
-    env = envs.TrackBrakeEnv(randomize={}, init_noise=0.0, episode_time=2.0)
+    env = envs.TrackBrakeEnv(randomize={}, init_noise=0.0, episode_time=2.0,
+                             reward="deficit", observe="legacy")
     _, info0 = env.reset(seed=0)
     F_ref = info0["F_B_ref"]
     a0 = np.zeros(1, np.float32)
@@ -129,7 +131,7 @@ def test_open_loop_limit_cycle_and_reward_matches_metrics():
     done = False
     while not done:
         _, r, term, trunc, info = env.step(a0)
-        assert r == pytest.approx(info["r_vib"] + info["r_def"] + info["r_u"])
+        assert r == pytest.approx(info["r_vib"] + info["r_def"] + info["r_u"] + info["r_cmd"])
         F.append(info["F_B"])
         r_vib.append(info["r_vib"])
         r_def.append(info["r_def"])
@@ -234,7 +236,7 @@ def test_render_human_with_agg_backend():
 
 def test_compiled_once_per_configuration():
     a, b = envs.TrackBrakeEnv(), envs.TrackBrakeEnv()
-    assert a.setup is b.setup and a.setup.step is b.setup.step
+    assert a.setup is b.setup and a.setup.kernel is b.setup.kernel
 
 
 @pytest.mark.parametrize("actuator", ["voltage", "pressure"])
@@ -249,7 +251,7 @@ def test_double_series_asymmetric_mode_is_uncontrollable_by_a_common_command(act
     A, B, _, _ = (np.asarray(x) for x in m.jacobians(s.op.x, s.op.u, s.op.p))
     lam, V = np.linalg.eig(A)
     W = np.linalg.inv(V)
-    b = B[:, s.cmd_index[1]]
+    b = B[:, s.cmd_idx[0]]
     ia, ib = m.state_names.index("alpha_A"), m.state_names.index("alpha_B")
     k = int(np.argmax(lam.real))
     assert lam[k].real > 0 and abs(lam[k].imag) / (2 * np.pi) == pytest.approx(26.8, abs=1)

@@ -92,7 +92,7 @@ def test_policy_controller_reproduces_the_env_command(tmp_path, stack):
     obs, _ = env.reset(seed=0)
     ctrl.reset()
     for _ in range(30):
-        y = env._meas.copy()  # the true measured signals at the current state
+        y = env.measured()  # the true measured signals at the current state
         np.testing.assert_allclose(ctrl.observation(y), obs[-4:], atol=1e-6)
         u = ctrl(0.0, y)
         a = model.predict(obs, deterministic=True)[0]

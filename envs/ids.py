@@ -1,0 +1,95 @@
+"""The registered environment ids (gymnasium ``mtb`` namespace) and their arguments.
+
+Versions (like gymnasium's own: a new version whenever the observations, reward or
+dynamics of an id change):
+
+- ``-v0``: the first environments: common voltage or common pressure, the one-sided
+  brake-force deficit reward (``reward="deficit"``) and the ``legacy`` measurement set
+  (total F_B, loop currents, strain gauges, actuator output), noise-free, a fixed speed
+  (7.2 km/h, Table 4.1) or a 43.2 km/h stop. Kept unchanged for the policies trained on
+  them.
+- ``-v1``: the actuations of the evaluation harness (per-magnet/per-corner cylinders,
+  one converter per electrical loop, both), the braking-force contract reward
+  (:mod:`envs.reward`), realistic sensors (per-magnet stop forces, loop currents,
+  strain gauges, accelerometers, actuator outputs, with the noise levels of
+  :data:`plant.sensors.DEFAULT_NOISE`) and scenarios a brake sees: constant-speed
+  windows at a speed drawn per episode from 5-25 km/h, or a stop from 43.2 km/h at
+  1.6 m/s² (7.5 s, thesis Fig. 5.5), each with the friction level (Table 2.2 low / mean
+  / high) drawn per episode; presets ``thesis-ch5`` (single, double) and
+  ``thesis-ch5-lever4`` (four-magnet lever).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from plant.models import MODEL_NAMES
+
+__all__ = ["ENV_TABLE", "V1_BRAKING", "V1_CONSTANT"]
+
+_LEGACY = {"reward": "deficit", "observe": "legacy"}
+
+V1_CONSTANT: dict[str, Any] = {
+    "scenario": "constant", "speed_kmh": 15.0, "speed_range_kmh": (5.0, 25.0),
+    "mu_levels": ("low", "mean", "high"), "sensor_noise": 1.0, "episode_time": 1.0,
+}
+"""Scenario arguments of the constant-speed ``-v1`` ids (the limit cycle the episodes
+start on is the one at 15 km/h, the middle of the speed range)."""
+
+V1_BRAKING: dict[str, Any] = {
+    "scenario": "braking", "braking_start_kmh": 43.2, "deceleration": 1.6,
+    "mu_levels": ("low", "mean", "high"), "sensor_noise": 1.0,
+}
+"""Scenario arguments of the braking ``-v1`` ids."""
+
+# (name stem, model, actuator, design, preset) of the -v1 ids
+_V1: tuple[tuple[str, str, str, str, str], ...] = (
+    ("SingleVoltage", "single", "voltage", "original", "thesis-ch5"),
+    ("SinglePressure", "single", "pressure", "original", "thesis-ch5"),
+    ("SingleBoth", "single", "both", "original", "thesis-ch5"),
+    ("DoubleSeriesPressure2", "double-series", "pressure-individual", "original",
+     "thesis-ch5"),
+    ("DoubleSeriesBoth2", "double-series", "both-individual", "original", "thesis-ch5"),
+    ("DoubleParallelVoltage2", "double-parallel", "voltage-per-loop", "original",
+     "thesis-ch5"),
+    ("DoubleParallelPressure2", "double-parallel", "pressure-individual", "original",
+     "thesis-ch5"),
+    ("DoubleParallelBoth2", "double-parallel", "both-individual-per-loop", "original",
+     "thesis-ch5"),
+    ("FourLeverPressure4", "four-magnet-lever", "pressure-individual", "original",
+     "thesis-ch5-lever4"),
+    ("FourLeverVoltage2", "four-magnet-lever", "voltage-per-loop", "original",
+     "thesis-ch5-lever4"),
+    ("FourLeverD3Voltage2", "four-magnet-lever", "voltage-per-loop", "d3",
+     "thesis-ch5-lever4"),
+    ("FourLeverBoth", "four-magnet-lever", "both-individual-per-loop", "original",
+     "thesis-ch5-lever4"),
+    ("FourLeverD3Both", "four-magnet-lever", "both-individual-per-loop", "d3",
+     "thesis-ch5-lever4"),
+)
+
+
+def _table() -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {"mtb/TrackBrake-v0": dict(_LEGACY)}
+    for mname, model in (("Single", "single"), ("Double", "double-series"),
+                         ("Four", "four-magnet-lever")):
+        if model not in MODEL_NAMES:
+            continue
+        for aname, act in (("Voltage", "voltage"), ("Pressure", "pressure")):
+            out[f"mtb/{mname}{aname}-v0"] = {"model": model, "actuator": act, **_LEGACY}
+    out["mtb/SingleVoltageBraking-v0"] = {"model": "single", "actuator": "voltage",
+                                          "scenario": "braking", **_LEGACY}
+    out["mtb/TrackBrake-v1"] = {}
+    for stem, model, act, design, preset in _V1:
+        if model not in MODEL_NAMES:
+            continue
+        base = {"model": model, "actuator": act, "preset": preset}
+        if design != "original":
+            base["design"] = design
+        out[f"mtb/{stem}-v1"] = {**base, **V1_CONSTANT}
+        out[f"mtb/{stem}Braking-v1"] = {**base, **V1_BRAKING}
+    return out
+
+
+ENV_TABLE: dict[str, dict[str, Any]] = _table()
+"""Registered ids and their keyword arguments."""
