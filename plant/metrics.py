@@ -1,10 +1,11 @@
-"""The metric set of DESIGN.md §7 on any simulation result, open or closed loop.
+"""The one metric set of the suite, on any simulation result, open or closed loop.
 
 One function, :func:`run_metrics`, evaluates a :class:`~plant.simulate.SimResult` over a
-time window; the braking scenarios (plant/scenarios.py) and the active-control harness
-(controllers/evaluation.py) share it and the building blocks it reuses from
-plant/scenarios.py (:func:`~plant.scenarios.vibration`,
-:func:`~plant.scenarios.equivalent_brake_force`).
+time window; the braking manoeuvres (:func:`plant.scenarios.run_braking`, ``mtbctl
+brake``, the study analysis ``braking``), the active-control harness
+(controllers/evaluation.py) and the reports all use it, with its building blocks
+:func:`vibration` and :func:`equivalent_brake_force`. The gymnasium environments report
+the same quantities per episode (docs/envs.md, "Contract report").
 
 Definitions (SI, keys of the returned dict):
 
@@ -16,6 +17,13 @@ Definitions (SI, keys of the returned dict):
 - ``F_B_eq`` (N): equivalent brake force (1.17)-(1.19), int F_B v dt / int v dt (the
   mean brake force at constant speed);
 - ``F_B_mean`` (N): plain time mean;
+- ``F_B_demand`` (N), ``F_B_eq_ratio`` (-): the braking-force contract. The brake
+  control unit demands a mean brake force (given as ``F_B_demand``, a number or one
+  value per sample, e.g. the vibration-free steady brake force along the run);
+  ``F_B_demand`` is its equivalent value (weighted by v like F_B_eq) and
+  ``F_B_eq_ratio`` = F_B_eq / F_B_demand. A controller that lowers the vibration by
+  raising the mean force shows a ratio above 1 (compare controllers at equal F_B_eq,
+  within 2 %); NaN when no demand is given;
 - ``stop_contact_lost_s`` (s): time in the window during which the stop lost contact.
   The lever models have no stop element: the force the joint transmits to the bogie in
   x is F_B (per magnet ``F_B_<m>``); a mechanical stop can only push, so contact is lost
@@ -29,11 +37,15 @@ Definitions (SI, keys of the returned dict):
   (rheonomic); this is the distance the brake force that run produced would give;
 - ``u_rms``, ``u_min``, ``u_max`` (V): of the voltage command (``u_cmd`` or ``u_src``;
   over all per-loop commands ``u_cmd_<loop>`` of a model with one converter per loop);
-  ``du_rms`` (V): RMS of its deviation from ``u_nominal``;
-- ``p_rms_bar``, ``dp_rms_bar`` (bar): the same for the pressure command(s), if any
-  (RMS over all cylinders);
+  ``du_rms`` (V): RMS of its deviation from ``u_nominal``; ``du_mean`` (V): mean of that
+  deviation (a raised mean voltage shows here);
+- ``p_rms_bar``, ``dp_rms_bar``, ``dp_mean_bar`` (bar): the same for the pressure
+  command(s), if any (over all cylinders);
 - ``saturated_s`` (s): time during which any command lies outside its limits;
-- ``alpha_amp`` (rad): half the peak-to-peak of the frame deflection(s), largest magnet.
+- ``alpha_amp`` (rad): half the peak-to-peak of the frame deflection(s), largest magnet;
+  ``alpha_max_abs`` (rad): largest |alpha| of any magnet;
+- ``source_energy_J`` (J): energy delivered by the source(s), ∫ P_el_src dt (NaN when
+  the model has no power outputs).
 """
 
 from __future__ import annotations
@@ -42,21 +54,45 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from plant.scenarios import vibration
 from plant.simulate import SimResult
 from plant.units import BAR
 
-__all__ = ["DEFAULT_VEHICLE_MASS", "METRIC_KEYS", "run_metrics"]
+__all__ = ["DEFAULT_VEHICLE_MASS", "METRIC_KEYS", "equivalent_brake_force", "run_metrics",
+           "vibration"]
 
 DEFAULT_VEHICLE_MASS = 1800.0
 """Vehicle mass braked per magnet (kg) for ``stopping_distance_m``."""
 
 METRIC_KEYS: tuple[str, ...] = (
-    "F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "F_B_mean", "stop_contact_lost_s",
-    "stopping_distance_m", "u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar",
-    "saturated_s", "alpha_amp",
+    "F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "F_B_mean", "F_B_demand", "F_B_eq_ratio",
+    "stop_contact_lost_s", "stopping_distance_m", "u_rms", "du_rms", "du_mean", "u_min",
+    "u_max", "p_rms_bar", "dp_rms_bar", "dp_mean_bar", "saturated_s", "alpha_amp",
+    "alpha_max_abs", "source_energy_J",
 )
 """Keys of :func:`run_metrics`, in table order."""
+
+
+def vibration(t: np.ndarray, signal: np.ndarray, window_s: float = 0.2) -> np.ndarray:
+    """``signal`` minus its centred moving average over ``window_s`` (s): the vibration
+    part (5 periods at 25 Hz with the default)."""
+    dt = float(np.median(np.diff(t)))
+    n = max(1, round(window_s / dt))
+    kern = np.ones(n) / n
+    pad = np.pad(signal, (n // 2, n - 1 - n // 2), mode="edge")
+    return signal - np.convolve(pad, kern, mode="valid")
+
+
+def equivalent_brake_force(res: SimResult, t_on: float, t_off: float | None = None,
+                           signal: str = "F_B") -> float:
+    """Equivalent brake force (1.17)-(1.19): W = int F_B v dt / int v dt over the time of
+    brake application [t_on, t_off] (N); NaN without a scheduled speed."""
+    t_off = res.t[-1] if t_off is None else t_off
+    k = (res.t >= t_on) & (res.t <= t_off)
+    v = res.params["v"][k] if "v" in res.params else np.full(k.sum(), np.nan)
+    dist = np.trapezoid(v, res.t[k])
+    if not dist > 0:
+        return float("nan")
+    return float(np.trapezoid(res[signal][k] * v, res.t[k]) / dist)
 
 
 def _trapz(y: np.ndarray, t: np.ndarray) -> float:
@@ -74,6 +110,7 @@ def run_metrics(
     n_magnets: int = 1,
     m_vcl: float = DEFAULT_VEHICLE_MASS,
     contact_threshold: float | Sequence[float] = 0.0,
+    F_B_demand: float | np.ndarray | None = None,
 ) -> dict[str, float]:
     """Metrics of ``res`` over ``[t_start, t_end]`` (see the module docstring).
 
@@ -99,6 +136,9 @@ def run_metrics(
         push); the frame's smoothed unilateral stops never reach exactly 0, so its
         harness passes 1 % of each steady stop force (as the frame manoeuvre's
         stop-contact-loss count, plant/frame/manoeuvre.py).
+    F_B_demand : float or array, optional
+        Demanded mean brake force (N), constant or one value per sample of ``res``
+        (the braking-force contract, see the module docstring).
     """
     t_end = res.t[-1] if t_end is None else t_end
     k = (res.t >= t_start - 1e-12) & (res.t <= t_end + 1e-12)
@@ -124,11 +164,20 @@ def run_metrics(
     a_eq = F_eq / (n_magnets * m_vcl)
     v0 = float(vv[0])
     stop = v0**2 / (2 * a_eq) if a_eq > 0 else float("inf")
+    nan = float("nan")
+    if F_B_demand is not None:
+        dem_all = np.broadcast_to(np.asarray(F_B_demand, dtype=float), res.t.shape)
+        dem = dem_all[k]
+        F_dem = _trapz(dem * vv, t) / dist if dist > 0 else float(np.mean(dem))
+    else:
+        F_dem = nan
     out = {
         "F_B_vib_rms": float(np.sqrt(np.mean(vib**2))),
         "F_B_vib_pp": float(np.ptp(vib)),
         "F_B_eq": float(F_eq),
         "F_B_mean": float(np.mean(fb)),
+        "F_B_demand": float(F_dem),
+        "F_B_eq_ratio": float(F_eq / F_dem) if F_dem == F_dem and F_dem != 0 else nan,
         "stop_contact_lost_s": lost,
         "stopping_distance_m": float(stop),
     }
@@ -138,25 +187,22 @@ def run_metrics(
     volt = [i for i, n in enumerate(names)
             if n in ("u_cmd", "u_src") or n.startswith(("u_cmd_", "u_src_"))]
     pres = [i for i, n in enumerate(names) if n.startswith("p_cmd")]
-    nan = float("nan")
-    if len(volt) > 1:  # one converter per loop: over all loop commands
+    if volt:  # one converter, or one per loop: over all voltage commands
         uv = U[:, volt]
+        du = uv - u_nom[volt][None, :]
         out.update(u_rms=float(np.sqrt(np.mean(uv**2))),
-                   du_rms=float(np.sqrt(np.mean((uv - u_nom[volt][None, :]) ** 2))),
-                   u_min=float(uv.min()), u_max=float(uv.max()))
-    elif volt:
-        uv = U[:, volt[0]]
-        out.update(u_rms=float(np.sqrt(np.mean(uv**2))),
-                   du_rms=float(np.sqrt(np.mean((uv - u_nom[volt[0]]) ** 2))),
+                   du_rms=float(np.sqrt(np.mean(du**2))), du_mean=float(np.mean(du)),
                    u_min=float(uv.min()), u_max=float(uv.max()))
     else:
-        out.update(u_rms=nan, du_rms=nan, u_min=nan, u_max=nan)
+        out.update(u_rms=nan, du_rms=nan, du_mean=nan, u_min=nan, u_max=nan)
     if pres:
         up = U[:, pres]
+        dp = up - u_nom[pres][None, :]
         out.update(p_rms_bar=float(np.sqrt(np.mean(up**2))) / BAR,
-                   dp_rms_bar=float(np.sqrt(np.mean((up - u_nom[pres]) ** 2))) / BAR)
+                   dp_rms_bar=float(np.sqrt(np.mean(dp**2))) / BAR,
+                   dp_mean_bar=float(np.mean(dp)) / BAR)
     else:
-        out.update(p_rms_bar=nan, dp_rms_bar=nan)
+        out.update(p_rms_bar=nan, dp_rms_bar=nan, dp_mean_bar=nan)
     if u_limits is not None:
         lo, hi = (np.asarray(a, dtype=float) for a in u_limits)
         sat = np.any((U < lo - 1e-9) | (U > hi + 1e-9), axis=1)
@@ -166,4 +212,7 @@ def run_metrics(
     alpha = [i for i, n in enumerate(res.state_names) if n.split("_")[0] == "alpha"]
     X = res.x[k][:, alpha]
     out["alpha_amp"] = float(0.5 * np.ptp(X, axis=0).max()) if alpha else nan
+    out["alpha_max_abs"] = float(np.abs(X).max()) if alpha else nan
+    out["source_energy_J"] = (_trapz(res["P_el_src"][k], t)
+                              if "P_el_src" in res.output_names else nan)
     return out

@@ -14,10 +14,9 @@ harness can reuse them on closed-loop runs):
 
 - :func:`speed_windows`: RMS and PSD of the brake force over 1 km/h speed windows
   (the analogue of Figs. 2.7-2.9),
-- :func:`equivalent_brake_force`: (1.17)-(1.19),
-- :func:`braking_metrics`: F_B vibration RMS and peak-to-peak, time with lost stop
-  contact (F_B < 0: the stop can only push), F_B,eq, stopping distance, actuator
-  effort,
+- the suite's one metric set :func:`plant.metrics.run_metrics` over the time the brake
+  is applied (F_B vibration RMS and peak-to-peak, lost stop contact, F_B,eq (1.19) and
+  the braking-force contract, stopping distance, actuator effort, source energy),
 - :func:`critical_speed`: where the steady state loses stability along the speed with
   mu and k_mu from the fit (the intersection of Fig. 4.4(e)), from the linearisation,
   and :func:`vibration_onset_speed`, the same read off a simulation (the minimum of the
@@ -33,6 +32,7 @@ import numpy as np
 
 from plant.errors import ModelError, ParameterError
 from plant.hopf import find_hopf_points
+from plant.metrics import run_metrics, vibration
 from plant.models import get_model
 from plant.params import BrakeParams
 from plant.schedules import Schedule, ramp_to_zero
@@ -43,13 +43,10 @@ from plant.units import kmh_to_ms, ms_to_kmh
 __all__ = [
     "BrakingResult",
     "BrakingScenario",
-    "braking_metrics",
     "critical_speed",
-    "equivalent_brake_force",
     "run_braking",
     "scenario_params",
     "speed_windows",
-    "vibration",
     "vibration_onset_speed",
 ]
 
@@ -148,6 +145,10 @@ class BrakingResult:
     t_off: float | None
     metrics: dict[str, float]
     windows: dict = field(default_factory=dict)
+    profile_distance_m: float = float("nan")
+    """Distance from activation to standstill on the prescribed speed profile (m): a
+    property of the manoeuvre (the speed is prescribed), unlike the metric
+    ``stopping_distance_m`` (the distance the run's F_B,eq would give)."""
 
     def summary(self) -> dict:
         """JSON of ``mtbctl brake``."""
@@ -155,6 +156,7 @@ class BrakingResult:
         return {
             "model": self.sim.model_name,
             "t_on_s": self.t_on, "t_off_s": self.t_off,
+            "profile_distance_m": self.profile_distance_m,
             "metrics": self.metrics,
             "windows": {"v_kmh": w.get("v_kmh", np.array([])).tolist(),
                         "rms_N": w.get("rms", np.array([])).tolist(),
@@ -172,7 +174,8 @@ def scenario_params(params: BrakeParams, scenario: BrakingScenario) -> BrakePara
 
 def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: BrakingScenario,
                 controller=None, design: str = "original",
-                x0: np.ndarray | None = None) -> BrakingResult:
+                x0: np.ndarray | None = None, u_nominal: np.ndarray | None = None,
+                F_B_demand: float | np.ndarray | None = None) -> BrakingResult:
     """Simulate ``scenario`` with ``model`` (name or a fit-law model) and evaluate it.
 
     Parameters
@@ -190,6 +193,17 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
     x0 : numpy.ndarray, optional
         Initial state (default: all zero, brake off, plus the asymmetric nudge), e.g.
         with an actuated model's cylinder already at its pressure.
+    u_nominal : numpy.ndarray, optional
+        Nominal inputs while the brake is applied, for the actuator-effort metrics
+        (default: the first sample after activation, the scheduled voltage at
+        ``u_on``).
+    F_B_demand : float or numpy.ndarray, optional
+        Demanded mean brake force (N; one value or one per output sample) for the
+        contract metrics ``F_B_demand``, ``F_B_eq_ratio`` of
+        :func:`plant.metrics.run_metrics`.
+
+    The metrics are :func:`plant.metrics.run_metrics` over the time the brake is
+    applied, [t_on, t_off] (or to the end of the run).
     """
     p = scenario_params(params, scenario)
     m = get_model(model, p, design) if isinstance(model, str) else model
@@ -232,24 +246,18 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
         x0[m.magnet_states[0][0]] += scenario.asym_nudge
         x0[m.magnet_states[1][0]] -= scenario.asym_nudge
     res = sim.run(scenario.end_time(), x0, dt_out=scenario.dt_out, controller=controller)
-    metrics = braking_metrics(res, scenario.t_on, t_off)
-    # Stopping distance from activation to standstill on the prescribed profile (the
-    # run itself may end earlier, after deactivation).
+    if u_nominal is None:
+        k_on = int(np.searchsorted(res.t, scenario.t_on + 1e-9))
+        u_nominal = np.array(res.u[min(k_on, len(res.t) - 1)], dtype=float)
+        if controller is None:
+            u_nominal[0] = u_on
+    metrics = run_metrics(res, scenario.t_on, t_off, u_nominal=u_nominal,
+                          n_magnets=max(1, len(m.magnet_names)), F_B_demand=F_B_demand)
+    windows = speed_windows(res, t_start=scenario.t_on, t_end=t_off)
     t_stop = scenario.stop_time()
     tt = np.linspace(scenario.t_on, max(t_stop, scenario.t_on), 20_001)
-    metrics["stopping_distance"] = float(np.trapezoid(scenario.speed_profile()(tt), tt))
-    windows = speed_windows(res, t_start=scenario.t_on, t_end=t_off)
-    return BrakingResult(scenario, res, p, scenario.t_on, t_off, metrics, windows)
-
-
-def vibration(t: np.ndarray, signal: np.ndarray, window_s: float = 0.2) -> np.ndarray:
-    """``signal`` minus its centred moving average over ``window_s`` (s): the vibration
-    part (5 periods at 25 Hz with the default)."""
-    dt = float(np.median(np.diff(t)))
-    n = max(1, round(window_s / dt))
-    kern = np.ones(n) / n
-    pad = np.pad(signal, (n // 2, n - 1 - n // 2), mode="edge")
-    return signal - np.convolve(pad, kern, mode="valid")
+    dist = float(np.trapezoid(scenario.speed_profile()(tt), tt))
+    return BrakingResult(scenario, res, p, scenario.t_on, t_off, metrics, windows, dist)
 
 
 def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: float = 1.0,
@@ -308,57 +316,6 @@ def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: f
     res_d["freq_hz"] = f_grid
     res_d["signal"] = signal if isinstance(signal, str) else "custom"
     return res_d
-
-
-def equivalent_brake_force(res: SimResult, t_on: float, t_off: float | None = None,
-                           signal: str = "F_B") -> float:
-    """Equivalent brake force (1.17)-(1.19): W = int F_B v dt / int v dt over the time of
-    brake application [t_on, t_off] (N)."""
-    t_off = res.t[-1] if t_off is None else t_off
-    k = (res.t >= t_on) & (res.t <= t_off)
-    v = res.params["v"][k] if "v" in res.params else np.full(k.sum(), np.nan)
-    dist = np.trapezoid(v, res.t[k])
-    if not dist > 0:
-        return float("nan")
-    return float(np.trapezoid(res[signal][k] * v, res.t[k]) / dist)
-
-
-def braking_metrics(res: SimResult, t_on: float, t_off: float | None = None,
-                    signal: str = "F_B") -> dict[str, float]:
-    """Evaluation metrics of a braking run (shared with the active-control harness).
-
-    Returns
-    -------
-    dict
-        ``F_B_vibration_rms`` (N), ``F_B_peak_to_peak`` (N, of the vibration part),
-        ``lost_contact_time`` (s with F_B < 0), ``F_B_eq`` (N, (1.19)),
-        ``stopping_distance`` (m covered after t_on within the run; :func:`run_braking`
-        replaces it by the distance to standstill on the profile), ``source_energy`` (J, int
-        u i dt), ``u_rms`` (V) and ``max_abs_alpha`` (rad).
-    """
-    t_end = res.t[-1] if t_off is None else t_off
-    k = (res.t >= t_on) & (res.t <= t_end)
-    vib = vibration(res.t, res[signal])[k]
-    tk = res.t[k]
-    fb = res[signal][k]
-    lost = float(np.trapezoid((fb < 0).astype(float), tk))
-    v = res.params.get("v")
-    dist = float(np.trapezoid(v[res.t >= t_on], res.t[res.t >= t_on])) if v is not None \
-        else float("nan")
-    src = float(np.trapezoid(res["P_el_src"][k], tk)) if "P_el_src" in res.output_names \
-        else float("nan")
-    u = res.u[k, 0]
-    alpha_cols = [i for i, n in enumerate(res.state_names) if n.startswith("alpha")]
-    return {
-        "F_B_vibration_rms": float(np.sqrt(np.mean(vib**2))),
-        "F_B_peak_to_peak": float(np.ptp(vib)),
-        "lost_contact_time": lost,
-        "F_B_eq": equivalent_brake_force(res, t_on, t_end, signal),
-        "stopping_distance": dist,
-        "source_energy": src,
-        "u_rms": float(np.sqrt(np.mean(u**2))),
-        "max_abs_alpha": float(np.abs(res.x[k][:, alpha_cols]).max()),
-    }
 
 
 def critical_speed(model: str | SymbolicModel, params: BrakeParams, mu_level: str = "mean",

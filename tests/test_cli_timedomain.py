@@ -81,8 +81,7 @@ def test_brake_user_profile(tmp_path):
     d = _json(["brake", "--profile", str(prof), "--v-off-kmh", "0"])
     assert d["t_off_s"] is None
     # distance to standstill on the profile: 30 km/h for 1.7 s, then a ramp over 8 s
-    assert d["metrics"]["stopping_distance"] == pytest.approx(30 / 3.6 * (1.7 + 4.0),
-                                                              rel=1e-3)
+    assert d["profile_distance_m"] == pytest.approx(30 / 3.6 * (1.7 + 4.0), rel=1e-3)
 
 
 def test_brake_refuses_multi_contact_model(capsys):

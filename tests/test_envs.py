@@ -12,7 +12,7 @@ import envs
 from envs.errors import ActionError
 from envs.vector import TrackBrakeVectorEnv, make_sb3_vec_env
 from plant.errors import ModelError, ParameterError
-from plant.scenarios import vibration
+from plant.metrics import vibration
 
 
 @pytest.mark.parametrize("env_id", envs.ENV_IDS)
@@ -121,7 +121,7 @@ def test_casadi_fallback_equals_compiled():
 def test_open_loop_limit_cycle_and_reward_matches_metrics():
     """Open loop on the limit cycle: the brake force vibrates at ~26 Hz and its mean is
     about a quarter below the steady value (DESIGN.md §7); the vibration reward equals
-    the harness metric (plant.scenarios.vibration RMS) for the same trajectory."""
+    the harness metric (plant.metrics.vibration RMS) for the same trajectory."""
     env = envs.TrackBrakeEnv(randomize={}, init_noise=0.0, episode_time=2.0,
                              reward="deficit", observe="legacy")
     _, info0 = env.reset(seed=0)

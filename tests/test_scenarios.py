@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from plant.errors import ParameterError
+from plant.metrics import DEFAULT_VEHICLE_MASS, METRIC_KEYS, equivalent_brake_force
 from plant.params import BrakeParams
 from plant.scenarios import (
     BrakingScenario,
     critical_speed,
-    equivalent_brake_force,
     run_braking,
     speed_windows,
     vibration_onset_speed,
@@ -85,13 +85,22 @@ def test_equivalent_brake_force_definition():
 def test_metrics_and_windows(single_run):
     br, _ = single_run
     m = br.metrics
-    for key in ("F_B_vibration_rms", "F_B_peak_to_peak", "lost_contact_time", "F_B_eq",
-                "stopping_distance", "source_energy", "u_rms", "max_abs_alpha"):
+    for key in ("F_B_vib_rms", "F_B_vib_pp", "stop_contact_lost_s", "F_B_eq",
+                "stopping_distance_m", "source_energy_J", "u_rms", "du_rms",
+                "alpha_max_abs", "alpha_amp"):
         assert np.isfinite(m[key])
+    assert set(m) == set(METRIC_KEYS)  # the one metric set (plant.metrics)
     # v0^2 / (2 a) for 60 km/h at 1 m/s^2, from activation at 0.3 s
     v0 = kmh_to_ms(60.0)
-    assert m["stopping_distance"] == pytest.approx(v0**2 / 2 - (v0 * 0.3 - 0.045), rel=1e-3)
+    assert br.profile_distance_m == pytest.approx(v0**2 / 2 - (v0 * 0.3 - 0.045), rel=1e-3)
     assert m["F_B_eq"] > 0
+    # the metric: distance the run's F_B,eq gives for the vehicle mass per magnet
+    v_on = float(br.sim.params["v"][np.searchsorted(br.sim.t, br.t_on - 1e-12)])
+    assert m["stopping_distance_m"] == pytest.approx(
+        v_on**2 / (2 * m["F_B_eq"] / DEFAULT_VEHICLE_MASS), rel=1e-6)
+    # passive run at the scheduled voltage: no deviation from the nominal command
+    assert m["du_rms"] == pytest.approx(0.0, abs=1e-9)
+    assert np.isnan(m["F_B_eq_ratio"])  # no demand given
     w = speed_windows(br.sim, t_start=br.t_on, t_end=br.t_off)
     assert np.all(np.diff(w["v_kmh"]) == pytest.approx(1.0))
     assert w["psd"].shape == (w["v_kmh"].size, w["freq_hz"].size)

@@ -1,22 +1,32 @@
-"""Benchmark of the track-brake environments against gymnasium's CartPole-v1 (same run).
+"""Benchmark of the track-brake environments against gymnasium's CartPole (same run).
 
-Reports, each as a ratio to CartPole-v1 measured in the same process:
+Every figure is CPU time (``time.process_time``), the median of 3 repeats, with random
+actions (drawn before the timed loop, the same way for every env), and is reported as a
+ratio to a gymnasium baseline measured in the same process:
 
-- single-magnet env ``step()`` time through ``gymnasium.make`` (target <= 3x CartPole),
-- batched vector env time per env-step at 64 envs (target <= 1x CartPole),
-- four-magnet-lever env step time (when that model is registered), double-series step,
-- PPO environment steps per second on the single-magnet env against PPO on CartPole-v1
-  with the same settings (target >= 0.8x),
-- the plain-casadi fallback step time (no C compiler) for reference.
+- env ``step()`` through ``gymnasium.make`` (wrappers included) against CartPole-v1's
+  ``step()`` through ``gymnasium.make``: the single-magnet env (``SingleVoltage-v1`` with
+  its sensor noise, and noise-free), the four-magnet lever with 4 per-corner cylinders
+  (``FourLeverPressure4-v1``) and with 2 converters + 4 cylinders (``FourLeverBoth-v1``);
+- the batched vector env per env-step against gymnasium's own numpy
+  ``CartPoleVectorEnv`` per env-step, both with ``num_envs`` environments;
+- optionally (``--ppo``) PPO environment steps per second on ``FourLeverPressure4-v1``
+  against PPO on CartPole-v1 with the same settings.
 
-Run: ``python experiments/benchmarks/envs.py [--quick]``.
+Targets: single-model step <= 0.7x CartPole-v1, vector per env-step <= 1x
+``CartPoleVectorEnv``, four-magnet lever with 4 actuators <= 2x CartPole-v1, PPO
+>= 0.8x. Other processes load the machine: the load average is printed beside the
+numbers (ratios measured in one run are robust to it, absolute times are not).
+
+Run: ``python experiments/benchmarks/envs.py [--quick] [--ppo] [--json]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import resource
+import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -34,18 +44,36 @@ from envs.vector import TrackBrakeVectorEnv  # noqa: E402
 __all__ = ["main"]
 
 
-def _step_time(env: gym.Env, n: int, action) -> float:
+def _median3(fn) -> float:
+    return statistics.median(fn() for _ in range(3))
+
+
+def _step_cpu(env: gym.Env, actions) -> float:
+    """CPU seconds per ``step`` over ``actions`` (reset on episode end, not timed
+    separately: resets are part of an RL run)."""
     env.reset(seed=0)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        _, _, term, trunc, _ = env.step(action)
+    step, reset = env.step, env.reset
+    t0 = time.process_time()
+    for a in actions:
+        _, _, term, trunc, _ = step(a)
         if term or trunc:
-            env.reset()
-    return (time.perf_counter() - t0) / n
+            reset()
+    return (time.process_time() - t0) / len(actions)
 
 
-def _best(fn, repeats: int = 3) -> float:
-    return min(fn() for _ in range(repeats))
+def _vec_cpu(vec, actions) -> float:
+    """CPU seconds per env-step of a vector env over ``actions`` (n_steps, N, ...)."""
+    vec.reset(seed=0)
+    step = vec.step
+    t0 = time.process_time()
+    for a in actions:
+        step(a)
+    return (time.process_time() - t0) / (len(actions) * vec.num_envs)
+
+
+def _random_actions(space: gym.spaces.Space, n: int, seed: int = 0) -> list:
+    space.seed(seed)
+    return [space.sample() for _ in range(n)]
 
 
 def _ppo_rate(env_id: str, steps: int, seed: int = 0) -> float:
@@ -59,63 +87,68 @@ def _ppo_rate(env_id: str, steps: int, seed: int = 0) -> float:
     model = PPO("MlpPolicy", venv, n_steps=512, batch_size=64, n_epochs=4, seed=seed,
                 device="cpu", verbose=0)
     model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> temp folder
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     model.learn(total_timesteps=steps)
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.process_time() - t0)
 
 
 def main(argv: list[str] | None = None) -> dict:
     """Run the benchmark and print a table; returns the numbers."""
-    ap = argparse.ArgumentParser(description=__doc__)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps")
+    ap.add_argument("--ppo", action="store_true", help="also PPO steps per second")
+    ap.add_argument("--num-envs", type=int, default=64, help="vector env size")
+    ap.add_argument("--json", action="store_true", help="print JSON only")
     args = ap.parse_args(argv)
-    n = 20_000 if args.quick else 100_000
-    out: dict[str, float] = {}
+    n = 5_000 if args.quick else 30_000
+    out: dict[str, float | str] = {"load_average_1min": os.getloadavg()[0]}
 
+    import warnings
+
+    warnings.filterwarnings("ignore", category=DeprecationWarning)
     cart = gym.make("CartPole-v1")
-    out["cartpole_step_us"] = 1e6 * _best(lambda: _step_time(cart, n, 1))
+    cart_acts = _random_actions(cart.action_space, n)
+    out["cartpole_step_us"] = 1e6 * _median3(lambda: _step_cpu(cart, cart_acts))
+    ids = {
+        "single_v1": ("mtb/SingleVoltage-v1", {}),
+        "single_v1_noise_free": ("mtb/SingleVoltage-v1", {"sensor_noise": 0.0}),
+        "single_v0": ("mtb/SingleVoltage-v0", {}),
+        "four_lever_4cyl": ("mtb/FourLeverPressure4-v1", {}),
+        "four_lever_2conv_4cyl": ("mtb/FourLeverBoth-v1", {}),
+    }
+    for key, (env_id, kw) in ids.items():
+        env = gym.make(env_id, **kw)
+        acts = _random_actions(env.action_space, n)
+        out[f"{key}_step_us"] = 1e6 * _median3(lambda e=env, a=acts: _step_cpu(e, a))
+        out[f"ratio_{key}_vs_cartpole"] = out[f"{key}_step_us"] / out["cartpole_step_us"]
 
-    single = gym.make("mtb/SingleVoltage-v0")
-    a0 = np.zeros(1, np.float32)
-    out["single_step_us"] = 1e6 * _best(lambda: _step_time(single, n, a0))
-    raw = single.unwrapped
-    out["single_step_unwrapped_us"] = 1e6 * _best(lambda: _step_time(raw, n, a0))
-    double = gym.make("mtb/DoubleVoltage-v0")
-    out["double_series_step_us"] = 1e6 * _best(lambda: _step_time(double, n // 2, a0))
-    if "mtb/FourVoltage-v0" in envs.ENV_IDS:
-        four = gym.make("mtb/FourVoltage-v0")
-        out["four_step_us"] = 1e6 * _best(lambda: _step_time(four, n // 2, a0))
-    slow = envs.TrackBrakeEnv(use_cc=False)
-    out["single_step_casadi_fallback_us"] = 1e6 * _step_time(slow, n // 20, a0)
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
-    n_envs = 64
-    vec = TrackBrakeVectorEnv(n_envs, model="single")
-    vec.reset(seed=0)
-    acts = np.zeros((n_envs, 1), np.float32)
-    n_vec = max(n // n_envs, 200) * 4
-
-    def vec_time() -> float:
-        t0 = time.perf_counter()
-        for _ in range(n_vec):
-            vec.step(acts)
-        return (time.perf_counter() - t0) / (n_vec * n_envs)
-
-    out["vector64_per_env_step_us"] = 1e6 * _best(vec_time)
-
-    ppo_steps = 4096 if args.quick else 16384
-    out["ppo_cartpole_steps_per_s"] = _ppo_rate("CartPole-v1", ppo_steps)
-    out["ppo_single_steps_per_s"] = _ppo_rate("mtb/SingleVoltage-v0", ppo_steps)
-
-    out["ratio_single_vs_cartpole"] = out["single_step_us"] / out["cartpole_step_us"]
-    out["ratio_vector64_vs_cartpole"] = out["vector64_per_env_step_us"] / out["cartpole_step_us"]
-    if "four_step_us" in out:
-        out["ratio_four_vs_cartpole"] = out["four_step_us"] / out["cartpole_step_us"]
-    out["ratio_ppo_single_vs_cartpole"] = (out["ppo_single_steps_per_s"]
-                                           / out["ppo_cartpole_steps_per_s"])
-    out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    out["backend"] = raw.setup.step.backend
-    for key, val in out.items():
-        print(f"{key:36s} {val:.3f}" if isinstance(val, float) else f"{key:36s} {val}")
+    N = args.num_envs
+    n_vec = max(n // N, 50) * 4
+    cvec = CartPoleVectorEnv(num_envs=N)
+    cvec_acts = _random_actions(cvec.action_space, n_vec)
+    out["cartpole_vector_per_env_step_us"] = 1e6 * _median3(lambda: _vec_cpu(cvec, cvec_acts))
+    for key, env_id in (("single_v1", "mtb/SingleVoltage-v1"),
+                        ("four_lever_4cyl", "mtb/FourLeverPressure4-v1")):
+        vec = TrackBrakeVectorEnv(N, **gym.spec(env_id).kwargs)
+        acts = _random_actions(vec.action_space, n_vec)
+        out[f"vector_{key}_per_env_step_us"] = 1e6 * _median3(
+            lambda v=vec, a=acts: _vec_cpu(v, a))
+        out[f"ratio_vector_{key}_vs_cartpole_vector"] = (
+            out[f"vector_{key}_per_env_step_us"] / out["cartpole_vector_per_env_step_us"])
+    out["num_envs"] = N
+    if args.ppo:
+        steps = 4096 if args.quick else 16384
+        out["ppo_cartpole_steps_per_s"] = _ppo_rate("CartPole-v1", steps)
+        out["ppo_four_lever_4cyl_steps_per_s"] = _ppo_rate("mtb/FourLeverPressure4-v1", steps)
+        out["ratio_ppo_four_lever_vs_cartpole"] = (out["ppo_four_lever_4cyl_steps_per_s"]
+                                                   / out["ppo_cartpole_steps_per_s"])
+    out["backend"] = gym.make("mtb/SingleVoltage-v1").unwrapped.setup.kernel.backend
+    out["load_average_1min_end"] = os.getloadavg()[0]
+    if not args.json:
+        for key, val in out.items():
+            print(f"{key:46s} {val:10.3f}" if isinstance(val, float) else f"{key:46s} {val}")
     print(json.dumps(out))
     return out
 

@@ -135,7 +135,7 @@ The branch continued to C_rot = 1 reaches amplitude {hr.branch[-1].amplitude:.4g
 
 Braking from {sc.v0 * 3.6:.0f} km/h at 1 m/s^2, mean mu (2.3), brake off below 10 km/h:
 F_B,eq (1.19) = {br.metrics['F_B_eq']:.0f} N, vibration RMS
-{br.metrics['F_B_vibration_rms']:.1f} N. Critical speeds (Hopf along v, fit (2.3)):
+{br.metrics['F_B_vib_rms']:.1f} N. Critical speeds (Hopf along v, fit (2.3)):
 single {v_crit['single']:.1f} km/h, double parallel {v_crit['double-parallel']:.1f} km/h,
 double series (asymmetric mode) {v_crit['double-series']:.1f} km/h.
 

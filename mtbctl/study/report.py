@@ -46,7 +46,7 @@ __all__ = ["PARETO_X", "PARETO_Y", "ReportPaths", "build_report", "column_label"
 PARETO_X: tuple[str, ...] = ("braking.F_B_eq", "braking.F_B_mean", "steady_state.F_B")
 """Brake-force columns for the Pareto plot, first existing wins."""
 
-PARETO_Y: tuple[str, ...] = ("braking.F_B_vibration_rms", "eig.max_re")
+PARETO_Y: tuple[str, ...] = ("braking.F_B_vib_rms", "eig.max_re")
 """Vibration-measure columns for the Pareto plot, first existing wins."""
 
 _DEFAULT_METRIC = "eig.max_re"
@@ -338,7 +338,7 @@ def _root_loci(doc: ReportDocument, t: _Table) -> None:
 
 def _time_histories(doc: ReportDocument, t: _Table, max_groups: int = 4) -> None:
     """F_B(t) of the most and least vibrating braking run of each group."""
-    key = "braking.F_B_vibration_rms"
+    key = "braking.F_B_vib_rms"
     runs = [p for p in t.points if "braking.history.F_B" in p["arrays"]]
     if not runs:
         return

@@ -3,9 +3,9 @@
 ``braking`` simulates a braking manoeuvre (:func:`plant.scenarios.run_braking`: speed
 falling to standstill, friction fit (2.3) at the point's ``mu_level``, brake on at
 ``t_on``, off below ``v_off``) for the point's model, design and parameters, and returns
-the shared metric set of :func:`plant.scenarios.braking_metrics` (F_B vibration RMS and
-peak-to-peak, lost stop contact time, equivalent brake force (1.19), stopping distance,
-source energy, u RMS, max |alpha|) plus a decimated time history of F_B and the speed
+the suite's one metric set :func:`plant.metrics.run_metrics` over the time the brake is
+applied (F_B vibration RMS and peak-to-peak, lost stop contact time, equivalent brake
+force (1.19), stopping distance, actuator effort, source energy, max |alpha|) plus a decimated time history of F_B and the speed
 for the report.
 
 ``limit_cycle`` simulates from rest with the voltage step of Fig. 4.5 and converges the
