@@ -6,7 +6,7 @@ cache), everything that does not change between episodes or instances: the symbo
 model, the compiled control-period kernel (:mod:`envs.kernel`), the nominal operating
 point, the limit cycle the episodes may start on and the observation scales.
 
-Actuations (the named sets of :data:`plant.actuators.ACTUATIONS`, the same the
+Actuations (the named sets of :data:`plant.actuation.ACTUATIONS`, the same the
 evaluation harness uses), composed onto the base model by substitution (no second set
 of equations), with the sensor outputs of :mod:`plant.sensors`:
 
@@ -23,7 +23,7 @@ of equations), with the sensor outputs of :mod:`plant.sensors`:
 
 Each command channel c is ``nominal_c + a_c * span_c`` with the nominal voltage
 ``u_src`` of the preset (span ``u_span``, default 0.5 u_src) or the pressure of the
-preset's cylinder force (:func:`plant.actuators.nominal_input`; span ``p_span_bar``,
+preset's cylinder force (:func:`plant.actuation.nominal_input`; span ``p_span_bar``,
 default max(p_nom, p_max / 2)). ``actuator_params`` overrides fields of
 :class:`plant.actuators.VoltageSupply` and/or :class:`plant.actuators.PneumaticCylinder`.
 """
@@ -41,16 +41,9 @@ import numpy as np
 
 from envs.compiled import CompiledFunction, compiled_function
 from envs.kernel import K_HEAD, KernelLayout, env_kernel
-from plant.actuators import (
-    ACTUATIONS,
-    PneumaticCylinder,
-    VoltageSupply,
-    actuated_model,
-    individual_base,
-    input_limits,
-    loop_source_base,
-    nominal_input,
-)
+from plant.actuation import ACTUATIONS, actuated_model, input_limits, nominal_input
+from plant.actuator_bases import individual_base, loop_source_base
+from plant.actuators import PneumaticCylinder, VoltageSupply
 from plant.errors import ModelError, ParameterError
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
@@ -65,7 +58,7 @@ __all__ = ["ACTUATORS", "OBSERVE", "REWARDS", "SCENARIOS", "EnvConfig", "PlantSe
            "plant_setup"]
 
 ACTUATORS: tuple[str, ...] = tuple(ACTUATIONS)
-"""Actuations (:data:`plant.actuators.ACTUATIONS`)."""
+"""Actuations (:data:`plant.actuation.ACTUATIONS`)."""
 
 SCENARIOS = ("constant", "braking")
 """``constant``: a constant-speed window; ``braking``: a stop to standstill."""

@@ -89,7 +89,7 @@ class TrackBrakeEnv(gym.Env):
 
     ``gymnasium.make("mtb/TrackBrake-v1", **kwargs)`` with the fields of
     :class:`envs.config.EnvConfig`: ``model``, ``actuator`` (one of
-    :data:`plant.actuators.ACTUATIONS`), ``scenario`` (``constant``, ``braking``),
+    :data:`plant.actuation.ACTUATIONS`), ``scenario`` (``constant``, ``braking``),
     ``preset``, ``overrides``, ``design``, ``speed_kmh``, ``speed_range_kmh``,
     ``braking_start_kmh``, ``deceleration``, ``deceleration_range``, ``mu_levels``,
     ``randomize``, ``dt`` (2 ms), ``n_sub`` (2 RK4 substeps), ``episode_time`` (1 s),

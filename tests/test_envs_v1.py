@@ -71,7 +71,7 @@ def test_individual_actuators_reach_the_asymmetric_modes(env_id, pattern, combo)
 
 
 def test_loop_sources_equal_voltages_give_the_common_source_model():
-    from plant.actuators import loop_source_base
+    from plant.actuator_bases import loop_source_base
     from plant.models import get_model
     from plant.presets import preset
     from plant.symbolic import pack_params

@@ -36,9 +36,7 @@ from pathlib import Path
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent]
 
 import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
 
-import envs  # noqa: E402
 from envs.vector import TrackBrakeVectorEnv  # noqa: E402
 
 __all__ = ["main"]
