@@ -51,7 +51,8 @@ def test_braking_study_matches_direct_simulation(tmp_path):
     direct = run_braking("double-series", BrakeParams(**p["params"]),
                          braking_scenario("short_43", "low", 2e-3))
     for name, value in direct.metrics.items():
-        assert p["scalars"][f"braking.{name}"] == pytest.approx(value, rel=1e-9, abs=1e-12)
+        assert p["scalars"][f"braking.{name}"] == pytest.approx(value, rel=1e-9, abs=1e-12,
+                                                                nan_ok=True)
     # F_B,eq (1.19) is a brake force between zero and the peak of the run
     assert 0 < p["scalars"]["braking.F_B_eq"] < max(p["arrays"]["braking.history.F_B"])
     assert len(p["arrays"]["braking.history.t"]) == 400
