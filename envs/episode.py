@@ -71,8 +71,12 @@ def speed_table(setup: PlantSetup, decel: float | None = None) -> np.ndarray | N
     return _speed_table(v0, dec, cfg.dt, n)
 
 
-def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    x, _, ok = newton_solve(setup.model, setup.op.x, setup.u_nom, p)
+_N_SPEED_TABLE = 81
+
+
+def _solve_steady(setup: PlantSetup, p: np.ndarray, x0: np.ndarray
+                  ) -> tuple[np.ndarray, float, np.ndarray]:
+    x, _, ok = newton_solve(setup.model, x0, setup.u_nom, p)
     if not ok or not np.all(np.isfinite(x)):
         x = setup.op.x.copy()
     names = setup.model.output_names
@@ -81,14 +85,69 @@ def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.nda
     return x, float(y[names.index("F_B")]), F_c
 
 
+def _cache(setup: PlantSetup, name: str) -> dict:
+    cache = setup.__dict__.setdefault(name, {})
+    if len(cache) > 64:
+        cache.clear()
+    return cache
+
+
+def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Steady state, brake force and per-magnet forces of the episode's plant at the
+    nominal commands.
+
+    Cached per setup: exactly per parameter vector (the discrete friction levels give a
+    few distinct vectors), and with ``speed_range_kmh`` as a table over 81 speeds across
+    the range per remaining parameter vector (continued in the speed from the nominal
+    steady state), interpolated linearly at the episode's speed (the steady brake force
+    varies smoothly with v: the interpolation error is below 1e-5 relative on the
+    0.25 km/h grid of the default 5-25 km/h range).
+    """
+    cfg = setup.config
+    if cfg.speed_range_kmh is None:
+        cache = _cache(setup, "_steady_exact")
+        key = p.tobytes()
+        if key not in cache:
+            cache[key] = _solve_steady(setup, p, setup.op.x)
+        x, F, F_c = cache[key]
+        return x.copy(), F, F_c.copy()
+    iv = setup.v_index
+    q = p.copy()
+    q[iv] = 0.0
+    cache = _cache(setup, "_steady_table")
+    key = q.tobytes()
+    if key not in cache:
+        lo, hi = (kmh_to_ms(v) for v in cfg.speed_range_kmh)
+        grid = np.linspace(lo, hi, _N_SPEED_TABLE)
+        start = int(np.argmin(np.abs(grid - p_nominal_speed(setup))))
+        xs = np.empty((len(grid), setup.model.n_states))
+        Fs = np.empty(len(grid))
+        Fcs = np.empty((len(grid), len(setup.vib_names)))
+        for order in (range(start, len(grid)), range(start - 1, -1, -1)):
+            x = setup.op.x
+            for k in order:
+                q[iv] = grid[k]
+                x, Fs[k], Fcs[k] = _solve_steady(setup, q, x)
+                xs[k] = x
+        cache[key] = (grid, xs, Fs, Fcs)
+    grid, xs, Fs, Fcs = cache[key]
+    v = float(p[iv])
+    x = np.array([np.interp(v, grid, xs[:, j]) for j in range(xs.shape[1])])
+    F_c = np.array([np.interp(v, grid, Fcs[:, j]) for j in range(Fcs.shape[1])])
+    return x, float(np.interp(v, grid, Fs)), F_c
+
+
+def p_nominal_speed(setup: PlantSetup) -> float:
+    """Speed (m/s) of the nominal parameter vector."""
+    return float(setup.p_nom[setup.v_index])
+
+
 def _steady_grid(setup: PlantSetup, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
     """Steady brake force on the speed grid (cached per setup and parameter vector: the
     discrete friction levels give a few distinct vectors)."""
-    cache = setup.__dict__.setdefault("_steady_cache", {})
+    cache = _cache(setup, "_steady_grid")
     key = (p.tobytes(), grid.tobytes())
     if key not in cache:
-        if len(cache) > 64:
-            cache.clear()
         cache[key] = setup.steady_F_B(p, grid[::-1])[::-1]
     return cache[key]
 

@@ -19,7 +19,7 @@ from envs.episode import Episode, sample_episode
 from envs.errors import ActionError
 from envs.reward import contract_summary
 
-__all__ = ["TrackBrakeEnv", "measure_at"]
+__all__ = ["NOISE_BLOCK", "TrackBrakeEnv", "add_noise", "measure_at"]
 
 
 class TrackBrakeEnv(gym.Env):
@@ -124,13 +124,16 @@ class TrackBrakeEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
         self.observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
                                             np.float32)
-        self._X = s.op.x.copy()
+        # state and kernel filter states in one buffer (one copy per step)
+        nx = lay.n_x
+        self._S = np.zeros(nx + lay.n_z)
+        self._Sn = np.zeros_like(self._S)
+        self._X, self._Z = self._S[:nx], self._S[nx:]
+        self._Xn, self._Zn = self._Sn[:nx], self._Sn[nx:]
+        self._X[:] = s.op.x
         self._A = np.zeros(lay.n_a)
         self._P = s.p_nom.copy()
-        self._Z = np.zeros(lay.n_z)
         self._K = s.k_nom.copy()
-        self._Xn = np.zeros_like(self._X)
-        self._Zn = np.zeros_like(self._Z)
         self._OBS = np.zeros(lay.n_m)
         self._R = np.zeros(1)
         self._INFO = np.zeros(lay.n_info)
@@ -139,6 +142,8 @@ class TrackBrakeEnv(gym.Env):
         self._n_stack = int(cfg.obs_stack)
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
+        self._nblock = np.zeros((NOISE_BLOCK, lay.n_m))
+        self._npos = NOISE_BLOCK
         self._plain = self._noise is None and self._hold == 1 and not cfg.obs_delay \
             and self._n_stack == 1
         self._stack: deque | None = None
@@ -158,6 +163,8 @@ class TrackBrakeEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode (see "Starting State"); returns ``(obs, info)``."""
         super().reset(seed=seed)
+        if seed is not None:
+            self._npos = NOISE_BLOCK  # a new generator: draw a new noise block
         ep = sample_episode(self.setup, self.np_random)
         self._episode = ep
         self._X[:] = ep.x0
@@ -200,8 +207,7 @@ class TrackBrakeEnv(gym.Env):
         if iv[7] < 0.5:
             raise ActionError(f"action {np.asarray(action).tolist()!r} is not finite; "
                               "expected numbers in [-1, 1]")
-        self._X[:] = self._Xn
-        self._Z[:] = self._Zn
+        self._S[:] = self._Sn
         k += 1
         self._k = k
         n = self._n_steps
@@ -310,13 +316,29 @@ class TrackBrakeEnv(gym.Env):
     def _sensed(self, obs: np.ndarray, k: int) -> np.ndarray:
         """Sensor noise, then sample-and-hold at the sensor period."""
         if self._hold > 1 and self._held is not None and k % self._hold:
-            return self._held
+            return self._held.copy()
         if self._noise is not None:
-            c = self.config.obs_clip
-            obs = np.clip(obs + self._noise * self.np_random.standard_normal(obs.shape),
-                          -c, c).astype(np.float32)
+            if self._npos >= NOISE_BLOCK:
+                self._nblock = self.np_random.standard_normal(self._nblock.shape)
+                self._npos = 0
+            obs = add_noise(obs, self._noise, self._nblock[self._npos],
+                            self.config.obs_clip)
+            self._npos += 1
         self._held = obs
         return obs
+
+
+NOISE_BLOCK = 256
+"""Sensor-noise samples drawn from the env's generator at a time (per signal), kept
+across episodes; the batched env draws the same blocks per plant."""
+
+
+def add_noise(obs: np.ndarray, std: np.ndarray, z: np.ndarray, clip: float) -> np.ndarray:
+    """``obs + std * z`` clipped to ±``clip`` (float32), for the single and batched envs."""
+    out = obs + std * z
+    np.minimum(out, clip, out=out)
+    np.maximum(out, -clip, out=out)
+    return out.astype(np.float32)
 
 
 def measure_at(setup: PlantSetup, x: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -32,7 +32,7 @@ from envs.episode import sample_episode
 from envs.errors import ActionError
 from envs.kernel import INFO_HEAD
 from envs.reward import contract_summary
-from envs.track_brake import measure_at
+from envs.track_brake import NOISE_BLOCK, add_noise, measure_at
 
 __all__ = ["BatchedTrackBrake", "TrackBrakeSB3VecEnv", "TrackBrakeVectorEnv"]
 
@@ -75,6 +75,8 @@ class BatchedTrackBrake:
         self.K = np.tile(s.k_nom, (n, 1))
         self.Xn = np.zeros_like(self.X)
         self.Zn = np.zeros_like(self.Z)
+        self.nblock = np.zeros((n, NOISE_BLOCK, lay.n_m))
+        self.npos = np.full(n, NOISE_BLOCK, dtype=np.int64)
         self.OBS = np.zeros((n, lay.n_m))
         self.R = np.zeros((n, 1))
         self.INFO = np.zeros((n, lay.n_info))
@@ -101,6 +103,7 @@ class BatchedTrackBrake:
         """Re-seed plant i's RNG with ``seeds[i]`` (None: fresh entropy)."""
         for i, sd in enumerate(seeds):
             self.rngs[i] = seeding.np_random(sd)[0]
+            self.npos[i] = NOISE_BLOCK
 
     def reset_one(self, i: int) -> tuple[np.ndarray, dict]:
         """Start a new episode of plant ``i``; returns its observation and info."""
@@ -188,8 +191,7 @@ class BatchedTrackBrake:
             terminated |= k >= n
         truncated = ~terminated & (k >= n)
         if self._noise is not None or self._hold > 1:
-            for i in range(self.num_envs):
-                obs[i] = self._sensed_row(obs[i], i, int(k[i]))
+            obs = self._sensed_all(obs, k)
         if cfg.obs_delay:
             self.delay[:, :-1] = self.delay[:, 1:]
             self.delay[:, -1] = obs
@@ -221,15 +223,35 @@ class BatchedTrackBrake:
                                 s.cmd_names)
 
     # --- helpers ------------------------------------------------------------------------
+    def _draw(self, rows: np.ndarray) -> np.ndarray:
+        """The next noise sample of each plant in ``rows`` (blocks as the single env)."""
+        pos = self.npos
+        for i in rows[pos[rows] >= NOISE_BLOCK]:
+            self.nblock[i] = self.rngs[i].standard_normal(self.nblock.shape[1:])
+            pos[i] = 0
+        z = self.nblock[rows, pos[rows]]
+        pos[rows] += 1
+        return z
+
     def _sensed_row(self, obs: np.ndarray, i: int, k: int) -> np.ndarray:
         if self._hold > 1 and k % self._hold:
             return self.held[i].copy()
         if self._noise is not None:
-            c = self.config.obs_clip
-            obs = np.clip(obs + self._noise * self.rngs[i].standard_normal(obs.shape),
-                          -c, c).astype(np.float32)
+            z = self._draw(np.array([i]))[0]
+            obs = add_noise(obs, self._noise, z, self.config.obs_clip)
         self.held[i] = obs
         return obs
+
+    def _sensed_all(self, obs: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Noise and sample-and-hold for every plant at its period count ``k``."""
+        sample = (k % self._hold == 0) if self._hold > 1 else np.ones(len(k), bool)
+        rows = np.flatnonzero(sample)
+        if rows.size:
+            new = obs[rows]
+            if self._noise is not None:
+                new = add_noise(new, self._noise, self._draw(rows), self.config.obs_clip)
+            self.held[rows] = new
+        return self.held.copy()
 
 
 def _split_info(info: dict, i: int) -> dict:
