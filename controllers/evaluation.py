@@ -8,7 +8,10 @@ their nominal value. A common supply cannot reach the asymmetric mode of a doubl
 so voltage-only designs there are rejected as not stabilisable. Measurements carry
 seeded sensor noise (plant/sensors.py; ``noise=False`` for ideal measurements). Each
 run is paired with the uncontrolled ``baseline`` (controller ``none``) from the same
-initial state and evaluated with the metric set of plant/metrics.py, plus the
+initial state and evaluated with the metric set of plant/metrics.py (with the
+braking-force contract: F_B_demand is the original design's vibration-free steady
+brake force along the run, F_B_eq_ratio = F_B_eq / F_B_demand, du_mean / dp_mean_bar
+the mean command deviations from nominal), plus the
 closed-loop max Re(lambda) over the speed range (linear analysis of the same controller
 on the plant linearised along mean mu(v) at 5-70 km/h).
 
@@ -42,14 +45,13 @@ from controllers.scenarios import (
     check_scenario_model,
     design_params,
     scenario_by_name,
-    scenario_params,
 )
 from plant.actuation import input_limits
 from plant.designs import apply_lever_design, design_by_name
 from plant.errors import ModelError
 from plant.metrics import run_metrics
 from plant.params import BrakeParams
-from plant.schedules import ramp_to_zero
+from plant.scenarios import scenario_params
 from plant.sensors import MeasuredController
 from plant.simulate import SimResult, Simulator
 from plant.symbolic import SymbolicModel
@@ -63,7 +65,8 @@ __all__ = [
     "metrics_table",
 ]
 
-ACTUATOR_KEYS = ("u_rms", "du_rms", "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s")
+ACTUATOR_KEYS = ("u_rms", "du_rms", "du_mean", "u_min", "u_max", "p_rms_bar", "dp_rms_bar",
+                 "dp_mean_bar", "saturated_s")
 """Metrics evaluated over the whole run instead of the metric window."""
 
 
@@ -113,25 +116,34 @@ def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float =
     return res.x[-1].copy()
 
 
-def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float:
-    """Equivalent brake force (1.19) of the vibration-free steady states along the run
-    (constant speed: the steady F_B; braking: steady F_B(v) at 8 speeds, interpolated
-    along v(t))."""
+def _steady_curve(model, p, sc: Scenario, lp: LinearPlant, v_t: np.ndarray):
+    """The vibration-free steady brake force at the nominal inputs along the run (N):
+    the steady F_B at constant speed, else steady F_B(v) at 8 speeds interpolated along
+    v(t). It is the force the brake control unit demands (the braking-force contract)."""
     if sc.kind != "braking":
         return float(lp.op.outputs["F_B"])
     key = ("steady", model.name, p, sc.name)
     if key not in _BASELINES:
-        v_grid = np.linspace(kmh_to_ms(sc.v_end_kmh), kmh_to_ms(sc.v0_kmh), 8)
+        v_grid = np.linspace(sc.v_end, sc.initial_speed(p), 8)
         F, x_prev = [], None
         for v in v_grid:
             lp_v = linear_plant(model, p.replace(v=float(v)), x0=x_prev)
             F.append(lp_v.op.outputs["F_B"])
             if model.info.get("family") == "frame":
                 x_prev = lp_v.op.x
-        v_t = np.asarray(res.params["v"])
-        F_t = np.interp(v_t, v_grid, F)
-        _BASELINES[key] = float(np.trapezoid(F_t * v_t, res.t) / np.trapezoid(v_t, res.t))
-    return _BASELINES[key]
+        _BASELINES[key] = (v_grid, np.asarray(F))
+    v_grid, F = _BASELINES[key]
+    return np.interp(np.asarray(v_t), v_grid, F)
+
+
+def _steady_eq(model, p, sc: Scenario, res: SimResult, lp: LinearPlant) -> float:
+    """Equivalent brake force (1.19) of the vibration-free steady states along the run
+    (:func:`_steady_curve`)."""
+    F_t = _steady_curve(model, p, sc, lp, res.params["v"] if sc.kind == "braking" else 0.0)
+    if sc.kind != "braking":
+        return float(F_t)
+    v_t = np.asarray(res.params["v"])
+    return float(np.trapezoid(F_t * v_t, res.t) / np.trapezoid(v_t, res.t))
 
 
 def _stop_threshold(model_name: str, lp: LinearPlant) -> float | np.ndarray:
@@ -164,9 +176,8 @@ def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
 def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op):
     Ts = ctrl.sample_time or 1e-3
     if sc.kind == "braking":
-        v0 = kmh_to_ms(sc.v0_kmh)
-        t_end = (v0 - kmh_to_ms(sc.v_end_kmh)) / sc.decel
-        sched = {"v": ramp_to_zero(v0, sc.decel)}
+        t_end = sc.end_time()
+        sched = {"v": sc.speed_profile()}
     else:
         t_end, sched = sc.t_end, None
     frame = model.info.get("family") == "frame"
@@ -266,6 +277,10 @@ def evaluate(
     kw = {"u_limits": lims, "n_magnets": n_mag,
           "contact_threshold": _stop_threshold(model_name, lp_ref)}
     v_c = None if sc.kind == "braking" else p_run.v
+    # the braking-force contract: the original design's steady force along the run
+    demand = _steady_curve(model_ref, p_run_ref, sc, lp_ref,
+                           res.params["v"] if sc.kind == "braking" else 0.0)
+    kw["F_B_demand"] = demand
     m = run_metrics(res, sc.eval_from, v=v_c, u_nominal=lp_run.op.u, **kw)
     full = run_metrics(res, 0.0, v=v_c, u_nominal=lp_run.op.u, **kw)
     m.update({k: full[k] for k in ACTUATOR_KEYS})
@@ -276,7 +291,10 @@ def evaluate(
         res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u)
         v_r = None if sc.kind == "braking" else p_run_ref.v
         # the reference's own input limits (its inputs differ with loop_sources)
-        kw_ref = {**kw, "u_limits": input_limits(model_ref)}
+        kw_ref = {**kw, "u_limits": input_limits(model_ref),
+                  "F_B_demand": _steady_curve(
+                      model_ref, p_run_ref, sc, lp_ref,
+                      res_ref.params["v"] if sc.kind == "braking" else 0.0)}
         b = run_metrics(res_ref, sc.eval_from, v=v_r, u_nominal=lp_ref.op.u, **kw_ref)
         full = run_metrics(res_ref, 0.0, v=v_r, u_nominal=lp_ref.op.u, **kw_ref)
         b.update({k: full[k] for k in ACTUATOR_KEYS})
@@ -332,7 +350,8 @@ def metrics_table(runs: Sequence[EvalRun], keys: Sequence[str] | None = None
                   ) -> list[dict[str, Any]]:
     """Rows (dicts) of the evaluation table: controller, scenario, selected metrics and
     the baseline's F_B_vib_rms and F_B_eq."""
-    keys = keys or ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s",
+    keys = keys or ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "F_B_eq_ratio",
+                    "stop_contact_lost_s",
                     "stopping_distance_m", "u_min", "u_max", "du_rms", "dp_rms_bar",
                     "saturated_s", "alpha_amp", "closed_loop_max_re")
     rows = []

@@ -1,5 +1,8 @@
 """Scenario catalogue of the evaluation harness (controllers/evaluation.py).
 
+The entries are :class:`plant.scenarios.Scenario` objects (the suite's one scenario
+type, SI units); :func:`plant.scenarios.scenario_params` gives their plant parameters.
+
 Scenarios (:data:`SCENARIOS`):
 
 - ``nominal``: Table 4.1 (preset thesis-ch4, linear friction law, 2 m/s constant),
@@ -27,10 +30,11 @@ e_z = 0.47 mm; a stop counts as open below 1 % of its steady force.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
 
 from plant.errors import ModelError
 from plant.params import BrakeParams
+from plant.scenarios import Scenario, scenario_params
 from plant.units import kmh_to_ms
 
 __all__ = [
@@ -40,102 +44,49 @@ __all__ = [
     "check_scenario_model",
     "design_params",
     "scenario_by_name",
-    "scenario_params",
 ]
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A named evaluation scenario (see the module docstring).
-
-    Attributes
-    ----------
-    name, description : str
-        Name and one-line description.
-    kind : {"constant", "braking"}
-        Constant speed or braking with a prescribed speed ramp.
-    v0_kmh : float
-        (Initial) speed (km/h).
-    friction : {"preset", "fit"}
-        Keep the preset's friction law (Table 4.1 linear law) or use the fit (2.3).
-    mu_level : str
-        Fit level of the scenario (the plant).
-    start : {"limit_cycle", "kick"}
-        Initial state: on the open-loop limit cycle, or the steady state with a kick.
-    kick : float
-        Initial deflection added to alpha (rad).
-    t_end : float
-        Duration (s) for constant speed.
-    eval_from : float
-        Metric window start (s).
-    decel : float
-        Deceleration (m/s^2) of braking scenarios.
-    v_end_kmh : float
-        Speed at which a braking run ends (brake released), km/h.
-    design_v_kmh : float or None
-        Design speed of fixed-gain controllers (None: the scenario's speed).
-    e_z : float or None
-        Pick-up welding height (m) of the plant in the run (frame scenarios); None keeps
-        the parameter set's. Designs stay at the parameter set's e_z (0.47 mm in
-        ``thesis-ch5-frame``).
-    family : {"lever", "frame"}
-        Model family the scenario is written for (``frame``: the ``four-magnet``
-        flexible frame; its initial state is a nudge along a labelled mode, ``kick`` is
-        then the lateral amplitude at A1 in m).
-    """
-
-    name: str
-    description: str
-    kind: str = "constant"
-    v0_kmh: float = 7.2
-    friction: str = "preset"
-    mu_level: str = "mean"
-    start: str = "kick"
-    kick: float = 5e-3
-    t_end: float = 4.0
-    eval_from: float = 0.0
-    decel: float = 1.6
-    v_end_kmh: float = 3.0
-    design_v_kmh: float | None = None
-    e_z: float | None = None
-    family: str = "lever"
-
+_KMH3 = kmh_to_ms(3.0)
+_KMH20 = kmh_to_ms(20.0)
 
 SCENARIOS: dict[str, Scenario] = {
     "nominal": Scenario("nominal", "Table 4.1, 2 m/s constant, started on the limit cycle",
-                        start="limit_cycle", t_end=4.0, eval_from=2.0),
+                        kind="constant", v0=None, friction="preset", start="limit_cycle",
+                        t_end=4.0, eval_from=2.0),
     "const20": Scenario("const20", "constant 20 km/h, fit (2.3) mean mu, 5 mrad kick",
-                        v0_kmh=20.0, friction="fit", t_end=5.0, eval_from=2.5),
+                        kind="constant", v0=_KMH20, start="kick", kick=5e-3, t_end=5.0,
+                        eval_from=2.5),
     **{
         f"brake-{lvl}": Scenario(
             f"brake-{lvl}", f"braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu (designs: mean)",
-            kind="braking", v0_kmh=43.2, friction="fit", mu_level=lvl, kick=1e-3,
-            design_v_kmh=20.0,
+            v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl, start="kick",
+            kick=1e-3, design_v=_KMH20, v_off=None,
         )
         for lvl in ("high", "mean", "low")
     },
     "brake70-mean": Scenario(
         "brake70-mean", "braking 70 -> 3 km/h at 1.6 m/s^2, mean mu (the whole 5-70 km/h "
-        "range of the scheduling claim)", kind="braking", v0_kmh=70.0, friction="fit",
-        mu_level="mean", kick=1e-3, design_v_kmh=20.0,
+        "range of the scheduling claim)", v0=kmh_to_ms(70.0), decel=1.6, v_end=_KMH3,
+        mu_level="mean", start="kick", kick=1e-3, design_v=_KMH20, v_off=None,
     ),
     **{
         f"frame-brake-ez{tag}": Scenario(
             f"frame-brake-ez{tag}", f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, "
             f"mean mu, e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, "
-            "0.47 mm)", kind="braking", v0_kmh=43.2, friction="fit", mu_level="mean",
-            start="mode", kick=1e-4, design_v_kmh=20.0, e_z=ez, family="frame",
+            "0.47 mm)", v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level="mean",
+            start="mode", kick=1e-4, design_v=_KMH20, e_z=ez, family="frame", v_off=None,
         )
         for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3))
     },
     "frame-const20-ez047": Scenario(
         "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "
-        "0.1 mm asym2 nudge, 0.5 s (short, for tests)", v0_kmh=20.0, friction="fit",
+        "0.1 mm asym2 nudge, 0.5 s (short, for tests)", kind="constant", v0=_KMH20,
         start="mode", kick=1e-4, t_end=0.5, eval_from=0.0, e_z=0.47e-3, family="frame",
     ),
 }
-"""The scenario set. ``frame-*`` scenarios run only on the ``four-magnet`` model, the
-others only on the lever models."""
+"""The scenario set (:class:`plant.scenarios.Scenario`, SI). ``frame-*`` scenarios run
+only on the ``four-magnet`` model, the others only on the lever models."""
 
 FRAME_MODELS = ("four-magnet",)
 """Models of the flexible-frame family (scenarios with ``family="frame"``)."""
@@ -151,21 +102,6 @@ def scenario_by_name(name: str) -> Scenario:
         ) from None
 
 
-def _fit_params(params: BrakeParams, v: float, level: str) -> BrakeParams:
-    return params.replace(friction_law="fit", mu_level=level, v_eps=max(params.v_eps, 0.05),
-                          v=float(v))
-
-
-def scenario_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
-    """Plant parameters of the scenario at its initial speed."""
-    v0 = kmh_to_ms(sc.v0_kmh)
-    if sc.e_z is not None:
-        params = params.replace(e_z=float(sc.e_z))
-    if sc.friction == "fit":
-        return _fit_params(params, v0, sc.mu_level)
-    return params.replace(v=v0) if sc.kind == "braking" else params
-
-
 def check_scenario_model(sc: Scenario, model_name: str) -> None:
     """Raise ModelError if the scenario is not written for the model's family."""
     frame = model_name in FRAME_MODELS
@@ -178,8 +114,10 @@ def check_scenario_model(sc: Scenario, model_name: str) -> None:
 
 
 def design_params(params: BrakeParams, sc: Scenario) -> BrakeParams:
-    """Parameters of the design point of fixed-gain controllers for ``sc``."""
-    v = kmh_to_ms(sc.design_v_kmh if sc.design_v_kmh is not None else sc.v0_kmh)
-    if sc.friction == "fit":
-        return _fit_params(params, v, "mean")
-    return params.replace(v=v) if sc.design_v_kmh is not None else params
+    """Parameters of the design point of fixed-gain controllers for ``sc``: the
+    scenario's plant (:func:`plant.scenarios.scenario_params`, without its e_z: designs
+    stay at the parameter set's) at the design speed, on MEAN mu."""
+    base = scenario_params(params, dataclasses.replace(sc, e_z=None, mu_level="mean"))
+    if sc.design_v is None:
+        return base
+    return base.replace(v=float(sc.design_v))

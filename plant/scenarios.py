@@ -1,6 +1,6 @@
 """Braking scenarios: speed falling to standstill, mu(v), brake on/off, evaluation.
 
-A :class:`BrakingScenario` describes a manoeuvre: a speed profile (constant
+A :class:`Scenario` describes a manoeuvre: a speed profile (constant
 deceleration from ``v0`` to standstill, or any user :class:`~plant.schedules.Schedule`),
 the friction characteristic (2.3) at level high/mean/low (the model is built with
 ``friction_law="fit"``, so mu and its slope k_mu follow the instantaneous sliding
@@ -41,8 +41,10 @@ from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = [
+    "SCENARIO_KINDS",
+    "SCENARIO_STARTS",
     "BrakingResult",
-    "BrakingScenario",
+    "Scenario",
     "critical_speed",
     "run_braking",
     "scenario_params",
@@ -51,54 +53,134 @@ __all__ = [
 ]
 
 
+SCENARIO_KINDS = ("constant", "braking")
+"""Constant speed, or braking with a prescribed speed profile."""
+
+SCENARIO_STARTS = ("rest", "kick", "limit_cycle", "mode")
+"""Initial states: ``rest`` (all states zero, brake off, switched on at ``t_on``;
+:func:`run_braking`), ``kick`` (the steady state with ``kick`` added to each magnet's
+deflection, alternating in sign), ``limit_cycle`` (on the open-loop limit cycle),
+``mode`` (the frame's steady state nudged along a labelled mode by ``kick`` m)."""
+
+
 @dataclass(frozen=True)
-class BrakingScenario:
-    """A braking manoeuvre (SI units).
+class Scenario:
+    """A scenario a brake sees: a stop to (near) standstill or a constant-speed window.
+
+    The one scenario type of the suite (SI units): the braking manoeuvres
+    (:func:`run_braking`, ``mtbctl brake``, the study analysis ``braking``), the
+    evaluation harness (its catalogue ``controllers.scenarios.SCENARIOS``) and the
+    reports use it; :func:`scenario_params` gives the plant parameters of any of them.
 
     Attributes
     ----------
-    v0 : float
-        Initial speed (m/s). Default 60 km/h.
+    name, description : str
+        Name and one-line description (catalogue entries).
+    kind : {"braking", "constant"}
+        Braking with the speed profile (default), or constant speed ``v0``.
+    v0 : float or None
+        Initial (constant) speed (m/s). Default 60 km/h; None keeps the parameter set's
+        ``v`` (constant-speed scenarios at the preset's speed).
     decel : float
         Constant deceleration (m/s^2) when no ``profile`` is given. Default 1.0.
     profile : Schedule or None
         User speed profile v(t) (m/s), replaces v0/decel.
+    v_end : float
+        Speed at which a braking run ends (m/s), e.g. 3 km/h in the harness (the
+        regularised friction law near standstill is not evaluated); 0: the run ends
+        ``t_end`` or 0.5 s after standstill/deactivation.
+    friction : {"fit", "preset"}
+        The friction fit (2.3) at ``mu_level`` (default: mu and its slope follow the
+        sliding speed), or the parameter set's own law (e.g. Table 4.1's linear law).
     mu_level : {"high", "mean", "low"}
         Friction characteristic (2.3), Table 2.2.
+    start : {"rest", "kick", "limit_cycle", "mode"}
+        Initial state (:data:`SCENARIO_STARTS`). Default ``rest``.
+    kick : float
+        Initial deflection (rad; m along the mode for ``mode``) of the ``kick`` and
+        ``mode`` starts.
+    t_end : float or None
+        End of the simulation (s); constant speed: the duration.
+    eval_from : float
+        Start of the metric window (s) of the harness.
+    design_v : float or None
+        Design speed of fixed-gain controllers (m/s; None: the scenario's speed).
+    e_z : float or None
+        Pick-up welding height (m) of the plant in the run (frame); None keeps the
+        parameter set's.
+    family : {"lever", "frame"}
+        Model family the scenario is written for (``frame``: the flexible frame).
     t_on : float
-        Brake activation: source voltage switched on (s).
+        Brake activation of a ``rest`` start: source voltage switched on (s).
     v_off : float or None
         Brake deactivation below this speed (m/s), e.g. 10 km/h; None: stays on.
     t_off : float or None
         Brake deactivation time (s); overrides ``v_off``.
-    t_end : float or None
-        End of the simulation (s); default 0.5 s after standstill or deactivation.
     v_eps : float
-        Regularisation speed of |v| near standstill (m/s).
+        Smallest regularisation speed of |v| near standstill (m/s) with the fit.
     u_on : float or None
         Source voltage while active (V); default ``params.u_src``.
     asym_nudge : float
-        Initial opposite deflection of the magnets of a double model (rad), so that the
-        asymmetric mode is excited.
+        ``rest`` start: initial opposite deflection of the first two magnets (rad), so
+        that the asymmetric mode is excited.
     dt_out : float
         Output interval (s).
     rtol : float
         Relative integration tolerance.
     """
 
-    v0: float = kmh_to_ms(60.0)
+    name: str = "custom"
+    description: str = ""
+    kind: str = "braking"
+    v0: float | None = kmh_to_ms(60.0)
     decel: float = 1.0
     profile: Schedule | None = None
+    v_end: float = 0.0
+    friction: str = "fit"
     mu_level: str = "mean"
+    start: str = "rest"
+    kick: float = 5e-3
+    t_end: float | None = None
+    eval_from: float = 0.0
+    design_v: float | None = None
+    e_z: float | None = None
+    family: str = "lever"
     t_on: float = 0.3
     v_off: float | None = kmh_to_ms(10.0)
     t_off: float | None = None
-    t_end: float | None = None
     v_eps: float = 0.05
     u_on: float | None = None
     asym_nudge: float = 1e-4
     dt_out: float = 5e-4
     rtol: float = 1e-7
+
+    def __post_init__(self) -> None:
+        for field_name, value, valid in (("kind", self.kind, SCENARIO_KINDS),
+                                         ("start", self.start, SCENARIO_STARTS),
+                                         ("friction", self.friction, ("fit", "preset")),
+                                         ("family", self.family, ("lever", "frame"))):
+            if value not in valid:
+                raise ParameterError(f"scenario {self.name!r}: {field_name} = {value!r}; "
+                                     f"expected one of {', '.join(valid)}")
+        if self.kind == "constant" and self.t_end is None:
+            raise ParameterError(f"scenario {self.name!r}: a constant-speed scenario needs "
+                                 "t_end (its duration, s)")
+        if self.kind == "braking" and self.profile is None and not (
+                self.v0 is not None and self.v0 > 0 and self.decel > 0):
+            raise ParameterError(f"scenario {self.name!r}: braking needs v0 > 0 and "
+                                 f"decel > 0 (got v0 = {self.v0!r} m/s, decel = "
+                                 f"{self.decel!r} m/s^2) or a profile")
+
+    def initial_speed(self, params: BrakeParams | None = None) -> float:
+        """Speed at t = 0 (m/s): the profile's, ``v0``, or the parameter set's."""
+        if self.profile is not None:
+            return float(self.profile(0.0))
+        if self.v0 is not None:
+            return float(self.v0)
+        if params is None:
+            raise ParameterError(f"scenario {self.name!r} takes its speed from the "
+                                 "parameter set (v0 = None); pass params")
+        return float(params.v)
 
     def speed_profile(self) -> Schedule:
         """v(t) as a schedule."""
@@ -127,9 +209,17 @@ class BrakingScenario:
         return float(t[k[0]]) if k.size else None
 
     def end_time(self) -> float:
-        """End of the simulation (s)."""
+        """End of the simulation (s): ``t_end``; braking to ``v_end`` > 0: when the
+        profile reaches it; else 0.5 s after deactivation or standstill."""
         if self.t_end is not None:
             return self.t_end
+        if self.kind == "braking" and self.v_end > 0:
+            if self.profile is None:
+                return (self.v0 - self.v_end) / self.decel
+            prof = self.profile
+            t = np.linspace(0.0, prof.times[-1], 200_001)
+            k = np.nonzero(prof(t) <= self.v_end)[0]
+            return float(t[k[0]]) if k.size else float(prof.times[-1])
         t_off = self.off_time()
         return (t_off if t_off is not None else self.stop_time()) + 0.5
 
@@ -138,7 +228,7 @@ class BrakingScenario:
 class BrakingResult:
     """A simulated braking manoeuvre with its evaluation."""
 
-    scenario: BrakingScenario
+    scenario: Scenario
     sim: SimResult
     params: BrakeParams
     t_on: float
@@ -166,13 +256,23 @@ class BrakingResult:
         }
 
 
-def scenario_params(params: BrakeParams, scenario: BrakingScenario) -> BrakeParams:
-    """Parameters of the manoeuvre: friction fit (2.3) at the level, regularised |v|."""
-    return params.replace(friction_law="fit", mu_level=scenario.mu_level,
-                          v_eps=scenario.v_eps, v=float(scenario.speed_profile()(0.0)))
+def scenario_params(params: BrakeParams, scenario: Scenario) -> BrakeParams:
+    """Plant parameters of ``scenario`` at its initial speed.
+
+    The scenario's e_z (if given); with ``friction="fit"`` the friction fit (2.3) at the
+    scenario's level and the regularisation speed max(params.v_eps, scenario.v_eps);
+    the speed at t = 0 (:meth:`Scenario.initial_speed`).
+    """
+    if scenario.e_z is not None:
+        params = params.replace(e_z=float(scenario.e_z))
+    v0 = scenario.initial_speed(params)
+    if scenario.friction == "fit":
+        return params.replace(friction_law="fit", mu_level=scenario.mu_level,
+                              v_eps=max(params.v_eps, scenario.v_eps), v=v0)
+    return params.replace(v=v0)
 
 
-def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: BrakingScenario,
+def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Scenario,
                 controller=None, design: str = "original",
                 x0: np.ndarray | None = None, u_nominal: np.ndarray | None = None,
                 F_B_demand: float | np.ndarray | None = None) -> BrakingResult:
@@ -184,7 +284,7 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
         Model name (``single``, ``double-series`` ...) or a model built with the fit law.
     params : BrakeParams
         Base parameters (friction law, level, v and v_eps are set by the scenario).
-    scenario : BrakingScenario
+    scenario : Scenario
         The manoeuvre.
     controller : Controller, optional
         Closed loop (its output replaces the voltage schedule).
@@ -205,6 +305,12 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Braki
     The metrics are :func:`plant.metrics.run_metrics` over the time the brake is
     applied, [t_on, t_off] (or to the end of the run).
     """
+    if scenario.kind != "braking" or scenario.start != "rest":
+        raise ParameterError(
+            f"run_braking simulates a stop with activation from rest (kind='braking', "
+            f"start='rest'); scenario {scenario.name!r} has kind={scenario.kind!r}, "
+            f"start={scenario.start!r} (run it with controllers.evaluation.evaluate)"
+        )
     p = scenario_params(params, scenario)
     m = get_model(model, p, design) if isinstance(model, str) else model
     if m.info.get("steady_state") is not None:

@@ -16,6 +16,7 @@ from plant.errors import ModelError
 from plant.metrics import METRIC_KEYS, run_metrics
 from plant.params import BrakeParams
 from plant.simulate import SimResult
+from plant.units import kmh_to_ms
 
 P4 = BrakeParams()
 
@@ -116,7 +117,7 @@ def test_braking_double_series_scheduled_keeps_stop_contact():
     assert r.metrics["alpha_amp"] < 0.1 * r.baseline["alpha_amp"]
     assert r.metrics["F_B_eq"] == pytest.approx(r.info["F_B_steady"], rel=0.02)
     assert r.metrics["saturated_s"] == 0.0
-    assert SCENARIOS["brake70-mean"].v0_kmh == 70.0
+    assert SCENARIOS["brake70-mean"].v0 == pytest.approx(kmh_to_ms(70.0))
 
 
 @pytest.mark.slow

@@ -9,7 +9,7 @@ from plant.errors import ParameterError
 from plant.metrics import DEFAULT_VEHICLE_MASS, METRIC_KEYS, equivalent_brake_force
 from plant.params import BrakeParams
 from plant.scenarios import (
-    BrakingScenario,
+    Scenario,
     critical_speed,
     run_braking,
     speed_windows,
@@ -22,11 +22,11 @@ from plant.units import kmh_to_ms
 @pytest.fixture(scope="module")
 def single_run():
     p = BrakeParams()
-    return run_braking("single", p, BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0)), p
+    return run_braking("single", p, Scenario(v0=kmh_to_ms(60.0), decel=1.0)), p
 
 
 def test_scenario_times():
-    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0, v_off=kmh_to_ms(10.0))
+    sc = Scenario(v0=kmh_to_ms(60.0), decel=1.0, v_off=kmh_to_ms(10.0))
     assert sc.stop_time() == pytest.approx(kmh_to_ms(60.0), rel=1e-3)
     assert sc.off_time() == pytest.approx(kmh_to_ms(50.0), rel=1e-4)
     assert sc.end_time() == pytest.approx(sc.off_time() + 0.5)
@@ -64,7 +64,7 @@ def test_series_asymmetric_mode_loses_stability_at_higher_speed():
     v_1 = critical_speed("single", p)["critical_kmh"]
     assert v_s > v_p + 10.0
     assert v_p == pytest.approx(v_1, abs=1e-6)  # parallel = two single models (NOTES.md)
-    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=0.5)
+    sc = Scenario(v0=kmh_to_ms(60.0), decel=0.5)
     br = run_braking("double-series", p, sc)
     asym = br.sim["alpha_A"] - br.sim["alpha_B"]
     assert vibration_onset_speed(br.sim, br.t_on, br.t_off, signal=asym) == \
@@ -110,4 +110,31 @@ def test_metrics_and_windows(single_run):
 
 def test_bad_scenarios():
     with pytest.raises(ParameterError, match="not after activation"):
-        run_braking("single", BrakeParams(), BrakingScenario(t_on=5.0, t_off=1.0))
+        run_braking("single", BrakeParams(), Scenario(t_on=5.0, t_off=1.0))
+
+
+def test_one_scenario_type_for_manoeuvres_and_the_harness():
+    """The harness catalogue holds plant.scenarios.Scenario objects (SI); one
+    scenario_params serves both; run_braking refuses a scenario it cannot start."""
+    from controllers.scenarios import SCENARIOS, design_params
+    from plant.presets import preset
+    from plant.scenarios import Scenario, scenario_params
+
+    assert all(type(sc) is Scenario for sc in SCENARIOS.values())
+    p = preset("thesis-ch5-frame")
+    sc = SCENARIOS["frame-brake-ez080"]
+    q = scenario_params(p, sc)
+    assert (q.e_z, q.friction_law, q.mu_level) == (0.8e-3, "fit", "mean")
+    assert q.v == pytest.approx(kmh_to_ms(43.2))
+    d = design_params(p, sc)  # designs at 20 km/h, mean mu, the preset's e_z
+    assert (d.v, d.e_z) == (pytest.approx(kmh_to_ms(20.0)), p.e_z)
+    assert sc.end_time() == pytest.approx((kmh_to_ms(43.2) - kmh_to_ms(3.0)) / 1.6)
+    nominal = SCENARIOS["nominal"]  # the preset's own speed and friction law
+    q = scenario_params(BrakeParams(), nominal)
+    assert q == BrakeParams()
+    with pytest.raises(ParameterError, match="start='rest'"):
+        run_braking("single", BrakeParams(), SCENARIOS["brake-mean"])
+    with pytest.raises(ParameterError, match="needs t_end"):
+        Scenario(kind="constant")
+    with pytest.raises(ParameterError, match="start = 'upside-down'"):
+        Scenario(start="upside-down")

@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 
 from plant.models import get_model
 from plant.params import BrakeParams
-from plant.scenarios import BrakingScenario, run_braking, scenario_params
+from plant.scenarios import Scenario, run_braking, scenario_params
 from plant.schedules import step
 from plant.simulate import simulate
 from plant.symbolic import pack_params
@@ -159,12 +159,12 @@ def case_single():
 
 def case_braking():
     base = BrakeParams()
-    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0)
-    ref = run_braking("double-series", base, BrakingScenario(v0=sc.v0, decel=sc.decel,
+    sc = Scenario(v0=kmh_to_ms(60.0), decel=1.0)
+    ref = run_braking("double-series", base, Scenario(v0=sc.v0, decel=sc.decel,
                                                               rtol=1e-12))
 
     def ours(rtol):
-        sc_r = BrakingScenario(v0=sc.v0, decel=sc.decel, rtol=rtol)
+        sc_r = Scenario(v0=sc.v0, decel=sc.decel, rtol=rtol)
         w = np.inf
         for _ in range(REPEATS + 1):
             t0 = time.perf_counter()

@@ -32,7 +32,7 @@ from plant.limit_cycle import find_limit_cycle
 from plant.models import get_model
 from plant.params import BrakeParams
 from plant.scenarios import (
-    BrakingScenario,
+    Scenario,
     critical_speed,
     run_braking,
     vibration_onset_speed,
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> dict:
     # Braking manoeuvres: single, double series vs parallel, mean mu.
     # 1 m/s^2: slow enough for a quasi-static read-off, fast enough that the decaying
     # activation transient stays above the integration noise until the critical speed.
-    sc = BrakingScenario(v0=kmh_to_ms(60.0), decel=1.0)
+    sc = Scenario(v0=kmh_to_ms(60.0), decel=1.0)
     summary["braking"] = {}
     for name in ("single", "double-series", "double-parallel"):
         br = run_braking(name, p, sc)

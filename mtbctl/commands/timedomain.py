@@ -36,7 +36,7 @@ from plant.energy import BALANCES, energy_balance
 from plant.errors import ParameterError
 from plant.hopf import hopf_analysis
 from plant.limit_cycle import find_limit_cycle
-from plant.scenarios import BrakingScenario, critical_speed, run_braking
+from plant.scenarios import Scenario, critical_speed, run_braking
 from plant.schedules import Schedule, step
 from plant.simulate import simulate
 from plant.units import kmh_to_ms
@@ -164,7 +164,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
         p = resolve_params(preset, set_, config)
-        sc = BrakingScenario(
+        sc = Scenario(
             v0=kmh_to_ms(v0_kmh), decel=decel,
             profile=_read_profile(profile) if profile else None,
             mu_level=mu_level or "mean", t_on=t_on,

@@ -27,7 +27,7 @@ from plant.hopf import hopf_analysis
 from plant.limit_cycle import find_limit_cycle
 from plant.models import get_model
 from plant.params import BrakeParams
-from plant.scenarios import BrakingScenario, critical_speed, run_braking
+from plant.scenarios import Scenario, critical_speed, run_braking
 from plant.units import kmh_to_ms
 
 __all__ = ["TimedomainSection", "timedomain_section"]
@@ -77,7 +77,7 @@ def timedomain_section(out_dir: str | Path, params: BrakeParams | None = None,
     figs.append(plot_energy_bars(eb, out / "td_energy.png"))
     hr = hopf_analysis(m, p, "C_rot", 0.9, 2.0, n_branch=6 if quick else 12, branch_to=1.0)
     figs.append(plot_bifurcation(hr, out / "td_bifurcation.png"))
-    sc = BrakingScenario(v0=kmh_to_ms(40.0 if quick else 60.0), decel=1.0)
+    sc = Scenario(v0=kmh_to_ms(40.0 if quick else 60.0), decel=1.0)
     br = run_braking("single", p, sc)
     figs.append(plot_braking(br, out / "td_braking.png"))
     v_crit = {name: critical_speed(name, p)["critical_kmh"]

@@ -27,13 +27,14 @@ the controller (switched on at ``t_on``) commands the inputs. The metrics are th
 the passive points, so both are compared directly.
 
 Scenarios are named here (:data:`SCENARIO_SPECS`, fields of
-:class:`plant.scenarios.BrakingScenario` in km/h at the edge); a study lists them in
-``study.scenarios``. The point's ``mu_level`` (grid axis or preset) sets the friction
-level of the manoeuvre.
+:class:`plant.scenarios.Scenario`, the suite's one scenario type, in km/h at the edge);
+a study lists them in ``study.scenarios``. The point's ``mu_level`` (grid axis or
+preset) sets the friction level of the manoeuvre.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -48,7 +49,7 @@ from mtbctl.study.analyses import (
 )
 from plant.errors import ModelError
 from plant.limit_cycle import find_limit_cycle
-from plant.scenarios import BrakingScenario, run_braking
+from plant.scenarios import Scenario, run_braking
 from plant.units import kmh_to_ms
 
 __all__ = ["SCENARIO_SPECS", "SwitchedOn", "braking_scenario", "controlled_braking"]
@@ -111,7 +112,7 @@ class SwitchedOn:
         return np.asarray(self.inner(t, y), dtype=float)
 
 
-def controlled_braking(name: str, model_name: str, params, sc: BrakingScenario,
+def controlled_braking(name: str, model_name: str, params, sc: Scenario,
                        design: str = "original"):
     """Braking run of ``sc`` with harness controller ``name`` (see the module docstring).
 
@@ -121,12 +122,10 @@ def controlled_braking(name: str, model_name: str, params, sc: BrakingScenario,
     """
     from controllers.catalogue import actuation_for, design_controller
     from controllers.linear_plant import build_plant
-    from controllers.scenarios import Scenario
     from plant.scenarios import scenario_params
 
-    design_sc = Scenario(f"study-{name}", "study braking design point", kind="braking",
-                         v0_kmh=sc.v0 * 3.6, friction="fit", mu_level="mean",
-                         decel=sc.decel, design_v_kmh=DESIGN_V_KMH)
+    design_sc = dataclasses.replace(sc, name=f"study-{name}", mu_level="mean",
+                                    design_v=kmh_to_ms(DESIGN_V_KMH))
     ctrl, lp, _ = design_controller(name, model_name, params, design_sc, SAMPLE_TIME, design)
     model = build_plant(model_name, scenario_params(params, sc), actuation_for(model_name), design)
     if tuple(model.input_names) != tuple(lp.input_names):  # pragma: no cover - invariant
@@ -139,16 +138,16 @@ def controlled_braking(name: str, model_name: str, params, sc: BrakingScenario,
     cyl = [i for i, n in enumerate(model.state_names) if n.startswith("p_cyl")]
     x0[cyl] = np.asarray(lp.op.x, dtype=float)[cyl]
     return run_braking(model, params, sc, controller=SwitchedOn(ctrl, sc.t_on, u_off),
-                       design=design, x0=x0)
+                       design=design, x0=x0, u_nominal=np.asarray(lp.op.u, dtype=float))
 
 
-def braking_scenario(name: str, mu_level: str, dt_out: float) -> BrakingScenario:
-    """The :class:`BrakingScenario` of a named scenario at a friction level."""
+def braking_scenario(name: str, mu_level: str, dt_out: float) -> Scenario:
+    """The :class:`Scenario` of a named scenario at a friction level."""
     if name not in SCENARIO_SPECS:
         raise ModelError(f"scenario {name!r} is unknown; expected one of "
                          f"{', '.join(SCENARIO_SPECS)}")
     s = SCENARIO_SPECS[name]
-    return BrakingScenario(v0=kmh_to_ms(s["v0_kmh"]), decel=s["decel"],
+    return Scenario(v0=kmh_to_ms(s["v0_kmh"]), decel=s["decel"],
                            v_off=kmh_to_ms(s["v_off_kmh"]), mu_level=mu_level,
                            dt_out=dt_out)
 
