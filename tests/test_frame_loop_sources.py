@@ -79,8 +79,11 @@ def test_per_loop_actuation_names_limits_and_steady_state():
         actuated_model(frame_model("d3", PD), "voltage-per-loop")
     with pytest.raises(ModelError, match="one source voltage per loop"):
         actuated_model(frame_model("d3", PD, loop_sources=True), "voltage")
-    with pytest.raises(ModelError, match="only for the flexible frame"):
-        build_plant("four-magnet-lever", preset("thesis-ch5-lever4"), "voltage-per-loop")
+    # the lever models with more than one loop have per-loop converters too
+    lever = build_plant("four-magnet-lever", preset("thesis-ch5-lever4"), "voltage-per-loop")
+    assert lever.input_names == ("u_cmd_AD", "u_cmd_BC")
+    with pytest.raises(ModelError, match="one electrical loop"):
+        build_plant("double-series", preset("thesis-ch5"), "voltage-per-loop")
 
 
 @pytest.fixture(scope="module")
