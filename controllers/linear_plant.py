@@ -128,8 +128,8 @@ def build_plant(
     ``*-individual`` actuations need a model built with one cylinder-force input per
     magnet (single, double-*, four-magnet-lever*, and the flexible frame four-magnet with
     one per corner cylinder; :func:`plant.actuator_bases.individual_base`). ``*-per-loop``
-    actuations (``voltage-per-loop``, ``both-individual-per-loop``; ``four-magnet``
-    only) have one DC converter per electrical loop
+    actuations (``voltage-per-loop``, ``both-individual-per-loop``; models with more
+    than one electrical loop) have one DC converter per electrical loop
     (:func:`plant.actuator_bases.loop_source_base`).
     """
     if actuation.endswith("-per-loop"):
