@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mtbctl.io import atomic_write_text
+from plant.atomic_io import atomic_write_text
 from plant.params import BrakeParams
 
 __all__ = [
@@ -40,6 +40,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.frame",
     "mtbctl.report.control",
     "mtbctl.report.rl",
+    "mtbctl.report.envelope",
 ]
 """Modules whose import registers report sections."""
 
