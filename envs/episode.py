@@ -1,4 +1,4 @@
-"""Start of an episode: domain randomisation, start state and brake-force reference.
+"""Start of an episode: domain randomisation, start state, speed profile, demanded force.
 
 Written once and used by the single and the batched environments, so that the same
 seed gives the same episode in both.
@@ -6,8 +6,10 @@ seed gives the same episode in both.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -31,38 +33,50 @@ class Episode:
     p : numpy.ndarray
         Packed parameter vector of the episode (randomised).
     F_ref : numpy.ndarray
-        Steady brake force at the nominal command (N): one value (constant speed) or one
-        per control period (braking).
-    mean0 : numpy.ndarray
-        Initial running means of the per-magnet brake forces (N).
-    draws : dict of str to float
-        The sampled uncertain parameters.
+        Demanded mean brake force (N): the steady brake force at the nominal command,
+        one value (constant speed) or one per control period (braking).
+    v_tab : numpy.ndarray or None
+        Speed (m/s) during each control period of a braking episode (None: constant).
+    n_steps : int
+        Control periods until the episode ends (braking: standstill).
+    z0 : numpy.ndarray
+        Initial filter and accumulator states of the kernel (:mod:`envs.kernel`).
+    draws : dict
+        The sampled uncertain parameters and scenario draws.
     """
 
     x0: np.ndarray
     p: np.ndarray
     F_ref: np.ndarray
-    mean0: np.ndarray
-    draws: dict
+    v_tab: np.ndarray | None
+    n_steps: int
+    z0: np.ndarray
+    draws: dict[str, Any]
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=64)
 def _speed_table(v0: float, decel: float, dt: float, n: int) -> np.ndarray:
     k = np.arange(n)
     return np.maximum(v0 - decel * dt * k, 0.0)
 
 
-def speed_table(setup: PlantSetup) -> np.ndarray | None:
+def speed_table(setup: PlantSetup, decel: float | None = None) -> np.ndarray | None:
     """Speed (m/s) during each control period of a braking episode, None at constant v."""
     cfg = setup.config
     if cfg.scenario != "braking":
         return None
-    return _speed_table(kmh_to_ms(cfg.braking_start_kmh), cfg.deceleration, cfg.dt,
-                        cfg.n_steps)
+    dec = cfg.deceleration if decel is None else decel
+    v0 = kmh_to_ms(cfg.braking_start_kmh)
+    n = math.ceil(v0 / dec / cfg.dt - 1e-9)
+    return _speed_table(v0, dec, cfg.dt, n)
 
 
-def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    x, _, ok = newton_solve(setup.model, setup.op.x, setup.u_nom, p)
+_N_SPEED_TABLE = 81
+
+
+def _solve_steady(setup: PlantSetup, p: np.ndarray, x0: np.ndarray
+                  ) -> tuple[np.ndarray, float, np.ndarray]:
+    x, _, ok = newton_solve(setup.model, x0, setup.u_nom, p)
     if not ok or not np.all(np.isfinite(x)):
         x = setup.op.x.copy()
     names = setup.model.output_names
@@ -71,30 +85,102 @@ def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.nda
     return x, float(y[names.index("F_B")]), F_c
 
 
+def _cache(setup: PlantSetup, name: str) -> dict:
+    cache = setup.__dict__.setdefault(name, {})
+    if len(cache) > 64:
+        cache.clear()
+    return cache
+
+
+def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """Steady state, brake force and per-magnet forces of the episode's plant at the
+    nominal commands.
+
+    Cached per setup: exactly per parameter vector (the discrete friction levels give a
+    few distinct vectors), and with ``speed_range_kmh`` as a table over 81 speeds across
+    the range per remaining parameter vector (continued in the speed from the nominal
+    steady state), interpolated linearly at the episode's speed (the steady brake force
+    varies smoothly with v: the interpolation error is below 1e-5 relative on the
+    0.25 km/h grid of the default 5-25 km/h range).
+    """
+    cfg = setup.config
+    if cfg.speed_range_kmh is None:
+        cache = _cache(setup, "_steady_exact")
+        key = p.tobytes()
+        if key not in cache:
+            cache[key] = _solve_steady(setup, p, setup.op.x)
+        x, F, F_c = cache[key]
+        return x.copy(), F, F_c.copy()
+    iv = setup.v_index
+    q = p.copy()
+    q[iv] = 0.0
+    cache = _cache(setup, "_steady_table")
+    key = q.tobytes()
+    if key not in cache:
+        lo, hi = (kmh_to_ms(v) for v in cfg.speed_range_kmh)
+        grid = np.linspace(lo, hi, _N_SPEED_TABLE)
+        start = int(np.argmin(np.abs(grid - p_nominal_speed(setup))))
+        xs = np.empty((len(grid), setup.model.n_states))
+        Fs = np.empty(len(grid))
+        Fcs = np.empty((len(grid), len(setup.vib_names)))
+        for order in (range(start, len(grid)), range(start - 1, -1, -1)):
+            x = setup.op.x
+            for k in order:
+                q[iv] = grid[k]
+                x, Fs[k], Fcs[k] = _solve_steady(setup, q, x)
+                xs[k] = x
+        cache[key] = (grid, xs, Fs, Fcs)
+    grid, xs, Fs, Fcs = cache[key]
+    v = float(p[iv])
+    x = np.array([np.interp(v, grid, xs[:, j]) for j in range(xs.shape[1])])
+    F_c = np.array([np.interp(v, grid, Fcs[:, j]) for j in range(Fcs.shape[1])])
+    return x, float(np.interp(v, grid, Fs)), F_c
+
+
+def p_nominal_speed(setup: PlantSetup) -> float:
+    """Speed (m/s) of the nominal parameter vector."""
+    return float(setup.p_nom[setup.v_index])
+
+
+def _steady_grid(setup: PlantSetup, p: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Steady brake force on the speed grid (cached per setup and parameter vector: the
+    discrete friction levels give a few distinct vectors)."""
+    cache = _cache(setup, "_steady_grid")
+    key = (p.tobytes(), grid.tobytes())
+    if key not in cache:
+        cache[key] = setup.steady_F_B(p, grid[::-1])[::-1]
+    return cache[key]
+
+
 def sample_episode(setup: PlantSetup, rng: np.random.Generator) -> Episode:
-    """Draw the episode's parameters and start state from ``rng``."""
+    """Draw the episode's parameters, scenario and start state from ``rng``."""
     cfg = setup.config
     p, draws = setup.episode_params(rng)
+    v_tab = speed_table(setup, draws.get("deceleration"))
+    if v_tab is not None:
+        p[setup.v_index] = v_tab[0]
     x_ss, F_ss, F_c_ss = _steady(setup, p)
-    v_tab = speed_table(setup)
     if v_tab is not None:
         grid = np.linspace(0.0, v_tab[0], _N_GRID)
-        F_grid = setup.steady_F_B(p, grid[::-1])[::-1]
-        F_ref = np.interp(v_tab, grid, F_grid)
+        F_ref = np.interp(v_tab, grid, _steady_grid(setup, p, grid))
+        n_steps = len(v_tab)
     else:
         F_ref = np.array([F_ss])
+        n_steps = cfg.n_steps
     n_x = setup.model.n_states
-    if cfg.start_on_limit_cycle and setup.lc_periodic:
+    if cfg.start_on_limit_cycle and setup.lc_periodic and v_tab is None:
         k = int(rng.integers(len(setup.lc_states)))
         x0 = setup.lc_states[k] * (1.0 + cfg.init_noise * rng.uniform(-1.0, 1.0, n_x))
-        mean0 = setup.lc_F_c_mean.copy()
+        mean0 = setup.lc_F_c_mean * (F_ref[0] / setup.op.outputs["F_B"])
     else:
         x0 = x_ss.copy()
         amp = setup.lc_states[:, 0].std() if setup.lc_periodic else 1e-3
-        for name in setup.model.state_names:
-            if name.startswith("alpha"):
-                i = setup.model.state_names.index(name)
-                x0[i] += cfg.init_noise * max(amp, 1e-3) * rng.uniform(-1.0, 1.0)
+        for name in setup.alpha_names:
+            i = setup.model.state_names.index(name)
+            x0[i] += cfg.init_noise * max(amp, 1e-3) * rng.uniform(-1.0, 1.0)
         mean0 = F_c_ss * (F_ref[0] / F_ss)
-    return Episode(x0=np.ascontiguousarray(x0, dtype=float), p=p, F_ref=F_ref,
-                   mean0=np.asarray(mean0, dtype=float), draws=draws)
+    lay = setup.layout
+    z0 = np.zeros(lay.n_z)
+    z0[:lay.n_v] = mean0
+    return Episode(x0=np.ascontiguousarray(x0, dtype=float), p=p, F_ref=F_ref, v_tab=v_tab,
+                   n_steps=n_steps, z0=z0, draws=draws)

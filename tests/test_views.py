@@ -125,10 +125,10 @@ def test_loop_sensitivity_is_consistent_with_the_margins():
 def test_compare_finds_a_known_difference(tmp_path):
     """A 'measurement' made from a simulation with the vibration scaled by 2 in one
     window is found 2x there and equal elsewhere; peak frequencies agree."""
-    from plant.scenarios import BrakingScenario, run_braking, vibration
+    from plant.scenarios import Scenario, run_braking, vibration
 
-    br = run_braking("single", BrakeParams(), BrakingScenario(v0=30 / 3.6, decel=1.0,
-                                                                v_off=None))
+    br = run_braking("single", BrakeParams(), Scenario(v0=30 / 3.6, decel=1.0,
+                                                       v_off=None))
     r = br.sim
     v = r.params["v"] * 3.6
     fb = r["F_B"].copy()
