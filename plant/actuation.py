@@ -84,9 +84,9 @@ the ideal source voltage ``u_src`` as an input. ``*-individual``: one valve + cy
 per magnet (the base model must be built with ``LeverOptions(cylinder_inputs=True)``,
 see :func:`plant.actuator_bases.individual_base`), so that pressure differences between
 the magnets can act on asymmetric modes, which a common voltage or pressure cannot
-reach. ``*-per-loop`` (flexible frame ``four-magnet`` only): one DC converter per
-electrical loop (base built with ``FrameOptions(loop_sources=True)``, see
-:func:`plant.actuator_bases.loop_source_base`): inputs ``u_cmd_<loop>``, states
+reach. ``*-per-loop`` (models with more than one electrical loop: ``double-parallel``, the
+four-magnet lever models and the flexible frame): one DC converter per electrical loop
+(base from :func:`plant.actuator_bases.loop_source_base`): inputs ``u_cmd_<loop>``, states
 ``u_conv_<loop>`` (``u_pade_<loop>``), so that a voltage difference between the loops
 can act on asymmetric modes (Design 3: left/right)."""
 

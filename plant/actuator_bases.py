@@ -42,12 +42,23 @@ def loop_source_base(model_name: str, params: BrakeParams, design: str = "origin
                      cylinder_inputs: bool = False) -> SymbolicModel:
     """Model ``model_name`` with one source-voltage input ``u_src_<loop>`` per loop.
 
-    Only the flexible frame ``four-magnet`` (``FrameOptions(loop_sources=True)``, any
-    design); ``cylinder_inputs`` adds the per-corner cylinder inputs as
-    :func:`individual_base`.
+    The flexible frame ``four-magnet`` (``FrameOptions(loop_sources=True)``), the
+    four-magnet lever models (loops A+D, B+C of the original wiring, A+B, C+D of Design
+    3) and ``double-parallel`` (loops A, B) (``LeverOptions(loop_sources=True)``); not
+    ``single`` or ``double-series`` (one loop). ``cylinder_inputs`` adds the per-magnet
+    cylinder inputs as :func:`individual_base`.
     """
     get_model(model_name, params, design)  # checks the name and the design
-    if model_name != "four-magnet":
-        raise ModelError(f"one source per loop exists only for the flexible frame "
-                         f"'four-magnet', not for {model_name!r}")
-    return frame_model(design, params, cylinder_inputs=cylinder_inputs, loop_sources=True)
+    if model_name == "four-magnet":
+        return frame_model(design, params, cylinder_inputs=cylinder_inputs,
+                           loop_sources=True)
+    if model_name.startswith("four-magnet-lever"):
+        shape = "counterphase" if model_name.endswith("counterphase") else "inphase"
+        return four_magnet_lever_model(params, design, FrameParams(sym_shape=shape),
+                                       cylinder_inputs=cylinder_inputs, loop_sources=True)
+    if model_name in ("single", "double-series"):
+        raise ModelError(f"model {model_name!r} has one electrical loop; one source per "
+                         "loop needs double-parallel or a four-magnet model")
+    opts = dataclasses.replace(lever_options(params), cylinder_inputs=cylinder_inputs,
+                               loop_sources=True)
+    return cached_lever_model(model_name, opts)

@@ -224,7 +224,7 @@ def register(app: typer.Typer) -> None:
         """
         from mtbctl.measured import compare_windows, load_measured, plot_comparison
         from plant.errors import ParameterError
-        from plant.scenarios import BrakingScenario, run_braking
+        from plant.scenarios import Scenario, run_braking
         from plant.schedules import Schedule
         from plant.units import kmh_to_ms
 
@@ -240,11 +240,11 @@ def register(app: typer.Typer) -> None:
             k = np.unique(np.linspace(0, meas.t.size - 1, 400).astype(int))
             prof = Schedule(tuple(meas.t[k] - meas.t[0]), tuple(kmh_to_ms(meas.v_kmh[k])),
                             kind="linear")
-            sc = BrakingScenario(profile=prof, t_on=t_on, v_off=None,
-                                 t_end=float(meas.t[-1] - meas.t[0]))
+            sc = Scenario(profile=prof, t_on=t_on, v_off=None,
+                          t_end=float(meas.t[-1] - meas.t[0]))
         else:
-            sc = BrakingScenario(v0=kmh_to_ms(v0_kmh if v0_kmh is not None else 40.0),
-                                 decel=decel, t_on=t_on, v_off=None)
+            sc = Scenario(v0=kmh_to_ms(v0_kmh if v0_kmh is not None else 40.0),
+                          decel=decel, t_on=t_on, v_off=None)
         br = run_braking(model, params, sc)
         sim = br.sim
         cmp = compare_windows(meas, sim, signal, width_kmh=window_kmh, t_start=t_on)
