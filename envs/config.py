@@ -527,7 +527,7 @@ def _actuated(config: EnvConfig, params: BrakeParams) -> SymbolicModel:
 
 def _check_randomized(model: SymbolicModel, names) -> None:
     """Each randomised parameter must enter the model (else the draw does nothing)."""
-    pnames = list(model.info.get("param_names", PARAM_NAMES))
+    pnames = list(PARAM_NAMES)
     for name in names:
         if name not in pnames or not ca.depends_on(model.xdot, model.p[pnames.index(name)]):
             hint = (" (the pick-up welding offset enters only the flexible frame "
@@ -609,7 +609,7 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
                           len(vib))
     if int(fn.size1_in(3)) != layout.n_z or int(fn.size1_in(4)) != layout.n_k:
         raise ModelError("internal: kernel layout mismatch")  # pragma: no cover
-    v_index = list(model.info.get("param_names", PARAM_NAMES)).index("v")
+    v_index = list(PARAM_NAMES).index("v")
 
     # Limit cycle: open loop at the nominal command, from a perturbed steady state, at
     # the episode speed (constant) or at 20 km/h (braking: only for the scales).

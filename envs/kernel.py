@@ -203,5 +203,5 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
 
 
 def _v_index(model: SymbolicModel) -> int:
-    names = list(model.info.get("param_names", PARAM_NAMES))
+    names = list(PARAM_NAMES)
     return names.index("v")
