@@ -75,3 +75,37 @@ def test_summary_keys(balance):
                 "E_el_coil", "E_el_src", "E_el_R"):
         assert key in s["terms"]
     assert s["period_s"] > 0
+
+
+# Per-period energy terms (J), frequency (Hz) and amplitude (rad) on the Table 4.1 limit
+# cycle. Computed with the shooting tolerance at 1e-12 and cross-checked against a
+# separate 20-period direct simulation (energy terms equal to <= 1e-9, frequency to 9e-10);
+# the default shooting tolerance lands within 2e-7 of them. A physics error in any
+# subsystem (damping, friction slope, flux law, netlist) moves several of them by far more.
+PINNED = {
+    "single": {
+        "frequency": 25.34706435, "amplitude": ("alpha", 0.0245364636),
+        "E_mech_B": 171.8769499, "E_mech_R": -169.1323853, "E_el_src": 39.45230051,
+        "E_el_R": -39.82412259, "E_mech_diss": -2.248801748, "E_mech_ls": -0.4957627737,
+        "E_el_coil": 0.371822081, "E_mag_eddy": -0.1239406933,
+    },
+    "double-series": {
+        "frequency": 25.21075984, "amplitude": ("alpha_A", 0.0322571238),
+        "E_mech_B": 295.3296906, "E_mech_R": -285.7286423, "E_el_src": 79.3312067,
+        "E_el_R": -80.22621197, "E_mech_diss": -7.733907612, "E_mech_ls": -1.867140665,
+        "E_el_coil": 0.8950052645, "E_mag_eddy": -0.9721354011,
+    },
+}
+
+
+def test_pinned_energy_terms_frequency_and_amplitude(balance):
+    """Every per-period term of (4.21)-(4.34), the frequency and the amplitude of the
+    Table 4.1 limit cycle, pinned to 1e-6 relative."""
+    m, lc, _, eb = balance
+    ref = PINNED[m.name]
+    assert lc.frequency == pytest.approx(ref["frequency"], rel=1e-6)
+    state, amp = ref["amplitude"]
+    assert lc.amplitude[state] == pytest.approx(amp, rel=1e-6)
+    for name, value in ref.items():
+        if name.startswith("E_"):
+            assert eb.terms[name] == pytest.approx(value, rel=1e-6), name

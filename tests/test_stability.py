@@ -213,6 +213,8 @@ def test_series_asymmetric_border(models):
     b = find_borders(models["double-series"], P0, "C_rot", 0.5, 3.0, "mode:asymmetric")
     assert len(b.crossings) == 1 and b.directions == ("stabilising",)
     assert b.crossings[0] == pytest.approx(2.38, rel=0.05)
+    # the model's own value, pinned: a physics error moves it far more than 1e-6
+    assert b.crossings[0] == pytest.approx(2.4070931, rel=1e-6)
     osc = find_borders(models["double-series"], P0, "C_rot", 0.5, 3.0, "oscillatory")
     assert osc.crossings[0] == pytest.approx(b.crossings[0], rel=1e-6)
 
