@@ -198,3 +198,17 @@ def test_policy_runs_in_the_evaluation_harness(tmp_path):
     assert m["F_B_vib_rms"] == pytest.approx(b["F_B_vib_rms"], rel=1e-3)
     assert m["F_B_eq"] == pytest.approx(b["F_B_eq"], rel=1e-4)
     assert m["u_min"] == pytest.approx(100.0) and m["u_max"] == pytest.approx(100.0)
+
+
+def test_failed_training_leaves_no_folder(tmp_path, monkeypatch):
+    """A training run that fails after creating its output folder removes it again."""
+    import controllers.rl.train as tr
+
+    def boom(*a, **k):
+        raise RuntimeError("simulated failure while building the agent")
+
+    monkeypatch.setattr(tr, "_build", boom)
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="simulated failure"):
+        tr.train("ppo", "mtb/SingleVoltage-v0", 64, 0, out)
+    assert not out.exists()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import shutil
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -205,10 +206,18 @@ def train(*args, **kwargs) -> TrainResult:
 
     A run rewrites its own files as it goes (learning curve, best policy, checkpoints),
     so it runs with the overwrite policy on for its folder; the command line checks
-    before the run that ``--out`` holds no earlier run unless ``--force``.
+    before the run that ``--out`` holds no earlier run unless ``--force``. A run that
+    fails removes ``out`` again if it created it (everything in it is its own).
     """
-    with overwrite_policy(True):
-        return _train(*args, **kwargs)
+    out = Path(kwargs["out"] if "out" in kwargs else args[4])
+    created = not out.exists()
+    try:
+        with overwrite_policy(True):
+            return _train(*args, **kwargs)
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
 
 
 def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
