@@ -129,7 +129,8 @@ def test_report_section_active_vs_passive(tmp_path):
     assert (tmp_path / "control_bars_nominal.png").stat().st_size > 1000
     assert "lqr-voltage" in res.markdown and "lqr-pressure" in res.markdown
     verdicts = {c.quantity: c.verdict for c in res.comparisons}
-    assert verdicts["voltage LQR: F_B,eq / steady F_B"] == "reproduced"
+    # active control is beyond the thesis: its rows read "target met" / "not met"
+    assert verdicts["voltage LQR: F_B,eq / steady F_B"] == "target met"
     assert not list(tmp_path.glob(".*"))
 
 

@@ -15,6 +15,24 @@ from plant.symbolic import SymbolicModel
 __all__ = ["contact_sweep", "design_forces", "speed_sweep"]
 
 
+def _continued_state(model: SymbolicModel, params: BrakeParams, v: float,
+                     x, prev: BrakeParams | None, depth: int = 0):
+    """Steady state at speed ``v`` warm-started from ``prev`` (solved, state ``x``).
+
+    A step that is too long for the solver (a contact closing or opening between the
+    two speeds) is halved, up to 4 times, continuing through the midpoints.
+    """
+    pv = params.replace(v=float(v))
+    try:
+        return frame_steady_state(model, pv, x0=x, path=(prev,) if prev is not None else ())
+    except SteadyStateError:
+        if prev is None or depth >= 4:
+            raise
+    mid = 0.5 * (float(prev.v) + float(v))
+    op_mid = _continued_state(model, params, mid, x, prev, depth + 1)
+    return _continued_state(model, params, v, op_mid.x, params.replace(v=mid), depth + 1)
+
+
 def speed_sweep(
     model: SymbolicModel,
     params: BrakeParams,
@@ -38,7 +56,7 @@ def speed_sweep(
     prev = None
     for k, v in enumerate(speeds):
         pv = params.replace(v=float(v))
-        op = frame_steady_state(model, pv, x0=x, path=(prev,) if prev is not None else ())
+        op = _continued_state(model, params, float(v), x, prev)
         x, prev = op.x, pv
         o = op.outputs
         rows.append({

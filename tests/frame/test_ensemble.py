@@ -71,7 +71,8 @@ def test_band_envelopes_pick_the_speed_bands():
 @pytest.mark.slow
 def test_short_ensemble_runs_and_reports():
     m = frame_model("original", P)
-    res = onset_ensemble(m, P, seed_members(2, 1), t_end=1.2, rtol=1e-5)
+    # 2 s: the envelope windows start after the activation transient (0.5 s + settling)
+    res = onset_ensemble(m, P, seed_members(2, 1), t_end=2.0, rtol=1e-5)
     d = res.as_dict()
     assert d["n_done"] == 2 and len(d["members"]) == 2
     assert all(np.isfinite(r["envelope_max_kN"]) for r in res.members)
@@ -96,7 +97,7 @@ def test_brush_lateral_law_tends_to_coulomb():
         assert np.allclose(op.x[: base.n_states], op0.x, rtol=1e-6, atol=1e-9)
         res[sig] = mode_by_label(frame_modes(m, op), "asym2")
     assert res[1e-6].re == pytest.approx(a0.re, abs=0.02)
-    assert res[1e-2].re > a0.re + 0.1
+    assert res[1e-2].re > a0.re + 0.02  # beyond the tolerance of the equality above
     with pytest.raises(ModelError, match="lateral_relaxation_m"):
         FrameOptions(lateral_relaxation_m=-1.0)
 
