@@ -37,6 +37,7 @@ from scipy.optimize import brentq
 
 from plant.frame import PRESETS, BrakingSupports, assemble_frame, full_modes
 from plant.frame.assembly import FrameModel, massless_condensation
+from plant.frame.shaker import member_curvature
 from plant.frame.supports import support_stiffness
 
 N_MODES = 8
@@ -49,21 +50,10 @@ def _shapes(model: FrameModel, springs, n: int):
     return np.sqrt(np.maximum(w2, 0)) / (2 * np.pi), T @ V
 
 
-def _member_moments(model: FrameModel, X: np.ndarray, prefix: str, axis: int):
-    """Bending curvature about z (∝ M_z) at element midpoints of a member along ``axis``
-    (0 = x for the connecting beams, 1 = y for the track rods); returns (s, kappa)."""
-    idx = [k for k, n in enumerate(model.node_names) if n.startswith(prefix)]
-    s = model.node_xyz[idx, axis]
-    order = np.argsort(s)
-    idx, s = [idx[k] for k in order], s[order]
-    th = X.reshape(-1, 6)[idx, 5]
-    return 0.5 * (s[1:] + s[:-1]), np.diff(th) / np.diff(s)
-
-
 def _criterion(model: FrameModel, x: np.ndarray) -> str:
     """The thesis' bending-moment reading of one mode shape."""
-    _, kl = _member_moments(model, x, "beam_L", 0)
-    _, kr = _member_moments(model, x, "beam_R", 0)
+    _, kl = member_curvature(model, x, "beam_L", 0)
+    _, kr = member_curvature(model, x, "beam_R", 0)
     # mid-beam moments (middle element) of left and right connecting beams, each in its
     # own side's (mirrored) convention, as strain gauges on the outer faces read them
     ml, mr = kl[len(kl) // 2], -kr[len(kr) // 2]
@@ -71,7 +61,7 @@ def _criterion(model: FrameModel, x: np.ndarray) -> str:
     out = [beams]
     ecc = {}
     for rod in ("rod_front", "rod_rear"):
-        yy, kk = _member_moments(model, x, rod, 1)
+        yy, kk = member_curvature(model, x, rod, 1)
         right = kk[np.argmin(np.abs(yy + 0.30))]   # right-eccentric (y ≈ -0.3 m)
         left = kk[np.argmin(np.abs(yy - 0.30))]
         centre = float(np.interp(0.0, yy, kk))

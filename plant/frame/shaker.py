@@ -26,8 +26,14 @@ import scipy.linalg as sla
 from plant.frame.assembly import FrameModel, massless_condensation
 from plant.frame.supports import BrakingSupports, support_stiffness
 
-__all__ = ["SHAKER_K_STOP", "ShakerMode", "identify_modes", "shaker_frequencies",
-           "shaker_supports"]
+__all__ = [
+    "SHAKER_K_STOP",
+    "ShakerMode",
+    "identify_modes",
+    "member_curvature",
+    "shaker_frequencies",
+    "shaker_supports",
+]
 
 #: Stop stiffness (N/m) of the shaker case in x and y (the stops are "fixed"; 5e7 is the
 #: model's stop stiffness, rigid stops 1e10 change the 8-Hz-type mode by < 0.1 %).
@@ -69,7 +75,10 @@ class ShakerMode:
         return "8 Hz type" if self.rods_in_phase else "28 Hz type"
 
 
-def _curvature(model: FrameModel, x: np.ndarray, prefix: str, axis: int):
+def member_curvature(model: FrameModel, x: np.ndarray, prefix: str, axis: int):
+    """Bending curvature about z (1/m per unit mode amplitude, ∝ M_z) at the element
+    midpoints of the member whose nodes start with ``prefix``, along ``axis`` (0 = x for
+    the connecting beams, 1 = y for the track rods); returns (s, kappa), s in m."""
     idx = [k for k, n in enumerate(model.node_names) if n.startswith(prefix)]
     s = model.node_xyz[idx, axis]
     order = np.argsort(s)
@@ -88,12 +97,12 @@ def identify_modes(model: FrameModel, springs: list[tuple[str, str, float]],
     y_ecc = 0.5 * (model.geometry.rail_y - model.geometry.stop_lever)
     out = []
     for k in range(n):
-        _, kl = _curvature(model, X[:, k], "beam_L", 0)
-        _, kr = _curvature(model, X[:, k], "beam_R", 0)
+        _, kl = member_curvature(model, X[:, k], "beam_L", 0)
+        _, kr = member_curvature(model, X[:, k], "beam_R", 0)
         asym = kl[len(kl) // 2] * (-kr[len(kr) // 2]) < 0
         ecc = []
         for rod in ("rod_front", "rod_rear"):
-            yy, kk = _curvature(model, X[:, k], rod, 1)
+            yy, kk = member_curvature(model, X[:, k], rod, 1)
             ecc.append(kk[np.argmin(np.abs(yy + y_ecc))])
         out.append(ShakerMode(float(np.sqrt(max(w2[k], 0.0)) / (2 * np.pi)), bool(asym),
                               bool(ecc[0] * ecc[1] > 0)))
