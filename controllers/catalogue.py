@@ -19,7 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 from controllers.baselines import design_none, design_virtual_damper
-from controllers.envelope_designs import mpc_factory, robust_factory
+from controllers.envelope_designs import hinf_factory, mpc_factory, robust_factory
 from controllers.linear_plant import LinearPlant, build_plant, linear_plant
 from controllers.lqr import StateFeedback, design_lqr
 from controllers.observer import design_lqg
@@ -80,6 +80,8 @@ for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
 # envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
 CONTROLLERS["robust-pressure"] = robust_factory("pressure")
 CONTROLLERS["robust-both"] = robust_factory("both")
+CONTROLLERS["hinf-pressure"] = hinf_factory("pressure")
+CONTROLLERS["hinf-both"] = hinf_factory("both")
 CONTROLLERS["mpc-pressure"] = mpc_factory
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 

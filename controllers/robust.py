@@ -1,4 +1,4 @@
-"""Robust controllers over an operating envelope: multi-model state feedback and H-infinity.
+"""Robust controllers over an operating envelope: multi-model state feedback.
 
 A fixed-gain LQR is designed at one operating point (20 km/h, mean mu, e_z = 0.47 mm on
 the frame) and can lose stability elsewhere in the envelope (docs/control.md: the
@@ -19,9 +19,7 @@ of the LQR (in Bryson units) that stabilises every grid point with the margin; a
 change keeps the actuator effort of the LQR. Solved by L-BFGS-B (scipy) over an active
 set (the points within ``active_band`` of the worst), re-checked on the whole grid.
 
-**H-infinity mixed sensitivity** (:func:`design_hinf`): python-control's ``mixsyn``
-(needs slycot) on the nominal plant with weights on S and KS; reported by
-:func:`envelope_abscissa` on the same grid.
+The H-infinity state feedback over the same grid is :mod:`controllers.hinf`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Robust pressure control over the frame envelope: fixed LQR vs scheduling vs multi-model.
+"""Robust pressure control over the frame envelope: fixed LQR, scheduling, multi-model, H-inf.
 
 Grid: 5, 10, 20, 30, 50, 70 km/h x mu high/mean/low x e_z 0, 0.47, 0.6, 0.8, 1.0 mm on
 the flexible frame (``four-magnet``, preset thesis-ch5-frame, four corner valves), the
@@ -8,7 +8,10 @@ linearisations of :func:`controllers.robust.envelope_plants`. Controllers, all d
 - ``lqr-pressure``: fixed gain at 20 km/h, mean mu, e_z = 0.47 mm (the harness design),
 - ``scheduled-pressure``: LQR scheduled over speed on mean mu (controllers/scheduling.py),
 - ``robust-pressure``: :func:`controllers.robust.design_multimodel` over the same grid
-  (margin 0.3 1/s), starting from the fixed LQR.
+  (margin 0.3 1/s), starting from the fixed LQR,
+- ``hinf-pressure``: :func:`controllers.hinf.design_hinf`, H-infinity state feedback with
+  the LQR's weights and the grid's uncertainty directions, the least aggressive gamma
+  that meets the same margin on the same grid.
 
 Per controller: closed-loop max Re lambda per mu level and over the grid, the number of
 unstable points, and the linear effort: RMS pressure command (bar, norm over the four
@@ -28,6 +31,7 @@ import numpy as np
 
 from controllers.catalogue import default_params, design_controller
 from controllers.envelope_designs import ROBUST_E_Z_MM, ROBUST_MARGIN, ROBUST_SPEEDS_KMH
+from controllers.hinf import design_hinf
 from controllers.robust import design_multimodel, envelope_abscissa, envelope_plants
 from controllers.scheduling import design_scheduled
 from plant.atomic_io import atomic_write_text
@@ -74,10 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     t1 = time.process_time()
     robust = design_multimodel(fixed, grid, margin=ROBUST_MARGIN, progress=print)
     t_rob = time.process_time() - t1
+    t1 = time.process_time()
+    hinf = design_hinf(fixed, lp, grid, margin=ROBUST_MARGIN, progress=print)
+    t_hinf = time.process_time() - t1
     gains = {
         "lqr-pressure": lambda g: fixed.K,
         "scheduled-pressure": lambda g: sched.gains_at(g.plant.params.v)[0],
         "robust-pressure": lambda g: robust.K,
+        "hinf-pressure": lambda g: hinf.K,
     }
     i_dp = next((i for i, g in enumerate(grid) if g.speed_kmh == 20.0
                  and g.mu_level == "mean" and g.e_z_mm == 0.47), None)
@@ -99,10 +107,13 @@ def main(argv: list[str] | None = None) -> int:
         }
     out = {"grid": {"speeds_kmh": list(speeds), "mu_levels": list(levels),
                     "e_z_mm": list(ez)},
-           "cpu_s": {"grid": t_grid, "scheduled": t_sched, "robust": t_rob},
+           "cpu_s": {"grid": t_grid, "scheduled": t_sched, "robust": t_rob, "hinf": t_hinf},
            "robust_design": {k: robust.design_info[k] for k in
                              ("max_re_grid", "max_re_nominal_grid", "rounds",
                               "gain_change_rms_bryson", "met")},
+           "hinf_design": {k: hinf.design_info[k] for k in
+                           ("gamma", "gamma_opt", "uncertainty_rank", "max_re_grid",
+                            "max_re_nominal_grid", "gain_change_rms_bryson", "met")},
            "controllers": rows}
     OUT.mkdir(exist_ok=True)
     stem = "robust_frame_quick" if args.quick else "robust_frame"
@@ -117,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"| {r['effort_design_point_bar']:.3f} |")
     atomic_write_text(OUT / f"{stem}.md", "\n".join(md) + "\n")
     print("\n".join(md))
-    print(json.dumps(out["cpu_s"]), json.dumps(out["robust_design"]))
+    print(json.dumps(out["cpu_s"]), json.dumps(out["robust_design"]),
+          json.dumps(out["hinf_design"]))
     return 0
 
 

@@ -11,7 +11,7 @@ Run from the repository root (each member is one 8 s braking run; use ``nice``):
 
     python -m experiments.frame.onset_ensemble [--design original] [--n 8] [--seed 0]
         [--set NAME=VALUE ...] [--option NAME=VALUE ...] [--cpu-budget-s 1800]
-        [--json out.json]
+        [--method trapezoidal|cvodes] [--h 1e-4] [--json out.json]
 
 ``--set`` overrides BrakeParams fields of preset ``thesis-ch5-frame``; ``--option`` sets
 :class:`plant.frame.model.FrameOptions` fields (physical candidates, docs/frame.md).
@@ -69,7 +69,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--option", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--cpu-budget-s", type=float, default=math.inf)
-    ap.add_argument("--rtol", type=float, default=1e-6)
+    ap.add_argument("--rtol", type=float, default=1e-6, help="CVODES rtol (--method cvodes)")
+    ap.add_argument("--method", choices=("trapezoidal", "cvodes"), default="trapezoidal",
+                    help="integrator of the braking runs (docs/frame.md, Speed)")
+    ap.add_argument("--h", type=float, default=1e-4, help="trapezoidal substep (s)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     p = preset("thesis-ch5-frame").replace(**_pairs(args.set, "--set"))
@@ -84,12 +87,14 @@ def main(argv: list[str] | None = None) -> None:
         if args.json is not None:
             doc = partial.as_dict()
             doc.update(design=args.design, set=args.set, options=args.option, seed=args.seed,
+                       method=args.method, h=args.h,
                        commit=_commit())
             atomic_write_json(args.json, doc)
 
     res = onset_ensemble(m, p, members, cpu_budget_s=args.cpu_budget_s, rtol=args.rtol,
+                         method=args.method, h=args.h,
                          progress=progress, on_member=save)
-    print(f"{args.design}, {len(res.members)}/{res.n_requested} members, "
+    print(f"{args.design} ({args.method}), {len(res.members)}/{res.n_requested} members, "
           f"{res.cpu_s:.0f} s CPU; set {args.set or '-'}; options {args.option or '-'}")
     print(f"{'y_rest (mm)':>12} {'nudge (um)':>10} {'onset km/h':>10} {'env max kN':>10} "
           f"{'at km/h':>8} {'losses':>6} {'env<10/15-25':>12}")
