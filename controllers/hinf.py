@@ -97,7 +97,7 @@ def hinf_gain(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, Q: np.ndarray,
         None when ``gamma`` is not achievable (no stabilising X >= 0 of the gamma-DARE,
         or gamma^2 I - B1' X B1 not positive definite).
     """
-    n, p = B1.shape
+    p = B1.shape[1]
     B = np.hstack([B1, B2])
     Rg = sla.block_diag(-gamma ** 2 * np.eye(p), R)
     try:
@@ -312,11 +312,13 @@ def design_hinf(nominal: StateFeedback, design_plant: LinearPlant,
         chosen, chosen_re = best, best_re
     S = _scales(nominal, K0.shape[1], K0.shape[0])
     change = float(np.sqrt(np.mean(((chosen.K - K0) / S) ** 2)))
+    op = design_plant.operating_point_dict()
     out = dict(info)
     out.update({
         "type": "hinf", "nominal": nominal.name, "margin_required": margin,
         "gamma": chosen.gamma, "gamma_opt": opt.gamma, "uncertainty_rank": int(B1.shape[1]),
-        "design_point": {k: design_plant.operating_point_dict()[k] for k in ("v_kmh", "mu_level")}, "max_re_grid": chosen_re,
+        "design_point": {k: op[k] for k in ("v_kmh", "mu_level")},
+        "max_re_grid": chosen_re,
         "max_re_nominal_grid": float(base.max()), "grid": [g.label for g in grid],
         "gain_change_rms_bryson": change, "met": bool(chosen_re <= -margin),
     })

@@ -7,6 +7,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.optimize as so
 
+from controllers.catalogue import default_params, design_controller
 from controllers.errors import DesignError
 from controllers.hinf import (
     design_hinf,
@@ -15,7 +16,6 @@ from controllers.hinf import (
     optimal_gamma,
     uncertainty_directions,
 )
-from controllers.catalogue import default_params, design_controller
 from controllers.lqr import design_lqr
 from controllers.robust import envelope_abscissa, envelope_plants
 
@@ -83,7 +83,7 @@ def test_hinf_norm_of_a_lightly_damped_mode():
     C = np.array([[1.0, 0.0]])
     w = np.linspace(0.99, 1.01, 200001) * w0 * T
     M = np.exp(1j * w)[:, None, None] * np.eye(2) - Ad
-    ref = float(np.abs((C @ np.linalg.solve(M, np.broadcast_to(Bd, (w.size, 2, 1))))).max())
+    ref = float(np.abs(C @ np.linalg.solve(M, np.broadcast_to(Bd, (w.size, 2, 1)))).max())
     assert hinf_norm(Ad, Bd, C) == pytest.approx(ref, rel=1e-6)
 
 
