@@ -2,21 +2,23 @@
 
 A fixed-gain LQR designed at one operating point can lose stability elsewhere in the
 envelope (docs/envelope.md: the pressure LQR on the flexible frame at high mu,
-e_z >= 0.6 mm, 5 km/h). The H-infinity design here keeps the LQR's weights and asks,
-in addition, for a bound gamma on the worst-case gain from a disturbance ``w`` that
-enters along the directions in which the plant moves over the envelope.
+e_z >= 0.47 mm, 5 km/h). The H-infinity design here keeps the LQR's weights and asks,
+in addition, for a bound gamma on the worst-case gain from disturbances ``w`` at the
+inputs and along the directions in which the plant moves over the envelope.
 
 Generalised plant (ZOH, sample time T, deviations from the design point)::
 
     x+ = A x + B1 w + B2 u
-    z  = [Q^(1/2) x ; R^(1/2) u]
+    z  = [rho Q^(1/2) x ; R^(1/2) u]
 
-with Q, R the Bryson weights of the nominal LQR and B1 from
-:func:`uncertainty_directions`: the dominant left singular vectors of the stacked
-differences A_i - A_0 of the grid plants (in Bryson-scaled states), weighted by their
-singular values. Disturbances along B1 are what a change of operating point does to the
-state update, so a small closed-loop gain from w to z is robustness to those changes
-(small-gain argument: unstructured, hence conservative; the grid check decides).
+with Q, R the Bryson weights of the nominal LQR, rho <= 1 a performance weight, and two
+disturbance channels in B1: (a) at the controlled inputs, in the inputs' Bryson units
+(a small gain from there to u is robustness to input multiplicative uncertainty: valve
+and converter gains, the pressure-to-force factor), and (b) along the directions in which
+the plant moves over the envelope (:func:`uncertainty_directions`: the dominant left
+singular vectors of the stacked differences A_i - A_0 of the grid plants, in
+Bryson-scaled states, weighted by their singular values). Both are small-gain
+arguments (unstructured, hence conservative), so the grid check decides.
 
 Full-information Riccati solution: X solves the DARE with B = [B1 B2] and the
 indefinite weight R_gamma = diag(-gamma^2 I, R). gamma is achievable by state feedback
@@ -30,9 +32,12 @@ K -> the discrete LQR gain (tested to 1e-9). python-control's ``hinfsyn`` (SLICO
 used: it needs slycot, which switches python-control's own Riccati solvers and breaks the
 frame DARE (docs/envelope.md); scipy's QZ-based DARE solver takes the indefinite weight.
 
-:func:`design_hinf` finds the optimal gamma by bisection and then picks, on a log grid
-from 100 gamma_opt down to 1.02 gamma_opt, the **least aggressive** gain (largest gamma,
-closest to the LQR) whose closed loop meets the required margin at every grid point.
+:func:`design_hinf` scans rho (largest first) and, for each, gamma from 30 gamma_opt
+down to 1.02 gamma_opt, and returns the first gain that meets the required margin at
+every grid point. What it finds on the frame (docs/envelope.md): the fixed LQR fails off
+the design point because its gain is too high there, so lowering gamma (more
+attenuation, more gain) makes those points worse, and the design that meets the margin
+is reached through rho, i.e. less state weight against the input weight.
 """
 
 from __future__ import annotations
@@ -236,9 +241,20 @@ def uncertainty_directions(grid: Sequence[GridPlant], nominal: int, x_scale: np.
 
 def design_hinf(nominal: StateFeedback, design_plant: LinearPlant,
                 grid: Sequence[GridPlant], *, margin: float = 0.3, rank: int = 6,
-                n_gamma: int = 24, name: str | None = None,
+                rhos: Sequence[float] = (1.0, 0.7, 0.5, 0.35, 0.25, 0.18, 0.12, 0.08),
+                n_gamma: int = 8, name: str | None = None,
                 progress: Callable[[str], None] | None = None) -> StateFeedback:
     """H-infinity state feedback with the nominal LQR's weights, checked on the grid.
+
+    Generalised plant at the design point (module docstring): disturbances at the
+    controlled inputs (in the Bryson units of the inputs: robustness to input
+    multiplicative uncertainty) and along the ``rank`` envelope uncertainty directions;
+    outputs ``[rho Q^(1/2) x; R^(1/2) u]``. For each performance weight ``rho`` (largest
+    first) and each gamma from 30 gamma_opt(rho) down to 1.02 gamma_opt(rho), the gain
+    is checked on every grid point; the first that meets the margin is returned: the
+    design with the most state performance, and within it the least aggressive gamma.
+    If none meets it, the gain with the smallest grid max Re is returned with
+    ``met = False``.
 
     Parameters
     ----------
@@ -253,29 +269,37 @@ def design_hinf(nominal: StateFeedback, design_plant: LinearPlant,
     margin : float
         Required margin (1/s): closed-loop max Re lambda <= -margin at every grid point.
     rank : int
-        Number of uncertainty directions (:func:`uncertainty_directions`).
+        Number of envelope uncertainty directions (:func:`uncertainty_directions`;
+        0 = input disturbances only).
+    rhos : sequence of float
+        Performance weights tried, in this order (each in (0, 1]).
     n_gamma : int
-        Number of gamma values tried between 100 gamma_opt and 1.02 gamma_opt.
+        Number of gamma values tried per weight.
     name : str, optional
         Controller name (default ``hinf-<inputs>``).
+    progress : callable, optional
+        Called with one line of text per checked design.
 
     Returns
     -------
     StateFeedback
-        ``design_info`` holds ``type = "hinf"``, ``gamma``, ``gamma_opt``, the closed-loop
-        max Re on the grid for this gain and for the nominal, ``met`` and the gain change
-        against the LQR in Bryson units.
+        ``design_info`` holds ``type = "hinf"``, ``rho``, ``gamma``, ``gamma_opt``, the
+        closed-loop max Re on the grid for this gain and for the nominal, ``met``, the
+        number of designs checked and the gain change against the LQR in Bryson units.
 
     Raises
     ------
     DesignError
-        If the nominal is continuous, lacks its weights, or the grid is empty.
+        If the nominal is continuous, lacks its weights, the grid is empty or a weight
+        is outside (0, 1].
     """
     T = nominal.sample_time
     if T is None:
         raise DesignError("design_hinf needs a discrete nominal design (sample_time)")
     if not grid:
         raise DesignError("design_hinf needs at least one grid point")
+    if not rhos or any(not (0.0 < float(r) <= 1.0) for r in rhos):
+        raise DesignError(f"rhos = {list(rhos)!r}: every weight must be in (0, 1]")
     info = nominal.design_info
     if "Q" not in info or "R" not in info:
         raise DesignError("design_hinf needs the nominal LQR's weights (design_info Q, R)")
@@ -288,41 +312,51 @@ def design_hinf(nominal: StateFeedback, design_plant: LinearPlant,
     x_scale = np.array([float(info.get("state_scale", {}).get(k, 1.0))
                         for k in nominal.measurements])
     x_scale = np.where(x_scale > 0, x_scale, 1.0)
-    B1 = uncertainty_directions([g0, *grid], 0, x_scale, rank)
-    opt = optimal_gamma(A, B1, B2, Q, R)
-    if progress:
-        progress(f"gamma_opt = {opt.gamma:.4g}")
+    channels = [B2 @ np.linalg.inv(np.linalg.cholesky(R)).T]
+    if rank > 0:
+        channels.append(uncertainty_directions([g0, *grid], 0, x_scale, rank))
+    B1 = np.hstack(channels)
     K0 = np.asarray(nominal.K, float)
     base = envelope_abscissa(K0, grid, ctl, T)
-    chosen, chosen_re = None, math.inf
-    best, best_re = opt, math.inf
-    for gamma in np.geomspace(100.0 * opt.gamma, 1.02 * opt.gamma, n_gamma):
-        s = hinf_gain(A, B1, B2, Q, R, float(gamma))
-        if s is None:
-            continue
-        worst = float(envelope_abscissa(s.K, grid, ctl, T).max())
-        if progress:
-            progress(f"gamma = {gamma:.4g}: max Re on the grid {worst:+.3f} 1/s")
-        if worst < best_re:
-            best, best_re = s, worst
-        if worst <= -margin:
-            chosen, chosen_re = s, worst
+    chosen: tuple[float, HinfSolution, float, float] | None = None
+    best: tuple[float, HinfSolution, float, float] | None = None
+    checked = 0
+    for rho in rhos:
+        Qr = float(rho) ** 2 * Q
+        opt = optimal_gamma(A, B1, B2, Qr, R)
+        for gamma in np.geomspace(30.0 * opt.gamma, 1.02 * opt.gamma, n_gamma):
+            s = hinf_gain(A, B1, B2, Qr, R, float(gamma))
+            if s is None:
+                continue
+            worst = float(envelope_abscissa(s.K, grid, ctl, T).max())
+            checked += 1
+            if progress:
+                progress(f"rho = {rho:g}, gamma = {gamma / opt.gamma:.3g} gamma_opt: "
+                         f"max Re on the grid {worst:+.3f} 1/s")
+            if best is None or worst < best[2]:
+                best = (float(rho), s, worst, opt.gamma)
+            if worst <= -margin:
+                chosen = (float(rho), s, worst, opt.gamma)
+                break
+        if chosen is not None:
             break
-    if chosen is None:
-        chosen, chosen_re = best, best_re
+    if best is None:
+        raise DesignError("design_hinf: no weight gave a stabilising H-infinity gain")
+    rho, sol, worst, gamma_opt = chosen if chosen is not None else best
     S = _scales(nominal, K0.shape[1], K0.shape[0])
-    change = float(np.sqrt(np.mean(((chosen.K - K0) / S) ** 2)))
+    change = float(np.sqrt(np.mean(((sol.K - K0) / S) ** 2)))
     op = design_plant.operating_point_dict()
     out = dict(info)
     out.update({
         "type": "hinf", "nominal": nominal.name, "margin_required": margin,
-        "gamma": chosen.gamma, "gamma_opt": opt.gamma, "uncertainty_rank": int(B1.shape[1]),
+        "rho": rho, "gamma": sol.gamma, "gamma_opt": gamma_opt,
+        "uncertainty_rank": int(B1.shape[1] - len(ctl)),
         "design_point": {k: op[k] for k in ("v_kmh", "mu_level")},
-        "max_re_grid": chosen_re,
-        "max_re_nominal_grid": float(base.max()), "grid": [g.label for g in grid],
-        "gain_change_rms_bryson": change, "met": bool(chosen_re <= -margin),
+        "max_re_grid": worst, "max_re_nominal_grid": float(base.max()),
+        "grid": [g.label for g in grid], "designs_checked": checked,
+        "gain_change_rms_bryson": change, "met": bool(worst <= -margin),
     })
     out.pop("result", None)
     label = nominal.name.split("-", 1)[-1] if "-" in nominal.name else nominal.name
-    return StateFeedback(chosen.K, nominal.x_op, nominal.u_op, ctl, nominal.measurements,
+    return StateFeedback(sol.K, nominal.x_op, nominal.u_op, ctl, nominal.measurements,
                          nominal.input_names, T, name or f"hinf-{label}", out)
