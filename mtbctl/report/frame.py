@@ -79,7 +79,8 @@ def _ensemble_rows() -> list[Comparison]:
                            note, "≈ 20", "ch. 5.3, Fig. 5.5", "not run")]
     st, n = doc["stats"], doc["n_done"]
     on, rat = st["onset_kmh"], st["env_ratio_lt10"]
-    src = (f"stored ensemble, {n} of {doc.get('n_requested', n)} seeds, "
+    method = f"{doc['method']}, " if doc.get("method") else ""
+    src = (f"stored ensemble, {n} of {doc.get('n_requested', n)} seeds, {method}"
            f"{doc.get('commit', 'unknown commit')}")
     onset_ok = on["n"] > 0 and abs(on["median"] - 20) <= 5
     return [
