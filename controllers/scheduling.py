@@ -24,6 +24,7 @@ from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant, as_array, linear_plant
 from controllers.lqr import design_lqr
 from plant.friction import mu_fit, mu_fit_slope
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.progress import ProgressFn, tracked
 from plant.symbolic import SymbolicModel
@@ -175,9 +176,15 @@ def design_scheduled(
     Ks, xs, us, eigs = [], [], [], []
     plants: list[LinearPlant] = []
     controlled: tuple[int, ...] = ()
+    # on the frame the steady state is continued along the speeds (its contact branch
+    # is not unique, and a cold start can miss it), as controllers.robust does
+    frame = is_frame(model)
+    x_prev = None
     for v_kmh in tracked(grid, progress, grid.size, "{item:g} km/h"):
         pk = params_at_speed(params, kmh_to_ms(v_kmh), mu_level)
-        lp = linear_plant(model, pk, meta=meta)
+        lp = linear_plant(model, pk, x0=x_prev, meta=meta)
+        if frame:
+            x_prev = lp.op.x
         c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel, margins=False)
         controlled = c.controlled
         plants.append(lp)
