@@ -97,7 +97,9 @@ def c_double(x) -> str:
 
 def c_int(x) -> str:
     """``x`` as a C int literal; rejects non-integers and booleans."""
-    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not math.isfinite(x) \
-            or int(x) != x or abs(int(x)) > 2**31 - 1:
+    if isinstance(x, bool) or not isinstance(x, numbers.Real):
         raise DesignError(f"a C index must be an integer, not {x!r}")
-    return str(int(x))
+    v = float(x)
+    if not math.isfinite(v) or int(v) != v or abs(v) > 2**31 - 1:
+        raise DesignError(f"a C index must be an integer, not {x!r}")
+    return str(int(v))

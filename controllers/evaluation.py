@@ -118,7 +118,7 @@ def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float =
     return res.x[-1].copy()
 
 
-def _steady_curve(model, p, sc: Scenario, lp: LinearPlant, v_t: np.ndarray):
+def _steady_curve(model, p, sc: Scenario, lp: LinearPlant, v_t: np.ndarray | float):
     """The vibration-free steady brake force at the nominal inputs along the run (N):
     the steady F_B at constant speed, else steady F_B(v) at 8 speeds interpolated along
     v(t). It is the force the brake control unit demands (the braking-force contract)."""
@@ -181,7 +181,7 @@ def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op, progress=None):
         t_end = sc.end_time()
         sched = {"v": sc.speed_profile()}
     else:
-        t_end, sched = sc.t_end, None
+        t_end, sched = sc.end_time(), None
     frame = is_frame(model)
     # frame: the manoeuvre's tolerances (plant/frame/manoeuvre.py; contact forces ~1e4 N)
     rtol, atol = (1e-6, 1e-9) if frame else (1e-7, 1e-10)
@@ -244,7 +244,7 @@ def evaluate(
     if passive and active_name is not None and not is_structural(model_name):
         raise ModelError(f"combinations {controller!r} (passive + active) need a "
                          f"structural design variant (four-magnet models), not {model_name!r}")
-    if passive and is_structural(model_name):
+    if passive_name is not None and is_structural(model_name):
         design = passive_name[7:]
     elif passive:
         if controller == "design-d3":

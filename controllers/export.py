@@ -174,7 +174,7 @@ def controller_from_dict(doc: Mapping[str, Any]):
     return kinds[kind].from_dict(d, doc.get("design"))
 
 
-def _check_path(path: Path, suffix: str) -> Path:
+def _check_path(path: str | Path, suffix: str) -> Path:
     path = Path(path)
     if path.suffix.lower() != suffix:
         raise DesignError(f"export file {str(path)!r} must end in {suffix}")
@@ -553,7 +553,7 @@ def c_header_text(ctrl, name: str | None = None) -> str:
 
 def _op_summary(op: Mapping[str, Any]) -> dict:
     """Scalar entries of an operating point / schedule (speed, mu, e_z ...)."""
-    out = {}
+    out: dict[str, Any] = {}
     for k, v in op.items():
         if isinstance(v, int | float | str | bool) or v is None:
             out[k] = v

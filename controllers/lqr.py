@@ -444,17 +444,17 @@ def design_lqr(
     Qm = weights.Q if Q is None else as_array(Q, (n, n), "Q")
     Rm = weights.R if R is None else as_array(R, (m, m), "R")
     discrete = sample_time is not None
-    if discrete:
+    if sample_time is not None:
         Ad, Bd = discretize(A, B, sample_time)
         res = lqr_gains(Ad, Bd, Qm, Rm, discrete=True, sample_time=sample_time)
         resid = riccati_residual(Ad, Bd, Qm, Rm, res.S, True)
         E_s = closed_loop_eigenvalues(Ad, Bd, res.K, sample_time)
-        margins = loop_margins(Ad, Bd, res.K, sample_time) if margins else []
+        margin_list = loop_margins(Ad, Bd, res.K, sample_time) if margins else []
     else:
         res = lqr_gains(A, B, Qm, Rm)
         resid = riccati_residual(A, B, Qm, Rm, res.S)
         E_s = closed_loop_eigenvalues(A, B, res.K)
-        margins = loop_margins(A, B, res.K) if margins else []
+        margin_list = loop_margins(A, B, res.K) if margins else []
     label = alias or "+".join(inputs)
     design = {
         "type": "lqr",
@@ -468,7 +468,7 @@ def design_lqr(
         "riccati_residual": resid,
         "closed_loop_eigenvalues": E_s,
         "open_loop_eigenvalues": np.linalg.eigvals(A),
-        "margins": dict(zip(inputs, margins, strict=False)),
+        "margins": dict(zip(inputs, margin_list, strict=False)),
         "plant": plant.meta,
         "operating_point": plant.operating_point_dict(),
         "units": plant.signal_units(),

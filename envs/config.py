@@ -165,8 +165,10 @@ class EnvConfig:
             norm = []
             for name, rng in items:
                 pair = rng if len(rng) == 2 else rng[0]
-                lo, hi = _pair(pair, f"randomize[{name!r}]")
-                norm.append((str(name), lo, hi))
+                lohi = _pair(pair, f"randomize[{name!r}]")
+                if lohi is None:
+                    raise ParameterError(f"randomize[{name!r}] needs a range (lo, hi)")
+                norm.append((str(name), *lohi))
             kw["randomize"] = tuple(sorted(norm))
         for name in ("actuator_params", "overrides"):
             if isinstance(kw.get(name), dict):
@@ -183,6 +185,7 @@ class EnvConfig:
             raise ModelError(
                 f"model {self.model!r} is unknown; expected one of {', '.join(MODEL_NAMES)}"
             )
+        value: Any  # text fields first, then the numbers
         for field, value, valid in (("actuator", self.actuator, ACTUATORS),
                                     ("scenario", self.scenario, SCENARIOS),
                                     ("reward", self.reward, REWARDS),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -106,7 +106,8 @@ class TrackBrakeEnv(gym.Env):
     - v0: common voltage or pressure, deficit reward, legacy measurements.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}
+    # an instance attribute of gymnasium.Env, so not a ClassVar
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 25}  # noqa: RUF012
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -150,7 +151,7 @@ class TrackBrakeEnv(gym.Env):
         self._held: np.ndarray | None = None
         self._k = 0
         self._n_steps = cfg.n_steps
-        self._v_tab = None
+        self._v_tab: np.ndarray | None = None
         self._F_ref = np.zeros(1)
         self._episode: Episode | None = None
         self._delay: deque | None = None

@@ -19,7 +19,7 @@ Two faces:
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -85,7 +85,7 @@ class BatchedTrackBrake:
         self._nm = lay.n_m
         self._braking = cfg.scenario == "braking"
         n_max = cfg.n_steps
-        self.V_TAB = np.zeros((n, n_max)) if self._braking else None
+        self.V_TAB: Any = np.zeros((n, n_max)) if self._braking else None
         self.F_REF = np.zeros((n, n_max if self._braking else 1))
         self.n_steps = np.full(n, n_max, dtype=np.int64)
         self.k = np.zeros(n, dtype=np.int64)
@@ -272,7 +272,9 @@ class TrackBrakeVectorEnv(VectorEnv):
         Arguments of :class:`envs.track_brake.TrackBrakeEnv`.
     """
 
-    metadata: ClassVar[dict] = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    # an instance attribute of gymnasium.vector.VectorEnv, so not a ClassVar
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
     def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any):
         if render_mode is not None:

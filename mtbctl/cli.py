@@ -16,9 +16,13 @@ import importlib
 from collections.abc import Iterator, MutableMapping
 from typing import Any
 
-import click
 import typer
 import typer.core
+
+try:  # typer >= 0.26 carries its own copy of click (its command classes derive from it)
+    from typer import _click as click
+except ImportError:  # older typer runs on the click package
+    import click  # type: ignore[no-redef]
 
 from mtbctl import __version__
 from mtbctl.cli_errors import ErrorGroup
@@ -94,7 +98,7 @@ def _hide_flag_metavars(cmd: click.Command) -> None:
         _no_metavar(param)
     get_help_option = cmd.get_help_option
 
-    def help_option(ctx: click.Context) -> click.Option | None:
+    def help_option(ctx: click.Context) -> typer.core.TyperOption | None:
         opt = get_help_option(ctx)
         _no_metavar(opt)
         return opt
@@ -163,7 +167,7 @@ class LazyGroup(ErrorGroup):
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
         if ctx.resilient_parsing or getattr(ctx, "_mtbctl_listing", False):
             if cmd_name in COMMANDS:
-                return click.Command(cmd_name, help=COMMANDS[cmd_name][1])
+                return typer.core.TyperCommand(cmd_name, help=COMMANDS[cmd_name][1])
             return None
         return load_command(cmd_name)
 
@@ -184,11 +188,11 @@ class LazyGroup(ErrorGroup):
 
     def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
         if not args and not ctx.resilient_parsing:  # bare ``mtbctl``: the help
-            click.echo(ctx.get_help(), color=ctx.color)
+            typer.echo(ctx.get_help(), color=ctx.color)
             ctx.exit(0)
         return super().parse_args(ctx, args)
 
-    def get_help_option(self, ctx: click.Context) -> click.Option | None:
+    def get_help_option(self, ctx: click.Context) -> typer.core.TyperOption | None:
         opt = super().get_help_option(ctx)
         _no_metavar(opt)
         return opt

@@ -16,10 +16,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
-import click
 import typer
 from typer.core import TyperGroup
+
+try:  # typer >= 0.26 carries its own copy of click (its command classes derive from it)
+    from typer import _click as click
+except ImportError:  # older typer runs on the click package
+    import click  # type: ignore[no-redef]
 
 from plant.errors import DependencyError, MtbError
 
@@ -75,7 +80,7 @@ class ErrorGroup(TyperGroup):
     """Root group: reports errors as one line and refuses to replace outputs without
     ``--force`` (see :mod:`plant.atomic_io`)."""
 
-    def invoke(self, ctx: click.Context):
+    def invoke(self, ctx: click.Context) -> Any:
         from plant.atomic_io import overwrite_policy  # numpy: not for a bare --help
 
         with overwrite_policy(False), reported_errors():

@@ -9,7 +9,7 @@ sense; :func:`resolve_plant` turns the first four into a model and a parameter s
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -88,7 +88,7 @@ MuLevelOpt = Annotated[
 def resolve_params(
     preset_name: str | None,
     sets: list[str] | None,
-    config: Path | None,
+    config: Path | Mapping[str, Any] | None,
     speed_kmh: float | None = None,
     mu_level: str | None = None,
     model_name: str = "single",

@@ -108,7 +108,8 @@ def plot_decomposition(data: dict[str, Any], path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for name, d in data["patterns"].items():
         ev = [(e["re"], e["im"] / (2 * np.pi)) for e in d["eigenvalues"]]
-        ax.scatter(*zip(*ev), label=name, s=30)
+        re_ev, f_ev = zip(*ev)
+        ax.scatter(re_ev, f_ev, label=name, s=30)
     ax.axvline(0.0, color="k", lw=0.6)
     ax.set_xlabel("Re(lambda) (1/s)")
     ax.set_ylabel("Im(lambda) / 2 pi (Hz)")

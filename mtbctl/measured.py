@@ -15,7 +15,6 @@ import csv
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -107,11 +106,23 @@ def load_measured(path: str | Path, max_points: int = 2_000_000) -> Measured:
     return Measured(grid, res, v, p.name)
 
 
+@dataclass(frozen=True)
+class _SpeedRun:
+    """A measured run as :func:`plant.scenarios.speed_windows` reads it: time (s) and the
+    speed samples (m/s); the signal itself is passed as an array."""
+
+    t: np.ndarray
+    params: dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        raise KeyError(f"a measured run has no output {name!r}; pass the signal as an array")
+
+
 def _windows(t: np.ndarray, v_kmh: np.ndarray, x: np.ndarray, width_kmh: float,
              t_start: float | None, t_end: float | None) -> dict:
     from plant.scenarios import speed_windows
 
-    run = SimpleNamespace(t=np.asarray(t), params={"v": kmh_to_ms(np.asarray(v_kmh))})
+    run = _SpeedRun(np.asarray(t), {"v": kmh_to_ms(np.asarray(v_kmh))})
     return speed_windows(run, np.asarray(x, dtype=float), width_kmh, t_start, t_end)
 
 
@@ -161,11 +172,11 @@ def compare_windows(meas: Measured, sim, signal: str, *, width_kmh: float = 5.0,
     for k, vc in enumerate(wm["v_kmh"]):
         j = np.flatnonzero(np.isclose(ws["v_kmh"], vc))
         if j.size:
-            j = int(j[0])
+            jj = int(j[0])
             rows.append({"v_kmh": float(vc), "rms_meas": float(wm["rms"][k]),
-                         "rms_sim": float(ws["rms"][j]),
+                         "rms_sim": float(ws["rms"][jj]),
                          "peak_hz_meas": float(wm["peak_frequency_hz"][k]),
-                         "peak_hz_sim": float(ws["peak_frequency_hz"][j])})
+                         "peak_hz_sim": float(ws["peak_frequency_hz"][jj])})
     return {"signal": signal, "simulated_signal": sim_name, "unit": SIGNALS[signal],
             "width_kmh": width_kmh, "rows": rows, "measured": wm, "simulated": ws,
             "v_meas_kmh": v_meas}

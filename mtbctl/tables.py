@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from rich.console import Console
 from rich.table import Table
@@ -199,7 +199,8 @@ def print_table(console: Console, cols: Sequence[Col], rows: Sequence[Mapping[st
         if wide:
             natural = console.measure(t, options=console.options.update(width=10_000))
             out = Console(file=console.file, width=max(natural.maximum, width),
-                          color_system=console.color_system,
+                          # rich types the property as str, the argument as a Literal
+                          color_system=cast(Any, console.color_system),
                           force_terminal=console.is_terminal)
             out.print(t)
         else:

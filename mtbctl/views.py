@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.params import BrakeParams
 from plant.progress import ProgressFn, report
@@ -31,7 +32,7 @@ def _lever_modes(model, p: BrakeParams) -> list[dict]:
     return [e for e in ev if e["im"] > 0 and e["label"] != "real"]
 
 
-def campbell_data(model_name: str, params: BrakeParams, speeds_kmh: Sequence[float],
+def campbell_data(model_name: str, params: BrakeParams, speeds_kmh: ArrayLike,
                   designs: Sequence[str] = ("original",),
                   progress: ProgressFn | None = None) -> dict:
     """Labelled modes over speed, per design.
@@ -58,7 +59,7 @@ def campbell_data(model_name: str, params: BrakeParams, speeds_kmh: Sequence[flo
     from controllers.scheduling import params_at_speed
     from plant.units import kmh_to_ms
 
-    v_sorted = sorted((float(v) for v in speeds_kmh), reverse=True)
+    v_sorted = sorted((float(v) for v in np.ravel(speeds_kmh)), reverse=True)
     total = len(v_sorted) * len(designs)
     out: dict = {"model": model_name, "speeds_kmh": v_sorted[::-1], "designs": {}}
     done = 0

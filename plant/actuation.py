@@ -372,6 +372,22 @@ def _actuators(model: SymbolicModel) -> tuple[VoltageSupply | None, PneumaticCyl
     return (act.supply, act.cylinder) if act is not None else (None, None)
 
 
+def _supply(model: SymbolicModel, name: str) -> VoltageSupply:
+    supply = _actuators(model)[0]
+    if supply is None:
+        raise ModelError(f"input {name!r} of {model.name!r} needs a voltage supply; the "
+                         "model has none")
+    return supply
+
+
+def _cylinder(model: SymbolicModel, name: str) -> PneumaticCylinder:
+    cylinder = _actuators(model)[1]
+    if cylinder is None:
+        raise ModelError(f"input {name!r} of {model.name!r} needs an actuation cylinder; "
+                         "the model has none")
+    return cylinder
+
+
 def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
     """Nominal input vector of ``model`` for ``params`` (SI units).
 
@@ -385,12 +401,12 @@ def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
         If the nominal voltage is not strictly inside (0, u_max) (the controller could
         not act both ways) or the pressure is outside (0, p_max).
     """
-    supply, cylinder = _actuators(model)
     u = []
     for name in model.input_names:
         if name == "u_src" or name.startswith("u_src_"):
             u.append(params.u_src)
         elif name == "u_cmd" or name.startswith("u_cmd_"):
+            supply = _supply(model, name)
             if not 0.0 < params.u_src < supply.u_max:
                 raise ParameterError(
                     f"nominal voltage u_src = {params.u_src:g} V must lie inside "
@@ -398,7 +414,7 @@ def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
                 )
             u.append(params.u_src)
         elif name.startswith("p_cmd"):
-            u.append(cylinder.pressure_for_force(params.F_cyl))
+            u.append(_cylinder(model, name).pressure_for_force(params.F_cyl))
         else:
             raise ModelError(f"no nominal value known for input {name!r} of {model.name!r}")
     return np.asarray(u, dtype=float)
@@ -406,15 +422,14 @@ def nominal_input(model: SymbolicModel, params: BrakeParams) -> np.ndarray:
 
 def input_limits(model: SymbolicModel) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper limits (SI) of each input of ``model`` (inf where unlimited)."""
-    supply, cylinder = _actuators(model)
     lo, hi = [], []
     for name in model.input_names:
         if name == "u_cmd" or name.startswith("u_cmd_"):
             lo.append(0.0)
-            hi.append(supply.u_max)
+            hi.append(_supply(model, name).u_max)
         elif name.startswith("p_cmd"):
             lo.append(0.0)
-            hi.append(cylinder.p_max)
+            hi.append(_cylinder(model, name).p_max)
         elif name == "u_src" or name.startswith("u_src_"):
             lo.append(0.0)
             hi.append(math.inf)

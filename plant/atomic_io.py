@@ -92,7 +92,7 @@ def _pid_alive(pid: int) -> bool:
 def remove_stale_temporaries(target: str | Path) -> list[Path]:
     """Remove temporary files of ``target`` left by dead processes; return them."""
     target = Path(target)
-    removed = []
+    removed: list[Path] = []
     if not target.parent.is_dir():
         return removed
     for tmp in target.parent.glob(f".{target.name}.*{TMP_SUFFIX}"):
@@ -229,7 +229,7 @@ def to_jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, tuple) and hasattr(obj, "_fields"):
-        return {k: to_jsonable(v) for k, v in obj._asdict().items()}
+        return {k: to_jsonable(v) for k, v in obj._asdict().items()}  # type: ignore[attr-defined]
     if isinstance(obj, list | tuple | set | frozenset):
         return [to_jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):

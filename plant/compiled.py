@@ -41,6 +41,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -122,9 +123,9 @@ class RawFunction:
     name: str
     n_in: int
     n_out: int
-    _cfun: object = field(repr=False)
-    _sizes: tuple[int, int, int, int] = field(repr=False)
-    _batch: object = field(default=None, repr=False)
+    _cfun: Any = field(repr=False)
+    _sizes: tuple[int, ...] = field(repr=False)
+    _batch: Any = field(default=None, repr=False)
     _nnz: tuple[tuple[int, ...], tuple[int, ...]] = field(default=((), ()), repr=False)
 
     def bind(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]):
@@ -280,14 +281,14 @@ class Library:
         return RawFunction(name, n_in, n_out, cfun, tuple(sizes), batch, self._nnz[name])
 
 
-def _build(src: str, target: Path, flags: Sequence[str]) -> float:
+def _build(src: str, target: Path, cc: str, flags: Sequence[str]) -> float:
     target.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         c_file = Path(tmp) / "gen.c"
         c_file.write_text(src)
         so = Path(tmp) / "gen.so"
-        subprocess.run([compiler(), *flags, "-fPIC", "-shared", str(c_file), "-o", str(so)],
+        subprocess.run([cc, *flags, "-fPIC", "-shared", str(c_file), "-o", str(so)],
                        check=True, capture_output=True)
         os.replace(so, target)  # atomic: no half-written library under the cache name
     return time.perf_counter() - t0
@@ -327,14 +328,14 @@ def compile_functions(functions: Sequence[ca.Function], prefix: str = "mtb",
     for fn in functions:
         cg.add(fn)
     src = cg.dump() + "".join(_batch_source(fn) for fn in functions) + c_source
-    key = hashlib.sha256("\0".join([src, cc, *flags, ca.__version__]).encode()).hexdigest()
+    key = hashlib.sha256("\0".join([src, cc, *flags, ca.CasadiMeta.version()]).encode()).hexdigest()
     target = cache_dir() / f"{prefix}_{key[:24]}.so"
     if target in _LOADED:
         return _LOADED[target]
     spent = 0.0
     if not target.exists():
         try:
-            spent = _build(src, target, flags)
+            spent = _build(src, target, cc, flags)
         except (OSError, subprocess.CalledProcessError) as exc:
             detail = getattr(exc, "stderr", b"") or b""
             first = detail.decode(errors="replace").strip().splitlines()[:1]

@@ -125,7 +125,7 @@ class SymmetryBasis:
 def symmetry_basis(
     n_states: int,
     magnet_states: Sequence[Sequence[int]],
-    patterns: Mapping[str, Sequence[int]],
+    patterns: Mapping[str, Sequence[float]],
 ) -> SymmetryBasis:
     """Build the symmetry-adapted coordinates for ``patterns``.
 

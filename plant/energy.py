@@ -148,9 +148,10 @@ def power_balances(model: SymbolicModel, t: np.ndarray, y: np.ndarray) -> dict[s
     """Instantaneous balances (W) with storage terms from an output history ``y``
     (e.g. :attr:`plant.simulate.SimResult.y`); identically zero for a correct model."""
     col = {n: y[:, i] for i, n in enumerate(model.output_names)}
-    out = {}
+    out: dict[str, np.ndarray] = {}
     for name, b in BALANCES.items():
-        s = sum(sign * col["P_" + k[2:]] for k, sign in b.items())
+        s = np.zeros(y.shape[0])
+        s = s + sum(sign * col["P_" + k[2:]] for k, sign in b.items())
         s = s + sum(col["P_" + k[2:]] for k in STORAGE_TERMS[name])
         out[name] = s
     return out

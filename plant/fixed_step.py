@@ -34,6 +34,7 @@ from __future__ import annotations
 import ctypes
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -287,7 +288,7 @@ class _Calls:
                .replace("@RHS@", "rhs_only"))
         self.lib = compiled.model_library(model, "fixed_step", list(self.fns.values()),
                                           c_source=src)
-        self._raw = {}
+        self._raw: dict[str, Any] = {}
         self._binds: dict[tuple, Callable[[], None]] = {}
         self.trap_run = None
         if self.lib is not None:
@@ -396,7 +397,7 @@ class BatchedStep:
         self.kern = kernels(model)
         self.calls = _calls(model)
         self.stats = StepStats()
-        self._W: np.ndarray | None = None  # (N, n, n) inverses of I - h/2 J
+        self._W: Any = None  # None, or (N, n, n) inverses of I - h/2 J
         self._h_of_W = self.h
         self._buf: dict[str, np.ndarray] = {}
 

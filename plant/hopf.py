@@ -212,15 +212,16 @@ def find_hopf_points(model: SymbolicModel, params: BrakeParams, name: str, lo: f
     x_prev = None
     for k, v in enumerate(values):
         try:
-            re[k], _, ops[k] = critical_real_part(model, params, name, v, x_prev)
-            x_prev = ops[k].x
+            re[k], _, op_k = critical_real_part(model, params, name, v, x_prev)
+            ops[k], x_prev = op_k, op_k.x
         except SteadyStateError:
             x_prev = None
     roots = []
     for k in range(n_scan - 1):
-        if not (np.isfinite(re[k]) and np.isfinite(re[k + 1])) or re[k] * re[k + 1] > 0:
+        op_warm = ops[k]
+        if op_warm is None or not np.isfinite(re[k + 1]) or re[k] * re[k + 1] > 0:
             continue
-        x_warm = ops[k].x
+        x_warm = op_warm.x
 
         def g(v, x_warm=x_warm):
             return critical_real_part(model, params, name, v, x_warm)[0]
@@ -296,7 +297,7 @@ def lyapunov_coefficient(model: SymbolicModel, op: OperatingPoint
 def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, end: float,
                     n_points: int = 12, amplitude_of: str | None = None,
                     rtol: float = 1e-10, atol: float = 1e-12, first: float = 1e-3,
-                    progress=None) -> tuple[list[BranchPoint], list[LimitCycle]]:
+                    progress=None) -> tuple[list[BranchPoint], list[LimitCycle], str]:
     """Continue the periodic orbit born at ``hopf`` towards the parameter value ``end``.
 
     Parameters

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 
@@ -142,6 +143,7 @@ def build_lever_model(
     p, P = param_symbols()
     if param_map is not None:
         P = param_map(dict(P))
+    u: Any  # one symbol per loop (list) or the common source voltage (SX)
     if options.loop_sources:
         if len(netlist.loops) < 2:
             raise ModelError(
@@ -339,7 +341,7 @@ def _power_outputs(P, u, netlist, i_loop, phi, phidot, R_ls, F_Ay, F_R, F_Ry, F_
     return out
 
 
-_FRAMES = {
+_FRAMES: dict[str, tuple[type[LeverFrame], str]] = {
     "single": (SingleFrame, "single"),
     "double-series": (DoubleFrame, "series"),
     "double-parallel": (DoubleFrame, "parallel"),

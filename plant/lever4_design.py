@@ -35,6 +35,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import overload
 
 import casadi as ca
 import numpy as np
@@ -109,6 +110,16 @@ class DesignPoint:
     def max_re(self) -> float:
         """Spectral abscissa (1/s)."""
         return float(np.max(self.eigenvalues.real))
+
+
+@overload
+def soft_abscissa(eigenvalues: np.ndarray, d_eigenvalues: np.ndarray,
+                  beta: float = ...) -> tuple[float, np.ndarray]: ...
+
+
+@overload
+def soft_abscissa(eigenvalues: np.ndarray, d_eigenvalues: None = None,
+                  beta: float = ...) -> tuple[float, None]: ...
 
 
 def soft_abscissa(eigenvalues: np.ndarray, d_eigenvalues: np.ndarray | None = None,

@@ -28,10 +28,11 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant import compiled
 from plant.batch import batch_function
@@ -179,7 +180,7 @@ class BatchLinearizer:
         edges = np.linspace(0, n, k + 1).astype(int)
         chunks = [(U[:, a:b], P[:, a:b]) for a, b in pairwise(edges) if b > a]
         with ThreadPoolExecutor(len(chunks)) as ex:
-            parts = list(ex.map(lambda c: self._mapped(c[1].shape[1])(*c), chunks))
+            parts: list[Any] = list(ex.map(lambda c: self._mapped(c[1].shape[1])(*c), chunks))
         return [np.hstack([np.asarray(p[i]) for p in parts]) for i in range(len(parts[0]))]
 
     def __call__(self, P: np.ndarray, u: float | np.ndarray) -> BatchResult:
@@ -258,7 +259,7 @@ def pattern_map(
     base: BrakeParams,
     patterns: Mapping[str, Sequence[float]] | None = None,
     method: str = "blocks",
-    **axes: np.ndarray,
+    **axes: ArrayLike,
 ) -> PatternMap:
     """Per-pattern leading eigenvalues over a grid of named parameters.
 
@@ -294,7 +295,7 @@ def pattern_map(
     res = lin(P, base.u_src)
     same = lin.patterns is not None and list(lin.patterns) == list(pats) and all(
         tuple(lin.patterns[k]) == tuple(pats[k]) for k in pats)
-    if method == "blocks" and same:
+    if method == "blocks" and same and res.blocks is not None:
         ev = np.linalg.eigvals(np.nan_to_num(res.blocks))
     elif res.A is None:
         raise ValueError("pattern_map: the linearizer returns no full matrices (full=False)"

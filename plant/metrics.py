@@ -53,6 +53,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.simulate import SimResult
 from plant.units import BAR
@@ -105,7 +106,7 @@ def run_metrics(
     t_end: float | None = None,
     *,
     v: float | np.ndarray | None = None,
-    u_nominal: Sequence[float] | None = None,
+    u_nominal: ArrayLike | None = None,
     u_limits: tuple[Sequence[float], Sequence[float]] | None = None,
     n_magnets: int = 1,
     m_vcl: float = DEFAULT_VEHICLE_MASS,

@@ -130,7 +130,7 @@ class LeverInfo(ModelInfo):
     stiffness_factor: float = 1.0
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class FrameInfo(ModelInfo):
     """Metadata of the flexible four-magnet frame model (plant/frame/model.py).
 
@@ -151,11 +151,11 @@ class FrameInfo(ModelInfo):
 
     family: ClassVar[str] = "frame"
 
-    options: FrameOptions | None = None
-    reduced: ReducedFrame | None = None
-    n_q: int = 0
-    maps: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
-    frame_preset: FramePreset | None = None
+    options: FrameOptions
+    reduced: ReducedFrame
+    n_q: int
+    maps: Mapping[str, np.ndarray]
+    frame_preset: FramePreset
 
 
 def is_frame(model: SymbolicModel) -> bool:

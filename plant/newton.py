@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -374,7 +375,7 @@ def batched_newton(F, x, U, P, *, tol: float = 1e-10, atol: float = 1e-6,
         Solutions (n, m), converged flags (m,), and the last Jacobians (n, m·n).
     """
     n, m = x.shape
-    res0 = None
+    res0: Any = None  # the first iteration's residuals (set in the loop)
     for _ in range(max_iter):
         fx, Jh = F(x, U, P)
         fx = np.asarray(fx)

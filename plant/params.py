@@ -70,8 +70,8 @@ class FieldSpec:
         return f"{lo}{self.lower:g}, {self.upper:g}{hi}"
 
 
-_POS = {"lower": 0.0, "lower_open": True}
-_NONNEG = {"lower": 0.0}
+_POS: dict[str, Any] = {"lower": 0.0, "lower_open": True}
+_NONNEG: dict[str, Any] = {"lower": 0.0}
 
 FIELD_SPECS: dict[str, FieldSpec] = {
     "C_rot": FieldSpec("-", "relative rotational stiffness C_rot = c_rot / c_rot0", **_POS),

@@ -43,11 +43,12 @@ def scaled(progress: ProgressFn | None, offset: float, span: float, total: float
     if progress is None:
         return None
     outer = progress
+    outer_total = total
 
-    def inner(done: float, part_total: float, label: str = "") -> None:
-        frac = min(max(done / part_total, 0.0), 1.0) if part_total > 0 else 1.0
+    def inner(done: float, total: float, label: str = "") -> None:
+        frac = min(max(done / total, 0.0), 1.0) if total > 0 else 1.0
         text = f"{prefix}: {label}" if prefix and label else (prefix or label)
-        outer(offset + span * frac, total, text)
+        outer(offset + span * frac, outer_total, text)
 
     return inner
 

@@ -26,13 +26,16 @@ harness can reuse them on closed-loop runs):
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 
 from plant.errors import ModelError, ParameterError
 from plant.hopf import find_hopf_points
 from plant.metrics import run_metrics, vibration
+from plant.model_info import LeverInfo
 from plant.models import get_model
 from plant.params import BrakeParams
 from plant.schedules import Schedule, ramp_to_zero
@@ -186,7 +189,13 @@ class Scenario:
         """v(t) as a schedule."""
         if self.profile is not None:
             return self.profile
-        return ramp_to_zero(self.v0, self.decel)
+        return ramp_to_zero(self._v0(), self.decel)
+
+    def _v0(self) -> float:
+        if self.v0 is None:
+            raise ParameterError(f"scenario {self.name!r} has neither v0 nor a speed "
+                                 "profile; a speed ramp needs v0")
+        return self.v0
 
     def stop_time(self) -> float:
         """First time the speed profile reaches zero (s), or its last breakpoint."""
@@ -215,7 +224,7 @@ class Scenario:
             return self.t_end
         if self.kind == "braking" and self.v_end > 0:
             if self.profile is None:
-                return (self.v0 - self.v_end) / self.decel
+                return (self._v0() - self.v_end) / self.decel
             prof = self.profile
             t = np.linspace(0.0, prof.times[-1], 200_001)
             k = np.nonzero(prof(t) <= self.v_end)[0]
@@ -324,7 +333,7 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Scena
             "steady state) or 'mtbctl designs --braking' (also steady states and modes over "
             "speed)"
         )
-    opts = m.info.options
+    opts = m.info.options if isinstance(m.info, LeverInfo) else None
     if opts is not None and opts.friction_law not in ("fit", "table"):
         raise ParameterError("braking scenarios need a model built with friction_law='fit' "
                              "or 'table' "
@@ -370,7 +379,20 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Scena
     return BrakingResult(scenario, res, p, scenario.t_on, t_off, metrics, windows, dist)
 
 
-def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: float = 1.0,
+class TimedRun(Protocol):
+    """What :func:`speed_windows` reads of a run: time samples (s) and ``params["v"]``
+    (speed samples, m/s), e.g. a :class:`~plant.simulate.SimResult` or a measured run."""
+
+    @property
+    def t(self) -> np.ndarray: ...
+
+    @property
+    def params(self) -> Mapping[str, Any]: ...
+
+    def __getitem__(self, name: str) -> np.ndarray: ...
+
+
+def speed_windows(res: TimedRun, signal: str | np.ndarray = "F_B", width_kmh: float = 1.0,
                   t_start: float | None = None, t_end: float | None = None) -> dict:
     """RMS, mean and PSD of ``signal`` over speed windows (Figs. 2.7-2.9 analogue).
 
@@ -409,7 +431,7 @@ def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: f
                       v[k].max() + width_kmh, width_kmh) if k.any() else np.array([])
     fs = 1.0 / float(np.median(np.diff(t)))
     f_grid = np.arange(0.0, 200.0 + 1e-9, 1.0)
-    out = {"v_kmh": [], "rms": [], "mean": [], "psd": [], "peak_frequency_hz": []}
+    out: dict[str, list] = {"v_kmh": [], "rms": [], "mean": [], "psd": [], "peak_frequency_hz": []}
     for lo, hi in itertools.pairwise(edges):
         w = k & (v >= lo) & (v < hi)
         if w.sum() < 32:
@@ -422,7 +444,7 @@ def speed_windows(res: SimResult, signal: str | np.ndarray = "F_B", width_kmh: f
         out["psd"].append(Pg)
         out["peak_frequency_hz"].append(float(f[1:][np.argmax(P[1:])]) if f.size > 1
                                         else 0.0)
-    res_d = {key: np.asarray(val) for key, val in out.items()}
+    res_d: dict[str, Any] = {key: np.asarray(val) for key, val in out.items()}
     res_d["freq_hz"] = f_grid
     res_d["signal"] = signal if isinstance(signal, str) else "custom"
     return res_d

@@ -50,6 +50,7 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from plant.atomic_io import atomic_target
 from plant.control_protocol import Controller
@@ -383,12 +384,12 @@ class Simulator:
         self._h_map: dict = {}
 
     # --- compiled pieces ----------------------------------------------------------------
-    def integrator(self, grid: Sequence[float] | None = None, quad: ca.SX | None = None,
+    def integrator(self, grid: ArrayLike | None = None, quad: ca.SX | None = None,
                    opts: Mapping | None = None) -> ca.Function:
         """A casadi integrator of the time-scaled DAE on ``grid`` (tau values in (0, 1])."""
         dae = self.dae.dae if quad is None else self.dae.quad_dae(quad)
         method = self.method if self.method in ("cvodes", "idas") else "cvodes"
-        tgrid = [1.0] if grid is None else list(grid)
+        tgrid = [1.0] if grid is None else np.asarray(grid, float).ravel().tolist()
         return ca.integrator("sim", method, dae, 0.0, tgrid,
                              _cvodes_opts(self.rtol, self.atol, opts))
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["ALPHA_MAX", "validity_problems", "validity_record"]
 
@@ -21,7 +22,7 @@ ALPHA_MAX = 0.1
 nominal steady-state angle of Table 4.1)."""
 
 
-def validity_problems(state_names: Sequence[str], x: np.ndarray) -> list[str]:
+def validity_problems(state_names: Sequence[str], x: ArrayLike) -> list[str]:
     """Reasons why the state(s) ``x`` (one row per sample) are outside the model's range.
 
     Parameters
@@ -45,7 +46,7 @@ def validity_problems(state_names: Sequence[str], x: np.ndarray) -> list[str]:
     return out
 
 
-def validity_record(state_names: Sequence[str], x: np.ndarray) -> dict:
+def validity_record(state_names: Sequence[str], x: ArrayLike) -> dict:
     """``{"valid": bool, "validity_problems": [...]}`` for JSON outputs."""
     problems = validity_problems(state_names, x)
     return {"valid": not problems, "validity_problems": problems}

@@ -53,3 +53,18 @@ def test_unknown_command_suggests():
     res = runner.invoke(app, ["eigx"])
     assert res.exit_code == 2
     assert "eig" in res.output
+
+
+def test_cli_runs_without_the_click_package():
+    """typer (>= 0.26) carries its own click and does not install the click package; the
+    command line must not need it (root help, a command's help, shell completion)."""
+    code = ("import sys\nsys.modules['click'] = None  # import click -> ImportError\n"
+            "from mtbctl.cli import main\n"
+            "for argv in (['--help'], ['params', '--help']):\n"
+            "    try:\n        main(argv)\n    except SystemExit as e:\n"
+            "        assert e.code in (0, None), (argv, e.code)\n"
+            "print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "ok"
+    assert "Usage" in out.stdout

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -67,11 +67,12 @@ def evaluate_policy(policy: Callable[[np.ndarray], np.ndarray], env_id: str,
     for seed in seeds:
         obs, info = env.reset(seed=int(seed))
         total = rv = rd = ru = 0.0
-        F, M = [], []
+        F: Any = []  # a list while running, then an array
+        M: Any = []
         done = False
         while not done:
             obs, r, term, trunc, info = env.step(np.asarray(policy(obs), np.float32))
-            total += r
+            total += float(r)
             rv += info["r_vib"]
             rd += info["r_def"]
             ru += info["r_u"]

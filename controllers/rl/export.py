@@ -170,7 +170,7 @@ class ExportedPolicy:
         h = np.atleast_2d(x)
         if h.shape[1] != self.n_obs:
             raise ValueError(f"observation has {h.shape[1]} entries; expected {self.n_obs}")
-        if self.obs_mean is not None:
+        if self.obs_mean is not None and self.obs_var is not None:
             mean, var = self.obs_mean.astype(dtype), self.obs_var.astype(dtype)
             h = np.clip((h - mean) / np.sqrt(var + dtype(self.obs_eps)),
                         -self.obs_clip, self.obs_clip).astype(dtype)
@@ -196,11 +196,11 @@ class ExportedPolicy:
     def save(self, directory: str | Path, stem: str = "policy") -> tuple[Path, Path]:
         """Write ``stem.npz`` (arrays) and ``stem.json`` (metadata) atomically."""
         directory = Path(directory)
-        arrays: dict[str, np.ndarray] = {"low": self.low, "high": self.high}
+        arrays: dict[str, Any] = {"low": self.low, "high": self.high}
         for k, (W, b) in enumerate(zip(self.weights, self.biases)):
             arrays[f"W{k}"] = W
             arrays[f"b{k}"] = b
-        if self.obs_mean is not None:
+        if self.obs_mean is not None and self.obs_var is not None:
             arrays["obs_mean"], arrays["obs_var"] = self.obs_mean, self.obs_var
         npz = directory / f"{stem}.npz"
         with atomic_target(npz) as tmp:
@@ -252,7 +252,7 @@ class ExportedPolicy:
             lines.append(arr(f"b{k}", b))
         lines.append(arr("low", self.low))
         lines.append(arr("high", self.high))
-        if self.obs_mean is not None:
+        if self.obs_mean is not None and self.obs_var is not None:
             lines.append(arr("obs_mean", self.obs_mean))
             lines.append(arr("obs_var", self.obs_var))
         R = real

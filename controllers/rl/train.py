@@ -322,7 +322,7 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
                 self.next_eval += hp["eval_every"]
                 self.label = f"eval return {res.mean_return:.1f}"
             if n >= self.next_ckpt:
-                with atomic_target(out / "checkpoints" / f"step_{n}.zip") as tmp:
+                with atomic_target(Path(out) / "checkpoints" / f"step_{n}.zip") as tmp:
                     model.save(tmp)
                 self.next_ckpt += hp["checkpoint_every"]
             return True

@@ -38,7 +38,7 @@ QuietOpt = Annotated[bool, typer.Option("--quiet", help="No progress bar.")]
 def report_context(
     out: Path | None,
     default_out: str,
-    preset: str,
+    preset: str | None,
     sets: list[str] | None,
     config: Path | None,
     resolution: float,

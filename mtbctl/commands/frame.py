@@ -19,7 +19,7 @@ unless told otherwise, find the braking-state steady state and report:
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -43,7 +43,7 @@ from mtbctl.validate import ForceOpt, about, count, finite, input_file, nonnegat
 from plant.atomic_io import atomic_savefig
 from plant.designs import design_by_name, load_designs
 from plant.errors import ParameterError
-from plant.units import ms_to_kmh
+from plant.units import kmh_to_ms, ms_to_kmh
 from plant.validation import check_finite, check_nonempty
 
 FramePresetOpt = Annotated[
@@ -111,7 +111,7 @@ def register(app: typer.Typer) -> None:
         model, params = _setup(preset, set_, config, speed_kmh, mu_level, kappa, design,
                                design_file, n_modes)
         if sweep:
-            speeds = np.array(_SWEEP_KMH) / 3.6
+            speeds = kmh_to_ms(np.array(_SWEEP_KMH))
             with console.status("speed sweep …"):
                 rows = speed_sweep(model, params, speeds)
             data = {"design": design or "original", "kappa": params.kappa, "e_z": params.e_z,
@@ -199,7 +199,7 @@ def register(app: typer.Typer) -> None:
             ezs = np.round(np.arange(0.0, 1.0001, 0.1), 4) * 1e-3
             with console.status("contact sweep …"):
                 rows = contact_sweep(model, params, mus, ezs)
-            data = {"design": design or "original", "sweep": [
+            data: dict[str, Any] = {"design": design or "original", "sweep": [
                 {"mu_G": r["mu_G"], "e_z_mm": r["e_z"] * 1e3,
                  "n_closed_left": r["n_closed_left"], "closed": r["closed"],
                  "F_N_L": r["F_N_L"]} for r in rows]}
@@ -337,13 +337,14 @@ def register(app: typer.Typer) -> None:
                 raise ParameterError(f"--map-size {map_size!r}: expected e.g. 15x11") from None
             if not (2 <= n_v <= 200 and 2 <= n_e <= 200):
                 raise ParameterError(f"--map-size {map_size!r}: each size must be in [2, 200]")
-        res: dict[str, list[dict]] = {}
+        res: dict[str, list[dict[str, Any]]] = {}
+        rows: list[dict[str, Any]]
         with console.status("designs …"):
             for name in names:
                 model = frame_model(name, params)
                 rows, x = [], None
                 for vk in speeds:
-                    op = frame_steady_state(model, params.replace(v=vk / 3.6), x0=x)
+                    op = frame_steady_state(model, params.replace(v=kmh_to_ms(vk)), x0=x)
                     x = op.x
                     modes = frame_modes(model, op)
                     a2, s1 = mode_by_label(modes, "asym2"), mode_by_label(modes, "sym1")
@@ -354,12 +355,12 @@ def register(app: typer.Typer) -> None:
                                  "re_sym1": s1.re if s1 else None,
                                  "max_re": max(m.re for m in modes if m.freq_hz < 60)})
                 res[name] = rows
-        base = res.get(names[0])
+        base = res[names[0]]
         for rows in res.values():
             for r, r0 in zip(rows, base):
                 r["F_B_rel"] = r["F_B"] / r0["F_B"]
-        data = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
-        maps = {}
+        data: dict[str, Any] = {"kappa": params.kappa, "e_z": params.e_z, "designs": res}
+        maps: dict[str, dict[str, Any]] = {}
         if with_map:
             from plant.frame.stability_map import stability_map
 
@@ -367,13 +368,13 @@ def register(app: typer.Typer) -> None:
             ez = np.linspace(0.0, 1.0, n_e)
             with console.status("speed x e_z maps …"):
                 for name in names:
-                    r = stability_map(frame_model(name, params), params, sp / 3.6, ez * 1e-3,
-                                      labels=())
-                    maps[name] = {"speeds_kmh": sp, "e_z_mm": ez, "max_re": r["max_re"],
-                                  "F_N_total": r["F_N_total"], "F_B": r["F_B"],
-                                  "unstable_share": float(np.nanmean(r["max_re"] > 0))}
+                    smap = stability_map(frame_model(name, params), params, kmh_to_ms(sp),
+                                         ez * 1e-3, labels=())
+                    maps[name] = {"speeds_kmh": sp, "e_z_mm": ez, "max_re": smap["max_re"],
+                                  "F_N_total": smap["F_N_total"], "F_B": smap["F_B"],
+                                  "unstable_share": float(np.nanmean(smap["max_re"] > 0))}
             data["map"] = maps
-        runs = {}
+        runs: dict[str, tuple[Any, Any]] = {}
         if braking:
             from rich.progress import Progress
 
@@ -381,12 +382,12 @@ def register(app: typer.Typer) -> None:
             with Progress(console=err_console, transient=True) as prog:
                 task = prog.add_task("braking runs", total=len(names))
                 for name in names:
-                    r, summ = braking_manoeuvre(
+                    run, summ = braking_manoeuvre(
                         frame_model(name, params), params, t_end=t_end, start=start,
                         t_on=t_on, t_off=t_off,
                         y_rest_m=None if y_rest_mm is None else y_rest_mm * 1e-3,
                         nudge_m=None if nudge_mm is None else nudge_mm * 1e-3)
-                    runs[name] = (r, summ)
+                    runs[name] = (run, summ)
                     prog.advance(task)
             info0 = runs[names[0]][0].info
             data["braking"] = {"start": start, "t_on": t_on if start == "activation" else 0.0,
@@ -487,7 +488,7 @@ def register(app: typer.Typer) -> None:
                                        sharex=True, squeeze=False)
                 ax = ax[:, 0]
                 first = next(iter(runs.values()))[0]
-                ax[0].plot(first.t, 3.6 * first["v"])
+                ax[0].plot(first.t, ms_to_kmh(first["v"]))
                 ax[0].set_ylabel("v (km/h)")
                 for k, (name, (r, _)) in enumerate(runs.items(), start=1):
                     ax[k].plot(r.t, r["F_B_A"] / 1e3, lw=0.5, label="F_B,A")

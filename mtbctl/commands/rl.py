@@ -164,11 +164,12 @@ def register(app: typer.Typer) -> None:
         _check_sb3_zip(model_zip, algo)
         import gymnasium as gym
         from stable_baselines3 import PPO, SAC, TD3
+        from stable_baselines3.common.base_class import BaseAlgorithm
 
         from controllers.rl.export import from_sb3
         from controllers.rl.policy import env_metadata
 
-        classes = {"ppo": PPO, "sac": SAC, "td3": TD3}
+        classes: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "sac": SAC, "td3": TD3}
         try:
             model = classes[algo].load(model_zip, device="cpu")
         except Exception as exc:  # SB3 raises anything from pickle, zip, torch and asserts

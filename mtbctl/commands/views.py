@@ -155,8 +155,8 @@ def register(app: typer.Typer) -> None:
         sensitivity; 1/Ms the smallest distance of the Nyquist curve to -1.
         """
         from controllers.linear_plant import linear_plant
-        from controllers.lqr import design_lqr
-        from controllers.observer import design_lqg
+        from controllers.lqr import StateFeedback, design_lqr
+        from controllers.observer import LQGController, design_lqg
         from mtbctl.validate import about
         from mtbctl.views import loop_frequency_data, plot_loop
         from plant.errors import ParameterError
@@ -168,6 +168,7 @@ def register(app: typer.Typer) -> None:
         params = resolve_params(preset, set_, config, model_name=model)
         with about(("--model", model)):
             lp = linear_plant(model, params, actuation="both")
+        ctrl: StateFeedback | LQGController
         if kind == "lqr":
             ctrl = design_lqr(lp, inputs, sample_time=sample_time)
         elif kind == "lqg":

@@ -87,13 +87,13 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
             eff = linear_effort(K, grid, ctrl.controlled, sample_time,
                                 asym2_deflection(model))["max"]
         else:  # scheduled: gains per speed
-            re, effs = [], []
+            re_pts, effs = [], []
             for g in grid:
                 Kg, _, _ = ctrl.gains_at(g.plant.params.v)
-                re.append(envelope_abscissa(Kg, [g], ctrl.controlled, sample_time)[0])
+                re_pts.append(envelope_abscissa(Kg, [g], ctrl.controlled, sample_time)[0])
                 effs.append(linear_effort(Kg, [g], ctrl.controlled, sample_time,
                                           asym2_deflection(model))["max"])
-            re, eff = np.array(re), float(max(effs))
+            re, eff = np.array(re_pts), float(max(effs))
         out.append({"controller": name, "max_re": float(np.max(re)),
                     "unstable_points": int(np.sum(re > 0)), "n_points": len(grid),
                     "meets_margin": bool(np.max(re) <= -spec.margin),

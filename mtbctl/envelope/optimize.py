@@ -31,6 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.optimize as so
+from numpy.typing import ArrayLike
 
 from mtbctl.common import resolve_params
 from mtbctl.envelope.spec import EnvelopeSpec
@@ -89,19 +90,19 @@ class EnvelopeProblem:
         self.evaluations = 0
 
     # --- design vector ------------------------------------------------------------------
-    def theta(self, z: Sequence[float]) -> np.ndarray:
+    def theta(self, z: ArrayLike) -> np.ndarray:
         """Full design vector from the free variables scaled to [0, 1]."""
         th = self.theta0.copy()
         th[self.idx] = self.lower + np.asarray(z, float) * (self.upper - self.lower)
         return th
 
-    def z_of(self, theta: Sequence[float]) -> np.ndarray:
+    def z_of(self, theta: ArrayLike) -> np.ndarray:
         """Scaled free variables of a full design vector."""
         th = np.asarray(theta, float)[self.idx]
         return (th - self.lower) / (self.upper - self.lower)
 
     # --- evaluation ---------------------------------------------------------------------
-    def evaluate(self, z: Sequence[float]) -> dict[str, Any]:
+    def evaluate(self, z_in: ArrayLike) -> dict[str, Any]:
         """Mean brake force, soft and true abscissa per point, and their z-gradients.
 
         Returns
@@ -110,7 +111,7 @@ class EnvelopeProblem:
             ``F_B`` (N, mean), ``dF_B`` (N per unit z), ``s`` (1/s per point), ``ds``
             (points x free), ``max_re`` (1/s per point), ``F_B_points`` (N per point).
         """
-        z = np.asarray(z, float)
+        z = np.asarray(z_in, float)
         key = z.tobytes()
         if key in self._cache:
             return self._cache[key]
@@ -231,35 +232,35 @@ class ParetoPoint:
     worst_point: dict[str, Any] = field(default_factory=dict)
 
 
-def solve_margin(prob: EnvelopeProblem, margin: float, z0: Sequence[float] | None = None,
+def solve_margin(prob: EnvelopeProblem, margin: float, z0: ArrayLike | None = None,
                  max_iter: int = 60) -> ParetoPoint:
     """Maximise the mean brake force subject to s_beta <= -margin on ``prob``'s grid."""
     nz = len(prob.free)
-    z0 = np.clip(prob.z_of(prob.theta0) if z0 is None else np.asarray(z0, float), 0, 1)
+    z_start = np.clip(prob.z_of(prob.theta0) if z0 is None else np.asarray(z0, float), 0, 1)
     ev0 = prob.evaluations
-    F_ref = max(prob.evaluate(z0)["F_B"], 1.0)
+    F_ref = max(prob.evaluate(z_start)["F_B"], 1.0)
     solver = "start"
-    z = z0
+    z = z_start
     if nz:
         cb = _Values(prob, F_ref)
         zs = ca.MX.sym("z", nz)
         y = cb(zs)
         nlp = {"x": zs, "f": -y[0], "g": y[1:]}
-        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                "ipopt.hessian_approximation": "limited-memory",
-                "ipopt.max_iter": max_iter, "ipopt.tol": 1e-6,
-                "ipopt.constr_viol_tol": 1e-6}
+        opts: dict[str, Any] = {
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.max_iter": max_iter, "ipopt.tol": 1e-6, "ipopt.constr_viol_tol": 1e-6}
         S = ca.nlpsol("envelope", "ipopt", nlp, opts)
         try:
-            sol = S(x0=z0, lbx=0.0, ubx=1.0, lbg=-np.inf, ubg=-margin)
+            sol = S(x0=z_start, lbx=0.0, ubx=1.0, lbg=-np.inf, ubg=-margin)
             z = np.clip(np.asarray(sol["x"]).ravel(), 0.0, 1.0)
             solver = "ipopt"
         except RuntimeError:
-            z = z0
+            z = z_start
         r = prob.evaluate(z)
         if not np.all(r["s"] <= -margin + 1e-6):
             # derivative-free fallback from the least infeasible of start and IPOPT's end
-            cands = [z0, z]
+            cands = [z_start, z]
             viol = [float(np.max(prob.evaluate(c)["s"] + margin)) for c in cands]
             zc = cands[int(np.argmin(viol))]
             cons = [{"type": "ineq", "fun": lambda q: -margin - prob.evaluate(
@@ -302,9 +303,10 @@ def solve_min_change(prob: EnvelopeProblem, margin: float, F_min: float,
     zs = ca.MX.sym("z", nz)
     y = cb(zs)
     nlp = {"x": zs, "f": ca.sumsqr(zs - z_ref), "g": ca.vertcat(-y[0], y[1:])}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
-            "ipopt.tol": 1e-7, "ipopt.constr_viol_tol": 1e-6}
+    opts: dict[str, Any] = {
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
+        "ipopt.tol": 1e-7, "ipopt.constr_viol_tol": 1e-6}
     S = ca.nlpsol("min_change", "ipopt", nlp, opts)
     best = None
     for z0 in (np.clip(z_ref, 0, 1), np.ones(nz), np.full(nz, 0.5)):
@@ -375,7 +377,7 @@ def optimise_envelope(spec: EnvelopeSpec, progress: Progress | None = None,
             if progress:
                 progress(f"{w}: margin {m:g} 1/s", done / total)
             best = None
-            starts = [z_prev] if z_prev is not None else []
+            starts: list[np.ndarray] = [z_prev] if z_prev is not None else []
             starts += [prob.z_of(prob.theta0), np.full(len(prob.free), 0.5)]
             for z0 in starts:
                 pt = solve_margin(prob, m, z0)
@@ -449,7 +451,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
     out: dict[str, Any] = {"per_level": {}, "design": {"wiring": wiring, **theta}}
     speeds = sorted(spec.speeds_kmh, reverse=True)
     all_re, all_fb, all_a2 = [], [], []
-    worst = {"max_re": -math.inf}
+    worst: dict[str, Any] = {"max_re": -math.inf}
     for k, mu in enumerate(spec.mu_levels):
         if progress:
             progress(f"frame {name}: mu {mu}", k / len(spec.mu_levels))

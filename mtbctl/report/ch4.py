@@ -8,6 +8,8 @@ with the numbers beside the thesis values. They are registered as sections of th
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from mtbctl.report.plots import plot_curves, plot_map, plot_rootlocus, plot_roots, save
@@ -251,7 +253,7 @@ def fig4_4(ctx: ReportContext) -> SectionResult:
         smap = stability_map(m, p, (xname, xv), ("k_mu", kmu))
         by = smap.border_y()
         borders[key] = (xv, by)
-        extra = [((defaults[xname],) * 2, K_MU_RANGE, "Table 4.1 value",
+        extra: list[tuple[Any, ...]] = [((defaults[xname],) * 2, K_MU_RANGE, "Table 4.1 value",
                   {"ls": ":", "color": "0.3"})]
         markers = []
         if key == "e":

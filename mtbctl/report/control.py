@@ -14,6 +14,7 @@ to the steady value. The full study over both models and every scenario is
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -147,6 +148,7 @@ def markdown_table(rows: list[dict]) -> str:
                          + f"{r['status']} |" + " |" * (len(cols) - 4))
             continue
         vals = []
+        v: Any
         for c in cols:
             if c == "F_eq/steady":
                 v = float(r["F_B_eq"]) / float(r["F_B_steady"])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib.util
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -160,7 +161,8 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
             "Skipped: no exported single-magnet voltage policy (policy.json + policy.npz) "
             "was found in controllers/rl/policies/ or the output directory. Run `mtbctl demo "
             "--with-rl` to train a small PPO policy (about 1.5 min), or `mtbctl train`.\n"))
-    rows = []
+    rows: list[dict[str, Any]] = []
+    r: Any  # an evaluation run here, a table row further down
     for c in ("none", "lqr-voltage"):
         r = evaluate(c, "nominal", "single", ctx.params, sample_time=SAMPLE_TIME)
         rows.append({**metrics_table([r])[0], "status": "ok",

@@ -82,8 +82,9 @@ def timedomain_section(out_dir: str | Path, params: BrakeParams | None = None,
               for name in ("single", "double-series", "double-parallel")}
     # Demo braking: from 40 km/h at 0.4 m/s² down to 4 km/h, so the run spends long
     # enough below the critical speed for the growth to show (10 s below 24.6 km/h).
-    sc = Scenario(v0=kmh_to_ms(30.0 if quick else 40.0), decel=0.4 if not quick
-                  else 0.8, v_off=kmh_to_ms(4.0))
+    v0_kmh, v_off_kmh = (30.0 if quick else 40.0), 4.0
+    sc = Scenario(v0=kmh_to_ms(v0_kmh), decel=0.4 if not quick else 0.8,
+                  v_off=kmh_to_ms(v_off_kmh))
     br = run_braking("single", p, sc)
     figs.append(plot_braking(br, out / "td_braking.png", v_crit_kmh=v_crit["single"]))
 
@@ -137,8 +138,8 @@ The branch continued to C_rot = 1 reaches amplitude {hr.branch[-1].amplitude:.4g
 
 ![bifurcation](td_bifurcation.png)
 
-Braking from {sc.v0 * 3.6:.0f} km/h at {sc.decel:g} m/s², mean mu (2.3), brake off below
-{sc.v_off * 3.6:.0f} km/h: F_B,eq (1.19) = {br.metrics['F_B_eq']:.0f} N, vibration RMS
+Braking from {v0_kmh:.0f} km/h at {sc.decel:g} m/s², mean mu (2.3), brake off below
+{v_off_kmh:.0f} km/h: F_B,eq (1.19) = {br.metrics['F_B_eq']:.0f} N, vibration RMS
 {br.metrics['F_B_vib_rms']:.1f} N. Critical speeds (Hopf along v, fit (2.3)):
 single {v_crit['single']:.1f} km/h, double parallel {v_crit['double-parallel']:.1f} km/h,
 double series (asymmetric mode) {v_crit['double-series']:.1f} km/h. Above the critical

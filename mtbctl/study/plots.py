@@ -117,7 +117,8 @@ def plot_root_loci(panels: Mapping[str, tuple[np.ndarray, list, list]], xlabel: 
     rows = -(-n // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False,
                              constrained_layout=True)
-    xs_all = np.concatenate([np.asarray(p[0], float) for p in panels.values()] or [[0.0]])
+    xs_all = np.concatenate([np.asarray(p[0], float) for p in panels.values()]
+                            or [np.zeros(1)])
     norm = plt.Normalize(float(np.nanmin(xs_all)), float(np.nanmax(xs_all)))
     sc = None
     for ax, (label, (x, re, freq)) in zip(axes.flat, panels.items()):
@@ -156,12 +157,12 @@ def plot_time_histories(curves: Mapping[str, tuple[np.ndarray, np.ndarray]], xla
 def plot_bars(labels: Sequence[str], mean: Sequence[float], low: Sequence[float],
               high: Sequence[float], ylabel: str) -> Figure:
     """Bar per group at the mean, whiskers from min to max."""
-    mean, low, high = (np.asarray(v, dtype=float) for v in (mean, low, high))
+    m, lo, hi = (np.asarray(v, dtype=float) for v in (mean, low, high))
     fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(labels) + 2), 3.6),
                            constrained_layout=True)
     pos = np.arange(len(labels))
-    ax.bar(pos, mean, color="tab:blue", alpha=0.75)
-    ax.errorbar(pos, mean, yerr=[mean - low, high - mean], fmt="none", ecolor="k", capsize=4)
+    ax.bar(pos, m, color="tab:blue", alpha=0.75)
+    ax.errorbar(pos, m, yerr=[m - lo, hi - m], fmt="none", ecolor="k", capsize=4)
     ax.set_xticks(pos, labels, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel(ylabel + " (bar: mean, whiskers: min-max)")
     ax.axhline(0.0, color="k", lw=0.6)

@@ -113,7 +113,7 @@ class PointContext:
 
 
 PointFunc = Callable[[PointContext, Mapping[str, Any]], Outputs]
-BatchFunc = Callable[[Sequence[PointContext], Mapping[str, Any]], list[Outputs]]
+BatchFunc = Callable[[Sequence[PointContext], Mapping[str, Any]], list[Outputs | Exception]]
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ class Analysis:
         return 0.0, isinstance(default, int | float) and default > 0
 
     def run_chunk(self, contexts: Sequence[PointContext],
-                  options: Mapping[str, Any]) -> list[Outputs]:
+                  options: Mapping[str, Any]) -> list[Outputs | Exception]:
         """Evaluate the analysis on every context (batch path if there is one)."""
         if self.batch is not None:
             return self.batch(contexts, options)

@@ -95,8 +95,8 @@ _TOP_KEYS = ("study", "params", "grid", "options", "report")
 _STUDY_KEYS = ("name", "description", "seed", "preset", "models", "designs",
                "controllers", "scenarios", "analyses", "chunk_size")
 _REPORT_KEYS = ("maps", "metric", "bars", "pareto", "title")
-_RANDOM_KINDS = {"uniform": ("low", "high"), "loguniform": ("low", "high"),
-                 "normal": ("mean", "std")}
+_RANDOM_KINDS: dict[str, tuple[str, ...]] = {
+    "uniform": ("low", "high"), "loguniform": ("low", "high"), "normal": ("mean", "std")}
 _AXIS_KEYS = ("values", "range", "n", "step", "scale", "random", "low", "high", "mean",
               "std")
 
@@ -584,8 +584,10 @@ def _axis_values(ctx: _Ctx, name: str, spec: dict, seed: int, key: tuple) -> lis
         raise ctx.error("give exactly one of values, range or random", *key,
                         choices=("values", "range", "random"))
     kind = kinds[0]
+    rk = spec.get("random")
+    random_keys = _RANDOM_KINDS.get(rk, ()) if isinstance(rk, str) else ()
     allowed = {"values": {"values"}, "range": {"range", "n", "step", "scale"},
-               "random": {"random", "n", *_RANDOM_KINDS.get(spec.get("random"), ())}}[kind]
+               "random": {"random", "n", *random_keys}}[kind]
     for k in spec:
         if k not in allowed:
             raise ctx.error(f"key {k!r} does not go with {kind!r}", *key, k,

@@ -115,7 +115,7 @@ def software_info() -> dict[str, str]:
         except (OSError, KeyError, tomllib.TOMLDecodeError):
             mtb = "unknown"
     return {"mtbctl": mtb, "numpy": numpy.__version__, "scipy": scipy.__version__,
-            "casadi": casadi.__version__}
+            "casadi": casadi.CasadiMeta.version()}
 
 
 @dataclass
@@ -332,7 +332,9 @@ class StudyStore:
                 "INSERT INTO runs (started_at, executor, n_chunks, n_points, status, software)"
                 " VALUES (?, ?, ?, ?, 'running', ?)",
                 (_now(), executor, n_chunks, n_points, json.dumps(software_info())))
-        return int(cur.lastrowid)
+        if cur.lastrowid is None:  # sqlite3 sets it after every successful INSERT
+            raise RuntimeError("the study store returned no id for the new run")
+        return cur.lastrowid
 
     def end_run(self, run_id: int, status: str) -> None:
         """Record the end of a run (``finished`` or ``interrupted``)."""

@@ -141,7 +141,7 @@ def controlled_braking(name: str, model_name: str, params, sc: Scenario,
                        design=design, x0=x0, u_nominal=np.asarray(lp.op.u, dtype=float))
 
 
-def braking_scenario(name: str, mu_level: str, dt_out: float) -> Scenario:
+def braking_scenario(name: str | None, mu_level: str, dt_out: float) -> Scenario:
     """The :class:`Scenario` of a named scenario at a friction level."""
     if name not in SCENARIO_SPECS:
         raise ModelError(f"scenario {name!r} is unknown; expected one of "

@@ -299,8 +299,8 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
         for yb in breaks:
             if yb not in key:
                 key[yb] = _at(b.node(f"rod_{rod}_y{yb:+.3f}", (x, yb, g.rod_height)))
-        for k, (y0, y1) in enumerate(itertools.pairwise(breaks)):
-            b.line(key[y0], key[y1], g.n_rod_segment_elements, s.rod, "rod", f"rod_{rod}_{k}_")
+        for seg, (y0, y1) in enumerate(itertools.pairwise(breaks)):
+            b.line(key[y0], key[y1], g.n_rod_segment_elements, s.rod, "rod", f"rod_{rod}_{seg}_")
         points[f"rod_{rod}_mid"] = (key[0.0][0], key[0.0][1].copy())
         if rod == "front":
             dz = np.array([0.0, 0.0, g.stop_height - g.rod_height])
@@ -310,13 +310,13 @@ def assemble_frame(geometry: FrameGeometry, sections: FrameSections) -> FrameMod
     K, M = np.zeros((n, n)), np.zeros((n, n))
     groups = {"beam", "rod", "magnet", "bracket"}
     K_members = {grp: np.zeros((n, n)) for grp in groups}
-    for (i, oi), (j, oj), sec, grp in b.elements:
-        ke, me = element_matrices(b.xyz[i] + oi, b.xyz[j] + oj, sec)
+    for (ni, oi), (nj, oj), sec, grp in b.elements:
+        ke, me = element_matrices(b.xyz[ni] + oi, b.xyz[nj] + oj, sec)
         T = np.zeros((12, 12))
         T[0:6, 0:6] = _offset_map(oi)
         T[6:12, 6:12] = _offset_map(oj)
         ke, me = T.T @ ke @ T, T.T @ me @ T
-        idx = np.r_[6 * i:6 * i + 6, 6 * j:6 * j + 6]
+        idx = np.r_[6 * ni:6 * ni + 6, 6 * nj:6 * nj + 6]
         K_members[grp][np.ix_(idx, idx)] += ke
         M[np.ix_(idx, idx)] += me
     for j in MAGNETS:

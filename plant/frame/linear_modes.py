@@ -95,10 +95,10 @@ def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndar
         strain = uf / np.maximum(np.abs(uf) + np.abs(us), 1e-300)
         f = lam[osc].imag / (2 * np.pi)
         infos = label_modes(f, Y1, Yc, lat, strain)
-        for info in infos:
-            lv = lam[osc[info.index]]
-            modes.append(FrameMode(info.label, info.freq_hz, float(lv.real), float(lv.imag),
-                                   info.pattern, info.lateral_share))
+        for mi in infos:
+            lv = lam[osc[mi.index]]
+            modes.append(FrameMode(mi.label, mi.freq_hz, float(lv.real), float(lv.imag),
+                                   mi.pattern, mi.lateral_share))
     for i in range(len(lam)):
         if abs(lam[i].imag) <= 1e-6:
             modes.append(FrameMode("real", 0.0, float(lam[i].real), 0.0, (), 0.0))

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -180,7 +181,8 @@ def design_preset(design: Design, preset: str = "thesis-ch5") -> FramePreset:
 class _Frame:
     reduced: ReducedFrame
     T: dict[str, np.ndarray] = field(default_factory=dict)  # 3 × n_q translation maps
-    Q_weight: np.ndarray | None = None  # generalised weight per g (downward), n_q
+    # generalised weight per g (downward), n_q
+    Q_weight: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def _frame_data(fp: FramePreset, n_modes: int, basis: str) -> _Frame:
@@ -219,6 +221,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     netlist.validate(4)
     p, P = param_symbols()
     loop_labels = [netlist.loop_label(k, MAGNETS) for k in range(len(netlist.loops))]
+    u: Any  # one symbol per loop (list) or the common source voltage (SX)
     if options.loop_sources:
         u_loops = [ca.SX.sym(f"u_src_{lb}") for lb in loop_labels]
         u = list(u_loops)  # one source per loop (Netlist takes the sequence)
@@ -386,9 +389,9 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         put(f"F_Az_{c}", F_Az[c], "N")
     for j in MAGNETS:
         put(f"y_{j}", pos(f"{j}_c")[1], "m")
-    for k in range(len(netlist.loops)):
-        nm = "i_" + "".join(MAGNETS[cc] for cc in netlist.loops[k].coils)
-        put(nm, i_loop[k], "A")
+    for li, loop in enumerate(netlist.loops):
+        nm = "i_" + "".join(MAGNETS[cc] for cc in loop.coils)
+        put(nm, i_loop[li], "A")
     # bending proxies: lateral deflection of member midpoints from the chord (m)
     put("bend_rod_front", pos("rod_front_mid")[1] - 0.5 * (pos("A1")[1] + pos("C1")[1]), "m")
     put("bend_rod_rear", pos("rod_rear_mid")[1] - 0.5 * (pos("B1")[1] + pos("D1")[1]), "m")

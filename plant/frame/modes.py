@@ -57,7 +57,7 @@ class ModeInfo:
 
     label: str
     freq_hz: float
-    pattern: tuple[float, float, float, float]
+    pattern: tuple[float, ...]
     lateral_share: float
     strain_share: float
     index: int

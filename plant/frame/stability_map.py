@@ -4,9 +4,11 @@ vectorised Newton + eigenvalues over a grid column with ``casadi.Function.map``.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
+from numpy.typing import ArrayLike
 
 from plant.errors import SteadyStateError
 from plant.frame.linear_modes import F_MAX_LABEL, label_eigen, mode_by_label
@@ -27,8 +29,8 @@ def _batched_newton(F, x, U, P, tol=1e-10, max_iter=40, f_only=None):
 def stability_map(
     model: SymbolicModel,
     params: BrakeParams,
-    speeds: Sequence[float],
-    e_z_values: Sequence[float],
+    speeds: ArrayLike,
+    e_z_values: ArrayLike,
     labels: Sequence[str] = ("asym2", "sym1"),
     progress: Callable[[int], None] | None = None,
     max_dv: float = 0.5,
@@ -56,7 +58,8 @@ def stability_map(
         label (``labels=()`` skips the eigenvectors: eigenvalues only, ~3× faster),
         ``converged`` (bool grid), ``F_N_total`` (N) and ``F_B`` (N) grids.
     """
-    speeds, ez = np.asarray(speeds, float), np.asarray(e_z_values, float)
+    speeds = np.asarray(speeds, float)
+    ez = np.asarray(e_z_values, float)
     ne = len(ez)
     nt = max(1, min(threads, ne))
     par = ("thread", nt) if nt > 1 else ("serial",)
@@ -79,7 +82,8 @@ def stability_map(
         op = frame_steady_state(model, p0.replace(e_z=float(e)), x0=x)
         X[:, k] = x = op.x
         e_prev = e
-    out = {"speeds": speeds, "e_z": ez, "max_re": np.full((len(speeds), ne), np.nan),
+    out: dict[str, Any] = {
+           "speeds": speeds, "e_z": ez, "max_re": np.full((len(speeds), ne), np.nan),
            "converged": np.zeros((len(speeds), ne), bool),
            "F_N_total": np.full((len(speeds), ne), np.nan),
            "F_B": np.full((len(speeds), ne), np.nan)}
@@ -98,7 +102,7 @@ def stability_map(
         X_prev = X.copy()
         X, ok, J_last = _batched_newton(Fm, X, U, P, f_only=fm)
         fixed = np.nonzero(~ok)[0]  # columns for the fallback chain
-        for k in fixed:  # contact snap-through: full fallback chain
+        for k in fixed.tolist():  # contact snap-through: full fallback chain
             try:
                 opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
                                          x0=X_prev[:, k])
@@ -115,7 +119,7 @@ def stability_map(
         re_max = np.where(np.abs(lam_all.imag) / (2 * np.pi) < F_MAX_LABEL, lam_all.real,
                           -np.inf).max(axis=1)
         redo = np.nonzero(ok & (re_max > saddle_tol))[0]
-        for k in redo:
+        for k in redo.tolist():
             try:
                 opk = frame_steady_state(model, params.replace(v=float(v), e_z=float(ez[k])),
                                          x0=X_prev[:, k])

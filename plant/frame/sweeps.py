@@ -4,7 +4,7 @@ passive designs along speed (Figs. 6.3/6.4)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 from plant.errors import SteadyStateError
 from plant.frame.linear_modes import frame_modes
@@ -72,8 +72,8 @@ def speed_sweep(
 def contact_sweep(
     model: SymbolicModel,
     params: BrakeParams,
-    mu_values: Sequence[float],
-    e_z_values: Sequence[float],
+    mu_values: Iterable[float],
+    e_z_values: Iterable[float],
 ) -> list[dict]:
     """Contact status over μ̃_G and e_z (Fig. 5.1, Table 5.2); linear friction law.
 
