@@ -175,7 +175,8 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
     active_band : float
         Points whose max Re is within this band (1/s) of the worst, and above
         -(design margin) - 0.5 1/s, enter the problem (the others cannot violate the
-        margin nearby; every round re-checks the whole grid).
+        margin nearby; every round re-checks the whole grid and adds its new such points
+        to the active set, which never shrinks).
     max_rounds, max_iter : int
         Active-set rounds and L-BFGS iterations per round.
 
@@ -224,12 +225,16 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
 
     theta = np.zeros(m * n)
     worst = envelope_abscissa(K, grid, ctl, T)
+    active: set[int] = set()
     rounds = 0
     for rounds in range(1, max_rounds + 1):
         if worst.max() <= -margin:
             break
         top = worst.max()
-        act = [g for g, r in zip(grid, worst) if r > max(top - active_band, -target - 0.5)]
+        # the active set only grows (cutting-plane rule): a point once active stays in
+        # the problem, so rounds cannot cycle between two sets of points
+        active |= {i for i, r in enumerate(worst) if r > max(top - active_band, -target - 0.5)}
+        act = [grid[i] for i in sorted(active)]
         if progress:
             progress(f"round {rounds}: {len(act)} active points, max Re {top:+.3f} 1/s")
         r = so.minimize(objective, theta, args=(act,), jac=True, method="L-BFGS-B",

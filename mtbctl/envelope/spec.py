@@ -78,6 +78,8 @@ ACTIVE_CONTROLLERS: dict[str, str] = {
     "scheduled-pressure": "LQR scheduled over speed on mean mu (controllers/scheduling.py)",
     "robust-pressure": "multi-model (scenario) state feedback stabilising every grid "
                        "point (controllers/robust.py)",
+    "hinf-pressure": "H-infinity state feedback with the LQR's weights, input and envelope "
+                     "disturbance channels, checked on the same grid (controllers/hinf.py)",
     "mpc-pressure": "constrained MPC with the valve's rate band and pressure range "
                     "(controllers/mpc.py); linear check with its unconstrained law",
 }
