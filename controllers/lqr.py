@@ -272,7 +272,9 @@ def lqr_gains(A, B, Q, R, discrete: bool = False,
             "the asymmetric mode of a double model (use individual cylinders)"
         )
     try:
-        K, S, E = (control.dlqr if discrete else control.lqr)(A, B, Q, R)
+        # method="scipy": with slycot installed, python-control would switch to SLICOT,
+        # whose sg02ad fails on the frame's DARE (docs/envelope.md, H-infinity)
+        K, S, E = (control.dlqr if discrete else control.lqr)(A, B, Q, R, method="scipy")
     except Exception as exc:  # python-control raises ValueError / ControlArgument / LinAlgError
         raise DesignError(
             f"no stabilising LQR solution ({exc}); an unstable mode is not controllable by "

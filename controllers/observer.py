@@ -172,7 +172,7 @@ def design_kalman(
         Qn = np.diag((q * xs) ** 2 * sample_time)
     Qn = as_array(Qn, (n, n), "Qn")
     try:
-        L, P, E = control.dlqe(F, np.eye(n), C, Qn, Rn)
+        L, P, E = control.dlqe(F, np.eye(n), C, Qn, Rn, method="scipy")  # as lqr.py
     except Exception as exc:
         raise DesignError(
             f"no stabilising Kalman gain for measurements {measurements} ({exc}); an "
