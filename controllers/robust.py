@@ -227,21 +227,27 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
     worst = envelope_abscissa(K, grid, ctl, T)
     active: set[int] = set()
     rounds = 0
+    best_theta, best_worst = theta, worst
     for rounds in range(1, max_rounds + 1):
-        if worst.max() <= -margin:
+        if best_worst.max() <= -margin:
             break
         top = worst.max()
-        # the active set only grows (cutting-plane rule): a point once active stays in
-        # the problem, so rounds cannot cycle between two sets of points
+        # cutting-plane rules: the active set only grows (a point once active stays in
+        # the problem, so rounds cannot cycle between two sets of points), every round
+        # starts from the best gain so far and a round's gain is kept only if it lowers
+        # the worst max Re over the whole grid
         active |= {i for i, r in enumerate(worst) if r > max(top - active_band, -target - 0.5)}
         act = [grid[i] for i in sorted(active)]
         if progress:
-            progress(f"round {rounds}: {len(act)} active points, max Re {top:+.3f} 1/s")
-        r = so.minimize(objective, theta, args=(act,), jac=True, method="L-BFGS-B",
+            progress(f"round {rounds}: {len(act)} active points, max Re "
+                     f"{best_worst.max():+.3f} 1/s")
+        r = so.minimize(objective, best_theta, args=(act,), jac=True, method="L-BFGS-B",
                         options={"maxiter": max_iter})
-        theta = r.x
-        K = K0 + theta.reshape(m, n) * S
-        worst = envelope_abscissa(K, grid, ctl, T)
+        worst = envelope_abscissa(K0 + r.x.reshape(m, n) * S, grid, ctl, T)
+        if worst.max() < best_worst.max():
+            best_theta, best_worst = r.x, worst
+    theta, worst = best_theta, best_worst
+    K = K0 + theta.reshape(m, n) * S
     change = float(np.sqrt(np.mean(theta ** 2)))
     info = dict(nominal.design_info)
     info.update({
