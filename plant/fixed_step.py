@@ -32,6 +32,7 @@ docs/frame.md ("Speed").
 from __future__ import annotations
 
 import ctypes
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -78,6 +79,11 @@ class ModelKernels:
     def compiled(self) -> bool:
         """True if the right-hand side runs compiled."""
         return _calls(self.model).compiled
+
+    @property
+    def has_compiled_outputs(self) -> bool:
+        """True if the outputs run compiled (compiles them on first use)."""
+        return self._raw("h") is not None
 
     def f(self, X: np.ndarray, U: np.ndarray, P: np.ndarray, out: np.ndarray) -> None:
         """``out[k] = f(X[k], U[k], P[k])`` (U, P may be 1-D: shared by all rows)."""
@@ -200,74 +206,188 @@ def _step_functions(model: SymbolicModel) -> list[ca.Function]:
 
 
 _TRAP_C = r"""
-/* Trapezoidal substeps of many rows with a simplified Newton iteration (early exit).
-   Row k starts at substep done[k] and stops at n_sub or at the first substep whose
-   iteration does not converge in kmax corrections (done[k] tells where). */
-CASADI_SYMBOL_EXPORT int mtb_trap_run(int n_rows, int n_sub, int kmax,
-    casadi_real* X, casadi_real* FX, const casadi_real* W,
-    const casadi_real* UB, const casadi_real* PB,
-    long long su_row, long long su_step, long long sp_row, long long sp_step,
-    const casadi_real* c, int* done, casadi_real* eta, casadi_real* err,
-    casadi_int* iw, casadi_real* w, casadi_real* tmp, long long* nf) {
-  const int nx = @NX@;
-  const casadi_real h = c[0], rtol = c[1], atol = c[2];
-  casadi_real *base = tmp, *z = tmp + nx, *fz = tmp + 2 * nx, *r = tmp + 3 * nx;
+/* Trapezoidal substeps of many rows, simplified Newton on the reduced unknowns.
+
+   States i with xdot_i = x_j (positions whose derivative is a velocity state) are
+   eliminated exactly: z_i = x_i + h/2 (x_j + z_j). Newton runs on the other M states
+   with the iteration matrix W = I - h/2 (J_RR + h/2 J_RE) kept as its LU factors
+   between substeps and calls; it is refreshed (forward differences of the compiled f,
+   M + 1 evaluations) when the LU is missing, made for another h, or the iteration with
+   the kept one fails to converge in kmax corrections; then the substep is redone.
+   Row k starts at substep done[k] and stops at n_sub or at the first substep that
+   fails with a fresh matrix (done[k] tells where). */
+static const int mtb_red[@M@] = {@RED@};
+static const int mtb_part[@NX@] = {@PART@};
+
+static int mtb_f(const casadi_real* x, const casadi_real* u, const casadi_real* p,
+                 casadi_real* out, casadi_int* iw, casadi_real* w) {
   const casadi_real* arg[@SZ_ARG@];
   casadi_real* res[@SZ_RES@];
-  int k, j, it, i, l, ok;
+  int i;
   for (i = 0; i < @SZ_ARG@; ++i) arg[i] = 0;
   for (i = 0; i < @SZ_RES@; ++i) res[i] = 0;
+  arg[0] = x; arg[1] = u; arg[2] = p; res[0] = out;
+  return @RHS@(arg, res, iw, w, 0);
+}
+
+/* W = I - h/2 dF/dz_R at x by forward differences, LU-factorised in place (row-major,
+   partial pivoting). Returns 1 if f fails, 2 if W is singular. */
+static int mtb_refresh(const casadi_real* x, const casadi_real* u, const casadi_real* p,
+                       casadi_real h, casadi_real dmin, casadi_real* A, int* piv,
+                       casadi_real* xp, casadi_real* f0, casadi_real* fp,
+                       casadi_int* iw, casadi_real* w, long long* nf) {
+  const int nx = @NX@, m = @M@;
+  int c, r, i, k, best;
+  for (i = 0; i < nx; ++i) xp[i] = x[i];
+  if (mtb_f(x, u, p, f0, iw, w)) return 1;
+  ++*nf;
+  for (c = 0; c < m; ++c) {
+    const int s = mtb_red[c];
+    const casadi_real d = 1.4901161193847656e-08 * (fabs(x[s]) > dmin ? fabs(x[s]) : dmin);
+    xp[s] = x[s] + d;
+    for (i = 0; i < nx; ++i) if (mtb_part[i] == s) xp[i] = x[i] + 0.5 * h * d;
+    if (mtb_f(xp, u, p, fp, iw, w)) return 1;
+    ++*nf;
+    for (r = 0; r < m; ++r)
+      A[r * m + c] = (r == c ? 1.0 : 0.0) - 0.5 * h * (fp[mtb_red[r]] - f0[mtb_red[r]]) / d;
+    xp[s] = x[s];
+    for (i = 0; i < nx; ++i) if (mtb_part[i] == s) xp[i] = x[i];
+  }
+  for (k = 0; k < m; ++k) {
+    casadi_real amax = fabs(A[k * m + k]), t;
+    best = k;
+    for (r = k + 1; r < m; ++r)
+      if (fabs(A[r * m + k]) > amax) { amax = fabs(A[r * m + k]); best = r; }
+    piv[k] = best;
+    if (!(amax > 0)) return 2;
+    if (best != k)
+      for (c = 0; c < m; ++c) {
+        t = A[k * m + c]; A[k * m + c] = A[best * m + c]; A[best * m + c] = t;
+      }
+    for (r = k + 1; r < m; ++r) {
+      const casadi_real l = A[r * m + k] / A[k * m + k];
+      A[r * m + k] = l;
+      if (l != 0) for (c = k + 1; c < m; ++c) A[r * m + c] -= l * A[k * m + c];
+    }
+  }
+  return 0;
+}
+
+static void mtb_solve(const casadi_real* A, const int* piv, casadi_real* b) {
+  const int m = @M@;
+  int k, c;
+  for (k = 0; k < m; ++k) {
+    if (piv[k] != k) { casadi_real t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+    for (c = 0; c < k; ++c) b[k] -= A[k * m + c] * b[c];
+  }
+  for (k = m - 1; k >= 0; --k) {
+    for (c = k + 1; c < m; ++c) b[k] -= A[k * m + c] * b[c];
+    b[k] /= A[k * m + k];
+  }
+}
+
+/* opt: rtol, atol, divergence limit of the contraction rate, FD floor of |x| */
+CASADI_SYMBOL_EXPORT int mtb_trap(int n_rows, int n_sub, int kmax, casadi_real* X,
+    casadi_real* LU, int* PIV, casadi_real* HLU, casadi_real* ETA,
+    const casadi_real* UA, const casadi_real* UB, const casadi_real* PA,
+    const casadi_real* PB, long long su_row, long long su_step, long long sp_row,
+    long long sp_step, const casadi_real* H, long long h_step, const int* restart,
+    casadi_real* XOUT, const int* rec, int n_rec, const casadi_real* opt, int* done,
+    long long* cnt, casadi_int* iw, casadi_real* w, casadi_real* tmp) {
+  const int nx = @NX@, m = @M@;
+  const casadi_real rtol = opt[0], atol = opt[1], div = opt[2], dmin = opt[3];
+  casadi_real *fx = tmp, *base = tmp + nx, *z = tmp + 2 * nx, *fz = tmp + 3 * nx,
+              *r = tmp + 4 * nx, *xp = tmp + 5 * nx, *f0 = tmp + 6 * nx, *fp = tmp + 7 * nx;
+  int k, j, it, i, c, ok, fresh, j0, code;
   for (k = 0; k < n_rows; ++k) {
     casadi_real* x = X + (long long) k * nx;
-    casadi_real* fx = FX + (long long) k * nx;
-    const casadi_real* Wk = W + (long long) k * nx * nx;
-    for (j = done[k]; j < n_sub; ++j) {
+    casadi_real* A = LU + (long long) k * m * m;
+    int* piv = PIV + (long long) k * m;
+    j0 = done[k];
+    for (j = j0; j < n_sub; ++j) {
+      const casadi_real h = H[j * h_step];
       const casadi_real* ub = UB + k * su_row + j * su_step;
       const casadi_real* pb = PB + k * sp_row + j * sp_step;
-      casadi_real prev = 0, est = 1e300, theta = 1, nrm;
-      ok = 0;
-      eta[k] = pow(eta[k] > 1e-4 ? eta[k] : 1e-4, 0.8);
-      for (i = 0; i < nx; ++i) {
-        base[i] = x[i] + 0.5 * h * fx[i];
-        z[i] = x[i] + h * fx[i];
+      if (j == j0 || (restart && restart[j])) {
+        if (mtb_f(x, UA + k * su_row + j * su_step, PA + k * sp_row + j * sp_step, fx, iw, w))
+          return 1;
+        ++cnt[0];
       }
-      arg[1] = ub;
-      arg[2] = pb;
-      for (it = 0; it < kmax; ++it) {
-        arg[0] = z;
-        res[0] = fz;
-        if (@RHS@(arg, res, iw, w, 0)) return 1;
-        ++*nf;
-        for (i = 0; i < nx; ++i) r[i] = z[i] - base[i] - 0.5 * h * fz[i];
-        nrm = 0;
+      fresh = 0;
+      if (!(HLU[k] == h)) {
+        code = mtb_refresh(x, ub, pb, h, dmin, A, piv, xp, f0, fp, iw, w, cnt);
+        if (code) { HLU[k] = 0; done[k] = j; if (code == 1) return 1; break; }
+        HLU[k] = h; fresh = 1; ++cnt[1];
+      }
+      for (;;) {
+        casadi_real prev = 0, est = 1e300, theta = 1, nrm;
+        ok = 0;
+        ETA[k] = pow(ETA[k] > 1e-4 ? ETA[k] : 1e-4, 0.8);
         for (i = 0; i < nx; ++i) {
-          const casadi_real* wi = Wk + (long long) i * nx;
-          casadi_real s = 0, q;
-          for (l = 0; l < nx; ++l) s += wi[l] * r[l];
-          z[i] -= s;
-          q = fabs(s) / (atol + rtol * fabs(z[i]));
-          if (!(q <= nrm)) nrm = q; /* NaN propagates */
+          base[i] = x[i] + 0.5 * h * fx[i];
+          z[i] = x[i] + h * fx[i];
         }
-        if (!(nrm == nrm)) break;
-        if (it == 0) {
-          est = nrm * eta[k];
-        } else {
-          theta = nrm / (prev > 1e-300 ? prev : 1e-300);
-          if (theta < 0.9) eta[k] = theta / (1 - theta);
-          est = nrm * (theta < 0.9 ? theta / (1 - theta) : 10.0);
+        for (i = 0; i < nx; ++i) if (mtb_part[i] >= 0) z[i] = base[i] + 0.5 * h * z[mtb_part[i]];
+        for (it = 0; it < kmax; ++it) {
+          if (mtb_f(z, ub, pb, fz, iw, w)) return 1;
+          ++cnt[0];
+          for (c = 0; c < m; ++c)
+            r[c] = z[mtb_red[c]] - base[mtb_red[c]] - 0.5 * h * fz[mtb_red[c]];
+          mtb_solve(A, piv, r);
+          nrm = 0;
+          for (c = 0; c < m; ++c) {
+            const int s = mtb_red[c];
+            casadi_real q;
+            z[s] -= r[c];
+            q = fabs(r[c]) / (atol + rtol * fabs(z[s]));
+            if (!(q <= nrm)) nrm = q; /* NaN propagates */
+          }
+          for (i = 0; i < nx; ++i) if (mtb_part[i] >= 0) {
+            const casadi_real zi = base[i] + 0.5 * h * z[mtb_part[i]];
+            const casadi_real q = fabs(zi - z[i]) / (atol + rtol * fabs(zi));
+            z[i] = zi;
+            if (!(q <= nrm)) nrm = q;
+          }
+          if (!(nrm == nrm)) break;
+          if (it == 0) {
+            est = nrm * ETA[k];
+          } else {
+            theta = nrm / (prev > 1e-300 ? prev : 1e-300);
+            if (theta < 0.9) ETA[k] = theta / (1 - theta);
+            est = nrm * (theta < 0.9 ? theta / (1 - theta) : 10.0);
+          }
+          if (est <= 1.0) { ok = 1; break; }
+          if (it > 0 && theta >= div) break; /* diverging */
+          prev = nrm;
         }
-        if (est <= 1.0) { ok = 1; break; }
-        if (it > 0 && theta >= 2.0) break; /* diverging */
-        prev = nrm;
+        if (ok || fresh >= 3) break;
+        ++cnt[2];
+        /* the first refresh at the substep's start; after a failure with a fresh
+           matrix, at the last iterate (Newton with matrix updates, e.g. a contact
+           switching inside the substep) */
+        {
+          const casadi_real* at = x;
+          if (fresh) {
+            int fin = 1;
+            for (i = 0; i < nx; ++i) if (!(z[i] - z[i] == 0)) { fin = 0; break; }
+            if (!fin) break;
+            at = z;
+          }
+          for (i = 0; i < nx; ++i) r[i] = at[i];
+        }
+        code = mtb_refresh(r, ub, pb, h, dmin, A, piv, xp, f0, fp, iw, w, cnt);
+        if (code) { HLU[k] = 0; if (code == 1) return 1; break; }
+        ++cnt[1];
+        ++fresh;
       }
-      err[k] = est;
-      if (!ok) break;
-      arg[0] = z;
-      res[0] = fx; /* f at the accepted state: fx of the next substep */
-      if (@RHS@(arg, res, iw, w, 0)) return 1;
-      ++*nf;
+      if (!ok) { done[k] = j; break; }
+      if (mtb_f(z, ub, pb, fx, iw, w)) return 1; /* f at the accepted state */
+      ++cnt[0];
       for (i = 0; i < nx; ++i) x[i] = z[i];
+      ++cnt[3];
       done[k] = j + 1;
+      if (rec && rec[j] >= 0)
+        for (i = 0; i < nx; ++i) XOUT[((long long) k * n_rec + rec[j]) * nx + i] = x[i];
     }
   }
   return 0;
@@ -281,22 +401,27 @@ class _Calls:
     def __init__(self, model: SymbolicModel) -> None:
         self.fns = {fn.name(): fn for fn in _step_functions(model)}
         rhs = self.fns["rhs_only"]
+        self.red, self.part = reduction(model)
         src = (_TRAP_C.replace("@NX@", str(model.n_states))
+               .replace("@M@", str(self.red.size))
+               .replace("@RED@", ", ".join(str(int(i)) for i in self.red))
+               .replace("@PART@", ", ".join(str(int(i)) for i in self.part))
                .replace("@SZ_ARG@", str(max(int(rhs.sz_arg()), 3)))
                .replace("@SZ_RES@", str(max(int(rhs.sz_res()), 1)))
                .replace("@RHS@", "rhs_only"))
         self.lib = compiled.model_library(model, "fixed_step", list(self.fns.values()),
                                           c_source=src)
-        self._raw = {}
+        self._raw: dict[str, compiled.RawFunction] = {}
         self._binds: dict[tuple, Callable[[], None]] = {}
-        self.trap_run = None
+        self.trap = None
+        self.rhs_sizes = (int(rhs.sz_iw()), int(rhs.sz_w()))
         if self.lib is not None:
-            fn = self.lib.symbol("mtb_trap_run")
-            fn.argtypes = [ctypes.c_int] * 3 + [ctypes.c_void_p] * 5 + [ctypes.c_longlong] * 4 \
-                + [ctypes.c_void_p] * 8
+            fn = self.lib.symbol("mtb_trap")
+            fn.argtypes = ([ctypes.c_int] * 3 + [ctypes.c_void_p] * 9
+                           + [ctypes.c_longlong] * 4 + [ctypes.c_void_p, ctypes.c_longlong]
+                           + [ctypes.c_void_p] * 3 + [ctypes.c_int] + [ctypes.c_void_p] * 6)
             fn.restype = ctypes.c_int
-            self.trap_run = fn
-            self.rhs_sizes = (int(rhs.sz_iw()), int(rhs.sz_w()))
+            self.trap = fn
 
     @property
     def compiled(self) -> bool:
@@ -396,8 +521,13 @@ class BatchedStep:
         self.kern = kernels(model)
         self.calls = _calls(model)
         self.stats = StepStats()
-        self._W: np.ndarray | None = None  # (N, n, n) inverses of I - h/2 J
-        self._h_of_W = self.h
+        # per row: LU factors of the iteration matrix, pivots, the substep length they
+        # were made for (0: none) and the observed contraction rate
+        self._LU: np.ndarray | None = None
+        self._piv = np.zeros((0, 0), dtype=np.int32)
+        self._hlu = np.zeros(0)
+        self._eta = np.ones(0)
+        self._vm_lu: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._buf: dict[str, np.ndarray] = {}
 
     @property
@@ -441,10 +571,10 @@ class BatchedStep:
 
     def reset_rows(self, rows: Sequence[int] | np.ndarray | None = None) -> None:
         """Forget the kept iteration matrices (of ``rows``; None: all)."""
-        if rows is None or self._W is None:
-            self._W = None
+        if rows is None:
+            self._hlu[:] = 0.0
         else:
-            self._W[np.asarray(rows, dtype=np.intp)] = np.nan
+            self._hlu[np.asarray(rows, dtype=np.intp)] = 0.0
 
     # --- engine ------------------------------------------------------------------------
     @staticmethod
@@ -494,119 +624,215 @@ class BatchedStep:
             return b["x"].copy()
         return self._trapezoidal(b["x"], segments, h).copy()
 
-    def _trapezoidal(self, X, segments, h) -> np.ndarray:
-        n, nx = X.shape
-        if self._W is None or self._W.shape[0] != n or self._h_of_W != h:
-            self._W = np.full((n, nx, nx), np.nan)
+    def _state(self, n: int) -> None:
+        """Per-row Newton state: LU factors, pivots, their substep length, rate."""
+        m = self.calls.red.size
+        if self._LU is None or self._LU.shape[0] != n:
+            self._LU = np.zeros((n, m, m))
+            self._piv = np.zeros((n, m), dtype=np.int32)
+            self._hlu = np.zeros(n)
             self._eta = np.ones(n)
-            self._h_of_W = h
+
+    def _trapezoidal(self, X, segments, h) -> np.ndarray:
+        n = X.shape[0]
         zoh = all(sg[1] is segments[0][1] and sg[3] is segments[0][3] for sg in segments)
         if zoh:  # one input/parameter row per plant for every substep
-            UB = np.ascontiguousarray(segments[0][1])
-            PB = np.ascontiguousarray(segments[0][3])
+            UA, UB = segments[0][0], segments[0][1]
+            PA, PB = segments[0][2], segments[0][3]
             strides = (UB.shape[1], 0, PB.shape[1], 0)
         else:  # one plant, inputs and parameters per substep
             if n != 1:
                 raise ParameterError("scheduled inputs need one plant per call")
-            UB = np.ascontiguousarray(np.vstack([sg[1] for sg in segments]))
-            PB = np.ascontiguousarray(np.vstack([sg[3] for sg in segments]))
+            UA, UB, PA, PB = (np.vstack([sg[i] for sg in segments]) for i in range(4))
             strides = (0, UB.shape[1], 0, PB.shape[1])
-        Ua0 = np.ascontiguousarray(segments[0][0])
-        Pa0 = np.ascontiguousarray(segments[0][2])
-        n_sub = len(segments)
-        fx = np.empty_like(X)
-        self.kern.f(X, Ua0, Pa0, fx)
-        self.stats.f_evals += n
-        done = np.zeros(n, dtype=np.int32)
-        err = np.zeros(n)
-        refreshed_at = np.full(n, -1)
-        stale = np.isnan(self._W[:, 0, 0])
-        while True:
-            if stale.any():
-                rows = np.flatnonzero(stale)
-                k = np.minimum(done[rows], n_sub - 1)
-                U_r = UB[rows] if strides[1] == 0 else UB[k]
-                P_r = PB[rows] if strides[3] == 0 else PB[k]
-                self._refresh(rows, X, U_r, P_r, h)
-                refreshed_at[rows] = done[rows]
-            before = done.copy()
-            self._run(X, fx, UB, PB, strides, n_sub, h, done, err)
-            self.stats.steps += int(np.sum(done - before))
-            left = done < n_sub
-            if not left.any():
-                return X
-            again = left & (refreshed_at == done)
-            if again.any():
-                raise ModelError(
-                    f"trapezoidal step: Newton did not converge for plant(s) "
-                    f"{np.flatnonzero(again).tolist()} at h = {h:.3g} s even with a fresh "
-                    "iteration matrix; use a smaller substep")
-            self.stats.newton_failures += int(np.count_nonzero(left))
-            stale = left
+        self._drive(X, len(segments), UA, UB, PA, PB, strides, np.array([h]), 0)
+        return X
 
-    def _run(self, X, fx, UB, PB, strides, n_sub, h, done, err) -> None:
-        """Rows from substep ``done[k]`` until ``n_sub`` or a Newton failure (in place)."""
-        c = np.array([h, self.rtol, self.atol])
-        W = self._W
-        run = self.calls.trap_run
-        if run is not None:
-            nx = X.shape[1]
+    def _drive(self, X: np.ndarray, n_sub: int, UA: np.ndarray, UB: np.ndarray,
+               PA: np.ndarray, PB: np.ndarray, strides: tuple[int, int, int, int],
+               H: np.ndarray, h_step: int, restart: np.ndarray | None = None,
+               rec: np.ndarray | None = None, XOUT: np.ndarray | None = None) -> None:
+        """Trapezoidal substeps ``0 .. n_sub - 1`` of every row of ``X`` (in place).
+
+        Substep j of row k uses the inputs ``UA``/``UB`` (start/end) at offset
+        ``k * strides[0] + j * strides[1]`` and the parameters ``PA``/``PB`` at
+        ``k * strides[2] + j * strides[3]`` (flat float64 arrays), the length
+        ``H[j * h_step]``; f is re-evaluated at a substep's start where ``restart[j]``;
+        ``XOUT[k * n_rec + rec[j]]`` receives the state after substep j where
+        ``rec[j] >= 0``.
+        """
+        n, nx = X.shape
+        self._state(n)
+        UA, UB, PA, PB, H = (np.ascontiguousarray(a, dtype=float) for a in (UA, UB, PA, PB, H))
+        done = np.zeros(n, dtype=np.int32)
+        cnt = np.zeros(4, dtype=np.int64)
+        opt = np.array([self.rtol, self.atol, _DIVERGING, self.atol / self.rtol])
+        trap = self.calls.trap
+        if trap is not None:
             iw = np.zeros(max(self.calls.rhs_sizes[0], 1), dtype=np.int64)
             w = np.zeros(max(self.calls.rhs_sizes[1], 1))
-            tmp = np.zeros(4 * nx)
-            nf = np.zeros(1, dtype=np.int64)
-            if run(X.shape[0], n_sub, 8, X.ctypes.data, fx.ctypes.data, W.ctypes.data,
-                   UB.ctypes.data, PB.ctypes.data, *strides, c.ctypes.data,
-                   done.ctypes.data, self._eta.ctypes.data, err.ctypes.data,
-                   iw.ctypes.data, w.ctypes.data, tmp.ctypes.data, nf.ctypes.data):
-                raise ModelError("compiled trapezoidal step failed")
-            self.stats.f_evals += int(nf[0])
-            return
-        # the same iteration on casadi's virtual machine (no compiler)
-        f = self.model.f
-        for k in range(X.shape[0]):
-            x, fxk, Wk = X[k], fx[k], W[k]
-            for j in range(int(done[k]), n_sub):
-                ub = UB[k] if strides[1] == 0 else UB[j]
-                pb = PB[k] if strides[3] == 0 else PB[j]
-                self._eta[k] = max(self._eta[k], 1e-4) ** 0.8
-                base = x + 0.5 * h * fxk
-                z = x + h * fxk
+            tmp = np.zeros(8 * nx)
+            rs = None if restart is None else np.ascontiguousarray(restart, dtype=np.int32)
+            rc = None if rec is None else np.ascontiguousarray(rec, dtype=np.int32)
+            n_rec = 0 if XOUT is None else XOUT.shape[0] // n
+            if trap(n, n_sub, _KMAX, X.ctypes.data, self._LU.ctypes.data,
+                    self._piv.ctypes.data, self._hlu.ctypes.data, self._eta.ctypes.data,
+                    UA.ctypes.data, UB.ctypes.data, PA.ctypes.data, PB.ctypes.data,
+                    *strides, H.ctypes.data, h_step,
+                    None if rs is None else rs.ctypes.data,
+                    None if XOUT is None else XOUT.ctypes.data,
+                    None if rc is None else rc.ctypes.data, n_rec, opt.ctypes.data,
+                    done.ctypes.data, cnt.ctypes.data, iw.ctypes.data, w.ctypes.data,
+                    tmp.ctypes.data):
+                raise ModelError("compiled trapezoidal step failed (right-hand side)")
+        else:
+            _drive_vm(self, X, n_sub, UA.ravel(), UB.ravel(), PA.ravel(), PB.ravel(),
+                      strides, H, h_step, restart, rec, XOUT, opt, done, cnt)
+        self.stats.f_evals += int(cnt[0])
+        self.stats.jac_evals += int(cnt[1])
+        self.stats.newton_failures += int(cnt[2])
+        self.stats.steps += int(cnt[3])
+        failed = np.flatnonzero(done < n_sub)
+        if failed.size:
+            j = int(done[failed[0]])
+            raise ModelError(
+                f"trapezoidal step: Newton did not converge for plant(s) {failed.tolist()} "
+                f"at h = {float(H[j * h_step]):.3g} s even with a fresh iteration matrix; "
+                "use a smaller substep")
+
+
+_KMAX = 8
+"""Corrections of one simplified Newton iteration before the matrix is refreshed."""
+_DIVERGING = 2.0
+"""Contraction rate taken as divergence (the matrix is refreshed at once)."""
+
+
+def reduction(model: SymbolicModel) -> tuple[np.ndarray, np.ndarray]:
+    """States kept in the Newton iteration of the trapezoidal rule, and the eliminated.
+
+    A state i whose derivative is another state j (``xdot_i`` is the symbol ``x_j``: a
+    position and its velocity) satisfies the trapezoidal rule exactly by
+    ``z_i = x_i + h/2 (x_j + z_j)``, so only the other states are Newton unknowns (the
+    frame: 48 of 88). Returns ``(kept, partner)``: the kept state indices and, per
+    state, the index j of its velocity if it is eliminated, else -1 (a state whose
+    velocity is itself eliminated is kept: no chains).
+    """
+    nx = model.n_states
+    part = np.full(nx, -1, dtype=np.intp)
+    x, xdot = model.x, model.xdot
+    if isinstance(x, ca.SX) and isinstance(xdot, ca.SX):
+        index = {}
+        for j in range(nx):
+            if x[j].is_symbolic():
+                index[x[j].name()] = j
+        for i in range(nx):
+            e = xdot[i]
+            if e.is_symbolic():
+                j = index.get(e.name(), -1)
+                if j >= 0 and j != i and ca.is_equal(e, x[j]):
+                    part[i] = j
+        changed = True
+        while changed:
+            changed = False
+            for i in range(nx):
+                if part[i] >= 0 and part[part[i]] >= 0:
+                    part[i] = -1
+                    changed = True
+    return np.flatnonzero(part < 0), part
+
+
+def _drive_vm(st: BatchedStep, X, n_sub, UA, UB, PA, PB, strides, H, h_step, restart,
+              rec, XOUT, opt, done, cnt) -> None:
+    """:meth:`BatchedStep._drive` on casadi's virtual machine (no compiler): the same
+    iteration as the generated C, step for step."""
+    from scipy.linalg import lu_factor, lu_solve
+
+    rtol, atol, div, dmin = (float(v) for v in opt)
+    red, part = st.calls.red, st.calls.part
+    elim = np.flatnonzero(part >= 0)
+    nu, npar = st.kern.n_u, st.kern.n_p
+    f = st.model.f
+    lus = st._vm_lu
+
+    def fun(x, u, p):
+        cnt[0] += 1
+        return np.asarray(f(x, u, p), dtype=float).ravel()
+
+    def refresh(k, x, u, p, h):
+        f0 = fun(x, u, p)
+        m = red.size
+        A = np.eye(m)
+        for c, s in enumerate(red):
+            d = 1.4901161193847656e-08 * max(abs(x[s]), dmin)
+            xp = x.copy()
+            xp[s] += d
+            xp[part == s] += 0.5 * h * d
+            A[:, c] -= 0.5 * h * (fun(xp, u, p)[red] - f0[red]) / d
+        lus[k] = lu_factor(A)
+        st._hlu[k] = h
+        cnt[1] += 1
+
+    for k in range(X.shape[0]):
+        x = X[k]
+        fx = np.zeros_like(x)
+        for j in range(int(done[k]), n_sub):
+            h = float(H[j * h_step])
+            ou, op_ = k * strides[0] + j * strides[1], k * strides[2] + j * strides[3]
+            ub, pb = UB[ou:ou + nu], PB[op_:op_ + npar]
+            if j == done[k] or (restart is not None and restart[j]):
+                fx = fun(x, UA[ou:ou + nu], PA[op_:op_ + npar])
+            fresh = 0
+            if not (st._hlu[k] == h and k in lus):
+                refresh(k, x, ub, pb, h)
+                fresh = 1
+            while True:
+                st._eta[k] = max(st._eta[k], 1e-4) ** 0.8
+                base = x + 0.5 * h * fx
+                z = x + h * fx
+                z[elim] = base[elim] + 0.5 * h * z[part[elim]]
                 prev, est, theta, ok = 0.0, np.inf, 1.0, False
-                for it in range(8):
-                    fz = np.asarray(f(z, ub, pb)).ravel()
-                    dz = Wk @ (z - base - 0.5 * h * fz)
-                    z = z - dz
-                    nrm = float(np.max(np.abs(dz) / (self.atol + self.rtol * np.abs(z))))
+                for it in range(_KMAX):
+                    fz = fun(z, ub, pb)
+                    s = lu_solve(lus[k], z[red] - base[red] - 0.5 * h * fz[red])
+                    z[red] -= s
+                    nrm = float(np.max(np.abs(s) / (atol + rtol * np.abs(z[red])),
+                                       initial=0.0))
+                    ze = base[elim] + 0.5 * h * z[part[elim]]
+                    if elim.size:
+                        nrm = max(nrm, float(np.max(np.abs(ze - z[elim])
+                                                    / (atol + rtol * np.abs(ze)))))
+                    z[elim] = ze
                     if not np.isfinite(nrm):
                         break
                     if it == 0:
-                        est = nrm * self._eta[k]
+                        est = nrm * st._eta[k]
                     else:
                         theta = nrm / max(prev, 1e-300)
                         if theta < 0.9:
-                            self._eta[k] = theta / (1 - theta)
+                            st._eta[k] = theta / (1 - theta)
                         est = nrm * (theta / (1 - theta) if theta < 0.9 else 10.0)
                     if est <= 1.0:
                         ok = True
                         break
-                    if it > 0 and theta >= 2.0:
+                    if it > 0 and theta >= div:
                         break
                     prev = nrm
-                err[k] = est
-                if not ok:
+                if ok or fresh >= 3:
                     break
-                fxk[:] = np.asarray(f(z, ub, pb)).ravel()
-                x[:] = z
-                done[k] = j + 1
-                self.stats.f_evals += it + 2
-
-    def _refresh(self, rows: np.ndarray, X, U, P, h) -> None:
-        J = self.kern.jac_fd(np.ascontiguousarray(X[rows]), np.ascontiguousarray(U),
-                             np.ascontiguousarray(P))
-        self._W[rows] = np.linalg.inv(np.eye(self.kern.n_x)[None] - 0.5 * h * J)
-        self.stats.jac_evals += len(rows)
-        self.stats.f_evals += len(rows) * (self.kern.n_x + 1)
+                cnt[2] += 1
+                if fresh and not np.all(np.isfinite(z)):
+                    break
+                refresh(k, z.copy() if fresh else x, ub, pb, h)
+                fresh += 1
+            if not ok:
+                done[k] = j
+                break
+            fx = fun(z, ub, pb)
+            x[:] = z
+            cnt[3] += 1
+            done[k] = j + 1
+            if rec is not None and rec[j] >= 0:
+                XOUT[k * (XOUT.shape[0] // X.shape[0]) + rec[j]] = x
 
 
 def integrate(model: SymbolicModel, x0: np.ndarray, t_out: np.ndarray,
@@ -647,25 +873,60 @@ def integrate(model: SymbolicModel, x0: np.ndarray, t_out: np.ndarray,
     t_out = np.asarray(t_out, dtype=float)
     stepper = BatchedStep(model, dt=h, h=h, method=method, rtol=rtol, atol=atol)
     X = np.empty((t_out.size, model.n_states))
-    x = np.ascontiguousarray(np.asarray(x0, dtype=float)[None, :])
-    X[0] = x[0]
+    X[0] = np.asarray(x0, dtype=float)
+    if t_out.size < 2:
+        return X, stepper.stats
     bps = np.asarray(sorted(breakpoints), dtype=float)
-    for k in range(t_out.size - 1):
-        a, b = t_out[k], t_out[k + 1]
-        inner = bps[(bps > a + 1e-12) & (bps < b - 1e-12)]
-        for c0, c1 in zip([a, *inner], [*inner, b], strict=True):
-            m = max(1, int(np.ceil((c1 - c0) / h - 1e-9)))
-            ts = np.linspace(c0, c1, m + 1)
-            # schedules at each substep's ends; at the segment's end the left limit
-            # (a step schedule switches there)
-            t_lo, t_hi = ts[:-1], ts[1:].copy()
-            t_hi[-1] -= 1e-12 * max(1.0, abs(c1))
-            Ua, Ub = u_of_t(t_lo), u_of_t(t_hi)
-            Pa, Pb = p_of_t(t_lo), p_of_t(t_hi)
-            Ua, Ub, Pa, Pb = (np.ascontiguousarray(a) for a in (Ua, Ub, Pa, Pb))
-            segs = [(Ua[i:i + 1], Ub[i:i + 1], Pa[i:i + 1], Pb[i:i + 1]) for i in range(m)]
-            x = stepper.advance(x, segs, (c1 - c0) / m)
-        X[k + 1] = x[0]
+    inner = bps[(bps > t_out[0]) & (bps < t_out[-1])]
+    if inner.size:  # breakpoints not (within 1e-12) on the output grid become edges
+        near = np.abs(inner[:, None] - t_out[None, :]).min(axis=1) <= 1e-12
+        inner = inner[~near]
+    edges = np.union1d(t_out, inner)
+    n_int = edges.size - 1
+    span = np.diff(edges)
+    m = np.maximum(1, np.ceil(span / h - 1e-9)).astype(np.intp)
+    first = np.r_[0, np.cumsum(m)[:-1]]  # first substep of each interval
+    out_row = np.searchsorted(t_out, edges[1:])  # output row an interval ends on
+    on_grid = np.abs(t_out[np.minimum(out_row, t_out.size - 1)] - edges[1:]) <= 1e-12
+    is_bp = (np.abs(edges[:-1, None] - bps[None, :]).min(axis=1) <= 1e-12 if bps.size
+             else np.zeros(n_int, dtype=bool))
+    # chunks of whole intervals, about 2 000 substeps each
+    bounds = [0]
+    acc = 0
+    for i in range(n_int):
+        acc += int(m[i])
+        if acc >= 2000:
+            bounds.append(i + 1)
+            acc = 0
+    if bounds[-1] != n_int:
+        bounds.append(n_int)
+    x = np.ascontiguousarray(X[:1].copy())
+    for c0, c1 in itertools.pairwise(bounds):
+        mi = m[c0:c1]
+        idx = np.repeat(np.arange(c0, c1), mi)  # interval of each substep
+        local = np.arange(idx.size) - np.repeat(first[c0:c1] - first[c0], mi)
+        hs = span[idx] / m[idx]
+        t_lo = edges[idx] + local * hs
+        t_hi = edges[idx] + (local + 1) * hs
+        last = local == m[idx] - 1
+        # at an interval's end the left limit of the schedules (a step switches there)
+        t_hi[last] = edges[idx[last] + 1] - 1e-12 * np.maximum(1.0, np.abs(edges[idx[last] + 1]))
+        restart = (local == 0) & is_bp[idx]
+        restart[0] = True
+        rec = np.full(idx.size, -1, dtype=np.int32)
+        rec[last] = np.where(on_grid[idx[last]], out_row[idx[last]], -1)
+        U_a, U_b = u_of_t(t_lo), u_of_t(t_hi)
+        P_a, P_b = p_of_t(t_lo), p_of_t(t_hi)
+        if method == "rk4":
+            for j in range(idx.size):
+                x = stepper.advance(x, [(U_a[j:j + 1], U_b[j:j + 1], P_a[j:j + 1],
+                                         P_b[j:j + 1])], float(hs[j]))
+                if rec[j] >= 0:
+                    X[rec[j]] = x[0]
+        else:
+            nu, npar = stepper.kern.n_u, stepper.kern.n_p
+            stepper._drive(x, idx.size, U_a, U_b, P_a, P_b, (0, nu, 0, npar), hs, 1,
+                           restart, rec, X)
         if progress is not None:
-            progress(float(b))
+            progress(float(edges[c1]))
     return X, stepper.stats

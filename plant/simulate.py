@@ -381,6 +381,7 @@ class Simulator:
         self._step: ca.Function | None = None
         self._h_t: ca.Function | None = None
         self._h_map: dict = {}
+        self._y_cache: tuple | None = None
 
     # --- compiled pieces ----------------------------------------------------------------
     def integrator(self, grid: Sequence[float] | None = None, quad: ca.SX | None = None,
@@ -433,8 +434,34 @@ class Simulator:
             self._h_map[key] = ca.Function("h_col", [x_s, u_s, t_s],
                                            [h(x_s, u_s, t_s)[k]])
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        Y = self._outputs_compiled(t, x, u)
+        if Y is not None:
+            return Y[:, self.model.output_index([name])[0]].copy()
         return self._h_map[key](np.atleast_2d(x).T, np.atleast_2d(u).T,
                                 t[None, :]).full().ravel()
+
+    def _outputs_compiled(self, t: np.ndarray, x: np.ndarray, u: np.ndarray
+                          ) -> np.ndarray | None:
+        """All outputs (n x n_y) from the compiled output function of the model (one C
+        loop over the rows, parameters per row from the schedules), or None without a
+        compiler. The last trajectory's outputs are kept, so the columns of one result
+        cost one evaluation."""
+        from plant.fixed_step import kernels
+
+        kern = kernels(self.model)
+        if not kern.has_compiled_outputs:
+            return None
+        hit = self._y_cache
+        if hit is not None and hit[0] is x and hit[1] is u and np.array_equal(hit[2], t):
+            return hit[3]
+        X = np.ascontiguousarray(np.atleast_2d(x), dtype=float)
+        U = np.ascontiguousarray(np.atleast_2d(u), dtype=float)
+        if U.shape[0] != X.shape[0]:
+            U = np.ascontiguousarray(np.broadcast_to(U, (X.shape[0], U.shape[1])))
+        P = np.ascontiguousarray(self.dae.p_at(t, self.p))
+        Y = kern.h(X, U, P)
+        self._y_cache = (x, u, t.copy(), Y)
+        return Y
 
     def outputs(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """All outputs on a trajectory (n x n_y), with scheduled parameters applied."""
@@ -442,6 +469,9 @@ class Simulator:
         n = t.size
         if n == 0:
             return np.zeros((0, len(self.model.outputs)))
+        Yc = self._outputs_compiled(t, x, u)
+        if Yc is not None:
+            return Yc.copy()
         Y = self.output_fn(np.atleast_2d(x).T, np.atleast_2d(u).T, t[None, :]).full()
         return Y.reshape(-1, n).T
 

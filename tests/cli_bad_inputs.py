@@ -308,6 +308,7 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("designs", ["--map", "--map-size", "0x0"], ("--map-size", "0x0")),
     ("designs", ["--braking", "--start", "nope"], ("--start", "nope")),
     ("designs", ["--braking", "--t-end", "nan"], ("--t-end", "nan")),
+    ("designs", ["--braking", "--integrator", "euler"], ("--integrator", "euler")),
     # study run
     ("study run", ["{missing}"], ("no-such-file",)),
     ("study run", ["{bad_toml}"], ("broken.toml",)),

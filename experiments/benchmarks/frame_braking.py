@@ -15,8 +15,9 @@ trajectories are not comparable and the statistics over the seeds are compared:
 
 Reported per integrator: CPU time of each run (``time.process_time``, the median over
 the seeds), the ratio to the baseline, and the statistics onset speed (km/h), envelope
-maximum (N RMS) and the first stop-contact loss time (s), as mean ± spread over the
-seeds, with the fast run's deviation from the reference means. The machine load
+maximum (N RMS), the first stop-contact loss time (s) and the number of stop-contact
+losses, as mean ± spread over the seeds, with the fast run's relative deviation from the
+reference means. The machine load
 (``os.getloadavg``) is printed beside the numbers. ``--json PATH`` writes everything.
 """
 
@@ -30,23 +31,9 @@ import time
 import numpy as np
 
 from plant.atomic_io import atomic_target
-from plant.frame.manoeuvre import SETTLE_S, braking_manoeuvre
+from plant.frame.manoeuvre import braking_manoeuvre
 from plant.frame.model import frame_model
 from plant.presets import preset
-
-
-def first_loss_time(res, steady: dict, t_on: float, t_off: float) -> float:
-    """First time (s) F_B at stop A or C drops below 1 % of its steady value while the
-    brake is on and settled and the vehicle moves (NaN if never)."""
-    t = res.t
-    v_kmh = 3.6 * res["v"]
-    on = (t >= t_on + SETTLE_S) & (t <= t_off) & (v_kmh > 1.0)
-    out = np.inf
-    for s in ("A", "C"):
-        low = (res[f"F_B_{s}"] < 0.01 * steady[f"F_B_{s}"]) & on
-        if low.any():
-            out = min(out, float(t[np.argmax(low)]))
-    return out if np.isfinite(out) else float("nan")
 
 
 def run(method: str, seed: int, t_end: float, rtol: float, h: float, model, params):
@@ -56,14 +43,10 @@ def run(method: str, seed: int, t_end: float, rtol: float, h: float, model, para
                                y_rest_m=1e-3 * (1 + 1e-6 * seed), method=method,
                                rtol=rtol, atol=1e-3 * rtol, h=h)
     cpu = time.process_time() - c0
-    from plant.frame.steady import frame_steady_state
-    from plant.units import kmh_to_ms
-
-    steady = frame_steady_state(model, params.replace(v=kmh_to_ms(43.2))).outputs
     stats = {"onset_kmh": s.onset_kmh, "envelope_max_N": s.envelope_max_N,
-             "loss_t": first_loss_time(res, steady, res.info["t_on"], 7.0),
-             "losses": sum(s.stop_contact_losses.values()),
-             "steps": res.info.get("steps"), "f_evals": res.info.get("f_evals")}
+             "loss_t": s.stop_loss_t, "losses": sum(s.stop_contact_losses.values()),
+             "steps": res.info.get("steps"), "f_evals": res.info.get("f_evals"),
+             "jac_evals": res.info.get("jac_evals")}
     return cpu, stats
 
 
@@ -98,7 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     out["load_end"] = os.getloadavg()[0]
     print(f"\nload average {out['load_start']:.1f} (start) / {out['load_end']:.1f} (end) "
           f"on {os.cpu_count()} cores; {args.t_end:g} s runs, {args.seeds} seeds")
-    keys = ("onset_kmh", "envelope_max_N", "loss_t")
+    keys = ("onset_kmh", "envelope_max_N", "loss_t", "losses")
     ref = out.get("reference")
     for label in [lbl for lbl, _, _ in plan]:
         r = out[label]
@@ -110,7 +93,8 @@ def main(argv: list[str] | None = None) -> None:
             line += f" | {k} {np.nanmean(v):.4g} ± {np.nanstd(v):.2g}"
             if ref is not None and label != "reference":
                 rv = np.nanmean([s[k] for s in ref["stats"]])
-                line += f" (ref {rv:.4g}, dev {np.nanmean(v) - rv:+.3g})"
+                d = np.nanmean(v) - rv
+                line += f" (ref {rv:.4g}, dev {d:+.3g} = {d / rv:+.2%})"
         print(line)
     if args.json:
         with atomic_target(args.json) as tmp:

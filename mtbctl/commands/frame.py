@@ -293,6 +293,11 @@ def register(app: typer.Typer) -> None:
                                        "asym2 mode (mm; default 0.1 for steady, 0 for "
                                        "activation).", callback=finite("mm"))
         ] = None,
+        integrator: Annotated[
+            str, typer.Option("--integrator", help="Braking-run integrator: 'trapezoidal' "
+                              "(compiled, h = 0.1 ms, default) or 'cvodes' (adaptive BDF, "
+                              "about 10x slower; docs/frame.md 'Speed').")
+        ] = "trapezoidal",
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
         force: ForceOpt = False,
@@ -326,6 +331,9 @@ def register(app: typer.Typer) -> None:
 
             if start not in STARTS:
                 raise ParameterError(f"--start {start!r}: expected one of {', '.join(STARTS)}")
+            if integrator not in ("trapezoidal", "cvodes"):
+                raise ParameterError(f"--integrator {integrator!r}: expected 'trapezoidal' or "
+                                     "'cvodes'")
             if start == "activation" and not t_on < t_off:
                 raise ParameterError(f"--t-off {t_off:g} s must be after --t-on {t_on:g} s")
             if t_on >= t_end:
@@ -385,7 +393,8 @@ def register(app: typer.Typer) -> None:
                         frame_model(name, params), params, t_end=t_end, start=start,
                         t_on=t_on, t_off=t_off,
                         y_rest_m=None if y_rest_mm is None else y_rest_mm * 1e-3,
-                        nudge_m=None if nudge_mm is None else nudge_mm * 1e-3)
+                        nudge_m=None if nudge_mm is None else nudge_mm * 1e-3,
+                        method=integrator)
                     runs[name] = (r, summ)
                     prog.advance(task)
             info0 = runs[names[0]][0].info

@@ -20,7 +20,10 @@ rigid-body offset of the resting frame (the brake drops somewhere inside the lat
 clearance; in each side's own sign convention a lateral shift has the pattern
 (+,+,−,−) of asym2), and ``nudge_m``, a displacement along the braking-state asym2 mode
 shape at t = 0. μ follows μ(v) of the model's friction law through the scheduled ``v``.
-Integrated by :mod:`plant.simulate` (CVODES BDF with the exact AD Jacobian).
+Integrated by :mod:`plant.simulate`: by default the compiled trapezoidal rule of
+:mod:`plant.fixed_step` (substep ``h`` = 0.1 ms), chosen by measurement against a
+tight-tolerance CVODES reference (docs/frame.md, "Speed"); ``method="cvodes"`` selects
+CVODES BDF with the exact AD Jacobian.
 
 :func:`summarise` measures the run: the vibration envelope of the brake force (RMS of
 F_B − its linear trend in 0.25 s windows), the onset (first window above a threshold),
@@ -117,6 +120,9 @@ class ManoeuvreSummary:
         (A2, B2, C2, D2) is open (status < 0.5); NaN if it stays closed, the window start
         if it is open from there on (thesis 5.3: the inner endpieces lose contact as the
         vibrations begin).
+    stop_loss_t : float
+        Time (s) of the first stop-contact loss counted in ``stop_contact_losses``
+        (either stop), NaN if none.
     """
 
     stop_contact_losses: dict[str, int]
@@ -130,6 +136,7 @@ class ManoeuvreSummary:
     envelope_max_N: float = float("nan")
     envelope_max_t: float = float("nan")
     inward_open_t: dict[str, float] = field(default_factory=dict)
+    stop_loss_t: float = float("nan")
 
     def as_dict(self) -> dict:
         """JSON-ready dict (stable keys: the attribute names)."""
@@ -141,7 +148,7 @@ class ManoeuvreSummary:
             "onset_t": self.onset_t, "onset_kmh": self.onset_kmh,
             "onset_threshold_N": self.onset_threshold_N,
             "envelope_max_N": self.envelope_max_N, "envelope_max_t": self.envelope_max_t,
-            "inward_open_t": dict(self.inward_open_t),
+            "inward_open_t": dict(self.inward_open_t), "stop_loss_t": self.stop_loss_t,
         }
 
 
@@ -242,7 +249,7 @@ def braking_manoeuvre(
     t_ramp: float = 5e-3,
     y_rest_m: float | None = None,
     onset_threshold_N: float = ONSET_RMS_N,
-    method: str = "cvodes",
+    method: str = "trapezoidal",
     h: float = 1e-4,
 ) -> tuple[SimResult, ManoeuvreSummary]:
     """Simulate a braking run with prescribed speed ramp v0 → 0 at ``t_stop``.
@@ -262,7 +269,8 @@ def braking_manoeuvre(
         Initial lateral amplitude at A1 along the braking-state asym2 mode shape at v0
         (m). Default 1e-4 for ``start="steady"``, 0 for ``"activation"``.
     rtol, atol : float
-        CVODES tolerances.
+        Tolerances: of CVODES (``method="cvodes"``) or of the Newton iteration of each
+        trapezoidal substep.
     dt_out : float
         Output interval (s).
     start : {"steady", "activation"}
@@ -281,9 +289,10 @@ def braking_manoeuvre(
     onset_threshold_N : float
         Envelope threshold of the onset (N RMS).
     method : str
-        Integrator (:class:`plant.simulate.Simulator`): ``"cvodes"`` (adaptive BDF,
-        ``rtol``/``atol``) or ``"trapezoidal"`` (fixed substep ``h``, compiled; the
-        fast path, accuracy in docs/frame.md "Speed").
+        Integrator (:class:`plant.simulate.Simulator`): ``"trapezoidal"`` (default;
+        fixed substep ``h``, compiled; onset, envelope and stop-contact statistics
+        against tight CVODES in docs/frame.md "Speed") or ``"cvodes"`` (adaptive BDF,
+        ``rtol``/``atol``, about 20× slower).
     h : float
         Substep of the fixed-step methods (s).
 
@@ -383,10 +392,13 @@ def summarise(res: SimResult, steady: dict, *, on_window: tuple[float, float] = 
     fa, fc = res["F_B_A"], res["F_B_C"]
     losses: dict[str, int] = {}
     by_band: dict[str, dict[str, int]] = {k: {} for k in bands}
+    loss_t = np.inf
     for s, fb in (("A", fa), ("C", fc)):
         low = fb < 0.01 * steady[f"F_B_{s}"]
         drop = np.r_[False, low[1:] & ~low[:-1]] & moving & on
         losses[s] = int(np.count_nonzero(drop))
+        if drop.any():
+            loss_t = min(loss_t, float(t[np.argmax(drop)]))
         for k, m in bands.items():
             by_band[k][s] = int(np.count_nonzero(drop & m))
     pp = {k: float(np.ptp(fa[m]) / 1e3) if np.any(m) else float("nan") for k, m in bands.items()}
@@ -421,4 +433,4 @@ def summarise(res: SimResult, steady: dict, *, on_window: tuple[float, float] = 
         inward[c] = float(t[np.argmax(open_)]) if np.any(open_) else float("nan")
     return ManoeuvreSummary(losses, pp, corr, float(res.info.get("wall_s", float("nan"))),
                             by_band, onset_t, onset_kmh, onset_threshold_N, env_max, env_t,
-                            inward)
+                            inward, loss_t if np.isfinite(loss_t) else float("nan"))
