@@ -523,7 +523,7 @@ class BatchedStep:
         self.stats = StepStats()
         # per row: LU factors of the iteration matrix, pivots, the substep length they
         # were made for (0: none) and the observed contraction rate
-        self._LU: np.ndarray | None = None
+        self._LU = np.zeros((0, 0, 0))
         self._piv = np.zeros((0, 0), dtype=np.int32)
         self._hlu = np.zeros(0)
         self._eta = np.ones(0)
@@ -627,7 +627,7 @@ class BatchedStep:
     def _state(self, n: int) -> None:
         """Per-row Newton state: LU factors, pivots, their substep length, rate."""
         m = self.calls.red.size
-        if self._LU is None or self._LU.shape[0] != n:
+        if self._LU.shape[0] != n or self._LU.shape[1] != m:
             self._LU = np.zeros((n, m, m))
             self._piv = np.zeros((n, m), dtype=np.int32)
             self._hlu = np.zeros(n)
