@@ -35,6 +35,7 @@ from plant.symbolic import SymbolicModel
 __all__ = [
     "CONTROLLERS",
     "INDIVIDUAL_MODELS",
+    "LOOP_SOURCE_MODELS",
     "PASSIVE",
     "actuation_for",
     "default_params",
@@ -105,13 +106,21 @@ def _as_sampled(c: StateFeedback, Ts: float) -> StateFeedback:
     return c
 
 
+LOOP_SOURCE_MODELS = ("double-parallel", "four-magnet-lever",
+                      "four-magnet-lever-counterphase", "four-magnet")
+"""Models with more than one electrical loop: one DC converter per loop is possible
+(plant.actuator_bases.loop_source_base)."""
+
+
 def actuation_for(model_name: str, loop_sources: bool = False) -> str:
     """Individual cylinders on the chapter-3 lever models, a common one elsewhere;
-    ``loop_sources``: one DC converter per electrical loop (``four-magnet`` only)."""
+    ``loop_sources``: one DC converter per electrical loop (the models of
+    :data:`LOOP_SOURCE_MODELS`: the lever and frame four-magnet models, double-parallel)."""
     if loop_sources:
-        if model_name not in FRAME_MODELS:
-            raise ModelError(f"loop_sources (one converter per loop) exists only for "
-                             f"{', '.join(FRAME_MODELS)}, not for {model_name!r}")
+        if model_name not in LOOP_SOURCE_MODELS:
+            raise ModelError(f"loop_sources (one converter per loop) needs a model with "
+                             f"more than one electrical loop ({', '.join(LOOP_SOURCE_MODELS)}"
+                             f"), not {model_name!r}")
         return "both-individual-per-loop"
     return "both-individual" if model_name in INDIVIDUAL_MODELS else "both"
 
@@ -122,7 +131,7 @@ def design_controller(name: str, model_name: str, params: BrakeParams,
     """Design controller ``name`` for ``scenario``'s design point.
 
     ``loop_sources``: on the plant with one DC converter per electrical loop
-    (``four-magnet``; inputs ``u_cmd_<loop>``, the alias ``voltage`` selects them all).
+    (:data:`LOOP_SOURCE_MODELS`; inputs ``u_cmd_<loop>``, the alias ``voltage`` selects them all).
 
     Returns
     -------

@@ -226,7 +226,8 @@ def evaluate(
     speed_range : bool
         Also compute the closed-loop max Re(lambda) over 5-70 km/h (mean mu).
     loop_sources : bool
-        ``four-magnet`` only: one DC converter per electrical loop (actuation
+        One DC converter per electrical loop (models with more than one loop:
+        :data:`controllers.catalogue.LOOP_SOURCE_MODELS`; actuation
         ``both-individual-per-loop``: inputs ``u_cmd_<loop>``, e.g. ``u_cmd_AB``,
         ``u_cmd_CD`` with ``design-d3``), so voltage controllers act on each loop; the
         uncontrolled reference stays the original design with one common source.

@@ -73,7 +73,19 @@ forces per magnet, loop currents, strain gauges, accelerometers, actuator output
 ``legacy`` = the v0 set (total F_B, loop currents, strain gauges, actuator outputs)."""
 
 FRAME_MODELS = ("four-magnet",)
-"""Flexible-frame models (stiff contacts: they need an implicit integrator step)."""
+"""Flexible-frame models (stiff contacts, eigenvalues up to ~7e4 1/s): stepped by the
+implicit trapezoidal :class:`plant.fixed_step.BatchedStep` (substep ``frame_h``,
+default 0.1 ms, the frame braking run's step, docs/frame.md) instead of the kernel's
+RK4; the kernel then only evaluates sensors, reward and accumulators."""
+
+FRAME_NUDGE = 1e-4
+"""Amplitude (m, lateral at the outward endpiece A1) of the asym2 mode nudge a frame
+episode starts with, times U(-1, 1) * init_noise / 0.05 (the braking manoeuvre's 0.1 mm
+at the default init_noise)."""
+
+FRAME_SCALE_NOISE = 20.0
+"""Frame observation scale: max(0.1 |steady value|, this times the sensor's noise
+level) (no open-loop limit-cycle run at setup: a frame second costs ~2.5 CPU-s)."""
 
 
 def _pair(value, name: str) -> tuple[float, float] | None:
@@ -133,6 +145,7 @@ class EnvConfig:
     alpha_max: float = 0.2
     overrides: tuple[tuple[str, Any], ...] = ()
     use_cc: bool | None = None
+    frame_h: float = 1e-4
 
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvConfig:
@@ -199,6 +212,7 @@ class EnvConfig:
             "dt": self.dt, "episode_time": self.episode_time, "tau_mean": self.tau_mean,
             "alpha_max": self.alpha_max, "obs_clip": self.obs_clip,
             "deceleration": self.deceleration, "braking_start_kmh": self.braking_start_kmh,
+            "frame_h": self.frame_h,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0):
@@ -228,7 +242,7 @@ class EnvConfig:
             raise ParameterError(f"obs_stack = {self.obs_stack!r} must be an integer >= 1")
         if int(self.obs_delay) != self.obs_delay or self.obs_delay < 0:
             raise ParameterError(f"obs_delay = {self.obs_delay!r} must be an integer >= 0")
-        if self.dt / self.n_sub > 0.002:
+        if self.model not in FRAME_MODELS and self.dt / self.n_sub > 0.002:
             raise ParameterError(
                 f"RK4 substep dt/n_sub = {self.dt / self.n_sub:g} s is too long; keep it "
                 "<= 2 ms (26 Hz mode, 22 ms flux time constant)"
@@ -334,6 +348,10 @@ class PlantSetup:
     lc_F_B_mean, lc_F_B_rms : float
         Mean brake force and RMS of the oscillating part of the per-magnet brake forces
         (root of the sum of squares) on the limit cycle (N).
+    nudge : numpy.ndarray or None
+        Frame: the asym2 mode nudge of :data:`FRAME_NUDGE` at the nominal point.
+    frame : bool
+        A flexible-frame env (:data:`FRAME_MODELS`): stepped outside the kernel.
     """
 
     config: EnvConfig
@@ -364,6 +382,25 @@ class PlantSetup:
     lc_F_B_rms: float
     lc_periodic: bool
     randomize: tuple[tuple[str, float, float], ...]
+    nudge: np.ndarray | None = None
+    frame: bool = False
+
+    def make_stepper(self):
+        """A new :class:`plant.fixed_step.BatchedStep` over one control period for a
+        frame env (one per env instance: it keeps per-row Newton matrices), else None."""
+        if not self.frame:
+            return None
+        from plant.fixed_step import BatchedStep
+
+        return BatchedStep(self.model, self.config.dt, self.config.frame_h)
+
+    def command_inputs(self, A: np.ndarray) -> np.ndarray:
+        """Model input rows for normalised actions ``A`` ((N, n_a) -> (N, n_u)), as the
+        kernel computes them: nominal + clip(a, -1, 1) * span on the commanded inputs."""
+        A = np.atleast_2d(A)
+        U = np.tile(self.u_nom, (A.shape[0], 1))
+        U[:, list(self.cmd_idx)] = self.cmd_nom_v + np.clip(A, -1.0, 1.0) * self.cmd_span_v
+        return U
 
     @cached_property
     def meas_fn(self) -> ca.Function:
@@ -449,13 +486,40 @@ class PlantSetup:
             draws["deceleration"] = float(rng.uniform(*cfg.deceleration_range))
         return p, draws
 
+    def steady_solve(self, x0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Steady state at the nominal command for parameters ``p`` from ``x0``.
+
+        Lever models: damped Newton with the step criterion
+        (:func:`plant.operating_point.newton_solve`). Frame: the frame's residual
+        criterion (plant/frame/steady.py: ‖f‖ reduced by 1e-12 or below
+        ``RESIDUAL_ATOL``), continued along the straight parameter path from the nominal
+        steady state if the direct solve fails (a new e_z or friction level moves the
+        contact forces by kN).
+        """
+        if not self.frame:
+            from plant.operating_point import newton_solve
+
+            x, _, ok = newton_solve(self.model, x0, self.u_nom, p)
+            return x, bool(ok and np.all(np.isfinite(x)))
+        from plant.frame.steady import RESIDUAL_ATOL
+        from plant.newton import damped_newton, parameter_continuation
+
+        def solve(x, q):
+            return damped_newton(self.model, x, self.u_nom, q, step_tol=None, res_rtol=1e-12,
+                                 res_atol=RESIDUAL_ATOL, max_iter=50, min_lambda=1e-6,
+                                 check_start=False)
+
+        r = solve(np.asarray(x0, float), p)
+        if r.converged and np.all(np.isfinite(r.x)):
+            return r.x, True
+        x, ok, _ = parameter_continuation(solve, self.op.x.copy(), self.p_nom, p)
+        return x, bool(ok and np.all(np.isfinite(x)))
+
     def steady_F_B(self, p: np.ndarray, speeds: np.ndarray | None = None) -> np.ndarray:
         """Steady brake force (N) at the nominal command for parameters ``p``.
 
         With ``speeds`` (m/s) the steady value at each speed (braking reference).
         """
-        from plant.operating_point import newton_solve
-
         model = self.model
         i_fb = model.output_names.index("F_B")
         speeds = np.atleast_1d(p[self.v_index] if speeds is None else speeds)
@@ -464,7 +528,7 @@ class PlantSetup:
         for k, v in enumerate(speeds):
             pk = p.copy()
             pk[self.v_index] = v
-            xk, _, ok = newton_solve(model, x, self.u_nom, pk)
+            xk, ok = self.steady_solve(x, pk)
             if ok:
                 x = xk
             out[k] = float(np.asarray(model.h(x, self.u_nom, pk)).ravel()[i_fb])
@@ -541,12 +605,7 @@ def _check_randomized(model: SymbolicModel, names) -> None:
 @lru_cache(maxsize=32)
 def plant_setup(config: EnvConfig) -> PlantSetup:
     """Build (once per configuration) the shared plant setup of an environment."""
-    if config.model in FRAME_MODELS:
-        raise ModelError(
-            f"model {config.model!r} (flexible frame, contact eigenvalues up to ~7e4 1/s) "
-            "needs an implicit batched frame step, which this build does not have; use "
-            "'four-magnet-lever' (same actuations and sensors)"
-        )
+    frame = config.model in FRAME_MODELS
     params = preset(config.preset_name).with_overrides(
         [f"{k}={v}" for k, v in config.overrides]
     )
@@ -566,7 +625,8 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     model = _actuated(config, params)
     p_nom = pack_params(params)
     u_nom = nominal_input(model, params)
-    op = find_steady_state(model, params, u=u_nom)
+    op = _frame_steady(model, params, u_nom) if frame else \
+        find_steady_state(model, params, u=u_nom)
     randomize = config.randomize if config.randomize is not None \
         else _default_randomize(params, config)
     _check_randomized(model, [n for n, _, _ in randomize if n != "mu_k_level"])
@@ -591,15 +651,17 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     else:
         meas = config.measurements or default_measurements(model, config.observe)
     alphas = tuple(n for n in model.state_names if n.startswith("alpha"))
-    vib = tuple(f"F_B_{m}" for m in model.magnet_names) if len(model.magnet_names) > 1 \
-        else ("F_B",)
+    vib = tuple(f"F_B_{m}" for m in model.magnet_names if f"F_B_{m}" in model.outputs) \
+        if len(model.magnet_names) > 1 else ("F_B",)
+    integrator = "external" if frame else "rk4"
     key = ("env_kernel", model.name, id(model), float(config.dt), int(config.n_sub),
-           cmd_idx, tuple(u_nom.tolist()), meas, vib, alphas, tuple(lo), tuple(hi))
+           cmd_idx, tuple(u_nom.tolist()), meas, vib, alphas, tuple(lo), tuple(hi),
+           integrator)
     layout_box: list[KernelLayout] = []
 
     def build():
         fn, lay = env_kernel(model, config.dt, config.n_sub, cmd_idx, u_nom, meas, vib,
-                             alphas, lo, hi)
+                             alphas, lo, hi, integrator)
         layout_box.append(lay)
         return fn
 
@@ -611,8 +673,50 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
         raise ModelError("internal: kernel layout mismatch")  # pragma: no cover
     v_index = list(PARAM_NAMES).index("v")
 
-    # Limit cycle: open loop at the nominal command, from a perturbed steady state, at
-    # the episode speed (constant) or at 20 km/h (braking: only for the scales).
+    y_ss = np.array([op.outputs[n] if n in op.outputs else op.state(n) for n in meas])
+    if frame:
+        from plant.frame.linear_modes import mode_nudge
+
+        F_c = np.array([[op.outputs[n] for n in vib]])
+        lc_mean, lc_rms, periodic = float(op.outputs["F_B"]), 0.0, False
+        xs = op.x[None, :].copy()
+        nudge = mode_nudge(model, op, "asym2", FRAME_NUDGE)
+        levels = np.array([_noise_level(n) for n in meas])
+        scale = np.maximum(np.maximum(0.1 * np.abs(y_ss), FRAME_SCALE_NOISE * levels),
+                           1e-6)
+    else:
+        nudge = None
+        F_c, lc_mean, lc_rms, periodic, xs, scale = _limit_cycle(
+            config, model, op, kernel, layout, nom, span, meas, vib, alphas, u_nom, p_nom,
+            v_index, y_ss)
+    noise = np.full(len(meas), config.obs_noise)
+    if config.sensor_noise > 0:
+        noise = noise + config.sensor_noise * np.array(
+            [_noise_level(n) for n in meas]) / scale
+
+    k_nom = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span, y_ss, 1.0 / scale,
+                      clip=config.obs_clip)
+    return PlantSetup(
+        config=config, model=model, params=params, p_nom=p_nom, op=op, kernel=kernel,
+        layout=layout, k_nom=k_nom, vib_names=vib, lc_F_c_mean=F_c.mean(axis=0),
+        meas_names=meas, obs_offset=y_ss, obs_scale=scale, obs_noise_std=noise,
+        cmd_names=cmd_names, cmd_idx=cmd_idx, cmd_nom_v=nom, cmd_span_v=span,
+        cmd_lo_v=lo, cmd_hi_v=hi, u_nom=u_nom, v_index=v_index, alpha_names=alphas,
+        lc_states=xs if periodic else op.x[None, :].copy(), lc_F_B_mean=lc_mean,
+        lc_F_B_rms=lc_rms, lc_periodic=bool(periodic), randomize=randomize,
+        nudge=nudge, frame=frame,
+    )
+
+
+def _limit_cycle(config: EnvConfig, model: SymbolicModel, op: OperatingPoint,
+                 kernel: CompiledFunction, layout: KernelLayout, nom, span, meas, vib,
+                 alphas, u_nom, p_nom, v_index, y_ss):
+    """Open-loop limit cycle of a lever model and the observation scales.
+
+    Open loop at the nominal command, from a perturbed steady state, at the episode
+    speed (constant) or at 20 km/h (braking: only for the scales), 12 s then 0.2 s
+    recorded. Scales: half the limit-cycle range, or a tenth of the steady value.
+    """
     p_lc = p_nom.copy()
     if config.scenario == "braking":
         p_lc[v_index] = kmh_to_ms(20.0)
@@ -644,28 +748,26 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     lc_mean = float(ys[:, 0].mean())
     lc_rms = float(np.sqrt(np.mean(np.sum((F_c - F_c.mean(axis=0)) ** 2, axis=1))))
     periodic = lc_rms > 1e-3 * abs(op.outputs["F_B"])
-
-    # Observation scales: half the limit-cycle range, or a tenth of the steady value.
-    y_ss = np.array([op.outputs[n] if n in op.outputs else op.state(n) for n in meas])
     half = 0.5 * (sig.max(axis=0) - sig.min(axis=0))
     fallback = np.maximum(0.1 * np.abs(y_ss), 1e-6)
     scale = np.where(half > 1e-3 * fallback, half, fallback)
-    noise = np.full(len(meas), config.obs_noise)
-    if config.sensor_noise > 0:
-        noise = noise + config.sensor_noise * np.array(
-            [_noise_level(n) for n in meas]) / scale
+    return F_c, lc_mean, lc_rms, periodic, (xs if periodic else op.x[None, :].copy()), scale
 
-    k_nom = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span, y_ss, 1.0 / scale,
-                      clip=config.obs_clip)
-    return PlantSetup(
-        config=config, model=model, params=params, p_nom=p_nom, op=op, kernel=kernel,
-        layout=layout, k_nom=k_nom, vib_names=vib, lc_F_c_mean=F_c.mean(axis=0),
-        meas_names=meas, obs_offset=y_ss, obs_scale=scale, obs_noise_std=noise,
-        cmd_names=cmd_names, cmd_idx=cmd_idx, cmd_nom_v=nom, cmd_span_v=span,
-        cmd_lo_v=lo, cmd_hi_v=hi, u_nom=u_nom, v_index=v_index, alpha_names=alphas,
-        lc_states=xs if periodic else op.x[None, :].copy(), lc_F_B_mean=lc_mean,
-        lc_F_B_rms=lc_rms, lc_periodic=bool(periodic), randomize=randomize,
-    )
+
+def _frame_steady(model: SymbolicModel, params: BrakeParams, u: np.ndarray
+                  ) -> OperatingPoint:
+    """Steady state of the frame, continued in the speed from 20 km/h (where friction
+    selects the outward-endpiece contact branch; above ~30 km/h at e_z = 0.8 mm a plain
+    solve can land on the statically unstable inward-endpiece branch)."""
+    v20 = kmh_to_ms(20.0)
+    op = find_steady_state(model, params.replace(v=v20), u=u)
+    if abs(params.v - v20) < 1e-9:
+        return op
+    x = op.x
+    for v in np.linspace(v20, params.v, 1 + int(np.ceil(abs(params.v - v20) * 3.6 / 5)))[1:]:
+        op = find_steady_state(model, params.replace(v=float(v)), u=u, x0=x)
+        x = op.x
+    return op
 
 
 def _noise_level(name: str) -> float:

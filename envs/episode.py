@@ -14,7 +14,6 @@ from typing import Any
 import numpy as np
 
 from envs.config import PlantSetup
-from plant.operating_point import newton_solve
 from plant.units import kmh_to_ms
 
 __all__ = ["Episode", "sample_episode", "speed_table"]
@@ -76,8 +75,8 @@ _N_SPEED_TABLE = 81
 
 def _solve_steady(setup: PlantSetup, p: np.ndarray, x0: np.ndarray
                   ) -> tuple[np.ndarray, float, np.ndarray]:
-    x, _, ok = newton_solve(setup.model, x0, setup.u_nom, p)
-    if not ok or not np.all(np.isfinite(x)):
+    x, ok = setup.steady_solve(x0, p)
+    if not ok:
         x = setup.op.x.copy()
     names = setup.model.output_names
     y = np.asarray(setup.model.h(x, setup.u_nom, p)).ravel()
@@ -168,7 +167,11 @@ def sample_episode(setup: PlantSetup, rng: np.random.Generator) -> Episode:
         F_ref = np.array([F_ss])
         n_steps = cfg.n_steps
     n_x = setup.model.n_states
-    if cfg.start_on_limit_cycle and setup.lc_periodic and v_tab is None:
+    if setup.nudge is not None:
+        # frame: the steady state plus a random share of the asym2 mode nudge
+        x0 = x_ss + setup.nudge * (cfg.init_noise / 0.05) * rng.uniform(-1.0, 1.0)
+        mean0 = F_c_ss * (F_ref[0] / F_ss)
+    elif cfg.start_on_limit_cycle and setup.lc_periodic and v_tab is None:
         k = int(rng.integers(len(setup.lc_states)))
         x0 = setup.lc_states[k] * (1.0 + cfg.init_noise * rng.uniform(-1.0, 1.0, n_x))
         mean0 = setup.lc_F_c_mean * (F_ref[0] / setup.op.outputs["F_B"])

@@ -16,7 +16,9 @@ dynamics of an id change):
   windows at a speed drawn per episode from 5-25 km/h, or a stop from 43.2 km/h at
   1.6 m/s² (7.5 s, thesis Fig. 5.5), each with the friction level (Table 2.2 low / mean
   / high) drawn per episode; presets ``thesis-ch5`` (single, double) and
-  ``thesis-ch5-lever4`` (four-magnet lever).
+  ``thesis-ch5-lever4`` (four-magnet lever); the flexible frame ``Frame*``
+  (``four-magnet``, preset ``thesis-ch5-frame``): 20 km/h windows of 0.5 s or the
+  43.2 km/h stop, mean or high friction and e_z drawn from 0-1 mm per episode.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from typing import Any
 
 from plant.models import MODEL_NAMES
 
-__all__ = ["ENV_TABLE", "V1_BRAKING", "V1_CONSTANT"]
+__all__ = ["ENV_TABLE", "FRAME_BRAKING", "FRAME_CONSTANT", "FRAME_IDS", "V1_BRAKING",
+           "V1_CONSTANT"]
 
 _LEGACY = {"reward": "deficit", "observe": "legacy"}
 
@@ -41,6 +44,22 @@ V1_BRAKING: dict[str, Any] = {
     "mu_levels": ("low", "mean", "high"), "sensor_noise": 1.0,
 }
 """Scenario arguments of the braking ``-v1`` ids."""
+
+FRAME_CONSTANT: dict[str, Any] = {
+    "scenario": "constant", "speed_kmh": 20.0, "mu_levels": ("mean", "high"),
+    "randomize": (("e_z", 0.0, 1.0e-3),), "sensor_noise": 1.0, "episode_time": 0.5,
+}
+"""Scenario arguments of the constant-speed frame ids: 20 km/h (the design speed of the
+harness' frame controllers), mean or high mu and the pick-up welding offset e_z drawn
+from 0-1 mm per episode, 0.5 s from the steady state plus an asym2 nudge."""
+
+FRAME_BRAKING: dict[str, Any] = {
+    "scenario": "braking", "braking_start_kmh": 43.2, "deceleration": 1.6,
+    "mu_levels": ("mean", "high"), "randomize": (("e_z", 0.0, 1.0e-3),),
+    "sensor_noise": 1.0,
+}
+"""Scenario arguments of the braking frame ids (43.2 km/h to standstill, thesis
+Fig. 5.5)."""
 
 # (name stem, model, actuator, design, preset) of the -v1 ids
 _V1: tuple[tuple[str, str, str, str, str], ...] = (
@@ -68,6 +87,13 @@ _V1: tuple[tuple[str, str, str, str, str], ...] = (
      "thesis-ch5-lever4"),
 )
 
+_FRAME: tuple[tuple[str, str, str, str, str], ...] = (
+    ("FramePressure4", "four-magnet", "pressure-individual", "original", "thesis-ch5-frame"),
+    ("FrameVoltage2", "four-magnet", "voltage-per-loop", "original", "thesis-ch5-frame"),
+    ("FrameD3Voltage2", "four-magnet", "voltage-per-loop", "d3", "thesis-ch5-frame"),
+)
+"""The flexible frame (``four-magnet``, stepped by the implicit batched step)."""
+
 
 def _table() -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {"mtb/TrackBrake-v0": dict(_LEGACY)}
@@ -88,8 +114,18 @@ def _table() -> dict[str, dict[str, Any]]:
             base["design"] = design
         out[f"mtb/{stem}-v1"] = {**base, **V1_CONSTANT}
         out[f"mtb/{stem}Braking-v1"] = {**base, **V1_BRAKING}
+    for stem, model, act, design, preset in _FRAME:
+        base = {"model": model, "actuator": act, "preset": preset}
+        if design != "original":
+            base["design"] = design
+        out[f"mtb/{stem}-v1"] = {**base, **FRAME_CONSTANT}
+        out[f"mtb/{stem}Braking-v1"] = {**base, **FRAME_BRAKING}
     return out
 
 
 ENV_TABLE: dict[str, dict[str, Any]] = _table()
 """Registered ids and their keyword arguments."""
+
+FRAME_IDS: tuple[str, ...] = tuple(k for k, v in ENV_TABLE.items()
+                                   if v.get("model") == "four-magnet")
+"""The registered flexible-frame ids (their setup solves the frame: seconds each)."""

@@ -109,8 +109,8 @@ class KernelLayout:
 
 def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence[int],
                u_fixed: Sequence[float], meas: Sequence[str], vib: Sequence[str],
-               alphas: Sequence[str], lo: Sequence[float], hi: Sequence[float]
-               ) -> tuple[ca.Function, KernelLayout]:
+               alphas: Sequence[str], lo: Sequence[float], hi: Sequence[float],
+               integrator: str = "rk4") -> tuple[ca.Function, KernelLayout]:
     """Build the control-period function of an environment (see the module docstring).
 
     Parameters
@@ -131,7 +131,15 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
         Lever/deflection states checked against ``alpha_max``.
     lo, hi : sequence of float
         Limits of the commanded inputs (the actuator model's clips; for ``applied``).
+    integrator : {"rk4", "external"}
+        ``rk4``: the period is integrated inside the kernel (``x`` is the state at the
+        start of the period); ``external``: the caller has already advanced the state
+        over the period (the flexible frame's implicit batched step,
+        :class:`plant.fixed_step.BatchedStep`), ``x`` is the state at its end and
+        ``x_next = x``; sensors, reward and accumulators are the same expressions.
     """
+    if integrator not in ("rk4", "external"):
+        raise ValueError(f"integrator {integrator!r} is unknown; expected rk4 or external")
     n_x, n_p = model.n_states, int(model.p.numel())
     n_a, n_m, n_v = len(cmd_inputs), len(meas), len(vib)
     lay = KernelLayout(n_x, n_a, n_p, n_m, n_v)
@@ -152,7 +160,7 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
     for j, i in enumerate(cmd_inputs):
         u_list[i] = cmd[j]
     u = ca.vertcat(*u_list)
-    x_next = rk4_step(model, dt, n_sub, x, u, p)
+    x_next = rk4_step(model, dt, n_sub, x, u, p) if integrator == "rk4" else x
 
     names = [*meas, "F_B", *vib]
     for name in names:

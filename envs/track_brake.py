@@ -158,6 +158,7 @@ class TrackBrakeEnv(gym.Env):
         self._fig = None
         self._dt = cfg.dt
         self._v_index = s.v_index
+        self._stepper = s.make_stepper()
 
     # --- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -168,6 +169,8 @@ class TrackBrakeEnv(gym.Env):
         ep = sample_episode(self.setup, self.np_random)
         self._episode = ep
         self._X[:] = ep.x0
+        if self._stepper is not None:
+            self._stepper.reset_rows()
         self._P[:] = ep.p
         self._Z[:] = ep.z0
         self._K[0] = ep.F_ref[0]
@@ -202,6 +205,8 @@ class TrackBrakeEnv(gym.Env):
         if self._v_tab is not None:
             self._P[self._v_index] = self._v_tab[k]
             self._K[0] = self._F_ref[k]
+        if self._stepper is not None:
+            self._frame_step(action)
         self._call()
         iv = self._INFO.tolist()
         if iv[7] < 0.5:
@@ -300,6 +305,15 @@ class TrackBrakeEnv(gym.Env):
     def params_vector(self) -> np.ndarray:
         """Packed parameter vector of the running episode."""
         return self._P.copy()
+
+    def _frame_step(self, action) -> None:
+        """Frame: advance the state over the period with the implicit batched step (the
+        kernel then evaluates sensors and reward at the new state)."""
+        if not np.all(np.isfinite(self._A)):
+            raise ActionError(f"action {np.asarray(action).tolist()!r} is not finite; "
+                              "expected numbers in [-1, 1]")
+        U = self.setup.command_inputs(self._A)
+        self._X[:] = self._stepper.step(self._X[None, :], U, self._P[None, :])[0]
 
     def _check_shape(self, action) -> np.ndarray:
         arr = np.asarray(action, dtype=float)

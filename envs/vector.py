@@ -97,6 +97,7 @@ class BatchedTrackBrake:
         self.held = np.zeros((n, s.n_meas), np.float32)
         self._rows = np.arange(n)
         self.draws: list[dict] = [{} for _ in range(n)]
+        self._stepper = s.make_stepper()
 
     # --- episodes -----------------------------------------------------------------------
     def seed(self, seeds) -> None:
@@ -110,6 +111,8 @@ class BatchedTrackBrake:
         s = self.setup
         ep = sample_episode(s, self.rngs[i])
         self.X[i] = ep.x0
+        if self._stepper is not None:
+            self._stepper.reset_rows([i])
         self.P[i] = ep.p
         self.Z[i] = ep.z0
         self.K[i, 0] = ep.F_ref[0]
@@ -163,6 +166,12 @@ class BatchedTrackBrake:
             kc = np.minimum(k, self.n_steps - 1)
             self.P[:, self.setup.v_index] = self.V_TAB[self._rows, kc]
             self.K[:, 0] = self.F_REF[self._rows, kc]
+        if self._stepper is not None:
+            if not np.isfinite(self.A).all():
+                bad = np.flatnonzero(~np.isfinite(self.A).all(axis=1)).tolist()
+                raise ActionError(f"actions of plant(s) {bad} are not finite")
+            self.X[...] = self._stepper.step(self.X, self.setup.command_inputs(self.A),
+                                             self.P)
         self._call()
         INFO = self.INFO
         if not INFO[:, 7].all():

@@ -10,12 +10,18 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import envs
 from envs.errors import ActionError
+from envs.ids import FRAME_IDS
 from envs.vector import TrackBrakeVectorEnv, make_sb3_vec_env
 from plant.errors import ModelError, ParameterError
 from plant.metrics import vibration
 
+# the frame ids (seconds of setup each) are tested in tests/test_envs_frame.py, the
+# rest of them in the slow set
+LEVER_IDS = [pytest.param(i, marks=pytest.mark.slow) if i in FRAME_IDS else i
+             for i in envs.ENV_IDS]
 
-@pytest.mark.parametrize("env_id", envs.ENV_IDS)
+
+@pytest.mark.parametrize("env_id", LEVER_IDS)
 def test_check_env_every_registered_id(env_id):
     env = gym.make(env_id)
     check_env(env.unwrapped, skip_render_check=True)

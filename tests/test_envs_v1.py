@@ -7,13 +7,19 @@ import numpy as np
 import pytest
 
 import envs
+from envs.ids import FRAME_IDS
 from envs.vector import TrackBrakeVectorEnv
 from plant.errors import ModelError, ParameterError
 from plant.friction import MU_FIT_LEVELS
 from plant.symbolic import PARAM_NAMES
 
+# the frame ids (seconds of setup each) are tested in tests/test_envs_frame.py, the
+# rest of them in the slow set
+LEVER_IDS = [pytest.param(i, marks=pytest.mark.slow) if i in FRAME_IDS else i
+             for i in envs.ENV_IDS]
 
-@pytest.mark.parametrize("env_id", envs.ENV_IDS)
+
+@pytest.mark.parametrize("env_id", LEVER_IDS)
 def test_seeded_determinism_every_registered_id(env_id):
     """Same seed and actions: identical observations, rewards, flags and draws; another
     seed differs (randomised episode or noise)."""
@@ -160,8 +166,6 @@ def test_scenario_randomisation_draws():
         envs.TrackBrakeEnv(mu_levels=("low",))
     with pytest.raises(ParameterError, match="mu_levels: 'slippery'"):
         envs.TrackBrakeEnv(mu_levels=("slippery",))
-    with pytest.raises(ModelError, match="flexible frame"):
-        envs.TrackBrakeEnv(model="four-magnet")
 
 
 def test_realistic_sensors_noise_and_sample_period():

@@ -42,7 +42,7 @@ from plant.atomic_io import (
 from plant.errors import InputFileError, ParameterError
 from plant.progress import ProgressFn, report
 
-__all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_hyperparams", "train"]
+__all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_actor", "load_hyperparams", "train"]
 
 ALGOS = ("ppo", "sac", "td3")
 DEFAULTS_PATH = Path(__file__).with_name("defaults.toml")
@@ -170,6 +170,45 @@ def _build(algo: str, venv, hp: dict, seed: int):
                **off, **common)
 
 
+def load_actor(model, policy: ExportedPolicy) -> None:
+    """Copy ``policy``'s layers into an SB3 PPO actor (mlp_extractor.policy_net and
+    action_net), so that the PPO's deterministic action equals ``policy.forward``.
+
+    Raises
+    ------
+    ParameterError
+        If the algorithm is not PPO or the architecture differs.
+    """
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    pol = model.policy
+    if not isinstance(pol, ActorCriticPolicy) or pol.squash_output:
+        raise ParameterError("init_policy needs PPO (an actor-critic policy without squash)")
+    lin = [m for m in pol.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    lin.append(pol.action_net)
+    acts = [type(m).__name__ for m in pol.mlp_extractor.policy_net
+            if not isinstance(m, torch.nn.Linear)]
+    shapes = [tuple(m.weight.shape) for m in lin]
+    want = [tuple(np.shape(W)) for W in policy.weights]
+    if (shapes != want or policy.post != "clip" or policy.obs_mean is not None
+            or policy.activations != ["tanh"] * len(acts) + ["identity"]
+            or any(a != "Tanh" for a in acts)):
+        raise ParameterError(f"init_policy layers {want} ({policy.activations}, post "
+                             f"{policy.post!r}) do not match the PPO actor {shapes}")
+    with torch.no_grad():
+        for m, W, b in zip(lin, policy.weights, policy.biases, strict=True):
+            m.weight.copy_(torch.as_tensor(np.asarray(W), dtype=m.weight.dtype))
+            m.bias.copy_(torch.as_tensor(np.asarray(b), dtype=m.bias.dtype))
+
+
+def actor_parameters(model) -> list:
+    """The torch parameters of a PPO actor (hidden layers, action layer, log-std)."""
+    pol = model.policy
+    return [*pol.mlp_extractor.policy_net.parameters(), *pol.action_net.parameters(),
+            pol.log_std]
+
+
 def _plot_curve(rows: list[dict], path: Path, title: str) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -223,7 +262,8 @@ def train(*args, **kwargs) -> TrainResult:
 def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
           config: str | Path | dict | None = None, env_kwargs: dict | None = None,
           progress: ProgressFn | None = None, eval_every: int | None = None,
-          eval_seeds: list[int] | None = None) -> TrainResult:
+          eval_seeds: list[int] | None = None,
+          init_policy: ExportedPolicy | None = None) -> TrainResult:
     """Train ``algo`` on ``env_id`` for ``steps`` env steps and write the results to ``out``.
 
     Parameters
@@ -249,6 +289,13 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
         Overrides ``[train].eval_every``.
     eval_seeds : list of int, optional
         Overrides ``[train].eval_seeds``.
+    init_policy : ExportedPolicy, optional
+        Start PPO's actor from this policy (e.g. behaviour cloning,
+        :mod:`controllers.rl.imitation`): same hidden sizes as ``net_arch``, tanh
+        hidden layers, linear output, ``clip`` post-processing, no observation
+        normalisation. The critic starts untrained; the log-std is ``log_std_init``;
+        for the first ``[ppo].critic_warmup`` steps only the critic learns (the actor
+        is frozen), so the first policy updates use a fitted value function.
 
     Returns
     -------
@@ -275,6 +322,8 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     kwargs = {**gym.spec(env_id).kwargs, **(env_kwargs or {})}
     venv = VecMonitor(make_sb3_vec_env(int(hp["n_envs"]), seed=int(seed), **kwargs))
     model = _build(algo, venv, hp, int(seed))
+    if init_policy is not None:
+        load_actor(model, init_policy)
     # SB3's own training statistics (losses, entropy, ...) go to out/sb3/progress.csv
     # instead of a fresh SB3-<date> folder in the system temp directory per run.
     model.set_logger(configure_sb3_logger(str(out / "sb3"), ["csv"]))
@@ -333,7 +382,19 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     do_eval(0)
     t_eval[0] = 0.0
     t0 = time.perf_counter()
-    model.learn(total_timesteps=int(steps), callback=_Loop())
+    loop = _Loop()
+    warm = min(int(hp.get("critic_warmup", 0)), int(steps)) if init_policy is not None else 0
+    if warm > 0:
+        # fine-tuning: fit the critic to the initial actor before the actor moves
+        actor = actor_parameters(model)
+        for prm in actor:
+            prm.requires_grad_(False)
+        model.learn(total_timesteps=warm, callback=loop)
+        for prm in actor:
+            prm.requires_grad_(True)
+    if int(steps) > warm:
+        model.learn(total_timesteps=int(steps) - warm, callback=loop,
+                    reset_num_timesteps=warm == 0)
     train_time = time.perf_counter() - t0 - t_eval[0]
     do_eval(int(model.num_timesteps))
     policy = from_sb3(model, meta=meta)
