@@ -1,0 +1,121 @@
+"""Behaviour cloning of the washout LQR (controllers/rl/imitation.py) and PPO
+fine-tuning from an initial actor (controllers/rl/train.py)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from controllers.catalogue import actuation_for, design_controller
+from controllers.linear_plant import linear_plant
+from controllers.lqr import design_lqr
+from controllers.rl.export import load_policy
+from controllers.rl.imitation import LinearExpert, _forward, bc_policy, dagger, fit_mlp
+from controllers.rl.policy import env_metadata
+from controllers.washout import Washout
+from envs.vector import BatchedTrackBrake
+from plant.errors import ModelError, ParameterError
+from plant.presets import preset
+from plant.units import kmh_to_ms
+
+ID = "mtb/SingleVoltage-v1"
+KW = {**gym.spec(ID).kwargs, "start_on_limit_cycle": False}
+
+
+def _setup():
+    return envs.TrackBrakeEnv(**KW).setup
+
+
+def test_expert_equals_the_harness_washout_lqr():
+    """The batched expert is Washout(StateFeedback) of controllers/ mapped to actions."""
+    s = _setup()
+    ex = LinearExpert.design(s, "voltage", v_kmh=20.0, mu_level="mean")
+    lp = linear_plant(s.model, s.params.replace(v=kmh_to_ms(20.0), mu_level="mean"))
+    c = Washout(design_lqr(lp, "voltage", sample_time=s.config.dt),
+                lp.op.x.tolist())
+    rng = np.random.default_rng(1)
+    X = s.op.x * (1 + 0.05 * rng.standard_normal((30, s.model.n_states)))
+    ex.reset(X[:1])
+    i = c.input_names.index("u_cmd")
+    for k, x in enumerate(X):
+        a = ex.act(x[None])[0, 0]
+        u = c(k * s.config.dt, x)[i]
+        want = np.clip((u - s.cmd_nom_v[0]) / s.cmd_span_v[0], -1, 1)
+        assert a == pytest.approx(want, abs=1e-12)
+    assert np.any(np.abs(ex.act(X[:3])) > 1e-3)  # the feedback acts
+
+
+def test_dagger_student_imitates_the_expert_on_sensor_observations():
+    s = _setup()
+    b = BatchedTrackBrake(4, **KW)
+    b.seed([0, 1, 2, 3])
+    ex = LinearExpert.design(s, "voltage")
+    res = dagger(b, ex, iterations=2, periods=250, epochs=20, seed=0)
+    assert [h["beta"] for h in res.history] == [1.0, 0.5]
+    assert res.history[-1]["samples"] == 2 * 4 * 250 == len(res.obs)
+    assert res.obs.shape[1] == s.n_obs  # sensors, not the state
+    pred = _forward(res.layers, res.obs)
+    pol = bc_policy(res.layers, env_metadata(ID, KW))
+    assert np.allclose(pol.forward(res.obs[:50], np.float64), pred[:50], atol=1e-12)
+    # closed loop on an episode not in the data: the student damps the onset
+    env = envs.TrackBrakeEnv(**KW)
+    vib = {}
+    for name, policy in (("open", lambda o: np.zeros(1)), ("student", pol.forward)):
+        obs, _ = env.reset(seed=100)
+        while True:
+            obs, _, term, trunc, info = env.step(np.asarray(policy(obs), np.float32))
+            if term or trunc:
+                break
+        vib[name] = info["contract"]["F_B_vib_rms_rel"]
+        assert abs(info["contract"]["F_B_eq_ratio"] - 1) < 0.05 or name == "open"
+    assert vib["student"] < 0.3 * vib["open"]
+
+
+def test_fit_mlp_refuses_mismatched_data():
+    with pytest.raises(ParameterError, match="as many observations"):
+        fit_mlp(np.zeros((3, 2)), np.zeros((2, 1)))
+
+
+def test_ppo_starts_from_the_initial_actor_and_critic_warmup_freezes_it(tmp_path):
+    from controllers.rl.train import train
+
+    s = _setup()
+    rng = np.random.default_rng(0)
+    layers = [(0.1 * rng.standard_normal((64, s.n_obs)), np.zeros(64)),
+              (0.1 * rng.standard_normal((64, 64)), np.zeros(64)),
+              (0.1 * rng.standard_normal((1, 64)), np.zeros(1))]
+    init = bc_policy(layers, env_metadata(ID, KW))
+    cfg = {"ppo": {"n_steps": 64, "batch_size": 64, "n_epochs": 2, "n_envs": 2,
+                   "critic_warmup": 256}}
+    r = train("ppo", ID, 256, 0, tmp_path / "frozen", config=cfg,
+              env_kwargs={"start_on_limit_cycle": False}, eval_every=0,
+              eval_seeds=[5], init_policy=init)
+    start = r.evals[0]
+    for W, W0 in zip(r.policy.weights, init.weights, strict=True):
+        assert np.allclose(W, W0, atol=1e-6)  # float32 copy, not trained
+    assert start["mean_return"] == pytest.approx(r.evals[-1]["mean_return"], abs=1e-4)
+    cfg["ppo"]["critic_warmup"] = 64
+    r2 = train("ppo", ID, 256, 0, tmp_path / "tuned", config=cfg,
+               env_kwargs={"start_on_limit_cycle": False}, eval_every=0,
+               eval_seeds=[5], init_policy=init)
+    assert r2.evals[0]["mean_return"] == pytest.approx(start["mean_return"], abs=1e-4)
+    assert not np.allclose(r2.policy.weights[0], init.weights[0], atol=1e-6)
+    assert load_policy(tmp_path / "tuned" / "best_policy.json").n_obs == s.n_obs
+    bad = bc_policy(layers[1:], {})
+    with pytest.raises(ParameterError, match="do not match the PPO actor"):
+        train("ppo", ID, 64, 0, tmp_path / "bad", config=cfg, eval_every=0,
+              eval_seeds=[5], init_policy=bad)
+    assert not (tmp_path / "bad").exists()
+
+
+def test_loop_sources_on_the_lever_and_double_parallel_in_the_harness():
+    assert actuation_for("four-magnet-lever", True) == "both-individual-per-loop"
+    ctrl, lp, model = design_controller("lqr-voltage", "double-parallel",
+                                        preset("thesis-ch4"), "const20", loop_sources=True)
+    assert {"u_cmd_A", "u_cmd_B"} <= set(model.input_names)
+    names = [ctrl.input_names[i] for i in ctrl.controlled]
+    assert set(names) == {"u_cmd_A", "u_cmd_B"}
+    with pytest.raises(ModelError, match="more than one electrical loop"):
+        actuation_for("double-series", True)
