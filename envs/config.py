@@ -397,6 +397,31 @@ class PlantSetup:
 
         return BatchedStep(self.model, self.config.dt, self.config.frame_h)
 
+    def frame_advance(self, stepper, X: np.ndarray, U: np.ndarray, P: np.ndarray
+                      ) -> np.ndarray:
+        """States one period later for the rows ``X`` (N, n_x) of a frame env.
+
+        If the implicit step fails for some row (its Newton iteration does not converge
+        even with a fresh matrix: the frame has left any physical motion), every row is
+        redone alone on a fresh stepper and the failed rows come back as NaN, which the
+        kernel reports as lost integrity (the episode terminates with its penalty), so
+        one bad plant does not stop the others (theirs is the same step to the Newton
+        tolerance, from a fresh iteration matrix).
+        """
+        try:
+            return stepper.step(X, U, P)
+        except ModelError:
+            alone = self.make_stepper()
+            out = np.empty_like(X)
+            for i in range(X.shape[0]):
+                try:
+                    out[i] = alone.step(X[i:i + 1], U[i:i + 1], P[i:i + 1])[0]
+                except ModelError:
+                    out[i] = np.nan
+                alone.reset_rows()
+            stepper.reset_rows()
+            return out
+
     def command_inputs(self, A: np.ndarray) -> np.ndarray:
         """Model input rows for normalised actions ``A`` ((N, n_a) -> (N, n_u)), as the
         kernel computes them: nominal + clip(a, -1, 1) * span on the commanded inputs."""

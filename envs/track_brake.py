@@ -314,7 +314,8 @@ class TrackBrakeEnv(gym.Env):
             raise ActionError(f"action {np.asarray(action).tolist()!r} is not finite; "
                               "expected numbers in [-1, 1]")
         U = self.setup.command_inputs(self._A)
-        self._X[:] = self._stepper.step(self._X[None, :], U, self._P[None, :])[0]
+        self._X[:] = self.setup.frame_advance(self._stepper, self._X[None, :], U,
+                                              self._P[None, :])[0]
 
     def _check_shape(self, action) -> np.ndarray:
         arr = np.asarray(action, dtype=float)

@@ -170,8 +170,8 @@ class BatchedTrackBrake:
             if not np.isfinite(self.A).all():
                 bad = np.flatnonzero(~np.isfinite(self.A).all(axis=1)).tolist()
                 raise ActionError(f"actions of plant(s) {bad} are not finite")
-            self.X[...] = self._stepper.step(self.X, self.setup.command_inputs(self.A),
-                                             self.P)
+            self.X[...] = self.setup.frame_advance(
+                self._stepper, self.X, self.setup.command_inputs(self.A), self.P)
         self._call()
         INFO = self.INFO
         if not INFO[:, 7].all():

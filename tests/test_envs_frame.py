@@ -64,7 +64,7 @@ def test_frame_episode_starts_at_the_drawn_steady_state_and_keeps_the_demand():
     20 km/h over the drawn range: the asym2 nudge decays)."""
     env = gym.make(ID, **SHORT).unwrapped
     s = env.setup
-    obs, info = env.reset(seed=4)
+    _obs, info = env.reset(seed=4)
     d = info["draws"]
     assert 0.0 <= d["e_z"] <= 1e-3 and d["mu_level"] in ("mean", "high")
     p = s.params.replace(e_z=d["e_z"], mu_level=d["mu_level"])
@@ -72,7 +72,7 @@ def test_frame_episode_starts_at_the_drawn_steady_state_and_keeps_the_demand():
     assert info["F_B_ref"] == pytest.approx(ref.outputs["F_B"], rel=1e-6)
     assert env.params_vector[PARAM_NAMES.index("e_z")] == d["e_z"]
     nominal = np.zeros(env.action_space.shape, np.float32)
-    _, rew, _, last = _rollout(env, 4, n=200, actions=nominal)
+    _, _rew, _, last = _rollout(env, 4, n=200, actions=nominal)
     c = last["contract"]
     assert c["steps"] == 30
     assert abs(c["F_B_eq_ratio"] - 1.0) < 0.01
@@ -87,7 +87,7 @@ def test_frame_loop_voltage_difference_moves_the_two_sides_apart():
     for name, a in (("diff", [0.5, -0.5]), ("common", [0.5, 0.5])):
         env.reset(seed=1)
         for _ in range(30):
-            _, _, term, trunc, info = env.step(np.array(a, np.float32))
+            _, _, _term, _trunc, _info = env.step(np.array(a, np.float32))
         y = env.measured()
         f[name] = (y[env.setup.meas_names.index("F_B_A")],
                    y[env.setup.meas_names.index("F_B_C")])
@@ -132,3 +132,36 @@ def test_check_env_every_frame_id(env_id):
     o1, r1, _, _ = _rollout(env.unwrapped, 5, n=10)
     o2, r2, _, _ = _rollout(env.unwrapped, 5, n=10)
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+
+
+def test_a_failed_frame_step_ends_only_that_plant(monkeypatch):
+    """If the implicit step fails for one plant (Newton does not converge even with a
+    fresh matrix), that plant loses integrity (terminated, penalty) and the others go
+    on as single envs (to the Newton tolerance: their step is redone with a fresh
+    iteration matrix)."""
+    from plant.errors import ModelError
+
+    original = BatchedStep.step
+
+    def step(self, x, u, p):
+        if np.any(np.atleast_2d(x)[:, 0] == 12345.0):
+            raise ModelError("trapezoidal step: Newton did not converge")
+        return original(self, x, u, p)
+
+    monkeypatch.setattr(BatchedStep, "step", step)
+    kw = {**gym.spec(ID).kwargs, **SHORT}
+    vec = TrackBrakeVectorEnv(2, **kw)
+    vec.reset(seed=3)
+    single = envs.TrackBrakeEnv(**kw)
+    single.reset(seed=3)
+    a = np.zeros((2, 2), np.float32)
+    vec.step(a)
+    single.step(a[0])
+    vec.batch.X[1, 0] = 12345.0
+    obs, rew, term, trunc, info = vec.step(a)
+    o0, r0, *_ = single.step(a[0])
+    assert term.tolist() == [False, True]
+    assert info["r_term"][1] < -1 and rew[1] < -1
+    assert np.allclose(obs[0], o0, rtol=1e-5, atol=1e-5)
+    assert rew[0] == pytest.approx(r0, rel=1e-6, abs=1e-9)
+    assert info["final_info"][1]["r_term"] < -1

@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs  # noqa: F401
+import envs
 from controllers.catalogue import actuation_for, design_controller
 from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr
@@ -112,10 +112,37 @@ def test_ppo_starts_from_the_initial_actor_and_critic_warmup_freezes_it(tmp_path
 
 def test_loop_sources_on_the_lever_and_double_parallel_in_the_harness():
     assert actuation_for("four-magnet-lever", True) == "both-individual-per-loop"
-    ctrl, lp, model = design_controller("lqr-voltage", "double-parallel",
+    ctrl, _lp, model = design_controller("lqr-voltage", "double-parallel",
                                         preset("thesis-ch4"), "const20", loop_sources=True)
     assert {"u_cmd_A", "u_cmd_B"} <= set(model.input_names)
     names = [ctrl.input_names[i] for i in ctrl.controlled]
     assert set(names) == {"u_cmd_A", "u_cmd_B"}
     with pytest.raises(ModelError, match="more than one electrical loop"):
         actuation_for("double-series", True)
+
+
+@pytest.mark.slow
+def test_demo_four_magnet_section_has_a_damping_rl_row(tmp_path):
+    """`mtbctl demo --section lever4_control`: the shipped four-magnet policy keeps the
+    braking-force contract and reaches >= 90 % of the best model-based reduction on a
+    braking run it was not trained on."""
+    import csv
+
+    from typer.testing import CliRunner
+
+    from mtbctl.cli import app
+
+    res = CliRunner().invoke(app, ["demo", "--out", str(tmp_path), "--section",
+                                   "lever4_control", "--resolution", "0.5", "--quiet"])
+    assert res.exit_code == 0, res.output
+    with open(tmp_path / "lever4_control.csv") as fh:
+        rows = {r["controller"]: r for r in csv.DictReader(fh)}
+    rl = [r for k, r in rows.items() if k.startswith("rl-")]
+    assert rl, "no shipped four-magnet policy was evaluated"
+    none, lqr = rows["none"], rows["lqr-pressure-hp"]
+    best = min(rl, key=lambda r: float(r["F_B_vib_rms"]))
+    assert abs(float(best["F_B_eq_ratio"]) - 1) <= 0.02
+    red = 1 - float(best["F_B_vib_rms"]) / float(none["F_B_vib_rms"])
+    red_lqr = 1 - float(lqr["F_B_vib_rms"]) / float(none["F_B_vib_rms"])
+    assert red >= 0.9 * red_lqr
+    assert "target met" in (tmp_path / "report.md").read_text()

@@ -77,6 +77,7 @@ class LinearExpert:
         self.e = 0.0 if tau is None else float(np.exp(-dt / tau))
         self._inv_span = 1.0 / setup.cmd_span_v
         self._z: np.ndarray | None = None
+        self.design_info: dict[str, Any] = {}
 
     @classmethod
     def design(cls, setup: PlantSetup, inputs: str = "voltage", v_kmh: float = 20.0,
@@ -106,7 +107,7 @@ class LinearExpert:
                           "tau": tau, "sample_time": setup.config.dt, **lqr_kw}
         return ex
 
-    def reset(self, X: np.ndarray, rows: Sequence[int] | None = None) -> None:
+    def reset(self, X: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> None:
         """Start the washout at the states ``X`` ((N, n_x); only ``rows`` if given)."""
         X = np.atleast_2d(X)
         if rows is None or self._z is None:
@@ -120,10 +121,9 @@ class LinearExpert:
         if self.tau is None:
             du = (self.u_op - self.setup.cmd_nom_v) - (X - self.x_op) @ self.K.T
         else:
-            if self._z is None:
-                self.reset(X)
-            du = -(X - self._z) @ self.K.T
-            self._z = self.e * self._z + (1.0 - self.e) * X
+            z = self._z if self._z is not None else X.copy()
+            du = -(X - z) @ self.K.T
+            self._z = self.e * z + (1.0 - self.e) * X
         return np.clip(du * self._inv_span, -1.0, 1.0)
 
 

@@ -186,7 +186,10 @@ def load_actor(model, policy: ExportedPolicy) -> None:
     if not isinstance(pol, ActorCriticPolicy) or pol.squash_output:
         raise ParameterError("init_policy needs PPO (an actor-critic policy without squash)")
     lin = [m for m in pol.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
-    lin.append(pol.action_net)
+    head = pol.action_net
+    if not isinstance(head, torch.nn.Linear):
+        raise ParameterError("init_policy needs a linear PPO action layer")
+    lin.append(head)
     acts = [type(m).__name__ for m in pol.mlp_extractor.policy_net
             if not isinstance(m, torch.nn.Linear)]
     shapes = [tuple(m.weight.shape) for m in lin]

@@ -217,6 +217,43 @@ def evaluate_case(case: str, out: Path, seed: int = 0) -> list[dict]:
     return recs
 
 
+SHIPPED = Path("controllers/rl/policies")
+"""Where the shipped policies go (package data of controllers.rl)."""
+
+
+def ship(case: str, out: Path, dest: Path = SHIPPED) -> Path:
+    """Copy the case's shipped policy (:func:`shipped_policy`) to ``dest/<name>/`` as
+    ``policy.json``/``.npz``/``.h`` with a ``summary.json`` of its training and harness
+    results; the name says what it is (``bc-`` DAgger, ``bc-ppo-`` PPO from BC)."""
+    from controllers.rl.export import load_policy
+
+    rec = json.loads((out / case / "rec.json").read_text())
+    label, path = shipped_policy(rec, out)
+    pol = load_policy(path)
+    name = f"{'bc' if label == 'bc-dagger' else 'bc-ppo'}-{case}"
+    pol.meta = {**pol.meta, "name": name,
+                "algo": "BC-DAgger" if label == "bc-dagger" else "PPO from BC-DAgger"}
+    d = dest / name
+    pol.save(d, "policy")
+    pol.to_c_header(d / "policy.h", prefix="mtb_" + name.replace("-", "_"))
+    evals = [json.loads(f.read_text()) for f in sorted((out / case / "eval").glob("*.json"))]
+    summary = {
+        "name": name, "what": pol.meta["algo"], "env_id": rec["env_id"],
+        "train_kwargs": rec["train_kwargs"], "teacher": pol.meta.get("teacher"),
+        "dagger": rec["dagger"], "bc_cpu_s": rec["bc_cpu_s"],
+        "env_eval": {k: rec[k] for k in ("open_loop", "expert", "bc")},
+        "ppo_finetune": [{k: p[k] for k in ("seed", "steps", "cpu_s", "return_start",
+                                            "return_final", "return_best")}
+                         for p in rec["ppo"]],
+        "harness": [{"scenario": e["scenario"], "controller": e["controller"],
+                     **{k: e["metrics"].get(k) for k in (
+                         "F_B_vib_rms", "F_B_vib_pp", "F_B_eq_ratio", "stop_contact_lost_s",
+                         "saturated_s", "closed_loop_max_re")}} for e in evals],
+    }
+    atomic_write_text(d / "summary.json", json.dumps(to_jsonable(summary), indent=1) + "\n")
+    return d
+
+
 def eval_table(out: Path) -> str:
     """Markdown of every stored harness run."""
     lines = ["| case | scenario | controller | F_B vib RMS N | p-p N | F_B,eq/demand | "
@@ -263,11 +300,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--table", action="store_true")
     ap.add_argument("--evaluate", action="append", default=[], choices=list(HARNESS),
                     help="harness runs of this case's shipped policy (after training)")
+    ap.add_argument("--ship", action="append", default=[], choices=list(CASES),
+                    help="copy this case's policy into controllers/rl/policies/")
     a = ap.parse_args(argv)
     for c in a.case:
         run_case(c, a.out, a.ppo_steps, tuple(a.seeds))
     for c in a.evaluate:
         evaluate_case(c, a.out)
+    for c in a.ship:
+        print(f"shipped {ship(c, a.out)}")
     md = table(a.out)
     atomic_write_text(a.out / "runs.md", md + "\n")
     print(md)

@@ -41,6 +41,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.lever4",
     "mtbctl.report.frame",
     "mtbctl.report.control",
+    "mtbctl.report.lever4_control",
     "mtbctl.report.views",
     "mtbctl.report.rl",
     "mtbctl.report.envelope",

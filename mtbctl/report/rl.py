@@ -100,9 +100,12 @@ def _policy_file(d: Path) -> Path | None:
     return None
 
 
-def find_policies(roots: list[Path], model: str = "single",
-                  actuator: str = "voltage") -> list[tuple[str, Path]]:
+def find_policies(roots: list[Path], model: str = "single", actuator: str = "voltage",
+                  presets: tuple[str, ...] | None = None) -> list[tuple[str, Path]]:
     """Exported policies for ``model``/``actuator`` under ``roots``: (name, json path).
+
+    ``presets``: only policies trained on one of these parameter presets (the env
+    argument ``preset``; ids without one use ``thesis-ch4``).
 
     Ordered best first by the harness vibration reduction recorded in the root's
     ``runs.json`` (experiments/rl/compare.py), unrecorded ones after, by name.
@@ -124,6 +127,9 @@ def find_policies(roots: list[Path], model: str = "single",
             except (OSError, json.JSONDecodeError):
                 continue
             if meta.get("model") != model or meta.get("actuator") != actuator:
+                continue
+            trained_on = (meta.get("env_kwargs") or {}).get("preset") or "thesis-ch4"
+            if presets is not None and trained_on not in presets:
                 continue
             rec = runs.get(d.name, {}).get("harness", {}).get("vib_reduction")
             found.append((d.name, f, -np.inf if rec is None else float(rec)))
@@ -149,7 +155,11 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
 
     title = "RL damping policy vs LQR (single magnet, voltage)"
     trained = ctx.out / TRAINED_DIR
-    cands = find_policies(policy_roots(trained if trained.is_dir() else None))
+    # the policies of this scenario's parameter set (chapter 4); those trained under the
+    # braking-force contract on thesis-ch5 are evaluated on their own scenarios
+    # (docs/envs.md, "BC-initialised policies")
+    cands = find_policies(policy_roots(trained if trained.is_dir() else None),
+                          presets=("thesis-ch4",))
     note = ""
     if not cands and ctx.options.get("with_rl"):
         f = train_small_policy(trained)
