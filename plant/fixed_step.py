@@ -574,7 +574,9 @@ class BatchedStep:
         if rows is None:
             self._hlu[:] = 0.0
         else:
-            self._hlu[np.asarray(rows, dtype=np.intp)] = 0.0
+            idx = np.asarray(rows, dtype=np.intp)
+            # rows beyond the kept batch have no matrix yet (before the first step)
+            self._hlu[idx[idx < self._hlu.shape[0]]] = 0.0
 
     # --- engine ------------------------------------------------------------------------
     @staticmethod

@@ -158,7 +158,7 @@ def test_a_failed_frame_step_ends_only_that_plant(monkeypatch):
     vec.step(a)
     single.step(a[0])
     vec.batch.X[1, 0] = 12345.0
-    obs, rew, term, trunc, info = vec.step(a)
+    obs, rew, term, _trunc, info = vec.step(a)
     o0, r0, *_ = single.step(a[0])
     assert term.tolist() == [False, True]
     assert info["r_term"][1] < -1 and rew[1] < -1
