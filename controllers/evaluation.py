@@ -57,7 +57,7 @@ from plant.scenarios import scenario_params
 from plant.sensors import MeasuredController
 from plant.simulate import SimResult, Simulator
 from plant.symbolic import SymbolicModel
-from plant.units import kmh_to_ms
+from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = [
     "ACTUATOR_KEYS",
@@ -163,7 +163,7 @@ def _run_plant(model: SymbolicModel, p: BrakeParams) -> LinearPlant:
     if not is_frame(model) or abs(p.v - kmh_to_ms(20.0)) < 1e-9:
         return linear_plant(model, p)
     x = None
-    for v in np.linspace(kmh_to_ms(20.0), p.v, 1 + int(np.ceil(abs(p.v * 3.6 - 20) / 5))):
+    for v in np.linspace(kmh_to_ms(20.0), p.v, 1 + int(np.ceil(abs(ms_to_kmh(p.v) - 20) / 5))):
         lp = linear_plant(model, p.replace(v=float(v)), x0=x)
         x = lp.op.x
     return lp
@@ -318,7 +318,7 @@ def evaluate(
     info: dict[str, Any] = {
         "F_B_steady": _steady_eq(model_ref, p_run_ref, sc, res_ref, lp_ref),
         "scenario_description": sc.description,
-        "design_point": design_params(p_base, sc).v * 3.6,
+        "design_point": ms_to_kmh(design_params(p_base, sc).v),
         "sample_time": sample_time, "noise": noise, "seed": seed,
     }
     if loop_sources:

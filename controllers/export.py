@@ -55,6 +55,7 @@ from controllers.scheduling import ScheduledController
 from controllers.washout import Washout
 from plant.atomic_io import atomic_target, dumps_json, to_jsonable
 from plant.errors import MtbError
+from plant.units import ms_to_kmh
 
 __all__ = [
     "EXPORT_FORMATS",
@@ -154,7 +155,7 @@ def export_dict(ctrl, units: Mapping[str, str] | None = None) -> dict[str, Any]:
     }
     if core["kind"] == "scheduled":
         doc["schedule"] = {"variable": "v_vcl",
-                           "v_grid_kmh": [v * 3.6 for v in core["v_grid"]],
+                           "v_grid_kmh": [ms_to_kmh(v) for v in core["v_grid"]],
                            "interpolation": "linear in v_vcl between grid speeds, held "
                                             "outside the grid (K, x_op, u_op)",
                            "mu_level": design.get("mu_level")}

@@ -25,6 +25,7 @@ from plant.operating_point import OperatingPoint, find_steady_state
 from plant.params import BrakeParams
 from plant.presets import preset
 from plant.symbolic import SymbolicModel
+from plant.units import ms_to_kmh
 
 __all__ = [
     "INPUT_ALIASES",
@@ -108,7 +109,7 @@ class LinearPlant:
         """Speed, friction and the steady state as plain data (for exports)."""
         return {
             "v_ms": self.params.v,
-            "v_kmh": self.params.v * 3.6,
+            "v_kmh": ms_to_kmh(self.params.v),
             "mu_level": self.params.mu_level,
             "friction_law": self.params.friction_law,
             "x": dict(zip(self.state_names, self.op.x.tolist(), strict=True)),

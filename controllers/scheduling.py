@@ -204,7 +204,7 @@ def design_scheduled(
         "units": plants[0].signal_units(),
     }
     return ScheduledController(
-        grid / 3.6, np.array(Ks), np.array(xs), np.array(us), controlled,
+        kmh_to_ms(grid), np.array(Ks), np.array(xs), np.array(us), controlled,
         model.state_names, model.input_names, sample_time,
         name or f"scheduled-{inputs if isinstance(inputs, str) else '+'.join(inputs_used)}",
         design,

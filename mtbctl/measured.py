@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from plant.errors import ParameterError
-from plant.units import kmh_to_ms
+from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = ["SIGNALS", "Measured", "compare_windows", "load_measured", "plot_comparison"]
 
@@ -164,7 +164,7 @@ def compare_windows(meas: Measured, sim, signal: str, *, width_kmh: float = 5.0,
         sim_name = acc[0]
     if sim_name not in sim.columns:
         raise ParameterError(f"the simulated model has no output {sim_name!r}")
-    v_sim = np.asarray(sim.params["v"]) * 3.6
+    v_sim = ms_to_kmh(np.asarray(sim.params["v"]))
     v_meas = meas.v_kmh if meas.v_kmh is not None else np.interp(meas.t, sim.t, v_sim)
     wm = _windows(meas.t, v_meas, meas.signals[signal], width_kmh, t_start, t_end)
     ws = _windows(sim.t, v_sim, sim[sim_name], width_kmh, t_start, t_end)

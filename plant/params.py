@@ -222,15 +222,30 @@ class BrakeParams:
     F_cyl : float
         Actuation-cylinder force per magnet (N), added to the magnetic attraction in the
         normal force (1.1). 0 in chapter 4.
-    e_z, k_contact, c_contact, k_weld, w_contact, k_stop, c_stop, k_stop_y, c_stop_y, g,
+    e_z : float
+        Vertical offset of the pick-up welding at jZG (m); Table 5.1: 0-1 mm. Four-magnet
+        frame model only (:mod:`plant.frame.model`), like the fields below; the lever
+        models ignore them.
+    k_contact : float
+        Stiffness of a magnet-rail contact (N/m).
+    c_contact : float
+        Hunt-Crossley damping factor of a magnet-rail contact (s/m).
+    k_weld : float
+        Stiffness of the pick-up-welding contact jZG (N/m).
+    w_contact : float
+        Smoothing width of the unilateral contacts and stops (m).
+    k_stop : float
+        Longitudinal stiffness of a mechanical stop (N/m).
+    c_stop : float
+        Hunt-Crossley damping factor of a mechanical stop (s/m).
+    k_stop_y : float
+        Lateral stiffness of a stop beyond its lateral clearance (N/m).
+    c_stop_y : float
+        Lateral clearance of the stops, each side (m).
+    g : float
+        Gravitational acceleration (m/s^2), for the frame weight.
     m_veh : float
-        Four-magnet frame model only (:mod:`plant.frame.model`; the lever models ignore
-        them): pick-up-welding offset at jZG (m, Table 5.1: 0-1 mm), contact stiffness
-        (N/m) and Hunt-Crossley damping factor (s/m) of the contacts, stiffness of the
-        welding contact jZG (N/m), smoothing width of the unilateral elements (m), longitudinal stop
-        stiffness (N/m) and damping factor (s/m), lateral stop stiffness (N/m) beyond the
-        lateral clearance (m), gravity (m/s^2) and the vehicle mass per brake (kg) of the
-        optional vehicle DoF.
+        Vehicle mass per brake (kg) of the optional vehicle DoF.
     """
 
     C_rot: float = 1.0

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from plant.errors import ParameterError
 from plant.params import BrakeParams
+from plant.units import kmh_to_ms
 
 __all__ = ["PRESETS", "default_preset_name", "preset"]
 
@@ -37,7 +38,7 @@ PRESETS: dict[str, BrakeParams] = {
         mu_level="mean",
         F_cyl=3000.0,
         v_eps=0.05,
-        v=20.0 / 3.6,
+        v=kmh_to_ms(20.0),
     ),
 }
 PRESETS["thesis-ch5-lever4"] = PRESETS["thesis-ch5"].replace(kappa=0.15)

@@ -16,7 +16,7 @@ BAR = 1.0e5
 
 def kmh_to_ms(v_kmh):
     """Convert a speed from km/h to m/s (works on floats, arrays and casadi symbols)."""
-    return v_kmh * KMH
+    return v_kmh / 3.6
 
 
 def ms_to_kmh(v_ms):

@@ -37,6 +37,7 @@ from plant.frame.stability_map import stability_map
 from plant.frame.steady import frame_steady_state
 from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
+from plant.units import kmh_to_ms
 
 
 def _clock() -> np.ndarray:
@@ -74,10 +75,10 @@ def main(argv: list[str] | None = None) -> None:
 
     t0 = _clock()
     if not args.only_map:
-        speed_sweep(m, p, np.linspace(100, 1, n_s) / 3.6)
+        speed_sweep(m, p, kmh_to_ms(np.linspace(100, 1, n_s)))
     t_sweep = _clock() - t0
 
-    speeds = np.linspace(72, 2, n_v) / 3.6
+    speeds = kmh_to_ms(np.linspace(72, 2, n_v))
     ezs = np.linspace(0.0, 1.0e-3, n_e)
     t0 = _clock()
     maps = {}

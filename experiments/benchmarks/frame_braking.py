@@ -33,13 +33,14 @@ from plant.atomic_io import atomic_target
 from plant.frame.manoeuvre import SETTLE_S, braking_manoeuvre
 from plant.frame.model import frame_model
 from plant.presets import preset
+from plant.units import kmh_to_ms, ms_to_kmh
 
 
 def first_loss_time(res, steady: dict, t_on: float, t_off: float) -> float:
     """First time (s) F_B at stop A or C drops below 1 % of its steady value while the
     brake is on and settled and the vehicle moves (NaN if never)."""
     t = res.t
-    v_kmh = 3.6 * res["v"]
+    v_kmh = ms_to_kmh(res["v"])
     on = (t >= t_on + SETTLE_S) & (t <= t_off) & (v_kmh > 1.0)
     out = np.inf
     for s in ("A", "C"):
@@ -57,7 +58,6 @@ def run(method: str, seed: int, t_end: float, rtol: float, h: float, model, para
                                rtol=rtol, atol=1e-3 * rtol, h=h)
     cpu = time.process_time() - c0
     from plant.frame.steady import frame_steady_state
-    from plant.units import kmh_to_ms
 
     steady = frame_steady_state(model, params.replace(v=kmh_to_ms(43.2))).outputs
     stats = {"onset_kmh": s.onset_kmh, "envelope_max_N": s.envelope_max_N,

@@ -40,7 +40,7 @@ from plant.scenarios import Scenario, run_braking, scenario_params
 from plant.schedules import step
 from plant.simulate import simulate
 from plant.symbolic import pack_params
-from plant.units import kmh_to_ms
+from plant.units import KMH, kmh_to_ms
 
 
 class NumpyLever:
@@ -69,7 +69,7 @@ class NumpyLever:
         p = self.p
         if self.law == "linear":
             return p.mu_G + p.k_mu * (v_abs - v_ref)
-        return self.k_level / (0.08 * (10.0 + v_abs * 3.6) + 2.0)
+        return self.k_level / (0.08 * (10.0 + v_abs / KMH) + 2.0)
 
     def rhs(self, x, u, v):
         p, n = self.p, self.n

@@ -50,10 +50,10 @@ from plant.atomic_io import atomic_savefig, atomic_write_text, to_jsonable
 from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator
-from plant.units import BAR
+from plant.units import BAR, kmh_to_ms
 
 P0 = preset("thesis-ch5-frame")
-P20 = P0.replace(v=20 / 3.6)
+P20 = P0.replace(v=kmh_to_ms(20))
 PRESSURES = ("p_cmd_A", "p_cmd_B", "p_cmd_C", "p_cmd_D")
 EVAL_CONTROLLERS = ("none", "design-d1", "design-d2", "design-d3", "lqr-voltage",
                     "lqr-pressure", "lqr-pressure-hp", "lqr-both-hp", "lqg-pressure",

@@ -32,14 +32,14 @@ from plant.atomic_io import atomic_write_text
 from plant.frame.linear_modes import mode_nudge
 from plant.presets import preset
 from plant.simulate import Simulator
-from plant.units import BAR
+from plant.units import BAR, kmh_to_ms
 
 OUT = Path(__file__).parent / "results"
 
 
 def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int = 5):
     """Both controllers from the same nudge; returns the result rows."""
-    P20 = preset("thesis-ch5-frame").replace(v=20 / 3.6)
+    P20 = preset("thesis-ch5-frame").replace(v=kmh_to_ms(20))
     cyl = PneumaticCylinder()
     model = actuated_model(individual_base("four-magnet", P20), "both-individual",
                            cylinder=cyl)

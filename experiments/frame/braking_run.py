@@ -29,6 +29,7 @@ from plant.atomic_io import atomic_target
 from plant.frame.manoeuvre import braking_manoeuvre, vibration_envelope
 from plant.frame.model import frame_model
 from plant.presets import preset
+from plant.units import ms_to_kmh
 
 
 def _line(d: str, s, wall: float, cpu: float) -> str:
@@ -49,7 +50,7 @@ def _plot(res, d: str, out: Path) -> None:
 
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    ax[0].plot(res.t, 3.6 * res["v"])
+    ax[0].plot(res.t, ms_to_kmh(res["v"]))
     ax[0].set_ylabel("v (km/h)")
     ax[1].plot(res.t, res["F_B_A"] / 1e3, lw=0.6, label="F_B,A")
     ax[1].plot(res.t, res["F_B_C"] / 1e3, lw=0.6, label="F_B,C")

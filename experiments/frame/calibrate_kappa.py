@@ -20,6 +20,7 @@ from plant.frame.linear_modes import mode_by_label
 from plant.frame.model import frame_model
 from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
+from plant.units import kmh_to_ms
 
 SPEEDS_KMH = np.array([80, 70, 60, 55, 50, 45, 40, 30, 25, 20, 15, 12, 10, 8, 7, 6, 5, 4, 3, 2])
 
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     best = None
     print("kappa  upper(km/h)  lower(km/h)  peak v(km/h)  peak Re(1/s)")
     for kappa in (float(k) for k in args.kappas.split(",")):
-        rows = speed_sweep(model, base.replace(kappa=kappa), SPEEDS_KMH / 3.6)
+        rows = speed_sweep(model, base.replace(kappa=kappa), kmh_to_ms(SPEEDS_KMH))
         re = np.array([(mode_by_label(r["modes"], "asym2") or _nan()).re for r in rows])
         up, lo = crossings(SPEEDS_KMH, re)
         k = int(np.nanargmax(re))

@@ -14,6 +14,7 @@ import numpy as np
 from plant.frame.model import frame_model
 from plant.frame.sweeps import speed_sweep
 from plant.presets import preset
+from plant.units import kmh_to_ms, ms_to_kmh
 
 SPEEDS_KMH = np.array([72, 60, 50, 40, 30, 25, 20, 15, 10, 7, 5, 3])
 LABELS = ("lateral", "asym1", "sym1", "asym2")
@@ -28,7 +29,7 @@ def main(argv: list[str]) -> None:
             p = preset("thesis-ch5-frame").replace(kappa=kappa)
             m = frame_model(d, p)
             t = time.perf_counter()
-            rows = speed_sweep(m, p, SPEEDS_KMH / 3.6)
+            rows = speed_sweep(m, p, kmh_to_ms(SPEEDS_KMH))
             print(f"{d} kappa={kappa:g} ({time.perf_counter() - t:.1f} s)")
             for r in rows:
                 by = {md.label: md for md in r["modes"]}
@@ -36,7 +37,7 @@ def main(argv: list[str]) -> None:
                 modes = " ".join(f"{lab}:{by[lab].freq_hz:.1f}/{by[lab].re:+.3f}"
                                  for lab in LABELS if lab in by)
                 mx = max(md.re for md in r["modes"] if md.freq_hz < 60)
-                print(f"  v={r['v'] * 3.6:5.1f} F_B={r['outputs']['F_B'] / 1e3:6.2f} kN "
+                print(f"  v={ms_to_kmh(r['v']):5.1f} F_B={r['outputs']['F_B'] / 1e3:6.2f} kN "
                       f"F_N={r['outputs']['F_N_total'] / 1e3:6.1f} kN closed/side={nc} "
                       f"{modes} maxRe={mx:+.3f}", flush=True)
 

@@ -24,6 +24,7 @@ from plant.frame.model import FrameOptions, build_frame_model
 from plant.frame.presets import PRESETS as FRAME_PRESETS
 from plant.frame.steady import frame_steady_state
 from plant.presets import preset
+from plant.units import kmh_to_ms
 
 SPEEDS_KMH = (30.0, 15.0, 8.0, 5.0)
 
@@ -52,7 +53,7 @@ def _row(model, params, base_states=None):
     """Re(sym1), Re(asym2), max Re of the others, f(sym1) per speed; continuation along v."""
     out, x, prev = [], None, None
     for k, vk in enumerate(SPEEDS_KMH):
-        pv = params.replace(v=vk / 3.6)
+        pv = params.replace(v=kmh_to_ms(vk))
         x0 = x if base_states is None else base_states[k][0]
         path = () if base_states is None else (base_states[k][1],)
         if prev is not None and base_states is None:
@@ -113,7 +114,7 @@ def speed_table(name: str, values, designs=("original", "d2", "d3")) -> None:
     for d in designs:
         m = frame_model(d, p)
         for val in values:
-            rows = speed_sweep(m, p.replace(**{name: val}), [v / 3.6 for v in SWEEP_KMH])
+            rows = speed_sweep(m, p.replace(**{name: val}), [kmh_to_ms(v) for v in SWEEP_KMH])
             cells = []
             for lab in ("sym1", "sym2", "asym2"):
                 re = np.array([(mode_by_label(r["modes"], lab) or _NAN).re for r in rows])

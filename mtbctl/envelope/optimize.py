@@ -42,6 +42,7 @@ from plant.lever4_design import (
     soft_abscissa,
 )
 from plant.symbolic import pack_params
+from plant.units import kmh_to_ms
 
 __all__ = [
     "EnvelopeProblem",
@@ -459,7 +460,7 @@ def verify_on_frame(spec: EnvelopeSpec, theta: dict[str, float], wiring: str,
         sets += [f"F_cyl={theta['F_cyl']}", f"u_src={theta['u_src']}"]
         p = resolve_params(spec.frame_preset, sets, None, speeds[0], mu)
         model = _frame(d, p)
-        sm = stability_map(model, p, [v / 3.6 for v in speeds],
+        sm = stability_map(model, p, [kmh_to_ms(v) for v in speeds],
                            [e * 1e-3 for e in spec.e_z_mm], labels=("asym2",),
                            threads=threads)
         re = np.asarray(sm["max_re"])

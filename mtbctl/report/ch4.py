@@ -22,11 +22,12 @@ from mtbctl.report.registry import (
 )
 from plant import derived, magnetic
 from plant.batch import param_grid
-from plant.borders import find_borders, find_path_borders
+from plant.borders import find_borders
 from plant.friction import mu_fit, mu_fit_slope
 from plant.maps import stability_map
 from plant.models import get_model
 from plant.rootlocus import root_locus
+from plant.scenarios import critical_speed
 from plant.stability import analyse
 from plant.sweep import evaluate_grid
 from plant.units import kmh_to_ms
@@ -226,17 +227,6 @@ def _monotone_share(b: np.ndarray, increasing: bool) -> float:
     return float(np.mean(d > 0) if increasing else np.mean(d < 0)) if d.size else 0.0
 
 
-def critical_speed(params, level: str = "mean", lo_kmh: float = 0.5, hi_kmh: float = 150.0):
-    """Speeds (km/h) where the friction fit (2.3) crosses the (4.17) border (Fig. 4.4(e))."""
-    m = get_model("single", params)
-
-    def path(v_kmh):
-        v = kmh_to_ms(np.asarray(v_kmh))
-        return {"mu_G": mu_fit(v, level), "k_mu": mu_fit_slope(v, level), "v": v}
-
-    return find_path_borders(m, params, path, lo_kmh, hi_kmh, "oscillatory", "v_kmh", 300)
-
-
 @register_section("fig4_4", "Stability maps (Fig. 4.4)", 30)
 def fig4_4(ctx: ReportContext) -> SectionResult:
     """The five maps k_mu vs d_rot, C_rot, l, a, mu_G with the fit (2.3) in (e)."""
@@ -247,7 +237,7 @@ def fig4_4(ctx: ReportContext) -> SectionResult:
     figs, files, comps = [], [], []
     borders = {}
     defaults = {"d_rot": p.d_rot, "C_rot": p.C_rot, "l": p.l, "a": p.a, "mu_G": p.mu_G}
-    crit = critical_speed(p)
+    crit = critical_speed("single", p, "mean", lo_kmh=0.5)["crossings_kmh"]
     for key, (xname, xr, xlabel) in MAP_SPECS.items():
         xv = np.linspace(*xr, nx)
         smap = stability_map(m, p, (xname, xv), ("k_mu", kmu))
@@ -259,7 +249,7 @@ def fig4_4(ctx: ReportContext) -> SectionResult:
         if key == "e":
             v = kmh_to_ms(np.linspace(0.0, 150.0, 300))
             extra.append((mu_fit(v, "mean"), mu_fit_slope(v, "mean"), "fit (2.3), mean"))
-            for vc in crit.crossings:
+            for vc in crit:
                 vms = kmh_to_ms(vc)
                 markers.append((mu_fit(vms, "mean"), mu_fit_slope(vms, "mean"),
                                 f"critical speed {vc:.1f} km/h"))
@@ -295,7 +285,7 @@ def fig4_4(ctx: ReportContext) -> SectionResult:
     comps.append(Comparison("(c) d(border k_mu)/dl at l = 0.337 m", f"{slope_l:.3g} s/m²",
                             "> 0 (shorter l stabilises near the standard value)",
                             "Fig. 4.4(c)", "reproduced" if slope_l > 0 else "NOT reproduced"))
-    vc = ", ".join(f"{v:.1f}" for v in crit.crossings) or "none"
+    vc = ", ".join(f"{v:.1f}" for v in crit) or "none"
     comps.append(Comparison("(e) critical speed, fit (2.3) mean level", f"{vc} km/h",
                             "intersection = critical speed (no number printed)",
                             "Fig. 4.4(e)", "computed"))

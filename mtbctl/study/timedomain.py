@@ -50,7 +50,7 @@ from mtbctl.study.registry import (
 from plant.errors import ModelError
 from plant.limit_cycle import find_limit_cycle
 from plant.scenarios import Scenario, run_braking
-from plant.units import kmh_to_ms
+from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = ["SCENARIO_SPECS", "SwitchedOn", "braking_scenario", "controlled_braking"]
 
@@ -165,7 +165,7 @@ def _braking(ctx: PointContext, options: Mapping[str, Any]) -> dict[str, Any]:
         idx = np.unique(np.linspace(0, t.size - 1, min(n, t.size)).round().astype(int))
         out["braking.history.t"] = t[idx]
         out["braking.history.F_B"] = np.asarray(res.sim["F_B"])[idx]
-        out["braking.history.v_kmh"] = np.asarray(res.sim.params["v"])[idx] * 3.6
+        out["braking.history.v_kmh"] = ms_to_kmh(np.asarray(res.sim.params["v"])[idx])
     return out
 
 

@@ -34,6 +34,7 @@ from plant.frame.manoeuvre import (
 from plant.params import BrakeParams
 from plant.simulate import SimResult
 from plant.symbolic import SymbolicModel
+from plant.units import ms_to_kmh
 
 __all__ = [
     "EnsembleResult",
@@ -124,7 +125,7 @@ def band_envelopes(res: SimResult, t_on: float, t_off: float | None) -> dict[str
     :data:`~plant.frame.manoeuvre.BANDS_KMH`; NaN for an empty band.
     """
     t = res.t
-    v_kmh = 3.6 * np.clip(np.asarray(res["v"], float), 0.0, None)
+    v_kmh = ms_to_kmh(np.clip(np.asarray(res["v"], float), 0.0, None))
     ws, ea = vibration_envelope(t, res["F_B_A"])
     _, ec = vibration_envelope(t, res["F_B_C"])
     env = np.fmax(ea, ec)
@@ -141,7 +142,7 @@ def band_envelopes(res: SimResult, t_on: float, t_off: float | None) -> dict[str
 def _member_row(member: SeedMember, s: ManoeuvreSummary, bands: dict[str, float],
                 res: SimResult, cpu_s: float) -> dict:
     v_at = float(np.interp(s.envelope_max_t + 0.5 * ENVELOPE_WINDOW_S, res.t,
-                           3.6 * np.asarray(res["v"], float))) \
+                           ms_to_kmh(np.asarray(res["v"], float)))) \
         if np.isfinite(s.envelope_max_t) else float("nan")
     lb = s.losses_by_band
     e15, e10 = bands.get("15-25", np.nan), bands.get("<10", np.nan)

@@ -42,7 +42,7 @@ from plant.params import BrakeParams
 from plant.schedules import Schedule, ramp_to_zero
 from plant.simulate import SimResult, Simulator
 from plant.symbolic import SymbolicModel
-from plant.units import kmh_to_ms
+from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = [
     "BANDS_KMH",
@@ -375,7 +375,7 @@ def summarise(res: SimResult, steady: dict, *, on_window: tuple[float, float] = 
         Envelope threshold of the onset (N RMS).
     """
     t = res.t
-    v_kmh = np.clip(3.6 * (res["v"] if "v" in res.columns else 0 * t), 0, None)
+    v_kmh = np.clip(ms_to_kmh(res["v"] if "v" in res.columns else 0 * t), 0, None)
     on = (t >= on_window[0]) & (t <= on_window[1])
     moving = v_kmh > 1.0  # at standstill friction, hence F_B, vanishes anyway
     bands = {k: on & (v_kmh >= lo) & (v_kmh <= hi) if np.isfinite(hi) else on & (v_kmh > lo)

@@ -187,7 +187,8 @@ class _Frame:
 
 def _frame_data(fp: FramePreset, n_modes: int, basis: str) -> _Frame:
     model = assemble_frame(fp.geometry, fp.sections)
-    red = reduce_frame(model, basis, n_modes, fp.damping_ratio)
+    # the model's modal damping is the parameter D (below), not the reduction's own C
+    red = reduce_frame(model, basis, n_modes)
     names = [*CONTACT_POINTS, *(f"cyl_{j}" for j in MAGNETS), *(f"{j}_c" for j in MAGNETS),
              "stop_A", "stop_C", "rod_front_mid", "rod_rear_mid", "beam_L_mid", "beam_R_mid"]
     T = {n: np.asarray(red.point_map(n)[0:3]) for n in names}

@@ -83,15 +83,17 @@ class FramePreset:
         Member sections.
     supports : BrakingSupports
         Linear braking-state supports used for tuning and mode tables.
-    damping_ratio : float
-        Modal damping ratio D of the elastic modes (−), Table 5.3: 0.01.
+
+    Notes
+    -----
+    The modal damping ratio of the frame is the parameter set's ``D`` (Table 5.3: 0.01),
+    not a preset field, so ``--set D=...`` reaches the frame model.
     """
 
     name: str
     geometry: FrameGeometry = field(default_factory=FrameGeometry)
     sections: FrameSections = field(default_factory=lambda: THESIS_CH5_SECTIONS)
     supports: BrakingSupports = field(default_factory=BrakingSupports)
-    damping_ratio: float = 0.01
 
 
 def _with_values(sections: FrameSections, values: Mapping[str, float]) -> FrameSections:

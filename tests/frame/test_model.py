@@ -325,3 +325,23 @@ def test_cli_designs_map(tmp_path):
     assert png.exists() and (tmp_path / "d_map.png").exists()
     bad = CliRunner().invoke(app, ["designs", "--map", "--map-size", "1x9"])
     assert bad.exit_code != 0
+
+
+def test_modal_damping_is_the_parameter_D():
+    """The frame's modal damping is BrakeParams.D (Table 5.3), so ``--set D=`` reaches it:
+    d(q'')/d(q') changes by exactly -2 omega_i (D2 - D1) on the modal diagonal."""
+    from plant.model_info import frame_info
+    from plant.symbolic import pack_params
+
+    m = frame_model("original", P)
+    info = frame_info(m)
+    nq, omega = info.n_q, np.asarray(info.reduced.omega)
+    x = np.zeros(m.n_states)
+    u = np.full(m.n_inputs, P.u_src)
+
+    def qdd_qd(D):
+        A = np.asarray(m.jacobians(x, u, pack_params(P.replace(D=D)))[0])
+        return A[nq:2 * nq, nq:2 * nq]
+
+    diff = qdd_qd(0.03) - qdd_qd(0.01)
+    np.testing.assert_allclose(diff, np.diag(-2.0 * omega * 0.02), atol=1e-9 * omega.max())
