@@ -128,8 +128,29 @@ def test_demo_writes_its_files(tmp_path):
                 "fig4_14_double-series.png", "fig4_16_double_criteria.png"):
         assert (tmp_path / fig).stat().st_size > 1000
         assert fig in report
-    assert "1.64" in report and "2.38" in report and "0.62" in report
+    # the borders in the report's data, not the thesis numbers printed beside them:
+    # (4.17) and the parallel pairs at C_rot = 1.5678 (docs/model_notes.md: 1.57 vs the
+    # printed 1.64), the series asymmetric pair at 2.4070931 (tests/test_stability.py)
+    for csv, col, border in (("fig4_2.csv", "oscillatory_4_17", 1.5678132541786525),
+                             ("fig4_16.csv", "re_asym_parallel", 1.5678132541786525),
+                             ("fig4_16.csv", "re_asym_series", 2.4070931450105117)):
+        zeros, dx = _zero_crossings(tmp_path / csv, col)
+        assert any(abs(z - border) < dx for z in zeros), (csv, col, zeros)
+        assert f"{border:.4f}" in report
     assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def _zero_crossings(path, col):
+    """Sign changes of column ``col`` over C_rot (linear interpolation) and the grid step."""
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    x = np.array([float(r["C_rot"]) for r in rows])
+    y = np.array([float(r[col]) for r in rows])
+    k = np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]
+    return [x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i]) for i in k], float(
+        np.max(np.diff(x)))
 
 
 def test_out_writes_the_json_documents(tmp_path):

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from plant.designs import Design
+from plant.designs import Design, design_by_name
 from plant.electrical import netlist_by_name
 from plant.errors import ModelError, ParameterError
 from plant.lever import LeverOptions, build_lever_model
@@ -450,3 +450,124 @@ def test_threaded_batch_equals_serial():
     r2 = BatchLinearizer(m, threads=2)(P, CH5.u_src)
     np.testing.assert_array_equal(r1.A, r2.A)
     np.testing.assert_array_equal(r1.x, r2.x)
+
+
+# --- each pattern block is a single-magnet model with hand-derived parameters -------------
+def _pattern_block_by_hand(p: BrakeParams, design: str, pattern, frame: FrameParams,
+                           name: str) -> np.ndarray:
+    """The linearisation (alpha, omega, phi) of one sign-pattern block, derived by hand from
+    a single-magnet model.
+
+    Steady state: every lever deflects alike in its own convention (friction torque), the
+    (+,+,+,+) mode of modal stiffness k_0, so the single model with c_rot = k_0 has the
+    same steady state. In a frame mode psi_k every lever then sees
+    I alpha'' + k_k alpha + d_k alpha' = torque, with k_k = s m_MG lever_ref^2 (2 pi f_k)^2
+    (s: stiffness factor) and d_k = 2 sqrt(k_k / I) D (printed (3.2)): the omega row
+    changes by -(k_k - k_0)/I and -(d_k - d_0)/I. Electrics: loops of two coils have
+    2 R_el and 2 u_src. Partners that move alike share the flux change, the single
+    magnet's law. Partners that move oppositely keep the loop current at u/R_el (their
+    flux changes cancel in Kirchhoff's law), so G phi' = N u/R_el - R_m phi; a single
+    magnet obeys (G' + N^2/R') phi' = N u'/R' - R_m phi: equal for R' = 2 N^2/G,
+    G' = G/2, u' = R' u/R_el, with the same steady state.
+    """
+    assert p.damping_convention == "printed"
+    d = design_by_name(design)
+    a = p.a * d.lever_factor
+    inertia = p.m_MG * a ** 2
+    pats, freqs = frame.patterns, frame.frequencies_hz
+    in_phase = next(k for k, pat in pats.items() if all(x == 1 for x in pat))
+
+    def stiffness(mode):
+        return d.stiffness_factor * p.m_MG * frame.lever_ref ** 2 * (2 * math.pi
+                                                                      * freqs[mode]) ** 2
+
+    def damping(k):
+        return 2.0 * math.sqrt(k / inertia) * p.D
+
+    k0, kk = stiffness(in_phase), stiffness(name)
+    eq = p.replace(C_rot=k0 / p.c_rot0, a=a)
+    net = netlist_by_name(d.netlist or "original")
+    opposed = [pattern[loop.coils[0]] != pattern[loop.coils[1]]
+               for loop in net.loops if len(loop.coils) == 2]
+    assert len(set(opposed)) <= 1  # one kind of loop per pattern (left/right symmetry)
+    if opposed and opposed[0]:
+        R_eq = 2 * p.N ** 2 / p.G
+        eq = eq.replace(G=p.G / 2, R_el=R_eq, u_src=R_eq * p.u_src / p.R_el)
+    A = _A(get_model("single", eq), eq).copy()
+    A[1, 0] -= (kk - k0) / inertia
+    A[1, 1] -= (damping(kk) - damping(k0)) / inertia
+    return A
+
+
+@pytest.mark.parametrize("design", ["original", "d1", "d2", "d3", "parallel"])
+@pytest.mark.parametrize("speed_kmh", [60.0, 20.0, 5.0])
+@pytest.mark.parametrize("sym_shape", ["inphase", "counterphase"])
+def test_every_pattern_block_is_a_hand_derived_single_magnet_model(design, speed_kmh,
+                                                                   sym_shape):
+    p = CH5.replace(v=speed_kmh / 3.6)
+    frame = FrameParams(sym_shape=sym_shape)
+    m = four_magnet_lever_model(p, design, frame)
+    dec = decompose(_A(m, p), m.magnet_states, m.info.sign_patterns)
+    assert dec.coupling < 1e-12
+    for name, pattern in frame.patterns.items():
+        A = _pattern_block_by_hand(p, design, pattern, frame, name)
+        _assert_same_eigs(dec.eigenvalues[name], np.linalg.eigvals(A))
+
+
+#: Leading complex pair (Re, Im) and the real eigenvalue (1/s) of each pattern block at
+#: preset thesis-ch5-lever4 with v_eps = 0 (exact |v|), recorded from this model; the
+#: hand-derived single-magnet blocks above give the same to 1e-15 relative.
+PINNED_EIGENVALUES = {
+    ("original", 60.0): {
+        "asym1": (2.097622577317e+00, 1.025178973465e+02, -4.471296680640e+01),
+        "sym1": (7.306182390177e-01, 1.437881203238e+02, -4.253746349044e+01),
+        "asym2": (8.799745915172e-01, 1.992787167028e+02, -2.826837652277e+02),
+        "sym2": (1.741016173530e-01, 2.677963887050e+02, -2.819422257121e+02),
+    },
+    ("original", 20.0): {
+        "asym1": (5.160997557982e+00, 9.476898633608e+01, -5.609905172671e+01),
+        "sym1": (1.763691135074e+00, 1.374396921999e+02, -4.986294424154e+01),
+        "asym2": (1.962984111200e+00, 1.980108934382e+02, -3.061031016067e+02),
+        "sym2": (8.260758668528e-01, 2.663208772309e+02, -3.044994915508e+02),
+    },
+    ("original", 5.0): {
+        "asym1": (8.700516646129e-01, 8.903114534650e+01, -6.973781031557e+01),
+        "sym1": (-5.153554584109e+00, 1.321694754527e+02, -5.824910317876e+01),
+        "asym2": (-5.572785498445e+00, 1.975424121128e+02, -3.305160619719e+02),
+        "sym2": (-7.053834294454e+00, 2.654903229810e+02, -3.282241708126e+02),
+    },
+    ("d3", 60.0): {
+        "asym1": (1.971560276945e+00, 1.076751972998e+02, -2.837499258773e+02),
+        "sym1": (7.306182390177e-01, 1.437881203238e+02, -4.253746349044e+01),
+        "asym2": (-1.421232241034e-01, 1.969364675866e+02, -4.135048592484e+01),
+        "sym2": (1.741016173530e-01, 2.677963887050e+02, -2.819422257121e+02),
+    },
+    ("d3", 20.0): {
+        "asym1": (3.603269862051e+00, 1.070599286430e+02, -3.082666623872e+02),
+        "sym1": (1.763691135074e+00, 1.374396921999e+02, -4.986294424154e+01),
+        "asym2": (-2.011641630032e-01, 1.920468261837e+02, -4.649173900602e+01),
+        "sym2": (8.260758668528e-01, 2.663208772309e+02, -3.044994915508e+02),
+    },
+    ("d3", 5.0): {
+        "asym1": (-3.529435046786e+00, 1.076648647533e+02, -3.334857521539e+02),
+        "sym1": (-5.153554584109e+00, 1.321694754527e+02, -5.824910317876e+01),
+        "asym2": (-8.508216816653e+00, 1.879421038560e+02, -5.209828407431e+01),
+        "sym2": (-7.053834294454e+00, 2.654903229810e+02, -3.282241708126e+02),
+    },
+}
+
+
+@pytest.mark.parametrize(("design", "speed_kmh"), list(PINNED_EIGENVALUES))
+def test_eigenvalues_at_fixed_speeds_are_pinned(design, speed_kmh):
+    p = CH5.replace(v=speed_kmh / 3.6)
+    m = four_magnet_lever_model(p, design)
+    dec = decompose(_A(m, p), m.magnet_states, m.info.sign_patterns)
+    for name, (re_ref, im_ref, real_ref) in PINNED_EIGENVALUES[(design, speed_kmh)].items():
+        ev = dec.eigenvalues[name]
+        pair = ev[np.argmax(ev.imag)]
+        real = ev[np.abs(ev.imag) < 1e-9 * np.abs(ev).max()]
+        assert real.size == 1, ev
+        tol = 1e-9 * max(abs(complex(re_ref, im_ref)), abs(real_ref))
+        assert abs(pair.real - re_ref) <= tol, (name, pair, re_ref)
+        assert abs(pair.imag - im_ref) <= tol, (name, pair, im_ref)
+        assert abs(real[0].real - real_ref) <= tol, (name, real, real_ref)

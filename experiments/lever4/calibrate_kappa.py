@@ -22,7 +22,6 @@ import argparse
 import csv
 import io
 import math
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -32,8 +31,6 @@ from plant.lever4 import SYM_SHAPES, FrameParams, four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.presets import preset
 from plant.units import kmh_to_ms
-
-warnings.simplefilter("ignore", FutureWarning)
 
 THESIS_KMH = {"low": 10.0, "peak": 20.0, "high": 70.0}
 """Fig. 5.3 features of Re(lambda_4) (km/h)."""

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,6 @@ from plant.lever4 import four_magnet_lever_model
 from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.presets import preset
 from plant.units import kmh_to_ms
-
-warnings.simplefilter("ignore", FutureWarning)
 
 
 def run(out: Path) -> list[list]:

@@ -13,7 +13,6 @@ Run: ``python experiments/lever4/limit_cycle.py [--speed-kmh 20] [--design origi
 from __future__ import annotations
 
 import argparse
-import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -31,8 +30,6 @@ from plant.operating_point import find_steady_state
 from plant.presets import preset
 from plant.symmetry import symmetry_transform
 from plant.units import kmh_to_ms
-
-warnings.simplefilter("ignore", FutureWarning)
 
 
 def run(out: Path, speed_kmh: float = 20.0, design: str = "original",

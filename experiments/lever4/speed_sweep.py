@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import warnings
 from pathlib import Path
 
 import matplotlib
@@ -38,8 +37,6 @@ from plant.lever4 import KAPPA_CALIBRATED, SYM_SHAPES, FrameParams, four_magnet_
 from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
 from plant.presets import preset
 from plant.units import kmh_to_ms
-
-warnings.simplefilter("ignore", FutureWarning)
 
 DESIGNS = ("original", "d1", "d2", "d3", "parallel")
 
