@@ -52,7 +52,7 @@ from plant.params import FIELD_SPECS, BrakeParams
 from plant.presets import PRESETS, preset
 from plant.sensors import default_noise
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
-from plant.units import bar_to_pa, kmh_to_ms
+from plant.units import bar_to_pa, kmh_to_ms, ms_to_kmh
 
 __all__ = ["ACTUATORS", "OBSERVE", "REWARDS", "SCENARIOS", "EnvConfig", "PlantSetup",
            "plant_setup"]
@@ -792,7 +792,8 @@ def _frame_steady(model: SymbolicModel, params: BrakeParams, u: np.ndarray
     if abs(params.v - v20) < 1e-9:
         return op
     x = op.x
-    for v in np.linspace(v20, params.v, 1 + int(np.ceil(abs(params.v - v20) * 3.6 / 5)))[1:]:
+    n_cont = 1 + int(np.ceil(abs(ms_to_kmh(params.v) - 20.0) / 5))
+    for v in np.linspace(v20, params.v, n_cont)[1:]:
         op = find_steady_state(model, params.replace(v=float(v)), u=u, x0=x)
         x = op.x
     return op
