@@ -8,8 +8,9 @@ discrete pressure LQR (1 ms) and :func:`controllers.mpc.design_mpc` (1 ms, horiz
 60 samples, moves held 5 samples). Reported: A1 lateral amplitude in the first and last
 0.3 s, share of samples with a command outside 0-10 bar and with the valve in its rate
 clip (|p_cmd - p_cyl| > T_p dp_max), and the MPC's solve times (CPU) against the 1 ms
-period. Run: ``python -m experiments.envelope.mpc_frame [--nudge-mm 1] [--t-end 1.5]``;
-writes ``experiments/envelope/results/mpc_frame.{json,md}``.
+period. Run: ``python -m experiments.envelope.mpc_frame [--nudge-mm 1] [--t-end 1.5]
+[--t-p-ms 30] [--dp-max-bar-s 50] [--p-max-bar 10] [--horizon 60] [--block 5]``; writes
+``experiments/envelope/results/mpc_frame_<nudge>mm[_valve...].{json,md}``.
 """
 
 from __future__ import annotations
@@ -37,10 +38,15 @@ from plant.units import BAR, kmh_to_ms
 OUT = Path(__file__).parent / "results"
 
 
-def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int = 5):
-    """Both controllers from the same nudge; returns the result rows."""
+def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int = 5,
+        cylinder: PneumaticCylinder | None = None):
+    """Both controllers from the same nudge; returns the result rows.
+
+    ``cylinder`` sets the valve (lag ``T_p``, rate ``dp_max``, range ``p_max``); default
+    :class:`plant.actuators.PneumaticCylinder` (30 ms, 50 bar/s, 0-10 bar).
+    """
     P20 = preset("thesis-ch5-frame").replace(v=kmh_to_ms(20))
-    cyl = PneumaticCylinder()
+    cyl = PneumaticCylinder() if cylinder is None else cylinder
     model = actuated_model(individual_base("four-magnet", P20), "both-individual",
                            cylinder=cyl)
     lp = linear_plant(model, P20)
@@ -85,13 +91,28 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--nudge-mm", type=float, default=1.0)
     ap.add_argument("--t-end", type=float, default=1.5)
+    ap.add_argument("--t-p-ms", type=float, default=30.0, help="valve lag T_p (ms)")
+    ap.add_argument("--dp-max-bar-s", type=float, default=50.0, help="valve rate (bar/s)")
+    ap.add_argument("--p-max-bar", type=float, default=10.0, help="pressure range (bar)")
+    ap.add_argument("--horizon", type=int, default=60, help="MPC horizon (samples)")
+    ap.add_argument("--block", type=int, default=5, help="samples a move is held")
     args = ap.parse_args(argv)
-    rows = run(args.nudge_mm, args.t_end)
+    cyl = PneumaticCylinder(T_p=args.t_p_ms * 1e-3, dp_max=args.dp_max_bar_s * BAR,
+                            p_max=args.p_max_bar * BAR)
+    rows = run(args.nudge_mm, args.t_end, args.horizon, args.block, cylinder=cyl)
     load = os.getloadavg()[0]
+    valve = {"T_p_ms": args.t_p_ms, "dp_max_bar_s": args.dp_max_bar_s,
+             "p_max_bar": args.p_max_bar, "horizon": args.horizon, "block": args.block}
     out = {"nudge_mm": args.nudge_mm, "t_end": args.t_end, "load_1min": load,
-           "controllers": rows}
+           "valve": valve, "controllers": rows}
     OUT.mkdir(exist_ok=True)
-    stem = f"mpc_frame_{args.nudge_mm:g}mm"
+    default = PneumaticCylinder()
+    tag = "" if (cyl.T_p, cyl.dp_max, cyl.p_max) == (default.T_p, default.dp_max,
+                                                       default.p_max) else (
+        f"_valve{args.t_p_ms:g}ms_{args.dp_max_bar_s:g}bps_{args.p_max_bar:g}bar")
+    if (args.horizon, args.block) != (60, 5):
+        tag += f"_N{args.horizon}b{args.block}"
+    stem = f"mpc_frame_{args.nudge_mm:g}mm{tag}"
     atomic_write_text(OUT / f"{stem}.json", json.dumps(out, indent=2) + "\n")
     md = ["| controller | A1 first 0.3 s mm | A1 last 0.3 s mm | command out of range | "
           "valve in rate clip |", "|---|---|---|---|---|"]
