@@ -142,7 +142,7 @@ def optimal_gamma(A: np.ndarray, B1: np.ndarray, B2: np.ndarray, Q: np.ndarray,
         raise DesignError(f"H-infinity state feedback: gamma = {gamma_max:g} is not "
                           "achievable (is the plant stabilisable by the chosen inputs?)")
     lo_g = 0.0
-    # lower bound: the open-loop D11 = 0, so start a decade search from below gamma_max
+    # decade search downwards for an infeasible gamma, then bisection
     g = gamma_max
     while g > 1e-12:
         g /= 10.0
@@ -168,8 +168,8 @@ def hinf_norm(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None 
     """H-infinity norm of the stable discrete system (A, B, C, D) by a frequency sweep.
 
     Largest singular value over ``n_freq`` frequencies in [0, pi] (per sample), with a
-    golden-section refinement around the three largest peaks; for lightly damped
-    peaks the refinement makes the result accurate to ~1e-8 relative.
+    golden-section refinement around the three largest peaks (a 0.1 %-damped resonance
+    comes out within 1e-6 relative, tested). Cost: ``n_freq`` complex solves of size n.
     """
     n = A.shape[0]
     D = np.zeros((C.shape[0], B.shape[1])) if D is None else D
