@@ -242,3 +242,28 @@ def test_frame_verification_separates_original_and_moved_stops():
     assert orig["max_re_asym2"] > 0          # the unstable mode is the 28 Hz asym2
     # moved stops: every mode stable (asym2 may not be labelled, then NaN)
     assert not moved["max_re_asym2"] > 0
+
+
+@pytest.mark.slow
+def test_every_active_alternative_on_the_lever_envelope():
+    """Each [active] controller kind (fixed, scheduled, multi-model, H-inf, MPC) is scored
+    on the spec's grid; the grid-designed ones meet the margin where the fixed LQR fails."""
+    from mtbctl.envelope.active import active_alternatives
+
+    names = ["lqr-pressure", "scheduled-pressure", "robust-pressure", "hinf-pressure",
+             "mpc-pressure"]
+    text = GOOD.replace('pareto_margins = [0.0, 2.0]\n', 'pareto_margins = [0.0, 2.0]\n\n'
+                        f'[active]\ncontrollers = {names!r}\n'.replace("'", '"'))
+    spec = parse_envelope(text)
+    rows = {r["controller"]: r for r in active_alternatives(spec)}
+    assert list(rows) == names
+    for r in rows.values():
+        assert r["n_points"] == len(spec.speeds_kmh) * len(spec.mu_levels)
+        assert len(r["max_re_points"]) == r["n_points"]
+        assert r["max_re"] == pytest.approx(max(r["max_re_points"]))
+        assert np.isfinite(r["effort"]) and r["effort"] > 0
+    # on this grid the fixed LQR (-0.46 1/s) misses the 0.5 1/s margin; the two designs
+    # made on the grid meet it
+    assert not rows["lqr-pressure"]["meets_margin"]
+    for name in ("robust-pressure", "hinf-pressure"):
+        assert rows[name]["meets_margin"] and rows[name]["max_re"] <= -spec.margin

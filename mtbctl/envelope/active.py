@@ -61,7 +61,8 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
     for k, name in enumerate(names):
         if progress:
             progress(f"active: {name}", k / max(len(names), 1))
-        base = "lqr-pressure" if name in ("robust-pressure", "mpc-pressure") else name
+        base = ("lqr-pressure" if name in ("robust-pressure", "hinf-pressure", "mpc-pressure")
+                else name)
         ctrl, lp, model = design_controller(base, "four-magnet-lever", p, "brake-mean",
                                             sample_time)
         if grid is None:
@@ -71,6 +72,10 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
             nominal = ctrl
         if name == "robust-pressure":
             ctrl = design_multimodel(nominal or ctrl, grid, margin=spec.margin)
+        if name == "hinf-pressure":
+            from controllers.hinf import design_hinf
+
+            ctrl = design_hinf(nominal or ctrl, lp, grid, margin=spec.margin)
         if name == "mpc-pressure":
             from controllers.mpc import design_mpc
             from plant.actuators import PneumaticCylinder
@@ -81,7 +86,7 @@ def active_alternatives(spec: EnvelopeSpec, progress: Callable[[str, float], Non
             ctrl = design_mpc(lp, sample_time=sample_time,
                               p_max=spec.active["p_max_bar"] * BAR,
                               rate_band=cyl.T_p * spec.active["dp_max_bar_s"] * BAR)
-        if hasattr(ctrl, "K"):
+        if not hasattr(ctrl, "gains_at"):  # one gain (a scheduled design has one per speed)
             K = np.asarray(ctrl.K)
             re = envelope_abscissa(K, grid, ctrl.controlled, sample_time)
             eff = linear_effort(K, grid, ctrl.controlled, sample_time,
