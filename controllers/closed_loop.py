@@ -13,17 +13,15 @@ from typing import Any
 import numpy as np
 
 from controllers.baselines import NominalInput
-from controllers.linear_plant import LinearPlant, linear_plant
+from controllers.linear_plant import LinearPlant
 from controllers.lqr import StateFeedback, discretize
 from controllers.observer import LQGController
-from controllers.scheduling import ScheduledController, params_at_speed
+from controllers.scheduling import ScheduledController, plants_along_speed
 from controllers.washout import Washout
 from plant.errors import ModelError
-from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.sensors import MeasuredController
 from plant.symbolic import SymbolicModel
-from plant.units import kmh_to_ms
 
 __all__ = [
     "closed_loop_eigenvalues_s",
@@ -118,17 +116,8 @@ def closed_loop_max_re(ctrl, model: SymbolicModel, params: BrakeParams,
     s-plane by log z / T).
     """
     out_v, out_re, out_ol = [], [], []
-    frame = is_frame(model)
-    x_prev = None
-    for vk in v_kmh:
-        pk = params_at_speed(params, kmh_to_ms(vk), mu_level)
-        if pk.friction_law == "fit":
-            pk = pk.replace(v_eps=max(pk.v_eps, 0.05))
-        # frame: continuation along the speed (one branch of the contact steady states)
-        lp = linear_plant(model, pk, x0=x_prev)
-        if frame:
-            x_prev = lp.op.x
-        out_v.append(float(vk))
+    for vk, lp in plants_along_speed(model, params, v_kmh, mu_level):
+        out_v.append(vk)
         out_re.append(float(closed_loop_eigenvalues_s(ctrl, lp, sample_time).real.max()))
         out_ol.append(float(np.linalg.eigvals(np.asarray(lp.sys.A)).real.max()))
     re = np.array(out_re)

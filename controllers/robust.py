@@ -36,13 +36,11 @@ import scipy.linalg as sla
 import scipy.optimize as so
 
 from controllers.errors import DesignError
-from controllers.linear_plant import LinearPlant, linear_plant
+from controllers.linear_plant import LinearPlant
 from controllers.lqr import StateFeedback, discretize
-from controllers.scheduling import params_at_speed
-from plant.model_info import is_frame
+from controllers.scheduling import plants_along_speed
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel
-from plant.units import kmh_to_ms
 
 __all__ = [
     "GridPlant",
@@ -90,25 +88,17 @@ def envelope_plants(model: SymbolicModel, params: BrakeParams, speeds_kmh: Seque
                     progress: Callable[[int, int], None] | None = None) -> list[GridPlant]:
     """Linearise an actuated model at every grid point (speed x mu level [x e_z]).
 
-    As :func:`controllers.evaluation.closed_loop_max_re`: the friction follows mu(v) of
+    Along :func:`controllers.scheduling.plants_along_speed`: the friction follows mu(v) of
     the level, the fit law gets v_eps >= 0.05 m/s, and on the frame the steady state is
     continued along the speeds (lowest first) for each (level, e_z).
     """
-    frame = is_frame(model)
     ez_list: list[float | None] = list(e_z_mm) if e_z_mm is not None else [None]
     speeds = sorted(float(v) for v in speeds_kmh)
     out, k, total = [], 0, len(mu_levels) * len(ez_list) * len(speeds)
     for mu in mu_levels:
         for ez in ez_list:
             base = params if ez is None else params.replace(e_z=float(ez) * 1e-3)
-            x_prev = None
-            for v in speeds:
-                pk = params_at_speed(base, kmh_to_ms(v), mu)
-                if pk.friction_law == "fit":
-                    pk = pk.replace(v_eps=max(pk.v_eps, 0.05))
-                lp = linear_plant(model, pk, x0=x_prev)
-                if frame:
-                    x_prev = lp.op.x
+            for v, lp in plants_along_speed(model, base, speeds, mu):
                 Ad, Bd = discretize(np.asarray(lp.sys.A), np.asarray(lp.sys.B), sample_time)
                 out.append(GridPlant(v, mu, ez, lp, Ad, Bd))
                 k += 1

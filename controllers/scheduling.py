@@ -15,7 +15,7 @@ never jumps when v crosses a grid point; at the design speeds it equals the loca
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,12 +24,14 @@ from controllers.errors import DesignError
 from controllers.linear_plant import LinearPlant, as_array, linear_plant
 from controllers.lqr import design_lqr
 from plant.friction import mu_fit, mu_fit_slope
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.progress import ProgressFn, tracked
 from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms
 
-__all__ = ["ScheduledController", "design_scheduled", "params_at_speed"]
+__all__ = ["V_EPS_FIT", "ScheduledController", "design_scheduled", "params_at_speed",
+           "plants_along_speed"]
 
 
 def params_at_speed(params: BrakeParams, v: float, mu_level: str | None = None) -> BrakeParams:
@@ -39,6 +41,39 @@ def params_at_speed(params: BrakeParams, v: float, mu_level: str | None = None) 
         return params.replace(v=float(v), mu_level=level, mu_G=float(mu_fit(v, level)),
                               k_mu=float(mu_fit_slope(v, level)))
     return params.replace(v=float(v), mu_level=level)
+
+
+#: Smallest |v| regularisation (m/s) of the fit law in linearisations along mu(v): the
+#: fit's slope is singular at standstill (docs/model_notes.md).
+V_EPS_FIT = 0.05
+
+
+def plants_along_speed(model: SymbolicModel, params: BrakeParams,
+                       speeds_kmh: Sequence[float], mu_level: str | None = None
+                       ) -> Iterator[tuple[float, LinearPlant]]:
+    """Linearise ``model`` at each speed on the friction characteristic ``mu_level``.
+
+    The friction follows mu(v) (:func:`params_at_speed`), the fit law gets
+    v_eps >= :data:`V_EPS_FIT`, and on the frame (several contact steady states) the
+    steady state is continued from the previous speed, so give the speeds in the order
+    the branch is to be followed (lowest first: friction selects the outward-endpiece
+    branch there).
+
+    Yields
+    ------
+    (float, LinearPlant)
+        The speed (km/h) and the plant linearised there.
+    """
+    frame = is_frame(model)
+    x_prev = None
+    for vk in speeds_kmh:
+        pk = params_at_speed(params, kmh_to_ms(vk), mu_level)
+        if pk.friction_law == "fit":
+            pk = pk.replace(v_eps=max(pk.v_eps, V_EPS_FIT))
+        lp = linear_plant(model, pk, x0=x_prev)
+        if frame:
+            x_prev = lp.op.x
+        yield float(vk), lp
 
 
 class ScheduledController:

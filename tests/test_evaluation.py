@@ -145,3 +145,28 @@ def test_virtual_damper_cannot_reach_series_asymmetric_mode():
     r1 = closed_loop_max_re(c1, m1, P4, v_kmh=(20,))
     assert r1["open_loop_max_re"][0] > 0 > r1["max_re"][0]
 
+
+
+def test_plants_along_speed_follow_mu_of_v():
+    """One linearisation loop along mu(v) serves the closed-loop scan and the robust grid."""
+    from controllers.scheduling import V_EPS_FIT, plants_along_speed
+    from plant.actuation import actuated_model
+    from plant.friction import mu_fit, mu_fit_slope
+    from plant.models import get_model
+    from plant.params import BrakeParams
+    from plant.units import kmh_to_ms
+
+    def model(p):
+        return actuated_model(get_model("single", p), "voltage")
+
+    p = BrakeParams()  # linear law: mu_G, k_mu taken from the fit at each speed
+    got = list(plants_along_speed(model(p), p, [10.0, 30.0], "high"))
+    assert [v for v, _ in got] == [10.0, 30.0]
+    for v, lp in got:
+        assert lp.params.v == pytest.approx(kmh_to_ms(v), rel=1e-15)
+        assert lp.params.mu_G == pytest.approx(float(mu_fit(kmh_to_ms(v), "high")))
+        assert lp.params.k_mu == pytest.approx(float(mu_fit_slope(kmh_to_ms(v), "high")))
+        assert lp.params.v_eps == 0.0
+    pf = p.replace(friction_law="fit", v_eps=0.0)
+    (_, lpf), = plants_along_speed(model(pf), pf, [20.0])
+    assert lpf.params.v_eps == V_EPS_FIT and lpf.params.mu_level == "mean"

@@ -144,3 +144,30 @@ def test_unknown_analysis_option_and_output():
     err = _err(text + '\n[options.steady_state]\noutputs = ["F_X"]\n')
     assert err.key == "options.steady_state" and err.line == 18
     assert "'F_X'" in str(err) and "F_B" in str(err)
+
+
+@pytest.mark.parametrize(("kind", "loader"), [
+    ("study", "mtbctl.study.spec:load_study"),
+    ("envelope", "mtbctl.envelope.spec:load_envelope"),
+])
+def test_spec_files_fail_alike(kind, loader, tmp_path):
+    """Both spec formats read and parse through mtbctl.study.toml_spec: same messages."""
+    import importlib
+
+    from mtbctl.study.errors import StudyError
+
+    mod, fn = loader.split(":")
+    load = getattr(importlib.import_module(mod), fn)
+    with pytest.raises(StudyError, match=f"{kind} file does not exist"):
+        load(tmp_path / "missing.toml")
+    with pytest.raises(StudyError, match=f"is a folder; expected a {kind} file"):
+        load(tmp_path)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[a]\nx = 1\n\ny = = 2\n")
+    with pytest.raises(StudyError, match="not valid TOML") as err:
+        load(bad)
+    assert err.value.line == 4 and err.value.path is not None
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\xff\xfe\x00x")
+    with pytest.raises(StudyError, match="not a text"):
+        load(binary)

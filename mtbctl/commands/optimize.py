@@ -8,7 +8,6 @@ frame, stores every design in the study store of ``--out`` and writes the report
 
 from __future__ import annotations
 
-from functools import wraps
 from pathlib import Path
 from typing import Annotated
 
@@ -21,17 +20,6 @@ from mtbctl.study.errors import StudyError
 
 __all__ = ["register"]
 
-
-def _typed_errors(func):
-    @wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            return func(*args, **kwargs)
-        except (StudyError, FileNotFoundError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
-            raise typer.Exit(2) from None
-
-    return wrapper
 
 
 def optimize_cmd(
@@ -154,4 +142,4 @@ def optimize_cmd(
 
 def register(app: typer.Typer) -> None:
     """Add ``optimize``."""
-    app.command("optimize")(_typed_errors(optimize_cmd))
+    app.command("optimize")(optimize_cmd)

@@ -16,7 +16,6 @@ fields; ``status`` gives ``study_hash``, ``name``, ``n_points``, ``stored_points
 from __future__ import annotations
 
 import dataclasses
-from functools import wraps
 from pathlib import Path
 from typing import Annotated
 
@@ -33,22 +32,8 @@ study_app = typer.Typer(help="Declarative parameter studies: run, resume, report
                         no_args_is_help=True)
 
 
-def _typed_errors(func):
-    """Turn StudyError / a missing study folder into a one-line message and exit 2."""
-
-    @wraps(func)
-    def wrapper(*args, **kwargs):
-        try:
-            return func(*args, **kwargs)
-        except (StudyError, FileNotFoundError) as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", soft_wrap=True)
-            raise typer.Exit(2) from None
-
-    return wrapper
-
 
 @study_app.command("run")
-@_typed_errors
 def run_cmd(
     study_file: Annotated[Path, typer.Argument(help="Study file (TOML).")],
     out: Annotated[Path | None, typer.Option(
@@ -111,7 +96,6 @@ def run_cmd(
 
 
 @study_app.command("report")
-@_typed_errors
 def report_cmd(
     study_dir: Annotated[Path, typer.Argument(help="Study folder (holds study.sqlite).")],
     out: Annotated[Path | None, typer.Option(
@@ -129,7 +113,6 @@ def report_cmd(
 
 
 @study_app.command("status")
-@_typed_errors
 def status_cmd(
     study_dir: Annotated[Path, typer.Argument(help="Study folder (holds study.sqlite).")],
     json_: JsonOpt = False,
@@ -167,7 +150,6 @@ def status_cmd(
 
 
 @study_app.command("check")
-@_typed_errors
 def check_cmd(
     study_file: Annotated[Path, typer.Argument(help="Study file (TOML).")],
     json_: JsonOpt = False,

@@ -52,14 +52,19 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mtbctl.study.errors import StudyError
-from mtbctl.study.spec import _axis_values, _check_keys, _Ctx, _params, _table
+from mtbctl.study.spec import _axis_values, _params
+from mtbctl.study.toml_spec import (
+    SpecContext,
+    check_keys,
+    parse_toml,
+    read_spec_file,
+    table_of,
+)
 from plant.designs import Design, netlist_for
 from plant.errors import ModelError, ParameterError
 from plant.friction import MU_FIT_LEVELS
@@ -221,19 +226,10 @@ class EnvelopeSpec:
 
 def load_envelope(path: str | Path) -> EnvelopeSpec:
     """Read and validate the envelope file at ``path`` (raises :class:`StudyError`)."""
-    path = Path(path)
-    try:
-        source = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError("envelope file does not exist", path=path) from None
-    except IsADirectoryError:
-        raise StudyError("is a folder, not an envelope file (TOML)", path=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise StudyError(f"cannot read the envelope file: {exc}", path=path) from None
-    return parse_envelope(source, str(path))
+    return parse_envelope(read_spec_file(path, "envelope"), str(path))
 
 
-def _number(ctx: _Ctx, value: Any, lo: float, hi: float, *key: str,
+def _number(ctx: SpecContext, value: Any, lo: float, hi: float, *key: str,
             unit: str = "") -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
             value):
@@ -243,13 +239,13 @@ def _number(ctx: _Ctx, value: Any, lo: float, hi: float, *key: str,
     return float(value)
 
 
-def _grid(ctx: _Ctx, raw: Any, name: str, lo: float, hi: float, unit: str,
+def _grid(ctx: SpecContext, raw: Any, name: str, lo: float, hi: float, unit: str,
           *key: str) -> tuple[float, ...]:
     spec = {"values": raw} if isinstance(raw, list) else raw
     if not isinstance(spec, Mapping):
         raise ctx.error("must be a list or a table {range = [lo, hi], n = N}", *key)
     spec = dict(spec)
-    _check_keys(ctx, spec, ("values", "range", "n", "step", "scale"), key)
+    check_keys(ctx, spec, ("values", "range", "n", "step", "scale"), key)
     values = _axis_values(ctx, name, spec, 0, key)
     if not values:
         raise ctx.error("is empty", *key)
@@ -258,7 +254,7 @@ def _grid(ctx: _Ctx, raw: Any, name: str, lo: float, hi: float, unit: str,
     return tuple(sorted(float(v) for v in values))
 
 
-def _names(ctx: _Ctx, raw: Any, valid, *key: str) -> tuple[str, ...]:
+def _names(ctx: SpecContext, raw: Any, valid, *key: str) -> tuple[str, ...]:
     value = [raw] if isinstance(raw, str) else raw
     if not isinstance(value, list) or not value or not all(isinstance(v, str) for v in value):
         raise ctx.error(f"must be a non-empty list of names, got {raw!r}", *key,
@@ -271,7 +267,8 @@ def _names(ctx: _Ctx, raw: Any, valid, *key: str) -> tuple[str, ...]:
     return tuple(value)
 
 
-def _variables(ctx: _Ctx, design: Mapping, defaults: dict[str, float]) -> dict[str, Variable]:
+def _variables(ctx: SpecContext, design: Mapping,
+               defaults: dict[str, float]) -> dict[str, Variable]:
     out = {}
     for name in DESIGN_VARIABLES:
         lo_ok, hi_ok = _BOUNDS[name]
@@ -282,7 +279,7 @@ def _variables(ctx: _Ctx, design: Mapping, defaults: dict[str, float]) -> dict[s
         if not isinstance(raw, Mapping):
             raise ctx.error("must be a table with bounds = [lo, hi] (and start) or value",
                             *key, choices=_VAR)
-        _check_keys(ctx, raw, _VAR, key)
+        check_keys(ctx, raw, _VAR, key)
         if ("value" in raw) == ("bounds" in raw):
             raise ctx.error("give exactly one of value or bounds", *key, choices=_VAR)
         if "value" in raw:
@@ -306,16 +303,11 @@ def _variables(ctx: _Ctx, design: Mapping, defaults: dict[str, float]) -> dict[s
 
 def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
     """Parse and validate envelope TOML text (format: module docstring)."""
-    ctx = _Ctx(source, path)
-    try:
-        data = tomllib.loads(source)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise StudyError(f"not valid TOML: {exc}", line=int(m.group(1)) if m else None,
-                         path=path) from None
-    _check_keys(ctx, data, _TOP, ())
-    env = _table(ctx, data, "envelope")
-    _check_keys(ctx, env, _ENV, ("envelope",))
+    ctx = SpecContext(source, path)
+    data = parse_toml(source, path)
+    check_keys(ctx, data, _TOP, ())
+    env = table_of(ctx, data, "envelope")
+    check_keys(ctx, env, _ENV, ("envelope",))
     name = env.get("name")
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.\-]+", name or ""):
         raise ctx.error(f"must be a name of letters, digits, '_', '-', '.', got {name!r}",
@@ -346,8 +338,8 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
     except (ParameterError, ModelError) as exc:
         raise ctx.error(str(exc), "params") from None
 
-    design = _table(ctx, data, "design")
-    _check_keys(ctx, design, ("wiring", *DESIGN_VARIABLES), ("design",))
+    design = table_of(ctx, data, "design")
+    check_keys(ctx, design, ("wiring", *DESIGN_VARIABLES), ("design",))
     wir = design.get("wiring", ["original"])
     wir = [wir] if isinstance(wir, str) else wir
     if not isinstance(wir, list) or not wir or not all(isinstance(w, str) for w in wir):
@@ -365,15 +357,15 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
                 "F_cyl": float(lever.F_cyl), "u_src": float(lever.u_src)}
     variables = _variables(ctx, design, defaults)
 
-    obj = _table(ctx, data, "objective")
-    _check_keys(ctx, obj, ("maximize",), ("objective",))
+    obj = table_of(ctx, data, "objective")
+    check_keys(ctx, obj, ("maximize",), ("objective",))
     maximize = obj.get("maximize", "brake_force")
     if maximize != "brake_force":
         raise ctx.error(f"{maximize!r} is unknown", "objective", "maximize",
                         choices=("brake_force",))
 
-    con = _table(ctx, data, "constraints")
-    _check_keys(ctx, con, ("margin", "stop_contact", "pareto_margins"), ("constraints",))
+    con = table_of(ctx, data, "constraints")
+    check_keys(ctx, con, ("margin", "stop_contact", "pareto_margins"), ("constraints",))
     margin = _number(ctx, con.get("margin", 0.5), 0.0, 50.0, "constraints", "margin",
                      unit=" 1/s")
     pm = con.get("pareto_margins", [0.0, 0.5, 1.0, 2.0])
@@ -387,8 +379,8 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
         raise ctx.error(f"must be true or false, got {stop_contact!r}", "constraints",
                         "stop_contact")
 
-    act = _table(ctx, data, "active")
-    _check_keys(ctx, act, ("controllers", "p_max_bar", "dp_max_bar_s"), ("active",))
+    act = table_of(ctx, data, "active")
+    check_keys(ctx, act, ("controllers", "p_max_bar", "dp_max_bar_s"), ("active",))
     active = {
         "controllers": list(_names(ctx, act.get("controllers", ["lqr-pressure",
                                                                 "robust-pressure"]),
@@ -398,8 +390,8 @@ def parse_envelope(source: str, path: str | None = None) -> EnvelopeSpec:
         "dp_max_bar_s": _number(ctx, act.get("dp_max_bar_s", 50.0), 1.0, 1e5, "active",
                                 "dp_max_bar_s", unit=" bar/s"),
     }
-    report = _table(ctx, data, "report")
-    _check_keys(ctx, report, ("title",), ("report",))
+    report = table_of(ctx, data, "report")
+    check_keys(ctx, report, ("title",), ("report",))
     desc = env.get("description", "")
     if not isinstance(desc, str):
         raise ctx.error(f"must be a string, got {desc!r}", "envelope", "description")

@@ -49,7 +49,6 @@ import itertools
 import json
 import math
 import re
-import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -61,8 +60,14 @@ import numpy as np
 
 from mtbctl.common import resolve_params
 from mtbctl.study.catalogue import ANALYSES, CONTROLLERS, SCENARIOS
-from mtbctl.study.errors import StudyError
-from mtbctl.study.toml_lines import key_lines, line_of
+from mtbctl.study.toml_spec import (
+    SpecContext,
+    check_keys,
+    parse_toml,
+    read_spec_file,
+    table_of,
+    value_of,
+)
 from plant.designs import DESIGNS
 from plant.errors import ModelError, ParameterError
 from plant.models import MODEL_NAMES, get_model
@@ -293,20 +298,6 @@ def point_seed(study_seed: int, point_id: int) -> int:
 # --- parsing --------------------------------------------------------------------------
 
 
-class _Ctx:
-    """Source text, path and line map for errors."""
-
-    def __init__(self, source: str, path: str | None) -> None:
-        self.source = source
-        self.path = path
-        self.lines = key_lines(source)
-
-    def error(self, message: str, *key: str, choices=None) -> StudyError:
-        return StudyError(message, key=".".join(key) or None,
-                          line=line_of(self.lines, tuple(key)), path=self.path,
-                          choices=choices)
-
-
 def load_study(path: str | Path) -> Study:
     """Read and validate the study file at ``path``.
 
@@ -315,46 +306,30 @@ def load_study(path: str | Path) -> Study:
     StudyError
         If the file is missing, not TOML, or invalid (key, line and choices named).
     """
-    path = Path(path)
-    try:
-        source = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise StudyError("study file does not exist", path=path) from None
-    except IsADirectoryError:
-        raise StudyError("is a folder; expected a study file (TOML)", path=path) from None
-    except OSError as exc:
-        raise StudyError(f"cannot be read ({exc.strerror})", path=path) from None
-    except UnicodeDecodeError:
-        raise StudyError("is not a text (TOML) file", path=path) from None
-    return parse_study(source, str(path))
+    return parse_study(read_spec_file(path, "study"), str(path))
 
 
 def parse_study(source: str, path: str | None = None) -> Study:
     """Parse and validate study TOML text (see the module docstring for the format)."""
-    ctx = _Ctx(source, path)
-    try:
-        data = tomllib.loads(source)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise StudyError(f"not valid TOML: {exc}", line=int(m.group(1)) if m else None,
-                         path=path) from None
-    _check_keys(ctx, data, _TOP_KEYS, ())
+    ctx = SpecContext(source, path)
+    data = parse_toml(source, path)
+    check_keys(ctx, data, _TOP_KEYS, ())
     if "study" not in data:
         raise ctx.error("missing table [study]", "study")
-    st = _table(ctx, data, "study")
-    _check_keys(ctx, st, _STUDY_KEYS, ("study",))
+    st = table_of(ctx, data, "study")
+    check_keys(ctx, st, _STUDY_KEYS, ("study",))
 
-    name = _get(ctx, st, "name", str, None, "study")
+    name = value_of(ctx, st, "name", str, None, "study")
     if not _NAME_RE.fullmatch(name) or name in (".", ".."):
         raise ctx.error(f"name {name!r} must be a plain folder name (letters, digits, '.', "
                         "'_', '-'; no '/', '..' or absolute path): it names the folder "
                         "studies/<name>", "study", "name")
-    description = _get(ctx, st, "description", str, "", "study")
-    seed = _get(ctx, st, "seed", int, 0, "study")
-    chunk_size = _get(ctx, st, "chunk_size", int, 32, "study")
+    description = value_of(ctx, st, "description", str, "", "study")
+    seed = value_of(ctx, st, "seed", int, 0, "study")
+    chunk_size = value_of(ctx, st, "chunk_size", int, 32, "study")
     if chunk_size < 1:
         raise ctx.error(f"must be a positive integer, got {chunk_size}", "study", "chunk_size")
-    preset = _get(ctx, st, "preset", str, "thesis-ch4", "study")
+    preset = value_of(ctx, st, "preset", str, "thesis-ch4", "study")
     if preset not in PRESETS:
         raise ctx.error(f"preset {preset!r} is unknown", "study", "preset", choices=PRESETS)
 
@@ -392,33 +367,13 @@ def parse_study(source: str, path: str | None = None) -> Study:
     return study
 
 
-def _table(ctx: _Ctx, data: Mapping, key: str, *parent: str) -> dict:
-    value = data.get(key, {})
-    if not isinstance(value, Mapping):
-        raise ctx.error(f"must be a table, got {type(value).__name__}", *parent, key)
-    return dict(value)
 
 
-def _check_keys(ctx: _Ctx, table: Mapping, allowed: Sequence[str], where: tuple) -> None:
-    for k in table:
-        if k not in allowed:
-            raise ctx.error(f"unknown key {k!r}", *where, k, choices=allowed)
 
 
-def _get(ctx: _Ctx, table: Mapping, key: str, typ: type, default: Any, *where: str) -> Any:
-    if key not in table:
-        if default is None:
-            raise ctx.error("is required", *where, key)
-        return default
-    value = table[key]
-    if typ is int and (isinstance(value, bool) or not isinstance(value, int)):
-        raise ctx.error(f"must be an integer, got {value!r}", *where, key)
-    if typ is str and not isinstance(value, str):
-        raise ctx.error(f"must be a string, got {value!r}", *where, key)
-    return value
 
 
-def _names(ctx: _Ctx, st: Mapping, key: str, default, valid, allow_empty=False) -> list[str]:
+def _names(ctx: SpecContext, st: Mapping, key: str, default, valid, allow_empty=False) -> list[str]:
     if key not in st:
         if default is None:
             raise ctx.error("is required", "study", key, choices=valid)
@@ -438,7 +393,7 @@ def _names(ctx: _Ctx, st: Mapping, key: str, default, valid, allow_empty=False) 
     return list(value)
 
 
-def _designs(ctx: _Ctx, st: Mapping, models: list[str]) -> dict[str, tuple[str, ...]]:
+def _designs(ctx: SpecContext, st: Mapping, models: list[str]) -> dict[str, tuple[str, ...]]:
     raw = st.get("designs", ["original"])
     if isinstance(raw, str | list):
         table = {m: raw for m in models}
@@ -465,7 +420,7 @@ def _designs(ctx: _Ctx, st: Mapping, models: list[str]) -> dict[str, tuple[str, 
     return out
 
 
-def _options(ctx: _Ctx, raw: Any, analyses: list[str]) -> dict[str, dict]:
+def _options(ctx: SpecContext, raw: Any, analyses: list[str]) -> dict[str, dict]:
     if not isinstance(raw, Mapping):
         raise ctx.error("must be a table of tables [options.ANALYSIS]", "options")
     for a in raw:
@@ -478,7 +433,7 @@ def _options(ctx: _Ctx, raw: Any, analyses: list[str]) -> dict[str, dict]:
         given = raw.get(a, {})
         if not isinstance(given, Mapping):
             raise ctx.error("must be a table", "options", a)
-        _check_keys(ctx, given, tuple(defaults) or ("(no options)",), ("options", a))
+        check_keys(ctx, given, tuple(defaults) or ("(no options)",), ("options", a))
         for k, v in given.items():
             if type(v) is not type(defaults[k]) and not (
                     isinstance(defaults[k], float) and isinstance(v, int)):
@@ -499,7 +454,7 @@ def _valid_axis_names() -> list[str]:
     return [*field_names(), *EDGE_AXES]
 
 
-def _check_value(ctx: _Ctx, name: str, value: Any, *key: str) -> Any:
+def _check_value(ctx: SpecContext, name: str, value: Any, *key: str) -> Any:
     if name in CHOICE_FIELDS:
         if value not in CHOICE_FIELDS[name]:
             raise ctx.error(f"{value!r} is not allowed for {name}", *key,
@@ -518,7 +473,7 @@ def _check_value(ctx: _Ctx, name: str, value: Any, *key: str) -> Any:
     return float(value)
 
 
-def _params(ctx: _Ctx, raw: Any, preset: str) -> dict[str, Any]:
+def _params(ctx: SpecContext, raw: Any, preset: str) -> dict[str, Any]:
     if not isinstance(raw, Mapping):
         raise ctx.error("must be a table NAME = VALUE", "params")
     valid = _valid_axis_names()
@@ -532,7 +487,7 @@ def _params(ctx: _Ctx, raw: Any, preset: str) -> dict[str, Any]:
     return out
 
 
-def _axes(ctx: _Ctx, raw: Any, seed: int) -> list[Axis]:
+def _axes(ctx: SpecContext, raw: Any, seed: int) -> list[Axis]:
     if not isinstance(raw, Mapping):
         raise ctx.error("must be a table of axes", "grid")
     if not raw:
@@ -550,7 +505,7 @@ def _axes(ctx: _Ctx, raw: Any, seed: int) -> list[Axis]:
             raise ctx.error("must be a list of values or a table (values | range with n or "
                             "step | random)", *key)
         spec = dict(spec)
-        _check_keys(ctx, spec, _AXIS_KEYS, key)
+        check_keys(ctx, spec, _AXIS_KEYS, key)
         values = _axis_values(ctx, name, spec, seed, key)
         if len(values) == 0:
             raise ctx.error("the axis is empty (no values)", *key)
@@ -558,7 +513,7 @@ def _axes(ctx: _Ctx, raw: Any, seed: int) -> list[Axis]:
     return axes
 
 
-def _num(ctx: _Ctx, spec: Mapping, k: str, key: tuple, positive: bool = False) -> float:
+def _num(ctx: SpecContext, spec: Mapping, k: str, key: tuple, positive: bool = False) -> float:
     if k not in spec:
         raise ctx.error("is required here", *key, k)
     v = spec[k]
@@ -569,7 +524,7 @@ def _num(ctx: _Ctx, spec: Mapping, k: str, key: tuple, positive: bool = False) -
     return float(v)
 
 
-def _count(ctx: _Ctx, spec: Mapping, key: tuple) -> int:
+def _count(ctx: SpecContext, spec: Mapping, key: tuple) -> int:
     n = spec.get("n")
     if isinstance(n, bool) or not isinstance(n, int):
         raise ctx.error(f"must be an integer number of points, got {n!r}", *key, "n")
@@ -578,7 +533,7 @@ def _count(ctx: _Ctx, spec: Mapping, key: tuple) -> int:
     return n
 
 
-def _axis_values(ctx: _Ctx, name: str, spec: dict, seed: int, key: tuple) -> list:
+def _axis_values(ctx: SpecContext, name: str, spec: dict, seed: int, key: tuple) -> list:
     kinds = [k for k in ("values", "range", "random") if k in spec]
     if len(kinds) != 1:
         raise ctx.error("give exactly one of values, range or random", *key,
@@ -648,10 +603,10 @@ def _axis_values(ctx: _Ctx, name: str, spec: dict, seed: int, key: tuple) -> lis
     return [float(v) for v in vals]
 
 
-def _report(ctx: _Ctx, raw: Any) -> dict:
+def _report(ctx: SpecContext, raw: Any) -> dict:
     if not isinstance(raw, Mapping):
         raise ctx.error("must be a table", "report")
-    _check_keys(ctx, raw, _REPORT_KEYS, ("report",))
+    check_keys(ctx, raw, _REPORT_KEYS, ("report",))
     out = dict(raw)
     for m in out.get("maps", []):
         if not (isinstance(m, list) and len(m) in (2, 3) and all(isinstance(s, str) for s in m)):
@@ -663,7 +618,7 @@ def _report(ctx: _Ctx, raw: Any) -> dict:
     return out
 
 
-def _check_models(ctx: _Ctx, study: Study) -> None:
+def _check_models(ctx: SpecContext, study: Study) -> None:
     base = study.point_params({a.name: a.values[0] for a in study.axes})
     from plant.params import BrakeParams
 
@@ -684,7 +639,7 @@ def _check_models(ctx: _Ctx, study: Study) -> None:
                     raise ctx.error(problem, "options", a)
 
 
-def _check_points(ctx: _Ctx, study: Study) -> None:
+def _check_points(ctx: SpecContext, study: Study) -> None:
     try:
         study.points()              # expands and validates every parameter set once
         return
