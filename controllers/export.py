@@ -172,6 +172,8 @@ def controller_from_dict(doc: Mapping[str, Any]):
     if kind not in kinds:
         raise DesignError(f"controller kind {kind!r} is unknown; expected one of "
                           f"{', '.join(kinds)}")
+    if kind == "washout":  # the wrapped controller is an export document of its own
+        return Washout.from_dict(d, doc.get("design"), inner=controller_from_dict(d["inner"]))
     return kinds[kind].from_dict(d, doc.get("design"))
 
 

@@ -86,12 +86,11 @@ class Washout:
                 "controlled": list(self.controlled), "inner": self.controller.to_dict()}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], design: Mapping[str, Any] | None = None
-                  ) -> Washout:
-        """Rebuild from :meth:`to_dict` output (the wrapped controller included)."""
-        from controllers.export import controller_from_dict
-
-        inner = controller_from_dict(d["inner"])
+    def from_dict(cls, d: Mapping[str, Any], design: Mapping[str, Any] | None = None, *,
+                  inner: Any) -> Washout:
+        """Rebuild from :meth:`to_dict` output around ``inner``, the wrapped controller
+        already rebuilt from ``d["inner"]`` (:func:`controllers.export.controller_from_dict`
+        does both, so this module needs no export dispatch)."""
         if design is not None:
             inner.design_info = {k: v for k, v in design.items() if k != "washout_tau_s"}
         w = cls(inner, d["y_op"], float(d["tau"]))

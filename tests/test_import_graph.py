@@ -1,7 +1,6 @@
-"""The import graph of the packages has no circle at module level (imports under
-``if TYPE_CHECKING:`` are annotations only and do not count). Known circle through
-imports inside functions, left to fix: controllers.catalogue -> washout -> export ->
-rl.policy -> catalogue (policy registration and export dispatch)."""
+"""The import graph of the packages has no circle, neither at module level nor through
+imports inside functions (imports under ``if TYPE_CHECKING:`` are annotations only and
+do not count)."""
 
 from __future__ import annotations
 
@@ -29,11 +28,14 @@ def _is_type_checking(node: ast.AST) -> bool:
     return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
 
 
-def _imports(path: Path, name: str, mods: dict[str, Path]) -> set[str]:
+def _imports(path: Path, name: str, mods: dict[str, Path],
+             in_functions: bool = False) -> set[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
     skip = {id(n) for b in ast.walk(tree) if _is_type_checking(b) for n in ast.walk(b)}
-    skip |= {id(n) for f in ast.walk(tree)
-             if isinstance(f, ast.FunctionDef | ast.AsyncFunctionDef) for n in ast.walk(f)}
+    if not in_functions:
+        skip |= {id(n) for f in ast.walk(tree)
+                 if isinstance(f, ast.FunctionDef | ast.AsyncFunctionDef)
+                 for n in ast.walk(f)}
     is_pkg = path.name == "__init__.py"
     out: set[str] = set()
     for node in ast.walk(tree):
@@ -92,9 +94,10 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-def test_no_import_cycles():
+@pytest.mark.parametrize("in_functions", [False, True])
+def test_no_import_cycles(in_functions):
     mods = _modules()
-    graph = {m: _imports(p, m, mods) for m, p in mods.items()}
+    graph = {m: _imports(p, m, mods, in_functions) for m, p in mods.items()}
     assert _cycles(graph) == []
 
 
