@@ -1,4 +1,5 @@
-"""Tests of the four-magnet frame model (plant/frame/model.py, analysis.py; thesis ch. 5-6).
+"""Tests of the four-magnet frame model (plant/frame/model.py) and its analyses (steady.py,
+linear_modes.py, sweeps.py, stability_map.py under plant/frame/; thesis ch. 5-6).
 
 Each physics assertion cites the thesis result it checks and the numbers this model gives
 (plant/frame/NOTES.md). Models are built once per module (casadi build + compile ~1 s).
