@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from plant.params import BrakeParams
-from plant.progress import ProgressFn, report
+from plant.progress import ProgressFn, report, scaled
 
 __all__ = ["campbell_data", "loop_frequency_data", "plot_campbell", "plot_loop"]
 
@@ -71,10 +71,8 @@ def campbell_data(model_name: str, params: BrakeParams, speeds_kmh: ArrayLike,
 
             m = frame_model(design, params)
 
-            def tick(k, design=design, offset=done):
-                report(progress, offset + k + 1, total, f"{design}: {v_sorted[k]:g} km/h")
-
-            rows = speed_sweep(m, params, [kmh_to_ms(v) for v in v_sorted], progress=tick)
+            rows = speed_sweep(m, params, [kmh_to_ms(v) for v in v_sorted],
+                               progress=scaled(progress, done, len(v_sorted), total, design))
             for r in rows:
                 per_speed.append({md.label: {"freq_hz": md.freq_hz, "re": md.re,
                                              "damping_ratio": -md.re / abs(complex(md.re,

@@ -25,7 +25,7 @@ fields, the pseudo axes of :data:`PSEUDO_AXES` (``d_rot``, ``cx_ratio``) are acc
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -37,6 +37,7 @@ from plant.errors import ParameterError, SteadyStateError
 from plant.newton import damped_newton, solve_with_fallbacks, unrolled_newton
 from plant.operating_point import find_steady_state
 from plant.params import FIELD_SPECS, BrakeParams
+from plant.progress import ProgressFn, report
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
 
 __all__ = [
@@ -343,7 +344,7 @@ def batch_linearize(
     chunk: int = 20_000,
     grid: ParamGrid | None = None,
     fallback: bool = True,
-    progress: Callable[[int], None] | None = None,
+    progress: ProgressFn | None = None,
 ) -> BatchResult:
     """Steady state and linearisation of ``model`` at every column of ``P``.
 
@@ -365,8 +366,9 @@ def batch_linearize(
         :class:`BrakeParams` of a point.
     fallback : bool
         Redo non-converged points with :func:`find_steady_state`.
-    progress : callable, optional
-        Called with the number of points finished after each chunk.
+    progress : ProgressFn, optional
+        ``progress(done, total, label)`` with the points finished after each chunk
+        (:mod:`plant.progress`).
 
     Returns
     -------
@@ -405,8 +407,7 @@ def batch_linearize(
         steps[start:stop] = np.asarray(st).ravel()[:k]
         As[start:stop] = np.asarray(A)[:, :k].T
         Bs[start:stop] = np.asarray(B)[:, :k].T
-        if progress is not None:
-            progress(stop)
+        report(progress, stop, n_pts, f"{stop} of {n_pts} points")
     ok = np.isfinite(steps) & (steps <= STEP_TOL) & np.all(np.isfinite(As), axis=1)
     redone = np.zeros(n_pts, dtype=bool)
     if fallback and not np.all(ok):

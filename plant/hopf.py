@@ -49,6 +49,7 @@ from plant.limit_cycle import LimitCycle, LimitCycleError, converge_orbit
 from plant.linearize import linear_matrices
 from plant.operating_point import OperatingPoint, find_steady_state
 from plant.params import BrakeParams
+from plant.progress import ProgressFn, report
 from plant.symbolic import SymbolicModel
 
 __all__ = [
@@ -297,7 +298,8 @@ def lyapunov_coefficient(model: SymbolicModel, op: OperatingPoint
 def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, end: float,
                     n_points: int = 12, amplitude_of: str | None = None,
                     rtol: float = 1e-10, atol: float = 1e-12, first: float = 1e-3,
-                    progress=None) -> tuple[list[BranchPoint], list[LimitCycle], str]:
+                    progress: ProgressFn | None = None
+                    ) -> tuple[list[BranchPoint], list[LimitCycle], str]:
     """Continue the periodic orbit born at ``hopf`` towards the parameter value ``end``.
 
     Parameters
@@ -314,8 +316,9 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
         State or output whose half peak-to-peak is the amplitude (default first state).
     first : float
         Distance of the first orbit from the Hopf point, as a fraction of ``end - value``.
-    progress : callable, optional
-        Called with the index after each orbit (progress bars).
+    progress : ProgressFn, optional
+        ``progress(done, total, label)`` in orbits after each target orbit
+        (:mod:`plant.progress`).
 
     Returns
     -------
@@ -384,15 +387,14 @@ def continue_branch(model: SymbolicModel, params: BrakeParams, hopf: HopfPoint, 
         branch.append(BranchPoint(float(val), lc.amplitude[name], lc.period, lc.stable, mult))
         if val in values:
             n_done += 1
-            if progress is not None:
-                progress(n_done - 1)
+            report(progress, n_done, n_points, f"{hopf.param} = {val:.4g}")
     return branch, orbits, end_reason
 
 
 def hopf_analysis(model: SymbolicModel, params: BrakeParams, name: str, lo: float,
                   hi: float, *, n_scan: int = 41, n_branch: int = 12,
                   amplitude_of: str | None = None, branch_to: float | None = None,
-                  progress=None) -> HopfResult:
+                  progress: ProgressFn | None = None) -> HopfResult:
     """Hopf points of ``name`` in [lo, hi] and the periodic branch of the first one.
 
     The branch is continued from the first Hopf point to ``branch_to`` (default: the end

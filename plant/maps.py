@@ -7,7 +7,6 @@ d_rot, C_rot, l, a and mu_G.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +14,7 @@ import numpy as np
 from plant.batch import param_grid
 from plant.errors import ParameterError
 from plant.params import BrakeParams
+from plant.progress import ProgressFn
 from plant.sweep import GridEvaluation, evaluate_grid
 from plant.symbolic import SymbolicModel
 
@@ -94,7 +94,7 @@ def stability_map(
     params: BrakeParams,
     x: tuple[str, np.ndarray],
     y: tuple[str, np.ndarray],
-    progress: Callable[[int], None] | None = None,
+    progress: ProgressFn | None = None,
     chunk: int = 20_000,
 ) -> StabilityMap:
     """Stability map of ``model`` over ``x = (name, values)`` and ``y = (name, values)``.
@@ -106,8 +106,8 @@ def stability_map(
         Base parameters.
     x, y : tuple of (str, array_like)
         Axis names (fields or pseudo axes such as ``d_rot``) and values.
-    progress : callable, optional
-        Called with the number of points done after each chunk.
+    progress : ProgressFn, optional
+        ``progress(done, total, label)`` in points after each chunk (:mod:`plant.progress`).
     chunk : int
         Points per vectorised call.
 

@@ -58,8 +58,8 @@ from numpy.typing import ArrayLike
 from plant.simulate import SimResult
 from plant.units import BAR
 
-__all__ = ["DEFAULT_VEHICLE_MASS", "METRIC_KEYS", "equivalent_brake_force", "run_metrics",
-           "vibration"]
+__all__ = ["DEFAULT_VEHICLE_MASS", "METRIC_KEYS", "METRIC_UNITS", "equivalent_brake_force",
+           "run_metrics", "vibration"]
 
 DEFAULT_VEHICLE_MASS = 1800.0
 """Vehicle mass braked per magnet (kg) for ``stopping_distance_m``."""
@@ -71,6 +71,15 @@ METRIC_KEYS: tuple[str, ...] = (
     "alpha_max_abs", "source_energy_J",
 )
 """Keys of :func:`run_metrics`, in table order."""
+
+METRIC_UNITS: dict[str, str] = {
+    "F_B_vib_rms": "N", "F_B_vib_pp": "N", "F_B_eq": "N", "F_B_mean": "N",
+    "F_B_demand": "N", "F_B_eq_ratio": "-", "stop_contact_lost_s": "s",
+    "stopping_distance_m": "m", "u_rms": "V", "du_rms": "V", "du_mean": "V", "u_min": "V",
+    "u_max": "V", "p_rms_bar": "bar", "dp_rms_bar": "bar", "dp_mean_bar": "bar",
+    "saturated_s": "s", "alpha_amp": "rad", "alpha_max_abs": "rad", "source_energy_J": "J",
+}
+"""Unit of every metric of :data:`METRIC_KEYS` (as the module docstring defines them)."""
 
 
 def vibration(t: np.ndarray, signal: np.ndarray, window_s: float = 0.2) -> np.ndarray:

@@ -17,7 +17,6 @@ Every criterion is signed so that a positive value means "stable in this respect
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,6 +32,7 @@ from plant.criteria import (
 from plant.eigen import BatchLabels, label_eigenvalues_batch, sign_patterns
 from plant.errors import ModelError
 from plant.model_info import LeverInfo
+from plant.progress import ProgressFn
 from plant.symbolic import SymbolicModel
 
 __all__ = [
@@ -129,7 +129,7 @@ class GridEvaluation:
 def evaluate_grid(
     model: SymbolicModel,
     grid: ParamGrid,
-    progress: Callable[[int], None] | None = None,
+    progress: ProgressFn | None = None,
     chunk: int = 20_000,
 ) -> GridEvaluation:
     """Steady states, labelled eigenvalues, coefficients and criteria over ``grid``.

@@ -20,8 +20,19 @@ from plant.symbolic import SymbolicModel
 def c_rot_branch():
     p = BrakeParams()
     m = get_model("single", p)
-    hr = hopf_analysis(m, p, "C_rot", 0.9, 2.0, n_branch=12, branch_to=1.0)
+    calls: list[tuple[float, float, str]] = []
+    hr = hopf_analysis(m, p, "C_rot", 0.9, 2.0, n_branch=12, branch_to=1.0,
+                       progress=lambda done, total, label="": calls.append(
+                           (done, total, label)))
+    hr.progress_calls = calls
     return m, p, hr
+
+
+def test_branch_reports_progress_per_orbit(c_rot_branch):
+    """plant/progress.py protocol: (done, total, label) once per target orbit."""
+    calls = c_rot_branch[2].progress_calls
+    assert [c[0] for c in calls] == list(range(1, 13))
+    assert all(c[1] == 12 and c[2].startswith("C_rot = ") for c in calls)
 
 
 def _hurwitz_border(m, p):

@@ -101,7 +101,10 @@ def _progress_cb(total: int, enabled: bool):
         "{task.completed}/{task.total} points"), TimeRemainingColumn(), console=err_console,
         disable=not enabled, transient=True)
     task = prog.add_task("stability map", total=total)
-    return prog, lambda done: prog.update(task, completed=done)
+    def callback(done: float, total: float, label: str = "") -> None:
+        prog.update(task, completed=done, total=total)
+
+    return prog, callback
 
 
 def register(app: typer.Typer) -> None:

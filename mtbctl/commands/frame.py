@@ -23,7 +23,6 @@ from typing import Annotated, Any
 
 import numpy as np
 import typer
-from rich.table import Table
 
 from mtbctl.common import (
     ConfigOpt,
@@ -102,6 +101,7 @@ def register(app: typer.Typer) -> None:
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Labelled eigenvalues of the four-magnet frame model in its braking state."""
         from plant.frame.linear_modes import frame_modes
@@ -128,28 +128,32 @@ def register(app: typer.Typer) -> None:
                                                                 key=lambda m: m.freq_hz)]}
 
         def show(d):
+            from mtbctl.tables import Col, print_table
+
             if sweep:
                 labs = ("lateral", "asym1", "sym1", "asym2")
-                t = Table(title=f"modes vs speed ({d['design']}, kappa={d['kappa']:g})")
-                t.add_column("v (km/h)")
-                t.add_column("mu")
+                speed = Col("speed_kmh", "v", "km/h", lambda z: f"{z:g}")
+                cols = [speed, Col("mu", "mu")]
                 for lab in labs:
-                    t.add_column(f"{lab} Hz / Re")
+                    cols += [Col(f"f_{lab}", f"f {lab}", "Hz"),
+                             Col(f"re_{lab}", f"Re {lab}", "1/s")]
+                rows = []
                 for r in d["sweep"]:
-                    by = {m["label"]: m for m in r["modes"]}
-                    t.add_row(f"{r['speed_kmh']:.0f}", f"{r['mu']:.3f}", *[
-                        f"{by[lab]['freq_hz']:.2f} / {by[lab]['re']:+.3f}" if lab in by else "-"
-                        for lab in labs])
+                    row = {"speed_kmh": r["speed_kmh"], "mu": r["mu"]}
+                    for m in r["modes"]:
+                        if m["label"] in labs:
+                            row[f"f_{m['label']}"], row[f"re_{m['label']}"] = (m["freq_hz"],
+                                                                                m["re"])
+                    rows.append(row)
+                print_table(console, cols, rows, wide=wide, row_header=speed,
+                            title=f"modes vs speed ({d['design']}, kappa={d['kappa']:g})")
             else:
-                t = Table(title=f"eigenvalues ({d['design']}, {d['speed_kmh']:.1f} km/h)")
-                for c in ("label", "freq_hz", "re (1/s)", "im (rad/s)"):
-                    t.add_column(c)
-                for m in d["eigenvalues"]:
-                    if m["label"] == "other" and m["freq_hz"] > 60:
-                        continue
-                    t.add_row(m["label"], f"{m['freq_hz']:.3f}", f"{m['re']:+.4f}",
-                              f"{m['im']:.3f}")
-            console.print(t)
+                cols = [Col("label", "mode", numeric=False), Col("freq_hz", "f", "Hz"),
+                        Col("re", "Re", "1/s"), Col("im", "Im", "rad/s")]
+                rows = [m for m in d["eigenvalues"]
+                        if not (m["label"] == "other" and m["freq_hz"] > 60)]
+                print_table(console, cols, rows, wide=wide,
+                            title=f"eigenvalues ({d['design']}, {d['speed_kmh']:.1f} km/h)")
 
         emit(data, as_json, show)
         if plot is not None and sweep:
@@ -185,6 +189,7 @@ def register(app: typer.Typer) -> None:
         as_json: JsonOpt = False,
         plot: PlotOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Contact status and normal forces of the magnet–rail contacts."""
         from plant.frame.steady import contacts, frame_steady_state
@@ -213,23 +218,30 @@ def register(app: typer.Typer) -> None:
                                  for c, d in contacts(op).items()}}
 
         def show(d):
+            from mtbctl.tables import Col, print_table
+
             if sweep:
-                t = Table(title="closed contacts per side (left) vs mu_G (rows: e_z mm)")
-                t.add_column("e_z \\ mu")
-                for m in mus:
-                    t.add_column(f"{m:.2f}")
+                ez_col = Col("e_z_mm", "e_z", "mm", lambda z: f"{z:g}")
+                cols = [ez_col] + [
+                    Col(f"n{k}", f"mu {m:.2f}") for k, m in enumerate(mus)]
+                rows = []
                 for e in ezs:
-                    cells = [str(r["n_closed_left"]) if r["n_closed_left"] >= 0 else "-"
-                             for r in d["sweep"] if abs(r["e_z_mm"] - e * 1e3) < 1e-9]
-                    t.add_row(f"{e * 1e3:.1f}", *cells)
+                    row = {"e_z_mm": e * 1e3}
+                    line = [r for r in d["sweep"] if abs(r["e_z_mm"] - e * 1e3) < 1e-9]
+                    for k, r in enumerate(line):
+                        row[f"n{k}"] = r["n_closed_left"] if r["n_closed_left"] >= 0 else None
+                    rows.append(row)
+                print_table(console, cols, rows, wide=wide, row_header=ez_col,
+                            title="closed contacts of the left magnets vs mu_G (- : no "
+                                  "steady state)")
             else:
-                t = Table(title=f"contacts ({d['design']}, {d['speed_kmh']:.1f} km/h, "
-                          f"mu={d['mu']:.3f}, e_z={d['e_z_mm']:.2f} mm)")
-                for c in ("point", "closed", "F_N (N)"):
-                    t.add_column(c)
-                for c, v in d["contacts"].items():
-                    t.add_row(c, "closed" if v["closed"] else "open", f"{v['F_N']:.0f}")
-            console.print(t)
+                cols = [Col("point", "contact", numeric=False),
+                        Col("state", "state", numeric=False), Col("F_N", "F_N", "N")]
+                rows = [{"point": c, "state": "closed" if v["closed"] else "open",
+                         "F_N": v["F_N"]} for c, v in d["contacts"].items()]
+                print_table(console, cols, rows, wide=wide,
+                            title=f"contacts ({d['design']}, {d['speed_kmh']:.1f} km/h, "
+                                  f"mu={d['mu']:.3f}, e_z={d['e_z_mm']:.2f} mm)")
 
         emit(data, as_json, show)
         if plot is not None and sweep:

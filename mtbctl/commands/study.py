@@ -20,9 +20,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
-from mtbctl.common import JsonOpt, console, emit, err_console
+from mtbctl.common import JsonOpt, WideOpt, console, emit, err_console
 from mtbctl.study.errors import StudyError
 from mtbctl.validate import ForceOpt, count, output_dir
 
@@ -52,6 +51,7 @@ def run_cmd(
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     force: ForceOpt = False,
     json_: JsonOpt = False,
+    wide: WideOpt = False,
 ) -> None:
     """Run a study (resuming whatever its folder already holds)."""
     from mtbctl.study.executors import SerialExecutor, make_executor
@@ -82,15 +82,15 @@ def run_cmd(
                           "csv": str(paths.csv)}
 
     def show(d):
-        table = Table(title=f"study {study.name} -> {d['out_dir']}")
-        table.add_column("item")
-        table.add_column("value")
-        for k in ("study_hash", "executor", "n_points", "computed_points", "skipped_chunks",
-                  "failed_points"):
-            table.add_row(k, str(d[k]))
+        from mtbctl.tables import Col, print_table
+
+        rows = [{"item": k, "value": d[k]} for k in (
+            "study_hash", "executor", "n_points", "computed_points", "skipped_chunks",
+            "failed_points")]
         if "report" in d:
-            table.add_row("report", d["report"]["html"])
-        console.print(table)
+            rows.append({"item": "report", "value": d["report"]["html"]})
+        print_table(console, [Col("item", "item", numeric=False), Col("value", "value")],
+                    rows, wide=wide, title=f"study {study.name} -> {d['out_dir']}")
 
     emit(data, json_, show)
 
@@ -116,6 +116,7 @@ def report_cmd(
 def status_cmd(
     study_dir: Annotated[Path, typer.Argument(help="Study folder (holds study.sqlite).")],
     json_: JsonOpt = False,
+    wide: WideOpt = False,
 ) -> None:
     """Show how much of a study is stored, its runs and any store problems."""
     from mtbctl.study.store import StudyStore
@@ -136,13 +137,12 @@ def status_cmd(
         console.print(f"study {d['name']} ({d['study_hash'][:12]}): {d['stored_points']}/"
                       f"{d['n_points']} points, {d['stored_chunks']}/{d['n_chunks']} chunks, "
                       f"{d['failed_points']} failed")
-        table = Table(title="runs")
-        for c in ("run", "executor", "points", "status", "started"):
-            table.add_column(c)
-        for r in d["runs"]:
-            table.add_row(str(r["run_id"]), r["executor"], str(r["n_points"]), r["status"],
-                          r["started_at"])
-        console.print(table)
+        from mtbctl.tables import Col, print_table
+
+        cols = [Col("run_id", "run"), Col("executor", "executor", numeric=False),
+                Col("n_points", "points"), Col("status", "status", numeric=False),
+                Col("started_at", "started (UTC)", numeric=False)]
+        print_table(console, cols, d["runs"], wide=wide, title="runs")
         for p in d["problems"]:
             console.print(f"[red]problem:[/] {p}")
 
@@ -168,7 +168,7 @@ def check_cmd(
 
 
 @study_app.command("analyses")
-def analyses_cmd(json_: JsonOpt = False) -> None:
+def analyses_cmd(json_: JsonOpt = False, wide: WideOpt = False) -> None:
     """List the registered analyses and their options."""
     from mtbctl.study.catalogue import ANALYSES
 
@@ -176,13 +176,15 @@ def analyses_cmd(json_: JsonOpt = False) -> None:
                      "needs": sorted(a.needs)} for a in ANALYSES.values()}
 
     def show(d):
-        table = Table(title="study analyses")
-        for c in ("name", "options", "description"):
-            table.add_column(c)
-        for name, v in d.items():
-            table.add_row(name, ", ".join(f"{k}={o!r}" for k, o in v["options"].items()),
-                          v["description"])
-        console.print(table)
+        from mtbctl.tables import Col, print_table
+
+        cols = [Col("name", "analysis", numeric=False),
+                Col("options", "options", numeric=False),
+                Col("description", "description", numeric=False)]
+        rows = [{"name": name, "description": v["description"],
+                 "options": ", ".join(f"{k}={o!r}" for k, o in v["options"].items())}
+                for name, v in d.items()]
+        print_table(console, cols, rows, wide=wide, title="study analyses")
 
     emit(data, json_, show)
 

@@ -13,7 +13,6 @@ from typing import Annotated
 import numpy as np
 import typer
 from rich.progress import Progress
-from rich.table import Table
 
 from mtbctl.common import (
     ConfigOpt,
@@ -27,12 +26,14 @@ from mtbctl.common import (
     PresetOpt,
     SetOpt,
     SpeedOpt,
+    WideOpt,
     console,
     emit,
     err_console,
     resolve_params,
     resolve_plant,
 )
+from mtbctl.tables import Col, print_table
 from mtbctl.validate import about, count, finite, input_file, interval, nonnegative, positive
 from plant.atomic_io import atomic_write_json
 from plant.energy import BALANCES, energy_balance
@@ -113,6 +114,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
         out: OutOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Integrate the model from rest with a voltage step (thesis Fig. 4.5)."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -150,14 +152,14 @@ def register(app: typer.Typer) -> None:
             data["files"]["plot"] = str(plot_time_history(res, plot))
 
         def show(d):
-            t = Table(title=f"{d['model']}: last second of {d['t_end_s']:g} s "
-                            f"({d['integrator']['method']}, {d['integrator']['wall_s']:.2f} s)")
-            for c in ("signal", "mean", "half peak-to-peak", "unit"):
-                t.add_column(c)
-            for n, v in d["last_second"].items():
-                t.add_row(n, f"{v['mean']:.6g}", f"{v['half_peak_to_peak']:.6g}",
-                          m.units.get(n, ""))
-            console.print(t)
+            cols = [Col("signal", "signal", numeric=False), Col("mean", "mean"),
+                    Col("half_peak_to_peak", "half p-p"), Col("unit", "unit", numeric=False)]
+            rows = [{"signal": n, **v, "unit": m.units.get(n, "")}
+                    for n, v in d["last_second"].items()]
+            print_table(console, cols, rows, wide=wide,
+                        title=f"{d['model']}: last second of {d['t_end_s']:g} s "
+                              f"({d['integrator']['method']}, "
+                              f"{d['integrator']['wall_s']:.2f} s)")
             for k, f in d["files"].items():
                 console.print(f"{k}: {f}")
 
@@ -192,6 +194,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
         out: OutOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Braking manoeuvre to standstill with mu(v) from the fit (2.3)."""
         p = resolve_params(preset, set_, config, model_name=model)
@@ -219,22 +222,24 @@ def register(app: typer.Typer) -> None:
             data["files"]["plot"] = str(plot_braking(br, plot))
 
         def show(d):
-            t = Table(title=f"{d['model']}: braking (mu {sc.mu_level}), critical speed "
-                            f"{d['critical_speed_kmh'] or float('nan'):.1f} km/h")
-            t.add_column("metric")
-            t.add_column("value")
-            for k, v in d["metrics"].items():
-                t.add_row(k, f"{v:.6g}")
-            console.print(t)
+            from plant.metrics import METRIC_UNITS
+
+            vc = d["critical_speed_kmh"]
+            cols = [Col("metric", "metric", numeric=False), Col("value", "value"),
+                    Col("unit", "unit", numeric=False)]
+            rows = [{"metric": k, "value": v, "unit": METRIC_UNITS.get(k, "")}
+                    for k, v in d["metrics"].items()]
+            print_table(console, cols, rows, wide=wide,
+                        title=f"{d['model']}: braking (mu {sc.mu_level}), critical speed "
+                              f"{'none' if vc is None else f'{vc:.1f} km/h'}")
             w = d["windows"]
             if w["v_kmh"]:
-                t2 = Table(title="F_B vibration over 1 km/h windows (every 5th)")
-                for c in ("v (km/h)", "RMS (N)", "mean (N)", "peak f (Hz)"):
-                    t2.add_column(c)
-                for k in range(0, len(w["v_kmh"]), 5):
-                    t2.add_row(f"{w['v_kmh'][k]:.1f}", f"{w['rms_N'][k]:.3g}",
-                               f"{w['mean_N'][k]:.5g}", f"{w['peak_frequency_hz'][k]:.1f}")
-                console.print(t2)
+                wcols = [Col("v_kmh", "v", "km/h"), Col("rms_N", "RMS", "N"),
+                         Col("mean_N", "mean", "N"), Col("peak_frequency_hz", "peak f", "Hz")]
+                wrows = [{c.key: w[c.key][k] for c in wcols}
+                         for k in range(0, len(w["v_kmh"]), 5)]
+                print_table(console, wcols, wrows, wide=wide,
+                            title="F_B vibration over 1 km/h windows (every 5th)")
 
         emit(data, json_, show)
 
@@ -253,6 +258,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
         out: OutOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Converge the limit cycle (shooting), its amplitudes, phases, Floquet multipliers."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -267,16 +273,16 @@ def register(app: typer.Typer) -> None:
             plot_phase_portrait(lc, plot, res)
 
         def show(d):
-            t = Table(title=f"{d['model']}: limit cycle {d['frequency_hz']:.4g} Hz, "
-                            f"T = {d['period_s'] * 1e3:.4g} ms, "
-                            f"{'stable' if d['stable'] else 'unstable'}")
-            for c in ("name", "amplitude", "mean", "phase vs alpha (deg)", "unit"):
-                t.add_column(c)
-            for n, a in d["amplitude"].items():
-                ph = d["phase_deg"].get(n)
-                t.add_row(n, f"{a:.6g}", f"{d['mean'][n]:.6g}",
-                          "" if ph is None else f"{ph:.1f}", m.units.get(n, ""))
-            console.print(t)
+            cols = [Col("name", "signal", numeric=False), Col("amplitude", "half p-p"),
+                    Col("mean", "mean"), Col("phase", "phase vs alpha", "deg"),
+                    Col("unit", "unit", numeric=False)]
+            rows = [{"name": n, "amplitude": a, "mean": d["mean"][n],
+                     "phase": d["phase_deg"].get(n), "unit": m.units.get(n, "")}
+                    for n, a in d["amplitude"].items()]
+            print_table(console, cols, rows, wide=wide,
+                        title=f"{d['model']}: limit cycle {d['frequency_hz']:.4g} Hz, "
+                              f"T = {d['period_s'] * 1e3:.4g} ms, "
+                              f"{'stable' if d['stable'] else 'unstable'}")
             console.print("Floquet multipliers |mu|: " + ", ".join(
                 f"{f['abs']:.6f}" for f in d["floquet_multipliers"]))
 
@@ -296,6 +302,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
         out: OutOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Energy balance (4.21)-(4.34) over one period of the limit cycle."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -311,21 +318,20 @@ def register(app: typer.Typer) -> None:
             plot_energy_bars(eb, plot)
 
         def show(d):
-            t = Table(title=f"{d['model']}: energy per period ({d['period_s'] * 1e3:.4g} ms), "
-                            "J, positive into the subsystem named")
-            t.add_column("term")
-            t.add_column("J")
-            for n, v in d["terms"].items():
-                t.add_row(n, f"{v:.6g}")
-            console.print(t)
-            t2 = Table(title="balances (residual without storage terms)")
-            for c in ("balance", "terms", "residual (J)", "relative"):
-                t2.add_column(c)
-            for b, r in d["balances"].items():
-                t2.add_row(b, " ".join(f"{'+' if s > 0 else '-'}{n}"
-                                       for n, s in BALANCES[b].items()),
-                           f"{r:.3e}", f"{d['relative_residuals'][b]:.2e}")
-            console.print(t2)
+            print_table(console, [Col("term", "term", numeric=False), Col("J", "energy", "J")],
+                        [{"term": n, "J": v} for n, v in d["terms"].items()], wide=wide,
+                        title=f"{d['model']}: energy per period "
+                              f"({d['period_s'] * 1e3:.4g} ms), positive into the "
+                              "subsystem named")
+            cols = [Col("balance", "balance", numeric=False),
+                    Col("terms", "terms", numeric=False), Col("residual", "residual", "J"),
+                    Col("relative", "relative")]
+            rows = [{"balance": b, "residual": r, "relative": d["relative_residuals"][b],
+                     "terms": " ".join(f"{'+' if s > 0 else '-'}{n}"
+                                       for n, s in BALANCES[b].items())}
+                    for b, r in d["balances"].items()]
+            print_table(console, cols, rows, wide=wide,
+                        title="balances (residual without storage terms)")
 
         emit(data, json_, show)
 
@@ -354,6 +360,7 @@ def register(app: typer.Typer) -> None:
         plot: PlotOpt = None,
         out: OutOpt = None,
         force: ForceOpt = False,
+        wide: WideOpt = False,
     ) -> None:
         """Hopf points along a parameter, Lyapunov coefficient, periodic branch."""
         m, p = resolve_plant(model, preset, set_, config, design, speed_kmh, mu_level)
@@ -368,7 +375,8 @@ def register(app: typer.Typer) -> None:
             task = prog.add_task("continuing the periodic branch", total=n_branch)
             hr = hopf_analysis(m, p, param, lo, hi, n_scan=n_scan, n_branch=n_branch,
                                amplitude_of=amplitude_of,
-                               progress=lambda k: prog.update(task, completed=k + 1))
+                               progress=lambda done, total, label="": prog.update(
+                                   task, completed=done, total=total))
         data = hr.summary()
         if data["note"]:
             err_console.print(f"[bold yellow]warning:[/] {data['note']}", highlight=False,
@@ -381,21 +389,17 @@ def register(app: typer.Typer) -> None:
             plot_bifurcation(hr, plot)
 
         def show(d):
-            t = Table(title=f"{d['model']}: Hopf points along {d['param']}")
-            for c in ("value", "frequency (Hz)", "l1", "type", "dRe/dparam"):
-                t.add_column(c)
-            for pt in d["points"]:
-                t.add_row(f"{pt['value']:.8g}", f"{pt['frequency_hz']:.4g}",
-                          f"{pt['lyapunov_coefficient']:.4g}", pt["type"],
-                          f"{pt['crossing_speed']:.4g}")
-            console.print(t)
+            cols = [Col("value", d["param"], fmt=lambda z: f"{z:.8g}"),
+                    Col("frequency_hz", "f", "Hz"), Col("lyapunov_coefficient", "l1"),
+                    Col("type", "type", numeric=False),
+                    Col("crossing_speed", "dRe/dparam")]
+            print_table(console, cols, d["points"], wide=wide,
+                        title=f"{d['model']}: Hopf points along {d['param']}")
             if d["branch"]:
-                t2 = Table(title=f"periodic branch (amplitude of {d['amplitude_of']})")
-                for c in ("parameter", "amplitude", "period (ms)", "stable"):
-                    t2.add_column(c)
-                for b in d["branch"]:
-                    t2.add_row(f"{b['parameter']:.6g}", f"{b['amplitude']:.6g}",
-                               f"{b['period'] * 1e3:.5g}", str(b["stable"]))
-                console.print(t2)
+                bcols = [Col("parameter", d["param"]), Col("amplitude", "amplitude"),
+                         Col("period_ms", "period", "ms"), Col("stable", "stable")]
+                brows = [{**b, "period_ms": b["period"] * 1e3} for b in d["branch"]]
+                print_table(console, bcols, brows, wide=wide,
+                            title=f"periodic branch (amplitude of {d['amplitude_of']})")
 
         emit(data, json_, show)

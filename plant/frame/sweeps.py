@@ -4,13 +4,15 @@ passive designs along speed (Figs. 6.3/6.4)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from plant.errors import SteadyStateError
 from plant.frame.linear_modes import frame_modes
 from plant.frame.steady import contacts, frame_steady_state
 from plant.params import BrakeParams
+from plant.progress import ProgressFn, report
 from plant.symbolic import SymbolicModel
+from plant.units import ms_to_kmh
 
 __all__ = ["contact_sweep", "design_forces", "speed_sweep"]
 
@@ -37,7 +39,7 @@ def speed_sweep(
     model: SymbolicModel,
     params: BrakeParams,
     speeds: Sequence[float],
-    progress: Callable[[int], None] | None = None,
+    progress: ProgressFn | None = None,
 ) -> list[dict]:
     """Steady states and labelled modes along decreasing speeds (Fig. 5.3).
 
@@ -64,8 +66,7 @@ def speed_sweep(
             "contacts": contacts(op),
             "outputs": {n: float(o[n]) for n in ("F_B", "F_B_A", "F_B_C", "F_N_total")},
         })
-        if progress:
-            progress(k)
+        report(progress, k + 1, len(speeds), f"{ms_to_kmh(float(v)):g} km/h")
     return rows
 
 
