@@ -47,6 +47,7 @@ from functools import lru_cache
 import casadi as ca
 
 from plant.designs import Design, design_by_name
+from plant.eigen import DEFAULT_PATTERNS
 from plant.electrical import netlist_by_name
 from plant.errors import ModelError, ParameterError
 from plant.lever import LeverOptions, build_lever_model
@@ -74,13 +75,16 @@ MODEL_NAME = "four-magnet-lever"
 FOUR_MAGNETS: tuple[str, ...] = ("A", "B", "C", "D")
 """Magnet order: A left front, B left rear, C right front, D right rear."""
 
-PATTERNS: dict[str, tuple[int, int, int, int]] = {
-    "asym1": (1, -1, -1, 1),
-    "asym2": (1, 1, -1, -1),
-    "inphase": (1, 1, 1, 1),
-    "counterphase": (1, -1, 1, -1),
+_FOUR = DEFAULT_PATTERNS[4]
+PATTERNS: dict[str, tuple[int, ...]] = {
+    "asym1": _FOUR["asym1"],
+    "asym2": _FOUR["asym2"],
+    "inphase": _FOUR["sym1"],
+    "counterphase": _FOUR["sym2"],
 }
-"""Sign patterns over (A, B, C, D), each magnet in its own sign convention."""
+"""Sign patterns over (A, B, C, D), each magnet in its own sign convention (the
+four-magnet patterns of :data:`plant.eigen.DEFAULT_PATTERNS`; ``inphase`` and
+``counterphase`` are the two shape variants of the symmetric modes)."""
 
 SYM_SHAPES: tuple[str, ...] = ("inphase", "counterphase")
 """The two documented variants of the 1st symmetric mode's shape."""

@@ -28,22 +28,35 @@ def _is_type_checking(node: ast.AST) -> bool:
     return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
 
 
+def _import_nodes(tree: ast.AST) -> list[tuple[ast.Import | ast.ImportFrom, bool]]:
+    """Every import outside ``if TYPE_CHECKING:`` blocks, and whether it sits in a function
+    (one walk over the tree)."""
+    found: list[tuple[ast.Import | ast.ImportFrom, bool]] = []
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if _is_type_checking(child):
+                continue
+            if isinstance(child, ast.Import | ast.ImportFrom):
+                found.append((child, in_function))
+            visit(child, in_function or isinstance(
+                child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda))
+
+    visit(tree, False)
+    return found
+
+
 def _imports(path: Path, name: str, mods: dict[str, Path],
              in_functions: bool = False) -> set[str]:
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    skip = {id(n) for b in ast.walk(tree) if _is_type_checking(b) for n in ast.walk(b)}
-    if not in_functions:
-        skip |= {id(n) for f in ast.walk(tree)
-                 if isinstance(f, ast.FunctionDef | ast.AsyncFunctionDef)
-                 for n in ast.walk(f)}
     is_pkg = path.name == "__init__.py"
     out: set[str] = set()
-    for node in ast.walk(tree):
-        if id(node) in skip:
+    for node, in_function in _import_nodes(tree):
+        if in_function and not in_functions:
             continue
         if isinstance(node, ast.Import):
             cands = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
+        else:
             if node.level:
                 base = name.split(".")
                 base = base[: len(base) - node.level + (1 if is_pkg else 0)]
@@ -51,8 +64,6 @@ def _imports(path: Path, name: str, mods: dict[str, Path],
             else:
                 mod = node.module or ""
             cands = [mod, *(f"{mod}.{a.name}" for a in node.names)]
-        else:
-            continue
         out |= {c for c in cands if c in mods and c != name}
     return out
 
