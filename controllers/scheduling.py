@@ -210,9 +210,15 @@ def design_scheduled(
     Ks, xs, us, eigs = [], [], [], []
     plants: list[LinearPlant] = []
     controlled: tuple[int, ...] = ()
+    # on the frame the steady state is continued along the speeds (its contact branch
+    # is not unique, and a cold start can miss it), as controllers.robust does
+    frame = is_frame(model)
+    x_prev = None
     for v_kmh in tracked(grid, progress, grid.size, "{item:g} km/h"):
         pk = params_at_speed(params, kmh_to_ms(v_kmh), mu_level)
-        lp = linear_plant(model, pk, meta=meta)
+        lp = linear_plant(model, pk, x0=x_prev, meta=meta)
+        if frame:
+            x_prev = lp.op.x
         c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel, margins=False)
         controlled = c.controlled
         plants.append(lp)
