@@ -697,7 +697,8 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     fn = kernel.fn
     layout = KernelLayout(model.n_states, len(cmd_idx), int(model.p.numel()), len(meas),
                           len(vib))
-    if int(fn.size1_in(3)) != layout.n_z or int(fn.size1_in(4)) != layout.n_k:
+    if int(fn.size1_in(3)) != layout.n_z or int(fn.size1_in(4)) != layout.n_k \
+            or int(fn.n_in()) != 6:
         raise ModelError("internal: kernel layout mismatch")  # pragma: no cover
     v_index = list(PARAM_NAMES).index("v")
 
@@ -723,7 +724,7 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
             [_noise_level(n) for n in meas]) / scale
 
     k_nom = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span, y_ss, 1.0 / scale,
-                      clip=config.obs_clip)
+                      noise, clip=config.obs_clip)
     return PlantSetup(
         config=config, model=model, params=params, p_nom=p_nom, op=op, kernel=kernel,
         layout=layout, k_nom=k_nom, vib_names=vib, lc_F_c_mean=F_c.mean(axis=0),
@@ -749,14 +750,15 @@ def _limit_cycle(config: EnvConfig, model: SymbolicModel, op: OperatingPoint,
     if config.scenario == "braking":
         p_lc[v_index] = kmh_to_ms(20.0)
     k_raw = _k_vector(layout, float(op.outputs["F_B"]), config, nom, span,
-                      np.zeros(len(meas)), np.ones(len(meas)), clip=1e300)
+                      np.zeros(len(meas)), np.ones(len(meas)), np.zeros(len(meas)),
+                      clip=1e300)
     X = op.x.copy()
     X[model.state_names.index(alphas[0])] += 1e-3
     A = np.zeros(layout.n_a)
     Z = np.zeros(layout.n_z)
     Xn, Zn = np.zeros_like(X), np.zeros_like(Z)
     OBS, R, INFO = np.zeros(len(meas)), np.zeros(1), np.zeros(layout.n_info)
-    call = kernel.bind(X, A, p_lc, Z, k_raw, Xn, Zn, OBS, R, INFO)
+    call = kernel.bind(X, A, p_lc, Z, k_raw, np.zeros(len(meas)), Xn, Zn, OBS, R, INFO)
     for _ in range(round(12.0 / config.dt)):
         call()
         X[:] = Xn
@@ -808,7 +810,7 @@ def _noise_level(name: str) -> float:
 
 
 def _k_vector(lay: KernelLayout, F_dem: float, config: EnvConfig, nom, span, offset,
-              inv_scale, clip: float) -> np.ndarray:
+              inv_scale, noise_std, clip: float) -> np.ndarray:
     from envs.reward import ema_gain
 
     head = {
@@ -817,6 +819,6 @@ def _k_vector(lay: KernelLayout, F_dem: float, config: EnvConfig, nom, span, off
         "w_u": config.w_u, "two_sided": 1.0 if config.reward == "contract" else 0.0,
         "alpha_max": config.alpha_max, "obs_clip": clip,
     }
-    k = np.concatenate([[head[n] for n in K_HEAD], nom, span, offset, inv_scale])
+    k = np.concatenate([[head[n] for n in K_HEAD], nom, span, offset, inv_scale, noise_std])
     assert k.size == lay.n_k
     return np.ascontiguousarray(k, dtype=float)

@@ -3,7 +3,7 @@
 :func:`env_kernel` composes, from the same symbolic model that linearisation and
 simulation use, a function
 
-    (x, a, p, z, k) -> (x_next, z_next, obs, r, info)
+    (x, a, p, z, k, n) -> (x_next, z_next, obs, r, info)
 
 that holds everything a control period computes, so the Python ``step`` of the single
 and the batched environments only validates the action, calls it once and reads the
@@ -13,8 +13,11 @@ results (the compiled call is the step; Python bookkeeping around it is a few µ
   channel; the actuator model clips the command to its limits (``applied``);
 - ``x_next``: ``n_sub`` fixed RK4 substeps of ``dt / n_sub`` with the inputs and
   parameters held (zero-order hold);
-- ``obs`` (n_m): the measured signals at the new state, ``(y - offset) * inv_scale``
-  clipped to ±``obs_clip``;
+- ``obs`` (n_m): the measured signals at the new state,
+  ``(y - offset) * inv_scale + noise_std * n`` clipped to ±``obs_clip``; ``n`` (n_m) is
+  the period's standard-normal sensor-noise sample (the env draws them in blocks from
+  its seeded generator; zeros when noise-free), so no per-step noise arithmetic is left
+  in Python;
 - ``z`` (filter and accumulator states, reset per episode): the running means F̄_j of
   the per-magnet brake forces and ā_c of the applied command deviations (first-order
   low-pass, gain ``g``), and the episode integrals ∫F_B v dt, ∫F_dem v dt, ∫v dt,
@@ -28,7 +31,8 @@ results (the compiled call is the step; Python bookkeeping around it is a few µ
 ``k`` holds the per-configuration constants and the per-period demand, so one compiled
 function serves every parameter set and scale:
 ``k = [F_dem, g, w_vib, w_def, w_cmd, w_u, two_sided, alpha_max, obs_clip,
-nominal (n_a), span (n_a), offset (n_m), inv_scale (n_m)]``.
+nominal (n_a), span (n_a), offset (n_m), inv_scale (n_m), noise_std (n_m)]``
+(``noise_std`` in normalised units).
 """
 
 from __future__ import annotations
@@ -94,7 +98,7 @@ class KernelLayout:
     @property
     def n_k(self) -> int:
         """Constants."""
-        return len(K_HEAD) + 2 * self.n_a + 2 * self.n_m
+        return len(K_HEAD) + 2 * self.n_a + 3 * self.n_m
 
     @property
     def n_info(self) -> int:
@@ -148,11 +152,13 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
     p = ca.SX.sym("p", n_p)
     z = ca.SX.sym("z", lay.n_z)
     k = ca.SX.sym("k", lay.n_k)
+    nz = ca.SX.sym("n", n_m)
     F_dem, g, w_vib, w_def, w_cmd, w_u, two_sided, alpha_max, obs_clip = (
         k[i] for i in range(len(K_HEAD)))
     o = len(K_HEAD)
     nom, span = k[o:o + n_a], k[o + n_a:o + 2 * n_a]
     off, inv = k[o + 2 * n_a:o + 2 * n_a + n_m], k[o + 2 * n_a + n_m:o + 2 * n_a + 2 * n_m]
+    std = k[o + 2 * n_a + 2 * n_m:o + 2 * n_a + 3 * n_m]
 
     a_c = ca.fmin(ca.fmax(a, -1.0), 1.0)
     cmd = nom + a_c * span
@@ -173,7 +179,7 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
     y_meas = ys[:n_m]
     F_B = ys[n_m]
     F_c = ys[n_m + 1:]
-    obs = ca.fmin(ca.fmax((y_meas - off) * inv, -obs_clip), obs_clip)
+    obs = ca.fmin(ca.fmax((y_meas - off) * inv + std * nz, -obs_clip), obs_clip)
 
     lo_v = ca.DM([float(v) for v in lo])
     hi_v = ca.DM([float(v) for v in hi])
@@ -205,8 +211,8 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
     a_ok = ca.fabs(ca.sum1(a)) <= 1e300  # False for NaN or inf actions
     info = ca.vertcat(F_B, mean_tot, r_vib, r_def, r_cmd, r_u, ok, a_ok, cmd, applied)
     r = r_vib + r_def + r_cmd + r_u
-    fn = ca.Function("mtb_env", [x, a, p, z, k], [x_next, z_next, obs, r, info],
-                     ["x", "a", "p", "z", "k"], ["xn", "zn", "obs", "r", "info"])
+    fn = ca.Function("mtb_env", [x, a, p, z, k, nz], [x_next, z_next, obs, r, info],
+                     ["x", "a", "p", "z", "k", "n"], ["xn", "zn", "obs", "r", "info"])
     return fn, lay
 
 

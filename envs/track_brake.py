@@ -138,15 +138,18 @@ class TrackBrakeEnv(gym.Env):
         self._OBS = np.zeros(lay.n_m)
         self._R = np.zeros(1)
         self._INFO = np.zeros(lay.n_info)
-        self._call = s.kernel.bind(self._X, self._A, self._P, self._Z, self._K,
+        self._N = np.zeros(lay.n_m)  # the period's sensor-noise sample (kernel input)
+        self._call = s.kernel.bind(self._X, self._A, self._P, self._Z, self._K, self._N,
                                    self._Xn, self._Zn, self._OBS, self._R, self._INFO)
         self._n_stack = int(cfg.obs_stack)
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
         self._nblock = np.zeros((NOISE_BLOCK, lay.n_m))
         self._npos = NOISE_BLOCK
-        self._plain = self._noise is None and self._hold == 1 and not cfg.obs_delay \
-            and self._n_stack == 1
+        # noise inside the kernel at every period (sample-and-hold draws it in Python at
+        # the sample instants only)
+        self._kernel_noise = self._noise is not None and self._hold == 1
+        self._plain = self._hold == 1 and not cfg.obs_delay and self._n_stack == 1
         self._stack: deque | None = None
         self._held: np.ndarray | None = None
         self._k = 0
@@ -208,6 +211,12 @@ class TrackBrakeEnv(gym.Env):
             self._K[0] = self._F_ref[k]
         if self._stepper is not None:
             self._frame_step(action)
+        if self._kernel_noise:
+            if self._npos >= NOISE_BLOCK:
+                self._nblock = self.np_random.standard_normal(self._nblock.shape)
+                self._npos = 0
+            self._N[:] = self._nblock[self._npos]
+            self._npos += 1
         self._call()
         iv = self._INFO.tolist()
         if iv[7] < 0.5:
@@ -233,7 +242,8 @@ class TrackBrakeEnv(gym.Env):
             obs = np.zeros(self.setup.n_meas, np.float32)
         truncated = (not terminated) and k >= n
         if not self._plain:
-            obs = self._sensed(obs, k)
+            if not self._kernel_noise:
+                obs = self._sensed(obs, k)
             if self.config.obs_delay:
                 self._delay.append(obs)
                 obs = self._delay[0]

@@ -80,8 +80,9 @@ class BatchedTrackBrake:
         self.OBS = np.zeros((n, lay.n_m))
         self.R = np.zeros((n, 1))
         self.INFO = np.zeros((n, lay.n_info))
-        self._call = s.kernel.bind(self.X, self.A, self.P, self.Z, self.K, self.Xn, self.Zn,
-                                   self.OBS, self.R, self.INFO)
+        self.N = np.zeros((n, lay.n_m))  # sensor-noise samples of the period (kernel input)
+        self._call = s.kernel.bind(self.X, self.A, self.P, self.Z, self.K, self.N, self.Xn,
+                                   self.Zn, self.OBS, self.R, self.INFO)
         self._nm = lay.n_m
         self._braking = cfg.scenario == "braking"
         n_max = cfg.n_steps
@@ -92,6 +93,7 @@ class BatchedTrackBrake:
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
+        self._kernel_noise = self._noise is not None and self._hold == 1
         self.delay = np.zeros((n, cfg.obs_delay + 1, s.n_meas), np.float32)
         self.stack = np.zeros((n, int(cfg.obs_stack), s.n_meas), np.float32)
         self.held = np.zeros((n, s.n_meas), np.float32)
@@ -172,6 +174,8 @@ class BatchedTrackBrake:
                 raise ActionError(f"actions of plant(s) {bad} are not finite")
             self.X[...] = self.setup.frame_advance(
                 self._stepper, self.X, self.setup.command_inputs(self.A), self.P)
+        if self._kernel_noise:
+            self.N[...] = self._draw(self._rows)
         self._call()
         INFO = self.INFO
         if not INFO[:, 7].all():
@@ -199,7 +203,7 @@ class BatchedTrackBrake:
         if self._braking:
             terminated |= k >= n
         truncated = ~terminated & (k >= n)
-        if self._noise is not None or self._hold > 1:
+        if self._hold > 1:
             obs = self._sensed_all(obs, k)
         if cfg.obs_delay:
             self.delay[:, :-1] = self.delay[:, 1:]
