@@ -48,7 +48,7 @@ from controllers.scenarios import (
 )
 from plant.actuation import input_limits
 from plant.designs import apply_lever_design, design_by_name
-from plant.errors import ModelError
+from plant.errors import ModelError, SteadyStateError
 from plant.metrics import run_metrics
 from plant.model_info import is_frame
 from plant.params import BrakeParams
@@ -118,6 +118,33 @@ def _limit_cycle_state(model: SymbolicModel, params: BrakeParams, t_pre: float =
     return res.x[-1].copy()
 
 
+def _frame_steady_forces(model, p: BrakeParams, v_grid: np.ndarray) -> list[float]:
+    """Steady F_B of the frame at the speeds ``v_grid``, continued in the speed from
+    20 km/h (where friction selects the outward-endpiece contact branch) up and down the
+    grid; a step the solver cannot take is halved (at most 6 times), as the frame's speed
+    sweeps do (a contact change lies between two grid speeds)."""
+    v20 = kmh_to_ms(20.0)
+    op20 = linear_plant(model, p.replace(v=v20)).op
+    F = np.full(len(v_grid), np.nan)
+    start = int(np.searchsorted(v_grid, v20))
+    for order in (range(start, len(v_grid)), range(start - 1, -1, -1)):
+        v_prev, x_prev, op = v20, op20.x, op20
+        for k in order:
+            target, depth = float(v_grid[k]), 0
+            while v_prev != target:
+                v = target if depth == 0 else v_prev + (target - v_prev) / 2 ** depth
+                try:
+                    op = linear_plant(model, p.replace(v=float(v)), x0=x_prev).op
+                except SteadyStateError:
+                    if depth >= 6:
+                        raise
+                    depth += 1
+                    continue
+                v_prev, x_prev, depth = v, op.x, 0
+            F[k] = op.outputs["F_B"]
+    return F.tolist()
+
+
 def _steady_curve(model, p, sc: Scenario, lp: LinearPlant, v_t: np.ndarray | float):
     """The vibration-free steady brake force at the nominal inputs along the run (N):
     the steady F_B at constant speed, else steady F_B(v) at 8 speeds interpolated along
@@ -127,12 +154,11 @@ def _steady_curve(model, p, sc: Scenario, lp: LinearPlant, v_t: np.ndarray | flo
     key = ("steady", model.name, p, sc.name)
     if key not in _BASELINES:
         v_grid = np.linspace(sc.v_end, sc.initial_speed(p), 8)
-        F, x_prev = [], None
-        for v in v_grid:
-            lp_v = linear_plant(model, p.replace(v=float(v)), x0=x_prev)
-            F.append(lp_v.op.outputs["F_B"])
-            if is_frame(model):
-                x_prev = lp_v.op.x
+        if is_frame(model):
+            F = _frame_steady_forces(model, p, v_grid)
+        else:
+            F = [linear_plant(model, p.replace(v=float(v))).op.outputs["F_B"]
+                 for v in v_grid]
         _BASELINES[key] = (v_grid, np.asarray(F))
     v_grid, F = _BASELINES[key]
     return np.interp(np.asarray(v_t), v_grid, F)
@@ -175,7 +201,8 @@ def _kick(model: SymbolicModel, x: np.ndarray, kick: float) -> None:
         x[states[0]] += kick * (1 if j % 2 == 0 else -1)
 
 
-def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op, progress=None):
+def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op, progress=None,
+              integrator: str = "cvodes"):
     Ts = ctrl.sample_time or 1e-3
     if sc.kind == "braking":
         t_end = sc.end_time()
@@ -186,7 +213,7 @@ def _simulate(model, p_run, sc: Scenario, ctrl, x0, u_op, progress=None):
     # frame: the manoeuvre's tolerances (plant/frame/manoeuvre.py; contact forces ~1e4 N)
     rtol, atol = (1e-6, 1e-9) if frame else (1e-7, 1e-10)
     sim = Simulator(model, p_run, inputs=dict(zip(model.input_names, u_op, strict=True)),
-                    param_schedules=sched, rtol=rtol, atol=atol)
+                    param_schedules=sched, rtol=rtol, atol=atol, method=integrator)
     return sim.run(t_end, x0, dt_out=Ts, controller=ctrl, progress=progress), t_end
 
 
@@ -202,6 +229,7 @@ def evaluate(
     speed_range: bool = True,
     loop_sources: bool = False,
     progress: ProgressFn | None = None,
+    integrator: str = "cvodes",
 ) -> EvalRun:
     """Run ``controller`` (or a passive design) on ``scenario`` with its baseline.
 
@@ -234,6 +262,10 @@ def evaluate(
     progress : callable, optional
         ``progress(done, 1, label)`` (plant/progress.py) with the simulated share of the
         controlled run and of the baseline run.
+    integrator : {"cvodes", "trapezoidal"}
+        Integration of both runs (:class:`plant.simulate.Simulator` ``method``):
+        ``trapezoidal`` = the fixed-step implicit scheme of plant/fixed_step.py (h =
+        0.1 ms, the frame braking run's integrator), one controller sample at a time.
     """
     sc = scenario_by_name(scenario)
     check_scenario_model(sc, model_name)
@@ -279,7 +311,7 @@ def evaluate(
 
     x0 = x_start(p_run, lp_run)
     res, _ = _simulate(model, p_run, sc, ctrl, x0, lp_run.op.u,
-                       scaled(progress, 0.0, 0.45, 1.0, "controlled"))
+                       scaled(progress, 0.0, 0.45, 1.0, "controlled"), integrator)
     lims = lp.limits()
     n_mag = max(1, len(model.magnet_names))
     kw = {"u_limits": lims, "n_magnets": n_mag,
@@ -292,12 +324,12 @@ def evaluate(
     m = run_metrics(res, sc.eval_from, v=v_c, u_nominal=lp_run.op.u, **kw)
     full = run_metrics(res, 0.0, v=v_c, u_nominal=lp_run.op.u, **kw)
     m.update({k: full[k] for k in ACTUATOR_KEYS})
-    key = (model_name, base, sc.name, sample_time, speed_range)
+    key = (model_name, base, sc.name, sample_time, speed_range, integrator)
     if key not in _BASELINES:
         # The uncontrolled reference (original design) is the same for every controller.
         x0_ref = x_start(p_run_ref, lp_ref)
         res_ref, _ = _simulate(model_ref, p_run_ref, sc, ref, x0_ref, lp_ref.op.u,
-                               scaled(progress, 0.45, 0.45, 1.0, "uncontrolled"))
+                               scaled(progress, 0.45, 0.45, 1.0, "uncontrolled"), integrator)
         v_r = None if sc.kind == "braking" else p_run_ref.v
         # the reference's own input limits (its inputs differ with loop_sources)
         kw_ref = {**kw, "u_limits": input_limits(model_ref),

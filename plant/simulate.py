@@ -518,11 +518,12 @@ class Simulator:
         if controller is not None:
             controller.reset()
             self._check_feedthrough(controller, x0)
-        if self.method in FIXED_METHODS and controller is not None:
-            raise ModelError(f"method {self.method!r} runs open loop only; use cvodes for "
-                             "closed loops")
+        if self.method in FIXED_METHODS and controller is not None \
+                and controller.sample_time is None:
+            raise ModelError(f"method {self.method!r} runs open loop or with a sampled "
+                             "controller (sample_time > 0); use cvodes for continuous laws")
         self.fixed_stats = None
-        if self.method in FIXED_METHODS:
+        if self.method in FIXED_METHODS and controller is None:
             t, x = self._run_fixed(t_start, t_end, x0, dt_out)
             u = self.dae.u_at(t, self.u_hold)
         elif controller is not None and controller.sample_time is not None:
@@ -669,6 +670,12 @@ class Simulator:
         xs, us = [x0], []
         x = x0
         bps = self.dae.breakpoints()
+        stepper = None
+        if self.method in FIXED_METHODS:
+            from plant.fixed_step import BatchedStep
+
+            stepper = BatchedStep(self.model, Ts, self.h, method=self.method,
+                                  rtol=self.rtol, atol=self.atol)
         every = max(1, (t_k.size - 1) // 100)
         for k in range(t_k.size - 1):
             if progress is not None and k % every == 0:
@@ -682,9 +689,12 @@ class Simulator:
                                  f"({', '.join(self.model.input_names)})")
             us.append(u)
             a, b = t_k[k], t_k[k + 1]
-            inner = [c for c in bps if a < c < b]
-            for c0, c1 in zip([a, *inner], [*inner, b]):
-                x = self.advance(x, c0, c1 - c0, u)
+            if stepper is not None:
+                x = self._fixed_sample(stepper, x, u, a, b)
+            else:
+                inner = [c for c in bps if a < c < b]
+                for c0, c1 in zip([a, *inner], [*inner, b]):
+                    x = self.advance(x, c0, c1 - c0, u)
             xs.append(x)
         us.append(us[-1] if us else self.u_hold)
         t, X, U = t_k, np.vstack(xs), np.vstack(us)
@@ -693,6 +703,21 @@ class Simulator:
         if sel[-1] != t.size - 1:
             sel = np.r_[sel, t.size - 1]
         return t[sel], X[sel], U[sel]
+
+    def _fixed_sample(self, stepper, x: np.ndarray, u: np.ndarray, a: float, b: float
+                      ) -> np.ndarray:
+        """One controller sample [a, b] by the fixed-step scheme: the input held, the
+        scheduled parameters at the substep ends (so a speed ramp enters exactly)."""
+        n = max(1, int(np.ceil((b - a) / self.h - 1e-9)))
+        tt = np.linspace(a, b, n + 1)
+        P = self.dae.p_at(tt, self.p)
+        U = np.ascontiguousarray(np.atleast_2d(u), dtype=float)
+        segs = [(U, U, P[i:i + 1], P[i + 1:i + 2]) for i in range(n)]
+        xn = stepper.advance(np.atleast_2d(x), segs, (b - a) / n)[0]
+        if not np.all(np.isfinite(xn)):
+            raise SimulationError(f"{self.method} produced non-finite states", b,
+                                  dict(zip(self.model.state_names, np.ravel(x).tolist())))
+        return xn
 
     def _run_scipy(self, t_start, t_end, x0, dt_out, controller):
         from scipy.integrate import solve_ivp

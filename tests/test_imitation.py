@@ -146,3 +146,19 @@ def test_demo_four_magnet_section_has_a_damping_rl_row(tmp_path):
     red_lqr = 1 - float(lqr["F_B_vib_rms"]) / float(none["F_B_vib_rms"])
     assert red >= 0.9 * red_lqr
     assert "target met" in (tmp_path / "report.md").read_text()
+
+
+def test_shipped_contract_policies_are_found_per_model_and_preset():
+    from mtbctl.report.rl import find_policies, policy_roots
+
+    roots = policy_roots()
+    ch4 = [n for n, _ in find_policies(roots, presets=("thesis-ch4",))]
+    every = [n for n, _ in find_policies(roots)]
+    assert "bc-single-v" in every and "bc-single-v" not in ch4
+    assert "ppo-single-voltage-stack4" in ch4
+    lever = dict(find_policies(roots, "four-magnet-lever", "pressure-individual"))
+    pol = load_policy(lever["bc-lever4-p4"])
+    assert pol.meta["algo"] == "BC-DAgger" and pol.n_act == 4
+    assert pol.meta["env_kwargs"]["start_on_limit_cycle"] is False
+    frame = dict(find_policies(roots, "four-magnet", "pressure-individual"))
+    assert load_policy(frame["bc-ppo-frame-p4"]).meta["model"] == "four-magnet"

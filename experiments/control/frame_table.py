@@ -72,17 +72,23 @@ def _file(out: Path, scenario: str, label: str) -> Path:
 
 
 def run_one(scenario: str, label: str, controller: str, loop_sources: bool,
-            seed: int = 0) -> dict:
-    """One nonlinear run as a JSON-ready record (metrics, baseline, demand)."""
+            seed: int = 0, integrator: str = "trapezoidal") -> dict:
+    """One nonlinear run as a JSON-ready record (metrics, baseline, demand).
+
+    The closed loop's max Re over 5-70 km/h is computed at mean mu for the scenario's
+    e_z, so only the mean-mu scenarios compute it (the high-mu rows show the same
+    value, filled in by :func:`table_markdown`)."""
     from controllers.errors import DesignError
     from controllers.evaluation import evaluate
 
     t0, c0 = time.time(), time.process_time()
     rec = {"scenario": scenario, "label": label, "controller": controller,
-           "loop_sources": loop_sources, "seed": seed}
+           "loop_sources": loop_sources, "seed": seed, "integrator": integrator}
     try:
         r = evaluate(controller, scenario, "four-magnet", seed=seed,
-                     loop_sources=loop_sources, speed_range=not label.startswith("rl-"))
+                     loop_sources=loop_sources, integrator=integrator,
+                     speed_range=not label.startswith("rl-")
+                     and not scenario.endswith("-high"))
     except DesignError as exc:
         rec["status"] = f"not designable: {exc}"
         return rec
@@ -111,6 +117,8 @@ def table_markdown(runs: list[dict]) -> str:
     lines = ["| scenario | controller | " + " | ".join(cols) + " |",
              "|---|---|" + "---|" * len(cols)]
     order = {lab: i for i, (lab, _, _) in enumerate(ROWS)}
+    max_re = {(r["scenario"], r["label"]): r["metrics"].get("closed_loop_max_re")
+              for r in runs if r["status"] == "ok"}
     runs = sorted(runs, key=lambda r: (SCENARIOS.index(r["scenario"])
                                        if r["scenario"] in SCENARIOS else 99,
                                        order.get(r["label"], 50), r["label"]))
@@ -124,11 +132,13 @@ def table_markdown(runs: list[dict]) -> str:
         flag = "" if abs(ratio - 1) <= 0.02 else "*"
         volt = (f"{m['u_min']:.0f}–{m['u_max']:.0f}" if np.isfinite(m.get("u_min", np.nan))
                 else "–")
+        re_ = m.get("closed_loop_max_re",
+                    max_re.get((r["scenario"].removesuffix("-high"), r["label"])))
         lines.append(
             f"| {sc} | {r['label']} | {_fmt(m['F_B_vib_rms'])} | {_fmt(m['F_B_vib_pp'])} | "
             f"{ratio:.3f}{flag} | {_fmt(m['stop_contact_lost_s'], 3)} | {volt} | "
             f"{_fmt(m['dp_rms_bar'], 3)} | {_fmt(m['saturated_s'], 3)} | "
-            f"{_fmt(m.get('closed_loop_max_re'), 3)} |")
+            f"{_fmt(re_, 3)} |")
     return "\n".join(lines)
 
 
@@ -180,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--policy", action="append", default=[],
                     help="NAME=PATH of an exported policy.json (repeatable): row rl-NAME")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--integrator", default="trapezoidal", choices=("trapezoidal", "cvodes"),
+                    help="integration of the runs (default: the frame's fixed-step "
+                         "trapezoidal rule, h = 0.1 ms)")
     ap.add_argument("--redo", action="store_true", help="re-run stored runs")
     ap.add_argument("--table", action="store_true", help="only render the table")
     a = ap.parse_args(argv)
@@ -196,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
                 f = _file(a.out, sc, label)
                 if f.exists() and not a.redo:
                     continue
-                rec = run_one(sc, label, ctrl, loops, a.seed)
+                rec = run_one(sc, label, ctrl, loops, a.seed, a.integrator)
                 atomic_write_text(f, json.dumps(to_jsonable(rec), indent=1) + "\n")
                 m = rec.get("metrics", {})
                 print(f"{sc} {label}: {rec['status'][:40]} vib "
