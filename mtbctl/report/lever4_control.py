@@ -4,9 +4,10 @@ Runs the evaluation harness (controllers/evaluation.py) on the four-magnet lever
 (``four-magnet-lever``, preset ``thesis-ch5-lever4``; the flexible frame costs ~20 CPU-s
 per braking run, its full table is experiments/control/frame_table.py and docs/envs.md)
 on the braking scenario ``brake-mean`` (43.2 -> 3 km/h at 1.6 m/s^2, mean mu, 1 mrad
-antisymmetric kick, seeded sensor noise; at resolution >= 1 also ``brake-high``):
-uncontrolled, the passive Designs 2 and 3, the washout LQR and the LQG on the four
-individual cylinder pressures, and every shipped four-magnet RL policy
+antisymmetric kick, seeded sensor noise; ~6 CPU-s per run): uncontrolled, the passive
+Designs 2 and 3, the washout LQR on the four individual cylinder pressures (the best
+model-based controller there; the LQG and high/low mu are in docs/envs.md), and every
+shipped four-magnet RL policy
 (``controllers/rl/policies/*``, exported MLPs, no pickle; trained on constant-speed
 windows only, so the braking runs are scenarios they were not trained on).
 
@@ -30,7 +31,7 @@ from mtbctl.report.registry import (
 
 __all__ = ["MODEL_ROWS", "lever4_active"]
 
-MODEL_ROWS = ("none", "design-d2", "design-d3", "lqr-pressure-hp", "lqg-pressure")
+MODEL_ROWS = ("none", "design-d2", "design-d3", "lqr-pressure-hp")
 """Model-based and passive rows of the section."""
 
 CONTRACT_TOL = 0.02
@@ -47,7 +48,7 @@ def lever4_active(ctx: ReportContext) -> SectionResult:
     from mtbctl.report.rl import find_policies, policy_roots
 
     title = "Four-magnet active vs passive, with RL (lever model, braking)"
-    scenarios = ["brake-mean", "brake-high"] if ctx.resolution >= 1.0 else ["brake-mean"]
+    scenarios = ["brake-mean"]
     pols = find_policies(policy_roots(), "four-magnet-lever", "pressure-individual")
     rl_rows = [(register_policy(name, f), name) for name, f in pols]
     rows: list[dict[str, Any]] = []
