@@ -1,4 +1,4 @@
-"""Robust controllers over an operating envelope: multi-model state feedback and H-infinity.
+"""Robust controllers over an operating envelope: multi-model state feedback.
 
 A fixed-gain LQR is designed at one operating point (20 km/h, mean mu, e_z = 0.47 mm on
 the frame) and can lose stability elsewhere in the envelope (docs/control.md: the
@@ -19,9 +19,7 @@ of the LQR (in Bryson units) that stabilises every grid point with the margin; a
 change keeps the actuator effort of the LQR. Solved by L-BFGS-B (scipy) over an active
 set (the points within ``active_band`` of the worst), re-checked on the whole grid.
 
-**H-infinity mixed sensitivity** (:func:`design_hinf`): python-control's ``mixsyn``
-(needs slycot) on the nominal plant with weights on S and KS; reported by
-:func:`envelope_abscissa` on the same grid.
+The H-infinity state feedback over the same grid is :mod:`controllers.hinf`.
 """
 
 from __future__ import annotations
@@ -177,7 +175,8 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
     active_band : float
         Points whose max Re is within this band (1/s) of the worst, and above
         -(design margin) - 0.5 1/s, enter the problem (the others cannot violate the
-        margin nearby; every round re-checks the whole grid).
+        margin nearby; every round re-checks the whole grid and adds its new such points
+        to the active set, which never shrinks).
     max_rounds, max_iter : int
         Active-set rounds and L-BFGS iterations per round.
 
@@ -226,19 +225,29 @@ def design_multimodel(nominal: StateFeedback, grid: Sequence[GridPlant], *,
 
     theta = np.zeros(m * n)
     worst = envelope_abscissa(K, grid, ctl, T)
+    active: set[int] = set()
     rounds = 0
+    best_theta, best_worst = theta, worst
     for rounds in range(1, max_rounds + 1):
-        if worst.max() <= -margin:
+        if best_worst.max() <= -margin:
             break
         top = worst.max()
-        act = [g for g, r in zip(grid, worst) if r > max(top - active_band, -target - 0.5)]
+        # cutting-plane rules: the active set only grows (a point once active stays in
+        # the problem, so rounds cannot cycle between two sets of points), every round
+        # starts from the best gain so far and a round's gain is kept only if it lowers
+        # the worst max Re over the whole grid
+        active |= {i for i, r in enumerate(worst) if r > max(top - active_band, -target - 0.5)}
+        act = [grid[i] for i in sorted(active)]
         if progress:
-            progress(f"round {rounds}: {len(act)} active points, max Re {top:+.3f} 1/s")
-        r = so.minimize(objective, theta, args=(act,), jac=True, method="L-BFGS-B",
+            progress(f"round {rounds}: {len(act)} active points, max Re "
+                     f"{best_worst.max():+.3f} 1/s")
+        r = so.minimize(objective, best_theta, args=(act,), jac=True, method="L-BFGS-B",
                         options={"maxiter": max_iter})
-        theta = r.x
-        K = K0 + theta.reshape(m, n) * S
-        worst = envelope_abscissa(K, grid, ctl, T)
+        worst = envelope_abscissa(K0 + r.x.reshape(m, n) * S, grid, ctl, T)
+        if worst.max() < best_worst.max():
+            best_theta, best_worst = r.x, worst
+    theta, worst = best_theta, best_worst
+    K = K0 + theta.reshape(m, n) * S
     change = float(np.sqrt(np.mean(theta ** 2)))
     info = dict(nominal.design_info)
     info.update({
