@@ -516,7 +516,8 @@ def test_every_pattern_block_is_a_hand_derived_single_magnet_model(design, speed
 
 #: Leading complex pair (Re, Im) and the real eigenvalue (1/s) of each pattern block at
 #: preset thesis-ch5-lever4 with v_eps = 0 (exact |v|), recorded from this model; the
-#: hand-derived single-magnet blocks above give the same to 1e-15 relative.
+#: hand-derived single-magnet blocks above give the same to 1e-15 relative, and so does
+#: the linear friction law with the fit's mu and slope (to 1e-12).
 PINNED_EIGENVALUES = {
     ("original", 60.0): {
         "asym1": (2.097622577317e+00, 1.025178973465e+02, -4.471296680640e+01),
@@ -557,9 +558,18 @@ PINNED_EIGENVALUES = {
 }
 
 
+@pytest.mark.parametrize("law", ["fit", "linear"])
 @pytest.mark.parametrize(("design", "speed_kmh"), list(PINNED_EIGENVALUES))
-def test_eigenvalues_at_fixed_speeds_are_pinned(design, speed_kmh):
-    p = CH5.replace(v=speed_kmh / 3.6)
+def test_eigenvalues_at_fixed_speeds_are_pinned(design, speed_kmh, law):
+    """The fit law (2.3) and the linear law with the fit's mu and slope at that speed
+    (Section 3.1.1) are two code paths to the same linearisation."""
+    from plant.friction import mu_fit, mu_fit_slope
+
+    v = speed_kmh / 3.6
+    p = CH5.replace(v=v)
+    if law == "linear":
+        p = p.replace(friction_law="linear", mu_G=float(mu_fit(v, "mean")),
+                      k_mu=float(mu_fit_slope(v, "mean")))
     m = four_magnet_lever_model(p, design)
     dec = decompose(_A(m, p), m.magnet_states, m.info.sign_patterns)
     for name, (re_ref, im_ref, real_ref) in PINNED_EIGENVALUES[(design, speed_kmh)].items():
