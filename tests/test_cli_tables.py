@@ -29,8 +29,9 @@ def test_table_fits_80_columns_with_units(args, headers):
     assert "…" not in res.output  # nothing cut off
 
 
-def test_modes_wide_keeps_one_row_per_mode():
-    narrow = runner.invoke(app, ["modes"], env={"COLUMNS": "80"})
-    wide = runner.invoke(app, ["modes", "--wide"], env={"COLUMNS": "80"})
-    assert narrow.exit_code == 0 and wide.exit_code == 0
-    assert sum("asym2" in line for line in wide.output.splitlines()) == 1
+def test_wide_keeps_the_plain_layout():
+    res = runner.invoke(app, ["simulate", "--t-end", "0.5", "--wide"], env={"COLUMNS": "80"})
+    assert res.exit_code == 0, res.output
+    # one row per signal, all columns side by side (never transposed with --wide)
+    assert sum(line.lstrip("│ ").startswith("alpha ") for line in res.output.splitlines()) == 1
+    assert "half p-p" in " ".join(res.output.split())

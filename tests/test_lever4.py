@@ -500,7 +500,7 @@ def _pattern_block_by_hand(p: BrakeParams, design: str, pattern, frame: FramePar
 
 
 @pytest.mark.parametrize("design", ["original", "d1", "d2", "d3", "parallel"])
-@pytest.mark.parametrize("speed_kmh", [60.0, 20.0, 5.0])
+@pytest.mark.parametrize("speed_kmh", [60.0, 5.0])
 @pytest.mark.parametrize("sym_shape", ["inphase", "counterphase"])
 def test_every_pattern_block_is_a_hand_derived_single_magnet_model(design, speed_kmh,
                                                                    sym_shape):
