@@ -50,7 +50,8 @@ class LinearMPC:
                  measurements: Sequence[str], input_names: Sequence[str], sample_time: float,
                  F: np.ndarray, H: np.ndarray, Acon: np.ndarray, lb0: np.ndarray,
                  ub0: np.ndarray, G_rate: np.ndarray, n_range: int, u_scale: np.ndarray,
-                 n_moves: int, K_lqr: np.ndarray, design: dict[str, Any]) -> None:
+                 n_moves: int, K_lqr: np.ndarray, design: dict[str, Any],
+                 tolerance: float = 1e-5) -> None:
         import osqp
 
         self.name = name
@@ -66,6 +67,7 @@ class LinearMPC:
         self.n_moves = n_moves
         self.K = K_lqr  # the unconstrained MPC law du = -K dx (linear analysis)
         self.design_info = design
+        self.tolerance = float(tolerance)
         self._osqp = osqp
         self._setup()
         self.solve_times: list[float] = []
@@ -76,7 +78,7 @@ class LinearMPC:
         self._solver.setup(P=sp.csc_matrix(np.triu(self.H)), q=np.zeros(self.H.shape[0]),
                            A=sp.csc_matrix(self.Acon), l=self.lb0.copy(), u=self.ub0.copy(),
                            verbose=False, warm_starting=True, polishing=False,
-                           eps_abs=1e-5, eps_rel=1e-5, max_iter=400,
+                           eps_abs=self.tolerance, eps_rel=self.tolerance, max_iter=400,
                            check_termination=10, adaptive_rho=True)
 
     def reset(self) -> None:
@@ -136,7 +138,7 @@ class LinearMPC:
                    lb0=arr["lb0"], ub0=arr["ub0"], G_rate=arr["G_rate"],
                    n_range=int(d["n_range"]), u_scale=arr["u_scale"],
                    n_moves=int(d["n_range"]) // max(m, 1), K_lqr=arr["K_unconstrained"],
-                   design=dict(design or {}))
+                   design=dict(design or {}), tolerance=float(d.get("tolerance", 1e-5)))
 
     def to_dict(self) -> dict[str, Any]:
         """Numeric content: the condensed QP (export; solve it with any QP solver)."""
@@ -147,7 +149,7 @@ class LinearMPC:
                 "F": self.F.tolist(), "A": self.Acon.tolist(), "lb0": self.lb0.tolist(),
                 "ub0": self.ub0.tolist(), "G_rate": self.G_rate.tolist(),
                 "n_range": self.n_range, "u_scale": self.u_scale.tolist(),
-                "K_unconstrained": self.K.tolist(),
+                "K_unconstrained": self.K.tolist(), "tolerance": self.tolerance,
                 "qp": "min 1/2 v'Hv + (F dx)'v s.t. lb0 + [0; G_rate dx] <= A v <= ub0 + "
                       "[0; G_rate dx]; du = u_scale * v[:m]"}
 
@@ -155,7 +157,7 @@ class LinearMPC:
 def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
                sample_time: float = 1e-3, horizon: int = 60, block: int = 5,
                rel: float = 10.0, p_max: float | None = None, rate_band: float | None = None,
-               name: str | None = None) -> LinearMPC:
+               tolerance: float = 1e-5, name: str | None = None) -> LinearMPC:
     """Design the constrained MPC on the pressure commands at ``plant``'s operating point.
 
     Parameters
@@ -177,6 +179,9 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
         Upper pressure limit (Pa); default the plant's cylinder limit.
     rate_band : float, optional
         Largest |p_cmd - p_cyl| (Pa); default T_p dp_max of the plant's cylinder.
+    tolerance : float
+        OSQP's absolute and relative tolerance (on the QP in the inputs' Bryson units),
+        in (0, 0.1]: a coarser one trades move accuracy for solve time.
 
     Raises
     ------
@@ -186,6 +191,8 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
     if horizon < block or horizon % block:
         raise DesignError(f"horizon = {horizon} samples must be a positive multiple of "
                           f"block = {block}")
+    if not 0.0 < tolerance <= 0.1:
+        raise DesignError(f"tolerance = {tolerance!r} must be in (0, 0.1]")
     lqr = design_lqr(plant, inputs, sample_time=sample_time, rel=rel, margins=False)
     ctl = list(lqr.controlled)
     names_u = [plant.input_names[i] for i in ctl]
@@ -265,4 +272,4 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
                      controlled=ctl, measurements=plant.state_names,
                      input_names=plant.input_names, sample_time=sample_time, F=F, H=H,
                      Acon=Acon, lb0=lb0, ub0=ub0, G_rate=G * rs, n_range=nb * m,
-                     u_scale=su, n_moves=nb, K_lqr=K_unc, design=design)
+                     u_scale=su, n_moves=nb, K_lqr=K_unc, design=design, tolerance=tolerance)

@@ -39,7 +39,7 @@ OUT = Path(__file__).parent / "results"
 
 
 def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int = 5,
-        cylinder: PneumaticCylinder | None = None):
+        cylinder: PneumaticCylinder | None = None, tolerance: float = 1e-5):
     """Both controllers from the same nudge; returns the result rows.
 
     ``cylinder`` sets the valve (lag ``T_p``, rate ``dp_max``, range ``p_max``); default
@@ -59,7 +59,8 @@ def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int
         if name == "lqr-pressure":
             c = design_lqr(lp, "pressure", sample_time=1e-3, margins=False)
         else:
-            c = design_mpc(lp, sample_time=1e-3, horizon=horizon, block=block)
+            c = design_mpc(lp, sample_time=1e-3, horizon=horizon, block=block,
+                           tolerance=tolerance)
         t_design = time.process_time() - t0
         x0 = lp.op.x + mode_nudge(model, lp.op, "asym2", nudge_mm * 1e-3)
         sim = Simulator(model, P20, inputs=dict(zip(model.input_names, lp.op.u, strict=True)),
@@ -96,13 +97,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--p-max-bar", type=float, default=10.0, help="pressure range (bar)")
     ap.add_argument("--horizon", type=int, default=60, help="MPC horizon (samples)")
     ap.add_argument("--block", type=int, default=5, help="samples a move is held")
+    ap.add_argument("--tolerance", type=float, default=1e-5, help="OSQP tolerance")
     args = ap.parse_args(argv)
     cyl = PneumaticCylinder(T_p=args.t_p_ms * 1e-3, dp_max=args.dp_max_bar_s * BAR,
                             p_max=args.p_max_bar * BAR)
-    rows = run(args.nudge_mm, args.t_end, args.horizon, args.block, cylinder=cyl)
+    rows = run(args.nudge_mm, args.t_end, args.horizon, args.block, cylinder=cyl,
+               tolerance=args.tolerance)
     load = os.getloadavg()[0]
     valve = {"T_p_ms": args.t_p_ms, "dp_max_bar_s": args.dp_max_bar_s,
-             "p_max_bar": args.p_max_bar, "horizon": args.horizon, "block": args.block}
+             "p_max_bar": args.p_max_bar, "horizon": args.horizon, "block": args.block,
+             "tolerance": args.tolerance}
     out = {"nudge_mm": args.nudge_mm, "t_end": args.t_end, "load_1min": load,
            "valve": valve, "controllers": rows}
     OUT.mkdir(exist_ok=True)
@@ -112,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         f"_valve{args.t_p_ms:g}ms_{args.dp_max_bar_s:g}bps_{args.p_max_bar:g}bar")
     if (args.horizon, args.block) != (60, 5):
         tag += f"_N{args.horizon}b{args.block}"
+    if args.tolerance != 1e-5:
+        tag += f"_tol{args.tolerance:g}"
     stem = f"mpc_frame_{args.nudge_mm:g}mm{tag}"
     atomic_write_text(OUT / f"{stem}.json", json.dumps(out, indent=2) + "\n")
     md = ["| controller | A1 first 0.3 s mm | A1 last 0.3 s mm | command out of range | "
