@@ -113,3 +113,21 @@ def test_mpc_export_round_trip(lever_plant, tmp_path):
     dx[lp.state_names.index("alpha_A")] = 5e-3                # large: constraints active
     assert np.allclose(back.first_move(dx), mpc.first_move(dx), rtol=1e-6, atol=1e-3)
     assert back.K.shape == mpc.K.shape and back.sample_time == mpc.sample_time
+
+
+def test_mpc_tolerance_is_checked_exported_and_changes_little(lever_plant, tmp_path):
+    from controllers.errors import DesignError
+    from controllers.export import export_json, load_json
+
+    _, lp, _, _ = lever_plant
+    for bad in (0.0, -1e-3, 0.5):
+        with pytest.raises(DesignError, match="tolerance"):
+            design_mpc(lp, sample_time=1e-3, horizon=20, block=5, tolerance=bad)
+    fine = design_mpc(lp, sample_time=1e-3, horizon=20, block=5)
+    coarse = design_mpc(lp, sample_time=1e-3, horizon=20, block=5, tolerance=1e-3)
+    back = load_json(export_json(coarse, tmp_path / "mpc.json"))
+    assert back.tolerance == coarse.tolerance == 1e-3 and fine.tolerance == 1e-5
+    dx = np.zeros(len(lp.state_names))
+    dx[lp.state_names.index("alpha_A")] = 5e-3
+    a, b = fine.first_move(dx), coarse.first_move(dx)
+    assert np.all(np.isfinite(b)) and np.abs(a - b).max() <= 0.05 * np.abs(a).max() + 1e-3
