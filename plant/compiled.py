@@ -128,6 +128,19 @@ class RawFunction:
     _batch: Any = field(default=None, repr=False)
     _nnz: tuple[tuple[int, ...], tuple[int, ...]] = field(default=((), ()), repr=False)
 
+    def _check(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]
+               ) -> tuple[np.ndarray, ...]:
+        """The buffers of a bind, checked: C-contiguous float64, as many as the function
+        has inputs and outputs."""
+        arrays = (*inputs, *outputs)
+        for a in arrays:
+            if a.dtype != np.float64 or not a.flags.c_contiguous:
+                raise ValueError("buffers must be C-contiguous float64 arrays")
+        if len(inputs) != self.n_in or len(outputs) != self.n_out:
+            raise ValueError(f"{self.name}: expected {self.n_in} inputs and {self.n_out} "
+                             f"outputs, got {len(inputs)} and {len(outputs)}")
+        return arrays
+
     def bind(self, inputs: Sequence[np.ndarray], outputs: Sequence[np.ndarray]):
         """A zero-argument callable evaluating the function on these buffers in place.
 
@@ -136,13 +149,7 @@ class RawFunction:
         column-vector function a C-contiguous ``(N, n)`` array is the right layout).
         The callable keeps the buffers alive.
         """
-        arrays = (*inputs, *outputs)
-        for a in arrays:
-            if a.dtype != np.float64 or not a.flags.c_contiguous:
-                raise ValueError("buffers must be C-contiguous float64 arrays")
-        if len(inputs) != self.n_in or len(outputs) != self.n_out:
-            raise ValueError(f"{self.name}: expected {self.n_in} inputs and {self.n_out} "
-                             f"outputs, got {len(inputs)} and {len(outputs)}")
+        arrays = self._check(inputs, outputs)
         sz_arg, sz_res, sz_iw, sz_w = self._sizes
         arg = (_DP * max(sz_arg, 1))(*(a.ctypes.data_as(_DP) for a in inputs))
         res = (_DP * max(sz_res, 1))(*(a.ctypes.data_as(_DP) for a in outputs))
@@ -168,13 +175,7 @@ class RawFunction:
         generated loop calls the function once per row, so row k equals a single call
         on row k bit for bit.
         """
-        arrays = (*inputs, *outputs)
-        for a in arrays:
-            if a.dtype != np.float64 or not a.flags.c_contiguous:
-                raise ValueError("buffers must be C-contiguous float64 arrays")
-        if len(inputs) != self.n_in or len(outputs) != self.n_out:
-            raise ValueError(f"{self.name}: expected {self.n_in} inputs and {self.n_out} "
-                             f"outputs, got {len(inputs)} and {len(outputs)}")
+        arrays = self._check(inputs, outputs)
         n = outputs[0].shape[0] if outputs and outputs[0].ndim == 2 else 1
         nnz_in, nnz_out = self._nnz
         strides = []

@@ -89,6 +89,15 @@ class ModelKernels:
         """``out[k] = f(X[k], U[k], P[k])`` (U, P may be 1-D: shared by all rows)."""
         _calls(self.model)("rhs_only", [X, U, P], [out])
 
+    def bind_f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray, out: np.ndarray
+               ) -> Callable[[], None] | None:
+        """A zero-argument callable writing ``f(x, u, p)`` into ``out`` (1-D buffers,
+        evaluated where they are at call time), or None without a compiled library."""
+        calls = _calls(self.model)
+        if calls.lib is None:
+            return None
+        return calls.lib.raw("rhs_only").bind_batch([x, u, p], [out])
+
     def h(self, X: np.ndarray, U: np.ndarray, P: np.ndarray) -> np.ndarray:
         """All outputs, (N, n_y)."""
         out = np.empty((X.shape[0], self.n_y))
@@ -392,6 +401,40 @@ CASADI_SYMBOL_EXPORT int mtb_trap(int n_rows, int n_sub, int kmax, casadi_real* 
   }
   return 0;
 }
+
+/* RK4 substeps of many rows with the generated rk4(x, ua, ub, pa, pb, c) (same layout of
+   inputs, parameters, substep lengths and recorded outputs as mtb_trap). */
+CASADI_SYMBOL_EXPORT int mtb_rk4(int n_rows, int n_sub, casadi_real* X,
+    const casadi_real* UA, const casadi_real* UB, const casadi_real* PA,
+    const casadi_real* PB, long long su_row, long long su_step, long long sp_row,
+    long long sp_step, const casadi_real* H, long long h_step, casadi_real* XOUT,
+    const int* rec, int n_rec, casadi_int* iw, casadi_real* w, casadi_real* tmp) {
+  const int nx = @NX@;
+  const casadi_real* arg[@SZ_ARG_RK@];
+  casadi_real* res[@SZ_RES_RK@];
+  casadi_real c[3] = {0, 0, 0};
+  int k, j, i;
+  for (i = 0; i < @SZ_ARG_RK@; ++i) arg[i] = 0;
+  for (i = 0; i < @SZ_RES_RK@; ++i) res[i] = 0;
+  for (k = 0; k < n_rows; ++k) {
+    casadi_real* x = X + (long long) k * nx;
+    for (j = 0; j < n_sub; ++j) {
+      c[0] = H[j * h_step];
+      arg[0] = x;
+      arg[1] = UA + k * su_row + j * su_step;
+      arg[2] = UB + k * su_row + j * su_step;
+      arg[3] = PA + k * sp_row + j * sp_step;
+      arg[4] = PB + k * sp_row + j * sp_step;
+      arg[5] = c;
+      res[0] = tmp;
+      if (rk4(arg, res, iw, w, 0)) return 1;
+      for (i = 0; i < nx; ++i) x[i] = tmp[i];
+      if (rec && rec[j] >= 0)
+        for (i = 0; i < nx; ++i) XOUT[((long long) k * n_rec + rec[j]) * nx + i] = x[i];
+    }
+  }
+  return 0;
+}
 """
 
 
@@ -408,12 +451,16 @@ class _Calls:
                .replace("@PART@", ", ".join(str(int(i)) for i in self.part))
                .replace("@SZ_ARG@", str(max(int(rhs.sz_arg()), 3)))
                .replace("@SZ_RES@", str(max(int(rhs.sz_res()), 1)))
-               .replace("@RHS@", "rhs_only"))
+               .replace("@RHS@", "rhs_only")
+               .replace("@SZ_ARG_RK@", str(max(int(self.fns["rk4"].sz_arg()), 6)))
+               .replace("@SZ_RES_RK@", str(max(int(self.fns["rk4"].sz_res()), 1))))
         self.lib = compiled.model_library(model, "fixed_step", list(self.fns.values()),
                                           c_source=src)
         self._raw: dict[str, compiled.RawFunction] = {}
         self._binds: dict[tuple, Callable[[], None]] = {}
         self.trap = None
+        self.rk4 = None
+        self.rk4_sizes = (0, 0)
         self.rhs_sizes = (int(rhs.sz_iw()), int(rhs.sz_w()))
         if self.lib is not None:
             fn = self.lib.symbol("mtb_trap")
@@ -422,6 +469,14 @@ class _Calls:
                            + [ctypes.c_void_p] * 3 + [ctypes.c_int] + [ctypes.c_void_p] * 6)
             fn.restype = ctypes.c_int
             self.trap = fn
+            rk = self.lib.symbol("mtb_rk4")
+            rk.argtypes = ([ctypes.c_int] * 2 + [ctypes.c_void_p] * 5 + [ctypes.c_longlong] * 4
+                           + [ctypes.c_void_p, ctypes.c_longlong, ctypes.c_void_p,
+                              ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 3)
+            rk.restype = ctypes.c_int
+            self.rk4 = rk
+            f4 = self.fns["rk4"]
+            self.rk4_sizes = (int(f4.sz_iw()), int(f4.sz_w()))
 
     @property
     def compiled(self) -> bool:
@@ -612,7 +667,11 @@ class BatchedStep:
         b = self._buffers(n)
         np.copyto(b["x"], X)
         b["c"][:] = (h, self.rtol, self.atol)
-        if self.method == "rk4":
+        if self.method == "rk4" and self.calls.rk4 is not None:
+            UA, UB, PA, PB, strides = self._layout(segments, n)
+            self._drive_rk4(b["x"], len(segments), UA, UB, PA, PB, strides, np.array([h]), 0)
+            return b["x"].copy()
+        if self.method == "rk4":  # casadi's virtual machine, one call per substep
             for Ua, Ub, Pa, Pb in segments:
                 for k, v in (("ua", Ua), ("ub", Ub), ("pa", Pa), ("pb", Pb)):
                     np.copyto(b[k], v)
@@ -633,20 +692,47 @@ class BatchedStep:
             self._hlu = np.zeros(n)
             self._eta = np.ones(n)
 
-    def _trapezoidal(self, X, segments, h) -> np.ndarray:
-        n = X.shape[0]
+    @staticmethod
+    def _layout(segments, n: int):
+        """Flat input/parameter arrays of the substeps and their strides (row, substep)."""
         zoh = all(sg[1] is segments[0][1] and sg[3] is segments[0][3] for sg in segments)
         if zoh:  # one input/parameter row per plant for every substep
             UA, UB = segments[0][0], segments[0][1]
             PA, PB = segments[0][2], segments[0][3]
-            strides = (UB.shape[1], 0, PB.shape[1], 0)
-        else:  # one plant, inputs and parameters per substep
-            if n != 1:
-                raise ParameterError("scheduled inputs need one plant per call")
-            UA, UB, PA, PB = (np.vstack([sg[i] for sg in segments]) for i in range(4))
-            strides = (0, UB.shape[1], 0, PB.shape[1])
+            return UA, UB, PA, PB, (UB.shape[1], 0, PB.shape[1], 0)
+        if n != 1:  # one plant, inputs and parameters per substep
+            raise ParameterError("scheduled inputs need one plant per call")
+        UA, UB, PA, PB = (np.vstack([sg[i] for sg in segments]) for i in range(4))
+        return UA, UB, PA, PB, (0, UB.shape[1], 0, PB.shape[1])
+
+    def _trapezoidal(self, X, segments, h) -> np.ndarray:
+        UA, UB, PA, PB, strides = self._layout(segments, X.shape[0])
         self._drive(X, len(segments), UA, UB, PA, PB, strides, np.array([h]), 0)
         return X
+
+    def _drive_rk4(self, X: np.ndarray, n_sub: int, UA, UB, PA, PB,
+                   strides: tuple[int, int, int, int], H: np.ndarray, h_step: int,
+                   rec: np.ndarray | None = None, XOUT: np.ndarray | None = None) -> None:
+        """RK4 substeps of every row of ``X`` in one compiled call (layout of
+        :meth:`_drive`)."""
+        n = X.shape[0]
+        UA, UB, PA, PB, H = (np.ascontiguousarray(a, dtype=float) for a in (UA, UB, PA, PB, H))
+        rk4 = self.calls.rk4
+        if rk4 is None:
+            raise ModelError("compiled RK4 driver unavailable")
+        iw = np.zeros(max(self.calls.rk4_sizes[0], 1), dtype=np.int64)
+        w = np.zeros(max(self.calls.rk4_sizes[1], 1))
+        tmp = np.zeros(X.shape[1])
+        rc = None if rec is None else np.ascontiguousarray(rec, dtype=np.int32)
+        n_rec = 0 if XOUT is None else XOUT.shape[0] // n
+        if rk4(n, n_sub, X.ctypes.data, UA.ctypes.data, UB.ctypes.data, PA.ctypes.data,
+               PB.ctypes.data, *strides, H.ctypes.data, h_step,
+               None if XOUT is None else XOUT.ctypes.data,
+               None if rc is None else rc.ctypes.data, n_rec, iw.ctypes.data,
+               w.ctypes.data, tmp.ctypes.data):
+            raise ModelError("compiled RK4 step failed (right-hand side)")
+        self.stats.steps += n * n_sub
+        self.stats.f_evals += 4 * n * n_sub
 
     def _drive(self, X: np.ndarray, n_sub: int, UA: np.ndarray, UB: np.ndarray,
                PA: np.ndarray, PB: np.ndarray, strides: tuple[int, int, int, int],
@@ -917,7 +1003,11 @@ def integrate(model: SymbolicModel, x0: np.ndarray, t_out: np.ndarray,
         rec[last] = np.where(on_grid[idx[last]], out_row[idx[last]], -1)
         U_a, U_b = u_of_t(t_lo), u_of_t(t_hi)
         P_a, P_b = p_of_t(t_lo), p_of_t(t_hi)
-        if method == "rk4":
+        if method == "rk4" and stepper.calls.rk4 is not None:
+            nu, npar = stepper.kern.n_u, stepper.kern.n_p
+            stepper._drive_rk4(x, idx.size, U_a, U_b, P_a, P_b, (0, nu, 0, npar), hs, 1,
+                               rec, X)
+        elif method == "rk4":
             for j in range(idx.size):
                 x = stepper.advance(x, [(U_a[j:j + 1], U_b[j:j + 1], P_a[j:j + 1],
                                          P_b[j:j + 1])], float(hs[j]))

@@ -36,6 +36,7 @@ __all__ = [
     "ActuatorSet",
     "FrameInfo",
     "LeverInfo",
+    "LocalForm",
     "ModelInfo",
     "SteadyStateHook",
     "frame_info",
@@ -65,6 +66,36 @@ class ActuatorSet:
     supply: VoltageSupply | None
     cylinder: PneumaticCylinder | None
     kind: str
+
+
+@dataclass(frozen=True, eq=False)
+class LocalForm:
+    """A model's right-hand side factored through local coordinates.
+
+    ``xdot = B @ y(x, s)`` with ``s = L @ x``: ``s`` are local coordinates (for the
+    frame: the position and velocity of every point where a force acts or a gap is
+    measured), ``y`` every nonlinear term (for the frame: the local forces, the flux and
+    friction-state rates). The Jacobian is then ``B (∂y/∂x + ∂y/∂s L)``, where
+    ``∂y/∂x`` and ``∂y/∂s`` are small and sparse (plant/frame/jacobian.py).
+
+    Attributes
+    ----------
+    x, s : casadi.SX
+        States and local-coordinate symbols.
+    y : casadi.SX
+        The nonlinear terms, in ``x``, ``s``, the inputs and the parameters.
+    s_of_x : casadi.SX
+        ``L x`` as an expression (substituted for ``s`` after differentiating).
+    L, B : numpy.ndarray
+        The constant maps.
+    """
+
+    x: Any
+    s: Any
+    y: Any
+    s_of_x: Any
+    L: np.ndarray
+    B: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,6 +178,10 @@ class FrameInfo(ModelInfo):
         translation.
     frame_preset : FramePreset
         The frame preset (geometry, sections, supports) the model was built from.
+    local : LocalForm or None
+        The right-hand side factored through the point coordinates (exact structured
+        Jacobian); valid for the model it was built with (its states ``x``), not for a
+        composition with more states.
     """
 
     family: ClassVar[str] = "frame"
@@ -156,6 +191,7 @@ class FrameInfo(ModelInfo):
     n_q: int
     maps: Mapping[str, np.ndarray]
     frame_preset: FramePreset
+    local: LocalForm | None = None
 
 
 def is_frame(model: SymbolicModel) -> bool:

@@ -69,8 +69,27 @@ class NewtonResult:
 
 
 def _fj(model: SymbolicModel, x, u, p):
+    """f and the exact df/dx at one point: compiled through the model's local form
+    (:mod:`plant.evaluator`) where it has one, else the model's casadi function."""
+    ev = _evaluator(model)
+    if ev is not None:
+        return ev.f(x, u, p)[0], ev.jac(x, u, p)[0]
     fx, J = model.f_and_dfdx(x, u, p)
     return np.asarray(fx).ravel(), np.asarray(J)
+
+
+def _f(model: SymbolicModel, x, u, p) -> np.ndarray:
+    """f at one point (compiled where the model has a local form)."""
+    ev = _evaluator(model)
+    if ev is not None:
+        return ev.f(x, u, p)[0]
+    return np.asarray(model.f(x, u, p)).ravel()
+
+
+def _evaluator(model: SymbolicModel):
+    from plant.evaluator import evaluator
+
+    return evaluator(model)
 
 
 def damped_newton(
@@ -132,7 +151,7 @@ def damped_newton(
         lam = 1.0
         while True:
             x_new = x - lam * step
-            f_new = np.asarray(model.f(x_new, u, p)).ravel() - c
+            f_new = _f(model, x_new, u, p) - c
             n_new = float(np.linalg.norm(f_new))
             if np.all(np.isfinite(f_new)) and n_new <= (1 - 1e-4 * lam) * norm:
                 break
@@ -144,7 +163,7 @@ def damped_newton(
                 return NewtonResult(x, k, res_ok(norm), norm)
             lam *= 2.0  # the plain Newton update with the smallest damping
             x_new = x - lam * step
-            f_new = np.asarray(model.f(x_new, u, p)).ravel() - c
+            f_new = _f(model, x_new, u, p) - c
             n_new = float(np.linalg.norm(f_new))
         x, fx, norm = x_new, f_new, n_new
         scale = np.maximum(scale, np.abs(x))
@@ -208,7 +227,7 @@ def newton_homotopy(model: SymbolicModel, x0, u, p,
     criterion).
     """
     x = np.asarray(x0, float).copy()
-    f0 = np.asarray(model.f(x, u, p)).ravel()
+    f0 = _f(model, x, u, p)
     s, ds, its = 0.0, ds_max, 0
     while s < 1.0 and ds >= ds_min:
         s_new = min(1.0, s + ds)
@@ -237,7 +256,7 @@ def pseudo_transient(model: SymbolicModel, x, u, p, *, max_iter: int = 400,
     """
     x = np.asarray(x, float).copy()
     n = len(x)
-    fx = np.asarray(model.f(x, u, p)).ravel()
+    fx = _f(model, x, u, p)
     res = float(np.linalg.norm(fx))
     dt = 1e-4
     its = 0
@@ -248,7 +267,7 @@ def pseudo_transient(model: SymbolicModel, x, u, p, *, max_iter: int = 400,
         except np.linalg.LinAlgError:
             return NewtonResult(x, its, False, res)
         xn = x + dx
-        fn = np.asarray(model.f(xn, u, p)).ravel()
+        fn = _f(model, xn, u, p)
         rn = float(np.linalg.norm(fn))
         if not np.all(np.isfinite(fn)) or rn > 1e3 * max(res, 1.0):
             dt *= 0.25
@@ -375,6 +394,8 @@ def batched_newton(F, x, U, P, *, tol: float = 1e-10, atol: float = 1e-6,
         Solutions (n, m), converged flags (m,), and the last Jacobians (n, m·n).
     """
     n, m = x.shape
+    if not isinstance(F, ca.Function):  # any column count: iterate on the active ones
+        return _batched_newton_active(F, x, U, P, tol, atol, max_iter, f_only)
     res0: Any = None  # the first iteration's residuals (set in the loop)
     for _ in range(max_iter):
         fx, Jh = F(x, U, P)
@@ -400,6 +421,53 @@ def batched_newton(F, x, U, P, *, tol: float = 1e-10, atol: float = 1e-6,
                 break
             lam[bad] *= 0.5
         x = xt
+    fx, Jh = F(x, U, P)
+    res = np.linalg.norm(np.asarray(fx), axis=0)
+    return x, (res <= 1e-6 * res0) | (res < 10 * atol), np.asarray(Jh)
+
+
+def _batched_newton_active(F, x, U, P, tol, atol, max_iter, f_only):
+    """:func:`batched_newton` evaluating only the columns not yet done (F and f_only
+    accept any number of columns). Each column's iterates are those of the full
+    iteration (a done column's step is zero there)."""
+    n, m = x.shape
+    x = np.array(x, dtype=float)
+    U, P = np.asarray(U, dtype=float), np.asarray(P, dtype=float)
+
+    def cols(a, idx):
+        return a[:, idx] if a.ndim == 2 and a.shape[1] == m else a
+
+    res0 = None
+    act = np.arange(m)
+    for _ in range(max_iter):
+        xa, Ua, Pa = x[:, act], cols(U, act), cols(P, act)
+        fx, Jh = F(xa, Ua, Pa)
+        fx = np.asarray(fx)
+        k = act.size
+        J = np.asarray(Jh).reshape(n, k, n).transpose(1, 0, 2)
+        res = np.linalg.norm(fx, axis=0)
+        if res0 is None:
+            res0 = np.maximum(res, 1.0)
+        r0 = res0[act]
+        done = (res <= tol * r0) | (res < atol)
+        if done.all():
+            break
+        keep = ~done
+        act, xa, fx, J, res = act[keep], xa[:, keep], fx[:, keep], J[keep], res[keep]
+        Ua, Pa = cols(U, act), cols(P, act)
+        step = np.linalg.solve(J, fx.T[:, :, None])[:, :, 0].T
+        if f_only is None:
+            x[:, act] = xa - step
+            continue
+        lam = np.ones(act.size)
+        for _ in range(10):
+            xt = xa - lam * step
+            rt = np.linalg.norm(np.asarray(f_only(xt, Ua, Pa)), axis=0)
+            bad = ~(np.isfinite(rt) & (rt <= (1 - 1e-4 * lam) * res))
+            if not bad.any():
+                break
+            lam[bad] *= 0.5
+        x[:, act] = xt
     fx, Jh = F(x, U, P)
     res = np.linalg.norm(np.asarray(fx), axis=0)
     return x, (res <= 1e-6 * res0) | (res < 10 * atol), np.asarray(Jh)

@@ -833,7 +833,7 @@ def simulate(model: SymbolicModel, params: BrakeParams, t_end: float, *,
              param_schedules: Mapping[str, Schedule] | None = None,
              x0=None, dt_out: float = 5e-4, controller: Controller | None = None,
              events: Sequence[Event] = (), rtol: float = 1e-8, atol: float = 1e-10,
-             method: str = "cvodes") -> SimResult:
+             method: str = "cvodes", h: float = 1e-4) -> SimResult:
     """Simulate ``model`` once; see :class:`Simulator` for the arguments.
 
     Examples
@@ -844,5 +844,5 @@ def simulate(model: SymbolicModel, params: BrakeParams, t_end: float, *,
         res = simulate(model, params, 10.0, inputs={"u_src": step(0.3, 0.0, 100.0)})
     """
     sim = Simulator(model, params, inputs=inputs, param_schedules=param_schedules,
-                    rtol=rtol, atol=atol, method=method)
+                    rtol=rtol, atol=atol, method=method, h=h)
     return sim.run(t_end, x0, dt_out=dt_out, controller=controller, events=events)

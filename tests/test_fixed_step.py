@@ -230,3 +230,44 @@ def test_fast_braking_run_reproduces_tight_cvodes_8s():
     assert env == pytest.approx(ref.envelope_max_N, rel=0.05)
     assert loss_t == pytest.approx(ref.stop_loss_t, rel=0.05)
     assert n_loss == pytest.approx(sum(ref.stop_contact_losses.values()), rel=0.1)
+
+
+def test_compiled_rk4_loop_equals_per_substep_calls(monkeypatch):
+    """The RK4 substeps in one C call (mtb_rk4) equal the generated rk4 function called
+    once per substep, bit for bit, and a batch equals single plants."""
+    import plant.fixed_step as fs
+
+    p = BrakeParams()
+    m = get_model("double-series", p)
+    from plant.operating_point import find_steady_state
+
+    op = find_steady_state(m, p)
+    rng = np.random.default_rng(5)
+    X = op.x * (1 + 1e-2 * rng.standard_normal((3, op.x.size)))
+    st = BatchedStep(m, dt=2e-3, h=2.5e-4, method="rk4")
+    assert st.calls.rk4 is not None
+    Xb = st.step(X, op.u, op.p)
+    singles = [BatchedStep(m, dt=2e-3, h=2.5e-4, method="rk4").step(X[k], op.u, op.p)
+               for k in range(3)]
+    for k in range(3):
+        assert np.array_equal(Xb[k], singles[k])
+    monkeypatch.setattr(st.calls, "rk4", None)  # the per-substep path
+    assert np.array_equal(st.step(X, op.u, op.p), Xb)
+
+
+def test_rk4_simulation_with_schedule_matches_cvodes():
+    """Simulator(method="rk4"): substeps end at the voltage step; fourth order."""
+    from plant.schedules import step
+    from plant.simulate import simulate
+
+    p = BrakeParams()
+    m = get_model("single", p)
+    kw = dict(inputs={"u_src": step(0.0123, 0.0, 100.0)}, dt_out=4e-3)
+    ref = simulate(m, p, 0.05, rtol=1e-12, atol=1e-14, **kw)
+    errs = []
+    for h in (4e-4, 2e-4):
+        r = simulate(m, p, 0.05, method="rk4", h=h, **kw)
+        assert np.array_equal(r.t, ref.t)
+        errs.append(np.max(np.abs(r.x - ref.x).max(axis=0) / np.abs(ref.x).max(axis=0)))
+    assert errs[1] < 1e-6
+    assert 10.0 < errs[0] / errs[1] < 24.0

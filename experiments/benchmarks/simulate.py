@@ -201,9 +201,20 @@ def case_single():
     def fun(t, x):
         return fl.rhs(x[0], x[1], x[2], 100.0 if t >= t_step else 0.0)
 
+    def ours_rk4(h):
+        simulate(m, p, 0.01, method="rk4", h=h, **kw)  # compile outside the clock
+        ws, wa = [], []
+        for _ in range(REPEATS):
+            t0 = time.process_time()
+            r = simulate(m, p, T, method="rk4", h=h, **kw)
+            ws.append(time.process_time() - t0)
+            _ = r.y  # all 21 outputs
+            wa.append(time.process_time() - t0)
+        return float(np.median(ws)), float(np.median(wa)), _err(r.x, ref.x)
+
     return _compare("single, 10 s, step at 0.3 s", T, ours,
                     lambda rtol: _baseline(fun, [0.0, 0.3, T], np.zeros(3), ref.t, rtol),
-                    ref.x)
+                    ref.x, fixed=ours_rk4)
 
 
 def case_braking():
@@ -259,7 +270,7 @@ def _interp_wall(rows, err):
     return float(np.exp(lw[k - 1] + slope * (np.log(err) - le[k - 1])))
 
 
-def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs"):
+def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs", fixed=None):
     rows = []
     for rtol in (1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         method, wall, x = run_baseline(rtol)
@@ -279,6 +290,18 @@ def _compare(name, T, ours, run_baseline, ref_x, label="with all outputs"):
     r = ratios[1][2]
     print(f"speed-up at equal accuracy (ours rtol 1e-8, {label}): {r:.1f}x "
           f"{'(target >= 10x met)' if r >= 10 else '(below the 10x target)'}")
+    if fixed is not None:  # compiled fixed-step RK4 (plant.fixed_step, one C loop)
+        best = 0.0
+        for h in (2.5e-4, 1e-4, 5e-5):
+            w_states, w_all, e = fixed(h)
+            wb = _interp_wall(rows, e)
+            best = max(best, wb / w_all)
+            print(f"  ours compiled RK4 h {h:.1e}: {T / w_states:8.1f} sim-s per CPU-s states "
+                  f"only, {T / w_all:8.1f} {label} (error {e:.2e}); baseline at that error "
+                  f"{T / wb:6.2f} sim-s per CPU-s -> {wb / w_states:.1f}x / {wb / w_all:.1f}x")
+        print(f"speed-up at equal accuracy (compiled RK4, best h, {label}): {best:.1f}x "
+              f"{'(target >= 10x met)' if best >= 10 else '(below the 10x target)'}")
+        r = max(r, best)
     return r
 
 

@@ -26,6 +26,7 @@ __all__ = [
     "label_eigen",
     "mode_by_label",
     "mode_nudge",
+    "system_matrix",
 ]
 
 #: Modes above this frequency (Hz) are contact / stiff-element modes, labelled ``other``.
@@ -63,6 +64,25 @@ class FrameMode:
                 "pattern": list(self.pattern), "lateral_share": self.lateral_share}
 
 
+_LABEL_DATA: dict[int, tuple[SymbolicModel, tuple]] = {}
+
+
+def _label_data(model: SymbolicModel) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Per model (cached): n_q, the modal stiffness matrix, the lateral rows of the
+    outward-endpiece and centroid maps, the magnet mass."""
+    hit = _LABEL_DATA.get(id(model))
+    if hit is None or hit[0] is not model:
+        info = frame_info(model)
+        T = info.maps
+        data = (info.n_q, np.diag(np.asarray(info.reduced.omega) ** 2),
+                np.vstack([T[f"{j}1"][1] for j in MAGNETS]),
+                np.vstack([T[f"{j}_c"][1] for j in MAGNETS]),
+                float(info.frame_preset.geometry.magnet_mass))
+        hit = (model, data)
+        _LABEL_DATA[id(model)] = hit
+    return hit[1]
+
+
 def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndarray,
                 f_max: float) -> list[FrameMode]:
     """Labelled modes from the eigen-decomposition ``lam, V`` of the system matrix ``A``.
@@ -71,15 +91,10 @@ def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndar
     magnets' outward endpieces and centroids; real eigenvalues are ``real``, faster
     pairs ``other``.
     """
-    info = frame_info(model)
-    nq, T = info.n_q, info.maps
-    K = np.diag(np.asarray(info.reduced.omega) ** 2)
+    nq, K, Y1r, Ycr, mj = _label_data(model)
     Ks = -(A[nq:2 * nq, :nq] + K)
     Ks = 0.5 * (Ks + Ks.T)
-    Y1r = np.vstack([T[f"{j}1"][1] for j in MAGNETS])
-    Ycr = np.vstack([T[f"{j}_c"][1] for j in MAGNETS])
-    mj = info.frame_preset.geometry.magnet_mass
-    osc = [i for i in range(len(lam)) if lam[i].imag > 1e-6 and lam[i].imag / (2 * np.pi) < f_max]
+    osc = np.flatnonzero((lam.imag > 1e-6) & (lam.imag / (2 * np.pi) < f_max)).tolist()
     modes: list[FrameMode] = []
     if osc:
         Vq = V[:nq, osc]
@@ -99,12 +114,13 @@ def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndar
             lv = lam[osc[mi.index]]
             modes.append(FrameMode(mi.label, mi.freq_hz, float(lv.real), float(lv.imag),
                                    mi.pattern, mi.lateral_share))
+    re, im = lam.real.tolist(), lam.imag.tolist()
+    two_pi = 2 * np.pi
     for i in range(len(lam)):
-        if abs(lam[i].imag) <= 1e-6:
-            modes.append(FrameMode("real", 0.0, float(lam[i].real), 0.0, (), 0.0))
-        elif lam[i].imag / (2 * np.pi) >= f_max:
-            modes.append(FrameMode("other", float(lam[i].imag / (2 * np.pi)),
-                                   float(lam[i].real), float(lam[i].imag), (), 0.0))
+        if abs(im[i]) <= 1e-6:
+            modes.append(FrameMode("real", 0.0, re[i], 0.0, (), 0.0))
+        elif im[i] / two_pi >= f_max:
+            modes.append(FrameMode("other", im[i] / two_pi, re[i], im[i], (), 0.0))
     return modes
 
 
@@ -124,9 +140,20 @@ def frame_modes(model: SymbolicModel, op: OperatingPoint, f_max: float = F_MAX_L
         System matrix if already computed.
     """
     if A is None:
-        A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+        A = system_matrix(model, op)
     lam, V = sla.eig(A)
     return label_eigen(model, A, lam, V, f_max)
+
+
+def system_matrix(model: SymbolicModel, op: OperatingPoint) -> np.ndarray:
+    """The exact system matrix df/dx at ``op`` (compiled through the model's local form,
+    :mod:`plant.evaluator`, where it has one; else the model's AD Jacobian)."""
+    from plant.evaluator import evaluator
+
+    ev = evaluator(model)
+    if ev is not None:
+        return ev.jac(op.x, op.u, op.p)[0]
+    return np.asarray(model.jacobians(op.x, op.u, op.p)[0])
 
 
 def mode_by_label(modes: Sequence[FrameMode], label: str) -> FrameMode | None:
@@ -147,7 +174,7 @@ def mode_nudge(model: SymbolicModel, op: OperatingPoint, label: str = "asym2",
     The same construction as the braking manoeuvre's initial nudge
     (plant/frame/manoeuvre.py). Zero if the label is absent.
     """
-    A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    A = system_matrix(model, op)
     lam, V = np.linalg.eig(A)
     target = mode_by_label(frame_modes(model, op, A=A), label)
     dx = np.zeros(model.n_states)

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant.errors import ParameterError
-from plant.frame.linear_modes import frame_modes
+from plant.frame.linear_modes import frame_modes, system_matrix
 from plant.frame.steady import frame_steady_state
 from plant.model_info import frame_info
 from plant.operating_point import OperatingPoint
@@ -217,7 +217,7 @@ def rest_state(model: SymbolicModel, params: BrakeParams, y_rest_m: float = 0.0,
 
 def _asym2_direction(model: SymbolicModel, op: OperatingPoint) -> np.ndarray | None:
     """Real mode shape of asym2 at ``op`` (positions and rates), scaled to 1 m at A1."""
-    A = np.asarray(model.jacobians(op.x, op.u, op.p)[0])
+    A = system_matrix(model, op)
     lam, V = np.linalg.eig(A)
     labelled = {m.label: m for m in frame_modes(model, op, A=A)}
     target = labelled.get("asym2")

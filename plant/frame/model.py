@@ -62,7 +62,7 @@ from plant.frame.presets import FramePreset
 from plant.frame.reduction import ReducedFrame, reduce_frame
 from plant.frame.steady import frame_steady_state
 from plant.friction import friction_coefficient
-from plant.model_info import FrameInfo
+from plant.model_info import FrameInfo, LocalForm
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, param_symbols
 
@@ -251,20 +251,33 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         v = P["v"]
     x = ca.vertcat(*states)
 
+    # the equations are written in local point coordinates (one symbol per point
+    # position r and velocity rd) and the point maps r = T q, rd = T qd substituted at the
+    # end: the model is unchanged, and its Jacobian factors through the local form
+    # (LocalForm, plant/frame/jacobian.py)
+    r_loc: dict[str, ca.SX] = {}
+    rd_loc: dict[str, ca.SX] = {}
+
     def pos(name):
-        return ca.mtimes(ca.DM(fr.T[name]), q)
+        if name not in r_loc:
+            r_loc[name] = ca.SX.sym(f"r_{name}", 3)
+        return r_loc[name]
 
     def vel(name):
-        return ca.mtimes(ca.DM(fr.T[name]), qd)
+        if name not in rd_loc:
+            rd_loc[name] = ca.SX.sym(f"rd_{name}", 3)
+        return rd_loc[name]
 
     w = P["w_contact"]
     Q = ca.SX.zeros(nq)
     out: dict[str, ca.SX] = {}
     units: dict[str, str] = {}
+    applied: list[tuple[str, ca.SX]] = []
 
     def apply(name, F):
         nonlocal Q
         Q = Q + ca.mtimes(ca.DM(fr.T[name]).T, F)
+        applied.append((name, F))
 
     def put(name, expr, unit):
         out[name] = expr
@@ -344,6 +357,7 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
     Kd = ca.DM(omega**2)
     r4 = (omega / (2 * np.pi * options.hf_cutoff_hz)) ** 4
     Cd = 2.0 * ca.DM(omega) * P["D"] + ca.DM(2.0 * omega * options.hf_damping * r4 / (1 + r4))
+    Q_lin = P["g"] * ca.DM(fr.Q_weight) - Kd * q - Cd * qd
     qdd = Q - Kd * q - Cd * qd
     xdot_parts = [qd, qdd, ca.vertcat(*phidot.values())]
     if xi:
@@ -423,6 +437,36 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         guess_parts.append(P["v"])
     guess = ca.vertcat(*guess_parts)
 
+    # --- point maps substituted: r = T q, rd = T qd ---------------------------------
+    names_r, names_rd = list(r_loc), list(rd_loc)
+    s_loc = ca.vertcat(*(r_loc[n] for n in names_r), *(rd_loc[n] for n in names_rd))
+    s_of_x = ca.vertcat(*(ca.mtimes(ca.DM(fr.T[n]), q) for n in names_r),
+                        *(ca.mtimes(ca.DM(fr.T[n]), qd) for n in names_rd))
+    # y(x, s): every nonlinear term, so that xdot = B y(x, L x) with constant B and L
+    F_loc = ca.vertcat(*(F for _, F in applied))
+    rest = xdot[2 * nq:]
+    y_loc = ca.vertcat(qd, F_loc, Q_lin, rest)
+    n_x = x.numel()
+    L = np.zeros((s_loc.numel(), n_x))
+    row = 0
+    for n in names_r:
+        L[row:row + 3, :nq] = fr.T[n]
+        row += 3
+    for n in names_rd:
+        L[row:row + 3, nq:2 * nq] = fr.T[n]
+        row += 3
+    n_f, n_rest = F_loc.numel(), rest.numel()
+    B = np.zeros((n_x, y_loc.numel()))
+    B[:nq, :nq] = np.eye(nq)
+    B[nq:2 * nq, nq:nq + n_f] = np.vstack([fr.T[nm] for nm, _ in applied]).T
+    B[nq:2 * nq, nq + n_f:2 * nq + n_f] = np.eye(nq)
+    B[2 * nq:, 2 * nq + n_f:] = np.eye(n_rest)
+    keys = list(out)
+    subst = ca.substitute([xdot, *(out[k] for k in keys)], [s_loc], [s_of_x])
+    xdot = subst[0]
+    out = dict(zip(keys, subst[1:], strict=True))
+    local = LocalForm(x=x, s=s_loc, y=y_loc, s_of_x=s_of_x, L=L, B=B)
+
     phi0_idx = 2 * nq
     return SymbolicModel(
         name="four-magnet", x=x, u=ca.vertcat(*input_syms), p=p, xdot=xdot, outputs=out,
@@ -430,7 +474,8 @@ def build_frame_model(design: Design, options: FrameOptions = FrameOptions()) ->
         magnet_states=tuple((phi0_idx + 2 * m, phi0_idx + 2 * m + 1) for m in range(4)),
         magnet_names=MAGNETS,
         info=FrameInfo(design=design.name, netlist=netlist.name, options=options, reduced=red,
-                       n_q=nq, maps=fr.T, frame_preset=fp, steady_state=_steady_state),
+                       n_q=nq, maps=fr.T, frame_preset=fp, steady_state=_steady_state,
+                       local=local),
     )
 
 

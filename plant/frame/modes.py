@@ -115,22 +115,32 @@ def label_modes(
     out: list[ModeInfo] = []
     have_lateral = have_a1 = have_a2 = False
     n_asym_extra, n_sym = 2, 0
-    for i in order:
+    # left/right residuals of every mode at once: left (s_A, s_B, c_A, c_B) against
+    # right (s_C, s_D, c_C, c_D), relative to the norm of all eight
+    left = np.vstack([s_all[:2], c_all[:2]])
+    right = np.vstack([s_all[2:], c_all[2:]])
+    nrm_all = np.sqrt(np.sum(s_all**2, axis=0) + np.sum(c_all**2, axis=0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        asym_all = np.sqrt(np.sum((left + right) ** 2, axis=0)) / nrm_all
+        sym_all = np.sqrt(np.sum((left - right) ** 2, axis=0)) / nrm_all
+    smax_all = np.max(np.abs(s_all), axis=0) if s_all.size else np.zeros(0)
+    cmax_all = np.max(np.abs(c_all), axis=0) if c_all.size else np.zeros(0)
+    lat_all = np.asarray(lateral_share, float)
+    strain_all = np.asarray(strain_share, float)
+    for i in order.tolist():
         s = s_all[:, i]
-        smax = np.max(np.abs(s))
-        pat = tuple(float(v) for v in (s / smax if smax > 0 else s))
+        smax = float(smax_all[i])
+        pat = tuple((s / smax if smax > 0 else s).tolist())
         label = "other"
-        if f[i] >= 0.05 and lateral_share[i] >= min_lateral_share and smax > 0:
+        if f[i] >= 0.05 and lat_all[i] >= min_lateral_share and smax > 0:
             c = c_all[:, i]
-            sl, sr = np.r_[s[:2], c[:2]], np.r_[s[2:], c[2:]]
-            nrm = np.linalg.norm(np.r_[s, c])
-            asym_res = np.linalg.norm(sl + sr) / nrm
-            sym_res = np.linalg.norm(sl - sr) / nrm
+            asym_res, sym_res = float(asym_all[i]), float(sym_all[i])
             if asym_res < symmetry_tol and asym_res < sym_res:
-                ref = pat if max(abs(pat[0]), abs(pat[1])) > 0.2 * np.max(np.abs(c)) / smax \
-                    else tuple(c / np.max(np.abs(c)))
+                cmax = float(cmax_all[i])
+                ref = pat if max(abs(pat[0]), abs(pat[1])) > 0.2 * cmax / smax \
+                    else tuple((c / cmax).tolist())
                 same = ref[0] * ref[1] > 0
-                if same and not have_lateral and strain_share[i] < rigid_strain_share:
+                if same and not have_lateral and strain_all[i] < rigid_strain_share:
                     label, have_lateral = "lateral", True
                 elif same and not have_a2:
                     label, have_a2 = "asym2", True
@@ -142,6 +152,6 @@ def label_modes(
             elif sym_res < symmetry_tol:
                 n_sym += 1
                 label = f"sym{n_sym}"
-        out.append(ModeInfo(label, float(f[i]), pat, float(lateral_share[i]),
-                            float(strain_share[i]), int(i)))
+        out.append(ModeInfo(label, float(f[i]), pat, float(lat_all[i]),
+                            float(strain_all[i]), int(i)))
     return out

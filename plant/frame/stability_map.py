@@ -11,6 +11,7 @@ import scipy.linalg as sla
 from numpy.typing import ArrayLike
 
 from plant.errors import SteadyStateError
+from plant.evaluator import evaluator
 from plant.frame.linear_modes import F_MAX_LABEL, label_eigen, mode_by_label
 from plant.frame.steady import RESIDUAL_ATOL, frame_steady_state
 from plant.newton import batched_newton
@@ -63,10 +64,24 @@ def stability_map(
     ne = len(ez)
     nt = max(1, min(threads, ne))
     par = ("thread", nt) if nt > 1 else ("serial",)
-    Fm = model.f_and_dfdx.map(ne, *par)
-    fm = model.f.map(ne, *par)
-    Jm = model.jacobians.map(ne, *par)
-    hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, *par)
+    ev = evaluator(model)
+    Fm: Any
+    fm: Any
+    Jm: Any
+    hsel: Any
+    if ev is not None:  # compiled f, exact Jacobian through the local form, numpy rows
+        Fm, fm = ev.f_and_jac_columns, ev.f_columns
+
+        def Jm(X, U, P):
+            return (ev.jac_columns(X, U, P),)
+
+        def hsel(X, U, P):
+            return ev.outputs_columns(["F_N_total", "F_B"], X, U, P)
+    else:
+        Fm = model.f_and_dfdx.map(ne, *par)
+        fm = model.f.map(ne, *par)
+        Jm = model.jacobians.map(ne, *par)
+        hsel = model.output_fn(["F_N_total", "F_B"]).map(ne, *par)
     iv, ie = PARAM_NAMES.index("v"), PARAM_NAMES.index("e_z")
     base = pack_params(params)
     U = np.full((1, ne), float(params.u_src))
@@ -89,9 +104,14 @@ def stability_map(
            "F_B": np.full((len(speeds), ne), np.nan)}
     for lab in labels:
         out[f"re_{lab}"] = np.full((len(speeds), ne), np.nan)
+    # secant predictor along the speed: the solution at the grid speed before the last
+    # and which columns came straight from the batched Newton at both speeds
+    hist: tuple[np.ndarray, np.ndarray] | None = None
+    prev_direct = np.zeros(ne, dtype=bool)
     for i, v in enumerate(speeds):
         P = np.repeat(base[:, None], ne, axis=1)
         P[ie, :] = ez
+        n_sub = 1
         if i > 0:  # continuation substeps in speed (no eigenvalues there)
             n_sub = int(np.ceil(abs(v - speeds[i - 1]) / max_dv))
             for v_s in np.linspace(speeds[i - 1], v, n_sub + 1)[1:-1]:
@@ -100,7 +120,14 @@ def stability_map(
                 X[:, ok_s] = X_s[:, ok_s]
         P[iv, :] = v
         X_prev = X.copy()
-        X, ok, J_last = _batched_newton(Fm, X, U, P, f_only=fm)
+        X_start = X
+        if hist is not None and n_sub == 1 and hist[1].any():
+            w = (v - speeds[i - 1]) / (speeds[i - 1] - speeds[i - 2])
+            X_start = X.copy()
+            sm = hist[1]
+            X_start[:, sm] += w * (X[:, sm] - hist[0][:, sm])
+        X, ok, J_last = _batched_newton(Fm, X_start, U, P, f_only=fm)
+        direct = ok.copy()
         fixed = np.nonzero(~ok)[0]  # columns for the fallback chain
         for k in fixed.tolist():  # contact snap-through: full fallback chain
             try:
@@ -128,9 +155,9 @@ def stability_map(
                 ok[k] = False
         if len(redo):
             A_all = np.asarray(Jm(X, U, P)[0]).reshape(model.n_states, ne, model.n_states)
-            hv = np.asarray(hsel(X, U, P))
-            out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
-            out["converged"][i] = ok
+        direct[redo] = False
+        hist = (X_prev, direct & prev_direct) if n_sub == 1 else None
+        prev_direct = direct
         hv = np.asarray(hsel(X, U, P))
         out["F_N_total"][i], out["F_B"][i] = hv[0], hv[1]
         out["converged"][i] = ok
@@ -145,7 +172,10 @@ def stability_map(
                     mm = mode_by_label(modes, lab)
                     out[f"re_{lab}"][i, k] = mm.re if mm else np.nan
         else:  # eigenvalues only, one vectorised LAPACK call for the whole column
-            lam = lam_all if not len(redo) else np.linalg.eigvals(A_stack)
+            lam = lam_all
+            if len(redo):
+                lam = lam_all.copy()
+                lam[redo] = np.linalg.eigvals(A_stack[redo])
             re = np.where(np.abs(lam.imag) / (2 * np.pi) < F_MAX_LABEL, lam.real, -np.inf)
             out["max_re"][i] = re.max(axis=1)
         bad = ~out["converged"][i]
