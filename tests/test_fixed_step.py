@@ -235,7 +235,6 @@ def test_fast_braking_run_reproduces_tight_cvodes_8s():
 def test_compiled_rk4_loop_equals_per_substep_calls(monkeypatch):
     """The RK4 substeps in one C call (mtb_rk4) equal the generated rk4 function called
     once per substep, bit for bit, and a batch equals single plants."""
-    import plant.fixed_step as fs
 
     p = BrakeParams()
     m = get_model("double-series", p)
