@@ -6,6 +6,7 @@ import pytest
 
 from plant import compiled
 from plant.evaluator import ModelEvaluator, evaluator, local_form
+from plant.units import kmh_to_ms
 
 needs_cc = pytest.mark.skipif(not compiled.enabled(), reason="no C compiler")
 
@@ -15,7 +16,7 @@ def _frame(design="original", v_kmh=20.0):
     from plant.frame.steady import frame_steady_state
     from plant.presets import preset
 
-    p = preset("thesis-ch5-frame").replace(v=v_kmh / 3.6)
+    p = preset("thesis-ch5-frame").replace(v=kmh_to_ms(v_kmh))
     m = frame_model(design, p)
     return m, frame_steady_state(m, p)
 
@@ -122,7 +123,7 @@ def test_compiled_stability_map_equals_vm_map(monkeypatch):
     import plant.frame.stability_map as smap
 
     m, op = _frame()
-    speeds = np.array([30.0, 26.0, 22.0]) / 3.6
+    speeds = kmh_to_ms(np.array([30.0, 26.0, 22.0]))
     ez = np.array([0.0, 0.2e-3, 0.4e-3])
     fast = smap.stability_map(m, op.params, speeds, ez, labels=())
     monkeypatch.setattr(smap, "evaluator", lambda model: None)

@@ -37,6 +37,7 @@ from plant.frame.linear_modes import F_MAX_LABEL, frame_modes, label_eigen
 from plant.frame.model import frame_model
 from plant.frame.steady import frame_steady_state
 from plant.presets import preset
+from plant.units import kmh_to_ms
 
 
 def _cpu_per_call(fn, reps: int) -> float:
@@ -61,7 +62,7 @@ def linearisation(model, params, speeds_kmh, reps: int) -> dict:
     rows = []
     x = None
     for v in speeds_kmh:  # continuation from the previous speed
-        op = frame_steady_state(model, params.replace(v=v / 3.6), x0=x)
+        op = frame_steady_state(model, params.replace(v=kmh_to_ms(v)), x0=x)
         x = op.x
         fast = _cpu_per_call(lambda op=op: frame_modes(model, op), reps)
         base = _cpu_per_call(lambda op=op: _vm_modes(model, op), reps)
@@ -85,7 +86,7 @@ def linearisation(model, params, speeds_kmh, reps: int) -> dict:
 
 def stability_maps(params, designs, n_v: int, n_e: int, baseline_reps: int = 1) -> dict:
     """Figure 2 (see the module docstring)."""
-    speeds = np.linspace(72, 2, n_v) / 3.6
+    speeds = kmh_to_ms(np.linspace(72, 2, n_v))
     ezs = np.linspace(0.0, 1.0e-3, n_e)
     models = {d: frame_model(d, params) for d in designs}
     for mm in models.values():  # compile outside the clock
