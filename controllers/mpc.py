@@ -51,7 +51,7 @@ class LinearMPC:
                  F: np.ndarray, H: np.ndarray, Acon: np.ndarray, lb0: np.ndarray,
                  ub0: np.ndarray, G_rate: np.ndarray, n_range: int, u_scale: np.ndarray,
                  n_moves: int, K_lqr: np.ndarray, design: dict[str, Any],
-                 tolerance: float = 1e-5) -> None:
+                 tolerance: float = 1e-5, time_limit: float | None = None) -> None:
         import osqp
 
         self.name = name
@@ -68,6 +68,7 @@ class LinearMPC:
         self.K = K_lqr  # the unconstrained MPC law du = -K dx (linear analysis)
         self.design_info = design
         self.tolerance = float(tolerance)
+        self.time_limit = None if time_limit is None else float(time_limit)
         self._osqp = osqp
         self._setup()
         self.solve_times: list[float] = []
@@ -79,7 +80,10 @@ class LinearMPC:
                            A=sp.csc_matrix(self.Acon), l=self.lb0.copy(), u=self.ub0.copy(),
                            verbose=False, warm_starting=True, polishing=False,
                            eps_abs=self.tolerance, eps_rel=self.tolerance, max_iter=400,
-                           check_termination=10, adaptive_rho=True)
+                           check_termination=10, adaptive_rho=True,
+                           # a real-time controller takes the best iterate at its deadline
+                           **({} if self.time_limit is None
+                              else {"time_limit": self.time_limit}))
 
     def reset(self) -> None:
         """Forget warm starts and timings."""
@@ -138,7 +142,8 @@ class LinearMPC:
                    lb0=arr["lb0"], ub0=arr["ub0"], G_rate=arr["G_rate"],
                    n_range=int(d["n_range"]), u_scale=arr["u_scale"],
                    n_moves=int(d["n_range"]) // max(m, 1), K_lqr=arr["K_unconstrained"],
-                   design=dict(design or {}), tolerance=float(d.get("tolerance", 1e-5)))
+                   design=dict(design or {}), tolerance=float(d.get("tolerance", 1e-5)),
+                   time_limit=d.get("time_limit"))
 
     def to_dict(self) -> dict[str, Any]:
         """Numeric content: the condensed QP (export; solve it with any QP solver)."""
@@ -150,6 +155,7 @@ class LinearMPC:
                 "ub0": self.ub0.tolist(), "G_rate": self.G_rate.tolist(),
                 "n_range": self.n_range, "u_scale": self.u_scale.tolist(),
                 "K_unconstrained": self.K.tolist(), "tolerance": self.tolerance,
+                "time_limit": self.time_limit,
                 "qp": "min 1/2 v'Hv + (F dx)'v s.t. lb0 + [0; G_rate dx] <= A v <= ub0 + "
                       "[0; G_rate dx]; du = u_scale * v[:m]"}
 
@@ -157,7 +163,8 @@ class LinearMPC:
 def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
                sample_time: float = 1e-3, horizon: int = 60, block: int = 5,
                rel: float = 10.0, p_max: float | None = None, rate_band: float | None = None,
-               tolerance: float = 1e-5, name: str | None = None) -> LinearMPC:
+               tolerance: float = 1e-5, time_limit: float | None = None,
+               name: str | None = None) -> LinearMPC:
     """Design the constrained MPC on the pressure commands at ``plant``'s operating point.
 
     Parameters
@@ -182,6 +189,10 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
     tolerance : float
         OSQP's absolute and relative tolerance (on the QP in the inputs' Bryson units),
         in (0, 0.1]: a coarser one trades move accuracy for solve time.
+    time_limit : float, optional
+        OSQP's time limit per solve (s, wall), e.g. 0.7 of the sample period: at the
+        deadline the current iterate is applied (status "run time limit reached"); the
+        valve's own limits still clip it. None: no limit.
 
     Raises
     ------
@@ -193,6 +204,8 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
                           f"block = {block}")
     if not 0.0 < tolerance <= 0.1:
         raise DesignError(f"tolerance = {tolerance!r} must be in (0, 0.1]")
+    if time_limit is not None and not 0.0 < time_limit <= 1.0:
+        raise DesignError(f"time_limit = {time_limit!r} s must be in (0, 1] or None")
     lqr = design_lqr(plant, inputs, sample_time=sample_time, rel=rel, margins=False)
     ctl = list(lqr.controlled)
     names_u = [plant.input_names[i] for i in ctl]
@@ -272,4 +285,5 @@ def design_mpc(plant: LinearPlant, inputs: str | Sequence[str] = "pressure", *,
                      controlled=ctl, measurements=plant.state_names,
                      input_names=plant.input_names, sample_time=sample_time, F=F, H=H,
                      Acon=Acon, lb0=lb0, ub0=ub0, G_rate=G * rs, n_range=nb * m,
-                     u_scale=su, n_moves=nb, K_lqr=K_unc, design=design, tolerance=tolerance)
+                     u_scale=su, n_moves=nb, K_lqr=K_unc, design=design, tolerance=tolerance,
+                     time_limit=time_limit)

@@ -123,10 +123,15 @@ def test_mpc_tolerance_is_checked_exported_and_changes_little(lever_plant, tmp_p
     for bad in (0.0, -1e-3, 0.5):
         with pytest.raises(DesignError, match="tolerance"):
             design_mpc(lp, sample_time=1e-3, horizon=20, block=5, tolerance=bad)
+    for bad in (0.0, -1e-4, 2.0):
+        with pytest.raises(DesignError, match="time_limit"):
+            design_mpc(lp, sample_time=1e-3, horizon=20, block=5, time_limit=bad)
     fine = design_mpc(lp, sample_time=1e-3, horizon=20, block=5)
-    coarse = design_mpc(lp, sample_time=1e-3, horizon=20, block=5, tolerance=1e-3)
+    coarse = design_mpc(lp, sample_time=1e-3, horizon=20, block=5, tolerance=1e-3,
+                        time_limit=7e-4)
     back = load_json(export_json(coarse, tmp_path / "mpc.json"))
     assert back.tolerance == coarse.tolerance == 1e-3 and fine.tolerance == 1e-5
+    assert back.time_limit == coarse.time_limit == 7e-4 and fine.time_limit is None
     dx = np.zeros(len(lp.state_names))
     dx[lp.state_names.index("alpha_A")] = 5e-3
     a, b = fine.first_move(dx), coarse.first_move(dx)

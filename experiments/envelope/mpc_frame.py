@@ -39,7 +39,8 @@ OUT = Path(__file__).parent / "results"
 
 
 def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int = 5,
-        cylinder: PneumaticCylinder | None = None, tolerance: float = 1e-5):
+        cylinder: PneumaticCylinder | None = None, tolerance: float = 1e-5,
+        time_limit: float | None = None):
     """Both controllers from the same nudge; returns the result rows.
 
     ``cylinder`` sets the valve (lag ``T_p``, rate ``dp_max``, range ``p_max``); default
@@ -60,7 +61,7 @@ def run(nudge_mm: float = 1.0, t_end: float = 1.5, horizon: int = 60, block: int
             c = design_lqr(lp, "pressure", sample_time=1e-3, margins=False)
         else:
             c = design_mpc(lp, sample_time=1e-3, horizon=horizon, block=block,
-                           tolerance=tolerance)
+                           tolerance=tolerance, time_limit=time_limit)
         t_design = time.process_time() - t0
         x0 = lp.op.x + mode_nudge(model, lp.op, "asym2", nudge_mm * 1e-3)
         sim = Simulator(model, P20, inputs=dict(zip(model.input_names, lp.op.u, strict=True)),
@@ -98,15 +99,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizon", type=int, default=60, help="MPC horizon (samples)")
     ap.add_argument("--block", type=int, default=5, help="samples a move is held")
     ap.add_argument("--tolerance", type=float, default=1e-5, help="OSQP tolerance")
+    ap.add_argument("--time-limit-ms", type=float, default=None,
+                    help="OSQP time limit per solve (ms)")
     args = ap.parse_args(argv)
     cyl = PneumaticCylinder(T_p=args.t_p_ms * 1e-3, dp_max=args.dp_max_bar_s * BAR,
                             p_max=args.p_max_bar * BAR)
     rows = run(args.nudge_mm, args.t_end, args.horizon, args.block, cylinder=cyl,
-               tolerance=args.tolerance)
+               tolerance=args.tolerance,
+               time_limit=None if args.time_limit_ms is None else args.time_limit_ms * 1e-3)
     load = os.getloadavg()[0]
     valve = {"T_p_ms": args.t_p_ms, "dp_max_bar_s": args.dp_max_bar_s,
              "p_max_bar": args.p_max_bar, "horizon": args.horizon, "block": args.block,
-             "tolerance": args.tolerance}
+             "tolerance": args.tolerance, "time_limit_ms": args.time_limit_ms}
     out = {"nudge_mm": args.nudge_mm, "t_end": args.t_end, "load_1min": load,
            "valve": valve, "controllers": rows}
     OUT.mkdir(exist_ok=True)
@@ -118,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         tag += f"_N{args.horizon}b{args.block}"
     if args.tolerance != 1e-5:
         tag += f"_tol{args.tolerance:g}"
+    if args.time_limit_ms is not None:
+        tag += f"_tl{args.time_limit_ms:g}ms"
     stem = f"mpc_frame_{args.nudge_mm:g}mm{tag}"
     atomic_write_text(OUT / f"{stem}.json", json.dumps(out, indent=2) + "\n")
     md = ["| controller | A1 first 0.3 s mm | A1 last 0.3 s mm | command out of range | "
