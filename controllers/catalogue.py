@@ -5,8 +5,10 @@ Controllers (:data:`CONTROLLERS`): ``none``, ``virtual-damper``, ``lqr-voltage``
 the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pressure``
 (both measuring coil current + brake force only), ``scheduled-voltage``,
 ``scheduled-both``, ``scheduled-pressure``, the washout variants ``*-hp``
-(controllers/washout.py: only the vibration part of the measurements is fed back), and
-on the four-magnet models passive + active ``design-dX+CONTROLLER``, and the passive
+(controllers/washout.py: only the vibration part of the measurements is fed back), the
+envelope designs ``robust-pressure``, ``robust-both``, ``hinf-pressure``, ``hinf-both``
+and ``mpc-pressure`` (controllers/envelope_designs.py, docs/envelope.md), and on the
+four-magnet models passive + active ``design-dX+CONTROLLER``, and the passive
 designs ``design-d1``, ``design-d2`` (uncontrolled,
 parameters changed by plant/designs.py on the chapter-3 models) and ``design-d3``
 (structural variants of the four-magnet models, where the default preset is
