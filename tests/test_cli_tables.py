@@ -35,3 +35,20 @@ def test_wide_keeps_the_plain_layout():
     # one row per signal, all columns side by side (never transposed with --wide)
     assert sum(line.lstrip("│ ").startswith("alpha ") for line in res.output.splitlines()) == 1
     assert "half p-p" in " ".join(res.output.split())
+
+
+@pytest.mark.parametrize("args", [
+    ["eig", "--model", "double-series"],
+    ["boundary", "--param", "v", "--range", "1", "30", "--n-scan", "21"],
+    ["rootlocus", "--param", "v", "--range", "1", "30", "--n", "11"],
+    ["map", "--x", "v", "--x-range", "1", "30", "--y", "C_rot", "--y-range", "1", "3",
+     "--nx", "5", "--ny", "4"],
+    ["design", "lqr"],
+    ["design", "lqg"],
+])
+def test_analysis_and_design_tables_fit_80_columns(args):
+    """The analysis and design commands' own tables: within 80 columns, nothing cut."""
+    res = runner.invoke(app, args, env={"COLUMNS": "80"})
+    assert res.exit_code == 0, res.output
+    assert max(len(line) for line in res.output.splitlines()) <= 80, res.output
+    assert "…" not in res.output
