@@ -15,7 +15,7 @@ never jumps when v crosses a grid point; at the design speeds it equals the loca
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -49,13 +49,17 @@ V_EPS_FIT = 0.05
 
 
 def plants_along_speed(model: SymbolicModel, params: BrakeParams,
-                       speeds_kmh: Sequence[float], mu_level: str | None = None
+                       speeds_kmh: Iterable[float], mu_level: str | None = None, *,
+                       v_eps_floor: float = V_EPS_FIT,
+                       meta: Mapping[str, Any] | None = None
                        ) -> Iterator[tuple[float, LinearPlant]]:
     """Linearise ``model`` at each speed on the friction characteristic ``mu_level``.
 
     The friction follows mu(v) (:func:`params_at_speed`), the fit law gets
-    v_eps >= :data:`V_EPS_FIT`, and on the frame (several contact steady states) the
-    steady state is continued from the previous speed, so give the speeds in the order
+    v_eps >= ``v_eps_floor`` (default :data:`V_EPS_FIT`; 0 keeps the parameters' own),
+    ``meta`` goes to :func:`controllers.linear_plant.linear_plant`, and on the frame
+    (several contact steady states) the steady state is continued from the previous
+    speed, so give the speeds in the order
     the branch is to be followed (lowest first: friction selects the outward-endpiece
     branch there).
 
@@ -68,9 +72,9 @@ def plants_along_speed(model: SymbolicModel, params: BrakeParams,
     x_prev = None
     for vk in speeds_kmh:
         pk = params_at_speed(params, kmh_to_ms(vk), mu_level)
-        if pk.friction_law == "fit":
-            pk = pk.replace(v_eps=max(pk.v_eps, V_EPS_FIT))
-        lp = linear_plant(model, pk, x0=x_prev)
+        if pk.friction_law == "fit" and pk.v_eps < v_eps_floor:
+            pk = pk.replace(v_eps=v_eps_floor)
+        lp = linear_plant(model, pk, x0=x_prev, meta=meta)
         if frame:
             x_prev = lp.op.x
         yield float(vk), lp
@@ -210,15 +214,11 @@ def design_scheduled(
     Ks, xs, us, eigs = [], [], [], []
     plants: list[LinearPlant] = []
     controlled: tuple[int, ...] = ()
-    # on the frame the steady state is continued along the speeds (its contact branch
-    # is not unique, and a cold start can miss it), as controllers.robust does
-    frame = is_frame(model)
-    x_prev = None
-    for v_kmh in tracked(grid, progress, grid.size, "{item:g} km/h"):
-        pk = params_at_speed(params, kmh_to_ms(v_kmh), mu_level)
-        lp = linear_plant(model, pk, x0=x_prev, meta=meta)
-        if frame:
-            x_prev = lp.op.x
+    # the designs keep the parameters' own v_eps (no floor); on the frame the steady
+    # state is continued along the speeds
+    speeds = tracked(grid, progress, grid.size, "{item:g} km/h")
+    for _, lp in plants_along_speed(model, params, speeds, mu_level, v_eps_floor=0.0,
+                                    meta=meta):
         c = design_lqr(lp, inputs, sample_time=sample_time, rel=rel, margins=False)
         controlled = c.controlled
         plants.append(lp)
