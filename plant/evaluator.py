@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from plant import compiled
 from plant.model_info import LocalForm
-from plant.symbolic import SymbolicModel
+from plant.symbolic import SymbolicModel, per_model
 
 __all__ = ["ModelEvaluator", "evaluator", "local_form"]
 
@@ -299,14 +299,8 @@ def _map_nonzeros(M: ca.DM, n: int, nnz: int) -> np.ndarray:
     return np.stack([np.asarray(M[:, k * cols:(k + 1) * cols].nonzeros()) for k in range(n)])
 
 
-_EVAL: dict[int, tuple[SymbolicModel, ModelEvaluator | None]] = {}
-
-
+@per_model
 def evaluator(model: SymbolicModel) -> ModelEvaluator | None:
     """The (per-process cached) :class:`ModelEvaluator` of ``model``, or None if the
     model has no local form."""
-    hit = _EVAL.get(id(model))
-    if hit is None or hit[0] is not model:
-        hit = (model, ModelEvaluator(model) if local_form(model) is not None else None)
-        _EVAL[id(model)] = hit
-    return hit[1]
+    return ModelEvaluator(model) if local_form(model) is not None else None

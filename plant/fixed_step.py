@@ -41,7 +41,7 @@ import numpy as np
 
 from plant import compiled
 from plant.errors import ModelError, ParameterError
-from plant.symbolic import SymbolicModel
+from plant.symbolic import SymbolicModel, per_model
 
 __all__ = ["METHODS", "BatchedStep", "ModelKernels", "StepStats", "kernels"]
 
@@ -154,16 +154,10 @@ class ModelKernels:
         out[...] = np.asarray(fm(X.T, Ut, Pt)).T.reshape(out.shape)
 
 
-_KERNELS: dict[int, tuple[SymbolicModel, ModelKernels]] = {}
-
-
+@per_model
 def kernels(model: SymbolicModel) -> ModelKernels:
     """The (per-process cached) :class:`ModelKernels` of ``model``."""
-    hit = _KERNELS.get(id(model))
-    if hit is None or hit[0] is not model:
-        hit = (model, ModelKernels(model))
-        _KERNELS[id(model)] = hit
-    return hit[1]
+    return ModelKernels(model)
 
 
 @dataclass
@@ -507,15 +501,9 @@ class _Calls:
         call()
 
 
-_CALLS: dict[int, tuple[SymbolicModel, _Calls]] = {}
-
-
+@per_model
 def _calls(model: SymbolicModel) -> _Calls:
-    hit = _CALLS.get(id(model))
-    if hit is None or hit[0] is not model:
-        hit = (model, _Calls(model))
-        _CALLS[id(model)] = hit
-    return hit[1]
+    return _Calls(model)
 
 
 class BatchedStep:

@@ -11,9 +11,10 @@ by :func:`pack_params`; its order is :data:`PARAM_NAMES`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, wraps
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
@@ -188,3 +189,27 @@ class SymbolicModel:
     def symbols(self, names: Mapping[str, int] | None = None) -> dict[str, ca.SX]:
         """Return the state symbols by name."""
         return {n: self.x[i] for i, n in enumerate(self.state_names)}
+
+
+_T = TypeVar("_T")
+
+
+def per_model(build: Callable[[SymbolicModel], _T]) -> Callable[[SymbolicModel], _T]:
+    """Cache ``build(model)`` per model object for the life of the process.
+
+    Keyed by ``id(model)`` and checked by identity, so a new model that reuses a freed
+    id gets its own value; the cache keeps the models it has seen alive. The store is the
+    wrapper's ``cache`` attribute (tests replace it to start empty).
+    """
+
+    @wraps(build)
+    def cached(model: SymbolicModel) -> _T:
+        store: dict[int, tuple[SymbolicModel, _T]] = cached.cache  # type: ignore[attr-defined]
+        hit = store.get(id(model))
+        if hit is None or hit[0] is not model:
+            hit = (model, build(model))
+            store[id(model)] = hit
+        return hit[1]
+
+    cached.cache = {}  # type: ignore[attr-defined]
+    return cached

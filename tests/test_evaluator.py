@@ -71,8 +71,8 @@ def test_vm_fallback_equals_compiled(monkeypatch):
     monkeypatch.setattr(compiled, "_MODEL_LIBS", {})
     import plant.fixed_step as fs
 
-    monkeypatch.setattr(fs, "_CALLS", {})
-    monkeypatch.setattr(fs, "_KERNELS", {})
+    monkeypatch.setattr(fs._calls, "cache", {})
+    monkeypatch.setattr(fs.kernels, "cache", {})
     vm = ModelEvaluator(m)
     assert not vm.compiled
     J_vm = vm.jac(X, op.u, op.p)

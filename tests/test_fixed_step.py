@@ -74,7 +74,7 @@ def test_vm_fallback_equals_compiled(frame, monkeypatch):
     a = BatchedStep(m, dt=1e-3, h=1e-4).step(x0, op.u, op.p)
     import plant.fixed_step as fs
 
-    monkeypatch.setattr(fs, "_CALLS", {})
+    monkeypatch.setattr(fs._calls, "cache", {})
     monkeypatch.setenv("MTBCTL_COMPILE", "0")
     st = BatchedStep(m, dt=1e-3, h=1e-4)
     assert st.backend == "casadi"

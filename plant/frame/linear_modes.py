@@ -17,7 +17,7 @@ from plant.frame.geometry import MAGNETS
 from plant.frame.modes import label_modes
 from plant.model_info import frame_info
 from plant.operating_point import OperatingPoint
-from plant.symbolic import SymbolicModel
+from plant.symbolic import SymbolicModel, per_model
 
 __all__ = [
     "F_MAX_LABEL",
@@ -64,23 +64,16 @@ class FrameMode:
                 "pattern": list(self.pattern), "lateral_share": self.lateral_share}
 
 
-_LABEL_DATA: dict[int, tuple[SymbolicModel, tuple]] = {}
-
-
+@per_model
 def _label_data(model: SymbolicModel) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, float]:
     """Per model (cached): n_q, the modal stiffness matrix, the lateral rows of the
     outward-endpiece and centroid maps, the magnet mass."""
-    hit = _LABEL_DATA.get(id(model))
-    if hit is None or hit[0] is not model:
-        info = frame_info(model)
-        T = info.maps
-        data = (info.n_q, np.diag(np.asarray(info.reduced.omega) ** 2),
-                np.vstack([T[f"{j}1"][1] for j in MAGNETS]),
-                np.vstack([T[f"{j}_c"][1] for j in MAGNETS]),
-                float(info.frame_preset.geometry.magnet_mass))
-        hit = (model, data)
-        _LABEL_DATA[id(model)] = hit
-    return hit[1]
+    info = frame_info(model)
+    T = info.maps
+    return (info.n_q, np.diag(np.asarray(info.reduced.omega) ** 2),
+            np.vstack([T[f"{j}1"][1] for j in MAGNETS]),
+            np.vstack([T[f"{j}_c"][1] for j in MAGNETS]),
+            float(info.frame_preset.geometry.magnet_mass))
 
 
 def label_eigen(model: SymbolicModel, A: np.ndarray, lam: np.ndarray, V: np.ndarray,
