@@ -7,7 +7,8 @@ the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pres
 ``scheduled-both``, ``scheduled-pressure``, the washout variants ``*-hp``
 (controllers/washout.py: only the vibration part of the measurements is fed back), the
 envelope designs ``robust-pressure``, ``robust-both``, ``hinf-pressure``, ``hinf-both``
-and ``mpc-pressure`` (controllers/envelope_designs.py, docs/envelope.md), and on the
+(with washout: ``robust-pressure-hp``, ``hinf-pressure-hp``) and ``mpc-pressure``
+(controllers/envelope_designs.py, docs/envelope.md), and on the
 four-magnet models passive + active ``design-dX+CONTROLLER``, and the passive
 designs ``design-d1``, ``design-d2`` (uncontrolled,
 parameters changed by plant/designs.py on the chapter-3 models) and ``design-d3``
@@ -86,6 +87,18 @@ CONTROLLERS["robust-both"] = robust_factory("both")
 CONTROLLERS["hinf-pressure"] = hinf_factory("pressure")
 CONTROLLERS["hinf-both"] = hinf_factory("both")
 CONTROLLERS["mpc-pressure"] = mpc_factory
+
+
+def _hp_of(name: str) -> ControllerFactory:
+    """The washout variant of ``CONTROLLERS[name]``, looked up when it is designed (so a
+    caller that caches the inner design, e.g. the frame table, caches both)."""
+    def make(lp, model, p, Ts):
+        return _hp(CONTROLLERS[name])(lp, model, p, Ts)
+    return make
+
+
+for _n in ("robust-pressure", "hinf-pressure"):
+    CONTROLLERS[f"{_n}-hp"] = _hp_of(_n)
 """Controller names -> factory(plant at the design point, model, design params, Ts)."""
 
 INDIVIDUAL_MODELS = ("single", "double-series", "double-parallel", "four-magnet-lever",

@@ -457,6 +457,7 @@ def _c_policy_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
                           f"obs_stack {n_stack}")
     nu = len(d["input_names"])
     n_act = pol.n_act
+    hp_a = d.get("obs_highpass_a")
     L = [_c_array(f"{p}_u_op", d["u_nom"]),
          _c_int_array(f"{p}_controlled", d["controlled"]),
          _c_array(f"{p}_obs_offset", d["obs_offset"]),
@@ -464,6 +465,8 @@ def _c_policy_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
          _c_array(f"{p}_cmd_nom", d["cmd_nom"]),
          _c_array(f"{p}_cmd_span", d["cmd_span"]),
          f"static const double {p}_obs_clip = {c_double(d['obs_clip'])};\n"]
+    if hp_a is not None:
+        L.append(f"static const double {p}_obs_hp_a = {c_double(hp_a)};\n")
     with tempfile.TemporaryDirectory() as tmp:
         pol.to_c_header(Path(tmp) / "p.h", prefix=f"{p}_net")
         net = (Path(tmp) / "p.h").read_text(encoding="utf-8")
@@ -472,10 +475,23 @@ def _c_policy_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
             if not ln.startswith(("#ifndef", "#endif", f"#define {p.upper()}_NET_H"))]
     L.append("\n".join(body) + "\n")
     n_obs = pol.n_obs
-    L.append(f"\ntypedef struct {{ float obs[{n_obs}]; int started; }} {p}_state;\n\n")
+    L.append(f"\ntypedef struct {{ float obs[{n_obs}]; double z[{ny}]; int started; }} "
+             f"{p}_state;\n\n")
     L.append(f"static void {p}_reset({p}_state *s)\n{{\n    int i;\n"
              f"    for (i = 0; i < {n_obs}; ++i) s->obs[i] = 0.0f;\n"
+             f"    for (i = 0; i < {ny}; ++i) s->z[i] = 0.0;\n"
              "    s->started = 0;\n}\n\n")
+    # the washout of a policy trained on high-passed observations (obs_highpass_tau):
+    # h = clip(o - z), z <- a z + (1 - a) o, z starting at the first o
+    hp = "" if hp_a is None else f"""
+    for (i = 0; i < {ny}; ++i) {{
+        double o_i = (double)o[i], h;
+        if (!s->started) s->z[i] = o_i;
+        h = o_i - s->z[i];
+        h = h > {p}_obs_clip ? {p}_obs_clip : (h < -{p}_obs_clip ? -{p}_obs_clip : h);
+        s->z[i] = {p}_obs_hp_a * s->z[i] + (1.0 - {p}_obs_hp_a) * o_i;
+        o[i] = (float)h;
+    }}"""
     L.append(f"""static void {p}_update({p}_state *s, const double *y, double *u)
 {{
     float o[{ny}], act[{n_act}];
@@ -484,7 +500,7 @@ def _c_policy_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
         double t = (y[i] - {p}_obs_offset[i]) * {p}_obs_inv_scale[i];
         t = t > {p}_obs_clip ? {p}_obs_clip : (t < -{p}_obs_clip ? -{p}_obs_clip : t);
         o[i] = (float)t;
-    }}
+    }}{hp}
     if (!s->started) {{
         for (k = 0; k < {n_stack}; ++k)
             for (i = 0; i < {ny}; ++i) s->obs[k * {ny} + i] = o[i];

@@ -25,7 +25,10 @@ thesis-ch5-frame, one valve + cylinder per corner): ``frame-brake-ez045``,
 e_z = 0.45 / 0.8 mm, started in the braking steady state (continued in speed from
 20 km/h) nudged by 0.1 mm along asym2 as plant/frame/manoeuvre.py) and
 ``frame-const20-ez047`` (20 km/h, 0.5 s, for tests); designs at 20 km/h, mean mu,
-e_z = 0.47 mm; a stop counts as open below 1 % of its steady force.
+e_z = 0.47 mm; a stop counts as open below 1 % of its steady force. The same braking
+run on the rest of the e_z / mu envelope (:data:`FRAME_ENVELOPE`, for checks off the
+table's four cells): ``frame-brake-ez020-low``, ``frame-brake-ez060-high``,
+``frame-brake-ez100-high``, ``frame-brake-ez100-low``.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from plant.scenarios import Scenario, scenario_params
 from plant.units import kmh_to_ms
 
 __all__ = [
+    "FRAME_ENVELOPE",
     "FRAME_MODELS",
     "SCENARIOS",
     "Scenario",
@@ -80,6 +84,16 @@ SCENARIOS: dict[str, Scenario] = {
         )
         for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3)) for lvl in ("mean", "high")
     },
+    **{
+        f"frame-brake-ez{round(ez * 1e5):03d}-{lvl}": Scenario(
+            f"frame-brake-ez{round(ez * 1e5):03d}-{lvl}",
+            f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
+            f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, "
+            "0.47 mm)", v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl,
+            start="mode", kick=1e-4, design_v=_KMH20, e_z=ez, family="frame", v_off=None,
+        )
+        for ez, lvl in ((0.2e-3, "low"), (0.6e-3, "high"), (1.0e-3, "high"), (1.0e-3, "low"))
+    },
     "frame-const20-ez047": Scenario(
         "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "
         "0.1 mm asym2 nudge, 0.5 s (short, for tests)", kind="constant", v0=_KMH20,
@@ -88,6 +102,10 @@ SCENARIOS: dict[str, Scenario] = {
 }
 """The scenario set (:class:`plant.scenarios.Scenario`, SI). ``frame-*`` scenarios run
 only on the ``four-magnet`` model, the others only on the lever models."""
+
+FRAME_ENVELOPE: tuple[str, ...] = ("frame-brake-ez020-low", "frame-brake-ez060-high",
+                                   "frame-brake-ez100-high", "frame-brake-ez100-low")
+"""Frame braking runs on the e_z / mu envelope beyond the four-magnet table's cells."""
 
 FRAME_MODELS = ("four-magnet",)
 """Models of the flexible-frame family (scenarios with ``family="frame"``)."""

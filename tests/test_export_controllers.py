@@ -43,7 +43,7 @@ def lever4():
 
 
 def _policy_controller(n_stack: int = 3, post: str = "squash", seed: int = 0,
-                       vecnorm: bool = True) -> PolicyController:
+                       vecnorm: bool = True, hp_tau: float | None = None) -> PolicyController:
     """A policy commanding the four corner pressures of the lever model (random weights:
     the export must reproduce any network, trained or not)."""
     rng = np.random.default_rng(seed)
@@ -63,6 +63,8 @@ def _policy_controller(n_stack: int = 3, post: str = "squash", seed: int = 0,
         "cmd_limits": [0.0, 1e6], "input_names": ["u_cmd", *cmds],
         "u_nom": [120.0, 6.8e5, 6.8e5, 6.8e5, 6.8e5],
     }
+    if hp_tau is not None:
+        meta["obs_highpass_tau"] = hp_tau
     mean = var = None
     if vecnorm:
         mean = 0.1 * rng.standard_normal(n_obs)
@@ -192,11 +194,13 @@ def test_c_header_per_corner_washout(lever4, tmp_path, key):
 
 
 @pytest.mark.skipif(CC is None, reason="no C compiler on this system")
-@pytest.mark.parametrize("post,n_stack,vecnorm", [("squash", 3, True), ("clip", 1, False),
-                                                  ("unscale", 2, False)])
-def test_c_header_policy(tmp_path, post, n_stack, vecnorm):
-    c = _policy_controller(n_stack, post, vecnorm=vecnorm)
-    ys = _recorded(c, c._offset)
+@pytest.mark.parametrize("post,n_stack,vecnorm,hp_tau",
+                         [("squash", 3, True, None), ("clip", 1, False, None),
+                          ("unscale", 2, False, None), ("clip", 3, False, 0.05)])
+def test_c_header_policy(tmp_path, post, n_stack, vecnorm, hp_tau):
+    c = _policy_controller(n_stack, post, vecnorm=vecnorm, hp_tau=hp_tau)
+    # a static offset on top of the record: a washout policy must not see it
+    ys = _recorded(c, c._offset * (1.0 if hp_tau is None else 1.05))
     u_c = _c_outputs(c, ys, tmp_path)
     u_py = _python_outputs(c, ys)
     # float MLP in both (numpy float32 vs C float: summation order differs)

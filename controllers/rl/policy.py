@@ -130,6 +130,13 @@ class PolicyController:
                 f"{len(self._offset)} signals x obs_stack {self._n_stack}"
             )
         self._hist: list[np.ndarray] = []
+        tau = meta.get("obs_highpass_tau")
+        if tau is not None and not float(tau) > 0:
+            raise ModelError(f"policy metadata obs_highpass_tau = {tau!r} s must be > 0")
+        self._hp_tau: float | None = None if tau is None else float(tau)
+        self._hp_a = (float(np.exp(-self.sample_time / self._hp_tau))
+                      if self._hp_tau is not None else None)
+        self._z: np.ndarray | None = None
         self.commands: tuple[str, ...] = policy_commands(meta)
         n_c = len(self.commands)
         self._nom = np.broadcast_to(np.asarray(meta["cmd_nom"], float), (n_c,)).copy()
@@ -163,7 +170,11 @@ class PolicyController:
             "operating_point": {"y": dict(zip(self.measurements, self._offset.tolist())),
                                 "u": dict(zip(names, self._u_nom.tolist()))},
             "units": dict(meta.get("units", {})),
-            "observation": "clip((y - y_op) / scale, +-obs_clip), stacked obs_stack times",
+            "observation": "clip((y - y_op) / scale, +-obs_clip), stacked obs_stack times"
+            if self._hp_tau is None else
+            "o = clip((y - y_op) / scale, +-obs_clip); h = clip(o - z, +-obs_clip), "
+            "z <- a z + (1 - a) o (washout, z starts at the first o), stacked obs_stack "
+            "times",
             "command": "u[commands] = cmd_nom + action * cmd_span (limits: actuator model)",
         }
 
@@ -179,6 +190,7 @@ class PolicyController:
             "u_nom": self._u_nom.tolist(), "nominal": dict(self.nominal),
             "obs_offset": self._offset.tolist(), "obs_inv_scale": self._inv_scale.tolist(),
             "obs_clip": self._clip, "obs_stack": self._n_stack,
+            "obs_highpass_a": self._hp_a,
             "cmd_nom": self._nom.tolist(), "cmd_span": self._span.tolist(),
             "policy": p.to_dict(),
         }
@@ -194,8 +206,28 @@ class PolicyController:
         return c
 
     def reset(self) -> None:
-        """Forget the observation history (``obs_stack`` > 1)."""
+        """Forget the observation history (``obs_stack`` > 1) and the washout state."""
         self._hist = []
+        self._z = None
+
+    def features(self, y) -> np.ndarray:
+        """The policy input for measurements ``y`` (advances the washout and history):
+        the env's observation, high-passed if the metadata names ``obs_highpass_tau``
+        (exactly :class:`controllers.rl.imitation.ObsHighpass`), stacked ``obs_stack``
+        times."""
+        obs = self.observation(y)
+        if self._hp_a is not None:
+            o = obs.astype(float)
+            if self._z is None:
+                self._z = o.copy()
+            obs = np.clip(o - self._z, -self._clip, self._clip).astype(np.float32)
+            self._z = self._hp_a * self._z + (1.0 - self._hp_a) * o
+        if self._n_stack > 1:
+            # history of the last obs_stack observations, filled at the first call like
+            # the env's reset
+            self._hist = [*(self._hist or [obs] * self._n_stack)[1:], obs]
+            obs = np.concatenate(self._hist)
+        return obs
 
     def observation(self, y) -> np.ndarray:
         """The env's observation for measurements ``y`` (normalised, clipped, float32)."""
@@ -204,13 +236,7 @@ class PolicyController:
 
     def __call__(self, t: float, y) -> np.ndarray:
         """Absolute model input for measurements ``y`` (SI units)."""
-        obs = self.observation(y)
-        if self._n_stack > 1:
-            # history of the last obs_stack observations, filled at the first call like
-            # the env's reset
-            self._hist = [*(self._hist or [obs] * self._n_stack)[1:], obs]
-            obs = np.concatenate(self._hist)
-        a = self.policy.forward(obs)
+        a = self.policy.forward(self.features(y))
         u = self._u_nom.copy()
         u[self._idx] = self._nom + a * self._span  # limits: enforced by the actuator model
         return u
@@ -221,7 +247,10 @@ class PolicyController:
         of the policy in float64), for linear closed-loop analysis of the harness.
 
         With ``obs_stack`` > 1 this is the static (DC) gain only: every stacked copy is
-        perturbed alike, so the rate information the history carries is not in G.
+        perturbed alike, so the rate information the history carries is not in G. With
+        ``obs_highpass_tau`` it is the gain above the washout corner (the high-passed
+        input perturbed by the same step; the washout's own lag is not in G, and the
+        policy's static gain is zero).
         """
         y0 = self._offset
         n = len(y0)

@@ -9,8 +9,14 @@ noise) on e_z = 0.45 / 0.8 mm and mean / high mu (the scenarios
 
 Rows: uncontrolled, the passive designs D1-D3, LQR / LQG on the four individual cylinder
 pressures (with and without the measurement washout ``-hp``), the scheduled pressure
-LQR, Design 3 with one converter per electrical loop and a voltage LQR (washout), and
-every RL policy given with ``--policy NAME=PATH`` (exported ``policy.json``).
+LQR, the envelope designs (multi-model ``robust-pressure`` and ``hinf-pressure``, with
+and without washout), Design 3 with one converter per electrical loop and a voltage LQR
+(washout), and every RL policy given with ``--policy NAME=PATH`` (exported
+``policy.json``). ``--scenarios envelope`` runs the braking runs on the rest of the
+e_z / mu envelope (:data:`controllers.scenarios.FRAME_ENVELOPE`: e_z 0.2 mm low mu,
+0.6 mm high, 1.0 mm high and low) instead of the table's four cells (``table``).
+The envelope designs linearise a 90-point grid each; they are designed once per
+process (:func:`design_once`) and copied for each run.
 
 Braking-force contract: the brake control unit demands the force of the vibration-free
 steady states along v(t) (nominal voltage and cylinder force), so ``F_eq/dem`` is
@@ -37,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers.scenarios import FRAME_ENVELOPE
 from plant.atomic_io import atomic_write_text, to_jsonable
 
 SCENARIOS = ("frame-brake-ez045", "frame-brake-ez045-high", "frame-brake-ez080",
@@ -53,13 +60,47 @@ ROWS: tuple[tuple[str, str, bool], ...] = (
     ("lqg-pressure", "lqg-pressure", False),
     ("lqg-pressure-hp", "lqg-pressure-hp", False),
     ("scheduled-pressure", "scheduled-pressure", False),
+    ("robust-pressure", "robust-pressure", False),
+    ("robust-pressure-hp", "robust-pressure-hp", False),
+    ("hinf-pressure", "hinf-pressure", False),
+    ("hinf-pressure-hp", "hinf-pressure-hp", False),
     ("d3+lqr-voltage-hp per loop", "design-d3+lqr-voltage-hp", True),
 )
 """(label, evaluation-harness controller name, one converter per loop)."""
 
 FIXED_GAIN_LINEAR = ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure", "lqg-pressure-hp",
-                     "d3+lqr-voltage-hp per loop")
+                     "robust-pressure", "robust-pressure-hp", "hinf-pressure",
+                     "hinf-pressure-hp", "d3+lqr-voltage-hp per loop")
 """Fixed-gain linear controllers (the envelope comparison of RL policies)."""
+
+EXPENSIVE_DESIGNS = ("robust-pressure", "hinf-pressure")
+"""Harness designs made once per process (:func:`design_once`)."""
+
+
+def design_once(names=EXPENSIVE_DESIGNS) -> None:
+    """Cache the designs of ``names`` in this process: the harness designs every run's
+    controller at the same design point (20 km/h, mean mu, e_z = 0.47 mm), and the
+    envelope designs linearise a 90-point grid each. Each run gets a deep copy of the
+    first design (so no state is shared); the washout variants ``-hp`` look their inner
+    design up by name and are cached with it."""
+    import copy
+
+    from controllers import catalogue
+
+    for name in names:
+        factory = catalogue.CONTROLLERS[name]
+        if getattr(factory, "design_once", False):
+            continue
+        cache: dict = {}
+
+        def make(lp, model, p, Ts, _f=factory, _c=cache):
+            key = (model.name, tuple(model.input_names), repr(p), Ts)
+            if key not in _c:
+                _c[key] = _f(lp, model, p, Ts)
+            return copy.deepcopy(_c[key])
+
+        make.design_once = True  # type: ignore[attr-defined]
+        catalogue.CONTROLLERS[name] = make
 
 DEFAULT_OUT = Path("experiments/control/results/frame_table")
 KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s", "u_rms", "du_rms",
@@ -119,8 +160,9 @@ def table_markdown(runs: list[dict]) -> str:
     order = {lab: i for i, (lab, _, _) in enumerate(ROWS)}
     max_re = {(r["scenario"], r["label"]): r["metrics"].get("closed_loop_max_re")
               for r in runs if r["status"] == "ok"}
-    runs = sorted(runs, key=lambda r: (SCENARIOS.index(r["scenario"])
-                                       if r["scenario"] in SCENARIOS else 99,
+    scen = (*SCENARIOS, *FRAME_ENVELOPE)
+    runs = sorted(runs, key=lambda r: (scen.index(r["scenario"])
+                                       if r["scenario"] in scen else 99,
                                        order.get(r["label"], 50), r["label"]))
     for r in runs:
         sc = r["scenario"].replace("frame-brake-", "")
@@ -172,19 +214,25 @@ def envelope_markdown(env: dict) -> str:
 def write_table(out: Path) -> str:
     """Render ``table.md`` / ``table.json`` from the stored runs; return the markdown."""
     runs = load_runs(out)
-    env = envelope(runs)
-    md = table_markdown(runs) + "\n\nWorst case over the scenarios run:\n\n" + \
+    env = envelope([r for r in runs if r["scenario"] in SCENARIOS])
+    md = table_markdown(runs) + "\n\nWorst case over the table's four cells:\n\n" + \
         envelope_markdown(env) + "\n"
+    doc: dict = {"runs": runs, "envelope": env}
+    if any(r["scenario"] not in SCENARIOS for r in runs):
+        doc["envelope_all"] = env_all = envelope(runs)
+        md += ("\nWorst case over every scenario run (the four cells and the envelope "
+               "runs):\n\n" + envelope_markdown(env_all) + "\n")
     atomic_write_text(out / "table.md", md)
-    atomic_write_text(out / "table.json", json.dumps(to_jsonable(
-        {"runs": runs, "envelope": env}), indent=1) + "\n")
+    atomic_write_text(out / "table.json", json.dumps(to_jsonable(doc), indent=1) + "\n")
     return md
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
+    ap.add_argument("--scenarios", default="table",
+                    help="comma-separated scenario names, or 'table' (the four cells), "
+                         "'envelope' (FRAME_ENVELOPE), 'all'")
     ap.add_argument("--rows", default=",".join(lab for lab, _, _ in ROWS),
                     help="labels of ROWS to run (comma separated)")
     ap.add_argument("--policy", action="append", default=[],
@@ -196,16 +244,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--redo", action="store_true", help="re-run stored runs")
     ap.add_argument("--table", action="store_true", help="only render the table")
     a = ap.parse_args(argv)
-    rows = [r for r in ROWS if r[0] in a.rows.split(",")] if a.rows else []
-    for spec in a.policy:
+    rows = []
+    for spec in a.policy:  # the policies first: they are what a new run is made for
         from controllers.rl.policy import register_policy
 
         name, _, path = spec.partition("=")
         key = register_policy(name, path)
         rows.append((key, key, False))
+    rows += [r for r in ROWS if r[0] in a.rows.split(",")] if a.rows else []
+    groups = {"table": SCENARIOS, "envelope": FRAME_ENVELOPE,
+              "all": (*SCENARIOS, *FRAME_ENVELOPE)}
+    scenarios = [n for part in a.scenarios.split(",") for n in groups.get(part, (part,))]
+    design_once()
     if not a.table:
-        for sc in a.scenarios.split(","):
-            for label, ctrl, loops in rows:
+        # row by row (the uncontrolled reference runs are cached per scenario), so a
+        # row's scenarios are complete before the next row starts
+        for label, ctrl, loops in rows:
+            for sc in scenarios:
                 f = _file(a.out, sc, label)
                 if f.exists() and not a.redo:
                     continue
