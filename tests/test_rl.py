@@ -54,7 +54,7 @@ def test_numpy_export_equals_sb3_predict(algo, tmp_path):
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
 def test_c_header_compiles_and_agrees(algo, tmp_path):
     model = _model(algo, seed=1)
     pol = from_sb3(model)
@@ -175,7 +175,8 @@ def test_cli_train_json(tmp_path):
 
 def _td3_config(tmp_path):
     p = tmp_path / "hp.toml"
-    p.write_text("[td3]\nlearning_starts = 100\nbatch_size = 32\n[train]\neval_seeds = [1]\n")
+    p.write_text("[td3]\nn_envs = 4\nlearning_starts = 100\nbatch_size = 32\n"
+                 "[train]\neval_seeds = [1]\n")
     return p
 
 

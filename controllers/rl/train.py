@@ -31,6 +31,7 @@ import numpy as np
 import envs  # noqa: F401  (registers the ids)
 from controllers.rl.evaluate import EvalResult, evaluate_policy
 from controllers.rl.export import ExportedPolicy, from_sb3
+from controllers.rl.offpolicy import WarmConfig, warm_class
 from controllers.rl.policy import env_metadata
 from envs.vector import make_sb3_vec_env
 from plant.atomic_io import (
@@ -146,7 +147,8 @@ class TrainResult:
 
 
 def _build(algo: str, venv, hp: dict, seed: int):
-    from stable_baselines3 import PPO, SAC, TD3
+    import torch
+    from stable_baselines3 import PPO
     from stable_baselines3.common.noise import NormalActionNoise
 
     arch = list(hp["net_arch"])
@@ -162,12 +164,21 @@ def _build(algo: str, venv, hp: dict, seed: int):
            "batch_size": hp["batch_size"], "tau": hp["tau"], "train_freq": hp["train_freq"],
            "gradient_steps": hp["gradient_steps"]}
     if algo == "sac":
-        return SAC("MlpPolicy", venv, policy_kwargs={"log_std_init": hp["log_std_init"],
-                                                     "net_arch": arch}, **off, **common)
+        model = warm_class("sac")("MlpPolicy", venv, ent_coef=hp["ent_coef"],
+                                  policy_kwargs={"log_std_init": hp["log_std_init"],
+                                                 "net_arch": arch}, **off, **common)
+        head = model.actor.log_std
+        if isinstance(head, torch.nn.Linear):
+            # SB3 uses log_std_init only with gSDE; without it the log std is a linear
+            # head of the latent: start it at log_std_init everywhere
+            with torch.no_grad():
+                head.weight.zero_()
+                head.bias.fill_(float(hp["log_std_init"]))
+        return model
     n_act = venv.action_space.shape[0]
     noise = NormalActionNoise(np.zeros(n_act), hp["action_noise_std"] * np.ones(n_act))
-    return TD3("MlpPolicy", venv, action_noise=noise, policy_kwargs={"net_arch": arch},
-               **off, **common)
+    return warm_class("td3")("MlpPolicy", venv, action_noise=noise,
+                             policy_kwargs={"net_arch": arch}, **off, **common)
 
 
 def load_actor(model, policy: ExportedPolicy) -> None:
@@ -293,12 +304,17 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     eval_seeds : list of int, optional
         Overrides ``[train].eval_seeds``.
     init_policy : ExportedPolicy, optional
-        Start PPO's actor from this policy (e.g. behaviour cloning,
-        :mod:`controllers.rl.imitation`): same hidden sizes as ``net_arch``, tanh
-        hidden layers, linear output, ``clip`` post-processing, no observation
-        normalisation. The critic starts untrained; the log-std is ``log_std_init``;
-        for the first ``[ppo].critic_warmup`` steps only the critic learns (the actor
-        is frozen), so the first policy updates use a fitted value function.
+        Start from this policy (e.g. behaviour cloning, :mod:`controllers.rl.imitation`).
+        PPO: its actor is copied (same hidden sizes as ``net_arch``, tanh hidden layers,
+        linear output, ``clip`` post-processing, no observation normalisation); the
+        critic starts untrained; the log-std is ``log_std_init``; for the first
+        ``[ppo].critic_warmup`` steps only the critic learns (the actor is frozen), so
+        the first policy updates use a fitted value function. SAC/TD3: any policy with
+        the env's observation and action sizes; the warm start of
+        :mod:`controllers.rl.offpolicy` (teacher warm-up, actor pre-training, critic
+        warm-up, BC-regularised actor loss; keys ``bc_*``, ``critic_warmup``,
+        ``warmup_noise_std``, ``q_filter`` of ``[sac]``/``[td3]``). The learning
+        curve's first row (step 0) is then ``init_policy`` itself.
 
     Returns
     -------
@@ -325,8 +341,11 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     kwargs = {**gym.spec(env_id).kwargs, **(env_kwargs or {})}
     venv = VecMonitor(make_sb3_vec_env(int(hp["n_envs"]), seed=int(seed), **kwargs))
     model = _build(algo, venv, hp, int(seed))
-    if init_policy is not None:
-        load_actor(model, init_policy)
+    if algo == "ppo":
+        if init_policy is not None:
+            load_actor(model, init_policy)
+    else:
+        model.set_warm_start(init_policy, WarmConfig.from_hyperparams(hp), int(seed))
     # SB3's own training statistics (losses, entropy, ...) go to out/sb3/progress.csv
     # instead of a fresh SB3-<date> folder in the system temp directory per run.
     model.set_logger(configure_sb3_logger(str(out / "sb3"), ["csv"]))
@@ -341,9 +360,10 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
              "header": out / "policy.h", "model": out / "model.zip",
              "summary": out / "summary.json", "sb3_log": out / "sb3" / "progress.csv"}
 
-    def do_eval(n: int) -> EvalResult:
+    def do_eval(n: int, pol: ExportedPolicy | None = None) -> EvalResult:
         t0 = time.perf_counter()
-        pol = from_sb3(model, meta=meta)
+        if pol is None:
+            pol = from_sb3(model, meta=meta)
         res = evaluate_policy(pol.forward, env_id, hp["eval_seeds"], env_kwargs)
         row = {"timesteps": n, "wall_time_s": time.perf_counter() - t_start,
                **{k: v for k, v in res.as_dict().items() if k != "returns"}}
@@ -382,11 +402,14 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
         def _on_training_end(self) -> None:
             report(progress, steps, steps, self.label)
 
-    do_eval(0)
+    # the start: the initial policy itself (PPO's actor equals it; SAC/TD3 reach it by
+    # pre-training after the warm-up)
+    do_eval(0, init_policy if algo != "ppo" else None)
     t_eval[0] = 0.0
     t0 = time.perf_counter()
     loop = _Loop()
-    warm = min(int(hp.get("critic_warmup", 0)), int(steps)) if init_policy is not None else 0
+    warm = (min(int(hp.get("critic_warmup", 0)), int(steps))
+            if init_policy is not None and algo == "ppo" else 0)
     if warm > 0:
         # fine-tuning: fit the critic to the initial actor before the actor moves
         actor = actor_parameters(model)
@@ -408,8 +431,16 @@ def _train(algo: str, env_id: str, steps: int, seed: int, out: str | Path,
     result = TrainResult(out=out, evals=rows, train_time_s=train_time,
                          steps=int(model.num_timesteps), policy=policy,
                          best_return=best["ret"], files=files)
-    atomic_write_json(files["summary"], {"algo": algo, "env_id": env_id, "seed": seed,
-                                         "hyperparams": hp, "env_kwargs": kwargs,
-                                         **result.as_dict()})
+    warm_log = getattr(model, "warm_log", None) if init_policy is not None else None
+    atomic_write_json(files["summary"], {
+        "algo": algo, "env_id": env_id, "seed": seed, "hyperparams": hp,
+        "env_kwargs": kwargs, "init_policy": None if init_policy is None else {
+            "algo": init_policy.meta.get("algo"), "name": init_policy.meta.get("name")},
+        "warm_start": None if not warm_log else {
+            "pretrain_mse": warm_log["pretrain_mse"],
+            "bc_share_mean": (float(np.mean(warm_log["bc_share"]))
+                              if warm_log["bc_share"] else None)},
+        **result.as_dict()})
+    model.logger.close()  # SB3's progress.csv
     venv.close()
     return result

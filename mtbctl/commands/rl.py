@@ -97,6 +97,10 @@ def register(app: typer.Typer) -> None:
             "--env-arg", help="Env argument NAME=VALUE (JSON value), repeatable.")] = None,
         eval_every: Annotated[int | None, typer.Option(
             "--eval-every", help="Evaluate every N steps.", callback=count(1))] = None,
+        init_policy: Annotated[Path | None, typer.Option(
+            "--init-policy", help="Start from this exported policy.json (e.g. a "
+            "behaviour-cloned one): PPO copies it, SAC/TD3 warm-start from it.",
+            callback=input_file)] = None,
         no_progress: Annotated[bool, typer.Option("--no-progress")] = False,
         force: ForceOpt = False,
         json_: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
@@ -110,6 +114,11 @@ def register(app: typer.Typer) -> None:
         env_kwargs = _parse_env_args(env_arg)
         _check_env(env, env_kwargs)
         load_hyperparams(algo, config)
+        init = None
+        if init_policy is not None:
+            from controllers.rl.export import load_policy
+
+            init = load_policy(init_policy)
         check_earlier_run(out, ("policy.json", "policy.npz", "summary.json",
                                 "learning_curve.csv", "best_policy.json"))
         from mtbctl.progress import progress_bar
@@ -118,7 +127,8 @@ def register(app: typer.Typer) -> None:
         with overwrite_policy(True), progress_bar(
                 f"{algo} {env}", enabled=not (no_progress or json_)) as cb:
             res = train(algo, env, steps, seed, out, config=config,
-                        env_kwargs=env_kwargs, progress=cb, eval_every=eval_every)
+                        env_kwargs=env_kwargs, progress=cb, eval_every=eval_every,
+                        init_policy=init)
         data = {"algo": algo, "env_id": env, "seed": seed, **res.as_dict()}
         data.pop("evals")
 
@@ -130,7 +140,8 @@ def register(app: typer.Typer) -> None:
                 t.add_column(col)
             for name in ("untrained", "final"):
                 r = d[name]
-                t.add_row(name, f"{r['mean_return']:.1f}", f"{r['r_vib']:.1f}",
+                shown = "initial" if name == "untrained" and init is not None else name
+                t.add_row(shown, f"{r['mean_return']:.1f}", f"{r['r_vib']:.1f}",
                           f"{r['r_def']:.1f}", f"{r['r_u']:.2f}", f"{r['F_B_mean']:.0f}",
                           f"{r['F_B_osc_rms']:.0f}")
             console.print(t)

@@ -1,0 +1,149 @@
+"""Off-policy training from a cloned policy (controllers/rl/offpolicy.py, train.py)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401
+from controllers.rl.export import from_sb3, load_policy
+from controllers.rl.imitation import bc_policy
+from controllers.rl.offpolicy import WarmConfig, torch_policy, warm_class
+from controllers.rl.policy import env_metadata
+from controllers.rl.train import train
+from envs.vector import make_sb3_vec_env
+from plant.errors import ParameterError
+
+ID = "mtb/SingleVoltage-v1"
+KW = {"start_on_limit_cycle": False}
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    # as train() does: on a shared 2-core machine more threads make small MLPs 10x slower
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _clone(n_obs: int, seed: int = 0, gain: float = 0.3):
+    """A small tanh MLP policy standing in for a DAgger clone (actions of ~0.1)."""
+    rng = np.random.default_rng(seed)
+    layers = [(gain * rng.standard_normal((64, n_obs)), np.zeros(64)),
+              (gain * rng.standard_normal((64, 64)), np.zeros(64)),
+              (0.1 * gain * rng.standard_normal((1, 64)), np.zeros(1))]
+    return bc_policy(layers, env_metadata(ID, {**gym.spec(ID).kwargs, **KW}))
+
+
+def _n_obs() -> int:
+    shape = gym.make(ID, **KW).observation_space.shape
+    assert shape is not None
+    return int(shape[0])
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_warm_up_acts_with_the_clone_and_pretraining_copies_it(algo):
+    import torch
+
+    init = _clone(_n_obs())
+    venv = make_sb3_vec_env(4, seed=0, **{**gym.spec(ID).kwargs, **KW})
+    model = warm_class(algo)("MlpPolicy", venv, learning_starts=400, batch_size=64,
+                             buffer_size=2000, seed=0, device="cpu",
+                             policy_kwargs={"net_arch": [64, 64]})
+    cfg = WarmConfig(bc_pretrain_steps=300, critic_warmup=10_000, warmup_noise_std=0.05)
+    model.set_warm_start(init, cfg, seed=0)
+    model.learn(400)  # warm-up only: no update yet
+    rb = model.replay_buffer
+    obs = rb.observations[:100].reshape(-1, init.n_obs)
+    act = rb.actions[:100].reshape(-1, 1)
+    dev = act - init.forward(obs)
+    # the behaviour is the clone plus the warm-up noise, not uniform random actions
+    assert abs(float(np.std(dev)) - 0.05) < 0.01 and abs(float(np.mean(dev))) < 0.01
+    model.learn(64, reset_num_timesteps=False)  # first update: pre-training
+    assert model.warm_log["pretrain_mse"] < 0.1 * float(np.mean(init.forward(obs) ** 2))
+    pol = from_sb3(model)
+    ref = torch_policy(init, venv.action_space.low, venv.action_space.high)
+    np.testing.assert_allclose(ref(torch.as_tensor(obs[:20])).numpy()[:, 0],
+                               init.forward(obs[:20])[:, 0], atol=1e-6)
+    err = pol.forward(obs) - init.forward(obs)
+    assert float(np.sqrt(np.mean(err ** 2))) < 0.3 * float(np.sqrt(np.mean(
+        init.forward(obs) ** 2)))
+    before = [W.copy() for W in pol.weights]
+    model.learn(128, reset_num_timesteps=False)  # critic warm-up: the actor is frozen
+    for W, W0 in zip(from_sb3(model).weights, before, strict=True):
+        np.testing.assert_array_equal(W, W0)
+    with pytest.raises(ParameterError, match="observations"):
+        model.set_warm_start(_clone(3), cfg)
+
+
+def test_warm_td3_beats_scratch_at_equal_budget_and_exports(tmp_path):
+    """A tiny budget: from scratch TD3 is still far from a damping policy (at 2048 steps
+    it trades the brake force for less vibration, return about -700 against the
+    clone's -6); warm-started from a clone it keeps the clone's damping (the curve
+    starts at the clone), and the
+    trained policy is exported pickle-free and reloads as SB3's TD3."""
+    from stable_baselines3 import TD3
+
+    from controllers.rl.imitation import LinearExpert, dagger
+    from envs.vector import BatchedTrackBrake
+
+    kw = {**gym.spec(ID).kwargs, **KW}
+    batch = BatchedTrackBrake(8, **kw)
+    batch.seed(list(range(8)))
+    res = dagger(batch, LinearExpert.design(batch.setup, "voltage"), iterations=3,
+                 periods=250, epochs=10, seed=0)
+    clone = bc_policy(res.layers, env_metadata(ID, kw))
+    cfg = {"td3": {"learning_starts": 512, "batch_size": 64, "bc_pretrain_steps": 300,
+                   "critic_warmup": 512, "action_noise_std": 0.02}}
+    runs = {}
+    for name, init in (("scratch", None), ("warm", clone)):
+        runs[name] = train("td3", ID, 2048, 0, tmp_path / name, config=cfg, env_kwargs=KW,
+                           eval_every=0, eval_seeds=[7, 8], init_policy=init)
+    warm, scratch = runs["warm"], runs["scratch"]
+    clone_ret = warm.evals[0]["mean_return"]
+    assert warm.evals[0]["timesteps"] == 0
+    # returns are negative: scratch ends far below the clone, warm stays near it and at
+    # the demanded mean force
+    assert scratch.final["mean_return"] < 10 * clone_ret
+    assert warm.final["mean_return"] > 1.5 * clone_ret
+    assert abs(warm.final["F_B_mean"] / warm.final["F_B_ref"] - 1) < 0.03
+    pol = load_policy(tmp_path / "warm" / "policy.json")
+    model = TD3.load(tmp_path / "warm" / "model.zip", device="cpu")
+    obs = np.random.default_rng(0).uniform(-2, 2, (64, pol.n_obs)).astype(np.float32)
+    np.testing.assert_allclose(pol.forward(obs), model.predict(obs, deterministic=True)[0],
+                               atol=1e-6)
+    assert (tmp_path / "warm" / "policy.h").exists()
+
+
+def test_cli_train_from_an_initial_policy(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from controllers.rl.evaluate import evaluate_policy
+    from mtbctl.cli import app
+
+    init = _clone(_n_obs())
+    init.save(tmp_path / "clone")
+    hp = tmp_path / "hp.toml"
+    hp.write_text("[td3]\nn_envs = 4\nlearning_starts = 128\nbatch_size = 32\n"
+                  "bc_pretrain_steps = 50\ncritic_warmup = 64\n[train]\neval_seeds = [3]\n")
+    args = ["train", "--algo", "td3", "--env", ID, "--steps", "256", "--out",
+            str(tmp_path / "run"), "--no-progress", "--json", "--config", str(hp),
+            "--env-arg", "start_on_limit_cycle=false", "--env-arg", "episode_time=0.2"]
+    r = CliRunner().invoke(app, [*args, "--init-policy", str(tmp_path / "clone" /
+                                                             "policy.json")])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output[r.output.index("{"):])
+    want = evaluate_policy(init.forward, ID, [3], {**KW, "episode_time": 0.2})
+    assert data["untrained"]["mean_return"] == pytest.approx(want.mean_return, rel=1e-9)
+    assert data["steps"] == 256
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["warm_start"]["pretrain_mse"] is not None
+    bad = CliRunner().invoke(app, [*args[:-4], "--out", str(tmp_path / "bad"),
+                                   "--init-policy", str(tmp_path / "nope.json")])
+    assert bad.exit_code == 2
