@@ -23,7 +23,7 @@ implicit method is needed for the lever models (the converter lag T_conv = 1 ms 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
@@ -56,19 +56,47 @@ class CompiledFunction:
         The evaluation path in use.
     """
 
-    def __init__(self, fn: ca.Function, use_cc: bool | None = None) -> None:
+    def __init__(self, fn: ca.Function, use_cc: bool | None = None,
+                 extra: Sequence[ca.Function] = (), c_source: str = "") -> None:
         self.fn = fn
         self.n_in, self.n_out = int(fn.n_in()), int(fn.n_out())
+        self.sz_iw, self.sz_w = int(fn.sz_iw()), int(fn.sz_w())
+        self.extra = {f.name(): f for f in extra}
         self._maps: dict[int, ca.Function] = {}
         self._raw: compiled.RawFunction | None = None
+        self._lib: compiled.Library | None = None
+        self._has_driver = bool(c_source)
         if use_cc is None:
             use_cc = compiled.enabled()
         self.backend = "casadi"
         if use_cc:
-            lib = compiled.compile_functions([fn], "mtb_env", ("-O2",))
+            lib = compiled.compile_functions([fn, *extra], "mtb_env", ("-O2",),
+                                             c_source=c_source)
             if lib is not None:
+                self._lib = lib
                 self._raw = lib.raw(fn.name())
                 self.backend = "cc"
+
+    def driver(self):
+        """The ctypes entry point ``<name>_drive(n, buffers, cfg, prm) -> int`` of the
+        hand-written C compiled with the function (:mod:`envs.driver`), or None (no
+        compiled library, or no driver source)."""
+        if self._lib is None or not self._has_driver:
+            return None
+        import ctypes
+
+        cfun = self._lib.symbol(f"{self.fn.name()}_drive")
+        cfun.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        cfun.restype = ctypes.c_int
+        return cfun
+
+    def bind_extra(self, name: str, *arrays: np.ndarray) -> Callable[[], None]:
+        """:meth:`bind` for one of the ``extra`` functions compiled with this one."""
+        fn = self.extra[name]
+        if self._lib is not None:
+            return self._lib.raw(name).bind(list(arrays[:fn.n_in()]),
+                                            list(arrays[fn.n_in():]))
+        return CompiledFunction(fn, use_cc=False).bind(*arrays)
 
     def mapped(self, n: int) -> ca.Function:
         """The casadi function for ``n`` rows in one call (``Function.map(n)``)."""
@@ -115,14 +143,20 @@ _CACHE: dict[tuple, CompiledFunction] = {}
 
 
 def compiled_function(key: tuple, build: Callable[[], ca.Function],
-                      use_cc: bool | None = None) -> CompiledFunction:
+                      use_cc: bool | None = None,
+                      with_extra: Callable[[ca.Function], tuple[Sequence[ca.Function], str]]
+                      | None = None) -> CompiledFunction:
     """Return the (module-level cached) :class:`CompiledFunction` of ``key``.
 
     ``build()`` returns the casadi function; it is called only on a cache miss.
+    ``with_extra(fn)`` returns further functions and hand-written C compiled into the
+    same library (:class:`CompiledFunction`'s ``extra`` and ``c_source``).
     """
     full = (*key, use_cc)
     if full not in _CACHE:
-        _CACHE[full] = CompiledFunction(build(), use_cc)
+        fn = build()
+        extra, src = with_extra(fn) if with_extra is not None else ((), "")
+        _CACHE[full] = CompiledFunction(fn, use_cc, extra, src)
     return _CACHE[full]
 
 

@@ -40,7 +40,8 @@ import casadi as ca
 import numpy as np
 
 from envs.compiled import CompiledFunction, compiled_function
-from envs.kernel import K_HEAD, KernelLayout, env_kernel
+from envs.driver import driver_source
+from envs.kernel import K_HEAD, KernelLayout, env_kernel, obs_function
 from plant.actuation import ACTUATIONS, actuated_model, input_limits, nominal_input
 from plant.actuator_bases import individual_base, loop_source_base
 from plant.actuators import PneumaticCylinder, VoltageSupply
@@ -431,6 +432,17 @@ class PlantSetup:
         return U
 
     @cached_property
+    def obs_eval(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any]:
+        """``(x, p, obs, call)``: buffers and the bound compiled call of the noise-free
+        normalised observation (:func:`envs.kernel.obs_function`); fill ``x``, ``p``,
+        call, read ``obs``."""
+        lay = self.layout
+        x, p, obs = np.zeros(lay.n_x), np.zeros(lay.n_p), np.zeros(lay.n_m)
+        k = self.k_nom.copy()
+        call = self.kernel.bind_extra("mtb_env_obs", x, p, k, obs)
+        return x, p, obs, call
+
+    @cached_property
     def meas_fn(self) -> ca.Function:
         """Casadi function (x, u, p) -> the observed signals (unnormalised)."""
         return self.model.output_fn(self.meas_names)
@@ -685,18 +697,19 @@ def plant_setup(config: EnvConfig) -> PlantSetup:
     key = ("env_kernel", model.name, id(model), float(config.dt), int(config.n_sub),
            cmd_idx, tuple(u_nom.tolist()), meas, vib, alphas, tuple(lo), tuple(hi),
            integrator)
-    layout_box: list[KernelLayout] = []
-
-    def build():
-        fn, lay = env_kernel(model, config.dt, config.n_sub, cmd_idx, u_nom, meas, vib,
-                             alphas, lo, hi, integrator)
-        layout_box.append(lay)
-        return fn
-
-    kernel = compiled_function(key, build, config.use_cc)
-    fn = kernel.fn
     layout = KernelLayout(model.n_states, len(cmd_idx), int(model.p.numel()), len(meas),
                           len(vib))
+
+    def build():
+        return env_kernel(model, config.dt, config.n_sub, cmd_idx, u_nom, meas, vib,
+                          alphas, lo, hi, integrator)[0]
+
+    def with_extra(fn):
+        # the first observation of an episode, and the step driver (envs/driver.py)
+        return [obs_function(model, layout, meas, u_nom)], driver_source(fn, layout)
+
+    kernel = compiled_function(key, build, config.use_cc, with_extra)
+    fn = kernel.fn
     if int(fn.size1_in(3)) != layout.n_z or int(fn.size1_in(4)) != layout.n_k \
             or int(fn.n_in()) != 6:
         raise ModelError("internal: kernel layout mismatch")  # pragma: no cover

@@ -6,7 +6,9 @@ seed gives the same episode in both.
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
@@ -16,7 +18,7 @@ import numpy as np
 from envs.config import PlantSetup
 from plant.units import kmh_to_ms
 
-__all__ = ["Episode", "sample_episode", "speed_table"]
+__all__ = ["Episode", "interp_rows", "sample_episode", "speed_table"]
 
 _N_GRID = 25
 
@@ -128,12 +130,40 @@ def _steady(setup: PlantSetup, p: np.ndarray) -> tuple[np.ndarray, float, np.nda
                 q[iv] = grid[k]
                 x, Fs[k], Fcs[k] = _solve_steady(setup, q, x)
                 xs[k] = x
-        cache[key] = (grid, xs, Fs, Fcs)
-    grid, xs, Fs, Fcs = cache[key]
-    v = float(p[iv])
-    x = np.array([np.interp(v, grid, xs[:, j]) for j in range(xs.shape[1])])
-    F_c = np.array([np.interp(v, grid, Fcs[:, j]) for j in range(Fcs.shape[1])])
-    return x, float(np.interp(v, grid, Fs)), F_c
+        # one table (state, F_B, per-magnet forces) for one interpolation per episode
+        cache[key] = (grid.tolist(), np.column_stack([xs, Fs, Fcs]))
+    grid_l, table = cache[key]
+    row = interp_rows(float(p[iv]), grid_l, table)
+    n_x = len(setup.op.x)
+    return row[:n_x], float(row[n_x]), row[n_x + 1:]
+
+
+def interp_rows(x: float, xp: Sequence[float], fp: np.ndarray) -> np.ndarray:
+    """``numpy.interp(x, xp, fp[:, j])`` for every column j of ``fp`` at once (or of a
+    1-D ``fp``), bit for bit: the same bracket, the same formula
+    ``slope * (x - xp[j]) + fp[j]`` and the same exact-node and NaN rules.
+
+    ``xp`` (increasing) as a list is the fastest (one ``bisect``)."""
+    n = len(xp)
+    if x != x:
+        return np.full(fp.shape[1:], x)
+    if x <= xp[0]:
+        return fp[0].copy()
+    if x >= xp[n - 1]:
+        return fp[n - 1].copy()
+    j = bisect.bisect_right(xp, x) - 1
+    x_j, x_j1 = float(xp[j]), float(xp[j + 1])
+    if x_j == x:
+        return fp[j].copy()
+    lo, hi = fp[j], fp[j + 1]
+    slope = (hi - lo) / (x_j1 - x_j)
+    out = slope * (x - x_j) + lo
+    total = float(out.sum())
+    if total != total:  # a NaN (or inf - inf): numpy's fallbacks, element by element
+        bad = np.isnan(out)
+        out = np.where(bad, slope * (x - x_j1) + hi, out)
+        out = np.where(np.isnan(out) & (lo == hi), lo, out)
+    return out
 
 
 def p_nominal_speed(setup: PlantSetup) -> float:
@@ -166,7 +196,7 @@ def sample_episode(setup: PlantSetup, rng: np.random.Generator) -> Episode:
     else:
         F_ref = np.array([F_ss])
         n_steps = cfg.n_steps
-    n_x = setup.model.n_states
+    n_x = len(x_ss)
     if setup.nudge is not None:
         # frame: the steady state plus a random share of the asym2 mode nudge
         x0 = x_ss + setup.nudge * (cfg.init_noise / 0.05) * rng.uniform(-1.0, 1.0)

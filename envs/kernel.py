@@ -44,7 +44,7 @@ import casadi as ca
 
 from plant.symbolic import PARAM_NAMES, SymbolicModel
 
-__all__ = ["K_HEAD", "KernelLayout", "env_kernel", "rk4_step"]
+__all__ = ["K_HEAD", "KernelLayout", "env_kernel", "obs_function", "rk4_step"]
 
 K_HEAD = ("F_dem", "gain", "w_vib", "w_def", "w_cmd", "w_u", "two_sided", "alpha_max",
           "obs_clip")
@@ -214,6 +214,29 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
     fn = ca.Function("mtb_env", [x, a, p, z, k, nz], [x_next, z_next, obs, r, info],
                      ["x", "a", "p", "z", "k", "n"], ["xn", "zn", "obs", "r", "info"])
     return fn, lay
+
+
+def obs_function(model: SymbolicModel, lay: KernelLayout, meas: Sequence[str],
+                 u_fixed: Sequence[float], name: str = "mtb_env_obs") -> ca.Function:
+    """The noise-free normalised observation ``(x, p, k) -> obs`` at the inputs
+    ``u_fixed`` (an episode's first observation): ``(y - offset) * inv_scale`` clipped
+    to ±``obs_clip``, with ``offset``, ``inv_scale`` and ``obs_clip`` from the kernel's
+    constant vector ``k`` (the kernel's observation without its noise term)."""
+    n_m = len(meas)
+    x = ca.SX.sym("x", lay.n_x)
+    p = ca.SX.sym("p", lay.n_p)
+    k = ca.SX.sym("k", lay.n_k)
+    o = len(K_HEAD)
+    na = lay.n_a
+    off, inv = k[o + 2 * na:o + 2 * na + n_m], k[o + 2 * na + n_m:o + 2 * na + 2 * n_m]
+    clip = k[K_HEAD.index("obs_clip")]
+    exprs = ca.vertcat(*[model.outputs[n] if n in model.outputs
+                         else model.x[model.state_names.index(n)] for n in meas])
+    u = ca.vertcat(*[ca.SX(float(v)) for v in u_fixed])
+    y = ca.substitute([exprs], [ca.vertcat(model.x, model.u, model.p)],
+                      [ca.vertcat(x, u, p)])[0]
+    obs = ca.fmin(ca.fmax((y - off) * inv, -clip), clip)
+    return ca.Function(name, [x, p, k], [obs], ["x", "p", "k"], ["obs"])
 
 
 def _v_index(model: SymbolicModel) -> int:

@@ -6,7 +6,6 @@ the compiled RK4 step of :mod:`envs.compiled`.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from typing import Any
 
@@ -15,6 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.config import EnvConfig, PlantSetup, plant_setup
+from envs.driver import NOISE_BLOCK, REC_HEAD, PeriodDriver
 from envs.episode import Episode, sample_episode
 from envs.errors import ActionError
 from envs.reward import contract_summary
@@ -125,31 +125,24 @@ class TrackBrakeEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
         self.observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
                                             np.float32)
-        # state and kernel filter states in one buffer (one copy per step)
-        nx = lay.n_x
-        self._S = np.zeros(nx + lay.n_z)
-        self._Sn = np.zeros_like(self._S)
-        self._X, self._Z = self._S[:nx], self._S[nx:]
-        self._Xn, self._Zn = self._Sn[:nx], self._Sn[nx:]
-        self._X[:] = s.op.x
-        self._A = np.zeros(lay.n_a)
-        self._P = s.p_nom.copy()
-        self._K = s.k_nom.copy()
-        self._OBS = np.zeros(lay.n_m)
-        self._R = np.zeros(1)
-        self._INFO = np.zeros(lay.n_info)
-        self._N = np.zeros(lay.n_m)  # the period's sensor-noise sample (kernel input)
-        self._call = s.kernel.bind(self._X, self._A, self._P, self._Z, self._K, self._N,
-                                   self._Xn, self._Zn, self._OBS, self._R, self._INFO)
         self._n_stack = int(cfg.obs_stack)
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
-        self._nblock = np.zeros((NOISE_BLOCK, lay.n_m))
-        self._npos = NOISE_BLOCK
         # noise inside the kernel at every period (sample-and-hold draws it in Python at
         # the sample instants only)
         self._kernel_noise = self._noise is not None and self._hold == 1
         self._plain = self._hold == 1 and not cfg.obs_delay and self._n_stack == 1
+        self._braking = cfg.scenario == "braking"
+        # one plant's buffers and the one call of a control period (envs/driver.py)
+        d = self._drv = PeriodDriver(s, 1, self._kernel_noise, self._braking,
+                                     self._braking and not s.frame,
+                                     cfg.n_steps if self._braking else 1)
+        self._X, self._A, self._P, self._Z, self._K = d.X[0], d.A[0], d.P[0], d.Z[0], d.K[0]
+        self._INFO = d.INFO[0]
+        self._nblock = d.NB[0]
+        self._REC = d.REC[:, 0]
+        self._OBS32 = d.OBS32[0]
+        self._i_cmd = len(REC_HEAD)
         self._stack: deque | None = None
         self._held: np.ndarray | None = None
         self._k = 0
@@ -163,6 +156,15 @@ class TrackBrakeEnv(gym.Env):
         self._dt = cfg.dt
         self._v_index = s.v_index
         self._stepper = s.make_stepper()
+
+    @property
+    def _npos(self) -> int:
+        """Position of the next sensor-noise sample in the block."""
+        return int(self._drv.POS[0])
+
+    @_npos.setter
+    def _npos(self, value: int) -> None:
+        self._drv.POS[0] = value
 
     # --- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -182,6 +184,12 @@ class TrackBrakeEnv(gym.Env):
         self._n_steps = ep.n_steps
         self._v_tab = ep.v_tab
         self._F_ref = ep.F_ref
+        d = self._drv
+        d.KSTEP[0] = 0
+        d.NSTEPS[0] = ep.n_steps
+        if ep.v_tab is not None:
+            d.VT[0, :ep.n_steps] = ep.v_tab
+            d.FR[0, :ep.n_steps] = ep.F_ref
         obs = measure_at(self.setup, ep.x0, ep.p)
         self._held = None
         obs = self._sensed(obs, 0)
@@ -205,77 +213,69 @@ class TrackBrakeEnv(gym.Env):
             A[:] = action
         else:
             A[:] = self._check_shape(action)
-        k = self._k
-        if self._v_tab is not None:
-            self._P[self._v_index] = self._v_tab[k]
-            self._K[0] = self._F_ref[k]
         if self._stepper is not None:
+            if self._v_tab is not None:
+                k = min(self._k, self._n_steps - 1)
+                self._P[self._v_index] = self._v_tab[k]
+                self._K[0] = self._F_ref[k]
             self._frame_step(action)
-        if self._kernel_noise:
-            if self._npos >= NOISE_BLOCK:
-                self._nblock = self.np_random.standard_normal(self._nblock.shape)
-                self._npos = 0
-            self._N[:] = self._nblock[self._npos]
-            self._npos += 1
-        self._call()
-        iv = self._INFO.tolist()
-        if iv[7] < 0.5:
-            raise ActionError(f"action {np.asarray(action).tolist()!r} is not finite; "
-                              "expected numbers in [-1, 1]")
-        self._S[:] = self._Sn
-        k += 1
-        self._k = k
-        n = self._n_steps
-        r_vib, r_def, r_cmd, r_u = iv[2], iv[3], iv[4], iv[5]
-        if iv[6] > 0.5:
-            reward = float(self._R[0])
-            terminated = self._v_tab is not None and k >= n
-            r_term = 0.0
-            obs = self._OBS.astype(np.float32)
-        else:
-            r_term = -float(n - k + 1)
-            finite = math.isfinite(iv[0]) and math.isfinite(float(self._X.sum()))
-            if not finite:
-                r_vib = r_def = r_cmd = 0.0
-            reward = r_term + r_vib + r_def + r_cmd + r_u
-            terminated = True
-            obs = np.zeros(self.setup.n_meas, np.float32)
-        truncated = (not terminated) and k >= n
+        if self._drv.drive() < 0:
+            self._redrive(action)
+        rec = self._REC.tolist()
+        self._k += 1
+        obs = self._OBS32.copy()  # zeros once integrity is lost
+        terminated = rec[4] > 0.5
+        truncated = rec[5] > 0.5
         if not self._plain:
             if not self._kernel_noise:
-                obs = self._sensed(obs, k)
+                obs = self._sensed(obs, self._k)
             if self.config.obs_delay:
                 self._delay.append(obs)
                 obs = self._delay[0]
             if self._n_stack > 1:
                 self._stack.append(obs)
                 obs = np.concatenate(self._stack)
+        i = self._i_cmd
         na = self._n_a
         if na == 1:
-            cmd, applied = iv[8], iv[9]
-            saturated = applied != cmd
+            cmd, applied = rec[i], rec[i + 1]
         else:
-            cmd = self._INFO[8:8 + na].copy()
-            applied = self._INFO[8 + na:8 + 2 * na].copy()
-            saturated = bool(np.any(applied != cmd))
+            c = self._REC[i:i + 2 * na].copy()
+            cmd, applied = c[:na], c[na:]
         info = {
-            "t": k * self._dt, "F_B": iv[0], "F_B_mean": iv[1],
-            "F_B_ref": float(self._K[0]), "cmd": cmd, "cmd_applied": applied,
-            "saturated": saturated, "r_vib": r_vib, "r_def": r_def, "r_cmd": r_cmd,
-            "r_u": r_u, "r_term": r_term,
+            "t": rec[12], "F_B": rec[6], "F_B_mean": rec[7], "F_B_ref": rec[13],
+            "cmd": cmd, "cmd_applied": applied, "saturated": rec[3] > 0.5,
+            "r_vib": rec[8], "r_def": rec[9], "r_cmd": rec[10], "r_u": rec[11],
+            "r_term": rec[1],
         }
         if terminated or truncated:
             s = self.setup
-            info["contract"] = contract_summary(self._Z, s.layout, k, self._dt, s.cmd_names)
+            info["contract"] = contract_summary(self._Z, s.layout, self._k, self._dt,
+                                                s.cmd_names)
         if self._history is not None:
             h = self._history
             h["t"].append(info["t"])
-            h["F_B"].append(iv[0])
-            h["F_B_mean"].append(iv[1])
-            h["cmd"].append(self._INFO[8 + na:8 + 2 * na].copy())
+            h["F_B"].append(rec[6])
+            h["F_B_mean"].append(rec[7])
+            h["cmd"].append(self._REC[i + na:i + 2 * na].copy())
             if self.render_mode == "human":
                 self.render()
-        return obs, reward, terminated, truncated, info
+        return obs, rec[0], terminated, truncated, info
+
+    def _redrive(self, action) -> None:
+        """The driver asked for a new noise block (then drive again) or found a
+        non-finite action (raise)."""
+        d = self._drv
+        rc = -2
+        while rc == -2:
+            self._nblock[...] = self.np_random.standard_normal(self._nblock.shape)
+            d.POS[0] = 0
+            rc = self._drv.drive()
+        if rc == -3:
+            raise ActionError(f"action {np.asarray(action).tolist()!r} is not finite; "
+                              "expected numbers in [-1, 1]")
+        if rc < 0:  # pragma: no cover - the generated code does not fail
+            raise RuntimeError("compiled control period failed")
 
     def render(self):
         """Plot the recent brake force, its mean and the commands (last 0.5 s)."""
@@ -344,19 +344,14 @@ class TrackBrakeEnv(gym.Env):
         if self._hold > 1 and self._held is not None and k % self._hold:
             return self._held.copy()
         if self._noise is not None:
-            if self._npos >= NOISE_BLOCK:
-                self._nblock = self.np_random.standard_normal(self._nblock.shape)
-                self._npos = 0
-            obs = add_noise(obs, self._noise, self._nblock[self._npos],
-                            self.config.obs_clip)
-            self._npos += 1
+            d = self._drv
+            if d.POS[0] >= NOISE_BLOCK:
+                self._nblock[...] = self.np_random.standard_normal(self._nblock.shape)
+                d.POS[0] = 0
+            obs = add_noise(obs, self._noise, self._nblock[d.POS[0]], self.config.obs_clip)
+            d.POS[0] += 1
         self._held = obs
         return obs
-
-
-NOISE_BLOCK = 256
-"""Sensor-noise samples drawn from the env's generator at a time (per signal), kept
-across episodes; the batched env draws the same blocks per plant."""
 
 
 def add_noise(obs: np.ndarray, std: np.ndarray, z: np.ndarray, clip: float) -> np.ndarray:
@@ -368,8 +363,10 @@ def add_noise(obs: np.ndarray, std: np.ndarray, z: np.ndarray, clip: float) -> n
 
 
 def measure_at(setup: PlantSetup, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Normalised, clipped observation (float32) of the state ``x`` (as the kernel)."""
-    y = np.asarray(setup.meas_fn(x, setup.u_nom, p)).ravel()
-    c = setup.config.obs_clip
-    o = np.minimum(np.maximum((y - setup.obs_offset) * (1.0 / setup.obs_scale), -c), c)
-    return o.astype(np.float32)
+    """Normalised, clipped, noise-free observation (float32) of the state ``x`` at the
+    nominal commands (as the kernel; :func:`envs.kernel.obs_function`)."""
+    xb, pb, ob, call = setup.obs_eval
+    xb[:] = x
+    pb[:] = p
+    call()
+    return ob.astype(np.float32)

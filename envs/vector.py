@@ -28,11 +28,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from envs.config import EnvConfig, plant_setup
+from envs.driver import NOISE_BLOCK, REC_HEAD, PeriodDriver
 from envs.episode import sample_episode
 from envs.errors import ActionError
-from envs.kernel import INFO_HEAD
 from envs.reward import contract_summary
-from envs.track_brake import NOISE_BLOCK, add_noise, measure_at
+from envs.track_brake import add_noise, measure_at
 
 __all__ = ["BatchedTrackBrake", "TrackBrakeSB3VecEnv", "TrackBrakeVectorEnv"]
 
@@ -40,7 +40,7 @@ INFO_KEYS = ("t", "F_B", "F_B_mean", "F_B_ref", "cmd", "cmd_applied", "saturated
              "r_vib", "r_def", "r_cmd", "r_u", "r_term")
 """Per-step info entries (arrays over the plants; ``cmd``, ``cmd_applied`` (N, n_a))."""
 
-_I_CMD = len(INFO_HEAD)
+_I_CMD = len(REC_HEAD)
 
 
 class BatchedTrackBrake:
@@ -68,35 +68,26 @@ class BatchedTrackBrake:
         self.single_action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
         self.single_observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
                                                    np.float32)
-        self.X = np.tile(s.op.x, (n, 1))
-        self.A = np.zeros((n, lay.n_a))
-        self.P = np.tile(s.p_nom, (n, 1))
-        self.Z = np.zeros((n, lay.n_z))
-        self.K = np.tile(s.k_nom, (n, 1))
-        self.Xn = np.zeros_like(self.X)
-        self.Zn = np.zeros_like(self.Z)
-        self.nblock = np.zeros((n, NOISE_BLOCK, lay.n_m))
-        self.npos = np.full(n, NOISE_BLOCK, dtype=np.int64)
-        self.OBS = np.zeros((n, lay.n_m))
-        self.R = np.zeros((n, 1))
-        self.INFO = np.zeros((n, lay.n_info))
-        self.N = np.zeros((n, lay.n_m))  # sensor-noise samples of the period (kernel input)
-        self._call = s.kernel.bind(self.X, self.A, self.P, self.Z, self.K, self.N, self.Xn,
-                                   self.Zn, self.OBS, self.R, self.INFO)
         self._nm = lay.n_m
         self._braking = cfg.scenario == "braking"
-        n_max = cfg.n_steps
-        self.V_TAB: Any = np.zeros((n, n_max)) if self._braking else None
-        self.F_REF = np.zeros((n, n_max if self._braking else 1))
-        self.n_steps = np.full(n, n_max, dtype=np.int64)
-        self.k = np.zeros(n, dtype=np.int64)
-        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None
         self._kernel_noise = self._noise is not None and self._hold == 1
+        n_max = cfg.n_steps
+        # the plants' buffers and the one call of a control period (envs/driver.py)
+        d = self._drv = PeriodDriver(s, n, self._kernel_noise, self._braking,
+                                     self._braking and not s.frame,
+                                     n_max if self._braking else 1)
+        self.X, self.A, self.P, self.Z, self.K = d.X, d.A, d.P, d.Z, d.K
+        self.INFO, self.nblock, self.npos = d.INFO, d.NB, d.POS
+        self.k, self.n_steps = d.KSTEP, d.NSTEPS
+        self.V_TAB: Any = d.VT if self._braking else None
+        self.F_REF = d.FR
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(n)]
         self.delay = np.zeros((n, cfg.obs_delay + 1, s.n_meas), np.float32)
         self.stack = np.zeros((n, int(cfg.obs_stack), s.n_meas), np.float32)
         self.held = np.zeros((n, s.n_meas), np.float32)
+        self.n_done = 0
         self._rows = np.arange(n)
         self.draws: list[dict] = [{} for _ in range(n)]
         self._stepper = s.make_stepper()
@@ -110,36 +101,50 @@ class BatchedTrackBrake:
 
     def reset_one(self, i: int) -> tuple[np.ndarray, dict]:
         """Start a new episode of plant ``i``; returns its observation and info."""
+        obs, infos = self.reset_rows([i])
+        return obs[0], infos[0]
+
+    def reset_rows(self, rows) -> tuple[np.ndarray, list[dict]]:
+        """Start new episodes of the plants ``rows`` (each from its own generator, as
+        :meth:`reset_one` one by one); returns their observations (len(rows), n_obs)
+        and infos."""
         s = self.setup
-        ep = sample_episode(s, self.rngs[i])
-        self.X[i] = ep.x0
+        idx = np.asarray(rows, dtype=np.int64).reshape(-1)
+        eps = [sample_episode(s, self.rngs[i]) for i in idx.tolist()]
+        self.X[idx] = [ep.x0 for ep in eps]
         if self._stepper is not None:
-            self._stepper.reset_rows([i])
-        self.P[i] = ep.p
-        self.Z[i] = ep.z0
-        self.K[i, 0] = ep.F_ref[0]
-        self.k[i] = 0
-        self.n_steps[i] = ep.n_steps
+            self._stepper.reset_rows(idx.tolist())
+        self.P[idx] = [ep.p for ep in eps]
+        self.Z[idx] = [ep.z0 for ep in eps]
+        f0 = [float(ep.F_ref[0]) for ep in eps]
+        self.K[idx, 0] = f0
+        self.k[idx] = 0
+        self.n_steps[idx] = [ep.n_steps for ep in eps]
         if self._braking:
-            self.V_TAB[i] = 0.0
-            self.V_TAB[i, :ep.n_steps] = ep.v_tab
-            self.F_REF[i] = ep.F_ref[-1]
-            self.F_REF[i, :ep.n_steps] = ep.F_ref
-        self.draws[i] = dict(ep.draws)
-        obs = self._sensed_row(measure_at(s, ep.x0, ep.p), i, 0)
-        self.delay[i] = obs
-        info = {"t": 0.0, "F_B_ref": float(ep.F_ref[0]), "draws": dict(ep.draws)}
-        self.stack[i] = obs
-        return self.stack[i].reshape(-1).copy(), info
+            for i, ep in zip(idx.tolist(), eps, strict=True):
+                self.V_TAB[i] = 0.0
+                self.V_TAB[i, :ep.n_steps] = ep.v_tab
+                self.F_REF[i] = ep.F_ref[-1]
+                self.F_REF[i, :ep.n_steps] = ep.F_ref
+        obs = np.empty((len(eps), s.n_meas), np.float32)
+        for j, ep in enumerate(eps):
+            obs[j] = measure_at(s, ep.x0, ep.p)
+        if self._noise is not None:
+            obs = add_noise(obs, self._noise, self._draw(idx), self.config.obs_clip)
+        self.held[idx] = obs
+        self.delay[idx] = obs[:, None, :]
+        self.stack[idx] = obs[:, None, :]
+        infos = []
+        for i, ep, f in zip(idx.tolist(), eps, f0, strict=True):
+            self.draws[i] = dict(ep.draws)
+            infos.append({"t": 0.0, "F_B_ref": f, "draws": dict(ep.draws)})
+        if self.stack.shape[1] == 1:
+            return obs, infos
+        return self.stack[idx].reshape(len(eps), -1), infos
 
     def reset_all(self) -> tuple[np.ndarray, list[dict]]:
         """Reset every plant."""
-        obs = np.zeros((self.num_envs, self.setup.n_obs), np.float32)
-        infos = []
-        for i in range(self.num_envs):
-            obs[i], info = self.reset_one(i)
-            infos.append(info)
-        return obs, infos
+        return self.reset_rows(range(self.num_envs))
 
     # --- stepping -----------------------------------------------------------------------
     def check_actions(self, actions) -> np.ndarray:
@@ -157,54 +162,36 @@ class BatchedTrackBrake:
         return a
 
     def step(self, actions):
-        """Advance every plant one period (no reset); returns obs, r, term, trunc, info."""
+        """Advance every plant one period (no reset); returns obs, r, term, trunc, info.
+
+        ``n_done`` is then the number of plants whose episode ended.
+        """
         if type(actions) is np.ndarray and actions.shape == self.A.shape:
             self.A[...] = actions
         else:
             self.A[...] = self.check_actions(actions)
         cfg = self.config
-        k = self.k
-        if self._braking:
-            kc = np.minimum(k, self.n_steps - 1)
-            self.P[:, self.setup.v_index] = self.V_TAB[self._rows, kc]
-            self.K[:, 0] = self.F_REF[self._rows, kc]
+        d = self._drv
         if self._stepper is not None:
+            if self._braking:
+                kc = np.minimum(self.k, self.n_steps - 1)
+                self.P[:, self.setup.v_index] = self.V_TAB[self._rows, kc]
+                self.K[:, 0] = self.F_REF[self._rows, kc]
             if not np.isfinite(self.A).all():
                 bad = np.flatnonzero(~np.isfinite(self.A).all(axis=1)).tolist()
                 raise ActionError(f"actions of plant(s) {bad} are not finite")
             self.X[...] = self.setup.frame_advance(
                 self._stepper, self.X, self.setup.command_inputs(self.A), self.P)
-        if self._kernel_noise:
-            self.N[...] = self._draw(self._rows)
-        self._call()
-        INFO = self.INFO
-        if not INFO[:, 7].all():
-            bad = np.flatnonzero(INFO[:, 7] < 0.5).tolist()
-            raise ActionError(f"actions of plant(s) {bad} are not finite")
-        self.X[...] = self.Xn
-        self.Z[...] = self.Zn
-        k += 1
-        reward = self.R[:, 0].copy()
-        intact = INFO[:, 6] > 0.5
-        obs = self.OBS.astype(np.float32)
-        r_vib, r_def, r_cmd, r_u = (INFO[:, j].copy() for j in (2, 3, 4, 5))
-        r_term = np.zeros(self.num_envs)
-        n = self.n_steps
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        if not intact.all():
-            broken = ~intact
-            finite = np.isfinite(self.X.sum(axis=1)) & np.isfinite(INFO[:, 0])
-            r_term[broken] = -(n[broken] - k[broken] + 1).astype(float)
-            lost = broken & ~finite
-            r_vib[lost] = r_def[lost] = r_cmd[lost] = 0.0
-            reward = np.where(broken, r_term + r_vib + r_def + r_cmd + r_u, reward)
-            obs[broken] = 0.0
-            terminated |= broken
-        if self._braking:
-            terminated |= k >= n
-        truncated = ~terminated & (k >= n)
+        rc = self._drv.drive()
+        if rc < 0:
+            rc = self._redrive()
+        self.n_done = rc
+        obs = d.OBS32.copy()  # zeros once integrity is lost
+        rec = d.REC.copy()
+        flags = d.FLAGS.copy().view(bool)
+        terminated, truncated = flags[0], flags[1]
         if self._hold > 1:
-            obs = self._sensed_all(obs, k)
+            obs = self._sensed_all(obs, self.k)
         if cfg.obs_delay:
             self.delay[:, :-1] = self.delay[:, 1:]
             self.delay[:, -1] = obs
@@ -214,20 +201,33 @@ class BatchedTrackBrake:
             self.stack[:, -1] = obs
             obs = self.stack.reshape(self.num_envs, -1).copy()
         na = self._n_a
-        cmd = INFO[:, _I_CMD:_I_CMD + na].copy()
-        applied = INFO[:, _I_CMD + na:_I_CMD + 2 * na].copy()
+        i = _I_CMD
         if na == 1:
-            cmd, applied = cmd[:, 0], applied[:, 0]
-            saturated = applied != cmd
+            cmd, applied = rec[i], rec[i + 1]
         else:
-            saturated = np.any(applied != cmd, axis=1)
+            cmd, applied = rec[i:i + na].T, rec[i + na:i + 2 * na].T
         info = {
-            "t": k * cfg.dt, "F_B": INFO[:, 0].copy(), "F_B_mean": INFO[:, 1].copy(),
-            "F_B_ref": self.K[:, 0].copy(), "cmd": cmd, "cmd_applied": applied,
-            "saturated": saturated, "r_vib": r_vib, "r_def": r_def, "r_cmd": r_cmd,
-            "r_u": r_u, "r_term": r_term,
+            "t": rec[12], "F_B": rec[6], "F_B_mean": rec[7], "F_B_ref": rec[13], "cmd": cmd,
+            "cmd_applied": applied, "saturated": flags[2], "r_vib": rec[8], "r_def": rec[9],
+            "r_cmd": rec[10], "r_u": rec[11], "r_term": rec[1],
         }
-        return obs, reward, terminated, truncated, info
+        return obs, rec[0], terminated, truncated, info
+
+    def _redrive(self) -> int:
+        """New noise blocks for the plants that used theirs up (then drive again), or
+        raise for non-finite actions."""
+        rc = -2
+        while rc == -2:
+            exhausted = np.flatnonzero(self.npos >= NOISE_BLOCK)
+            for i in exhausted:
+                self.nblock[i] = self.rngs[i].standard_normal(self.nblock.shape[1:])
+                self.npos[i] = 0
+            rc = self._drv.drive()
+        if rc == -3:
+            raise ActionError(f"actions of plant(s) {self._drv.bad_rows()} are not finite")
+        if rc < 0:  # pragma: no cover - the generated code does not fail
+            raise RuntimeError("compiled control period failed")
+        return rc
 
     def contract(self, i: int) -> dict:
         """Braking-force contract metrics of plant ``i``'s episode so far."""
@@ -246,15 +246,6 @@ class BatchedTrackBrake:
         pos[rows] += 1
         return z
 
-    def _sensed_row(self, obs: np.ndarray, i: int, k: int) -> np.ndarray:
-        if self._hold > 1 and k % self._hold:
-            return self.held[i].copy()
-        if self._noise is not None:
-            z = self._draw(np.array([i]))[0]
-            obs = add_noise(obs, self._noise, z, self.config.obs_clip)
-        self.held[i] = obs
-        return obs
-
     def _sensed_all(self, obs: np.ndarray, k: np.ndarray) -> np.ndarray:
         """Noise and sample-and-hold for every plant at its period count ``k``."""
         sample = (k % self._hold == 0) if self._hold > 1 else np.ones(len(k), bool)
@@ -270,6 +261,19 @@ class BatchedTrackBrake:
 def _split_info(info: dict, i: int) -> dict:
     return {k: ((v[i].item() if v.ndim == 1 else v[i].copy()) if isinstance(v, np.ndarray)
                 else v[i]) for k, v in info.items()}
+
+
+def _split_rows(info: dict, idx: np.ndarray) -> list[dict]:
+    """``[_split_info(info, i) for i in idx]`` with one gather per entry."""
+    cols = {}
+    for k, v in info.items():
+        if isinstance(v, np.ndarray):
+            sel = v[idx]
+            cols[k] = sel.tolist() if v.ndim == 1 else list(sel)
+        else:
+            cols[k] = [v[i] for i in idx.tolist()]
+    keys = list(cols)
+    return [dict(zip(keys, vals, strict=True)) for vals in zip(*cols.values(), strict=True)]
 
 
 class TrackBrakeVectorEnv(VectorEnv):
@@ -315,16 +319,17 @@ class TrackBrakeVectorEnv(VectorEnv):
         """Step every plant; finished plants are reset in the same step."""
         b = self.batch
         obs, reward, term, trunc, info = b.step(actions)
-        done = term | trunc
-        if done.any():
+        if b.n_done:
+            done = term | trunc
             idx = np.flatnonzero(done)
             final_obs = np.empty(self.num_envs, dtype=object)
             final_info = np.empty(self.num_envs, dtype=object)
-            for i in idx:
-                final_obs[i] = obs[i].copy()
-                final_info[i] = _split_info(info, i)
-                final_info[i]["contract"] = b.contract(int(i))
-                obs[i], _ = b.reset_one(int(i))
+            rows = idx.tolist()
+            for i, inf, o in zip(rows, _split_rows(info, idx), obs[idx], strict=True):
+                final_obs[i] = o
+                inf["contract"] = b.contract(i)
+                final_info[i] = inf
+            obs[idx] = b.reset_rows(idx)[0]
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         return obs, reward, term, trunc, info
@@ -384,11 +389,15 @@ def _sb3_class():
             rv, rd, ru, fb = (info[k].tolist() for k in ("r_vib", "r_def", "r_u", "F_B"))
             infos = [{"r_vib": rv[i], "r_def": rd[i], "r_u": ru[i], "F_B": fb[i]}
                      for i in range(self.num_envs)]
-            for i in np.flatnonzero(done):
-                infos[i]["terminal_observation"] = obs[i].copy()
-                infos[i]["contract"] = b.contract(int(i))
-                infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-                obs[i], self.reset_infos[i] = b.reset_one(int(i))
+            if b.n_done:
+                idx = np.flatnonzero(done)
+                for i in idx.tolist():
+                    infos[i]["terminal_observation"] = obs[i].copy()
+                    infos[i]["contract"] = b.contract(i)
+                    infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
+                obs[idx], new_infos = b.reset_rows(idx)
+                for i, inf in zip(idx.tolist(), new_infos, strict=True):
+                    self.reset_infos[i] = inf
             return obs, reward.astype(np.float32), done, infos
 
         def close(self) -> None:
