@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 
@@ -12,7 +13,12 @@ from mtbctl.cli import COMMAND_MODULES, COMMANDS, app, load_module_commands
 
 runner = CliRunner()
 
-HEAVY = ("plant.models", "casadi", "control", "scipy", "matplotlib", "mtbctl.commands")
+HEAVY = ("plant.models", "casadi", "control", "scipy", "matplotlib", "mtbctl.commands",
+         "numpy", "torch", "stable_baselines3", "gymnasium", "envs", "controllers",
+         "rich", "pandas")
+"""Modules ``mtbctl --help`` must not import (start-up time; checked in a subprocess
+through ``sys.modules``, not by a clock: experiments/benchmarks/cli_startup.py
+measures the time)."""
 
 
 def _first_paragraph(text: str) -> str:
@@ -39,6 +45,17 @@ def test_root_help_imports_no_command_module():
     assert out.strip().splitlines()[-1] == "[]"
     for name in COMMANDS:
         assert name in out
+
+
+def test_root_help_imports_only_the_error_types_of_the_plant():
+    code = ("import sys\nfrom mtbctl.cli import main\ntry:\n    main(['--help'])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('plant', 'mtbctl')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    mods = set(ast.literal_eval(out.strip().splitlines()[-1]))
+    assert mods <= {"plant", "plant.errors", "mtbctl", "mtbctl.cli", "mtbctl.cli_errors"}
 
 
 def test_flags_have_no_type_placeholder():
