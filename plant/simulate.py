@@ -23,8 +23,13 @@ scipy Radau + casadi f and Jacobian         21.8        0.0245364
 
 All agree to 5e-7 relative on the limit-cycle amplitude; CVODES is 40x faster than the
 best scipy method because the whole Newton/BDF loop stays in compiled code (scipy calls
-back into Python for every right-hand side). CVODES is therefore the default; its
-forward sensitivities also give the monodromy matrix of :mod:`plant.limit_cycle`.
+back into Python for every right-hand side). CVODES is therefore the adaptive
+integrator; its forward sensitivities also give the monodromy matrix of
+:mod:`plant.limit_cycle`. The default ``method="auto"`` runs open-loop simulations of
+models that are not stiff with the compiled fixed-step RK4 loop instead (h = 0.1 ms,
+safeguard :data:`AUTO_RHO_H`): measured 1.4–2.1x faster than CVODES at rtol 1e-8 and
+100–1000x more accurate (docs/timedomain.md "Decisions",
+``experiments/benchmarks/integrator_default.py``).
 The scipy path (``method="LSODA"|"BDF"|"Radau"``) remains for continuous controllers
 written in Python (they cannot live inside CVODES) and for cross-checks.
 
@@ -75,6 +80,14 @@ SCIPY_METHODS = ("LSODA", "BDF", "Radau")
 
 FIXED_METHODS = ("trapezoidal", "rk4")
 """Fixed-step methods (:mod:`plant.fixed_step`, compiled; substep ``h``)."""
+
+AUTO_RHO_H = 0.2
+"""``method="auto"`` runs an open-loop simulation with compiled RK4 while
+ρ(df/dx) · h <= this value (ρ the spectral radius of the Jacobian) at the start, at
+every tenth of the run and at its end; else (stiff models such as the four-magnet
+frame, or a run whose Jacobian grows) with CVODES. At 0.2 RK4 is far inside its
+stability region (|λ h| <= 2.78 on the real axis) and its error per step,
+~(λ h)^5 / 120 relative, is below 3e-6 for the fastest mode."""
 
 
 @dataclass(frozen=True)
@@ -340,9 +353,12 @@ class Simulator:
     rtol, atol : float
         Relative and absolute integration tolerances (error control of CVODES / scipy).
     method : str
-        ``"cvodes"`` (default), ``"idas"``, one of :data:`SCIPY_METHODS` or of
-        :data:`FIXED_METHODS` (open loop only; the four-magnet frame's fast integrator,
-        docs/frame.md "Speed").
+        ``"auto"`` (default): compiled RK4 with substep ``h`` for open-loop runs of
+        non-stiff models (the safeguard :data:`AUTO_RHO_H`), CVODES otherwise (closed
+        loops, stiff models); ``"cvodes"``, ``"idas"``, one of :data:`SCIPY_METHODS` or
+        of :data:`FIXED_METHODS` (open loop or sampled controllers; ``trapezoidal`` is
+        the four-magnet frame's fast integrator, docs/frame.md "Speed"). The choice of
+        the default is measured in docs/timedomain.md ("Integrator").
     h : float
         Largest substep (s) of the fixed-step methods.
     """
@@ -350,11 +366,12 @@ class Simulator:
     def __init__(self, model: SymbolicModel, params: BrakeParams, *,
                  inputs: Mapping[str, float | Schedule] | None = None,
                  param_schedules: Mapping[str, Schedule] | None = None,
-                 rtol: float = 1e-8, atol: float = 1e-10, method: str = "cvodes",
+                 rtol: float = 1e-8, atol: float = 1e-10, method: str = "auto",
                  h: float = 1e-4) -> None:
-        if method not in ("cvodes", "idas", *SCIPY_METHODS, *FIXED_METHODS):
-            raise ModelError(f"integration method {method!r} is unknown; expected cvodes, "
-                             f"idas or one of {', '.join((*SCIPY_METHODS, *FIXED_METHODS))}")
+        if method not in ("auto", "cvodes", "idas", *SCIPY_METHODS, *FIXED_METHODS):
+            raise ModelError(f"integration method {method!r} is unknown; expected auto, "
+                             f"cvodes, idas or one of "
+                             f"{', '.join((*SCIPY_METHODS, *FIXED_METHODS))}")
         if not h > 0:
             raise ParameterError(f"substep h must be > 0 (got {h})")
         self.h = float(h)
@@ -365,6 +382,7 @@ class Simulator:
         self.max_rhs_evals = 250_000  # ~6x a nominal 10 s LSODA run of the single model
         self.p = pack_params(params)
         self.rtol, self.atol, self.method = rtol, atol, method
+        self.auto_choice: dict | None = None  # what method="auto" chose in the last run
         u_hold = np.atleast_1d(np.asarray(params.u_src, dtype=float))
         if u_hold.size != model.n_inputs:
             u_hold = np.zeros(model.n_inputs)
@@ -523,8 +541,25 @@ class Simulator:
             raise ModelError(f"method {self.method!r} runs open loop or with a sampled "
                              "controller (sample_time > 0); use cvodes for continuous laws")
         self.fixed_stats = None
+        auto = self.method == "auto"
+        if auto:
+            self.method = "cvodes" if controller is not None else \
+                self._auto_method(t_start, x0)
+        try:
+            res = self._run(t_start, t_end, x0, dt_out, controller, events, progress, auto,
+                            wall)
+        finally:
+            if auto:
+                self.method = "auto"
+        return res
+
+    def _run(self, t_start, t_end, x0, dt_out, controller, events, progress, auto, wall):
         if self.method in FIXED_METHODS and controller is None:
             t, x = self._run_fixed(t_start, t_end, x0, dt_out)
+            if auto and not self._auto_accepts(t, x):
+                self.method = "cvodes"
+                self.fixed_stats = None
+                t, x = self._run_segments(t_start, t_end, x0, dt_out, progress)
             u = self.dae.u_at(t, self.u_hold)
         elif controller is not None and controller.sample_time is not None:
             t, x, u = self._run_sampled(t_start, t_end, x0, dt_out, controller, progress)
@@ -546,7 +581,38 @@ class Simulator:
             st = self.fixed_stats
             res.info.update(h=self.h, steps=st.steps, f_evals=st.f_evals,
                             jac_evals=st.jac_evals)
+        if auto:
+            res.info["auto"] = dict(self.auto_choice or {}, chosen=self.method)
         return res
+
+    def _rho(self, t: float, x: np.ndarray) -> float:
+        """Spectral radius (1/s) of df/dx at time ``t`` and state ``x``."""
+        u = self.dae.u_at(np.array([t]), self.u_hold)[0]
+        p = self.dae.p_at(np.array([t]), self.p)[0]
+        J = np.asarray(self.model.f_and_dfdx(x, u, p)[1], dtype=float)
+        if not np.all(np.isfinite(J)):
+            return float("inf")
+        return float(np.max(np.abs(np.linalg.eigvals(J)))) if J.size else 0.0
+
+    def _auto_method(self, t_start: float, x0: np.ndarray) -> str:
+        """``rk4`` if ρ(df/dx) h <= :data:`AUTO_RHO_H` at the start, else ``cvodes``."""
+        rho = self._rho(t_start, x0)
+        self.auto_choice = {"rho_h_start": rho * self.h, "limit": AUTO_RHO_H}
+        return "rk4" if rho * self.h <= AUTO_RHO_H else "cvodes"
+
+    def _auto_accepts(self, t: np.ndarray, x: np.ndarray) -> bool:
+        """The RK4 run stays finite and within the safeguard at every tenth of the run
+        and at its end (else ``auto`` redoes the run with CVODES)."""
+        if not np.all(np.isfinite(x)):
+            self.auto_choice = dict(self.auto_choice or {}, rejected="non-finite state")
+            return False
+        rows = np.unique(np.linspace(0, t.size - 1, 11).round().astype(int))
+        worst = max(self._rho(float(t[k]), x[k]) for k in rows) * self.h
+        self.auto_choice = dict(self.auto_choice or {}, rho_h_max=worst)
+        if worst > AUTO_RHO_H:
+            self.auto_choice["rejected"] = f"rho*h = {worst:.3g} > {AUTO_RHO_H}"
+            return False
+        return True
 
     def _result(self, t, x, u, y) -> SimResult:
         m = self.model
@@ -858,7 +924,7 @@ def simulate(model: SymbolicModel, params: BrakeParams, t_end: float, *,
              param_schedules: Mapping[str, Schedule] | None = None,
              x0=None, dt_out: float = 5e-4, controller: Controller | None = None,
              events: Sequence[Event] = (), rtol: float = 1e-8, atol: float = 1e-10,
-             method: str = "cvodes", h: float = 1e-4) -> SimResult:
+             method: str = "auto", h: float = 1e-4) -> SimResult:
     """Simulate ``model`` once; see :class:`Simulator` for the arguments.
 
     Examples

@@ -109,7 +109,9 @@ def register(app: typer.Typer) -> None:
                                               callback=positive("s"))] = 5e-4,
         rtol: RtolOpt = 1e-8,
         method: Annotated[str, typer.Option(
-            "--method", help="cvodes, idas, LSODA, BDF or Radau.")] = "cvodes",
+            "--method", help="auto (compiled RK4, h = 0.1 ms, where the model is not "
+            "stiff, else CVODES), cvodes, idas, LSODA, BDF, Radau, rk4 or "
+            "trapezoidal.")] = "auto",
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
@@ -139,7 +141,8 @@ def register(app: typer.Typer) -> None:
             "last_second": {n: {"mean": float(np.mean(last[n])),
                                 "half_peak_to_peak": float(0.5 * np.ptp(last[n]))}
                             for n in names},
-            "integrator": {k: res.info[k] for k in ("method", "rtol", "atol", "wall_s")},
+            "integrator": {k: res.info[k] for k in ("method", "rtol", "atol", "wall_s", "h",
+                                                    "auto") if k in res.info},
             "files": {},
             **validity_record(m.state_names, res.x),
         }
