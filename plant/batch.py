@@ -2,228 +2,70 @@
 
 One casadi SX function ``(u, p) -> (x_ss, step, residual, A, B)`` runs a FIXED number of
 Newton iterations, unrolled symbolically from the model's steady-state guess, and
-returns the exact AD Jacobians at the result. It is mapped with ``Function.map(N)`` over
-the columns of a parameter matrix, so a stability map of 40 000 points costs one call
-instead of 40 000 (per-call overhead, not arithmetic, dominates the naive loop).
+returns the exact AD Jacobians at the result (:func:`batch_function`). It is mapped with
+``Function.map(N)`` over the columns of a parameter matrix, so a stability map of 40 000
+points costs one call instead of 40 000 (per-call overhead, not arithmetic, dominates
+the naive loop). :func:`batch_linearize` is the one batched lineariser of the suite;
+stability maps, borders, root loci (:mod:`plant.sweep`), the study prefill and the
+sign-pattern maps of the multi-magnet models (:mod:`plant.pattern_map`) all call it.
 
-Only the parameter rows that vary cross the numpy/casadi boundary (the shared column is a
-non-mapped input); maps of at least :data:`JIT_MIN_POINTS` points use a C-compiled copy
-of the function (:mod:`plant.compiled`: compiled once, cached on disk;
-``MTBCTL_COMPILE=0`` switches it off).
+- Only the parameter rows that vary cross the numpy/casadi boundary (the shared column
+  is a non-mapped input).
+- With ``patterns`` the diagonal blocks of T A T^T per sign pattern
+  (:func:`plant.symmetry.symmetry_transform`) are computed inside the casadi function, and
+  ``full=False`` leaves out the n^2 numbers per point of the full matrices.
+- Maps of at least :data:`JIT_MIN_POINTS` points (or any map with ``jit=True``) use a
+  C-compiled copy of the function (:mod:`plant.compiled`: compiled once, cached on disk;
+  ``MTBCTL_COMPILE=0`` switches it off).
+- ``threads > 1`` evaluates the chunks in a thread pool (casadi releases the GIL while
+  it evaluates).
 
-Points whose last Newton step is not negligible are redone with the robust per-point
-solver :func:`plant.operating_point.find_steady_state` (damped Newton, voltage
-continuation); points that still fail are flagged (``ok = False``, NaN results).
-
-:func:`param_grid` packs a parameter matrix from a base :class:`~plant.params.BrakeParams`
-and axes ``{name: values}``; the derived defaults (c_x, d_x when the user did not set
-them) are recomputed per point with the functions of :mod:`plant.derived`, so they follow
-C_rot, D, a ... exactly as :meth:`BrakeParams.c_x_eff` does. Besides the parameter
-fields, the pseudo axes of :data:`PSEUDO_AXES` (``d_rot``, ``cx_ratio``) are accepted.
+A point is accepted when the relative size of the last unrolled Newton step is at most
+:data:`STEP_TOL` and every result is finite. The other points are redone with the robust
+per-point solver (:func:`plant.operating_point.find_steady_state` when the
+:class:`~plant.grid.ParamGrid` is known, else the operating-point solver chain of
+:func:`plant.newton.solve_with_fallbacks`); points that still fail are flagged
+(``ok = False``, NaN results).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-from plant import compiled, derived
+from plant import compiled
 from plant.errors import ParameterError, SteadyStateError
+from plant.grid import ParamGrid, params_at
 from plant.newton import damped_newton, solve_with_fallbacks, unrolled_newton
 from plant.operating_point import find_steady_state
-from plant.params import FIELD_SPECS, BrakeParams
 from plant.progress import ProgressFn, report
-from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
+from plant.symbolic import PARAM_NAMES, SymbolicModel
+from plant.symmetry import symmetry_transform
 
 __all__ = [
-    "PSEUDO_AXES",
+    "JIT_MIN_POINTS",
+    "STEP_TOL",
     "BatchResult",
-    "ParamGrid",
     "batch_function",
     "batch_linearize",
     "jit_available",
-    "param_grid",
-    "params_at",
 ]
 
-PSEUDO_AXES: dict[str, str] = {
-    "d_rot": "rotational damping d_rot (N m s/rad); sets D through the damping convention",
-    "cx_ratio": "ratio 2 c_x b^2 / c_rot of the double model (-); sets c_x",
-}
-"""Axes that are not parameter fields but set one (derived quantities)."""
-
-_INDEX = {name: i for i, name in enumerate(PARAM_NAMES)}
 STEP_TOL = 1e-9
 """Largest accepted relative size of the last unrolled Newton step."""
 
+JIT_MIN_POINTS = 30_000
+"""Maps of at least this many points use a C-compiled (JIT) batch function when a C
+compiler is available; below it the casadi virtual machine is faster than compiling."""
 
-# --------------------------------------------------------------------------------------
-# parameter grids
-# --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ParamGrid:
-    """A packed parameter matrix over a grid of axes.
-
-    Attributes
-    ----------
-    P : numpy.ndarray
-        Parameter matrix, shape (len(PARAM_NAMES), n_points); column k is the packed
-        vector of point k.
-    U : numpy.ndarray
-        Input matrix, shape (1, n_points) (source voltage, V).
-    axes : dict of str to numpy.ndarray
-        The axis values, in the order given.
-    shape : tuple of int
-        Grid shape (one entry per axis, ``indexing="ij"``).
-    base : BrakeParams
-        The base parameter set.
-    """
-
-    P: np.ndarray
-    U: np.ndarray
-    axes: dict[str, np.ndarray]
-    shape: tuple[int, ...]
-    base: BrakeParams
-
-    @property
-    def n_points(self) -> int:
-        """Number of grid points."""
-        return int(self.P.shape[1])
-
-    def column(self, name: str) -> np.ndarray:
-        """Values of the packed parameter ``name`` at every point."""
-        return self.P[_INDEX[name]]
-
-
-def _check_axis(name: str, values: np.ndarray) -> None:
-    if values.ndim != 1 or values.size == 0:
-        raise ParameterError(f"axis {name!r} needs a non-empty 1-D list of values")
-    if not np.all(np.isfinite(values)):
-        raise ParameterError(f"axis {name!r} has non-finite values")
-    if name in PSEUDO_AXES:
-        if np.any(values < 0) or (name == "cx_ratio" and np.any(values <= 0)):
-            raise ParameterError(
-                f"axis {name!r} values must be {'positive' if name == 'cx_ratio' else '>= 0'}"
-                f"; got min {values.min():g}"
-            )
-        return
-    spec = FIELD_SPECS[name]
-    bad = (values < spec.lower) | (values > spec.upper)
-    if spec.lower_open:
-        bad |= values == spec.lower
-    if np.any(bad):
-        v = values[bad][0]
-        raise ParameterError(
-            f"axis {name!r}: value {v:g} {spec.unit} is outside its allowed range "
-            f"{spec.range_text()} ({spec.doc})"
-        )
-
-
-def _valid_axes_text() -> str:
-    names = [n for n in FIELD_SPECS]
-    return ", ".join([*names, *PSEUDO_AXES])
-
-
-def param_grid(
-    params: BrakeParams,
-    axes: Mapping[str, Sequence[float] | np.ndarray],
-    mesh: bool = True,
-) -> ParamGrid:
-    """Pack a parameter matrix for ``params`` with the given axes varied.
-
-    Parameters
-    ----------
-    params : BrakeParams
-        Base parameter set.
-    axes : mapping of str to array_like
-        Axis name -> values. Names are numeric parameter fields or :data:`PSEUDO_AXES`.
-    mesh : bool
-        True: full tensor grid (``indexing="ij"``); False: all axes have the same length
-        and are zipped point by point.
-
-    Returns
-    -------
-    ParamGrid
-
-    Raises
-    ------
-    ParameterError
-        Unknown axis names (the message lists the valid ones), bad values, unequal
-        lengths with ``mesh=False``.
-    """
-    vals = {}
-    for name, v in axes.items():
-        if name not in FIELD_SPECS and name not in PSEUDO_AXES:
-            raise ParameterError(
-                f"unknown axis {name!r}; valid axes are: {_valid_axes_text()}"
-            )
-        arr = np.atleast_1d(np.asarray(v, dtype=float))
-        _check_axis(name, arr)
-        vals[name] = arr
-    if mesh:
-        grids = np.meshgrid(*vals.values(), indexing="ij") if vals else []
-        shape = tuple(len(v) for v in vals.values())
-        cols = {n: g.ravel() for n, g in zip(vals, grids)}
-    else:
-        lengths = {len(v) for v in vals.values()}
-        if len(lengths) > 1:
-            raise ParameterError(f"zipped axes need equal lengths, got {sorted(lengths)}")
-        cols = dict(vals)
-        shape = (lengths.pop() if lengths else 1,)
-    n = math.prod(shape) if shape else 1
-    p0 = pack_params(params)
-    P = np.repeat(p0[:, None], n, axis=1)
-    for name, col in cols.items():
-        if name in _INDEX:
-            P[_INDEX[name]] = col
-    conv = params.damping_convention
-
-    def get(name):
-        return P[_INDEX[name]]
-
-    I = derived.inertia(get("m_MG"), get("a"))
-    c_rot = derived.rotational_stiffness(get("C_rot"), get("c_rot0"))
-    if "d_rot" in cols:
-        if "D" in cols:
-            raise ParameterError("axes 'd_rot' and 'D' both set the damping; choose one")
-        unit = derived.rotational_damping(1.0, c_rot, I, conv)
-        P[_INDEX["D"]] = cols["d_rot"] / unit
-    d_rot = derived.rotational_damping(get("D"), c_rot, I, conv)
-    b = get("b")
-    if "cx_ratio" in cols:
-        if "c_x" in cols:
-            raise ParameterError("axes 'cx_ratio' and 'c_x' both set c_x; choose one")
-        P[_INDEX["c_x"]] = cols["cx_ratio"] * c_rot / (2.0 * b**2)
-    elif params.c_x is None and "c_x" not in cols:
-        P[_INDEX["c_x"]] = derived.lateral_stiffness(None, c_rot, b)
-    if params.d_x is None and "d_x" not in cols:
-        P[_INDEX["d_x"]] = derived.lateral_stiffness(None, d_rot, b)
-    U = np.full((1, n), float(params.u_src))
-    if "u_src" in cols:
-        U[0] = cols["u_src"]
-    return ParamGrid(P=P, U=U, axes=vals, shape=shape, base=params)
-
-
-def params_at(grid: ParamGrid, k: int) -> BrakeParams:
-    """The :class:`BrakeParams` of point ``k`` of ``grid`` (for per-point fallbacks).
-
-    Fields that the grid varies are set; c_x, d_x stay ``None`` (derived) unless an axis
-    sets them, so the result packs to the same column.
-    """
-    changes: dict[str, float] = {}
-    for name in grid.axes:
-        if name == "d_rot":
-            changes["D"] = float(grid.column("D")[k])
-        elif name == "cx_ratio":
-            changes["c_x"] = float(grid.column("c_x")[k])
-        else:
-            changes[name] = float(grid.P[_INDEX[name], k])
-    return grid.base.replace(**changes)
+_U_SRC = PARAM_NAMES.index("u_src")
+_Patterns = tuple[tuple[str, tuple[float, ...]], ...]
 
 
 # --------------------------------------------------------------------------------------
@@ -259,42 +101,62 @@ def batch_function(model: SymbolicModel, n_newton: int = 8) -> ca.Function:
     return _batch_function_cached(model, int(n_newton))
 
 
-JIT_MIN_POINTS = 30_000
-"""Maps of at least this many points use a C-compiled (JIT) batch function when a C
-compiler is available; below it the casadi virtual machine is faster than compiling."""
-
-
 def jit_available() -> bool:
     """True if compiled paths are on and a C compiler exists (:func:`plant.compiled.enabled`)."""
     return compiled.enabled()
 
 
+def _transform(model: SymbolicModel, patterns: _Patterns) -> np.ndarray:
+    """The orthogonal symmetry transform T of ``patterns`` (rows: pattern coordinates)."""
+    return symmetry_transform(model.magnet_states, dict(patterns), model.n_states)
+
+
+def _pattern_blocks(Jq, n_pat: int, mm: int) -> list:
+    """The ``n_pat`` diagonal (mm x mm) blocks of the transformed matrix ``Jq``."""
+    return [Jq[k * mm:(k + 1) * mm, k * mm:(k + 1) * mm] for k in range(n_pat)]
+
+
 @lru_cache(maxsize=64)
-def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], jit: bool):
-    """``(u, q, p) -> outputs`` where only the parameter rows ``var`` (in ``q``) vary.
+def _reduced(model: SymbolicModel, n_newton: int, var: tuple[int, ...], full: bool,
+             patterns: _Patterns | None, jit: bool) -> ca.Function:
+    """``(u, q, p) -> (x, step, residual[, A, B][, blocks])`` where only the parameter
+    rows ``var`` (in ``q``) vary.
 
     Only the varying data cross the numpy/casadi boundary (the conversion, not the
-    arithmetic, is the cost of a map). With ``jit`` the function is compiled to C
+    arithmetic, is the cost of a map), and only the requested outputs enter the function
+    (SX graphs keep what the outputs need). With ``jit`` the function is compiled to C
     (:func:`plant.compiled.compile_function`, cached on disk); if compiling is off or
     fails, the virtual-machine function is returned.
     """
-    f = batch_function(model, n_newton)
     u = ca.SX.sym("u", model.n_inputs)
     p = ca.SX.sym("p", len(PARAM_NAMES))
     q = ca.SX.sym("q", len(var))
     rows = [q[var.index(i)] if i in var else p[i] for i in range(len(PARAM_NAMES))]
-    outs = list(f(u, ca.vertcat(*rows)))
+    xk, step, res, a_rows, b_rows = batch_function(model, n_newton)(u, ca.vertcat(*rows))
+    outs = [xk, step, res]
+    if full:
+        outs += [a_rows, b_rows]
+    if patterns is not None:
+        ns = model.n_states
+        Jk = ca.reshape(a_rows, ns, ns).T  # a_rows is A flattened row by row
+        T = ca.DM(_transform(model, patterns))
+        blocks = _pattern_blocks(T @ Jk @ T.T, len(patterns), len(model.magnet_states[0]))
+        outs.append(ca.vertcat(*[ca.reshape(b.T, -1, 1) for b in blocks]))  # row by row
     g = ca.Function("batch_q", [u, q, p], outs)
     return compiled.compile_function(g, "batch", ("-O2",)) if jit else g
 
 
 @lru_cache(maxsize=64)
-def _mapped(model: SymbolicModel, n_newton: int, n: int, var: tuple[int, ...],
-            jit: bool) -> ca.Function:
+def _mapped(model: SymbolicModel, n_newton: int, n: int, var: tuple[int, ...], full: bool,
+            patterns: _Patterns | None, jit: bool) -> ca.Function:
     """Map of :func:`_reduced` over ``n`` points with the shared column ``p``."""
-    return _reduced(model, n_newton, var, jit).map("batch_map", "serial", n, [2], [])
+    return _reduced(model, n_newton, var, full, patterns, jit).map(
+        "batch_map", "serial", n, [2], [])
 
 
+# --------------------------------------------------------------------------------------
+# results
+# --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class BatchResult:
     """Steady states and linearisations at many points.
@@ -302,37 +164,69 @@ class BatchResult:
     Attributes
     ----------
     x : numpy.ndarray
-        Steady states, shape (n_points, n_states).
-    A : numpy.ndarray
-        System matrices, shape (n_points, n_states, n_states).
-    B : numpy.ndarray
-        Input matrices, shape (n_points, n_states, n_inputs).
+        Steady states, shape (n_points, n_states) (NaN where not ok).
     step : numpy.ndarray
         Relative size of the last Newton step per point (0 for redone points).
+    residual : numpy.ndarray
+        Infinity norm of f at ``x`` per point.
     ok : numpy.ndarray of bool
         True where a steady state was found.
     redone : numpy.ndarray of bool
         True where the per-point solver was used.
+    A : numpy.ndarray or None
+        System matrices, shape (n_points, n_states, n_states); None with ``full=False``.
+    B : numpy.ndarray or None
+        Input matrices, shape (n_points, n_states, n_inputs); None with ``full=False``.
+    blocks : numpy.ndarray or None
+        Per-pattern blocks (diagonal blocks of T A T^T), shape (n_points, n_patterns,
+        m, m) with m states per magnet, in the order of ``patterns``; None without
+        ``patterns``.
+    patterns : tuple of str
+        Names of the patterns of ``blocks`` (empty without them).
     """
 
     x: np.ndarray
-    A: np.ndarray
-    B: np.ndarray
     step: np.ndarray
+    residual: np.ndarray
     ok: np.ndarray
     redone: np.ndarray
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+    blocks: np.ndarray | None = None
+    patterns: tuple[str, ...] = ()
 
     @property
     def n_points(self) -> int:
         """Number of points."""
         return int(self.x.shape[0])
 
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)``; raises ValueError if the batch was run with ``full=False``."""
+        if self.A is None or self.B is None:
+            raise ValueError("this batch result has no full matrices (full=False)")
+        return self.A, self.B
+
     def eigenvalues(self) -> np.ndarray:
-        """Stacked eigenvalues, shape (n_points, n_states) (NaN where not ok)."""
-        A = np.where(self.ok[:, None, None], self.A, 0.0)
+        """Stacked eigenvalues of A, shape (n_points, n_states) (NaN where not ok)."""
+        A = np.where(self.ok[:, None, None], self.matrices()[0], 0.0)
         lam = np.linalg.eigvals(A)
         lam[~self.ok] = np.nan
         return lam
+
+
+# --------------------------------------------------------------------------------------
+# the lineariser
+# --------------------------------------------------------------------------------------
+def _patterns_key(model: SymbolicModel,
+                  patterns: Mapping[str, Sequence[float]] | None) -> _Patterns | None:
+    if patterns is None:
+        return None
+    if not model.magnet_states:
+        raise ParameterError(f"model {model.name!r} has no magnet states for sign patterns")
+    key = tuple((str(k), tuple(float(s) for s in v)) for k, v in patterns.items())
+    if not key:
+        raise ParameterError("patterns: give at least one sign pattern")
+    return key
 
 
 def batch_linearize(
@@ -344,6 +238,10 @@ def batch_linearize(
     chunk: int = 20_000,
     grid: ParamGrid | None = None,
     fallback: bool = True,
+    patterns: Mapping[str, Sequence[float]] | None = None,
+    full: bool = True,
+    jit: bool | None = None,
+    threads: int = 1,
     progress: ProgressFn | None = None,
 ) -> BatchResult:
     """Steady state and linearisation of ``model`` at every column of ``P``.
@@ -355,17 +253,29 @@ def batch_linearize(
     P : numpy.ndarray
         Parameter matrix (len(PARAM_NAMES), n_points), e.g. ``param_grid(...).P``.
     U : array or float, optional
-        Inputs (1, n_points) or a scalar; default the grid's (or ``P``'s column of
+        Inputs (1, n_points) or a scalar (V); default the grid's (or ``P``'s row of
         ``u_src``).
     n_newton : int
-        Unrolled Newton iterations.
+        Unrolled Newton iterations (8 converge to round-off for the one- and two-magnet
+        models, 6 for the four-magnet lever models over 1-150 km/h).
     chunk : int
         Points per mapped call (memory bound).
     grid : ParamGrid, optional
         The grid ``P`` came from; needed for the per-point fallback with the exact
         :class:`BrakeParams` of a point.
     fallback : bool
-        Redo non-converged points with :func:`find_steady_state`.
+        Redo non-converged points with the per-point solver.
+    patterns : mapping of str to sign vector, optional
+        Sign patterns of a multi-magnet model (e.g. :func:`plant.eigen.sign_patterns`);
+        their blocks of T A T^T are returned as ``BatchResult.blocks``.
+    full : bool
+        Return the full matrices A and B (``False`` needs ``patterns``).
+    jit : bool, optional
+        Compile the function to C; default (None) for maps of at least
+        :data:`JIT_MIN_POINTS` points when a compiler is available.
+    threads : int
+        Threads evaluating the chunks (1 = serial); the chunks are then at most
+        ``ceil(n_points / threads)`` points.
     progress : ProgressFn, optional
         ``progress(done, total, label)`` with the points finished after each chunk
         (:mod:`plant.progress`).
@@ -373,63 +283,97 @@ def batch_linearize(
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    ParameterError
+        Wrong shape of ``P``; ``patterns`` on a model without magnet states.
+    ValueError
+        ``full=False`` without ``patterns``; ``n_newton``, ``chunk`` or ``threads`` < 1.
     """
     P = np.asarray(P, dtype=float)
     if P.ndim != 2 or P.shape[0] != len(PARAM_NAMES):
         raise ParameterError(
             f"parameter matrix has shape {P.shape}; expected ({len(PARAM_NAMES)}, n_points)"
         )
+    if not full and patterns is None:
+        raise ValueError("batch_linearize: full=False needs patterns (nothing to return)")
+    if chunk < 1 or threads < 1:
+        raise ValueError(f"chunk and threads must be >= 1, got {chunk} and {threads}")
+    pkey = _patterns_key(model, patterns)
     n_pts = P.shape[1]
     if U is None:
-        U = grid.U if grid is not None else P[_INDEX["u_src"]][None, :]
+        U = grid.U if grid is not None else P[_U_SRC][None, :]
     U = np.broadcast_to(np.asarray(U, dtype=float).reshape(1, -1), (1, n_pts))
-    n = model.n_states
-    m = model.n_inputs
-    chunk = max(1, min(chunk, n_pts))
+    n, m = model.n_states, model.n_inputs
+    chunk = max(1, min(chunk, -(-n_pts // threads)))
     var = tuple(int(i) for i in np.flatnonzero(np.any(P != P[:, :1], axis=1)))
     p_shared = P[:, 0].copy()
-    jit = n_pts >= JIT_MIN_POINTS and jit_available()
-    fmap = _mapped(model, n_newton, chunk, var, jit)
+    use_jit = (n_pts >= JIT_MIN_POINTS if jit is None else jit) and jit_available()
+    fmap = _mapped(model, n_newton, chunk, var, full, pkey, use_jit)
     Pq = P[list(var), :] if var else np.zeros((0, n_pts))
     xs = np.empty((n_pts, n))
-    As = np.empty((n_pts, n * n))
-    Bs = np.empty((n_pts, n * m))
     steps = np.empty(n_pts)
-    for start in range(0, n_pts, chunk):
+    res = np.empty(n_pts)
+    As = np.empty((n_pts, n * n)) if full else None
+    Bs = np.empty((n_pts, n * m)) if full else None
+    n_pat = len(pkey) if pkey is not None else 0
+    mm = len(model.magnet_states[0]) if pkey is not None else 0
+    Qs = np.empty((n_pts, n_pat * mm * mm)) if pkey is not None else None
+    arrays = [a for a in (As, Bs, Qs) if a is not None]
+
+    def run(start: int) -> int:
         stop = min(start + chunk, n_pts)
         k = stop - start
         Pc, Uc = Pq[:, start:stop], U[:, start:stop]
         if k < chunk:  # pad the last chunk with its last column
             Pc = np.hstack([Pc, np.repeat(Pc[:, -1:], chunk - k, axis=1)])
             Uc = np.hstack([Uc, np.repeat(Uc[:, -1:], chunk - k, axis=1)])
-        x, st, _res, A, B = fmap(Uc, Pc, p_shared)
+        x, st, r, *rest = fmap(Uc, Pc, p_shared)
         xs[start:stop] = np.asarray(x)[:, :k].T
         steps[start:stop] = np.asarray(st).ravel()[:k]
-        As[start:stop] = np.asarray(A)[:, :k].T
-        Bs[start:stop] = np.asarray(B)[:, :k].T
-        report(progress, stop, n_pts, f"{stop} of {n_pts} points")
-    ok = np.isfinite(steps) & (steps <= STEP_TOL) & np.all(np.isfinite(As), axis=1)
+        res[start:stop] = np.asarray(r).ravel()[:k]
+        for dst, src in zip(arrays, rest, strict=True):
+            dst[start:stop] = np.asarray(src)[:, :k].T
+        return stop
+
+    starts = range(0, n_pts, chunk)
+    with ThreadPoolExecutor(min(threads, len(starts))) if threads > 1 else nullcontext() as ex:
+        # results come in chunk order, so `stop` points are finished
+        for stop in ex.map(run, starts) if ex is not None else map(run, starts):
+            report(progress, stop, n_pts, f"{stop} of {n_pts} points")
+    ok = np.isfinite(steps) & (steps <= STEP_TOL)
+    for a in arrays:
+        ok &= np.all(np.isfinite(a), axis=1)
     redone = np.zeros(n_pts, dtype=bool)
     if fallback and not np.all(ok):
+        T = _transform(model, pkey) if pkey is not None else None
         for k in np.flatnonzero(~ok):
-            res = _per_point(model, P[:, k], U[:, k], grid, k)
-            if res is None:
+            point = _per_point(model, P[:, k], U[:, k], grid, int(k))
+            if point is None:
                 continue
-            xs[k], As[k], Bs[k] = res
-            ok[k] = True
-            redone[k] = True
+            xs[k], A_k, B_k, res[k] = point
+            if As is not None and Bs is not None:
+                As[k], Bs[k] = A_k.ravel(), B_k.ravel()
+            if Qs is not None and T is not None:
+                Qs[k] = np.concatenate(
+                    [b.ravel() for b in _pattern_blocks(T @ A_k @ T.T, n_pat, mm)])
+            ok[k] = redone[k] = True
             steps[k] = 0.0
-    xs[~ok] = np.nan
-    As[~ok] = np.nan
-    Bs[~ok] = np.nan
+    for a in (xs, *arrays):
+        a[~ok] = np.nan
     return BatchResult(
-        x=xs, A=As.reshape(n_pts, n, n), B=Bs.reshape(n_pts, n, m), step=steps, ok=ok,
-        redone=redone,
+        x=xs, step=steps, residual=res, ok=ok, redone=redone,
+        A=As.reshape(n_pts, n, n) if As is not None else None,
+        B=Bs.reshape(n_pts, n, m) if Bs is not None else None,
+        blocks=Qs.reshape(n_pts, n_pat, mm, mm) if Qs is not None else None,
+        patterns=tuple(k for k, _ in pkey) if pkey is not None else (),
     )
 
 
-def _per_point(model, p, u, grid, k):
-    """Robust per-point steady state and Jacobians, or None."""
+def _per_point(model: SymbolicModel, p: np.ndarray, u: np.ndarray, grid: ParamGrid | None,
+               k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """Robust per-point steady state, Jacobians and residual, or None."""
     try:
         if grid is not None:
             params = params_at(grid, k)
@@ -441,10 +385,11 @@ def _per_point(model, p, u, grid, k):
     except (SteadyStateError, ParameterError):
         return None
     A, B = (np.asarray(v, dtype=float) for v in model.jacobians(x, u, pp)[:2])
-    return x, A.ravel(), B.ravel()
+    residual = float(np.abs(np.asarray(model.f(x, u, pp), dtype=float)).max())
+    return x, A, B, residual
 
 
-def _solve_packed(model, p, u):
+def _solve_packed(model: SymbolicModel, p: np.ndarray, u: np.ndarray) -> np.ndarray:
     """The operating-point solver chain (:func:`plant.newton.solve_with_fallbacks`) on a
     packed parameter vector."""
     x0 = np.asarray(model.guess_fn(u, p)).ravel()

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from plant.batch import param_grid
 from plant.errors import ParameterError
+from plant.grid import param_grid
 from plant.params import BrakeParams
 from plant.sweep import check_criterion, evaluate_grid
 from plant.symbolic import SymbolicModel

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant.batch import param_grid
 from plant.errors import ParameterError
+from plant.grid import param_grid
 from plant.params import BrakeParams
 from plant.progress import ProgressFn
 from plant.sweep import GridEvaluation, evaluate_grid
@@ -114,7 +114,7 @@ def stability_map(
     Raises
     ------
     ParameterError
-        Equal axis names, unknown names or bad values (see :func:`plant.batch.param_grid`).
+        Equal axis names, unknown names or bad values (see :func:`plant.grid.param_grid`).
     """
     (xn, xv), (yn, yv) = x, y
     if xn == yn:

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from plant.batch import param_grid
 from plant.eigen import REAL_TOL
 from plant.errors import ParameterError
+from plant.grid import param_grid
 from plant.params import BrakeParams
 from plant.sweep import evaluate_grid
 from plant.symbolic import SymbolicModel

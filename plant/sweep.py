@@ -1,7 +1,7 @@
 """Stability quantities over a parameter grid, vectorised (shared by borders, maps, loci).
 
 :func:`evaluate_grid` runs :func:`plant.batch.batch_linearize` over a
-:class:`~plant.batch.ParamGrid` and computes, per point, the labelled eigenvalues, the
+:class:`~plant.grid.ParamGrid` and computes, per point, the labelled eigenvalues, the
 thesis coefficients and criteria, and any named criterion of :data:`CRITERIA`:
 
 - ``oscillatory``: (4.17) single / (4.40) series / (4.42) parallel; > 0 is stable,
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plant.batch import BatchResult, ParamGrid, batch_linearize
+from plant.batch import BatchResult, batch_linearize
 from plant.criteria import (
     block_coefficients,
     monotone_criterion,
@@ -31,6 +31,7 @@ from plant.criteria import (
 )
 from plant.eigen import BatchLabels, label_eigenvalues_batch, sign_patterns
 from plant.errors import ModelError
+from plant.grid import ParamGrid
 from plant.model_info import LeverInfo
 from plant.progress import ProgressFn
 from plant.symbolic import SymbolicModel
@@ -147,11 +148,12 @@ def evaluate_grid(
             "would have no effect; set kappa > 0 in the base parameters (--set kappa=0.2)"
         )
     batch = batch_linearize(model, grid.P, grid=grid, progress=progress, chunk=chunk)
-    labels = label_eigenvalues_batch(batch.A, model)
+    A, B = batch.matrices()
+    labels = label_eigenvalues_batch(A, model)
     ev = GridEvaluation(model, grid, batch, labels)
     try:
-        blocks = block_coefficients(batch.A, batch.B, model)
-        ev.coefficients = thesis_coefficients(batch.A, batch.B, model, blocks)
+        blocks = block_coefficients(A, B, model)
+        ev.coefficients = thesis_coefficients(A, B, model, blocks)
         ev.criteria = thesis_criteria(ev.coefficients)
         ev.mode_criteria = {
             k: {"monotone": monotone_criterion(c), "oscillatory": oscillatory_criterion(c)}

@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.batch import batch_linearize, jit_available, param_grid, params_at
+from plant.batch import batch_linearize, jit_available
+from plant.eigen import sign_patterns
 from plant.errors import ParameterError
+from plant.grid import param_grid, params_at
 from plant.linearize import linearize_at
 from plant.models import get_model
 from plant.params import BrakeParams
-from plant.symbolic import PARAM_NAMES, pack_params
+from plant.symmetry import decompose
 
 MODELS = ("single", "double-series", "double-parallel")
 
@@ -38,35 +40,6 @@ def test_batch_equals_per_point(name):
     np.testing.assert_allclose(np.sort_complex(lam[5]), np.sort_complex(ref), rtol=1e-9)
 
 
-def test_param_grid_recomputes_derived_defaults():
-    """c_x, d_x follow C_rot/D/a unless set; the d_rot axis sets D; cx_ratio sets c_x."""
-    p = BrakeParams()
-    g = param_grid(p, {"C_rot": [0.5, 2.0], "a": [0.1, 0.15]})
-    for k in range(g.n_points):
-        np.testing.assert_allclose(g.P[:, k], pack_params(params_at(g, k)), rtol=1e-14)
-    ref = p.replace(C_rot=2.0, a=0.1)
-    i_cx = PARAM_NAMES.index("c_x")
-    i_dx = PARAM_NAMES.index("d_x")
-    assert g.P[i_cx, 2] == pytest.approx(ref.c_x_eff, rel=1e-14)
-    assert g.P[i_dx, 2] == pytest.approx(ref.d_x_eff, rel=1e-14)
-    # user-set c_x stays fixed
-    g2 = param_grid(p.replace(c_x=1e5), {"C_rot": [0.5, 2.0]})
-    assert np.all(g2.P[i_cx] == 1e5)
-    # d_rot axis -> D with d_rot(D) reproduced
-    g3 = param_grid(p, {"d_rot": [2.0, 9.0]})
-    assert params_at(g3, 1).d_rot == pytest.approx(9.0, rel=1e-12)
-    g4 = param_grid(p, {"cx_ratio": [0.5, 2.0]})
-    q = params_at(g4, 1)
-    assert 2 * q.c_x_eff * q.b**2 / q.c_rot == pytest.approx(2.0, rel=1e-12)
-
-
-def test_zipped_axes():
-    p = BrakeParams()
-    g = param_grid(p, {"C_rot": [1.0, 2.0, 3.0], "k_mu": [-0.1, 0.0, 0.1]}, mesh=False)
-    assert g.shape == (3,)
-    assert g.column("k_mu")[2] == 0.1 and g.column("C_rot")[2] == 3.0
-
-
 def test_fallback_redoes_unconverged_points():
     """With one unrolled Newton step nothing converges: the per-point solver redoes all."""
     p = BrakeParams()
@@ -92,7 +65,7 @@ def test_chunks_and_padding_give_the_same_result():
 
 @pytest.mark.skipif(not jit_available(), reason="no C compiler for casadi's JIT")
 def test_jit_path_equals_virtual_machine(monkeypatch):
-    import plant.batch as batch
+    from plant import batch
 
     p = BrakeParams()
     m = get_model("single", p)
@@ -104,22 +77,45 @@ def test_jit_path_equals_virtual_machine(monkeypatch):
     np.testing.assert_allclose(a.A, b.A, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize(
-    ("axes", "match"),
-    [
-        ({"nope": [1.0]}, "unknown axis 'nope'.*valid axes are: C_rot"),
-        ({"C_rot": [-1.0, 1.0]}, "C_rot.*outside its allowed range"),
-        ({"a": [np.nan]}, "non-finite"),
-        ({"k_mu": []}, "non-empty"),
-        ({"d_rot": [1.0], "D": [0.1]}, "choose one"),
-        ({"cx_ratio": [0.0]}, "positive"),
-    ],
-)
-def test_bad_axes(axes, match):
-    with pytest.raises(ParameterError, match=match):
-        param_grid(BrakeParams(), axes)
-
-
 def test_bad_matrix_shape():
     with pytest.raises(ParameterError, match="expected"):
         batch_linearize(get_model("single"), np.zeros((3, 4)))
+
+
+def test_bad_options():
+    m = get_model("single")
+    P = param_grid(BrakeParams(), {"C_rot": [1.0, 2.0]}).P
+    with pytest.raises(ValueError, match="full=False needs patterns"):
+        batch_linearize(m, P, full=False)
+    with pytest.raises(ValueError, match="threads"):
+        batch_linearize(m, P, threads=0)
+    with pytest.raises(ValueError, match="n_newton"):
+        batch_linearize(m, P, n_newton=0)
+    with pytest.raises(ParameterError, match="at least one sign pattern"):
+        batch_linearize(m, P, patterns={})
+
+
+@pytest.mark.parametrize("name", ["double-series", "double-parallel"])
+def test_pattern_blocks_equal_the_decomposition_of_A(name):
+    """Blocks of T A T^T computed in the casadi function equal the numpy decomposition of
+    the full matrices; with full=False only the blocks come back."""
+    p = BrakeParams()
+    m = get_model(name, p)
+    pats = sign_patterns(m)
+    g = param_grid(p, {"C_rot": [0.7, 2.5], "v": [5.0, 20.0]})
+    ref = batch_linearize(m, g.P, grid=g)
+    both = batch_linearize(m, g.P, grid=g, patterns=pats)
+    only = batch_linearize(m, g.P, grid=g, patterns=pats, full=False)
+    np.testing.assert_array_equal(both.A, ref.A)
+    assert only.A is None and only.B is None and only.patterns == tuple(pats)
+    with pytest.raises(ValueError, match="no full matrices"):
+        only.matrices()
+    for k in range(g.n_points):
+        dec = decompose(ref.A[k], m.magnet_states, pats)
+        for i, name_k in enumerate(pats):
+            np.testing.assert_allclose(only.blocks[k, i], dec.blocks[name_k], rtol=1e-12,
+                                       atol=1e-12 * np.abs(ref.A[k]).max())
+    np.testing.assert_array_equal(only.blocks, both.blocks)
+    np.testing.assert_allclose(only.residual, ref.residual, rtol=0, atol=1e-12)
+    assert ref.residual.max() < 1e-8
+

@@ -13,17 +13,19 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from plant.batch import batch_linearize
 from plant.designs import Design, design_by_name
 from plant.electrical import netlist_by_name
 from plant.errors import ModelError, ParameterError
+from plant.grid import param_grid
 from plant.lever import LeverOptions, build_lever_model
 from plant.lever4 import FrameParams, four_magnet_lever_model, four_magnet_patterns
-from plant.lever4_map import BatchLinearizer, pattern_map
 from plant.linearize import linear_matrices
 from plant.modal_frame import ModalFrame
 from plant.models import get_model
 from plant.operating_point import find_steady_state
 from plant.params import BrakeParams
+from plant.pattern_map import pattern_map
 from plant.presets import preset
 from plant.symbolic import param_symbols
 from plant.symmetry import block_eigvals, decompose, label_modes, pattern_matrix
@@ -148,9 +150,8 @@ def test_frequencies_with_magnets_on_are_raised_by_magnetic_centring():
 # --- lateral friction -------------------------------------------------------------------------
 def _asym2_re(kappa, speeds_kmh):
     m = four_magnet_lever_model(CH5)
-    lin = BatchLinearizer(m)
-    pm = pattern_map(lin, CH5, kappa=[kappa], v=np.asarray(speeds_kmh) / 3.6)
-    assert np.nanmax(pm.residual) < 1e-8
+    pm = pattern_map(m, CH5, {"kappa": [kappa], "v": np.asarray(speeds_kmh) / 3.6})
+    assert pm.ok.all() and np.nanmax(pm.residual) < 1e-8
     return pm.re[0, :, pm.patterns.index("asym2")]
 
 
@@ -295,11 +296,10 @@ def test_bad_inputs_raise_typed_errors():
 # --- batch path -------------------------------------------------------------------------------
 def test_batch_linearizer_equals_pointwise_steady_state_and_jacobian():
     m = four_magnet_lever_model(CH5, "original")
-    lin = BatchLinearizer(m)
     speeds = np.array([80.0, 20.0, 3.0]) / 3.6
-    from plant.lever4_map import param_matrix
-
-    res = lin(param_matrix(CH5, v=speeds), CH5.u_src)
+    grid = param_grid(CH5, {"v": speeds})
+    res = batch_linearize(m, grid.P, grid=grid, n_newton=6)
+    assert res.ok.all() and not res.redone.any()
     for k, v in enumerate(speeds):
         p = CH5.replace(v=float(v))
         op = find_steady_state(m, p)
@@ -311,11 +311,11 @@ def test_batch_linearizer_equals_pointwise_steady_state_and_jacobian():
 
 def test_pattern_map_blocks_equal_full_eigenvalue_labelling():
     m = four_magnet_lever_model(CH5, "original")
-    lin = BatchLinearizer(m, threads=2)
-    kw = {"kappa": [0.0, 0.15, 1.0], "v": np.array([90.0, 30.0, 8.0, 2.0]) / 3.6}
-    a = pattern_map(lin, CH5, **kw)
-    b = pattern_map(lin, CH5, method="full", **kw)
+    axes = {"kappa": [0.0, 0.15, 1.0], "v": np.array([90.0, 30.0, 8.0, 2.0]) / 3.6}
+    a = pattern_map(m, CH5, axes, threads=2)
+    b = pattern_map(m, CH5, axes, method="full")
     np.testing.assert_allclose(a.re, b.re, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(a.freq_hz, b.freq_hz, rtol=1e-8, atol=1e-8)
     assert a.re.shape == (3, 4, 4) and a.patterns == ("asym1", "sym1", "asym2", "sym2")
 
 
@@ -385,19 +385,18 @@ def test_split_lateral_law_is_chapter4_friction_at_kappa0_and_linearises_like_ve
 def test_in_function_pattern_blocks_equal_numpy_blocks():
     m = four_magnet_lever_model(CH5, "d3")
     pats = m.info.sign_patterns
-    from plant.lever4_map import param_matrix
-
-    P = param_matrix(CH5, v=np.array([70.0, 15.0]) / 3.6)
-    ref = BatchLinearizer(m)(P, CH5.u_src)
-    fast = BatchLinearizer(m, patterns=pats, full=False)(P, CH5.u_src)
-    assert fast.A is None and fast.blocks.shape == (2, 4, 3, 3)
+    P = param_grid(CH5, {"v": np.array([70.0, 15.0]) / 3.6}).P
+    ref = batch_linearize(m, P, n_newton=6)
+    fast = batch_linearize(m, P, n_newton=6, patterns=pats, full=False)
+    assert fast.A is None and fast.B is None and fast.blocks.shape == (2, 4, 3, 3)
+    assert fast.patterns == tuple(pats)
     for k in range(2):
         dec = decompose(ref.A[k], m.magnet_states, pats)
         for i, name in enumerate(pats):
             np.testing.assert_allclose(fast.blocks[k, i], dec.blocks[name], rtol=1e-10,
                                        atol=1e-10 * np.abs(ref.A[k]).max())
-    a = pattern_map(BatchLinearizer(m, patterns=pats, full=False), CH5, v=[20 / 3.6])
-    b = pattern_map(BatchLinearizer(m), CH5, v=[20 / 3.6])
+    a = pattern_map(m, CH5, {"v": [20 / 3.6]})
+    b = pattern_map(m, CH5, {"v": [20 / 3.6]}, method="full")
     np.testing.assert_allclose(a.re, b.re, rtol=1e-9)
 
 
@@ -427,29 +426,38 @@ def test_nonlinear_response_near_the_steady_state_follows_the_linearisation():
     assert np.abs(np.delete(q, [6, 7, 8])).max() <= 1e-6 * np.abs(q[6:9]).max()
 
 
-def test_batch_fallback_redoes_points_the_unrolled_newton_misses():
-    from plant.lever4_map import param_matrix
-
+@pytest.mark.parametrize("with_grid", [True, False])
+def test_batch_fallback_redoes_points_the_unrolled_newton_misses(with_grid):
     m = four_magnet_lever_model(CH5, "original")
-    P = param_matrix(CH5, v=np.array([30.0, 3.0]) / 3.6)
-    short = BatchLinearizer(m, newton_steps=1, fallback=False)(P, CH5.u_src)
+    grid = param_grid(CH5, {"v": np.array([30.0, 3.0]) / 3.6})
+    g = grid if with_grid else None
+    short = batch_linearize(m, grid.P, grid=g, n_newton=1, fallback=False)
     assert np.all(short.residual > 1e-8) and np.isnan(short.A).all()
-    fixed = BatchLinearizer(m, newton_steps=1, patterns=m.info.sign_patterns)(P, CH5.u_src)
-    ref = BatchLinearizer(m)(P, CH5.u_src)
+    assert not short.ok.any()
+    fixed = batch_linearize(m, grid.P, grid=g, n_newton=1, patterns=m.info.sign_patterns)
+    ref = batch_linearize(m, grid.P, grid=g, n_newton=6)
+    assert fixed.redone.all() and fixed.ok.all() and not ref.redone.any()
     np.testing.assert_allclose(fixed.A, ref.A, rtol=1e-8, atol=1e-8 * np.abs(ref.A).max())
     assert np.all(np.isfinite(fixed.blocks)) and fixed.residual.max() < 1e-8
+    # the redone blocks are those of the redone full matrices
+    T = decompose(ref.A[0], m.magnet_states, m.info.sign_patterns).transform
+    for k in range(2):
+        Aq = T @ fixed.A[k] @ T.T
+        for i in range(4):
+            np.testing.assert_allclose(fixed.blocks[k, i], Aq[3 * i:3 * i + 3, 3 * i:3 * i + 3],
+                                       rtol=1e-12, atol=1e-12 * np.abs(Aq).max())
 
 
 def test_threaded_batch_equals_serial():
-    from plant.lever4_map import param_matrix
-
     m = four_magnet_lever_model(CH5, "original")
-    V, K = np.meshgrid(np.linspace(1, 100, 20) / 3.6, np.linspace(0, 1, 10))
-    P = param_matrix(CH5, v=V.ravel(), kappa=K.ravel())
-    r1 = BatchLinearizer(m)(P, CH5.u_src)
-    r2 = BatchLinearizer(m, threads=2)(P, CH5.u_src)
+    grid = param_grid(CH5, {"kappa": np.linspace(0, 1, 10), "v": np.linspace(1, 100, 21) / 3.6})
+    calls = []
+    r1 = batch_linearize(m, grid.P, n_newton=6)
+    r2 = batch_linearize(m, grid.P, n_newton=6, threads=2, chunk=40,
+                         progress=lambda done, total, label: calls.append((done, total)))
     np.testing.assert_array_equal(r1.A, r2.A)
     np.testing.assert_array_equal(r1.x, r2.x)
+    assert calls[-1] == (210, 210) and len(calls) == 6  # 6 chunks, the last one padded
 
 
 # --- each pattern block is a single-magnet model with hand-derived parameters -------------

@@ -6,7 +6,7 @@ import numpy as np
 
 from mtbctl.report.lever4 import lever4_designs
 from mtbctl.report.registry import ReportContext
-from plant.lever4_map import unstable_bands
+from plant.pattern_map import unstable_bands
 
 
 def test_unstable_bands_interpolates_the_edges():

@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.batch import param_grid
 from plant.borders import find_borders
 from plant.criteria import (
     block_coefficients,
@@ -24,6 +23,7 @@ from plant.criteria import (
 )
 from plant.eigen import label_eigenvalues, label_eigenvalues_batch, symmetry_basis
 from plant.errors import ModelError, ParameterError
+from plant.grid import param_grid
 from plant.linearize import linearize_at
 from plant.maps import stability_map
 from plant.models import get_model

@@ -28,7 +28,7 @@ import numpy as np
 
 from plant.atomic_io import atomic_write_json, atomic_write_text
 from plant.lever4 import SYM_SHAPES, FrameParams, four_magnet_lever_model
-from plant.lever4_map import BatchLinearizer, pattern_map
+from plant.pattern_map import pattern_map
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -60,8 +60,7 @@ def run(out: Path) -> dict:
     rows, best = [], {}
     for shape in SYM_SHAPES:
         model = four_magnet_lever_model(base, "original", FrameParams(sym_shape=shape))
-        pm = pattern_map(BatchLinearizer(model, threads=2), base, kappa=kappas,
-                         v=kmh_to_ms(speeds))
+        pm = pattern_map(model, base, {"kappa": kappas, "v": kmh_to_ms(speeds)}, threads=2)
         j = pm.patterns.index("asym2")
         scored = []
         for i, k in enumerate(kappas):

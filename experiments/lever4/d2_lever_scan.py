@@ -21,7 +21,7 @@ import numpy as np
 from plant.atomic_io import atomic_write_text
 from plant.designs import Design
 from plant.lever4 import four_magnet_lever_model
-from plant.lever4_map import BatchLinearizer, pattern_map
+from plant.pattern_map import pattern_map
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -33,8 +33,8 @@ def run(out: Path) -> list[list]:
     rows = []
     for factor in np.round(np.arange(0.3, 1.0001, 0.05), 2):
         design = Design(f"a x {factor:g}", "lever factor scan", lever_factor=float(factor))
-        pm = pattern_map(BatchLinearizer(four_magnet_lever_model(base, design)), base,
-                         kappa=[base.kappa], v=speeds)
+        pm = pattern_map(four_magnet_lever_model(base, design), base,
+                         {"kappa": [base.kappa], "v": speeds})
         worst = np.nanmax(pm.re[0], axis=0)
         rows.append([f"{factor:g}", *[f"{w:.4f}" for w in worst],
                      "yes" if worst.max() < 0 else "no"])

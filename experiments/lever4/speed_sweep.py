@@ -34,7 +34,7 @@ import numpy as np
 
 from plant.atomic_io import atomic_savefig, atomic_write_json, atomic_write_text
 from plant.lever4 import KAPPA_CALIBRATED, SYM_SHAPES, FrameParams, four_magnet_lever_model
-from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
+from plant.pattern_map import pattern_map, unstable_bands
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -58,9 +58,8 @@ def run(out: Path, sym_shape: str = "inphase") -> dict:
     band_rows = []
     for design in DESIGNS:
         model = four_magnet_lever_model(base, design, frame)
-        pm = pattern_map(BatchLinearizer(model, threads=2), base, kappa=kap,
-                         v=kmh_to_ms(speeds_kmh))
-        if np.nanmax(pm.residual) > 1e-8:
+        pm = pattern_map(model, base, {"kappa": kap, "v": kmh_to_ms(speeds_kmh)}, threads=2)
+        if not pm.ok.all():
             raise RuntimeError(f"{design}: steady state not converged")
         header = ["speed_kmh"]
         cols = [speeds_kmh]

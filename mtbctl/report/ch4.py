@@ -21,9 +21,9 @@ from mtbctl.report.registry import (
     write_csv,
 )
 from plant import derived, magnetic
-from plant.batch import param_grid
 from plant.borders import find_borders
 from plant.friction import mu_fit, mu_fit_slope
+from plant.grid import param_grid
 from plant.maps import stability_map
 from plant.models import get_model
 from plant.rootlocus import root_locus

@@ -25,9 +25,8 @@ from mtbctl.report.registry import (
     write_csv,
 )
 from plant.atomic_io import atomic_savefig
-from plant.eigen import sign_patterns
 from plant.lever4 import KAPPA_CALIBRATED, four_magnet_lever_model
-from plant.lever4_map import BatchLinearizer, pattern_map, unstable_bands
+from plant.pattern_map import pattern_map, unstable_bands
 from plant.presets import preset
 from plant.units import kmh_to_ms
 
@@ -51,8 +50,7 @@ def lever4_designs(ctx: ReportContext) -> SectionResult:
     maps = {}
     for d in DESIGNS:
         model = four_magnet_lever_model(base, d)
-        lin = BatchLinearizer(model, patterns=sign_patterns(model), full=False)
-        maps[d] = pattern_map(lin, base, kappa=[0.0, kappa, 1.0], v=v)
+        maps[d] = pattern_map(model, base, {"kappa": [0.0, kappa, 1.0], "v": v})
     pats = maps["original"].patterns
     j2 = pats.index("asym2")
 

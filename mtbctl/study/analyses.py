@@ -58,9 +58,10 @@ def prefill_steady_states(contexts: Sequence[PointContext]) -> int:
         if model.n_inputs != 1:
             continue
         res = batch_linearize(model, P, U, fallback=False)
+        A = res.matrices()[0]
         ok = res.ok.copy()
         if ok.any():
-            ok[ok] = np.linalg.cond(res.A[ok]) <= _COND_MAX
+            ok[ok] = np.linalg.cond(A[ok]) <= _COND_MAX
         good = np.flatnonzero(ok)
         if good.size == 0:
             continue
@@ -76,7 +77,7 @@ def prefill_steady_states(contexts: Sequence[PointContext]) -> int:
                 params=c.params, state_names=model.state_names,
                 outputs=dict(zip(names, Y[:, j].tolist())), residual=float(resid[j]),
                 iterations=0)
-            c.__dict__["A"] = res.A[k]
+            c.__dict__["A"] = A[k]
             filled += 1
     return filled
 
