@@ -206,6 +206,9 @@ def test_cli_optimize_json_store_report_and_refusal(tmp_path):
     assert d["optimum"]["F_B_mean"] >= d["baseline"]["F_B_mean"]
     assert d["active"][0]["controller"] == "lqr-pressure"
     assert (tmp_path / "front.png").stat().st_size > 0
+    # the store is one file: no -wal / -shm journal files left next to it
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith("study.sqlite")) == [
+        "study.sqlite"]
     rows = sqlite3.connect(out / "study.sqlite").execute(
         "SELECT json_extract(axes, '$.kind'), json_extract(scalars, '$.\"opt.max_re\"') "
         "FROM points ORDER BY point_id").fetchall()

@@ -191,3 +191,34 @@ def test_concurrent_run_on_one_folder_is_refused(tmp_path):
             run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
     summary = run_study(parse_study(SMALL), out, SerialExecutor(), progress=False)
     assert summary.computed_points == 30                  # lock released: runs normally
+
+
+def _wal_files(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith(STORE_NAME + "-"))
+
+
+def test_reading_a_store_leaves_no_wal_files_and_cannot_write(tmp_path):
+    """A finished store is one file: the last connection to close (here a reader) removes
+    the -wal and -shm files of the WAL journal, and a reader refuses writes."""
+    study = parse_study(SMALL)
+    run_study(study, tmp_path / "out", SerialExecutor(), progress=False)
+    out = tmp_path / "out"
+    assert _wal_files(out) == []
+    with StudyStore.open_existing(out) as store:
+        n = store.count("points")
+        assert _wal_files(out)  # a WAL reader needs them while it is open
+        with pytest.raises(sqlite3.OperationalError, match="readonly"):
+            store.conn.execute("DELETE FROM points")
+    assert _wal_files(out) == []
+    with StudyStore.open_existing(out) as store:
+        assert store.count("points") == n == 30
+    # and while a writer holds the store, a reader closing does not remove its journal
+    writer = StudyStore(out / STORE_NAME)
+    writer.conn.execute("BEGIN")
+    writer.conn.execute("UPDATE meta SET value = value WHERE key = 'n_points'")
+    writer.conn.execute("COMMIT")
+    with StudyStore.open_existing(out) as store:
+        assert store.count("points") == 30
+    assert (out / (STORE_NAME + "-wal")).exists()
+    writer.close()
+    assert _wal_files(out) == []

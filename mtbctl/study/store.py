@@ -204,9 +204,15 @@ class StudyStore:
 
     def __init__(self, path: Path, readonly: bool = False) -> None:
         self.path = Path(path)
-        uri = f"file:{self.path}?mode=ro" if readonly else f"file:{self.path}"
+        # A reader opens the file read-write and refuses writes (query_only): the last
+        # connection to close a WAL store removes its -wal and -shm files, which a
+        # connection opened with mode=ro cannot do (it would leave them next to the study
+        # file). mode=rw opens a write-protected file read-only and never creates one.
+        uri = f"file:{self.path}?mode=rw" if readonly else f"file:{self.path}"
         self.conn = sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
         try:
+            if readonly:
+                self.conn.execute("PRAGMA query_only=ON")
             self._check_foreign(readonly)
             if not readonly:
                 self.conn.execute("PRAGMA journal_mode=WAL")
