@@ -23,7 +23,7 @@ A. E. Bryson, Y.-C. Ho, *Applied Optimal Control*, 1975, sec. 5.4 (weight rule).
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -116,6 +116,18 @@ def _frame_coordinate_scales(plant: LinearPlant, w_osc: float) -> dict[str, floa
     return out
 
 
+def _override_scales(scale: dict[str, float], given: Mapping[str, float] | None,
+                     option: str, unknown: Callable[[str], str]) -> None:
+    """Put the user's entries of ``given`` (each > 0) into ``scale`` in place; an entry
+    not in ``scale`` raises DesignError ``<option> names <unknown(name)>``."""
+    for n, v in (given or {}).items():
+        if n not in scale:
+            raise DesignError(f"{option} names {unknown(n)}")
+        if not v > 0:
+            raise DesignError(f"{option}[{n!r}] = {v!r} must be > 0")
+        scale[n] = float(v)
+
+
 def bryson_weights(
     plant: LinearPlant,
     inputs: Sequence[str],
@@ -182,21 +194,11 @@ def bryson_weights(
         else:
             s = abs(x_op[k])
         scale[n] = rel * (s if s > 0 else 1.0)
-    for n, v in (state_scale or {}).items():
-        if n not in scale:
-            raise DesignError(f"state_scale names unknown state {n!r}; states: "
-                              f"{', '.join(plant.state_names)}")
-        if not v > 0:
-            raise DesignError(f"state_scale[{n!r}] = {v!r} must be > 0")
-        scale[n] = float(v)
+    _override_scales(scale, state_scale, "state_scale", lambda n: (
+        f"unknown state {n!r}; states: {', '.join(plant.state_names)}"))
     u_scale = {n: in_rng[n] for n in inputs}
-    for n, v in (input_scale or {}).items():
-        if n not in u_scale:
-            raise DesignError(f"input_scale names {n!r}, not a controlled input "
-                              f"({', '.join(inputs)})")
-        if not v > 0:
-            raise DesignError(f"input_scale[{n!r}] = {v!r} must be > 0")
-        u_scale[n] = float(v)
+    _override_scales(u_scale, input_scale, "input_scale", lambda n: (
+        f"{n!r}, not a controlled input ({', '.join(inputs)})"))
     Q = np.diag([1.0 / scale[n] ** 2 for n in plant.state_names])
     R = np.diag([1.0 / u_scale[n] ** 2 for n in inputs])
     return BrysonWeights(Q, R, scale, u_scale)

@@ -82,7 +82,22 @@ def _finite_or_inf(v: float) -> float:
     return v if v == v else float("inf")
 
 
-class InputFileError(ParameterError):
+class _PathMessage(Exception):
+    """An error about a path: ``[option] path: reason``, with the three kept as attributes
+    (``path``, ``reason``, ``option``)."""
+
+    def __init__(self, path: str | Path, reason: str, option: str | None = None) -> None:
+        self.path = str(path)
+        self.reason = reason
+        self.option = option
+        where = f"{option} {self.path}" if option else self.path
+        super().__init__(f"{where}: {reason}")
+
+    def __reduce__(self):  # the constructor's arguments, so that it crosses process pools
+        return (type(self), (self.path, self.reason, self.option))
+
+
+class InputFileError(_PathMessage, ParameterError):
     """A file given as input is missing, is a folder, or has a bad format or shape.
 
     Parameters
@@ -95,24 +110,10 @@ class InputFileError(ParameterError):
         The command-line option or argument that named the file (``--config``).
     """
 
-    def __init__(self, path: str | Path, reason: str, option: str | None = None) -> None:
-        self.path = str(path)
-        self.reason = reason
-        self.option = option
-        where = f"{option} {self.path}" if option else self.path
-        super().__init__(f"{where}: {reason}")
 
-
-class OutputPathError(MtbError, OSError):
+class OutputPathError(_PathMessage, MtbError, OSError):
     """An output path cannot be written (its folder is a file, it is a folder, it exists
     and overwriting was not allowed, or the file system refused)."""
-
-    def __init__(self, path: str | Path, reason: str, option: str | None = None) -> None:
-        self.path = str(path)
-        self.reason = reason
-        self.option = option
-        where = f"{option} {self.path}" if option else self.path
-        super().__init__(f"{where}: {reason}")
 
     def __str__(self) -> str:  # OSError would print its errno tuple
         return str(self.args[0])

@@ -9,18 +9,10 @@ from pathlib import Path
 import pytest
 
 from controllers import catalogue
-from mtbctl.cli import main
+from tests.cli_run import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICY = ROOT / "controllers" / "rl" / "policies" / "ppo-single-voltage-stack4" / "policy.npz"
-
-
-def _run(argv) -> int:
-    try:
-        main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
 
 
 @pytest.fixture
@@ -37,7 +29,7 @@ def test_evaluate_policy_beside_lqr(capsys, clean_controllers):
     cycle) and LQR on the same scenario, seed and baseline."""
     argv = ["evaluate", "-c", "lqr-voltage", "--policy", str(POLICY), "--scenario",
             "nominal", "--json"]
-    assert _run(argv) == 0
+    assert run_cli(argv) == 0
     runs = {r["controller"]: r for r in json.loads(capsys.readouterr().out)["runs"]}
     assert set(runs) == {"lqr-voltage", "rl-ppo-single-voltage-stack4"}
     rl, lqr = runs["rl-ppo-single-voltage-stack4"], runs["lqr-voltage"]
@@ -54,11 +46,11 @@ def test_evaluate_policy_beside_lqr(capsys, clean_controllers):
 
 
 def test_evaluate_policy_named_and_errors(tmp_path, capsys, clean_controllers):
-    assert _run(["evaluate", "--policy", f"mine={POLICY.with_suffix('.json')}",
+    assert run_cli(["evaluate", "--policy", f"mine={POLICY.with_suffix('.json')}",
                  "--scenario", "moon"]) == 2
     assert "scenario 'moon' is unknown" in " ".join(capsys.readouterr().err.split())
     assert "rl-mine" in catalogue.CONTROLLERS
-    assert _run(["evaluate", "--policy", str(tmp_path / "policy.npz")]) == 2
+    assert run_cli(["evaluate", "--policy", str(tmp_path / "policy.npz")]) == 2
     assert "no policy export" in " ".join(capsys.readouterr().err.split())
-    assert _run(["evaluate"]) == 2
+    assert run_cli(["evaluate"]) == 2
     assert "--controller or --policy" in " ".join(capsys.readouterr().err.split())

@@ -23,8 +23,8 @@ from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr
 from controllers.observer import design_lqg
 from controllers.scheduling import design_scheduled
-from mtbctl.cli import main
 from plant.params import BrakeParams
+from tests.cli_run import run_cli
 
 P4 = BrakeParams()
 
@@ -136,38 +136,30 @@ def test_refuse_overwrite_and_bad_format(controllers, tmp_path):
         load_json(tmp_path / "missing.json")
 
 
-def _run(argv) -> int:
-    try:
-        main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
-
-
 def test_cli_design_export_json(tmp_path, capsys):
-    assert _run(["design", "lqg", "--json"]) == 0
+    assert run_cli(["design", "lqg", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     for k in ("K", "L", "closed_loop_eigenvalues", "input_names", "state_names"):
         assert k in d
     assert set(d["closed_loop_eigenvalues"][0]) == {"re", "im"}
     assert max(e["re"] for e in d["closed_loop_eigenvalues"]) < 0
     out = tmp_path / "k.h"
-    assert _run(["export", "--controller", "lqr", "--format", "c", "--out", str(out),
+    assert run_cli(["export", "--controller", "lqr", "--format", "c", "--out", str(out),
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["written"] == str(out)
-    assert _run(["export", "--controller", "lqr", "--out", str(out)]) == 2
+    assert run_cli(["export", "--controller", "lqr", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
 
 
 def test_cli_bad_input_exit_2(capsys):
-    assert _run(["design", "lqr", "--model", "double-series", "--inputs", "voltage"]) == 2
+    assert run_cli(["design", "lqr", "--model", "double-series", "--inputs", "voltage"]) == 2
     assert "not controllable" in capsys.readouterr().err.replace("\n", " ")
-    assert _run(["evaluate", "--controller", "lqr-voltage", "--scenario", "moon"]) == 2
+    assert run_cli(["evaluate", "--controller", "lqr-voltage", "--scenario", "moon"]) == 2
     assert "scenario 'moon' is unknown" in capsys.readouterr().err.replace("\n", " ")
 
 
 def test_cli_evaluate_json(capsys):
-    assert _run(["evaluate", "-c", "lqr-voltage", "--scenario", "nominal", "--json"]) == 0
+    assert run_cli(["evaluate", "-c", "lqr-voltage", "--scenario", "nominal", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
     run = d["runs"][0]
     assert run["controller"] == "lqr-voltage" and run["scenario"] == "nominal"

@@ -26,6 +26,7 @@ from controllers.export import (
 )
 from controllers.rl.export import ExportedPolicy
 from controllers.rl.policy import PolicyController
+from tests.cli_run import run_cli
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 LEVER4 = "four-magnet-lever"
@@ -323,30 +324,20 @@ def test_loaded_policy_is_validated(tmp_path):
         load_json(tmp_path / "bad.json")
 
 
-def _cli(argv) -> int:
-    from mtbctl.cli import main
-
-    try:
-        main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    return 0
-
-
 def test_cli_exports_evaluate_names_and_policies(tmp_path, capsys):
     out = tmp_path / "w.json"
-    assert _cli(["export", "-c", "lqr-pressure-hp", "--model", LEVER4, "--scenario",
+    assert run_cli(["export", "-c", "lqr-pressure-hp", "--model", LEVER4, "--scenario",
                  "brake-mean", "--out", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["kind"] == "washout"
     assert type(load_json(out)).__name__ == "Washout"
     # a passive design has no gains; an unknown name is refused: exit 2, no file
     for bad in ("design-d3", "lqr-nothing"):
-        assert _cli(["export", "-c", bad, "--model", LEVER4, "--out",
+        assert run_cli(["export", "-c", bad, "--model", LEVER4, "--out",
                      str(tmp_path / "x.h")]) == 2
     assert not (tmp_path / "x.h").exists()
     c = _policy_controller(n_stack=2)
     c.policy.save(tmp_path / "pol")
-    assert _cli(["export", "--policy", str(tmp_path / "pol" / "policy.json"), "--out",
+    assert run_cli(["export", "--policy", str(tmp_path / "pol" / "policy.json"), "--out",
                  str(tmp_path / "p.h"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["kind"] == "policy"
     assert "mtbctl_rl_sac_update" in (tmp_path / "p.h").read_text()

@@ -407,3 +407,15 @@ def test_pool_workers_die_with_a_killed_coordinator(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_path_errors_survive_pickling():
+    """Path errors keep message and fields across a process pool (pickle)."""
+    import pickle
+
+    from plant.errors import InputFileError, OutputPathError
+
+    for e in (InputFileError("a.toml", "bad", "--config"), OutputPathError("out", "is a file")):
+        back = pickle.loads(pickle.dumps(e))
+        assert type(back) is type(e) and str(back) == str(e)
+        assert (back.path, back.reason, back.option) == (e.path, e.reason, e.option)

@@ -29,6 +29,7 @@ from plant.pattern_map import pattern_map
 from plant.presets import preset
 from plant.symbolic import param_symbols
 from plant.symmetry import block_eigvals, decompose, label_modes, pattern_matrix
+from tests.power_balances import assert_balances_hold
 
 REL = 1e-9
 CH5 = preset("thesis-ch5-lever4").replace(v_eps=0.0)
@@ -320,14 +321,6 @@ def test_pattern_map_blocks_equal_full_eigenvalue_labelling():
 
 
 # --- model identities shared with the other lever models ---------------------------------------
-BALANCES = {
-    "mechanical": (["P_mech_B", "P_mech_R", "P_mech_diss", "P_mech_ls", "P_mech_kin",
-                    "P_mech_pot"], []),
-    "magnetic": (["P_mag_fe", "P_mag_ls", "P_mag_eddy"], ["P_el_coil", "P_mech_ls"]),
-    "electrical": (["P_el_src", "P_el_R", "P_el_coil"], []),
-}
-
-
 @pytest.mark.parametrize("design", ["original", "d2", "d3"])
 def test_power_balances_hold_with_the_modal_frame(design):
     """Energy balance (4.21)-(4.34) per subsystem closes at any state: the synthesised
@@ -341,10 +334,7 @@ def test_power_balances_hold_with_the_modal_frame(design):
         x = rng.normal(size=12) * np.tile([3e-3, 0.5, 2e-3], 4)
         x[2::3] += 6e-3
         y = model.output_values(x, [rng.uniform(50, 150)], p)
-        for plus, minus in BALANCES.values():
-            total = sum(y[n] for n in plus) - sum(y[n] for n in minus)
-            scale = max(abs(y[n]) for n in plus + minus)
-            assert abs(total) <= 1e-9 * scale
+        assert_balances_hold(y)
 
 
 def test_named_statespace_and_counterphase_registration():

@@ -12,6 +12,7 @@ from plant.operating_point import find_steady_state
 from plant.params import BrakeParams
 from plant.presets import preset
 from plant.symbolic import pack_params
+from tests.power_balances import assert_balances_hold
 
 MODELS = ["single", "double-series", "double-parallel"]
 
@@ -30,14 +31,6 @@ def test_statespace_carries_names(name):
         assert model.state_names[:3] == ("alpha_A", "omega_A", "phi_A")
 
 
-BALANCES = {
-    "mechanical": (["P_mech_B", "P_mech_R", "P_mech_diss", "P_mech_ls", "P_mech_kin",
-                    "P_mech_pot"], []),
-    "magnetic": (["P_mag_fe", "P_mag_ls", "P_mag_eddy"], ["P_el_coil", "P_mech_ls"]),
-    "electrical": (["P_el_src", "P_el_R", "P_el_coil"], []),
-}
-
-
 @pytest.mark.parametrize("name", [*MODELS])
 @pytest.mark.parametrize("kappa", [0.0, 0.3])
 def test_power_balances_hold_at_every_instant(name, kappa):
@@ -50,10 +43,7 @@ def test_power_balances_hold_at_every_instant(name, kappa):
         x = rng.normal(size=model.n_states) * np.tile([3e-3, 0.5, 2e-3], model.n_states // 3)
         x[2::3] += 6e-3
         y = model.output_values(x, [rng.uniform(50, 150)], p)
-        for plus, minus in BALANCES.values():
-            total = sum(y[n] for n in plus) - sum(y[n] for n in minus)
-            scale = max(abs(y[n]) for n in plus + minus)
-            assert abs(total) <= 1e-9 * scale
+        assert_balances_hold(y)
 
 
 def test_double_parallel_is_two_single_models():
