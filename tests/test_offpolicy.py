@@ -147,3 +147,53 @@ def test_cli_train_from_an_initial_policy(tmp_path):
     bad = CliRunner().invoke(app, [*args[:-4], "--out", str(tmp_path / "bad"),
                                    "--init-policy", str(tmp_path / "nope.json")])
     assert bad.exit_code == 2
+
+
+@pytest.mark.slow
+def test_lever_loop_voltages_leave_two_unstable_modes_unreachable():
+    """The lever model's two loop voltages (either wiring) have no projection on two of
+    its four magnet modes, both unstable at 20 km/h: no policy on them can damp the lever;
+    the four corner pressures reach every mode."""
+    from experiments.rl.offpolicy import lever_loop_pbh
+
+    rows = lever_loop_pbh()
+    for env_id in ("mtb/FourLeverVoltage2-v1", "mtb/FourLeverD3Voltage2-v1"):
+        mine = [r for r in rows if r["env_id"] == env_id]
+        dead = [r for r in mine if r["rel"] < 1e-10]
+        assert len(mine) == 4 and len(dead) == 2, mine
+        assert any(r["re"] > 0 for r in dead)
+        assert all(r["rel"] > 0.1 for r in mine if r not in dead)
+    assert all(r["rel"] > 0.1 for r in rows if r["env_id"] == "mtb/FourLeverPressure4-v1")
+
+
+@pytest.mark.slow
+def test_offpolicy_script_runs_resumes_and_reports(tmp_path, capsys):
+    import json
+
+    from experiments.rl import offpolicy as script
+
+    args = ["--case", "single-v", "--variant", "td3-warm", "--steps", "256", "--seeds", "0",
+            "--out", str(tmp_path / "out"), "--results", str(tmp_path / "res"), "--json",
+            "--heldout-seeds", "2"]
+    assert script.main(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    (run,) = data["runs"]
+    assert run["variant"] == "td3-warm" and run["steps"] == 256
+    clone = script.heldout(script._shipped("single-v").forward, "mtb/SingleVoltage-v1",
+                           seeds=[2000])
+    held = json.loads((tmp_path / "out" / "single-v" / "heldout.json").read_text())
+    assert {"open loop", "washout LQR", "clone", "td3-warm-s0/policy"} <= set(held)
+    assert held["washout LQR"]["return"] > held["open loop"]["return"]
+    from controllers.rl.evaluate import evaluate_policy
+
+    start = evaluate_policy(script._shipped("single-v").forward, "mtb/SingleVoltage-v1",
+                            script.EVAL_SEEDS, script.TRAIN_KWARGS)
+    assert run["return_start"] == pytest.approx(start.mean_return, rel=1e-9)
+    assert clone["F_B_eq_ratio"] == pytest.approx(1.0, abs=0.02)
+    md = (tmp_path / "res" / "offpolicy_runs.md").read_text()
+    assert "| single-v | td3-warm | 256 | 1 |" in md and "| single-v | clone |" in md
+    assert (tmp_path / "res" / "offpolicy_single-v.png").stat().st_size > 1000
+    mtime = (tmp_path / "out" / "single-v" / "td3-warm-s0" / "summary.json").stat().st_mtime
+    assert script.main(args) == 0  # resumes: nothing is retrained
+    assert (tmp_path / "out" / "single-v" / "td3-warm-s0" /
+            "summary.json").stat().st_mtime == mtime
