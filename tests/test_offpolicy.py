@@ -197,3 +197,51 @@ def test_offpolicy_script_runs_resumes_and_reports(tmp_path, capsys):
     assert script.main(args) == 0  # resumes: nothing is retrained
     assert (tmp_path / "out" / "single-v" / "td3-warm-s0" /
             "summary.json").stat().st_mtime == mtime
+
+
+@pytest.mark.parametrize("name", ["sac-bc-single-v", "sac-bc-lever4-p4"])
+def test_shipped_off_policy_policies_compile_agree_and_keep_the_contract(name, tmp_path):
+    """The shipped SAC policies (warm-started from the clones): the C header compiles and
+    equals the numpy forward pass on recorded observations; one held-out episode keeps
+    F_B,eq within 2 % of the demand and damps."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    d = Path(__file__).resolve().parents[1] / "controllers" / "rl" / "policies" / name
+    pol = load_policy(d / "policy.json")
+    assert pol.post == "squash" and pol.meta["name"] == name
+    env = gym.make(pol.meta["env_id"], **pol.meta["env_kwargs"])
+    vib = {}
+    recorded = []
+    for label, act in (("open", lambda o: np.zeros(pol.n_act)), ("policy", pol.forward)):
+        obs, _ = env.reset(seed=2100)
+        while True:
+            if label == "policy" and len(recorded) < 64:
+                recorded.append(obs)
+            obs, _, term, trunc, info = env.step(np.asarray(act(obs), np.float32))
+            if term or trunc:
+                break
+        vib[label] = info["contract"]["F_B_vib_rms_rel"]
+        if label == "policy":
+            assert abs(info["contract"]["F_B_eq_ratio"] - 1) <= 0.02
+    assert vib["policy"] < 0.5 * vib["open"]
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    P = "MTB_" + name.upper().replace("-", "_")
+    p = "mtb_" + name.replace("-", "_")
+    (tmp_path / "main.c").write_text(
+        f'#include <stdio.h>\n#include "{d / "policy.h"}"\n'
+        f"int main(void) {{ {p}_real o[{P}_N_OBS], a[{P}_N_ACT]; double v;\n"
+        f"  while (1) {{ for (int i = 0; i < {P}_N_OBS; ++i) {{\n"
+        '      if (scanf("%lf", &v) != 1) { return 0; }\n'
+        f"      o[i] = ({p}_real)v; }}\n    {p}_forward(o, a);\n"
+        f'    for (int j = 0; j < {P}_N_ACT; ++j) printf("%.17g\\n", (double)a[j]); }} }}\n')
+    exe = tmp_path / "policy_test"
+    subprocess.run(["cc", "-O2", "-Wall", "-Werror", "-std=c99", str(tmp_path / "main.c"),
+                    "-o", str(exe), "-lm"], check=True)
+    obs = np.asarray(recorded, float)
+    stdin = "\n".join(" ".join(f"{v:.17g}" for v in row) for row in obs)
+    out = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True)
+    c_act = np.array([float(v) for v in out.stdout.split()]).reshape(len(obs), pol.n_act)
+    np.testing.assert_allclose(c_act, pol.forward(obs), atol=1e-6)

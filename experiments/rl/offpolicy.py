@@ -224,16 +224,25 @@ def heldout_case(case: str, out: Path, seeds=HELDOUT_SEEDS) -> dict:
 
 
 def best_run(case: str, out: Path) -> tuple[str, dict] | None:
-    """(key, held-out record) of the off-policy policy with the best held-out return."""
+    """(key, held-out record) of the off-policy policy with the best *training-time*
+    evaluation return (seeds 1000-1004: a run's best or final policy), so that the
+    held-out seeds stay out of the selection."""
     f = out / case / "heldout.json"
     if not f.exists():
         return None
     res = json.loads(f.read_text())
-    runs = {k: v for k, v in res.items() if "/" in k}
-    if not runs:
+    score = {}
+    for r in all_records(out):
+        if r["case"] != case:
+            continue
+        run = f"{r['variant']}-s{r['seed']}"
+        score[f"{run}/best_policy"] = r["return_best"]
+        score[f"{run}/policy"] = r["return_final"]
+    keys = [k for k in score if k in res]
+    if not keys:
         return None
-    key = max(runs, key=lambda k: runs[k]["return"])
-    return key, runs[key]
+    key = max(keys, key=lambda k: score[k])
+    return key, {**res[key], "train_eval_return": score[key]}
 
 
 def harness_case(case: str, out: Path, seed: int = 0) -> list[dict]:
