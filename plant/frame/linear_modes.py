@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from plant.frame.geometry import MAGNETS
 from plant.frame.modes import label_modes
@@ -22,6 +22,7 @@ from plant.symbolic import SymbolicModel, per_model
 __all__ = [
     "F_MAX_LABEL",
     "FrameMode",
+    "eig",
     "frame_modes",
     "label_eigen",
     "mode_by_label",
@@ -134,8 +135,49 @@ def frame_modes(model: SymbolicModel, op: OperatingPoint, f_max: float = F_MAX_L
     """
     if A is None:
         A = system_matrix(model, op)
-    lam, V = sla.eig(A)
+    lam, V = eig(A)
     return label_eigen(model, A, lam, V, f_max)
+
+
+_LWORK: dict[int, int] = {}
+
+
+def eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues and right eigenvectors of a real square matrix: ``scipy.linalg.eig``
+    bit for bit (LAPACK ``dgeev`` with its optimal workspace, the same complex
+    eigenvectors from the real pairs), without its per-call workspace query and
+    validation (0.8 ms of 2.7 ms at the frame's 72 states, measured in
+    experiments/benchmarks/frame_linear.py).
+
+    Raises
+    ------
+    ValueError
+        ``A`` is not finite.
+    numpy.linalg.LinAlgError
+        LAPACK did not converge.
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    if A.ndim != 2 or A.shape[1] != n:
+        raise ValueError(f"expected a square matrix, got shape {A.shape}")
+    if not np.isfinite(A).all():
+        raise ValueError("array must not contain infs or NaNs")
+    lwork = _LWORK.get(n)
+    if lwork is None:
+        work = lapack.dgeev_lwork(n, compute_vl=0, compute_vr=1)
+        lwork = _LWORK[n] = max(int(work[0].real), 1)
+    wr, wi, _, vr, info = lapack.dgeev(A, compute_vl=0, compute_vr=1, lwork=lwork)
+    if info > 0:
+        raise np.linalg.LinAlgError("eig algorithm did not converge")
+    lam = wr + 1j * wi
+    V = vr.astype(complex)
+    pair = wi > 0
+    pair[:-1] |= wi[1:] < 0  # as scipy.linalg.eig (a LAPACK ordering workaround)
+    i = np.flatnonzero(pair)
+    if i.size:
+        V.imag[:, i] = vr[:, i + 1]
+        V[:, i + 1] = np.conj(V[:, i])
+    return lam, V
 
 
 def system_matrix(model: SymbolicModel, op: OperatingPoint) -> np.ndarray:
