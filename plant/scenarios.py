@@ -129,7 +129,11 @@ class Scenario:
     dt_out : float
         Output interval (s).
     rtol : float
-        Relative integration tolerance.
+        Relative integration tolerance (of CVODES where it runs).
+    integrator : str
+        :class:`plant.simulate.Simulator` ``method`` of :func:`run_braking`: ``auto``
+        (default; compiled RK4 at 0.1 ms for these non-stiff open-loop runs, CVODES in
+        closed loop), ``cvodes``, ``rk4`` ...
     """
 
     name: str = "custom"
@@ -156,6 +160,7 @@ class Scenario:
     asym_nudge: float = 1e-4
     dt_out: float = 5e-4
     rtol: float = 1e-7
+    integrator: str = "auto"
 
     def __post_init__(self) -> None:
         for field_name, value, valid in (("kind", self.kind, SCENARIO_KINDS),
@@ -353,7 +358,7 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Scena
     # command: with a controller its output alone drives the inputs.
     sim = Simulator(m, p, inputs={m.input_names[0]: u_sched} if controller is None else None,
                     param_schedules={"v": scenario.speed_profile()},
-                    rtol=scenario.rtol, atol=scenario.rtol * 1e-3)
+                    rtol=scenario.rtol, atol=scenario.rtol * 1e-3, method=scenario.integrator)
     if x0 is not None:
         x0 = np.array(x0, dtype=float)
         if x0.shape != (m.n_states,):

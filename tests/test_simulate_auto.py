@@ -77,3 +77,14 @@ def test_auto_uses_cvodes_in_closed_loop_and_keeps_its_setting(single):
     assert res.info["method"].startswith("cvodes") and res.info["auto"]["chosen"] == "cvodes"
     assert sim.method == "auto"
     assert sim.run(0.2).info["method"] == "rk4"  # the next open-loop run decides anew
+
+
+def test_braking_scenario_selects_the_integrator():
+    from plant.scenarios import Scenario, run_braking
+    from plant.units import kmh_to_ms
+
+    kw = {"v0": kmh_to_ms(15.0), "decel": 5.0, "v_off": None}
+    auto = run_braking("single", BrakeParams(), Scenario(**kw))
+    cv = run_braking("single", BrakeParams(), Scenario(**kw, integrator="cvodes"))
+    assert auto.sim.info["method"] == "rk4" and cv.sim.info["method"] == "cvodes"
+    assert auto.metrics["F_B_eq"] == pytest.approx(cv.metrics["F_B_eq"], rel=1e-4)

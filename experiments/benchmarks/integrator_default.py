@@ -65,21 +65,24 @@ def _single(kw):
 
 
 def _braking(kw):
-    # the scenario's tolerance (its atol is rtol * 1e-3); the row's method and h reach
-    # the scenario's Simulator through a wrapper (run_braking has no method argument)
-    sc = Scenario(v0=kmh_to_ms(60.0), decel=1.0, rtol=kw.pop("rtol", 1e-8))
-    from plant import scenarios
+    # the scenario's tolerance (its atol is rtol * 1e-3) and the row's method and h
+    sc = Scenario(v0=kmh_to_ms(60.0), decel=1.0, rtol=kw.pop("rtol", 1e-8),
+                  integrator=kw.pop("method", "auto"))
+    if "h" in kw:  # the scenario has no substep field: the row's h through a wrapper
+        from plant import scenarios
 
-    orig = scenarios.Simulator
+        orig = scenarios.Simulator
 
-    def with_method(*a, **k):
-        return orig(*a, **{**k, **kw})
+        def with_h(*a, **k):
+            return orig(*a, **{**k, **kw})
 
-    scenarios.Simulator = with_method
-    try:
+        scenarios.Simulator = with_h
+        try:
+            r = run_braking("double-series", BrakeParams(), sc)
+        finally:
+            scenarios.Simulator = orig
+    else:
         r = run_braking("double-series", BrakeParams(), sc)
-    finally:
-        scenarios.Simulator = orig
     return r.sim.x, r.sim.info
 
 

@@ -51,7 +51,9 @@ __all__ = ["register"]
 
 TEndOpt = Annotated[float, typer.Option("--t-end", help="Simulated time (s).",
                                         callback=positive("s"))]
-RtolOpt = Annotated[float, typer.Option("--rtol", help="Relative integration tolerance.",
+RtolOpt = Annotated[float, typer.Option("--rtol", help="Relative integration tolerance "
+                                        "(of CVODES; --method auto runs the non-stiff "
+                                        "open-loop cases with RK4 at 0.1 ms instead).",
                                         callback=finite("", 0.0, 0.1, lo_open=True))]
 
 
@@ -193,6 +195,10 @@ def register(app: typer.Typer) -> None:
             "--v-eps", help="Friction regularisation speed near standstill (m/s).",
             callback=positive("m/s"))] = 0.05,
         rtol: RtolOpt = 1e-7,
+        method: Annotated[str, typer.Option(
+            "--method", help="auto (compiled RK4, h = 0.1 ms, where the model is not "
+            "stiff, else CVODES), cvodes, idas, LSODA, BDF, Radau, rk4 or "
+            "trapezoidal.")] = "auto",
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         out: OutOpt = None,
@@ -206,13 +212,16 @@ def register(app: typer.Typer) -> None:
             profile=_read_profile(profile) if profile else None,
             mu_level=mu_level or "mean", t_on=t_on,
             v_off=kmh_to_ms(v_off_kmh) if v_off_kmh and v_off_kmh > 0 else None,
-            v_eps=v_eps, rtol=rtol,
+            v_eps=v_eps, rtol=rtol, integrator=method,
         )
-        br = run_braking(model, p, sc, design=design or "original")
+        with about(("--method", method)):
+            br = run_braking(model, p, sc, design=design or "original")
         cs = critical_speed(model, p, sc.mu_level, design=design or "original")
         data = br.summary()
         data.update(validity_record(br.sim.state_names, br.sim.x))
         data["critical_speed_kmh"] = cs["critical_kmh"]
+        data["integrator"] = {k: br.sim.info[k] for k in ("method", "rtol", "atol", "wall_s",
+                                                          "h", "auto") if k in br.sim.info}
         data["hopf_speeds_kmh"] = cs["crossings_kmh"]
         data["files"] = {}
         if out is not None:
