@@ -170,6 +170,10 @@ def test_shipped_contract_policies_are_found_per_model_and_preset():
     assert pol.meta["env_kwargs"]["start_on_limit_cycle"] is False
     frame = dict(find_policies(roots, "four-magnet", "pressure-individual"))
     assert load_policy(frame["bc-ppo-frame-p4"]).meta["model"] == "four-magnet"
+    sched = load_policy(frame["bc-sched-frame-p4"])
+    assert sched.meta["obs_highpass_tau"] == 0.05 and sched.meta["obs_stack"] == 3
+    assert sched.n_obs == 3 * len(sched.meta["measurements"]) and sched.n_act == 4
+    assert sched.meta["env_kwargs"]["scenario"] == "braking"
 
 
 # --- privileged teacher and high-passed student features --------------------------------
