@@ -50,7 +50,29 @@ __all__ = ["DaggerResult", "LinearExpert", "ObsHighpass", "ScheduledExpert", "bc
            "dagger", "fit_mlp"]
 
 
-class LinearExpert:
+class _WashoutState:
+    """The experts' washout low-pass ``z(k+1) = e z(k) + (1 - e) x(k)``, a row per plant."""
+
+    e: float
+    _z: np.ndarray | None
+
+    def reset(self, X: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> None:
+        """Start the washout at the states ``X`` ((N, n_x); only ``rows`` if given)."""
+        X = np.atleast_2d(X)
+        if rows is None or self._z is None:
+            self._z = X.copy()
+        else:
+            self._z[list(rows)] = X[list(rows)]
+
+    def _washed(self, X: np.ndarray) -> np.ndarray:
+        """The washed-out states ``x - z`` (N, n_x), then one step of the low-pass
+        (z starts at the first state)."""
+        z = self._z if self._z is not None else X.copy()
+        self._z = self.e * z + (1.0 - self.e) * X
+        return X - z
+
+
+class LinearExpert(_WashoutState):
     """Washout state feedback as an expert of normalised env actions for N plants.
 
     ``a = clip(-(K (x - z)) / span, -1, 1)`` with the washout low-pass
@@ -115,14 +137,6 @@ class LinearExpert:
                           "tau": tau, "sample_time": setup.config.dt, **lqr_kw}
         return ex
 
-    def reset(self, X: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> None:
-        """Start the washout at the states ``X`` ((N, n_x); only ``rows`` if given)."""
-        X = np.atleast_2d(X)
-        if rows is None or self._z is None:
-            self._z = X.copy()
-        else:
-            self._z[list(rows)] = X[list(rows)]
-
     def start(self, rows: Sequence[int] | np.ndarray, draws: Sequence[dict]) -> None:
         """New episodes of ``rows`` with the episode draws ``draws`` (fixed gains: unused)."""
 
@@ -133,13 +147,11 @@ class LinearExpert:
         if self.tau is None:
             du = (self.u_op - self.setup.cmd_nom_v) - (X - self.x_op) @ self.K.T
         else:
-            z = self._z if self._z is not None else X.copy()
-            du = -(X - z) @ self.K.T
-            self._z = self.e * z + (1.0 - self.e) * X
+            du = -self._washed(X) @ self.K.T
         return np.clip(du * self._inv_span, -1.0, 1.0)
 
 
-class ScheduledExpert:
+class ScheduledExpert(_WashoutState):
     """Privileged washout LQR: gains designed at each plant's own e_z and friction level,
     scheduled over the speed.
 
@@ -253,14 +265,6 @@ class ScheduledExpert:
                 self._K = new
             self._K[int(i)] = K
 
-    def reset(self, X: np.ndarray, rows: Sequence[int] | np.ndarray | None = None) -> None:
-        """Start the washout at the states ``X`` ((N, n_x); only ``rows`` if given)."""
-        X = np.atleast_2d(X)
-        if rows is None or self._z is None:
-            self._z = X.copy()
-        else:
-            self._z[list(rows)] = X[list(rows)]
-
     def act(self, X: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
         """Normalised actions (N, n_a) for the states ``X`` at the speeds ``v`` (m/s)."""
         X = np.atleast_2d(X)
@@ -276,9 +280,7 @@ class ScheduledExpert:
         w = np.where(j1 > j, (v - g[j]) / (g[j1] - g[j] + (j1 == j)), 0.0)
         rows = np.arange(len(X))
         K = (1 - w)[:, None, None] * self._K[rows, j] + w[:, None, None] * self._K[rows, j1]
-        z = self._z if self._z is not None else X.copy()
-        du = -np.einsum("nax,nx->na", K, X - z)
-        self._z = self.e * z + (1.0 - self.e) * X
+        du = -np.einsum("nax,nx->na", K, self._washed(X))
         return np.clip(du * self._inv_span, -1.0, 1.0)
 
 
