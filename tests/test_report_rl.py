@@ -46,8 +46,8 @@ def test_section_with_shipped_policies(tmp_path):
     res = rl_policy(ReportContext(out=tmp_path, resolution=0.3))
     assert (tmp_path / "rl_bars.png").stat().st_size > 10_000
     assert "lqr-voltage" in (tmp_path / "rl_table.csv").read_text()
-    (c,) = res.comparisons
-    assert c.kind == "control"
+    c, contract = res.comparisons
+    assert c.kind == "control" and contract.kind == "control"
     # no shipped policy brakes like the LQR (within 2 %): the target is not met, and the
     # stack4 policy's 92 % come with a raised mean force, reported as such
     assert c.verdict.startswith("target not met")
@@ -56,6 +56,17 @@ def test_section_with_shipped_policies(tmp_path):
     assert "raises the mean force" in row
     share = float(row.split("|")[2].strip().rstrip(" %"))
     assert 85.0 <= share <= 100.0
+    # the policies trained under the braking-force contract (thesis-ch5), on a braking
+    # run: docs/envs.md gives 60.8 N for sac-bc-single-v against the washout LQR's
+    # 54.4 N and the open loop's 11 501 N, at F_B,eq / demand 0.995
+    assert contract.verdict == "target met"
+    pct, ratio = contract.model.split(" % (F_B,eq/demand ")
+    assert 99.0 <= float(pct) <= 100.0
+    assert abs(float(ratio.rstrip(")")) - 1.0) <= 0.02
+    rows = {line.split("|")[3].strip(): line for line in res.markdown.splitlines()
+            if line.startswith("| single | brake-mean |")}
+    assert {"none", "lqr-voltage-hp", "rl-bc-single-v", "rl-sac-bc-single-v"} <= set(rows)
+    assert float(rows["rl-sac-bc-single-v"].split("|")[4]) == pytest.approx(60.8, abs=1.0)
 
 
 def test_section_skipped_without_policy(tmp_path, monkeypatch):

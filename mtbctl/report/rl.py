@@ -14,6 +14,10 @@ the limit cycle, seeded sensor noise, 2 ms hold: the policies' sample time) besi
 reaches ≥ 90 % of the LQR's vibration reduction at an equal brake force (F_B,eq within
 2 % of the LQR's, the braking-force contract of docs/model_notes.md); a policy that wins
 by raising the mean voltage, and with it the mean brake force, is reported as such.
+A second part runs the single-magnet voltage policies trained under the braking-force
+contract (preset thesis-ch5, the ``-v1`` envs' contract reward) on the braking scenario
+``brake-mean`` beside ``none`` and the washout LQR ``lqr-voltage-hp``, and judges the best
+one at F_B,eq within 2 % of the demand (target ≥ 90 % of the LQR's reduction).
 Without a policy the section is skipped with a note, unless ``ctx.options["with_rl"]``
 asks to train a small PPO policy (:data:`TRAIN_STEPS` steps, about 1.5 min on 2 cores)
 into ``<out>/rl-policy``.
@@ -243,9 +247,80 @@ def rl_policy(ctx: ReportContext) -> SectionResult:
         verdict = "target not met: lower F_B,eq than the LQR"
     else:
         verdict = "target not met: smaller reduction"
+    contract_md, contract_comp = _contract_part(ctx)
+    md += contract_md
     comps = [Comparison(
-        "best RL policy: share of LQR vibration reduction; F_B,eq vs LQR",
+        "Table 4.1 limit cycle, policies trained before the contract: best RL policy's "
+        "share of LQR vibration reduction; F_B,eq vs LQR",
         f"{100 * ratio:.1f} %; {rl['F_B_eq']:.0f} N vs {lqr['F_B_eq']:.0f} N",
         "≥ 90 % at equal F_B,eq (± 2 %)", "project target (docs/model_notes.md)",
         verdict, kind="control")]
+    if contract_comp is not None:
+        comps.append(contract_comp)
     return SectionResult(title, md, [png], [csv], comps)
+
+
+CONTRACT_PRESET = "thesis-ch5"
+"""Parameter set of the policies trained under the braking-force contract (the ``-v1``
+envs' default)."""
+CONTRACT_SCENARIO = "brake-mean"
+"""Their harness scenario here: braking 43.2 -> 3 km/h at 1.6 m/s^2, mean mu, seeded
+sensor noise (not a scenario they were trained on: constant-speed windows)."""
+CONTRACT_ROWS = ("none", "lqr-voltage-hp")
+"""Model-based rows beside them: the open loop and the washout voltage LQR."""
+
+
+def _contract_part(ctx: ReportContext) -> tuple[str, Comparison | None]:
+    """Markdown and comparison of the single-magnet voltage policies trained under the
+    braking-force contract (preset :data:`CONTRACT_PRESET`), on a braking run, beside
+    :data:`CONTRACT_ROWS`; ("", None) when no such policy is shipped."""
+    from controllers.evaluation import evaluate, metrics_table
+    from controllers.rl.policy import register_policy
+    from mtbctl.report.control import markdown_table
+    from plant.presets import preset
+
+    pols = find_policies(policy_roots(), presets=(CONTRACT_PRESET,))
+    if not pols:
+        return "", None
+    params = preset(CONTRACT_PRESET)
+    rows: list[dict[str, Any]] = []
+    names = [*CONTRACT_ROWS, *(register_policy(n, f) for n, f in pols)]
+    for c in names:
+        r = evaluate(c, CONTRACT_SCENARIO, "single", params,
+                     sample_time=SAMPLE_TIME if c.startswith("rl-") else 1e-3)
+        rows.append({**metrics_table([r])[0], "status": "ok",
+                     "reduction": 1.0 - r.metrics["F_B_vib_rms"]
+                     / r.baseline["F_B_vib_rms"]})
+    ref = rows[1]
+    rl_rows = rows[len(CONTRACT_ROWS):]
+
+    def in_contract(r: dict) -> bool:
+        return abs(r["F_B_eq_ratio"] - 1.0) <= FORCE_TOL
+
+    keep = [r for r in rl_rows if in_contract(r)] or rl_rows
+    best = max(keep, key=lambda r: r["reduction"])
+    share = best["reduction"] / ref["reduction"]
+    met = share >= 0.9 and in_contract(best)
+    md = (f"\nUnder the braking-force contract (policies trained on preset "
+          f"`{CONTRACT_PRESET}` with the contract reward, docs/envs.md; harness scenario "
+          f"`{CONTRACT_SCENARIO}`, a braking run they were not trained on; "
+          "`F_eq/steady` = F_B,eq over the demanded, vibration-free steady force along "
+          "the stop):\n\n" + markdown_table(rows)
+          + f"\nBest policy{' in contract' if in_contract(best) else ' (none in contract)'}: "
+          f"`{best['controller']}`, F_B vibration RMS "
+          f"{best['F_B_vib_rms']:.1f} N against the washout LQR's {ref['F_B_vib_rms']:.1f} N "
+          f"(open loop {rows[0]['F_B_vib_rms']:.0f} N): {100 * share:.1f} % of its reduction "
+          f"at F_B,eq / demand {best['F_B_eq_ratio']:.3f}.\n")
+    if met:
+        verdict = "target met"
+    elif not in_contract(best):
+        verdict = "target not met: F_B,eq more than 2 % off the demand"
+    else:
+        verdict = "target not met: smaller reduction"
+    comp = Comparison(
+        f"single magnet, {CONTRACT_SCENARIO} ({CONTRACT_PRESET}), under the braking-force "
+        "contract: best RL policy's share of the washout LQR's reduction",
+        f"{100 * share:.1f} % (F_B,eq/demand {best['F_B_eq_ratio']:.3f})",
+        "≥ 90 % at F_B,eq within 2 % of the demand", "project target (docs/envs.md)",
+        verdict, kind="control")
+    return md, comp
