@@ -47,6 +47,9 @@ REC_HEAD = ("reward", "r_term", "intact", "saturated", "terminated", "truncated"
 R_ = {name: i for i, name in enumerate(REC_HEAD)}
 _I_AOK = INFO_HEAD.index("a_ok")
 _I_INTACT = INFO_HEAD.index("intact")
+_C_INFO = {"fb": "F_B", "fbm": "F_B_mean", "rv": "r_vib", "rd": "r_def",
+           "rc": "r_cmd", "ru": "r_u"}
+"""Info entries the C driver reads, by their placeholder in :data:`DRIVER_C`."""
 
 # Return codes of the drive call (>= 0: rows that ended their episode).
 KERNEL_FAILED, NEED_NOISE, BAD_ACTION = -1, -2, -3
@@ -125,7 +128,7 @@ CASADI_SYMBOL_EXPORT int {name}_drive(int n, void** b, const long long* cfg,
     const double* obs = OBS + (long long) i * {nm};
     float* o32 = OBS32 + (long long) i * {nm};
     long long k, ns = NSTEPS[i];
-    double rv = inf[2], rd = inf[3], rc = inf[4], ru = inf[5], rt = 0.0, rew;
+    double rv = inf[{i_rv}], rd = inf[{i_rd}], rc = inf[{i_rc}], ru = inf[{i_ru}], rt = 0.0, rew;
     int intact = inf[{i_intact}] > 0.5, term, trunc, sat = 0;
     for (j = 0; j < {nx}; ++j) x[j] = xn[j];
     for (j = 0; j < {nz}; ++j) z[j] = zn[j];
@@ -138,28 +141,28 @@ CASADI_SYMBOL_EXPORT int {name}_drive(int n, void** b, const long long* cfg,
       double s = 0.0;
       for (j = 0; j < {nx}; ++j) s += x[j];
       rt = -(double) (ns - k + 1);
-      if (!(fabs(inf[0]) <= DRV_BIG && fabs(s) <= DRV_BIG)) rv = rd = rc = 0.0;
+      if (!(fabs(inf[{i_fb}]) <= DRV_BIG && fabs(s) <= DRV_BIG)) rv = rd = rc = 0.0;
       rew = rt + rv + rd + rc + ru;
       term = 1;
       for (j = 0; j < {nm}; ++j) o32[j] = 0.0f;
     }}
     trunc = !term && k >= ns;
-    for (j = 0; j < {na}; ++j) if (inf[8 + {na} + j] != inf[8 + j]) sat = 1;
+    for (j = 0; j < {na}; ++j) if (inf[{i_cmd} + {na} + j] != inf[{i_cmd} + j]) sat = 1;
     REC[0 * n + i] = rew;
     REC[1 * n + i] = rt;
     REC[2 * n + i] = intact;
     REC[3 * n + i] = sat;
     REC[4 * n + i] = term;
     REC[5 * n + i] = trunc;
-    REC[6 * n + i] = inf[0];
-    REC[7 * n + i] = inf[1];
+    REC[6 * n + i] = inf[{i_fb}];
+    REC[7 * n + i] = inf[{i_fbm}];
     REC[8 * n + i] = rv;
     REC[9 * n + i] = rd;
     REC[10 * n + i] = rc;
     REC[11 * n + i] = ru;
     REC[12 * n + i] = (double) k * dt;
     REC[13 * n + i] = K[(long long) i * {nk}];
-    for (j = 0; j < 2 * {na}; ++j) REC[(long long) ({n_head} + j) * n + i] = inf[8 + j];
+    for (j = 0; j < 2 * {na}; ++j) REC[(long long) ({n_head} + j) * n + i] = inf[{i_cmd} + j];
     FLAGS[i] = (unsigned char) term;
     FLAGS[n + i] = (unsigned char) trunc;
     FLAGS[2 * n + i] = (unsigned char) sat;
@@ -176,7 +179,8 @@ def driver_source(fn: ca.Function, lay: KernelLayout) -> str:
     return DRIVER_C.format(
         name=fn.name(), sz_arg=max(int(fn.sz_arg()), 1), sz_res=max(int(fn.sz_res()), 1),
         nx=lay.n_x, na=lay.n_a, np=lay.n_p, nz=lay.n_z, nk=lay.n_k, nm=lay.n_m,
-        ni=lay.n_info, i_aok=_I_AOK, i_intact=_I_INTACT, n_head=len(REC_HEAD))
+        ni=lay.n_info, i_aok=_I_AOK, i_intact=_I_INTACT, n_head=len(REC_HEAD),
+        i_cmd=len(INFO_HEAD), **{f"i_{k}": INFO_HEAD.index(n) for k, n in _C_INFO.items()})
 
 
 class PeriodDriver:
@@ -318,9 +322,11 @@ class PeriodDriver:
         self.KSTEP += 1
         k, ns = self.KSTEP, self.NSTEPS
         intact = info[:, _I_INTACT] > 0.5
-        r_vib, r_def, r_cmd, r_u = (info[:, j].copy() for j in (2, 3, 4, 5))
+        r_vib, r_def, r_cmd, r_u = (info[:, INFO_HEAD.index(name)].copy()
+                                    for name in ("r_vib", "r_def", "r_cmd", "r_u"))
         r_term = np.where(intact, 0.0, -(ns - k + 1).astype(float))
-        finite = np.isfinite(self.X.sum(axis=1)) & np.isfinite(info[:, 0])
+        f_b, f_b_mean = info[:, INFO_HEAD.index("F_B")], info[:, INFO_HEAD.index("F_B_mean")]
+        finite = np.isfinite(self.X.sum(axis=1)) & np.isfinite(f_b)
         lost = ~intact & ~finite
         r_vib[lost] = r_def[lost] = r_cmd[lost] = 0.0
         reward = np.where(intact, self.R,
@@ -331,7 +337,7 @@ class PeriodDriver:
         i0 = len(INFO_HEAD)
         sat = np.any(info[:, i0 + na:i0 + 2 * na] != info[:, i0:i0 + na], axis=1)
         self.OBS32[...] = np.where(intact[:, None], self.OBS, 0.0).astype(np.float32)
-        head = (reward, r_term, intact, sat, term, trunc, info[:, 0], info[:, 1], r_vib,
+        head = (reward, r_term, intact, sat, term, trunc, f_b, f_b_mean, r_vib,
                 r_def, r_cmd, r_u, k * self.dt, self.K[:, 0])
         for j, v in enumerate(head):
             self.REC[j] = v
