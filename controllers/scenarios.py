@@ -54,6 +54,17 @@ __all__ = [
 _KMH3 = kmh_to_ms(3.0)
 _KMH20 = kmh_to_ms(20.0)
 
+
+def _frame_brake(name: str, ez: float, lvl: str) -> Scenario:
+    """The frame braking run at pick-up welding offset ``ez`` (m) and friction level
+    ``lvl``: 43.2 -> 3 km/h at 1.6 m/s^2 from a 0.1 mm asym2 nudge."""
+    return Scenario(
+        name, f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
+        f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, 0.47 mm)",
+        v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl, start="mode", kick=1e-4,
+        design_v=_KMH20, e_z=ez, family="frame", v_off=None)
+
+
 SCENARIOS: dict[str, Scenario] = {
     "nominal": Scenario("nominal", "Table 4.1, 2 m/s constant, started on the limit cycle",
                         kind="constant", v0=None, friction="preset", start="limit_cycle",
@@ -75,24 +86,16 @@ SCENARIOS: dict[str, Scenario] = {
         mu_level="mean", start="kick", kick=1e-3, design_v=_KMH20, v_off=None,
     ),
     **{
-        f"frame-brake-ez{tag}{'' if lvl == 'mean' else '-' + lvl}": Scenario(
-            f"frame-brake-ez{tag}{'' if lvl == 'mean' else '-' + lvl}",
-            f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
-            f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, "
-            "0.47 mm)", v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl,
-            start="mode", kick=1e-4, design_v=_KMH20, e_z=ez, family="frame", v_off=None,
+        name: _frame_brake(name, ez, lvl)
+        for name, ez, lvl in (
+            # the evaluation table: e_z 0.45 / 0.8 mm, mean / high mu
+            *((f"frame-brake-ez{tag}{'' if lvl == 'mean' else '-' + lvl}", ez, lvl)
+              for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3)) for lvl in ("mean", "high")),
+            # the envelope runs off the table
+            *((f"frame-brake-ez{round(ez * 1e5):03d}-{lvl}", ez, lvl)
+              for ez, lvl in ((0.2e-3, "low"), (0.6e-3, "high"), (1.0e-3, "high"),
+                              (1.0e-3, "low"))),
         )
-        for tag, ez in (("045", 0.45e-3), ("080", 0.8e-3)) for lvl in ("mean", "high")
-    },
-    **{
-        f"frame-brake-ez{round(ez * 1e5):03d}-{lvl}": Scenario(
-            f"frame-brake-ez{round(ez * 1e5):03d}-{lvl}",
-            f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
-            f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, "
-            "0.47 mm)", v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl,
-            start="mode", kick=1e-4, design_v=_KMH20, e_z=ez, family="frame", v_off=None,
-        )
-        for ez, lvl in ((0.2e-3, "low"), (0.6e-3, "high"), (1.0e-3, "high"), (1.0e-3, "low"))
     },
     "frame-const20-ez047": Scenario(
         "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "
