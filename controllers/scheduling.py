@@ -30,8 +30,8 @@ from plant.progress import ProgressFn, tracked
 from plant.symbolic import SymbolicModel
 from plant.units import kmh_to_ms
 
-__all__ = ["V_EPS_FIT", "ScheduledController", "design_scheduled", "params_at_speed",
-           "plants_along_speed"]
+__all__ = ["V_EPS_FIT", "ScheduledController", "design_scheduled", "grid_weights",
+           "params_at_speed", "plants_along_speed"]
 
 
 def params_at_speed(params: BrakeParams, v: float, mu_level: str | None = None) -> BrakeParams:
@@ -78,6 +78,33 @@ def plants_along_speed(model: SymbolicModel, params: BrakeParams,
         if frame:
             x_prev = lp.op.x
         yield float(vk), lp
+
+
+def grid_weights(grid: np.ndarray, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Linear interpolation on an increasing grid, held constant beyond its ends.
+
+    Parameters
+    ----------
+    grid : array (n,)
+        Increasing grid values.
+    x : float or array
+        Where to interpolate (the grid's unit).
+
+    Returns
+    -------
+    j0, j1, w : arrays of x's shape
+        Neighbour indices and weight: the value at ``x`` is ``(1 - w) f[j0] + w f[j1]``
+        (exactly ``f`` at the grid points and beyond the ends; ``j0 = j1 = 0`` for a
+        one-point grid).
+    """
+    g = np.asarray(grid, dtype=float)
+    xc = np.clip(np.asarray(x, dtype=float), g[0], g[-1])
+    if g.size == 1:
+        zero = np.zeros(xc.shape, dtype=int)
+        return zero, zero, np.zeros(xc.shape)
+    j0 = np.clip(np.searchsorted(g, xc) - 1, 0, g.size - 2)
+    j1 = j0 + 1
+    return j0, j1, (xc - g[j0]) / (g[j1] - g[j0])
 
 
 class ScheduledController:
@@ -134,18 +161,9 @@ class ScheduledController:
     def reset(self) -> None:
         """Static law: nothing to reset."""
 
-    def _weights(self, v: float) -> tuple[int, int, float]:
-        g = self.v_grid
-        if v <= g[0] or g.size == 1:
-            return 0, 0, 0.0
-        if v >= g[-1]:
-            return g.size - 1, g.size - 1, 0.0
-        j = int(np.searchsorted(g, v)) - 1
-        return j, j + 1, float((v - g[j]) / (g[j + 1] - g[j]))
-
     def gains_at(self, v: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Interpolated (K, x_op, u_op) at speed ``v`` (m/s)."""
-        j0, j1, w = self._weights(float(v))
+        j0, j1, w = grid_weights(self.v_grid, float(v))
         return (
             (1 - w) * self.K[j0] + w * self.K[j1],
             (1 - w) * self.x_op[j0] + w * self.x_op[j1],

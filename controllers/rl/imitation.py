@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from controllers.rl.export import ExportedPolicy
+from controllers.scheduling import grid_weights
 from envs.config import PlantSetup
 from envs.vector import BatchedTrackBrake
 from plant.errors import ParameterError
@@ -243,14 +244,9 @@ class ScheduledExpert(_WashoutState):
         if mu_level not in self.gains:
             raise ParameterError(f"no teacher gains for mu level {mu_level!r}; designed for "
                                  f"{sorted(self.gains)}")
-        K, g = self.gains[mu_level], self.ez_grid
-        if g.size == 1 or e_z <= g[0]:
-            return K[0]
-        if e_z >= g[-1]:
-            return K[-1]
-        j = int(np.searchsorted(g, e_z)) - 1
-        w = (e_z - g[j]) / (g[j + 1] - g[j])
-        return (1 - w) * K[j] + w * K[j + 1]
+        K = self.gains[mu_level]
+        j0, j1, w = grid_weights(self.ez_grid, e_z)
+        return (1 - w) * K[j0] + w * K[j1]
 
     def start(self, rows: Sequence[int] | np.ndarray, draws: Sequence[dict]) -> None:
         """Gains of the new episodes of ``rows`` from their draws (``e_z`` in m,
@@ -273,11 +269,7 @@ class ScheduledExpert(_WashoutState):
                                  "before act")
         if v is None:
             raise ParameterError("ScheduledExpert.act needs the plants' speeds v")
-        g = self.v_grid
-        v = np.clip(np.asarray(v, float), g[0], g[-1])
-        j = np.clip(np.searchsorted(g, v) - 1, 0, max(g.size - 2, 0))
-        j1 = np.minimum(j + 1, g.size - 1)
-        w = np.where(j1 > j, (v - g[j]) / (g[j1] - g[j] + (j1 == j)), 0.0)
+        j, j1, w = grid_weights(self.v_grid, v)
         rows = np.arange(len(X))
         K = (1 - w)[:, None, None] * self._K[rows, j] + w[:, None, None] * self._K[rows, j1]
         du = -np.einsum("nax,nx->na", K, self._washed(X))
