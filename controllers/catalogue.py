@@ -29,7 +29,7 @@ from controllers.observer import design_lqg
 from controllers.scenarios import FRAME_MODELS, Scenario, design_params, scenario_by_name
 from controllers.scheduling import design_scheduled
 from controllers.washout import Washout
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
@@ -156,10 +156,7 @@ def design_controller(name: str, model_name: str, params: BrakeParams,
     """
     sc = scenario_by_name(scenario) if isinstance(scenario, str) else scenario
     if name not in CONTROLLERS:
-        raise ModelError(
-            f"controller {name!r} is unknown; expected one of "
-            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
-        )
+        raise unknown_choice("controller", name, [*CONTROLLERS, *PASSIVE])
     p_d = design_params(params, sc)
     model = build_plant(model_name, p_d, actuation_for(model_name, loop_sources), design)
     lp = linear_plant(model, p_d, design=design,
@@ -192,8 +189,6 @@ def split_combination(controller: str) -> tuple[str | None, str | None]:
     head, plus, tail = controller.partition("+")
     if plus and head in PASSIVE and tail in CONTROLLERS:
         return head, tail
-    raise ModelError(
-        f"controller {controller!r} is unknown; expected one of "
-        f"{', '.join([*CONTROLLERS, *PASSIVE])} or DESIGN+CONTROLLER "
-        "(e.g. design-d3+lqr-voltage on the four-magnet models)"
-    )
+    raise unknown_choice("controller", controller, [*CONTROLLERS, *PASSIVE],
+                         extra=" or DESIGN+CONTROLLER (e.g. design-d3+lqr-voltage on the "
+                         "four-magnet models)")

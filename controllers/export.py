@@ -54,7 +54,7 @@ from controllers.observer import LQGController
 from controllers.scheduling import ScheduledController
 from controllers.washout import Washout
 from plant.atomic_io import atomic_target, dumps_json, to_jsonable
-from plant.errors import MtbError
+from plant.errors import MtbError, unknown_choice
 from plant.units import ms_to_kmh
 
 __all__ = [
@@ -170,8 +170,7 @@ def controller_from_dict(doc: Mapping[str, Any]):
     kinds = _kinds()
     kind = d.get("kind")
     if kind not in kinds:
-        raise DesignError(f"controller kind {kind!r} is unknown; expected one of "
-                          f"{', '.join(kinds)}")
+        raise unknown_choice("controller kind", kind, kinds, error=DesignError)
     if kind == "washout":  # the wrapped controller is an export document of its own
         return Washout.from_dict(d, doc.get("design"), inner=controller_from_dict(d["inner"]))
     return kinds[kind].from_dict(d, doc.get("design"))
@@ -598,6 +597,6 @@ def export_controller(ctrl, path: str | Path, fmt: str | None = None,
     if fmt is None:
         fmt = {".json": "json", ".mat": "mat", ".h": "c"}.get(path.suffix.lower())
     if fmt not in EXPORT_FORMATS:
-        raise DesignError(f"export format {fmt!r} is unknown; expected one of "
-                          f"{', '.join(EXPORT_FORMATS)} (files .json, .mat, .h)")
+        raise unknown_choice("export format", fmt, EXPORT_FORMATS, error=DesignError,
+                             extra=" (files .json, .mat, .h)")
     return {"json": export_json, "mat": export_mat, "c": export_c}[fmt](ctrl, path, force)

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 from plant.scenarios import Scenario, scenario_params
 from plant.units import kmh_to_ms
@@ -119,9 +119,7 @@ def scenario_by_name(name: str) -> Scenario:
     try:
         return SCENARIOS[name]
     except KeyError:
-        raise ModelError(
-            f"scenario {name!r} is unknown; expected one of {', '.join(SCENARIOS)}"
-        ) from None
+        raise unknown_choice("scenario", name, SCENARIOS) from None
 
 
 def check_scenario_model(sc: Scenario, model_name: str) -> None:

@@ -38,6 +38,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from gymnasium.spaces import Box
 
 from envs.compiled import CompiledFunction, compiled_function
 from envs.driver import driver_source
@@ -45,7 +46,7 @@ from envs.kernel import K_HEAD, KernelLayout, env_kernel, obs_function
 from plant.actuation import ACTUATIONS, actuated_model, input_limits, nominal_input
 from plant.actuator_bases import individual_base, loop_source_base
 from plant.actuators import PneumaticCylinder, VoltageSupply
-from plant.errors import ModelError, ParameterError
+from plant.errors import ModelError, ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
 from plant.operating_point import OperatingPoint, find_steady_state
@@ -196,22 +197,16 @@ class EnvConfig:
     def validate(self) -> None:
         """Check names and ranges; raise ParameterError/ModelError naming the field."""
         if self.model not in MODEL_NAMES:
-            raise ModelError(
-                f"model {self.model!r} is unknown; expected one of {', '.join(MODEL_NAMES)}"
-            )
+            raise unknown_choice("model", self.model, MODEL_NAMES)
         value: Any  # text fields first, then the numbers
         for field, value, valid in (("actuator", self.actuator, ACTUATORS),
                                     ("scenario", self.scenario, SCENARIOS),
                                     ("reward", self.reward, REWARDS),
                                     ("observe", self.observe, OBSERVE)):
             if value not in valid:
-                raise ModelError(
-                    f"{field} {value!r} is unknown; expected one of {', '.join(valid)}"
-                )
+                raise unknown_choice(field, value, valid)
         if self.preset is not None and self.preset not in PRESETS:
-            raise ParameterError(
-                f"preset {self.preset!r} is unknown; expected one of {', '.join(PRESETS)}"
-            )
+            raise unknown_choice("preset", self.preset, PRESETS, error=ParameterError)
         positive = {
             "dt": self.dt, "episode_time": self.episode_time, "tau_mean": self.tau_mean,
             "alpha_max": self.alpha_max, "obs_clip": self.obs_clip,
@@ -466,6 +461,13 @@ class PlantSetup:
     def n_obs(self) -> int:
         """Length of the observation vector (signals times ``obs_stack``)."""
         return len(self.obs_scale) * int(self.config.obs_stack)
+
+    def spaces(self) -> tuple[Box, Box]:
+        """One plant's action space (each command scaled to [-1, 1]) and observation space
+        (clipped at ``obs_clip``), both float32."""
+        clip = self.config.obs_clip
+        return (Box(-1.0, 1.0, (self.layout.n_a,), np.float32),
+                Box(-clip, clip, (self.n_obs,), np.float32))
 
     def _single(self, name: str) -> float:
         if self.n_act != 1:

@@ -61,38 +61,33 @@ FRAME_BRAKING: dict[str, Any] = {
 """Scenario arguments of the braking frame ids (43.2 km/h to standstill, thesis
 Fig. 5.5)."""
 
-# (name stem, model, actuator, design, preset) of the -v1 ids
-_V1: tuple[tuple[str, str, str, str, str], ...] = (
-    ("SingleVoltage", "single", "voltage", "original", "thesis-ch5"),
-    ("SinglePressure", "single", "pressure", "original", "thesis-ch5"),
-    ("SingleBoth", "single", "both", "original", "thesis-ch5"),
-    ("DoubleSeriesPressure2", "double-series", "pressure-individual", "original",
-     "thesis-ch5"),
-    ("DoubleSeriesBoth2", "double-series", "both-individual", "original", "thesis-ch5"),
-    ("DoubleParallelVoltage2", "double-parallel", "voltage-per-loop", "original",
-     "thesis-ch5"),
-    ("DoubleParallelPressure2", "double-parallel", "pressure-individual", "original",
-     "thesis-ch5"),
-    ("DoubleParallelBoth2", "double-parallel", "both-individual-per-loop", "original",
-     "thesis-ch5"),
-    ("FourLeverPressure4", "four-magnet-lever", "pressure-individual", "original",
-     "thesis-ch5-lever4"),
-    ("FourLeverVoltage2", "four-magnet-lever", "voltage-per-loop", "original",
-     "thesis-ch5-lever4"),
-    ("FourLeverD3Voltage2", "four-magnet-lever", "voltage-per-loop", "d3",
-     "thesis-ch5-lever4"),
-    ("FourLeverBoth", "four-magnet-lever", "both-individual-per-loop", "original",
-     "thesis-ch5-lever4"),
-    ("FourLeverD3Both", "four-magnet-lever", "both-individual-per-loop", "d3",
-     "thesis-ch5-lever4"),
-)
+_V1_PRESETS: dict[str, str] = {
+    "single": "thesis-ch5", "double-series": "thesis-ch5", "double-parallel": "thesis-ch5",
+    "four-magnet-lever": "thesis-ch5-lever4", "four-magnet": "thesis-ch5-frame",
+}
+"""The preset of the ``-v1`` ids of each model."""
 
-_FRAME: tuple[tuple[str, str, str, str, str], ...] = (
-    ("FramePressure4", "four-magnet", "pressure-individual", "original", "thesis-ch5-frame"),
-    ("FrameVoltage2", "four-magnet", "voltage-per-loop", "original", "thesis-ch5-frame"),
-    ("FrameD3Voltage2", "four-magnet", "voltage-per-loop", "d3", "thesis-ch5-frame"),
+# (name stem, model, actuator, design) of the -v1 ids; the flexible frame (four-magnet,
+# stepped by the implicit batched step) has the scenarios FRAME_CONSTANT / FRAME_BRAKING,
+# the others V1_CONSTANT / V1_BRAKING
+_V1: tuple[tuple[str, str, str, str], ...] = (
+    ("SingleVoltage", "single", "voltage", "original"),
+    ("SinglePressure", "single", "pressure", "original"),
+    ("SingleBoth", "single", "both", "original"),
+    ("DoubleSeriesPressure2", "double-series", "pressure-individual", "original"),
+    ("DoubleSeriesBoth2", "double-series", "both-individual", "original"),
+    ("DoubleParallelVoltage2", "double-parallel", "voltage-per-loop", "original"),
+    ("DoubleParallelPressure2", "double-parallel", "pressure-individual", "original"),
+    ("DoubleParallelBoth2", "double-parallel", "both-individual-per-loop", "original"),
+    ("FourLeverPressure4", "four-magnet-lever", "pressure-individual", "original"),
+    ("FourLeverVoltage2", "four-magnet-lever", "voltage-per-loop", "original"),
+    ("FourLeverD3Voltage2", "four-magnet-lever", "voltage-per-loop", "d3"),
+    ("FourLeverBoth", "four-magnet-lever", "both-individual-per-loop", "original"),
+    ("FourLeverD3Both", "four-magnet-lever", "both-individual-per-loop", "d3"),
+    ("FramePressure4", "four-magnet", "pressure-individual", "original"),
+    ("FrameVoltage2", "four-magnet", "voltage-per-loop", "original"),
+    ("FrameD3Voltage2", "four-magnet", "voltage-per-loop", "d3"),
 )
-"""The flexible frame (``four-magnet``, stepped by the implicit batched step)."""
 
 
 def _table() -> dict[str, dict[str, Any]]:
@@ -106,20 +101,15 @@ def _table() -> dict[str, dict[str, Any]]:
     out["mtb/SingleVoltageBraking-v0"] = {"model": "single", "actuator": "voltage",
                                           "scenario": "braking", **_LEGACY}
     out["mtb/TrackBrake-v1"] = {}
-    for stem, model, act, design, preset in _V1:
+    for stem, model, act, design in _V1:
         if model not in MODEL_NAMES:
             continue
-        base = {"model": model, "actuator": act, "preset": preset}
+        base = {"model": model, "actuator": act, "preset": _V1_PRESETS[model]}
         if design != "original":
             base["design"] = design
-        out[f"mtb/{stem}-v1"] = {**base, **V1_CONSTANT}
-        out[f"mtb/{stem}Braking-v1"] = {**base, **V1_BRAKING}
-    for stem, model, act, design, preset in _FRAME:
-        base = {"model": model, "actuator": act, "preset": preset}
-        if design != "original":
-            base["design"] = design
-        out[f"mtb/{stem}-v1"] = {**base, **FRAME_CONSTANT}
-        out[f"mtb/{stem}Braking-v1"] = {**base, **FRAME_BRAKING}
+        frame = model == "four-magnet"
+        out[f"mtb/{stem}-v1"] = {**base, **(FRAME_CONSTANT if frame else V1_CONSTANT)}
+        out[f"mtb/{stem}Braking-v1"] = {**base, **(FRAME_BRAKING if frame else V1_BRAKING)}
     return out
 
 

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from plant.errors import unknown_choice
 from plant.symbolic import PARAM_NAMES, SymbolicModel
 
 __all__ = ["K_HEAD", "KernelLayout", "env_kernel", "obs_function", "rk4_step"]
@@ -143,7 +144,7 @@ def env_kernel(model: SymbolicModel, dt: float, n_sub: int, cmd_inputs: Sequence
         ``x_next = x``; sensors, reward and accumulators are the same expressions.
     """
     if integrator not in ("rk4", "external"):
-        raise ValueError(f"integrator {integrator!r} is unknown; expected rk4 or external")
+        raise unknown_choice("integrator", integrator, ("rk4", "external"))
     n_x, n_p = model.n_states, int(model.p.numel())
     n_a, n_m, n_v = len(cmd_inputs), len(meas), len(vib)
     lay = KernelLayout(n_x, n_a, n_p, n_m, n_v)

@@ -11,13 +11,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from envs.config import EnvConfig, PlantSetup, plant_setup
 from envs.driver import NOISE_BLOCK, REC_HEAD, PeriodDriver
 from envs.episode import Episode, sample_episode
 from envs.errors import ActionError
 from envs.reward import contract_summary
+from plant.errors import unknown_choice
 
 __all__ = ["NOISE_BLOCK", "TrackBrakeEnv", "add_noise", "measure_at"]
 
@@ -111,10 +111,8 @@ class TrackBrakeEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode {render_mode!r} is unknown; expected one of "
-                f"{self.metadata['render_modes']} or None"
-            )
+            raise unknown_choice("render_mode", render_mode, self.metadata["render_modes"],
+                                 extra=" or None")
         self.config = EnvConfig.from_kwargs(kwargs)
         self.setup: PlantSetup = plant_setup(self.config)
         self.render_mode = render_mode
@@ -122,9 +120,7 @@ class TrackBrakeEnv(gym.Env):
         cfg = self.config
         lay = s.layout
         self._n_a = lay.n_a
-        self.action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
-        self.observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
-                                            np.float32)
+        self.action_space, self.observation_space = s.spaces()
         self._n_stack = int(cfg.obs_stack)
         self._hold = cfg.hold_steps
         self._noise = s.obs_noise_std if np.any(s.obs_noise_std > 0) else None

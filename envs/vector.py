@@ -22,7 +22,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -65,9 +64,7 @@ class BatchedTrackBrake:
         cfg = self.config
         lay = s.layout
         self._n_a = lay.n_a
-        self.single_action_space = spaces.Box(-1.0, 1.0, (lay.n_a,), np.float32)
-        self.single_observation_space = spaces.Box(-cfg.obs_clip, cfg.obs_clip, (s.n_obs,),
-                                                   np.float32)
+        self.single_action_space, self.single_observation_space = s.spaces()
         self._nm = lay.n_m
         self._braking = cfg.scenario == "braking"
         self._hold = cfg.hold_steps

@@ -18,7 +18,7 @@ from rich.console import Console
 
 from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_dir, output_file
 from plant.atomic_io import dumps_json
-from plant.errors import ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
 from plant.models import get_model
 from plant.params import BrakeParams
@@ -104,8 +104,7 @@ def resolve_params(
     """
     preset_name = preset_name or default_preset_name(model_name)
     if preset_name not in PRESETS:
-        raise ParameterError(f"--preset {preset_name!r} is unknown; expected one of "
-                             f"{', '.join(PRESETS)}")
+        raise unknown_choice("--preset", preset_name, PRESETS, error=ParameterError)
     params = preset(preset_name)
     if config is not None:
         params = params.with_overrides((), config)
@@ -125,9 +124,7 @@ def resolve_params(
         params = params.replace(v=kmh_to_ms(speed_kmh))
     if mu_level is not None:
         if mu_level not in MU_FIT_LEVELS:
-            raise ParameterError(
-                f"--mu-level {mu_level!r} is unknown; expected one of {', '.join(MU_FIT_LEVELS)}"
-            )
+            raise unknown_choice("--mu-level", mu_level, MU_FIT_LEVELS, error=ParameterError)
         if params.friction_law == "linear":
             params = params.replace(
                 mu_level=mu_level,

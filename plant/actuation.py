@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 
 from plant.actuators import PneumaticCylinder, VoltageSupply
-from plant.errors import ModelError, ParameterError
+from plant.errors import ModelError, ParameterError, unknown_choice
 from plant.model_info import ActuatorSet
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
@@ -342,9 +342,7 @@ def actuated_model(
     try:
         with_supply, with_cyl = ACTUATIONS[actuation]
     except KeyError:
-        raise ModelError(
-            f"actuation {actuation!r} is unknown; expected one of {', '.join(ACTUATIONS)}"
-        ) from None
+        raise unknown_choice("actuation", actuation, ACTUATIONS) from None
     has_inputs = any(n.startswith("F_cyl") for n in base.input_names)
     if ("-individual" in actuation) != has_inputs:
         raise ModelError(

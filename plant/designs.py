@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from plant.electrical import NETLISTS, Loop, Netlist
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 
 __all__ = [
@@ -73,9 +73,7 @@ def design_by_name(name: str) -> Design:
     try:
         return DESIGNS[name]
     except KeyError:
-        raise ModelError(
-            f"design {name!r} is unknown; expected one of {', '.join(DESIGNS)}"
-        ) from None
+        raise unknown_choice("design", name, DESIGNS) from None
 
 
 def apply_lever_design(design: Design, params: BrakeParams) -> BrakeParams:

@@ -32,7 +32,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 
 __all__ = [
     "NETLISTS",
@@ -182,6 +182,4 @@ def netlist_by_name(name: str) -> Netlist:
     try:
         return NETLISTS[name]
     except KeyError:
-        raise ModelError(
-            f"netlist {name!r} is unknown; expected one of {', '.join(NETLISTS)}"
-        ) from None
+        raise unknown_choice("netlist", name, NETLISTS) from None

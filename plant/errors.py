@@ -13,7 +13,7 @@ The base lives here because ``plant`` is the bottom of the dependency rule
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 __all__ = [
@@ -28,6 +28,8 @@ __all__ = [
     "SimulationError",
     "SteadyStateError",
     "ValidityWarning",
+    "choices_text",
+    "unknown_choice",
 ]
 
 
@@ -144,3 +146,37 @@ def choices_text(choices: Sequence[str]) -> str:
     if len(items) <= 1:
         return "".join(items)
     return ", ".join(items[:-1]) + " or " + items[-1]
+
+
+def unknown_choice(what: str, value: object, choices: Iterable[object], *,
+                   error: type[Exception] = ModelError, extra: str = "") -> Exception:
+    """The error for a name that is not one of its choices.
+
+    Its message is ``<what> <value> is unknown; expected one of <choices><extra>``, the one
+    form every registry lookup (models, presets, designs, controllers, scenarios, …) uses.
+
+    Parameters
+    ----------
+    what : str
+        What the name names, as the user wrote it: a field (``"model"``) or an option
+        (``"--preset"``); empty for none.
+    value : object
+        The name given; a list or tuple names several bad entries at once.
+    choices : iterable
+        The valid names, in the order to show them.
+    error : type, optional
+        The exception class (default :class:`ModelError`).
+    extra : str, optional
+        Text appended to the list of choices (``" or None"``, ``" (files .json, …)"``).
+
+    Returns
+    -------
+    Exception
+        An instance of ``error``, to be raised by the caller (``raise unknown_choice(…)
+        from None``).
+    """
+    shown = (", ".join(map(repr, value)) if isinstance(value, (list, tuple))
+             else repr(value))
+    head = f"{what} {shown}" if what else shown
+    return error(f"{head} is unknown; expected one of "
+                 f"{', '.join(map(str, choices))}{extra}")

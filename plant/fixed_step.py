@@ -40,7 +40,7 @@ import casadi as ca
 import numpy as np
 
 from plant import compiled
-from plant.errors import ModelError, ParameterError
+from plant.errors import ModelError, ParameterError, unknown_choice
 from plant.symbolic import SymbolicModel, per_model
 
 __all__ = ["METHODS", "BatchedStep", "ModelKernels", "StepStats", "kernels"]
@@ -550,8 +550,7 @@ class BatchedStep:
                  method: str = "trapezoidal", rtol: float = 1e-6, atol: float = 1e-9
                  ) -> None:
         if method not in METHODS:
-            raise ModelError(f"fixed-step method {method!r} is unknown; expected one of "
-                             f"{', '.join(METHODS)}")
+            raise unknown_choice("fixed-step method", method, METHODS)
         if not dt > 0 or (h is not None and not h > 0):
             raise ParameterError(f"need dt > 0 and h > 0 (got dt={dt}, h={h})")
         if not (0 < rtol < 1 and atol > 0):

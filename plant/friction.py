@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.units import KMH
 
 __all__ = [
@@ -66,9 +66,7 @@ def _fit(level: str | MuFit) -> MuFit:
     try:
         return MU_FIT_LEVELS[level]
     except KeyError:
-        raise ModelError(
-            f"friction level {level!r} is unknown; expected one of {', '.join(MU_FIT_LEVELS)}"
-        ) from None
+        raise unknown_choice("friction level", level, MU_FIT_LEVELS) from None
 
 
 def mu_fit(v, level: str | MuFit = "mean", k_level=None):
@@ -128,5 +126,4 @@ def friction_coefficient(v_abs, law: str, *, mu_G=None, k_mu=None, v_ref=None,
         if table is None:
             raise ModelError("friction law 'table' needs a mu table (parameter mu_table)")
         return table(v_abs)
-    raise ModelError(f"friction law {law!r} is unknown; expected 'linear', 'fit' or "
-                     "'table'")
+    raise unknown_choice("friction law", law, ("linear", "fit", "table"))

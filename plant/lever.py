@@ -34,7 +34,7 @@ import casadi as ca
 
 from plant import magnetic
 from plant.electrical import Netlist, netlist_by_name
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.friction import friction_coefficient, speed_magnitude
 from plant.mechanics import DoubleFrame, LeverFrame, SingleFrame
 from plant.model_info import LeverInfo
@@ -219,9 +219,7 @@ def build_lever_model(
             for j in range(n)
         ]
     elif options.lateral_law not in ("vector", "split"):
-        raise ModelError(
-            f"lateral_law {options.lateral_law!r} is unknown; expected 'vector' or 'split'"
-        )
+        raise unknown_choice("lateral_law", options.lateral_law, ("vector", "split"))
     if options.lateral_friction:
         F_Ry = [P["kappa"] * mu[j] * F_N[j] * v_y[j] / v_abs[j] for j in range(n)]
     else:
@@ -354,7 +352,5 @@ def cached_lever_model(name: str, options: LeverOptions) -> SymbolicModel:
     try:
         frame_cls, net = _FRAMES[name]
     except KeyError:
-        raise ModelError(
-            f"lever model {name!r} is unknown; expected one of {', '.join(_FRAMES)}"
-        ) from None
+        raise unknown_choice("lever model", name, _FRAMES) from None
     return build_lever_model(name, frame_cls(), netlist_by_name(net), options)

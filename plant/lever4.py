@@ -49,7 +49,7 @@ import casadi as ca
 from plant.designs import Design, design_by_name
 from plant.eigen import DEFAULT_PATTERNS
 from plant.electrical import netlist_by_name
-from plant.errors import ModelError, ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.lever import LeverOptions, build_lever_model
 from plant.modal_frame import ModalFrame
 from plant.model_info import LeverInfo
@@ -119,9 +119,7 @@ def four_magnet_patterns(sym_shape: str = "inphase") -> dict[str, tuple[int, ...
         ``asym1``, ``sym1``, ``asym2``, ``sym2`` -> sign vector over (A, B, C, D).
     """
     if sym_shape not in SYM_SHAPES:
-        raise ModelError(
-            f"sym_shape {sym_shape!r} is unknown; expected one of {', '.join(SYM_SHAPES)}"
-        )
+        raise unknown_choice("sym_shape", sym_shape, SYM_SHAPES)
     other = "counterphase" if sym_shape == "inphase" else "inphase"
     return {
         "asym1": PATTERNS["asym1"],
@@ -203,9 +201,7 @@ the default of this model."""
 
 def _options(params: BrakeParams, lateral_law: str) -> LeverOptions:
     if lateral_law not in LATERAL_LAWS:
-        raise ModelError(
-            f"lateral_law {lateral_law!r} is unknown; expected one of {', '.join(LATERAL_LAWS)}"
-        )
+        raise unknown_choice("lateral_law", lateral_law, LATERAL_LAWS)
     return LeverOptions(
         damping_convention=params.damping_convention,
         friction_law=params.friction_law,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.lever import LeverOptions, cached_lever_model
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel
@@ -101,5 +101,5 @@ def get_model(
         If ``name`` is not a registered model.
     """
     if name not in _REGISTRY:
-        raise ModelError(f"model {name!r} is unknown; expected one of {', '.join(_REGISTRY)}")
+        raise unknown_choice("model", name, _REGISTRY)
     return _REGISTRY[name](params or BrakeParams(), design)

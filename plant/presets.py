@@ -20,7 +20,7 @@
 
 from __future__ import annotations
 
-from plant.errors import ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.params import BrakeParams
 from plant.units import kmh_to_ms
 
@@ -69,6 +69,4 @@ def preset(name: str) -> BrakeParams:
     try:
         return PRESETS[name]
     except KeyError:
-        raise ParameterError(
-            f"preset {name!r} is unknown; expected one of {', '.join(PRESETS)}"
-        ) from None
+        raise unknown_choice("preset", name, PRESETS, error=ParameterError) from None

@@ -59,7 +59,7 @@ from numpy.typing import ArrayLike
 
 from plant.atomic_io import atomic_target
 from plant.control_protocol import Controller
-from plant.errors import ModelError, ParameterError, SimulationError
+from plant.errors import ModelError, ParameterError, SimulationError, unknown_choice
 from plant.params import FIELD_SPECS, BrakeParams
 from plant.progress import ProgressFn, report
 from plant.schedules import Schedule
@@ -369,9 +369,8 @@ class Simulator:
                  rtol: float = 1e-8, atol: float = 1e-10, method: str = "auto",
                  h: float = 1e-4) -> None:
         if method not in ("auto", "cvodes", "idas", *SCIPY_METHODS, *FIXED_METHODS):
-            raise ModelError(f"integration method {method!r} is unknown; expected auto, "
-                             f"cvodes, idas or one of "
-                             f"{', '.join((*SCIPY_METHODS, *FIXED_METHODS))}")
+            raise unknown_choice("integration method", method,
+                                 ("auto", "cvodes", "idas", *SCIPY_METHODS, *FIXED_METHODS))
         if not h > 0:
             raise ParameterError(f"substep h must be > 0 (got {h})")
         self.h = float(h)

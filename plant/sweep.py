@@ -30,7 +30,7 @@ from plant.criteria import (
     thesis_criteria,
 )
 from plant.eigen import BatchLabels, label_eigenvalues_batch, sign_patterns
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.grid import ParamGrid
 from plant.model_info import LeverInfo
 from plant.progress import ProgressFn
@@ -73,9 +73,7 @@ def check_criterion(model: SymbolicModel, criterion: str) -> None:
         return
     if criterion not in CRITERIA:
         modes = ", ".join(f"mode:{m}" for m in sign_patterns(model))
-        raise ModelError(
-            f"criterion {criterion!r} is unknown; expected one of {', '.join(CRITERIA)}, {modes}"
-        )
+        raise unknown_choice("criterion", criterion, CRITERIA, extra=f", {modes}")
 
 
 @dataclass

@@ -66,6 +66,30 @@ def test_simulation_error_names_time_and_state():
     assert "t = 0.31 s" in text and "alpha = 5" in text and "omega = nan" in text
 
 
+def test_unknown_choice_names_what_value_and_choices():
+    from plant.errors import unknown_choice
+
+    exc = unknown_choice("--preset", "nope", ("a", "b"), error=ParameterError)
+    assert isinstance(exc, ParameterError)
+    assert str(exc) == "--preset 'nope' is unknown; expected one of a, b"
+    several = unknown_choice("--section", ["x", "y"], {"s1": 1, "s2": 2}, extra=" or none")
+    assert isinstance(several, ModelError)
+    assert str(several) == "--section 'x', 'y' is unknown; expected one of s1, s2 or none"
+
+
+def test_the_unknown_name_message_is_written_once():
+    """Every registry lookup raises through plant.errors.unknown_choice; no module writes
+    the message itself."""
+    root = Path(__file__).resolve().parents[1]
+    offenders = []
+    for path in root.glob("*/**/*.py"):
+        if "tests" in path.parts or path.parts[-2:] == ("plant", "errors.py"):
+            continue
+        if "is unknown; expected" in path.read_text(encoding="utf-8"):
+            offenders.append(str(path.relative_to(root)))
+    assert offenders == []
+
+
 # --- validation helpers -----------------------------------------------------------------
 def test_validation_messages_keep_the_users_units():
     with pytest.raises(ParameterError, match=r"--speed-kmh = -5 km/h must be >= 0 km/h"):

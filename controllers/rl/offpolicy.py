@@ -207,6 +207,17 @@ class _WarmStart:
         return (self._warm_init is not None and self.num_timesteps  # type: ignore[attr-defined]
                 < self.learning_starts + self._warm_cfg.critic_warmup)  # type: ignore[attr-defined]
 
+    def _begin_warm_train(self, batch_size: int, optimizers: list) -> tuple[bool, Any]:
+        """Start one warm ``train`` call: pre-train once, training mode, learning rates;
+        returns (actor frozen, replay buffer)."""
+        if not self._warm_pretrained:
+            self._pretrain(batch_size)
+        self.policy.set_training_mode(True)  # type: ignore[attr-defined]
+        self._update_learning_rate(optimizers)  # type: ignore[attr-defined]
+        buffer = self.replay_buffer  # type: ignore[attr-defined]
+        assert buffer is not None
+        return self._actor_frozen(), buffer
+
     def _bc_term(self, obs, pi, q_pi, q_of):
         """``(lambda, w * filtered BC loss)`` for the actor loss ``-lambda Q + bc``:
         ``pi`` the actor's deterministic action, ``q_pi`` the critic values of the
@@ -244,13 +255,8 @@ def _td3_class():
 
             if self._warm_init is None:
                 return super().train(gradient_steps, batch_size)
-            if not self._warm_pretrained:
-                self._pretrain(batch_size)
-            self.policy.set_training_mode(True)
-            self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
-            frozen = self._actor_frozen()
-            buffer = self.replay_buffer
-            assert buffer is not None
+            frozen, buffer = self._begin_warm_train(
+                batch_size, [self.actor.optimizer, self.critic.optimizer])
             actor_losses, critic_losses = [], []
             for _ in range(gradient_steps):
                 self._n_updates += 1
@@ -317,16 +323,10 @@ def _sac_class():
 
             if self._warm_init is None:
                 return super().train(gradient_steps, batch_size)
-            if not self._warm_pretrained:
-                self._pretrain(batch_size)
-            self.policy.set_training_mode(True)
             optimizers = [self.actor.optimizer, self.critic.optimizer]
             if self.ent_coef_optimizer is not None:
                 optimizers.append(self.ent_coef_optimizer)
-            self._update_learning_rate(optimizers)
-            frozen = self._actor_frozen()
-            buffer = self.replay_buffer
-            assert buffer is not None
+            frozen, buffer = self._begin_warm_train(batch_size, optimizers)
             target_entropy = float(self.target_entropy)
             ent_coefs, actor_losses, critic_losses = [], [], []
             for step in range(gradient_steps):

@@ -40,7 +40,7 @@ from plant.atomic_io import (
     atomic_write_text,
     overwrite_policy,
 )
-from plant.errors import InputFileError, ParameterError
+from plant.errors import InputFileError, ParameterError, unknown_choice
 from plant.progress import ProgressFn, report
 
 __all__ = ["ALGOS", "DEFAULTS_PATH", "TrainResult", "load_actor", "load_hyperparams", "train"]
@@ -75,14 +75,12 @@ def load_hyperparams(algo: str, config: str | Path | dict | None = None) -> dict
         For an unknown algorithm, table or key.
     """
     if algo not in ALGOS:
-        raise ParameterError(f"algorithm {algo!r} is unknown; expected one of {', '.join(ALGOS)}")
+        raise unknown_choice("algorithm", algo, ALGOS, error=ParameterError)
     base = _read_toml(DEFAULTS_PATH)
     user = config if isinstance(config, dict) else (_read_toml(Path(config)) if config else {})
     for table, values in user.items():
         if table not in base:
-            raise ParameterError(
-                f"hyper-parameter table [{table}] is unknown; expected {', '.join(base)}"
-            )
+            raise unknown_choice("hyper-parameter table", table, base, error=ParameterError)
         unknown = sorted(set(values) - set(base[table]))
         if unknown:
             raise ParameterError(

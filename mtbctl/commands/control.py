@@ -43,7 +43,7 @@ from mtbctl.common import (
 )
 from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_file, positive
 from plant.atomic_io import atomic_savefig
-from plant.errors import ModelError, ParameterError
+from plant.errors import ModelError, ParameterError, unknown_choice
 
 InputsOpt = Annotated[
     str, typer.Option("--inputs", help="Controlled inputs: voltage, pressure or both.")
@@ -116,7 +116,7 @@ def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float |
     from controllers.linear_plant import linear_plant
 
     if kind not in DESIGN_KINDS:
-        raise ParameterError(f"design kind {kind!r} is unknown; expected lqr, lqg or scheduled")
+        raise unknown_choice("design kind", kind, DESIGN_KINDS, error=ParameterError)
     with about(("--model", model), ("--actuation", actuation)):
         lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
     with about(("--inputs", inputs), ("--measure", measure)):
@@ -437,8 +437,7 @@ def register(app: typer.Typer) -> None:
         if out.exists() and not force:
             raise FileExistsError(f"{out} exists; pass --force to overwrite it")
         if fmt is not None and fmt not in EXPORT_FORMATS:
-            raise ParameterError(f"--format {fmt!r} is unknown; expected one of "
-                                 f"{', '.join(EXPORT_FORMATS)}")
+            raise unknown_choice("--format", fmt, EXPORT_FORMATS, error=ParameterError)
         if from_ is not None:
             with about(("--from", str(from_))):
                 ctrl = load_json(from_)

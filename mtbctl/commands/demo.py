@@ -21,7 +21,7 @@ from mtbctl.common import ConfigOpt, OutOpt, PresetOpt, SetOpt, console, resolve
 from mtbctl.report.registry import ReportContext, build_report, load_sections
 from mtbctl.validate import ForceOpt, check_earlier_run, finite
 from plant.atomic_io import overwrite_policy
-from plant.errors import ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.validation import check_finite
 
 __all__ = ["QuietOpt", "ResolutionOpt", "SectionOpt", "check_sections", "register",
@@ -63,8 +63,7 @@ def check_sections(keys: list[str] | None) -> None:
     known = [s.key for s in load_sections()]
     bad = [k for k in keys or () if k not in known]
     if bad:
-        raise ParameterError(f"--section {', '.join(map(repr, bad))} is unknown; expected "
-                             f"one of {', '.join(known)}")
+        raise unknown_choice("--section", bad, known, error=ParameterError)
 
 
 def register(app: typer.Typer) -> None:

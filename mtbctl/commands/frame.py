@@ -41,7 +41,7 @@ from mtbctl.common import (
 from mtbctl.validate import ForceOpt, about, count, finite, input_file, nonnegative, positive
 from plant.atomic_io import atomic_savefig
 from plant.designs import design_by_name, load_designs
-from plant.errors import ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.units import kmh_to_ms, ms_to_kmh
 from plant.validation import check_finite, check_nonempty
 
@@ -342,7 +342,7 @@ def register(app: typer.Typer) -> None:
             from plant.frame.manoeuvre import STARTS
 
             if start not in STARTS:
-                raise ParameterError(f"--start {start!r}: expected one of {', '.join(STARTS)}")
+                raise unknown_choice("--start", start, STARTS, error=ParameterError)
             if integrator not in ("trapezoidal", "cvodes"):
                 raise ParameterError(f"--integrator {integrator!r}: expected 'trapezoidal' or "
                                      "'cvodes'")

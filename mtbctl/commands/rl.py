@@ -26,7 +26,7 @@ from rich.table import Table
 from mtbctl.common import console, emit
 from mtbctl.validate import ForceOpt, check_earlier_run, count, input_file, output_dir
 from plant.atomic_io import overwrite_policy
-from plant.errors import InputFileError, ParameterError
+from plant.errors import InputFileError, ParameterError, unknown_choice
 
 __all__ = ["register"]
 
@@ -52,8 +52,7 @@ def _check_env(env: str, kwargs: dict) -> None:
 
     if env not in gym.registry:
         mtb = [k for k in gym.registry if k.startswith("mtb/")]
-        raise ParameterError(f"--env {env!r} is not registered; expected one of "
-                             f"{', '.join(mtb)}")
+        raise unknown_choice("--env", env, mtb, error=ParameterError)
 
 
 def _check_sb3_zip(path: Path, algo: str) -> None:
@@ -109,8 +108,7 @@ def register(app: typer.Typer) -> None:
         from controllers.rl.train import ALGOS, load_hyperparams, train
 
         if algo not in ALGOS:
-            raise ParameterError(f"--algo {algo!r} is unknown; expected one of "
-                                 f"{', '.join(ALGOS)}")
+            raise unknown_choice("--algo", algo, ALGOS, error=ParameterError)
         env_kwargs = _parse_env_args(env_arg)
         _check_env(env, env_kwargs)
         load_hyperparams(algo, config)
@@ -169,7 +167,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Export an SB3 model to policy.npz/.json and policy.h."""
         if algo not in ("ppo", "sac", "td3"):
-            raise ParameterError(f"--algo {algo!r} is unknown; expected ppo, sac or td3")
+            raise unknown_choice("--algo", algo, ("ppo", "sac", "td3"), error=ParameterError)
         extra = _parse_env_args(env_arg)
         _check_env(env, extra)
         _check_sb3_zip(model_zip, algo)

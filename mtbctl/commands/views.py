@@ -224,14 +224,13 @@ def register(app: typer.Typer) -> None:
         else --v0-kmh and --decel; the brake is switched on at --t-on.
         """
         from mtbctl.measured import compare_windows, load_measured, plot_comparison
-        from plant.errors import ParameterError
+        from plant.errors import ParameterError, unknown_choice
         from plant.scenarios import Scenario, run_braking
         from plant.schedules import Schedule
         from plant.units import kmh_to_ms
 
         if signal not in SIGNAL_CHOICES:
-            raise ParameterError(f"--signal {signal!r}: expected one of "
-                                 f"{', '.join(SIGNAL_CHOICES)}")
+            raise unknown_choice("--signal", signal, SIGNAL_CHOICES, error=ParameterError)
         meas = load_measured(measured)
         params = resolve_params(preset, set_, config, model_name=model)
         if meas.v_kmh is not None:

@@ -35,7 +35,7 @@ from controllers.closed_loop import closed_loop_eigenvalues_s
 from controllers.linear_plant import build_plant, linear_plant
 from controllers.scheduling import params_at_speed
 from mtbctl.study.registry import PointContext, register_analysis
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 from plant.units import kmh_to_ms
 
@@ -80,8 +80,8 @@ def closed_loop_point(controller: str, model_name: str, design: str, params: Bra
         actuated plant alone.
     """
     if controller != "passive" and controller not in HARNESS_CONTROLLERS:
-        raise ModelError(f"controller {controller!r} is unknown; expected passive or one of "
-                         f"{', '.join(n for n in HARNESS_CONTROLLERS if n != 'none')}")
+        raise unknown_choice("controller", controller,
+                             ["passive", *(n for n in HARNESS_CONTROLLERS if n != "none")])
     p_design = params
     if design_v_kmh is not None and controller != "passive":
         p_design = params_at_speed(params, kmh_to_ms(float(design_v_kmh)), "mean")

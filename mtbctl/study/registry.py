@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from plant.errors import ModelError, ParameterError, SteadyStateError
+from plant.errors import ModelError, ParameterError, SteadyStateError, unknown_choice
 from plant.limit_cycle import LimitCycleError
 from plant.linearize import LinearMatrices, linear_matrices
 from plant.models import get_model
@@ -193,8 +193,7 @@ def analysis_by_name(name: str) -> Analysis:
     try:
         return ANALYSES[name]
     except KeyError:
-        raise KeyError(f"analysis {name!r} is unknown; expected one of "
-                       f"{', '.join(ANALYSES)}") from None
+        raise unknown_choice("analysis", name, ANALYSES, error=KeyError) from None
 
 
 CONTROLLERS: dict[str, str] = {"passive": "no controller (the passive brake)"}

@@ -47,7 +47,7 @@ from mtbctl.study.registry import (
     register_controller,
     register_scenario,
 )
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.limit_cycle import find_limit_cycle
 from plant.scenarios import Scenario, run_braking
 from plant.units import kmh_to_ms, ms_to_kmh
@@ -144,8 +144,7 @@ def controlled_braking(name: str, model_name: str, params, sc: Scenario,
 def braking_scenario(name: str | None, mu_level: str, dt_out: float) -> Scenario:
     """The :class:`Scenario` of a named scenario at a friction level."""
     if name not in SCENARIO_SPECS:
-        raise ModelError(f"scenario {name!r} is unknown; expected one of "
-                         f"{', '.join(SCENARIO_SPECS)}")
+        raise unknown_choice("scenario", name, SCENARIO_SPECS)
     s = SCENARIO_SPECS[name]
     return Scenario(v0=kmh_to_ms(s["v0_kmh"]), decel=s["decel"],
                            v_off=kmh_to_ms(s["v_off_kmh"]), mu_level=mu_level,

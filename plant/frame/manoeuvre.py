@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from plant.errors import ParameterError
+from plant.errors import ParameterError, unknown_choice
 from plant.frame.linear_modes import frame_modes, system_matrix
 from plant.frame.steady import frame_steady_state
 from plant.model_info import frame_info
@@ -302,7 +302,7 @@ def braking_manoeuvre(
         ``res.info`` gains ``start``, ``t_on``, ``t_off``, ``nudge_m``, ``y_rest_m``.
     """
     if start not in STARTS:
-        raise ParameterError(f"start {start!r} is unknown; expected one of {', '.join(STARTS)}")
+        raise unknown_choice("start", start, STARTS, error=ParameterError)
     if not (t_end > 0 and t_stop > 0 and v0_kmh > 0):
         raise ParameterError(f"need v0_kmh > 0, t_stop > 0 and t_end > 0 (got {v0_kmh}, "
                              f"{t_stop}, {t_end})")

@@ -54,7 +54,7 @@ import numpy as np
 
 from plant import magnetic
 from plant.designs import Design, design_by_name, netlist_for
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.frame.assembly import assemble_frame
 from plant.frame.geometry import CONTACT_POINTS, MAGNETS
 from plant.frame.presets import PRESETS as FRAME_PRESETS
@@ -153,8 +153,7 @@ class FrameOptions:
             raise ModelError(f"lateral_relaxation_m {self.lateral_relaxation_m!r} m; expected "
                              "a value in [0, 1] (0 = Coulomb along the sliding velocity)")
         if self.preset not in FRAME_PRESETS:
-            raise ModelError(f"frame preset {self.preset!r} is unknown; expected one of "
-                             f"{', '.join(FRAME_PRESETS)}")
+            raise unknown_choice("frame preset", self.preset, FRAME_PRESETS)
 
 
 def softplus(x, w):
