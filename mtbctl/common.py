@@ -16,7 +16,15 @@ from typing import Annotated, Any
 import typer
 from rich.console import Console
 
-from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_dir, output_file
+from mtbctl.validate import (
+    ForceOpt,
+    about,
+    input_file,
+    model_name,
+    nonnegative,
+    output_dir,
+    output_file,
+)
 from plant.atomic_io import dumps_json
 from plant.errors import ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
@@ -48,7 +56,8 @@ console = Console()
 err_console = Console(stderr=True)
 
 ModelOpt = Annotated[
-    str, typer.Option("--model", "-m", help="Model: single, double-series, double-parallel, ...")
+    str, typer.Option("--model", "-m", callback=model_name,
+                      help="Model: single, double-series, double-parallel, ...")
 ]
 PresetOpt = Annotated[
     str | None, typer.Option("--preset", help=f"Parameter preset ({', '.join(PRESETS)}); "

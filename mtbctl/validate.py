@@ -21,7 +21,13 @@ from typing import Annotated, Any
 import typer
 
 from plant.atomic_io import check_writable, overwrite_allowed, set_overwrite_policy
-from plant.errors import InputFileError, MtbError, OutputPathError, ParameterError
+from plant.errors import (
+    InputFileError,
+    MtbError,
+    OutputPathError,
+    ParameterError,
+    unknown_choice,
+)
 from plant.validation import check_count, check_finite, check_interval
 
 __all__ = [
@@ -33,6 +39,7 @@ __all__ = [
     "finite",
     "input_file",
     "interval",
+    "model_name",
     "nonnegative",
     "option_name",
     "output_dir",
@@ -92,6 +99,17 @@ def count(lo: int = 1, hi: int | None = None) -> Callable:
         return _each(value, lambda v: check_count(name, v, lo, hi))
 
     return callback
+
+
+def model_name(param: typer.CallbackParam, value: str | None) -> str | None:
+    """Callback: a registered model name (:data:`plant.models.MODEL_NAMES`)."""
+    if value is None:
+        return None
+    from plant.models import MODEL_NAMES
+
+    if value not in MODEL_NAMES:
+        raise unknown_choice(option_name(param), value, MODEL_NAMES, error=ParameterError)
+    return value
 
 
 def interval(unit: str = "") -> Callable:

@@ -459,6 +459,15 @@ def find_limit_cycle(model: SymbolicModel, params: BrakeParams, *, t_end: float 
     """
     if model.n_inputs != 1:
         raise ModelError("find_limit_cycle expects a model with one input (u_src)")
+    if model.info.steady_state is not None:
+        # 88 stiff states (contact modes ~7e4 1/s): a 10 s CVODES start run plus shooting
+        # with full sensitivities at rtol 1e-10 takes many minutes without converging
+        raise ModelError(
+            f"the limit cycle (and its energy balance) is converged by shooting from a run "
+            f"from rest, which serves the lever models (single, double, four-magnet-lever); "
+            f"the multi-contact model {model.name!r} is analysed by its modes over speed "
+            "('mtbctl modes --sweep', 'mtbctl designs') and its braking run "
+            "('mtbctl designs --braking', thesis 5.3)")
     sched = u_step or step(0.3, 0.0, params.u_src)
     if x0 is None:
         x0 = np.zeros(model.n_states)

@@ -77,12 +77,16 @@ class StabilityMap:
         return out
 
     def as_dict(self) -> dict:
-        """JSON-ready dict (axes, max_re, stable, criteria) in (ny, nx) nested lists."""
+        """JSON-ready dict (axes, max_re, stable, criteria) in (ny, nx) nested lists;
+        ``stable`` is ``None`` and ``max_re`` NaN where no steady state was found
+        (``n_failed`` points), which ``stable_fraction`` leaves out."""
+        stable = np.where(self.ok, self.stable, None)
         return {
             "x": {"name": self.x_name, "values": self.x.tolist()},
             "y": {"name": self.y_name, "values": self.y.tolist()},
             "max_re": self.max_re.tolist(),
-            "stable": self.stable.tolist(),
+            "stable": stable.tolist(),
+            "n_failed": int(np.count_nonzero(~self.ok)),
             "mode_max_re": {k: v.tolist() for k, v in self.mode_max_re.items()},
             "criteria": {k: v.tolist() for k, v in self.criteria.items()},
             "stable_fraction": self.stable_fraction,

@@ -116,7 +116,8 @@ def find_steady_state(
     Raises
     ------
     SteadyStateError
-        If no steady state is found, or the Jacobian there is singular (not unique nearby).
+        If no steady state is found, or the Jacobian there is singular (not unique nearby);
+        at once for ``v = 0`` with ``v_eps = 0`` (the friction direction is undefined).
 
     Notes
     -----
@@ -124,6 +125,13 @@ def find_steady_state(
     -> OperatingPoint`` is solved by it (the four-magnet frame model: residual-based
     Newton with continuation, :func:`plant.frame.steady.frame_steady_state`).
     """
+    if params.v == 0.0 and params.v_eps == 0.0:
+        # mu F_N v_x/|v| is 0/0 at rest: the Coulomb friction direction (3.6)/(3.7) is
+        # undefined, so no steady state exists without the regularisation
+        raise SteadyStateError(
+            f"no steady state of model {model.name!r} at v = 0 km/h with v_eps = 0 m/s: the "
+            "friction direction (3.6)/(3.7) is undefined at standstill; use a speed > 0 or "
+            "the regularisation v_eps > 0 (e.g. --set v_eps=0.05)")
     custom = model.info.steady_state
     if custom is not None:  # model families with their own solver (four-magnet frame)
         return custom(model, params, u=u, x0=x0)

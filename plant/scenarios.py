@@ -346,8 +346,15 @@ def run_braking(model: str | SymbolicModel, params: BrakeParams, scenario: Scena
     u_on = p.u_src if scenario.u_on is None else scenario.u_on
     t_off = scenario.off_time()
     if t_off is not None and t_off <= scenario.t_on:
-        raise ParameterError(f"brake deactivation at {t_off:.3g} s is not after activation "
-                             f"at {scenario.t_on:.3g} s")
+        if scenario.t_off is not None:
+            raise ParameterError(f"scenario {scenario.name!r}: t_off = {t_off:.4g} s is not "
+                                 f"after activation at t_on = {scenario.t_on:.4g} s")
+        v_on = float(scenario.speed_profile()(scenario.t_on))
+        raise ParameterError(
+            f"scenario {scenario.name!r}: the brake would never be on: at the activation "
+            f"t_on = {scenario.t_on:.4g} s the speed is {ms_to_kmh(v_on):.4g} km/h, not above "
+            f"the deactivation speed v_off = {ms_to_kmh(scenario.v_off or 0.0):.4g} km/h; "
+            "start faster, decelerate less, activate earlier or lower v_off")
     times = [min(0.0, scenario.t_on - 1.0), scenario.t_on]
     vals = [0.0, u_on]
     if t_off is not None:

@@ -64,6 +64,7 @@ from plant.params import FIELD_SPECS, BrakeParams
 from plant.progress import ProgressFn, report
 from plant.schedules import Schedule
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
+from plant.validation import check_memory
 
 __all__ = [
     "FIXED_METHODS",
@@ -531,6 +532,11 @@ class Simulator:
         if x0.size != m.n_states:
             raise ParameterError(f"x0 has {x0.size} entries; model {m.name!r} has "
                                  f"{m.n_states} states ({', '.join(m.state_names)})")
+        check_memory(f"t_end - t_start = {t_end - t_start:.4g} s / dt_out = {dt_out:.4g} s",
+                     (t_end - t_start) / dt_out + 1.0,
+                     8.0 * (m.n_states + len(m.output_names) + m.n_inputs + 2),
+                     "output samples")
+        self._check_standstill(t_start, t_end)
         wall = time.perf_counter()
         if controller is not None:
             controller.reset()
@@ -551,6 +557,23 @@ class Simulator:
             if auto:
                 self.method = "auto"
         return res
+
+    def _check_standstill(self, t_start: float, t_end: float) -> None:
+        """Refuse a run whose speed reaches 0 without the friction regularisation: the
+        Coulomb friction direction (3.6)/(3.7) is 0/0 there and no integrator gets past."""
+        if "v_eps" in self.dae.param_schedules or self.params.v_eps > 0.0:
+            return
+        v = self.dae.param_schedules.get("v")
+        if v is None:
+            v_min, where = float(self.params.v), "v"
+        else:  # piecewise constant or linear: the extremes are at breakpoints or ends
+            ts = np.array([t_start, t_end, *(t for t in v.times if t_start < t < t_end)])
+            v_min, where = float(np.min(np.abs(v(ts)))), "the speed schedule v(t)"
+        if v_min <= 0.0:
+            raise ParameterError(
+                f"{where} reaches 0 m/s with v_eps = 0 m/s: the friction direction "
+                "(3.6)/(3.7) is undefined at standstill; set the regularisation v_eps > 0 "
+                "(e.g. v_eps = 0.05 m/s) or keep the speed above 0")
 
     def _run(self, t_start, t_end, x0, dt_out, controller, events, progress, auto, wall):
         if self.method in FIXED_METHODS and controller is None:

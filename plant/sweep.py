@@ -37,6 +37,7 @@ from plant.progress import ProgressFn
 from plant.symbolic import SymbolicModel
 
 __all__ = [
+    "COEFFICIENT_CRITERIA",
     "CRITERIA",
     "GridEvaluation",
     "check_criterion",
@@ -46,6 +47,9 @@ __all__ = [
 
 CRITERIA = ("oscillatory", "monotone", "a22", "max-re")
 """Criteria names besides ``mode:<pattern>``."""
+
+COEFFICIENT_CRITERIA = ("oscillatory", "monotone", "a22")
+"""The criteria built from the thesis coefficients, which only the lever models have."""
 
 
 def resolve_mode(model: SymbolicModel, mode: str) -> str:
@@ -74,6 +78,12 @@ def check_criterion(model: SymbolicModel, criterion: str) -> None:
     if criterion not in CRITERIA:
         modes = ", ".join(f"mode:{m}" for m in sign_patterns(model))
         raise unknown_choice("criterion", criterion, CRITERIA, extra=f", {modes}")
+    if criterion in COEFFICIENT_CRITERIA and not isinstance(model.info, LeverInfo):
+        modes = ", ".join(f"mode:{m}" for m in sign_patterns(model))
+        raise ModelError(
+            f"criterion {criterion!r} is built from the thesis coefficients (4.3)-(4.9) of "
+            f"the lever models; model {model.name!r} has the eigenvalue criteria max-re, "
+            f"{modes}")
 
 
 @dataclass

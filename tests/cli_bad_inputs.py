@@ -131,6 +131,7 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("params", ["--speed-kmh", "inf"], ("--speed-kmh", "inf")),
     ("params", ["--mu-level", "sticky"], ("--mu-level", "sticky")),
     ("params", ["--preset", "nope"], ("--preset", "nope")),
+    ("params", ["--model", "nope"], ("--model", "nope")),
     # eig
     ("eig", ["--model", "nope"], ("--model", "nope")),
     ("eig", ["--design", "nope"], ("--design", "nope")),
@@ -145,6 +146,8 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("boundary", ["--param", "C_rot", "--range", "2", "1"], ("--range", "2")),
     ("boundary", ["--param", "nope", "--range", "0", "1"], ("--param", "nope")),
     ("boundary", ["--param", "C_rot", "--range", "1", "2", "-c", "nope"], ("--criterion", "nope")),
+    ("boundary", ["--param", "e_z", "--range", "0", "0.001", "--model", "four-magnet"],
+     ("--criterion", "oscillatory", "max-re")),
     ("boundary", ["--param", "C_rot", "--range", "1", "2", "--n-scan", "5", "--plot", "{dir}"],
      ("--plot", "a-folder")),
     # rootlocus
@@ -212,6 +215,7 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("limitcycle", ["--model", "nope"], ("--model", "nope")),
     ("limitcycle", ["--out", "{file}"], ("--out", "plain.txt")),
     ("limitcycle", ["--speed-kmh", "inf"], ("--speed-kmh", "inf")),
+    ("limitcycle", ["--model", "four-magnet"], ("four-magnet", "modes --sweep")),
     # energy
     ("energy", ["--t-end", "inf"], ("--t-end", "inf")),
     ("energy", ["--t-end", "-1"], ("--t-end", "-1")),

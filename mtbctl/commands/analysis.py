@@ -334,10 +334,11 @@ def register(app: typer.Typer) -> None:
             plot_map(smap, plot, f"stability map ({model})")
         if out is not None:
             X, Y = np.meshgrid(smap.x, smap.y)
+            # no steady state: max_re nan, stable empty
             rows = ["x,y,max_re,stable"] + [
-                f"{a:.10g},{b:.10g},{c:.10g},{int(s)}"
-                for a, b, c, s in zip(X.ravel(), Y.ravel(), smap.max_re.ravel(),
-                                      smap.stable.ravel())
+                f"{a:.10g},{b:.10g},{c:.10g},{int(s) if k else ''}"
+                for a, b, c, s, k in zip(X.ravel(), Y.ravel(), smap.max_re.ravel(),
+                                         smap.stable.ravel(), smap.ok.ravel())
             ]
             atomic_write_text(Path(out) / "map.csv", "\n".join(rows) + "\n")
             _write_json(out, "map.json", data)
@@ -352,5 +353,8 @@ def register(app: typer.Typer) -> None:
                 t.add_row(f"{smap.x[j]:.4g}", "none" if np.isnan(bys[j]) else f"{bys[j]:.5g}")
             console.print(t)
             console.print(f"stable share: {d['stable_fraction']:.3f}")
+            if d["n_failed"]:
+                console.print(f"[yellow]no steady state at {d['n_failed']} of {nx * ny} "
+                              "points (left out of the share)[/]")
 
         emit(data, json_, show)

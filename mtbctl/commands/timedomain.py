@@ -214,6 +214,10 @@ def register(app: typer.Typer) -> None:
             v_off=kmh_to_ms(v_off_kmh) if v_off_kmh and v_off_kmh > 0 else None,
             v_eps=v_eps, rtol=rtol, integrator=method,
         )
+        if profile is None:  # the run's length follows from the ramp; the library checks
+            t_run = sc.end_time()  # the exact size, this names the options that set it
+            check_memory(f"--v0-kmh {v0_kmh:g} / --decel {decel:g} (a {t_run:.4g} s run)",
+                         t_run / sc.dt_out + 1.0, 8.0 * 16, "output samples")
         with about(("--method", method)):
             br = run_braking(model, p, sc, design=design or "original")
         cs = critical_speed(model, p, sc.mu_level, design=design or "original")
