@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from controllers.baselines import design_none, design_virtual_damper
 from controllers.envelope_designs import hinf_factory, mpc_factory, robust_factory
 from controllers.linear_plant import LinearPlant, build_plant, linear_plant
@@ -62,6 +64,8 @@ def _hp(factory: ControllerFactory) -> ControllerFactory:
     """The same design behind a washout on its measurements (controllers/washout.py)."""
     def make(lp, model, p, Ts):
         c = factory(lp, model, p, Ts)
+        if hasattr(c, "measurement_op"):  # scheduled: the operating point at the design speed
+            return Washout(c, c.measurement_op(np.append(lp.op.x, lp.params.v)))
         return Washout(c, [lp.op.outputs[n] for n in c.measurements])
     return make
 
@@ -79,7 +83,7 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "scheduled-both": _sched("both"),
     "scheduled-pressure": _sched("pressure"),
 }
-for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
+for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure", "scheduled-pressure"):
     CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
 # envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
 CONTROLLERS["robust-pressure"] = robust_factory("pressure")

@@ -315,15 +315,21 @@ def _c_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
                  f"    int i;\n    {p}_inner_reset(&s->inner);\n"
                  f"    for (i = 0; i < {max(ny, 1)}; ++i) s->z[i] = 0.0;\n"
                  "    s->started = 0;\n}\n\n")
+        if inner["kind"] == "scheduled":  # schedule variable unfiltered, op at its value
+            op_line = f"    {p}_inner_measurement_op(y, yop);\n"
+            keep_expr = (f"i == {ny - 1} ? y[i] : yop[i] + (y[i] - s->z[i])")
+            decl = f"    double yop[{max(ny, 1)}];\n"
+        else:
+            op_line, keep_expr, decl = "", f"{p}_y_op[i] + (y[i] - s->z[i])", ""
         L.append(f"""static void {p}_update({p}_state *s, const double *y, double *u)
 {{
-    double yw[{max(ny, 1)}];
+{decl}    double yw[{max(ny, 1)}];
     int i;
     if (!s->started) {{
         for (i = 0; i < {ny}; ++i) s->z[i] = y[i];
         s->started = 1;
     }}
-    for (i = 0; i < {ny}; ++i) yw[i] = {p}_y_op[i] + (y[i] - s->z[i]);
+{op_line}    for (i = 0; i < {ny}; ++i) yw[i] = {keep_expr};
     {p}_inner_update(&s->inner, yw, u);
     for (i = 0; i < {ny}; ++i) s->z[i] = {p}_a * s->z[i] + {p}_one_minus_a * y[i];
 }}
@@ -356,6 +362,33 @@ def _c_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
         L.append(_c_array(f"{p}_K", d["K"]))
         L.append(_c_array(f"{p}_x_op", d["x_op"]))
         L.append(_c_array(f"{p}_u_opv", d["u_op"]))
+        NV = f"{p.upper()}_NV"
+        ns = ny - 1
+        # grid interpolation, held beyond the ends (controllers.scheduling.grid_weights)
+        L.append(f"""
+static inline void {p}_weights(double v, int *j0, int *j1, double *w)
+{{
+    *j0 = 0; *j1 = 0; *w = 0.0;
+    if (v > {p}_v_grid[0] && {NV} > 1) {{
+        if (v >= {p}_v_grid[{NV} - 1]) {{ *j0 = *j1 = {NV} - 1; }}
+        else {{
+            while (*j0 < {NV} - 2 && v >= {p}_v_grid[*j0 + 1]) ++*j0;
+            *j1 = *j0 + 1;
+            *w = (v - {p}_v_grid[*j0]) / ({p}_v_grid[*j1] - {p}_v_grid[*j0]);
+        }}
+    }}
+}}
+
+/* operating-point measurements at the speed y[{ns}]: states, then the speed */
+static inline void {p}_measurement_op(const double *y, double *yop)
+{{
+    int j, j0, j1;
+    double w;
+    {p}_weights(y[{ns}], &j0, &j1, &w);
+    for (j = 0; j < {ns}; ++j) yop[j] = (1.0 - w) * {p}_x_op[j0][j] + w * {p}_x_op[j1][j];
+    yop[{ns}] = y[{ns}];
+}}
+""")
     L.append(f"\ntypedef struct {{ double xhat[{nx}]; double u_prev[{max(nu, 1)}]; }} "
              f"{p}_state;\n\n")
     L.append(f"static void {p}_reset({p}_state *s)\n{{\n    int i;\n")
@@ -368,17 +401,9 @@ def _c_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
              "\n{\n    int i, j;\n")
     if kind == "scheduled":
         ns = ny - 1
-        NV = f"{p.upper()}_NV"
-        L.append(f"""    double v = y[{ns}], w = 0.0, Kv, xv;
-    int j0 = 0, j1 = 0;
-    if (v > {p}_v_grid[0] && {NV} > 1) {{
-        if (v >= {p}_v_grid[{NV} - 1]) {{ j0 = j1 = {NV} - 1; }}
-        else {{
-            while (j0 < {NV} - 2 && v >= {p}_v_grid[j0 + 1]) ++j0;
-            j1 = j0 + 1;
-            w = (v - {p}_v_grid[j0]) / ({p}_v_grid[j1] - {p}_v_grid[j0]);
-        }}
-    }}
+        L.append(f"""    double v = y[{ns}], w, Kv, xv;
+    int j0, j1;
+    {p}_weights(v, &j0, &j1, &w);
     for (i = 0; i < {nu}; ++i)
         u[i] = (1.0 - w) * {p}_u_opv[j0][i] + w * {p}_u_opv[j1][i];
     for (i = 0; i < {nc}; ++i) {{

@@ -147,6 +147,7 @@ class ScheduledController:
         self.x_op = as_array(x_op, (n_v, n_x), "x_op")
         self.u_op = as_array(u_op, (n_v, n_u), "u_op")
         self.measurements = (*self.state_names, "v_vcl")
+        self.schedule_measurements = ("v_vcl",)
         self.sample_time = None if sample_time is None else float(sample_time)
         self.name = name
         self.design_info = dict(design or {})
@@ -169,6 +170,14 @@ class ScheduledController:
             (1 - w) * self.x_op[j0] + w * self.x_op[j1],
             (1 - w) * self.u_op[j0] + w * self.u_op[j1],
         )
+
+    def measurement_op(self, y: np.ndarray) -> np.ndarray:
+        """Operating-point measurements at the speed of ``y`` (its last entry, m/s):
+        the interpolated states followed by that speed (for a washout,
+        controllers/washout.py)."""
+        v = float(np.asarray(y, dtype=float)[-1])
+        _, x_op, _ = self.gains_at(v)
+        return np.append(x_op, v)
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         """Absolute input for measured states + speed ``y``."""

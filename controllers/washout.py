@@ -16,6 +16,11 @@ stays the static command. z starts at the first measurement (bumpless). The defa
 corner tau = 50 ms (3.2 Hz) costs 6.6 degrees of phase at the 27.7 Hz asym2 mode and
 leaves a lag error of about 0.5 bar-equivalents while mu(v) drifts at 1.6 m/s^2
 braking. The linear form (for closed-loop eigenvalues) is in :meth:`Washout.lti`.
+
+Around a gain-scheduled controller (controllers/scheduling.py) the washout passes its
+schedule variable (the vehicle speed ``v_vcl``) through unfiltered and takes the
+operating point of the current speed, so the law becomes
+u = u_op(v) - K(v) y_hp: gains follow the speed, static offsets are still ignored.
 """
 
 from __future__ import annotations
@@ -59,6 +64,11 @@ class Washout:
         if self.y_op.shape != (len(self.measurements),):
             raise DesignError(f"y_op has shape {self.y_op.shape}; expected "
                               f"({len(self.measurements)},)")
+        # a scheduled controller's schedule variables pass unfiltered, and its operating
+        # point follows them (ScheduledController.measurement_op)
+        self.passthrough = tuple(getattr(controller, "schedule_measurements", ()))
+        self._keep = np.array([m in self.passthrough for m in self.measurements], bool)
+        self._op = getattr(controller, "measurement_op", None)
         self.sample_time = controller.sample_time
         self.tau = float(tau)
         self.a = float(np.exp(-self.sample_time / self.tau))
@@ -109,7 +119,10 @@ class Washout:
         y = np.asarray(y, dtype=float)
         if self._z is None:
             self._z = y.copy()
-        u = self.controller(t, self.y_op + (y - self._z))
+        y_op = self.y_op if self._op is None else self._op(y)
+        yw = y_op + (y - self._z)
+        yw[self._keep] = y[self._keep]
+        u = self.controller(t, yw)
         self._z = self.a * self._z + (1.0 - self.a) * y
         return u
 
@@ -117,10 +130,11 @@ class Washout:
         """Discrete linear form from the wrapped controller's ``(Ac, Bc, Cc, Dc)``.
 
         States [z; xc]: z+ = a z + (1 - a) dy, xc+ = Ac xc + Bc (dy - z),
-        du = Cc xc + Dc (dy - z).
+        du = Cc xc + Dc (dy - z). ``dy`` are the measurements of the wrapped linear form
+        (for a scheduled controller its states at the plant's speed, without ``v_vcl``).
         """
         Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(m, dtype=float)) for m in inner)
-        p = len(self.measurements)
+        p = Dc.shape[1]  # the linear form's measurements (no schedule variable)
         nc = Ac.shape[0] if Ac.size else 0
         m = Dc.shape[0]
         A = np.zeros((p + nc, p + nc))

@@ -23,6 +23,7 @@ from controllers.linear_plant import linear_plant
 from controllers.lqr import design_lqr
 from controllers.observer import design_lqg
 from controllers.scheduling import design_scheduled
+from controllers.washout import Washout
 from plant.params import BrakeParams
 from tests.cli_run import run_cli
 
@@ -39,7 +40,14 @@ def controllers():
         "lqg": design_lqg(lp, "voltage"),
         "damper": design_virtual_damper(lp),
         "scheduled": design_scheduled(lp.model, fit, v_grid_kmh=(5, 20, 40)),
+        "scheduled-hp": _scheduled_hp(lp, fit),
     }
+
+
+def _scheduled_hp(lp, fit):
+    """A scheduled LQR behind a washout (the speed passes unfiltered)."""
+    c = design_scheduled(lp.model, fit, v_grid_kmh=(5, 20, 40))
+    return Washout(c, c.measurement_op(np.append(lp.op.x, lp.params.v)), tau=0.02)
 
 
 def _test_vectors(ctrl, lp, n=6, seed=0):
@@ -49,11 +57,13 @@ def _test_vectors(ctrl, lp, n=6, seed=0):
         base.append(5.0 if name == "v_vcl" else lp.op.outputs[name])
     base = np.array(base)
     ys = [base * (1 + 0.02 * rng.standard_normal(base.size)) for _ in range(n)]
-    ys[2][-1] = 12.0 if ctrl.kind == "scheduled" else ys[2][-1]  # between grid speeds
+    if ctrl.measurements[-1] == "v_vcl":
+        ys[2][-1] = 12.0  # between grid speeds
     return ys
 
 
-@pytest.mark.parametrize("key", ["lqr", "lqr-ct", "lqg", "damper", "scheduled"])
+@pytest.mark.parametrize("key", ["lqr", "lqr-ct", "lqg", "damper", "scheduled",
+                                 "scheduled-hp"])
 def test_json_round_trip_exact(controllers, tmp_path, key):
     lp, cs = controllers
     c = cs[key]
@@ -85,7 +95,7 @@ def test_mat_loads_with_scipy(controllers, tmp_path):
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
-@pytest.mark.parametrize("key", ["lqr", "lqg", "damper", "scheduled"])
+@pytest.mark.parametrize("key", ["lqr", "lqg", "damper", "scheduled", "scheduled-hp"])
 def test_c_header_compiles_and_matches(controllers, tmp_path, key):
     lp, cs = controllers
     c = cs[key]

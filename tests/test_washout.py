@@ -46,3 +46,36 @@ def test_washout_rejects_bad_input():
         Washout(_inner(), y_op=[1.0, 2.0])
     with pytest.raises(DesignError):
         Washout(_inner(), y_op=[1.0, 2.0, 3.0], tau=0.0)
+
+
+def _scheduled(Ts=1e-3):
+    from controllers.scheduling import ScheduledController
+
+    K = np.array([[[1.0, 0.0]], [[3.0, -2.0]]])  # gains at 2 and 6 m/s
+    return ScheduledController([2.0, 6.0], K, x_op=[[1.0, 2.0], [5.0, 6.0]],
+                               u_op=[[10.0], [20.0]], controlled=[0],
+                               state_names=["a", "b"], input_names=["u"], sample_time=Ts)
+
+
+def test_washout_of_scheduled_passes_speed_and_follows_its_gains():
+    inner = _scheduled()
+    w = Washout(inner, inner.measurement_op(np.array([1.0, 2.0, 2.0])), tau=0.02)
+    assert w.passthrough == ("v_vcl",)
+    rng = np.random.default_rng(3)
+    n = 300
+    v = np.linspace(2.0, 6.0, n)
+    X = np.column_stack([1.0 + v, 2.0 + v]) + 0.1 * rng.standard_normal((n, 2)) + 0.7
+    z = None
+    for k in range(n):
+        y = np.append(X[k], v[k])
+        u = w(k * 1e-3, y)
+        z = X[k].copy() if z is None else z
+        Kv, _, u_op = inner.gains_at(v[k])
+        # u = u_op(v) - K(v) (x - z): the speed is not filtered, the state offset is
+        np.testing.assert_allclose(u, u_op - Kv @ (X[k] - z), rtol=0, atol=1e-12)
+        z = w.a * z + (1 - w.a) * X[k]
+    # the linear form has the states only (the speed is the operating point)
+    A, B, C, D = w.lti((np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)),
+                        -inner.gains_at(4.0)[0]))
+    assert A.shape == (2, 2) and B.shape == (2, 2)
+    assert C.shape == (1, 2) and D.shape == (1, 2)

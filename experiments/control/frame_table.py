@@ -9,8 +9,9 @@ noise) on e_z = 0.45 / 0.8 mm and mean / high mu (the scenarios
 
 Rows: uncontrolled, the passive designs D1-D3, LQR / LQG on the four individual cylinder
 pressures (with and without the measurement washout ``-hp``), the scheduled pressure
-LQR, the envelope designs (multi-model ``robust-pressure`` and ``hinf-pressure``, with
-and without washout), Design 3 with one converter per electrical loop and a voltage LQR
+LQR (with and without washout; with it the speed passes unfiltered), the envelope
+designs (multi-model ``robust-pressure`` and ``hinf-pressure``, with and without
+washout), Design 3 with one converter per electrical loop and a voltage LQR
 (washout), and every RL policy given with ``--policy NAME=PATH`` (exported
 ``policy.json``). ``--scenarios envelope`` runs the braking runs on the rest of the
 e_z / mu envelope (:data:`controllers.scenarios.FRAME_ENVELOPE`: e_z 0.2 mm low mu,
@@ -60,6 +61,7 @@ ROWS: tuple[tuple[str, str, bool], ...] = (
     ("lqg-pressure", "lqg-pressure", False),
     ("lqg-pressure-hp", "lqg-pressure-hp", False),
     ("scheduled-pressure", "scheduled-pressure", False),
+    ("scheduled-pressure-hp", "scheduled-pressure-hp", False),
     ("robust-pressure", "robust-pressure", False),
     ("robust-pressure-hp", "robust-pressure-hp", False),
     ("hinf-pressure", "hinf-pressure", False),
