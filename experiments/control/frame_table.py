@@ -26,8 +26,11 @@ equal brake force (flagged in the table).
 
 Usage::
 
-    nice python -m experiments.control.frame_table [--only SCEN:CTRL,...] [--jobs 1]
+    nice python -m experiments.control.frame_table [--scenarios table|envelope|all]
+        [--rows LABEL,...] [--policy NAME=policy.json]
     python -m experiments.control.frame_table --table   # render only
+    python -m experiments.control.frame_table --table \\
+        --summary mtbctl/report/frame_active_table.json   # the demo report's summary
 
 Each run is stored as ``runs/<scenario>__<label>.json`` under ``--out``
 (resumable: finished runs are skipped unless ``--redo``); ``table.md`` and
@@ -74,6 +77,9 @@ FIXED_GAIN_LINEAR = ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure", "lqg-pre
                      "robust-pressure", "robust-pressure-hp", "hinf-pressure",
                      "hinf-pressure-hp", "d3+lqr-voltage-hp per loop")
 """Fixed-gain linear controllers (the envelope comparison of RL policies)."""
+
+SUMMARY_PATH = "mtbctl/report/frame_active_table.json"
+"""Where the demo report's summary of the stored runs ships (package data)."""
 
 EXPENSIVE_DESIGNS = ("robust-pressure", "hinf-pressure")
 """Harness designs made once per process (:func:`design_once`)."""
@@ -229,6 +235,60 @@ def write_table(out: Path) -> str:
     return md
 
 
+SUMMARY_KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq_ratio", "stop_contact_lost_s",
+                "dp_rms_bar", "saturated_s", "closed_loop_max_re")
+"""Metrics kept per run in the report summary (:func:`summary`)."""
+
+
+def row_class(label: str) -> str:
+    """What a table row is: ``rl``, ``passive``, ``scheduled`` (gain-scheduled over the
+    speed), ``fixed-gain linear`` (:data:`FIXED_GAIN_LINEAR`) or ``other``."""
+    if label.startswith("rl-"):
+        return "rl"
+    if label == "none" or (label.startswith("design-") and "+" not in label):
+        return "passive"
+    if label.startswith("scheduled"):
+        return "scheduled"
+    return "fixed-gain linear" if label in FIXED_GAIN_LINEAR else "other"
+
+
+def summary(runs: list[dict]) -> dict:
+    """The compact table the demo report shows (``mtbctl/report/frame_active.py``):
+    per run the metrics of :data:`SUMMARY_KEYS`, the row class, the uncontrolled run's
+    vibration per scenario, and the commit the runs were made at."""
+    from controllers.scenarios import scenario_by_name
+
+    ok = [r for r in runs if r["status"] == "ok"]
+    scen = [s for s in (*SCENARIOS, *FRAME_ENVELOPE) if any(r["scenario"] == s for r in ok)]
+    rows = []
+    for r in ok:
+        m = r["metrics"]
+        rows.append({"label": r["label"], "class": row_class(r["label"]),
+                     "scenario": r["scenario"],
+                     **{k: m.get(k) for k in SUMMARY_KEYS},
+                     "F_B_eq_ratio": m["F_B_eq"] / r["F_B_demand"]})
+    return {
+        "format": "mtbctl-frame-active-table", "format_version": 1,
+        "commit": _commit(), "written": time.strftime("%Y-%m-%d", time.gmtime()),
+        "scenarios": [{"name": s, "description": scenario_by_name(s).description,
+                       "table_cell": s in SCENARIOS} for s in scen],
+        "uncontrolled_vib_rms": {s: next(r["baseline"]["F_B_vib_rms"] for r in ok
+                                         if r["scenario"] == s) for s in scen},
+        "rows": rows,
+    }
+
+
+def _commit() -> str:
+    """Short hash of the checkout's HEAD (``unknown`` outside a git checkout)."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -245,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
                          "trapezoidal rule, h = 0.1 ms)")
     ap.add_argument("--redo", action="store_true", help="re-run stored runs")
     ap.add_argument("--table", action="store_true", help="only render the table")
+    ap.add_argument("--summary", type=Path, default=None,
+                    help=f"also write the demo report's summary of the stored runs "
+                         f"(the shipped one is {SUMMARY_PATH})")
     a = ap.parse_args(argv)
     rows = []
     for spec in a.policy:  # the policies first: they are what a new run is made for
@@ -273,6 +336,10 @@ def main(argv: list[str] | None = None) -> int:
                       f"{m.get('F_B_vib_rms', float('nan')):.1f} N "
                       f"({rec.get('cpu_s', 0):.0f} s cpu)", flush=True)
     print(write_table(a.out))
+    if a.summary is not None:
+        atomic_write_text(a.summary, json.dumps(to_jsonable(summary(load_runs(a.out))),
+                                                indent=1) + "\n")
+        print(f"wrote {a.summary}")
     return 0
 
 

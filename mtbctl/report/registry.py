@@ -42,6 +42,7 @@ SECTION_MODULES: list[str] = [
     "mtbctl.report.frame",
     "mtbctl.report.control",
     "mtbctl.report.lever4_control",
+    "mtbctl.report.frame_active",
     "mtbctl.report.views",
     "mtbctl.report.rl",
     "mtbctl.report.envelope",
