@@ -80,12 +80,13 @@ class StabilityMap:
         """JSON-ready dict (axes, max_re, stable, criteria) in (ny, nx) nested lists;
         ``stable`` is ``None`` and ``max_re`` NaN where no steady state was found
         (``n_failed`` points), which ``stable_fraction`` leaves out."""
-        stable = np.where(self.ok, self.stable, None)
+        stable = [[bool(s) if k else None for s, k in zip(row_s, row_ok)]
+                  for row_s, row_ok in zip(self.stable, self.ok)]
         return {
             "x": {"name": self.x_name, "values": self.x.tolist()},
             "y": {"name": self.y_name, "values": self.y.tolist()},
             "max_re": self.max_re.tolist(),
-            "stable": stable.tolist(),
+            "stable": stable,
             "n_failed": int(np.count_nonzero(~self.ok)),
             "mode_max_re": {k: v.tolist() for k, v in self.mode_max_re.items()},
             "criteria": {k: v.tolist() for k, v in self.criteria.items()},
