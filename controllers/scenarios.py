@@ -43,11 +43,13 @@ from plant.units import kmh_to_ms
 __all__ = [
     "FRAME_ENVELOPE",
     "FRAME_MODELS",
+    "MODIFIERS",
     "SCENARIOS",
     "Scenario",
     "check_scenario_model",
     "design_params",
     "scenario_by_name",
+    "split_scenario_list",
 ]
 
 
@@ -114,12 +116,98 @@ FRAME_MODELS = ("four-magnet",)
 """Models of the flexible-frame family (scenarios with ``family="frame"``)."""
 
 
+MODIFIERS: dict[str, tuple[str, float, float, float, str]] = {
+    "e_z_mm": ("e_z", 1e-3, 0.0, 10.0, "mm"),
+    "v0_kmh": ("v0", 1 / 3.6, 1.0, 200.0, "km/h"),
+    "decel": ("decel", 1.0, 0.05, 5.0, "m/s^2"),
+    "v_end_kmh": ("v_end", 1 / 3.6, 0.0, 200.0, "km/h"),
+    "kick": ("kick", 1.0, 0.0, 0.01, "rad, or m along the mode of a 'mode' start"),
+    "t_end_s": ("t_end", 1.0, 0.01, 120.0, "s"),
+}
+"""Numeric scenario modifiers of ``NAME:key=value,...`` (:func:`scenario_by_name`):
+key -> (Scenario field, factor to SI, smallest, largest value in the key's unit, unit).
+``mu=high|mean|low`` sets the friction level."""
+
+MU_LEVELS = ("high", "mean", "low")
+
+
+def _modified(base: Scenario, spec: str, name: str) -> Scenario:
+    """``base`` with the modifiers ``spec`` (``key=value,...``, see :data:`MODIFIERS`)."""
+    changes: dict = {}
+    shown = []
+    for item in filter(None, (part.strip() for part in spec.split(","))):
+        key, eq, text = (t.strip() for t in item.partition("="))
+        if not eq or not text:
+            raise ModelError(f"scenario modifier {item!r} in {name!r} needs the form "
+                             "key=value")
+        if key == "mu":
+            if base.friction != "fit":
+                raise ModelError(f"scenario modifier mu in {name!r}: {base.name!r} runs the "
+                                 "parameter set's own friction law, which has no levels")
+            if text not in MU_LEVELS:
+                raise unknown_choice(f"scenario modifier mu in {name!r}:", text, MU_LEVELS)
+            changes["mu_level"] = text
+            shown.append(f"{text} mu")
+            continue
+        if key not in MODIFIERS:
+            raise unknown_choice(f"scenario modifier in {name!r}:", key,
+                                 (*MODIFIERS, "mu"))
+        field, factor, lo, hi, unit = MODIFIERS[key]
+        try:
+            value = float(text)
+        except ValueError:
+            raise ModelError(f"scenario modifier {key} = {text!r} in {name!r} is not a "
+                             "number") from None
+        if not lo <= value <= hi:  # also refuses nan
+            raise ModelError(f"scenario modifier {key} = {text} in {name!r} is out of range "
+                             f"[{lo:g}, {hi:g}] ({unit})")
+        changes[field] = value * factor
+        shown.append(f"{key} = {value:g}")
+    if not changes:
+        raise ModelError(f"scenario {name!r} has an empty modifier list after ':'")
+    if "e_z" in changes and base.family != "frame":
+        raise ModelError(f"scenario modifier e_z_mm in {name!r}: e_z (pick-up welding) "
+                         "exists on the frame scenarios only (frame-*)")
+    if "t_end" in changes and base.kind != "constant":
+        raise ModelError(f"scenario modifier t_end_s in {name!r}: only constant-speed "
+                         "scenarios have a duration (braking runs end at v_end_kmh)")
+    sc = dataclasses.replace(base, name=name, description=f"{base.description}; "
+                             f"modified: {', '.join(shown)}", **changes)
+    if sc.kind == "braking" and sc.v0 is not None and not sc.v_end < sc.v0:
+        raise ModelError(f"scenario {name!r}: v_end_kmh = {sc.v_end * 3.6:g} must be below "
+                         f"the initial speed {sc.v0 * 3.6:g} km/h")
+    return sc
+
+
+def split_scenario_list(text: str) -> list[str]:
+    """Split a comma-separated list of scenario names that may carry modifiers:
+    ``"a,b:mu=high,decel=2,c"`` -> ``["a", "b:mu=high,decel=2", "c"]`` (a ``key=value``
+    part belongs to the name before it)."""
+    out: list[str] = []
+    for part in (p.strip() for p in text.split(",")):
+        if "=" in part and ":" not in part and out and ":" in out[-1]:
+            out[-1] += f",{part}"
+        elif part:
+            out.append(part)
+    return out
+
+
 def scenario_by_name(name: str) -> Scenario:
-    """Return the named scenario; the error lists the valid names."""
+    """Return the named scenario, optionally modified: ``NAME:key=value,...``.
+
+    Modifiers (:data:`MODIFIERS`, units in the key): ``e_z_mm`` (frame scenarios),
+    ``mu`` (high, mean, low), ``v0_kmh``, ``decel`` (m/s^2), ``v_end_kmh``, ``kick``
+    (the start's unit) and ``t_end_s`` (constant-speed scenarios), e.g.
+    ``frame-brake-ez045:e_z_mm=0.3,mu=high,decel=2``. Designs stay at the base
+    scenario's design point. Errors name the modifier, the value and the allowed range.
+    """
+    base_name, colon, spec = name.partition(":")
     try:
-        return SCENARIOS[name]
+        base = SCENARIOS[base_name.strip()]
     except KeyError:
-        raise unknown_choice("scenario", name, SCENARIOS) from None
+        raise unknown_choice("scenario", base_name, SCENARIOS,
+                             extra=" (optionally NAME:key=value,...)") from None
+    return _modified(base, spec, name) if colon else base
 
 
 def check_scenario_model(sc: Scenario, model_name: str) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plant.errors import ParameterError
+from plant.errors import ModelError, ParameterError
 from plant.metrics import DEFAULT_VEHICLE_MASS, METRIC_KEYS, equivalent_brake_force
 from plant.params import BrakeParams
 from plant.scenarios import (
@@ -17,6 +17,7 @@ from plant.scenarios import (
 )
 from plant.simulate import SimResult
 from plant.units import kmh_to_ms
+from tests.cli_run import run_cli
 
 
 @pytest.fixture(scope="module")
@@ -138,3 +139,59 @@ def test_one_scenario_type_for_manoeuvres_and_the_harness():
         Scenario(kind="constant")
     with pytest.raises(ParameterError, match="start = 'upside-down'"):
         Scenario(start="upside-down")
+
+
+def test_scenario_modifiers_change_the_named_fields_only():
+    from controllers.scenarios import SCENARIOS, scenario_by_name
+
+    base = SCENARIOS["frame-brake-ez045"]
+    sc = scenario_by_name("frame-brake-ez045:e_z_mm=0.3, mu=high,decel=2,v0_kmh=30")
+    assert sc.e_z == pytest.approx(0.3e-3) and sc.mu_level == "high"
+    assert sc.decel == 2.0 and sc.v0 == pytest.approx(30 / 3.6)
+    assert (sc.kick, sc.v_end, sc.design_v, sc.start) == (base.kick, base.v_end,
+                                                         base.design_v, base.start)
+    assert sc.name.startswith("frame-brake-ez045:") and "modified" in sc.description
+    assert scenario_by_name("frame-brake-ez045") is base
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("frame-brake-ez045:e_z_mm=20", ("e_z_mm", "20", "[0, 10]")),
+    ("frame-brake-ez045:decel=nan", ("decel", "nan", "0.05")),
+    ("frame-brake-ez045:decel=fast", ("decel", "not a number")),
+    ("frame-brake-ez045:mu=hgh", ("mu", "hgh", "high, mean, low")),
+    ("frame-brake-ez045:speed=3", ("speed", "e_z_mm")),
+    ("frame-brake-ez045:v_end_kmh=50", ("v_end_kmh", "43.2")),
+    ("frame-brake-ez045:decel", ("key=value",)),
+    ("frame-brake-ez045:", ("empty",)),
+    ("brake-mean:e_z_mm=0.3", ("frame",)),
+    ("brake-mean:t_end_s=3", ("constant-speed",)),
+    ("nominal:mu=high", ("no levels",)),
+    ("nomnal:mu=high", ("nomnal", "nominal")),
+])
+def test_scenario_modifier_errors_name_key_value_range(spec, words):
+    from controllers.scenarios import scenario_by_name
+
+    with pytest.raises(ModelError) as e:
+        scenario_by_name(spec)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_modified_braking_run_and_e_z_override_refused(capsys):
+    from controllers.evaluation import evaluate
+
+    r = evaluate("none", "brake-mean:mu=high,v0_kmh=30,decel=2.5", "single",
+                 speed_range=False)
+    v = r.sim.params["v"]
+    assert v[0] == pytest.approx(30 / 3.6) and r.sim.t[-1] < 30 / 3.6 / 2.5
+    code = run_cli(["evaluate", "-m", "four-magnet", "--scenario", "frame-brake-ez045",
+                    "--set", "e_z=0.3e-3", "-c", "none"])
+    assert code == 2 and "frame-brake-ez045:e_z_mm=0.3" in capsys.readouterr().err
+
+
+def test_split_scenario_list_keeps_modifiers_with_their_name():
+    from controllers.scenarios import split_scenario_list
+
+    assert split_scenario_list("a, b:mu=high,decel=2,c,d:e_z_mm=0.3") == [
+        "a", "b:mu=high,decel=2", "c", "d:e_z_mm=0.3"]
+    assert split_scenario_list("table,envelope") == ["table", "envelope"]

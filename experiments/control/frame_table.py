@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.scenarios import FRAME_ENVELOPE
+from controllers.scenarios import FRAME_ENVELOPE, split_scenario_list
 from plant.atomic_io import atomic_write_text, to_jsonable
 
 SCENARIOS = ("frame-brake-ez045", "frame-brake-ez045-high", "frame-brake-ez080",
@@ -115,9 +115,12 @@ KEYS = ("F_B_vib_rms", "F_B_vib_pp", "F_B_eq", "stop_contact_lost_s", "u_rms", "
         "u_min", "u_max", "p_rms_bar", "dp_rms_bar", "saturated_s", "closed_loop_max_re")
 
 
+def _safe(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
+
+
 def _file(out: Path, scenario: str, label: str) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in label)
-    return out / "runs" / f"{scenario}__{safe}.json"
+    return out / "runs" / f"{_safe(scenario)}__{_safe(label)}.json"
 
 
 def run_one(scenario: str, label: str, controller: str, loop_sources: bool,
@@ -253,13 +256,17 @@ def row_class(label: str) -> str:
 
 
 def summary(runs: list[dict]) -> dict:
-    """The compact table the demo report shows (``mtbctl/report/frame_active.py``):
-    per run the metrics of :data:`SUMMARY_KEYS`, the row class, the uncontrolled run's
-    vibration per scenario, and the commit the runs were made at."""
+    """The compact table the demo report shows (``mtbctl/report/frame_active.py``) of the
+    table cells and the envelope runs: per run the metrics of :data:`SUMMARY_KEYS`, the
+    row class, the uncontrolled run's vibration per scenario, and the commit the runs
+    were made at."""
     from controllers.scenarios import scenario_by_name
 
-    ok = [r for r in runs if r["status"] == "ok"]
-    scen = [s for s in (*SCENARIOS, *FRAME_ENVELOPE) if any(r["scenario"] == s for r in ok)]
+    scen = [s for s in (*SCENARIOS, *FRAME_ENVELOPE)
+            if any(r["scenario"] == s and r["status"] == "ok" for r in runs)]
+    # the table cells and the envelope runs (extra checks, e.g. modified scenarios, stay
+    # in table.md only)
+    ok = [r for r in runs if r["status"] == "ok" and r["scenario"] in scen]
     rows = []
     for r in ok:
         m = r["metrics"]
@@ -293,7 +300,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--scenarios", default="table",
-                    help="comma-separated scenario names, or 'table' (the four cells), "
+                    help="comma-separated scenario names (with modifiers NAME:key=value,"
+                         "..., docs/control.md), or 'table' (the four cells), "
                          "'envelope' (FRAME_ENVELOPE), 'all'")
     ap.add_argument("--rows", default=",".join(lab for lab, _, _ in ROWS),
                     help="labels of ROWS to run (comma separated)")
@@ -319,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
     rows += [r for r in ROWS if r[0] in a.rows.split(",")] if a.rows else []
     groups = {"table": SCENARIOS, "envelope": FRAME_ENVELOPE,
               "all": (*SCENARIOS, *FRAME_ENVELOPE)}
-    scenarios = [n for part in a.scenarios.split(",") for n in groups.get(part, (part,))]
+    scenarios = [n for part in split_scenario_list(a.scenarios)
+                 for n in groups.get(part, (part,))]
     design_once()
     if not a.table:
         # row by row (the uncontrolled reference runs are cached per scenario), so a

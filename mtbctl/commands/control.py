@@ -88,6 +88,22 @@ def _policy_name(spec: str) -> tuple[str, Path]:
     return name, path
 
 
+def _check_scenario_e_z(params, preset_params, scenarios: list[str]) -> None:
+    """Refuse an e_z override (``--set``/``--config``) that a frame scenario would replace
+    by its own e_z, and say how to change the scenario's instead."""
+    from controllers.scenarios import scenario_by_name
+
+    if params.e_z == preset_params.e_z:
+        return
+    for name in scenarios:
+        sc = scenario_by_name(name)
+        if sc.e_z is not None and sc.e_z != params.e_z:
+            raise ParameterError(
+                f"e_z = {params.e_z!r} m (--set/--config) would be replaced by scenario "
+                f"{name!r}'s own e_z = {sc.e_z * 1e3:g} mm; change the scenario's instead: "
+                f"--scenario '{name.partition(':')[0]}:e_z_mm={params.e_z * 1e3:g}'")
+
+
 def _register_policies(specs: list[str] | None) -> list[str]:
     """Register every ``--policy`` as a harness controller; returns the names."""
     if not specs:
@@ -328,7 +344,8 @@ def register(app: typer.Typer) -> None:
             "controller rl-NAME (repeatable).")] = None,
         scenario: Annotated[list[str] | None, typer.Option(
             "--scenario", help="Scenario (repeatable); default nominal (frame-const20-ez047 "
-            "on four-magnet).")] = None,
+            "on four-magnet). NAME:key=value,... modifies one: e_z_mm, mu, v0_kmh, decel, "
+            "v_end_kmh, kick, t_end_s (e.g. frame-brake-ez045:e_z_mm=0.3,mu=high).")] = None,
         model: ModelOpt = "single",
         preset: Annotated[str | None, typer.Option(
             "--preset", help="Parameter preset; default thesis-ch4 (thesis-ch5-lever4 on "
@@ -366,6 +383,8 @@ def register(app: typer.Typer) -> None:
 
         params = resolve_params(preset or default_preset_name(model), set_, config)
         default_sc = "frame-const20-ez047" if model in FRAME_MODELS else "nominal"
+        _check_scenario_e_z(params, resolve_params(preset or default_preset_name(model),
+                                                   None, None), scenario or [default_sc])
         from mtbctl.progress import progress_bar
 
         with progress_bar(f"evaluate {model}", enabled=not json_) as cb:
