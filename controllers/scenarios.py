@@ -38,7 +38,7 @@ import dataclasses
 from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 from plant.scenarios import Scenario, scenario_params
-from plant.units import kmh_to_ms
+from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = [
     "FRAME_ENVELOPE",
@@ -118,9 +118,9 @@ FRAME_MODELS = ("four-magnet",)
 
 MODIFIERS: dict[str, tuple[str, float, float, float, str]] = {
     "e_z_mm": ("e_z", 1e-3, 0.0, 10.0, "mm"),
-    "v0_kmh": ("v0", 1 / 3.6, 1.0, 200.0, "km/h"),
+    "v0_kmh": ("v0", kmh_to_ms(1.0), 1.0, 200.0, "km/h"),
     "decel": ("decel", 1.0, 0.05, 5.0, "m/s^2"),
-    "v_end_kmh": ("v_end", 1 / 3.6, 0.0, 200.0, "km/h"),
+    "v_end_kmh": ("v_end", kmh_to_ms(1.0), 0.0, 200.0, "km/h"),
     "kick": ("kick", 1.0, 0.0, 0.01, "rad, or m along the mode of a 'mode' start"),
     "t_end_s": ("t_end", 1.0, 0.01, 120.0, "s"),
 }
@@ -174,8 +174,8 @@ def _modified(base: Scenario, spec: str, name: str) -> Scenario:
     sc = dataclasses.replace(base, name=name, description=f"{base.description}; "
                              f"modified: {', '.join(shown)}", **changes)
     if sc.kind == "braking" and sc.v0 is not None and not sc.v_end < sc.v0:
-        raise ModelError(f"scenario {name!r}: v_end_kmh = {sc.v_end * 3.6:g} must be below "
-                         f"the initial speed {sc.v0 * 3.6:g} km/h")
+        raise ModelError(f"scenario {name!r}: v_end_kmh = {ms_to_kmh(sc.v_end):g} must be below "
+                         f"the initial speed {ms_to_kmh(sc.v0):g} km/h")
     return sc
 
 
