@@ -621,6 +621,10 @@ def export_controller(ctrl, path: str | Path, fmt: str | None = None,
     path = Path(path)
     if fmt is None:
         fmt = {".json": "json", ".mat": "mat", ".h": "c"}.get(path.suffix.lower())
+        if fmt is None:
+            raise DesignError(f"export file {str(path)!r}: the suffix "
+                              f"{path.suffix or '(none)'!r} names no format; use .json, .mat "
+                              "or .h (or give the format: json, mat, c)")
     if fmt not in EXPORT_FORMATS:
         raise unknown_choice("export format", fmt, EXPORT_FORMATS, error=DesignError,
                              extra=" (files .json, .mat, .h)")

@@ -214,11 +214,13 @@ def resolve_inputs(plant: LinearPlant, inputs: str | Sequence[str] | None) -> tu
         if prefixes is None:
             inputs = (inputs,)
         else:
+            alias = inputs
             inputs = tuple(n for n in plant.input_names
                            if any(n == p or n.startswith(p + "_") for p in prefixes))
             if not inputs:
                 raise DesignError(
-                    f"model {plant.model.name!r} has no {inputs!r} inputs; its inputs are "
+                    f"model {plant.model.name!r} has no {alias} inputs "
+                    f"({', '.join(p + '*' for p in prefixes)}); its inputs are "
                     f"{', '.join(plant.input_names)}"
                 )
     inputs = tuple(inputs)

@@ -236,6 +236,8 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("design", ["lqr", "--sample-time", "nan"], ("--sample-time", "nan")),
     ("design", ["lqr", "--rel", "0"], ("--rel", "0")),
     ("design", ["lqr", "--inputs", "nope"], ("--inputs", "nope")),
+    ("design", ["lqr", "--model", "four-magnet-lever", "--actuation", "pressure-individual"],
+     ("no voltage inputs", "u_cmd*", "p_cmd_a")),
     ("design", ["lqg", "--measure", "nope"], ("--measure", "nope")),
     ("design", ["lqr", "--out", "{dir}"], ("--out", "a-folder")),
     # evaluate
@@ -243,6 +245,7 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("evaluate", ["-c", "nope"], ("--controller", "nope")),
     ("evaluate", ["-c", "none", "--scenario", "nope"], ("--scenario", "nope")),
     ("evaluate", ["-c", "none", "--sample-time", "nan"], ("--sample-time", "nan")),
+    ("evaluate", ["-c", "none", "--seed", "-1"], ("--seed", "-1")),
     ("evaluate", ["--policy", "{missing}"], ("--policy", "no-such-file")),
     ("evaluate", ["--policy", "{policy_acts}"], ("--policy", "activations")),
     ("evaluate", ["--policy", "{policy_post}"], ("--policy", "sigmoid")),
@@ -250,6 +253,7 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     # export
     ("export", ["--out", "{dir}"], ("--out", "a-folder")),
     ("export", ["--out", "x.json", "--format", "nope"], ("--format", "nope")),
+    ("export", ["--out", "gains.txt"], ("--out", "gains.txt", ".json")),
     ("export", ["--out", "x.json", "--from", "{bad_json}"], ("--from", "broken.json")),
     ("export", ["--out", "x.json", "--from", "{json_list}"], ("--from", "list.json")),
     ("export", ["--out", "x.json", "--from", "{json_shape}"], ("--from", "shape.json")),

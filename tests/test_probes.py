@@ -114,3 +114,32 @@ def test_map_points_without_steady_state_are_not_reported_unstable(tmp_path, cap
     assert d["stable_fraction"] == 0.5
     rows = (tmp_path / "map.csv").read_text().splitlines()
     assert rows[1].startswith("0,1,nan,") and rows[1].endswith(",")
+
+
+# --- frame sweeps along speed -------------------------------------------------------------
+def test_designs_table_continues_through_contact_changes(capsys):
+    """15 -> 10 km/h in one step lands beyond a contact change of the original design;
+    the table continues along speed like the library's sweeps (step halving)."""
+    code = run_cli(["designs", "--designs", "original", "--speeds-kmh", "15,10", "--json"])
+    assert code == 0, capsys.readouterr().err
+    rows = json.loads(capsys.readouterr().out)["designs"]["original"]
+    assert [r["speed_kmh"] for r in rows] == [15.0, 10.0]
+    assert all(np.isfinite(r["re_asym2"]) for r in rows)
+
+
+def test_frame_steady_state_failure_names_the_operating_point():
+    from plant.frame.steady import frame_steady_state
+
+    p = preset("thesis-ch5-frame").replace(v=kmh_to_ms(20.0), e_z=2e-3)
+    with pytest.raises(SteadyStateError, match=r"at v = 20 km/h, e_z = 2 mm, mu mean .*"
+                                               r"above about 1\.5 mm"):
+        frame_steady_state(get_model("four-magnet", p), p)
+
+
+def test_export_file_without_a_format_suffix_is_named(tmp_path):
+    from controllers.errors import DesignError
+    from controllers.export import export_controller
+
+    with pytest.raises(DesignError, match=r"'\.txt' names no format; use \.json, \.mat"):
+        export_controller(object(), tmp_path / "gains.txt")
+    assert list(tmp_path.iterdir()) == []

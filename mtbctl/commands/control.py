@@ -41,7 +41,15 @@ from mtbctl.common import (
     emit,
     resolve_params,
 )
-from mtbctl.validate import ForceOpt, about, input_file, nonnegative, output_file, positive
+from mtbctl.validate import (
+    ForceOpt,
+    about,
+    count,
+    input_file,
+    nonnegative,
+    output_file,
+    positive,
+)
 from plant.atomic_io import atomic_savefig
 from plant.errors import ModelError, ParameterError, unknown_choice
 
@@ -355,7 +363,8 @@ def register(app: typer.Typer) -> None:
         sample_time: TsOpt = 1e-3,
         noise: Annotated[bool, typer.Option("--noise/--no-noise",
                                             help="Seeded sensor noise.")] = True,
-        seed: Annotated[int, typer.Option("--seed", help="Noise seed.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", help="Noise seed.",
+                                              callback=count(0))] = 0,
         loop_sources: Annotated[bool, typer.Option(
             "--loop-sources", help="four-magnet: one DC converter per electrical loop "
             "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
@@ -457,6 +466,9 @@ def register(app: typer.Typer) -> None:
             raise FileExistsError(f"{out} exists; pass --force to overwrite it")
         if fmt is not None and fmt not in EXPORT_FORMATS:
             raise unknown_choice("--format", fmt, EXPORT_FORMATS, error=ParameterError)
+        if fmt is None and out.suffix.lower() not in (".json", ".mat", ".h"):
+            raise ParameterError(f"--out {out}: the suffix {out.suffix or '(none)'!r} names no "
+                                 "format; use .json, .mat or .h, or --format json|mat|c")
         if from_ is not None:
             with about(("--from", str(from_))):
                 ctrl = load_json(from_)

@@ -318,7 +318,7 @@ def register(app: typer.Typer) -> None:
         """Compare passive design variants: brake force, normal force, mode real parts."""
         from plant.frame.linear_modes import frame_modes, mode_by_label
         from plant.frame.model import frame_model
-        from plant.frame.steady import frame_steady_state
+        from plant.frame.sweeps import continued_steady_state
 
         if design_file is not None:
             with about(("--design-file", str(design_file))):
@@ -362,10 +362,10 @@ def register(app: typer.Typer) -> None:
         with console.status("designs …"):
             for name in names:
                 model = frame_model(name, params)
-                rows, x = [], None
+                rows, x, prev = [], None, None
                 for vk in speeds:
-                    op = frame_steady_state(model, params.replace(v=kmh_to_ms(vk)), x0=x)
-                    x = op.x
+                    op = continued_steady_state(model, params, kmh_to_ms(vk), x, prev)
+                    x, prev = op.x, params.replace(v=kmh_to_ms(vk))
                     modes = frame_modes(model, op)
                     a2, s1 = mode_by_label(modes, "asym2"), mode_by_label(modes, "sym1")
                     rows.append({"speed_kmh": vk, "F_B": op.outputs["F_B"],

@@ -21,6 +21,7 @@ from plant.newton import NewtonResult, damped_newton, parameter_continuation, ps
 from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.symbolic import SymbolicModel, pack_params
+from plant.units import ms_to_kmh
 
 __all__ = ["RESIDUAL_ATOL", "contacts", "frame_steady_state"]
 
@@ -155,9 +156,15 @@ def frame_steady_state(
             x, ok = _ptc(model, np.asarray(model.guess_fn(u_vec, p)).ravel(), u_vec, p)
     res = float(np.linalg.norm(np.asarray(model.f(x, u_vec, p)).ravel()))
     if not ok or not np.all(np.isfinite(x)):
+        where = (f"at v = {ms_to_kmh(params.v):.4g} km/h, e_z = {params.e_z * 1e3:.4g} mm, "
+                 f"mu {params.mu_level if params.friction_law == 'fit' else params.friction_law}")
+        hint = (" (above about 1.5 mm of pick-up welding, beyond the thesis' 0-1 mm, the "
+                "contacts switch and Newton, continuation from e_z = 0 and pseudo-transient "
+                "continuation can all miss the branch)" if params.e_z > 1.4e-3 else "")
         raise SteadyStateError(
-            f"no steady state of model {model.name!r} found (residual {res:.3g}); start from "
-            "a nearby solution (x0) or add intermediate parameter sets (path)"
+            f"no steady state of model {model.name!r} found {where} (residual {res:.3g})"
+            f"{hint}; start from a nearby solution (x0) or add intermediate parameter sets "
+            "(path)"
         )
     fx = np.asarray(model.f(x, u_vec, p)).ravel()
     return OperatingPoint(

@@ -6,23 +6,28 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
 from plant.errors import SteadyStateError
 from plant.frame.linear_modes import frame_modes
 from plant.frame.steady import contacts, frame_steady_state
+from plant.operating_point import OperatingPoint
 from plant.params import BrakeParams
 from plant.progress import ProgressFn, report
 from plant.symbolic import SymbolicModel
 from plant.units import ms_to_kmh
 
-__all__ = ["contact_sweep", "design_forces", "speed_sweep"]
+__all__ = ["contact_sweep", "continued_steady_state", "design_forces", "speed_sweep"]
 
 
-def _continued_state(model: SymbolicModel, params: BrakeParams, v: float,
-                     x, prev: BrakeParams | None, depth: int = 0):
-    """Steady state at speed ``v`` warm-started from ``prev`` (solved, state ``x``).
+def continued_steady_state(model: SymbolicModel, params: BrakeParams, v: float,
+                           x: np.ndarray | None, prev: BrakeParams | None, depth: int = 0
+                           ) -> OperatingPoint:
+    """Steady state at speed ``v`` (m/s) warm-started from ``prev`` (solved, state ``x``).
 
-    A step that is too long for the solver (a contact closing or opening between the
-    two speeds) is halved, up to 4 times, continuing through the midpoints.
+    The one continuation along speed of every frame sweep: a step that is too long for
+    the solver (a contact closing or opening between the two speeds) is halved, up to 4
+    times, continuing through the midpoints.
     """
     pv = params.replace(v=float(v))
     try:
@@ -31,8 +36,8 @@ def _continued_state(model: SymbolicModel, params: BrakeParams, v: float,
         if prev is None or depth >= 4:
             raise
     mid = 0.5 * (float(prev.v) + float(v))
-    op_mid = _continued_state(model, params, mid, x, prev, depth + 1)
-    return _continued_state(model, params, v, op_mid.x, params.replace(v=mid), depth + 1)
+    op_mid = continued_steady_state(model, params, mid, x, prev, depth + 1)
+    return continued_steady_state(model, params, v, op_mid.x, params.replace(v=mid), depth + 1)
 
 
 def speed_sweep(
@@ -58,7 +63,7 @@ def speed_sweep(
     prev = None
     for k, v in enumerate(speeds):
         pv = params.replace(v=float(v))
-        op = _continued_state(model, params, float(v), x, prev)
+        op = continued_steady_state(model, params, float(v), x, prev)
         x, prev = op.x, pv
         o = op.outputs
         rows.append({
@@ -134,10 +139,10 @@ def design_forces(
     out: dict[str, list[dict]] = {}
     for name, model in models.items():
         rows, x, prev = [], None, None
+        p_ez = params.replace(e_z=float(e_z))
         for v in speeds:
-            pv = params.replace(v=float(v), e_z=float(e_z))
-            op = frame_steady_state(model, pv, x0=x, path=(prev,) if prev else ())
-            x, prev = op.x, pv
+            op = continued_steady_state(model, p_ez, float(v), x, prev)
+            x, prev = op.x, p_ez.replace(v=float(v))
             rows.append({"v": float(v), "F_N_total": float(op.outputs["F_N_total"]),
                          "F_B": float(op.outputs["F_B"])})
         out[name] = rows
