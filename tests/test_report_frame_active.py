@@ -62,8 +62,12 @@ def test_shipped_summary_matches_the_stored_runs():
                          .read_text("utf-8"))
     now = ft.summary(ft.load_runs(ROOT / ft.DEFAULT_OUT))
     key = lambda r: (r["scenario"], r["label"])  # noqa: E731
-    assert sorted(shipped["rows"], key=key) == pytest.approx(sorted(now["rows"], key=key))
-    assert shipped["scenarios"] == now["scenarios"]
+    hint = ("the stored frame runs changed: re-render the demo's summary with `python -m "
+            "experiments.control.frame_table --table --summary "
+            "mtbctl/report/frame_active_table.json`")
+    assert sorted(shipped["rows"], key=key) == pytest.approx(
+        sorted(now["rows"], key=key)), hint
+    assert shipped["scenarios"] == now["scenarios"], hint
 
 
 def test_section_renders_table_chart_and_targets(tmp_path):
