@@ -31,7 +31,7 @@ from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
 from plant.models import get_model
 from plant.params import BrakeParams
 from plant.presets import PRESETS, default_preset_name, preset
-from plant.symbolic import SymbolicModel
+from plant.symbolic import PARAM_NAMES, SymbolicModel
 from plant.units import kmh_to_ms
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "console",
     "emit",
     "resolve_plant",
+    "warn_unused_overrides",
 ]
 
 console = Console()
@@ -157,7 +158,28 @@ def resolve_plant(
     """Return the model and parameter set the common options describe."""
     params = resolve_params(preset_name, sets, config, speed_kmh, mu_level, model_name)
     with about(("--model", model_name), ("--design", design)):
-        return get_model(model_name, params, design=design or "original"), params
+        model = get_model(model_name, params, design=design or "original")
+    warn_unused_overrides(model, params, preset(preset_name or default_preset_name(model_name)))
+    return model, params
+
+
+#: Fields consumed outside the model's expressions: the nominal input and the vehicle
+#: mass of the optional vehicle DoF.
+_USED_OUTSIDE = frozenset({"u_src", "m_veh"})
+
+
+def warn_unused_overrides(model: SymbolicModel, params: BrakeParams, base: BrakeParams
+                          ) -> list[str]:
+    """Warn (stderr) about every numeric field changed from ``base`` that ``model`` does
+    not use (:attr:`~plant.symbolic.SymbolicModel.used_params`); returns their names."""
+    unused = [n for n in PARAM_NAMES if n in base.__dataclass_fields__
+              and n not in _USED_OUTSIDE and n not in model.used_params
+              and getattr(params, n) != getattr(base, n)]
+    for n in unused:
+        err_console.print(f"[bold yellow]warning:[/] model {model.name!r} does not use {n} "
+                          f"(set to {getattr(params, n)!r}); the override has no effect",
+                          highlight=False, soft_wrap=True)
+    return unused
 
 
 def emit(data: Any, as_json: bool, show: Callable[[Any], None]) -> None:

@@ -128,6 +128,16 @@ class SymbolicModel:
             )
         return [index[n] for n in names]
 
+    @cached_property
+    def used_params(self) -> frozenset[str]:
+        """Names of the packed parameters (:data:`PARAM_NAMES`) that the right-hand side
+        or an output depends on; a change of any other entry has no effect on the model
+        (e.g. ``C_rot`` of the four-magnet lever, whose frame comes from its modal
+        frequencies, or ``mu_G`` under the friction fit)."""
+        sp = ca.jacobian_sparsity(ca.vertcat(self.xdot, self.y), self.p)
+        cols = set(np.asarray(sp.get_col(), dtype=int).tolist())
+        return frozenset(n for i, n in enumerate(PARAM_NAMES) if i in cols)
+
     # --- compiled functions -------------------------------------------------------------
     @cached_property
     def y(self) -> ca.SX:

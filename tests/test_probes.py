@@ -143,3 +143,21 @@ def test_export_file_without_a_format_suffix_is_named(tmp_path):
     with pytest.raises(DesignError, match=r"'\.txt' names no format; use \.json, \.mat"):
         export_controller(object(), tmp_path / "gains.txt")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- overrides a model does not use -------------------------------------------------------
+def test_used_params_follow_the_equations():
+    lever4 = get_model("four-magnet-lever", preset("thesis-ch5-lever4"))
+    assert {"C_rot", "c_rot0", "e_z", "mu_G"}.isdisjoint(lever4.used_params)
+    assert {"m_MG", "a", "l", "G", "R_m0", "kappa", "v"} <= lever4.used_params
+    single = get_model("single", preset("thesis-ch4"))
+    assert {"C_rot", "c_rot0", "mu_G", "k_mu"} <= single.used_params
+    assert "e_z" not in single.used_params
+
+
+def test_override_without_effect_is_warned(capsys):
+    assert run_cli(["eig", "--model", "four-magnet-lever", "--set", "C_rot=2", "--json"]) == 0
+    err = " ".join(capsys.readouterr().err.split())
+    assert "model 'four-magnet-lever' does not use C_rot (set to 2.0)" in err
+    assert run_cli(["eig", "--set", "C_rot=2", "--json"]) == 0
+    assert "does not use" not in capsys.readouterr().err

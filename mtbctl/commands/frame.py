@@ -37,11 +37,13 @@ from mtbctl.common import (
     emit,
     err_console,
     resolve_params,
+    warn_unused_overrides,
 )
 from mtbctl.validate import ForceOpt, about, count, finite, input_file, nonnegative, positive
 from plant.atomic_io import atomic_savefig
 from plant.designs import design_by_name, load_designs
 from plant.errors import ParameterError, unknown_choice
+from plant.presets import preset as get_preset
 from plant.units import kmh_to_ms, ms_to_kmh
 from plant.validation import check_finite, check_nonempty
 
@@ -76,6 +78,7 @@ def _setup(preset, sets, config, speed_kmh, mu_level, kappa, design, design_file
         params = params.replace(kappa=kappa)
     with about(("--design", design)):
         model = frame_model(design or "original", params, n_modes=n_modes)
+    warn_unused_overrides(model, params, get_preset(preset))
     return model, params
 
 
@@ -362,6 +365,8 @@ def register(app: typer.Typer) -> None:
         with console.status("designs …"):
             for name in names:
                 model = frame_model(name, params)
+                if name == names[0]:
+                    warn_unused_overrides(model, params, get_preset(preset))
                 rows, x, prev = [], None, None
                 for vk in speeds:
                     op = continued_steady_state(model, params, kmh_to_ms(vk), x, prev)
