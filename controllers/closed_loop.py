@@ -64,6 +64,8 @@ def controller_lti(ctrl, plant: LinearPlant, sample_time: float):
     if getattr(ctrl, "kind", None) == "mpc":  # its unconstrained law
         return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
                 -ctrl.K, ctrl.measurements, ctrl.controlled)
+    if hasattr(ctrl, "lti_at"):  # e.g. a residual policy: its form at the plant's speed
+        return ctrl.lti_at(float(plant.params.v))
     if hasattr(ctrl, "G"):
         return (e, np.zeros((0, len(ctrl.measurements))), np.zeros((len(ctrl.controlled), 0)),
                 ctrl.G, ctrl.measurements, ctrl.controlled)

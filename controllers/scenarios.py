@@ -28,7 +28,9 @@ e_z = 0.45 / 0.8 mm, started in the braking steady state (continued in speed fro
 e_z = 0.47 mm; a stop counts as open below 1 % of its steady force. The same braking
 run on the rest of the e_z / mu envelope (:data:`FRAME_ENVELOPE`, for checks off the
 table's four cells): ``frame-brake-ez020-low``, ``frame-brake-ez060-high``,
-``frame-brake-ez100-high``, ``frame-brake-ez100-low``.
+``frame-brake-ez100-high``, ``frame-brake-ez100-low``. Extra checks of trained
+policies beyond both sets (:data:`FRAME_CHECKS`, ``frame-check-*``): e_z 0.3 mm high mu,
+0 mm low mu, 0.45 mm high mu at 2.0 m/s^2, 0.7 mm mean mu at 1.2 m/s^2.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from plant.scenarios import Scenario, scenario_params
 from plant.units import kmh_to_ms
 
 __all__ = [
+    "FRAME_CHECKS",
     "FRAME_ENVELOPE",
     "FRAME_MODELS",
     "SCENARIOS",
@@ -55,15 +58,23 @@ _KMH3 = kmh_to_ms(3.0)
 _KMH20 = kmh_to_ms(20.0)
 
 
-def _frame_brake(name: str, ez: float, lvl: str) -> Scenario:
+def _frame_brake(name: str, ez: float, lvl: str, decel: float = 1.6) -> Scenario:
     """The frame braking run at pick-up welding offset ``ez`` (m) and friction level
-    ``lvl``: 43.2 -> 3 km/h at 1.6 m/s^2 from a 0.1 mm asym2 nudge."""
+    ``lvl``: 43.2 -> 3 km/h at ``decel`` (m/s^2) from a 0.1 mm asym2 nudge."""
     return Scenario(
-        name, f"four-magnet frame: braking 43.2 -> 3 km/h at 1.6 m/s^2, {lvl} mu, "
+        name, f"four-magnet frame: braking 43.2 -> 3 km/h at {decel:g} m/s^2, {lvl} mu, "
         f"e_z = {ez * 1e3:.2f} mm, 0.1 mm asym2 nudge (designs: 20 km/h, mean mu, 0.47 mm)",
-        v0=kmh_to_ms(43.2), decel=1.6, v_end=_KMH3, mu_level=lvl, start="mode", kick=1e-4,
+        v0=kmh_to_ms(43.2), decel=decel, v_end=_KMH3, mu_level=lvl, start="mode", kick=1e-4,
         design_v=_KMH20, e_z=ez, family="frame", v_off=None)
 
+
+FRAME_CHECKS_SPEC: tuple[tuple[str, float, str, float], ...] = (
+    ("frame-check-ez030-high", 0.3e-3, "high", 1.6),
+    ("frame-check-ez000-low", 0.0, "low", 1.6),
+    ("frame-check-ez045-high-d20", 0.45e-3, "high", 2.0),
+    ("frame-check-ez070-mean-d12", 0.7e-3, "mean", 1.2),
+)
+"""(name, e_z m, mu level, deceleration m/s^2) of the extra frame checks."""
 
 SCENARIOS: dict[str, Scenario] = {
     "nominal": Scenario("nominal", "Table 4.1, 2 m/s constant, started on the limit cycle",
@@ -97,6 +108,12 @@ SCENARIOS: dict[str, Scenario] = {
                               (1.0e-3, "low"))),
         )
     },
+    # extra checks of trained frame policies, off the table and off the envelope set
+    # (not part of either: settings no policy was selected on)
+    **{
+        name: _frame_brake(name, ez, lvl, dec)
+        for name, ez, lvl, dec in FRAME_CHECKS_SPEC
+    },
     "frame-const20-ez047": Scenario(
         "frame-const20-ez047", "four-magnet frame: constant 20 km/h, mean mu, e_z = 0.47 mm, "
         "0.1 mm asym2 nudge, 0.5 s (short, for tests)", kind="constant", v0=_KMH20,
@@ -109,6 +126,11 @@ only on the ``four-magnet`` model, the others only on the lever models."""
 FRAME_ENVELOPE: tuple[str, ...] = ("frame-brake-ez020-low", "frame-brake-ez060-high",
                                    "frame-brake-ez100-high", "frame-brake-ez100-low")
 """Frame braking runs on the e_z / mu envelope beyond the four-magnet table's cells."""
+
+FRAME_CHECKS: tuple[str, ...] = tuple(n for n, *_ in FRAME_CHECKS_SPEC)
+"""Extra frame braking runs for checks of trained policies on settings outside the
+table and the envelope set (e_z 0.3 mm high mu, 0 mm low mu, 0.45 mm high mu at
+2.0 m/s^2, 0.7 mm mean mu at 1.2 m/s^2); not part of the table's worst case."""
 
 FRAME_MODELS = ("four-magnet",)
 """Models of the flexible-frame family (scenarios with ``family="frame"``)."""

@@ -295,19 +295,43 @@ def register_policy(name: str, path: str | Path) -> str:
     noise seeds and metrics. The harness' model has both actuators: the input the policy
     does not command stays at its nominal value (the harness' operating point).
 
+    A residual policy export (:mod:`controllers.rl.residual`, ``format``
+    ``mtbctl-residual-policy``) runs as a :class:`~controllers.rl.residual.ResidualController`
+    on the plant's states and the speed sensor.
+
     Returns
     -------
     str
         The controller name.
     """
-    from controllers import catalogue
+    import json
 
+    from controllers import catalogue
+    from controllers.rl.residual import FORMAT, ResidualController, load_residual
+
+    key = f"rl-{name}"
+    try:
+        head = json.loads(Path(path).with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        head = None
+    if isinstance(head, dict) and head.get("format") == FORMAT:
+        residual = load_residual(Path(path).with_suffix(".json"))
+
+        def make_residual(lp, model, p_design, Ts):
+            states = [n for n in residual.state_names if n not in model.state_names]
+            if states:
+                raise ModelError(f"residual policy {path}: states {states[:5]} are not "
+                                 f"states of the harness model {model.name!r}")
+            nominal = dict(zip(model.input_names, np.asarray(lp.op.u, float).tolist()))
+            return ResidualController(residual, model.input_names, nominal)
+
+        catalogue.CONTROLLERS[key] = make_residual
+        return key
     policy = load_policy(path)
     missing = [k for k in POLICY_META_KEYS if k not in policy.meta]
     if missing:
         raise ModelError(f"policy {path}: metadata lacks {missing}; export it with "
                          "mtbctl export-policy or mtbctl train")
-    key = f"rl-{name}"
 
     def factory(lp, model, p_design, Ts):
         nominal = dict(zip(model.input_names, np.asarray(lp.op.u, float).tolist()))
