@@ -226,8 +226,8 @@ def test_linear_form_of_zero_residual_equals_the_washout_lqr():
         np.testing.assert_allclose(m, n, rtol=1e-14, atol=0)
     assert tuple(a[4]) == STATES and tuple(a[5]) == (1, 2)
     vel = np.array([1.0 if g == "vel" else 0.0 for g in GROUPS])
-    Ac, Bc, Cc, Dc, _, _ = controller_lti(ResidualController(_policy({"gamma": vel})),
-                                          plant, 1e-3)
+    _, _, Cc, Dc, _, _ = controller_lti(ResidualController(_policy({"gamma": vel})),
+                                        plant, 1e-3)
     cols = pol.group == GROUPS.index("vel")
     np.testing.assert_allclose(Cc[:, cols], 0.0)  # no washout memory in the velocity part
     np.testing.assert_allclose(Dc, -pol.K)

@@ -32,8 +32,11 @@ set, never used for training or selection.
 
 Usage::
 
-    nice python -m experiments.rl.frame_residual --train [--iterations 40] [--ship]
+    nice python -m experiments.rl.frame_residual --train [--iterations 50] [--ship]
     python -m experiments.rl.frame_residual --table
+
+The shipped run's record (learning curve, checkpoints, held-out runs, CPU times) is
+``experiments/rl/results/frame_residual_run.json`` / ``frame_residual_heldout.md``.
 """
 
 from __future__ import annotations
@@ -419,7 +422,7 @@ def heldout(roll: FrameRollout, setup, thetas: dict[str, dict], seeds, progress=
     return out
 
 
-def train(out: Path, iterations: int = 40, directions: int = 8, episodes: int = 4,
+def train(out: Path, iterations: int = 50, directions: int = 8, episodes: int = 4,
           nu: float = 0.1, lr: float = 0.1, seed: int = 0, check_every: int = 10,
           heldout_seeds=tuple(range(7000, 7008)), progress=print) -> dict:
     """ARS on the residual coefficients; learning curve, checkpoints, held-out check."""
@@ -576,7 +579,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--train", action="store_true")
-    ap.add_argument("--iterations", type=int, default=40)
+    ap.add_argument("--iterations", type=int, default=50)
     ap.add_argument("--directions", type=int, default=8)
     ap.add_argument("--episodes", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
