@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from controllers.baselines import design_none, design_virtual_damper
 from controllers.envelope_designs import hinf_factory, mpc_factory, robust_factory
 from controllers.linear_plant import LinearPlant, build_plant, linear_plant
@@ -29,7 +31,7 @@ from controllers.observer import design_lqg
 from controllers.scenarios import FRAME_MODELS, Scenario, design_params, scenario_by_name
 from controllers.scheduling import design_scheduled
 from controllers.washout import Washout
-from plant.errors import ModelError
+from plant.errors import ModelError, unknown_choice
 from plant.params import BrakeParams
 from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
@@ -62,6 +64,8 @@ def _hp(factory: ControllerFactory) -> ControllerFactory:
     """The same design behind a washout on its measurements (controllers/washout.py)."""
     def make(lp, model, p, Ts):
         c = factory(lp, model, p, Ts)
+        if hasattr(c, "measurement_op"):  # scheduled: the operating point at the design speed
+            return Washout(c, c.measurement_op(np.append(lp.op.x, lp.params.v)))
         return Washout(c, [lp.op.outputs[n] for n in c.measurements])
     return make
 
@@ -79,7 +83,7 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "scheduled-both": _sched("both"),
     "scheduled-pressure": _sched("pressure"),
 }
-for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure"):
+for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure", "scheduled-pressure"):
     CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
 # envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
 CONTROLLERS["robust-pressure"] = robust_factory("pressure")
@@ -156,10 +160,7 @@ def design_controller(name: str, model_name: str, params: BrakeParams,
     """
     sc = scenario_by_name(scenario) if isinstance(scenario, str) else scenario
     if name not in CONTROLLERS:
-        raise ModelError(
-            f"controller {name!r} is unknown; expected one of "
-            f"{', '.join([*CONTROLLERS, *PASSIVE])}"
-        )
+        raise unknown_choice("controller", name, [*CONTROLLERS, *PASSIVE])
     p_d = design_params(params, sc)
     model = build_plant(model_name, p_d, actuation_for(model_name, loop_sources), design)
     lp = linear_plant(model, p_d, design=design,
@@ -192,8 +193,6 @@ def split_combination(controller: str) -> tuple[str | None, str | None]:
     head, plus, tail = controller.partition("+")
     if plus and head in PASSIVE and tail in CONTROLLERS:
         return head, tail
-    raise ModelError(
-        f"controller {controller!r} is unknown; expected one of "
-        f"{', '.join([*CONTROLLERS, *PASSIVE])} or DESIGN+CONTROLLER "
-        "(e.g. design-d3+lqr-voltage on the four-magnet models)"
-    )
+    raise unknown_choice("controller", controller, [*CONTROLLERS, *PASSIVE],
+                         extra=" or DESIGN+CONTROLLER (e.g. design-d3+lqr-voltage on the "
+                         "four-magnet models)")
