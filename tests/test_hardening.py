@@ -272,13 +272,19 @@ def test_policy_with_missing_activation_or_unknown_post_is_refused():
 
 
 def test_shipped_policies_still_load():
+    import json
+
     from controllers.rl.export import load_policy
+    from controllers.rl.residual import FORMAT, load_residual
 
     root = Path(__file__).resolve().parents[1] / "controllers" / "rl" / "policies"
     paths = sorted(root.glob("*/policy.json"))
     assert paths
     for p in paths:
-        load_policy(p)
+        if json.loads(p.read_text()).get("format") == FORMAT:
+            load_residual(p)  # a residual policy around the washout LQR
+        else:
+            load_policy(p)
 
 
 def test_foreign_sqlite_is_never_modified(tmp_path):
