@@ -50,7 +50,7 @@ from plant.errors import ModelError, ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
 from plant.operating_point import OperatingPoint, find_steady_state
-from plant.params import FIELD_SPECS, BrakeParams
+from plant.params import FIELD_SPECS, BrakeParams, check_field_value
 from plant.presets import PRESETS, preset
 from plant.sensors import default_noise
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -216,6 +216,11 @@ class EnvConfig:
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} = {value!r} must be finite and > 0")
+        if self.scenario == "constant" and not self.speed_kmh > 0:  # also NaN
+            # the limit cycle and the observation scales are taken at this speed; at
+            # standstill the brake does not slide (no vibration, reward 0/0)
+            raise ParameterError(f"speed_kmh = {self.speed_kmh!r} km/h must be > 0 for the "
+                                 "constant-speed scenario (the brake slides on the rail)")
         nonneg = {
             "speed_kmh": self.speed_kmh, "obs_noise": self.obs_noise, "w_vib": self.w_vib,
             "w_def": self.w_def, "w_cmd": self.w_cmd, "w_u": self.w_u,
@@ -246,12 +251,18 @@ class EnvConfig:
                 f"RK4 substep dt/n_sub = {self.dt / self.n_sub:g} s is too long; keep it "
                 "<= 2 ms (26 Hz mode, 22 ms flux time constant)"
             )
-        for name, _lo, _hi in self.randomize or ():
+        for name, lo, hi in self.randomize or ():
             if name not in FIELD_SPECS and name != "mu_k_level":
                 raise ParameterError(
                     f"randomize: {name!r} is not a parameter; valid: "
                     f"{', '.join(n for n in PARAM_NAMES)}"
                 )
+            for end in (lo, hi) if name in FIELD_SPECS else ():  # draws stay in range
+                try:
+                    check_field_value(name, end)
+                except ParameterError as exc:
+                    raise ParameterError(f"randomize[{name!r}] = ({lo!r}, {hi!r}): {exc}"
+                                         ) from None
         for lvl in self.mu_levels or ():
             if lvl not in MU_FIT_LEVELS:
                 raise ParameterError(

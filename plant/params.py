@@ -32,6 +32,7 @@ __all__ = [
     "TEXT_FIELDS",
     "BrakeParams",
     "FieldSpec",
+    "check_field_value",
     "parse_overrides",
 ]
 
@@ -409,6 +410,12 @@ def _unknown_text(unknown: list[str]) -> str:
         f"unknown parameter name(s) {', '.join(map(repr, unknown))}; valid names are: "
         + ", ".join(field_names())
     )
+
+
+def check_field_value(name: str, value: Any) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is allowed for the numeric field
+    ``name`` (:data:`FIELD_SPECS`: finite, inside its range)."""
+    _check_number(name, value, FIELD_SPECS[name])
 
 
 def _check_number(name: str, value: Any, spec: FieldSpec) -> None:

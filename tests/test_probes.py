@@ -161,3 +161,22 @@ def test_override_without_effect_is_warned(capsys):
     assert "model 'four-magnet-lever' does not use C_rot (set to 2.0)" in err
     assert run_cli(["eig", "--set", "C_rot=2", "--json"]) == 0
     assert "does not use" not in capsys.readouterr().err
+
+
+# --- environments ---------------------------------------------------------------------------
+def test_env_refuses_a_constant_window_at_standstill():
+    from envs.config import EnvConfig
+
+    with pytest.raises(ParameterError, match="speed_kmh = 0.0 km/h must be > 0"):
+        EnvConfig.from_kwargs({"speed_kmh": 0.0})
+
+
+def test_env_randomize_range_must_stay_inside_the_field_range():
+    from envs.config import EnvConfig
+
+    with pytest.raises(ParameterError, match=r"randomize\['C_rot'\] = \(-1.0, 2.0\): "
+                                             r"parameter 'C_rot' = -1.0"):
+        EnvConfig.from_kwargs({"randomize": (("C_rot", -1.0, 2.0),)})
+    with pytest.raises(ParameterError, match=r"randomize\['kappa'\].*\[0, 1\]"):
+        EnvConfig.from_kwargs({"randomize": {"kappa": (0.5, 1.5)}})
+    EnvConfig.from_kwargs({"randomize": (("C_rot", 0.5, 2.0),)})
