@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 from rich.console import Console
@@ -28,11 +28,12 @@ from mtbctl.validate import (
 from plant.atomic_io import dumps_json
 from plant.errors import ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS, mu_fit, mu_fit_slope
-from plant.models import get_model
 from plant.params import BrakeParams
 from plant.presets import PRESETS, default_preset_name, preset
-from plant.symbolic import PARAM_NAMES, SymbolicModel
 from plant.units import kmh_to_ms
+
+if TYPE_CHECKING:  # the model layer (casadi) is imported when a command runs, not for
+    from plant.symbolic import SymbolicModel  # its --help
 
 __all__ = [
     "ConfigOpt",
@@ -156,6 +157,8 @@ def resolve_plant(
     mu_level: str | None = None,
 ) -> tuple[SymbolicModel, BrakeParams]:
     """Return the model and parameter set the common options describe."""
+    from plant.models import get_model
+
     params = resolve_params(preset_name, sets, config, speed_kmh, mu_level, model_name)
     with about(("--model", model_name), ("--design", design)):
         model = get_model(model_name, params, design=design or "original")
@@ -172,6 +175,8 @@ def warn_unused_overrides(model: SymbolicModel, params: BrakeParams, base: Brake
                           ) -> list[str]:
     """Warn (stderr) about every numeric field changed from ``base`` that ``model`` does
     not use (:attr:`~plant.symbolic.SymbolicModel.used_params`); returns their names."""
+    from plant.symbolic import PARAM_NAMES
+
     unused = [n for n in PARAM_NAMES if n in base.__dataclass_fields__
               and n not in _USED_OUTSIDE and n not in model.used_params
               and getattr(params, n) != getattr(base, n)]

@@ -85,3 +85,17 @@ def test_cli_runs_without_the_click_package():
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "ok"
     assert "Usage" in out.stdout
+
+
+def test_command_help_imports_no_numerics():
+    """``mtbctl params --help`` imports its command module and the parameter tables, not
+    numpy, casadi or the model layer (they load when a command runs)."""
+    code = ("import sys\nfrom mtbctl.cli import main\ntry:\n    main(['params', '--help'])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('numpy', 'casadi', 'scipy', 'control', 'matplotlib') "
+            "or m in ('plant.models', 'plant.symbolic', 'plant.lever')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert "--template" in out
+    assert out.strip().splitlines()[-1] == "[]"
