@@ -449,6 +449,37 @@ class PlantSetup:
         return x, p, obs, call
 
     @cached_property
+    def newton_eval(self) -> tuple[Any, Any]:
+        """``(fj, f)``: the lever model's right-hand side with its exact Jacobian and the
+        right-hand side alone, compiled (:mod:`envs.compiled`, casadi VM without a
+        compiler), on numpy arrays, for the episode steady states (:meth:`steady_solve`)."""
+        m = self.model
+        n = m.n_states
+        fn = compiled_function(
+            ("env_newton", m.name, id(m)),
+            lambda: ca.Function("mtb_env_newton", [m.x, m.u, m.p],
+                                [m.xdot, ca.reshape(ca.densify(ca.jacobian(m.xdot, m.x)),
+                                                    n * n, 1)]),
+            self.config.use_cc,
+            lambda fn: ([ca.Function("mtb_env_rhs", [m.x, m.u, m.p], [m.xdot])], ""))
+        x, u, p = np.zeros(n), np.zeros(m.n_inputs), np.zeros(int(m.p.numel()))
+        fx, jac, fx2 = np.zeros(n), np.zeros(n * n), np.zeros(n)
+        call_fj = fn.bind(x, u, p, fx, jac)
+        call_f = fn.bind_extra("mtb_env_rhs", x, u, p, fx2)
+
+        def fj(xv, uv, pv):
+            x[:], u[:], p[:] = xv, uv, pv
+            call_fj()
+            return fx.copy(), jac.reshape(n, n, order="F").copy()
+
+        def f(xv, uv, pv):
+            x[:], u[:], p[:] = xv, uv, pv
+            call_f()
+            return fx2.copy()
+
+        return fj, f
+
+    @cached_property
     def meas_fn(self) -> ca.Function:
         """Casadi function (x, u, p) -> the observed signals (unnormalised)."""
         return self.model.output_fn(self.meas_names)
@@ -550,10 +581,13 @@ class PlantSetup:
         contact forces by kN).
         """
         if not self.frame:
-            from plant.operating_point import newton_solve
+            from plant.newton import damped_newton
 
-            x, _, ok = newton_solve(self.model, x0, self.u_nom, p)
-            return x, bool(ok and np.all(np.isfinite(x)))
+            # plant.operating_point.newton_solve's iteration on the compiled functions
+            fj, f = self.newton_eval
+            r = damped_newton(self.model, x0, self.u_nom, p, step_tol=1e-13, max_iter=60,
+                              fj=fj, f=f)
+            return r.x, bool(r.converged and np.all(np.isfinite(r.x)))
         from plant.frame.steady import RESIDUAL_ATOL
         from plant.newton import damped_newton, parameter_continuation
 

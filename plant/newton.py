@@ -101,6 +101,9 @@ def damped_newton(
     min_lambda: float = 1e-4,
     shift: np.ndarray | None = None,
     check_start: bool = True,
+    fj: Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    | None = None,
+    f: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> NewtonResult:
     """Damped Newton iteration on f(x, u, p) − shift = 0.
 
@@ -126,14 +129,19 @@ def damped_newton(
         Constant subtracted from f (used by :func:`newton_homotopy`).
     check_start : bool
         Accept ``x0`` without an iteration if it meets the residual criterion.
+    fj, f : callable, optional
+        ``fj(x, u, p) -> (f, df/dx)`` and ``f(x, u, p) -> f`` as numpy arrays, e.g. a
+        compiled evaluation of the same model (default: the model's own functions).
 
     Returns
     -------
     NewtonResult
     """
+    eval_fj = fj if fj is not None else (lambda x, u, p: _fj(model, x, u, p))
+    eval_f = f if f is not None else (lambda x, u, p: _f(model, x, u, p))
     x = np.asarray(x0, dtype=float).copy()
     c = 0.0 if shift is None else np.asarray(shift, float)
-    fx, J = _fj(model, x, u, p)
+    fx, J = eval_fj(x, u, p)
     fx = fx - c
     norm = n0 = float(np.linalg.norm(fx))
     scale = np.maximum(np.abs(x), 1e-12)
@@ -151,7 +159,7 @@ def damped_newton(
         lam = 1.0
         while True:
             x_new = x - lam * step
-            f_new = _f(model, x_new, u, p) - c
+            f_new = eval_f(x_new, u, p) - c
             n_new = float(np.linalg.norm(f_new))
             if np.all(np.isfinite(f_new)) and n_new <= (1 - 1e-4 * lam) * norm:
                 break
@@ -163,7 +171,7 @@ def damped_newton(
                 return NewtonResult(x, k, res_ok(norm), norm)
             lam *= 2.0  # the plain Newton update with the smallest damping
             x_new = x - lam * step
-            f_new = _f(model, x_new, u, p) - c
+            f_new = eval_f(x_new, u, p) - c
             n_new = float(np.linalg.norm(f_new))
         x, fx, norm = x_new, f_new, n_new
         scale = np.maximum(scale, np.abs(x))
@@ -175,7 +183,7 @@ def damped_newton(
             return NewtonResult(x, k, finite, norm)
         if not finite:
             return NewtonResult(x, k, False, norm)
-        J = _fj(model, x, u, p)[1]
+        J = eval_fj(x, u, p)[1]
     return NewtonResult(x, max_iter, False, norm)
 
 

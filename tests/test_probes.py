@@ -180,3 +180,24 @@ def test_env_randomize_range_must_stay_inside_the_field_range():
     with pytest.raises(ParameterError, match=r"randomize\['kappa'\].*\[0, 1\]"):
         EnvConfig.from_kwargs({"randomize": {"kappa": (0.5, 1.5)}})
     EnvConfig.from_kwargs({"randomize": (("C_rot", 0.5, 2.0),)})
+
+
+# --- episode steady states on the compiled path ----------------------------------------------
+@pytest.mark.parametrize("kwargs", [{"model": "single"},
+                                    {"model": "four-magnet-lever",
+                                     "actuator": "pressure-individual"}])
+def test_env_steady_solve_equals_the_plant_newton(kwargs):
+    """The episode steady state runs plant.newton.damped_newton on the compiled right-hand
+    side and Jacobian (PlantSetup.newton_eval): the same iterates as newton_solve on the
+    model's casadi functions, bit for bit."""
+    from envs.config import EnvConfig, plant_setup
+    from plant.operating_point import newton_solve
+
+    s = plant_setup(EnvConfig.from_kwargs(kwargs))
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x0 = s.op.x * (1 + 1e-2 * rng.standard_normal(s.op.x.size))
+        x_new, ok = s.steady_solve(x0, s.p_nom)
+        x_old, _, ok_old = newton_solve(s.model, x0, s.u_nom, s.p_nom)
+        assert ok and ok_old
+        np.testing.assert_array_equal(x_new, x_old)
