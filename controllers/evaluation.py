@@ -48,7 +48,7 @@ from controllers.scenarios import (
 )
 from plant.actuation import input_limits
 from plant.designs import apply_lever_design, design_by_name
-from plant.errors import ModelError, SteadyStateError
+from plant.errors import ModelError, SteadyStateError, unknown_choice
 from plant.metrics import run_metrics
 from plant.model_info import is_frame
 from plant.params import BrakeParams
@@ -61,6 +61,7 @@ from plant.units import kmh_to_ms, ms_to_kmh
 
 __all__ = [
     "ACTUATOR_KEYS",
+    "INTEGRATORS",
     "EvalRun",
     "evaluate",
     "evaluate_many",
@@ -70,6 +71,9 @@ __all__ = [
 ACTUATOR_KEYS = ("u_rms", "du_rms", "du_mean", "u_min", "u_max", "p_rms_bar", "dp_rms_bar",
                  "dp_mean_bar", "saturated_s")
 """Metrics evaluated over the whole run instead of the metric window."""
+
+INTEGRATORS = ("auto", "cvodes", "trapezoidal")
+"""Integrators of :func:`evaluate` (``auto``: trapezoidal on the frame, else CVODES)."""
 
 
 @dataclass
@@ -229,7 +233,7 @@ def evaluate(
     speed_range: bool = True,
     loop_sources: bool = False,
     progress: ProgressFn | None = None,
-    integrator: str = "cvodes",
+    integrator: str = "auto",
 ) -> EvalRun:
     """Run ``controller`` (or a passive design) on ``scenario`` with its baseline.
 
@@ -262,11 +266,18 @@ def evaluate(
     progress : callable, optional
         ``progress(done, 1, label)`` (plant/progress.py) with the simulated share of the
         controlled run and of the baseline run.
-    integrator : {"cvodes", "trapezoidal"}
+    integrator : {"auto", "cvodes", "trapezoidal"}
         Integration of both runs (:class:`plant.simulate.Simulator` ``method``):
         ``trapezoidal`` = the fixed-step implicit scheme of plant/fixed_step.py (h =
-        0.1 ms, the frame braking run's integrator), one controller sample at a time.
+        0.1 ms, the frame braking run's integrator), one controller sample at a time;
+        ``auto`` (default) = ``trapezoidal`` on the flexible frame (``four-magnet``:
+        10-20x faster than CVODES at equal accuracy, docs/frame.md, and what the frame
+        table runs), CVODES on every other model.
     """
+    if integrator not in INTEGRATORS:
+        raise unknown_choice("integrator", integrator, INTEGRATORS)
+    if integrator == "auto":
+        integrator = "trapezoidal" if model_name in FRAME_MODELS else "cvodes"
     sc = scenario_by_name(scenario)
     check_scenario_model(sc, model_name)
     base = params or default_params(model_name)
@@ -352,7 +363,7 @@ def evaluate(
         "F_B_steady": _steady_eq(model_ref, p_run_ref, sc, res_ref, lp_ref),
         "scenario_description": sc.description,
         "design_point": ms_to_kmh(design_params(p_base, sc).v),
-        "sample_time": sample_time, "noise": noise, "seed": seed,
+        "sample_time": sample_time, "noise": noise, "seed": seed, "integrator": integrator,
     }
     if loop_sources:
         info["loop_sources"] = True

@@ -127,6 +127,7 @@ def test_pressure_lqr_stabilises_at_design_point(lp_ind):
 @pytest.mark.slow
 def test_frame_scenario_short_run():
     r = evaluate("lqr-pressure", "frame-const20-ez047", "four-magnet", speed_range=False)
+    assert r.info["integrator"] == "trapezoidal"  # auto on the frame
     m, b = r.metrics, r.baseline
     # from the 0.1 mm asym2 nudge the open loop grows (Re +2.59 1/s); measured vibration
     # RMS 1054 N open loop, 177 N with the pressure LQR, pressure 1.3 bar RMS deviation

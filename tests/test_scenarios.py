@@ -195,3 +195,12 @@ def test_split_scenario_list_keeps_modifiers_with_their_name():
     assert split_scenario_list("a, b:mu=high,decel=2,c,d:e_z_mm=0.3") == [
         "a", "b:mu=high,decel=2", "c", "d:e_z_mm=0.3"]
     assert split_scenario_list("table,envelope") == ["table", "envelope"]
+
+
+def test_evaluate_integrator_choice():
+    from controllers.evaluation import evaluate
+
+    with pytest.raises(ModelError, match="integrator 'rk9' is unknown"):
+        evaluate("none", "const20", "single", speed_range=False, integrator="rk9")
+    r = evaluate("none", "const20", "single", speed_range=False)
+    assert r.info["integrator"] == "cvodes"  # auto off the frame

@@ -359,12 +359,20 @@ def register(app: typer.Typer) -> None:
         loop_sources: Annotated[bool, typer.Option(
             "--loop-sources", help="four-magnet: one DC converter per electrical loop "
             "(inputs u_cmd_<loop>, e.g. with design-d3+lqr-voltage-hp).")] = False,
+        integrator: Annotated[str, typer.Option(
+            "--integrator", help="auto (trapezoidal h = 0.1 ms on four-magnet, the frame "
+            "table's, else CVODES), cvodes or trapezoidal.")] = "auto",
         json_: JsonOpt = False,
         plot: PlotOpt = None,
         force: ForceOpt = False,
         wide: WideOpt = False,
     ) -> None:
         """Run controllers on scenarios (nonlinear) against the uncontrolled baseline."""
+        from controllers.evaluation import INTEGRATORS
+
+        if integrator not in INTEGRATORS:
+            raise unknown_choice("--integrator", integrator, INTEGRATORS,
+                                 error=ParameterError)
         from controllers.catalogue import split_combination
         from controllers.evaluation import evaluate_many, metrics_table
         from controllers.scenarios import scenario_by_name
@@ -390,7 +398,7 @@ def register(app: typer.Typer) -> None:
         with progress_bar(f"evaluate {model}", enabled=not json_) as cb:
             runs = evaluate_many(names, scenario or [default_sc], model, params,
                                  progress=cb, sample_time=sample_time or 1e-3,
-                                 noise=noise, seed=seed,
+                                 noise=noise, seed=seed, integrator=integrator,
                                  **({"loop_sources": True} if loop_sources else {}))
         if plot is not None:
             _runs_plot(runs, plot)
