@@ -78,8 +78,12 @@ ConfigOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print JSON instead of tables.")]
 WideOpt = Annotated[bool, typer.Option(
     "--wide", help="Print tables at their natural width (default: fit 80 columns).")]
-PlotOpt = Annotated[Path | None, typer.Option("--plot", help="Write a plot to this PNG file.",
-                                              callback=output_file())]
+#: Image files matplotlib writes (its format follows the suffix).
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".tif", ".tiff", ".webp",
+                 ".eps", ".ps")
+PlotOpt = Annotated[Path | None, typer.Option(
+    "--plot", help="Write a plot to this file (PNG; .pdf, .svg … by the suffix).",
+    callback=output_file(PLOT_SUFFIXES))]
 OutOpt = Annotated[Path | None, typer.Option("--out", help="Output directory.",
                                              callback=output_dir)]
 DesignOpt = Annotated[

@@ -140,6 +140,8 @@ CASES: list[tuple[str, list[str], tuple[str, ...]]] = [
     ("eig", ["--out", "{file}"], ("--out", "plain.txt")),
     ("eig", ["--plot", "{dir}"], ("--plot", "a-folder")),
     ("eig", ["--plot", "{under_file}"], ("--plot", "plain.txt")),
+    ("eig", ["--plot", "eig.txt"], ("--plot", "eig.txt", ".png")),
+    ("brake", ["--plot", "run.csv"], ("--plot", "run.csv", ".svg")),
     # boundary
     ("boundary", ["--param", "C_rot", "--range", "1", "2", "--n-scan", "0"], ("--n-scan", "0")),
     ("boundary", ["--param", "C_rot", "--range", "1", "nan"], ("--range", "nan")),

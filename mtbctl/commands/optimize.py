@@ -15,8 +15,9 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from mtbctl.common import JsonOpt, console, emit, err_console
+from mtbctl.common import PLOT_SUFFIXES, JsonOpt, console, emit, err_console
 from mtbctl.study.errors import StudyError
+from mtbctl.validate import output_file
 
 __all__ = ["register"]
 
@@ -37,7 +38,8 @@ def optimize_cmd(
         "--active/--no-active", help="Evaluate the active alternatives of [active] over "
         "the envelope (lever model).")] = True,
     plot: Annotated[Path | None, typer.Option(
-        "--plot", help="Also write the Pareto-front plot to this PNG.")] = None,
+        "--plot", help="Also write the Pareto-front plot to this PNG.",
+        callback=output_file(PLOT_SUFFIXES))] = None,
     quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
     json_: JsonOpt = False,
 ) -> None:
