@@ -38,7 +38,8 @@ def _policy(theta=None) -> ResidualLQR:
     return ResidualLQR("t", STATES, 1e3 * rng.standard_normal((2, len(STATES))), group,
                        x_ref, float(np.exp(-1e-3 / 0.05)), th["alpha"], th["beta"],
                        th["gamma"], th["delta"], 5.5, 5.5, ("p_cmd_A", "p_cmd_B"),
-                       [6.8e5, 6.8e5], INPUTS, [120.0, 6.8e5, 6.8e5], 1e-3)
+                       np.array([6.8e5, 6.8e5]), INPUTS, np.array([120.0, 6.8e5, 6.8e5]),
+                       1e-3)
 
 
 def _theta(seed=0) -> dict:

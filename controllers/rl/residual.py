@@ -275,8 +275,9 @@ class ResidualLQR:
                              f"{list(GROUPS)}")
         return cls(str(d["name"]), tuple(d["state_names"]), np.asarray(d["K"], float),
                    np.asarray(d["group"], int), np.asarray(d["x_ref"], float),
-                   float(d["washout_a"]), *(np.asarray(d[k], float)
-                                            for k in ("alpha", "beta", "gamma", "delta")),
+                   float(d["washout_a"]), np.asarray(d["alpha"], float),
+                   np.asarray(d["beta"], float), np.asarray(d["gamma"], float),
+                   np.asarray(d["delta"], float),
                    float(d["v_design"]), float(d["v_scale"]), tuple(d["commands"]),
                    np.asarray(d["cmd_nom"], float), tuple(d["input_names"]),
                    np.asarray(d["u_nom"], float), float(d["sample_time"]),

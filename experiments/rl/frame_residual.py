@@ -47,6 +47,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -173,7 +174,7 @@ class FrameRollout:
         self.policy = policy
         self.setup = s = setup
         env_states = list(s.model.state_names)
-        self.map = []  # per policy state: env index, or None (held at u_conv nominal)
+        self.map: list[int | None] = []  # per policy state: env index, or None (u_conv)
         for n in policy.state_names:
             if n in env_states:
                 self.map.append(env_states.index(n))
@@ -186,7 +187,7 @@ class FrameRollout:
         self.noise = np.array([default_noise(n) for n in policy.measurements])
         self.iv = s.v_index
         self.out = s.model.output_fn(("F_B_A", "F_B_C"))
-        self._maps: dict[int, object] = {}
+        self._maps: dict[int, Any] = {}
 
     def measure(self, X: np.ndarray, v: np.ndarray, rng: np.random.Generator,
                 period: int | None = None) -> np.ndarray:
@@ -408,10 +409,10 @@ def heldout(roll: FrameRollout, setup, thetas: dict[str, dict], seeds, progress=
     for j, lab in enumerate(labels):
         rows = []
         for i, e in enumerate(eps):
-            r = j * n_e + i
+            row = j * n_e + i
             rows.append({k: e[k] for k in ("seed", "e_z_mm", "mu_level", "decel", "nudge")}
-                        | {"vib_rms": float(rms[r]),
-                           "saturated_s": float(sat[r] * dt)})
+                        | {"vib_rms": float(rms[row]),
+                           "saturated_s": float(sat[row] * dt)})
         v = np.array([r["vib_rms"] for r in rows])
         out[lab] = {"episodes": rows, "vib_rms_mean": float(v.mean()),
                     "vib_rms_worst": float(v.max())}
@@ -451,7 +452,8 @@ def train(out: Path, iterations: int = 50, directions: int = 8, episodes: int = 
     VP = np.array([pool[k].p for k in vk])
     F, _, _ = roll.run(VX, VP, vd, n_steps, None, seed=seed + 999)
     J_val0 = vib_ms(F, dt)
-    curve, checkpoints = [], {}
+    curve: list[dict[str, Any]] = []
+    checkpoints: dict[int, dict[str, Any]] = {}
     c1 = time.process_time()
     for it in range(iterations + 1):
         if it % check_every == 0 or it == iterations:
