@@ -243,3 +243,43 @@ def test_frame_checks_are_extra_frame_scenarios():
     assert all(SCENARIOS[n].family == "frame" and SCENARIOS[n].start == "mode"
                for n in FRAME_CHECKS)
     assert SCENARIOS["frame-check-ez000-low"].e_z == 0.0
+
+
+@pytest.mark.slow
+def test_zero_residual_of_the_shipped_policy_is_its_washout_lqr_in_the_harness(tmp_path):
+    """In the harness (states and the speed sensor through the simulator's measurement
+    path) the shipped policy with its residual set to zero runs the washout LQR with its
+    gains (to round-off: the two sum in another order); the trained residual keeps the braking-force contract on that run.
+    (The gains are compared with a washout LQR built from the policy's own K: the
+    harness' Bryson design on the frame is ill-conditioned, its K moves by ~2 % with the
+    BLAS thread count, docs/envs.md.)"""
+    from controllers import catalogue
+    from controllers.evaluation import evaluate
+    from controllers.rl.policy import register_policy
+
+    pol = load_residual(SHIPPED)
+    zero = pol.with_theta({k: 0.0 * v for k, v in pol.theta.items()}, name="zero")
+    tau = -pol.sample_time / np.log(pol.washout_a)
+
+    def washout_lqr(lp, model, p, Ts):
+        y_op = [lp.op.outputs[n] for n in pol.state_names]
+        ctl = [list(model.input_names).index(c) for c in pol.commands]
+        sf = StateFeedback(pol.K, y_op, lp.op.u, ctl, pol.state_names, model.input_names,
+                           pol.sample_time)
+        return Washout(sf, y_op, tau=tau)
+
+    keys = [register_policy("zero-test", zero.save(tmp_path)["json"]),
+            register_policy("res-test", SHIPPED), "washout-lqr-test"]
+    catalogue.CONTROLLERS["washout-lqr-test"] = washout_lqr
+    try:
+        # noise-free (the speed sensor is one more noise channel, so noisy draws differ)
+        kw = {"seed": 3, "integrator": "trapezoidal", "speed_range": False, "noise": False}
+        ref = evaluate("washout-lqr-test", "frame-const20-ez047", "four-magnet", **kw)
+        z = evaluate(keys[0], "frame-const20-ez047", "four-magnet", **kw)
+        np.testing.assert_allclose(z.sim["F_B"], ref.sim["F_B"], rtol=1e-7)
+        r = evaluate(keys[1], "frame-const20-ez047", "four-magnet", **{**kw, "noise": True})
+        assert r.metrics["stop_contact_lost_s"] == 0
+        assert abs(r.metrics["F_B_eq"] / r.info["F_B_steady"] - 1) < 0.02
+    finally:
+        for k in keys:
+            catalogue.CONTROLLERS.pop(k, None)
