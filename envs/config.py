@@ -50,7 +50,7 @@ from plant.errors import ModelError, ParameterError, unknown_choice
 from plant.friction import MU_FIT_LEVELS
 from plant.models import MODEL_NAMES, get_model
 from plant.operating_point import OperatingPoint, find_steady_state
-from plant.params import FIELD_SPECS, BrakeParams
+from plant.params import FIELD_SPECS, BrakeParams, check_field_value
 from plant.presets import PRESETS, preset
 from plant.sensors import default_noise
 from plant.symbolic import PARAM_NAMES, SymbolicModel, pack_params
@@ -216,6 +216,11 @@ class EnvConfig:
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0):
                 raise ParameterError(f"{name} = {value!r} must be finite and > 0")
+        if self.scenario == "constant" and not self.speed_kmh > 0:  # also NaN
+            # the limit cycle and the observation scales are taken at this speed; at
+            # standstill the brake does not slide (no vibration, reward 0/0)
+            raise ParameterError(f"speed_kmh = {self.speed_kmh!r} km/h must be > 0 for the "
+                                 "constant-speed scenario (the brake slides on the rail)")
         nonneg = {
             "speed_kmh": self.speed_kmh, "obs_noise": self.obs_noise, "w_vib": self.w_vib,
             "w_def": self.w_def, "w_cmd": self.w_cmd, "w_u": self.w_u,
@@ -246,12 +251,18 @@ class EnvConfig:
                 f"RK4 substep dt/n_sub = {self.dt / self.n_sub:g} s is too long; keep it "
                 "<= 2 ms (26 Hz mode, 22 ms flux time constant)"
             )
-        for name, _lo, _hi in self.randomize or ():
+        for name, lo, hi in self.randomize or ():
             if name not in FIELD_SPECS and name != "mu_k_level":
                 raise ParameterError(
                     f"randomize: {name!r} is not a parameter; valid: "
                     f"{', '.join(n for n in PARAM_NAMES)}"
                 )
+            for end in (lo, hi) if name in FIELD_SPECS else ():  # draws stay in range
+                try:
+                    check_field_value(name, end)
+                except ParameterError as exc:
+                    raise ParameterError(f"randomize[{name!r}] = ({lo!r}, {hi!r}): {exc}"
+                                         ) from None
         for lvl in self.mu_levels or ():
             if lvl not in MU_FIT_LEVELS:
                 raise ParameterError(
@@ -438,6 +449,37 @@ class PlantSetup:
         return x, p, obs, call
 
     @cached_property
+    def newton_eval(self) -> tuple[Any, Any]:
+        """``(fj, f)``: the lever model's right-hand side with its exact Jacobian and the
+        right-hand side alone, compiled (:mod:`envs.compiled`, casadi VM without a
+        compiler), on numpy arrays, for the episode steady states (:meth:`steady_solve`)."""
+        m = self.model
+        n = m.n_states
+        fn = compiled_function(
+            ("env_newton", m.name, id(m)),
+            lambda: ca.Function("mtb_env_newton", [m.x, m.u, m.p],
+                                [m.xdot, ca.reshape(ca.densify(ca.jacobian(m.xdot, m.x)),
+                                                    n * n, 1)]),
+            self.config.use_cc,
+            lambda fn: ([ca.Function("mtb_env_rhs", [m.x, m.u, m.p], [m.xdot])], ""))
+        x, u, p = np.zeros(n), np.zeros(m.n_inputs), np.zeros(int(m.p.numel()))
+        fx, jac, fx2 = np.zeros(n), np.zeros(n * n), np.zeros(n)
+        call_fj = fn.bind(x, u, p, fx, jac)
+        call_f = fn.bind_extra("mtb_env_rhs", x, u, p, fx2)
+
+        def fj(xv, uv, pv):
+            x[:], u[:], p[:] = xv, uv, pv
+            call_fj()
+            return fx.copy(), jac.reshape(n, n, order="F").copy()
+
+        def f(xv, uv, pv):
+            x[:], u[:], p[:] = xv, uv, pv
+            call_f()
+            return fx2.copy()
+
+        return fj, f
+
+    @cached_property
     def meas_fn(self) -> ca.Function:
         """Casadi function (x, u, p) -> the observed signals (unnormalised)."""
         return self.model.output_fn(self.meas_names)
@@ -539,10 +581,13 @@ class PlantSetup:
         contact forces by kN).
         """
         if not self.frame:
-            from plant.operating_point import newton_solve
+            from plant.newton import damped_newton
 
-            x, _, ok = newton_solve(self.model, x0, self.u_nom, p)
-            return x, bool(ok and np.all(np.isfinite(x)))
+            # plant.operating_point.newton_solve's iteration on the compiled functions
+            fj, f = self.newton_eval
+            r = damped_newton(self.model, x0, self.u_nom, p, step_tol=1e-13, max_iter=60,
+                              fj=fj, f=f)
+            return r.x, bool(r.converged and np.all(np.isfinite(r.x)))
         from plant.frame.steady import RESIDUAL_ATOL
         from plant.newton import damped_newton, parameter_continuation
 

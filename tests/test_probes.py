@@ -143,3 +143,61 @@ def test_export_file_without_a_format_suffix_is_named(tmp_path):
     with pytest.raises(DesignError, match=r"'\.txt' names no format; use \.json, \.mat"):
         export_controller(object(), tmp_path / "gains.txt")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- overrides a model does not use -------------------------------------------------------
+def test_used_params_follow_the_equations():
+    lever4 = get_model("four-magnet-lever", preset("thesis-ch5-lever4"))
+    assert {"C_rot", "c_rot0", "e_z", "mu_G"}.isdisjoint(lever4.used_params)
+    assert {"m_MG", "a", "l", "G", "R_m0", "kappa", "v"} <= lever4.used_params
+    single = get_model("single", preset("thesis-ch4"))
+    assert {"C_rot", "c_rot0", "mu_G", "k_mu"} <= single.used_params
+    assert "e_z" not in single.used_params
+
+
+def test_override_without_effect_is_warned(capsys):
+    assert run_cli(["eig", "--model", "four-magnet-lever", "--set", "C_rot=2", "--json"]) == 0
+    err = " ".join(capsys.readouterr().err.split())
+    assert "model 'four-magnet-lever' does not use C_rot (set to 2.0)" in err
+    assert run_cli(["eig", "--set", "C_rot=2", "--json"]) == 0
+    assert "does not use" not in capsys.readouterr().err
+
+
+# --- environments ---------------------------------------------------------------------------
+def test_env_refuses_a_constant_window_at_standstill():
+    from envs.config import EnvConfig
+
+    with pytest.raises(ParameterError, match="speed_kmh = 0.0 km/h must be > 0"):
+        EnvConfig.from_kwargs({"speed_kmh": 0.0})
+
+
+def test_env_randomize_range_must_stay_inside_the_field_range():
+    from envs.config import EnvConfig
+
+    with pytest.raises(ParameterError, match=r"randomize\['C_rot'\] = \(-1.0, 2.0\): "
+                                             r"parameter 'C_rot' = -1.0"):
+        EnvConfig.from_kwargs({"randomize": (("C_rot", -1.0, 2.0),)})
+    with pytest.raises(ParameterError, match=r"randomize\['kappa'\].*\[0, 1\]"):
+        EnvConfig.from_kwargs({"randomize": {"kappa": (0.5, 1.5)}})
+    EnvConfig.from_kwargs({"randomize": (("C_rot", 0.5, 2.0),)})
+
+
+# --- episode steady states on the compiled path ----------------------------------------------
+@pytest.mark.parametrize("kwargs", [{"model": "single"},
+                                    {"model": "four-magnet-lever",
+                                     "actuator": "pressure-individual"}])
+def test_env_steady_solve_equals_the_plant_newton(kwargs):
+    """The episode steady state runs plant.newton.damped_newton on the compiled right-hand
+    side and Jacobian (PlantSetup.newton_eval): the same iterates as newton_solve on the
+    model's casadi functions, bit for bit."""
+    from envs.config import EnvConfig, plant_setup
+    from plant.operating_point import newton_solve
+
+    s = plant_setup(EnvConfig.from_kwargs(kwargs))
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x0 = s.op.x * (1 + 1e-2 * rng.standard_normal(s.op.x.size))
+        x_new, ok = s.steady_solve(x0, s.p_nom)
+        x_old, _, ok_old = newton_solve(s.model, x0, s.u_nom, s.p_nom)
+        assert ok and ok_old
+        np.testing.assert_array_equal(x_new, x_old)
