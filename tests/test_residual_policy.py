@@ -249,10 +249,10 @@ def test_frame_checks_are_extra_frame_scenarios():
 def test_zero_residual_of_the_shipped_policy_is_its_washout_lqr_in_the_harness(tmp_path):
     """In the harness (states and the speed sensor through the simulator's measurement
     path) the shipped policy with its residual set to zero runs the washout LQR with its
-    gains (to round-off: the two sum in another order); the trained residual keeps the braking-force contract on that run.
-    (The gains are compared with a washout LQR built from the policy's own K: the
-    harness' Bryson design on the frame is ill-conditioned, its K moves by ~2 % with the
-    BLAS thread count, docs/envs.md.)"""
+    gains (to round-off: the two sum in another order); the trained residual keeps the
+    braking-force contract on that run. (The reference is a washout LQR built from the
+    policy's own K: the harness' Bryson design on the frame is ill-conditioned, its K
+    moves by a third with the BLAS thread count, docs/envs.md.)"""
     from controllers import catalogue
     from controllers.evaluation import evaluate
     from controllers.rl.policy import register_policy
