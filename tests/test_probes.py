@@ -201,3 +201,9 @@ def test_env_steady_solve_equals_the_plant_newton(kwargs):
         x_old, _, ok_old = newton_solve(s.model, x0, s.u_nom, s.p_nom)
         assert ok and ok_old
         np.testing.assert_array_equal(x_new, x_old)
+
+
+def test_design_warns_about_an_override_without_effect(capsys):
+    assert run_cli(["design", "lqr", "--set", "e_z=0.001", "--json"]) == 0
+    err = " ".join(capsys.readouterr().err.split())
+    assert "does not use e_z (set to 0.001)" in err

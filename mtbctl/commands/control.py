@@ -40,6 +40,7 @@ from mtbctl.common import (
     console,
     emit,
     resolve_params,
+    warn_unused_overrides,
 )
 from mtbctl.validate import (
     ForceOpt,
@@ -141,8 +142,12 @@ def _design(kind: str, model: str, params, preset: str, inputs: str, ts: float |
 
     if kind not in DESIGN_KINDS:
         raise unknown_choice("design kind", kind, DESIGN_KINDS, error=ParameterError)
+    from plant.presets import default_preset_name
+    from plant.presets import preset as get_preset
+
     with about(("--model", model), ("--actuation", actuation)):
         lp = linear_plant(model, params, actuation=actuation, preset_name=preset)
+    warn_unused_overrides(lp.model, params, get_preset(preset or default_preset_name(model)))
     with about(("--inputs", inputs), ("--measure", measure)):
         return _design_on(kind, lp, params, inputs, ts, rel, measure)
 
