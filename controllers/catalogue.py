@@ -6,6 +6,7 @@ the same 1 ms zero-order hold as the discrete ones), ``lqg-voltage``, ``lqg-pres
 (both measuring coil current + brake force only), ``scheduled-voltage``,
 ``scheduled-both``, ``scheduled-pressure``, the washout variants ``*-hp``
 (controllers/washout.py: only the vibration part of the measurements is fed back), the
+partial washout ``lqr-pressure-pw`` (washout on the offset-carrying measurements only), the
 envelope designs ``robust-pressure``, ``robust-both``, ``hinf-pressure``, ``hinf-both``
 (with washout: ``robust-pressure-hp``, ``hinf-pressure-hp``) and ``mpc-pressure``
 (controllers/envelope_designs.py, docs/envelope.md), and on the
@@ -30,8 +31,9 @@ from controllers.lqr import StateFeedback, design_lqr
 from controllers.observer import design_lqg
 from controllers.scenarios import FRAME_MODELS, Scenario, design_params, scenario_by_name
 from controllers.scheduling import design_scheduled
-from controllers.washout import Washout
+from controllers.washout import Washout, offset_free_measurements
 from plant.errors import ModelError, unknown_choice
+from plant.model_info import is_frame
 from plant.params import BrakeParams
 from plant.presets import default_preset_name as plant_default_preset
 from plant.presets import preset
@@ -85,6 +87,28 @@ CONTROLLERS: dict[str, ControllerFactory] = {
 }
 for _n in ("lqr-voltage", "lqr-pressure", "lqr-both", "lqg-pressure", "scheduled-pressure"):
     CONTROLLERS[f"{_n}-hp"] = _hp(CONTROLLERS[_n])
+
+
+def _pw(factory: ControllerFactory) -> ControllerFactory:
+    """The washout variant that filters only the measurements whose steady value moves
+    with the operating point (controllers.washout.offset_free_measurements, found from
+    the design point and a second steady state at 1.5x its speed, and +0.3 mm e_z on the
+    frame); the others are fed back as they are."""
+    def make(lp, model, p, Ts):
+        c = factory(lp, model, p, Ts)
+        meas = list(c.measurements)
+        p2 = p.replace(v=1.5 * p.v, **({"e_z": p.e_z + 3e-4} if is_frame(model) else {}))
+        lp2 = linear_plant(model, p2, x0=lp.op.x, meta=lp.meta)
+        ys = [[q.op.outputs[n] for n in meas] for q in (lp, lp2)]
+        w = Washout(c, ys[0], unfiltered=offset_free_measurements(meas, ys))
+        w.name = f"{getattr(c, 'name', 'controller')}-pw"
+        w.design_info["washout_unfiltered"] = list(w.unfiltered)
+        return w
+    return make
+
+
+# washout on the offset-carrying measurements only (docs/control.md)
+CONTROLLERS["lqr-pressure-pw"] = _pw(CONTROLLERS["lqr-pressure"])
 # envelope designs (docs/envelope.md): multi-model robust feedback and constrained MPC
 CONTROLLERS["robust-pressure"] = robust_factory("pressure")
 CONTROLLERS["robust-both"] = robust_factory("both")

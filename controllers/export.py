@@ -314,12 +314,19 @@ def _c_block(d: Mapping[str, Any], nm: str, ny: int) -> str:
                  f"    int i;\n    {p}_inner_reset(&s->inner);\n"
                  f"    for (i = 0; i < {max(ny, 1)}; ++i) s->z[i] = 0.0;\n"
                  "    s->started = 0;\n}\n\n")
+        # unfiltered measurements (and a scheduled inner's speed) go through as they are
+        keep = [m in d.get("unfiltered", ()) for m in d["measurements"]]
         if inner["kind"] == "scheduled":  # schedule variable unfiltered, op at its value
+            keep[-1] = True
             op_line = f"    {p}_inner_measurement_op(y, yop);\n"
-            keep_expr = (f"i == {ny - 1} ? y[i] : yop[i] + (y[i] - s->z[i])")
+            op = "yop[i]"
             decl = f"    double yop[{max(ny, 1)}];\n"
         else:
-            op_line, keep_expr, decl = "", f"{p}_y_op[i] + (y[i] - s->z[i])", ""
+            op_line, op, decl = "", f"{p}_y_op[i]", ""
+        keep_expr = f"{op} + (y[i] - s->z[i])"
+        if any(keep):
+            L.append(_c_int_array(f"{p}_keep", [int(k) for k in keep]))
+            keep_expr = f"{p}_keep[i] ? y[i] : {keep_expr}"
         L.append(f"""static void {p}_update({p}_state *s, const double *y, double *u)
 {{
 {decl}    double yw[{max(ny, 1)}];

@@ -32,10 +32,35 @@ import numpy as np
 
 from controllers.errors import DesignError
 
-__all__ = ["DEFAULT_TAU", "Washout"]
+__all__ = ["DEFAULT_TAU", "Washout", "offset_free_measurements"]
 
 DEFAULT_TAU = 0.05
 """Washout time constant (s)."""
+
+
+def offset_free_measurements(names: Sequence[str], steady_states, rtol: float = 1e-9
+                             ) -> tuple[str, ...]:
+    """The measurements whose steady value is the same at every given operating point.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Measurement names (columns of ``steady_states``).
+    steady_states : array (n_ops, n_names)
+        The measurements at two or more steady states (other speeds, mu, e_z).
+    rtol : float
+        Relative tolerance (to max(1, |value|)) of "the same".
+
+    On the symmetric frame these are the left/right antisymmetric coordinates (zero at
+    every steady state), the velocities and the cylinder pressures (the nominal
+    command): a washout has no static offset to remove from them.
+    """
+    X = np.atleast_2d(np.asarray(steady_states, dtype=float))
+    if X.shape[0] < 2 or X.shape[1] != len(names):
+        raise DesignError(f"steady_states has shape {X.shape}; need >= 2 operating points "
+                          f"of {len(names)} measurements")
+    same = np.ptp(X, axis=0) <= rtol * np.maximum(1.0, np.abs(X).max(axis=0))
+    return tuple(n for n, k in zip(names, same, strict=True) if k)
 
 
 class Washout:
@@ -49,11 +74,17 @@ class Washout:
         Its measurements at its design operating point (order of ``measurements``).
     tau : float
         Washout time constant (s).
+    unfiltered : sequence of str
+        Measurements fed back without washout (their deviation from ``y_op``): those
+        whose steady value is the same at every operating point
+        (:func:`offset_free_measurements`), so the washout has nothing to remove there
+        and would only hold a start displacement as the reference.
     """
 
     kind = "washout"
 
-    def __init__(self, controller, y_op: Sequence[float], tau: float = DEFAULT_TAU) -> None:
+    def __init__(self, controller, y_op: Sequence[float], tau: float = DEFAULT_TAU,
+                 unfiltered: Sequence[str] = ()) -> None:
         if controller.sample_time is None:
             raise DesignError("a washout needs a sampled controller (sample_time > 0)")
         if not tau > 0:
@@ -67,7 +98,16 @@ class Washout:
         # a scheduled controller's schedule variables pass unfiltered, and its operating
         # point follows them (ScheduledController.measurement_op)
         self.passthrough = tuple(getattr(controller, "schedule_measurements", ()))
-        self._keep = np.array([m in self.passthrough for m in self.measurements], bool)
+        self.unfiltered = tuple(unfiltered)
+        bad = sorted(set(self.unfiltered) - set(self.measurements))
+        if bad:
+            raise DesignError(f"unfiltered measurements {bad} are not measured by the "
+                              "wrapped controller")
+        # unfiltered: the measurement itself goes to the wrapped law (its deviation from
+        # the design point), as the schedule variables do
+        self._raw = np.array([m in self.unfiltered for m in self.measurements], bool)
+        self._keep = self._raw | np.array([m in self.passthrough for m in self.measurements],
+                                          bool)
         self._op = getattr(controller, "measurement_op", None)
         self.sample_time = controller.sample_time
         self.tau = float(tau)
@@ -92,6 +132,7 @@ class Washout:
         own document under ``inner``, ``y_op`` and ``tau``."""
         return {"kind": self.kind, "name": self.name, "tau": self.tau, "a": self.a,
                 "y_op": self.y_op.tolist(), "measurements": list(self.measurements),
+                "unfiltered": list(self.unfiltered),
                 "input_names": list(self.input_names), "sample_time": self.sample_time,
                 "controlled": list(self.controlled), "inner": self.controller.to_dict()}
 
@@ -103,7 +144,7 @@ class Washout:
         does both, so this module needs no export dispatch)."""
         if design is not None:
             inner.design_info = {k: v for k, v in design.items() if k != "washout_tau_s"}
-        w = cls(inner, d["y_op"], float(d["tau"]))
+        w = cls(inner, d["y_op"], float(d["tau"]), d.get("unfiltered", ()))
         w.name = str(d["name"])
         if design is not None:
             w.design_info = dict(design)
@@ -135,12 +176,13 @@ class Washout:
         """
         Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(m, dtype=float)) for m in inner)
         p = Dc.shape[1]  # the linear form's measurements (no schedule variable)
+        raw = self._raw[:p]  # unfiltered measurements: z stays 0
         nc = Ac.shape[0] if Ac.size else 0
         m = Dc.shape[0]
         A = np.zeros((p + nc, p + nc))
-        A[:p, :p] = self.a * np.eye(p)
+        A[:p, :p] = np.diag(np.where(raw, 0.0, self.a))
         B = np.zeros((p + nc, p))
-        B[:p] = (1.0 - self.a) * np.eye(p)
+        B[:p] = np.diag(np.where(raw, 0.0, 1.0 - self.a))
         C = np.zeros((m, p + nc))
         C[:, :p] = -Dc
         if nc:

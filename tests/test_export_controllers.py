@@ -37,7 +37,7 @@ def lever4():
     """Per-corner (individual pressure) designs on the four-magnet lever model."""
     p = default_params(LEVER4)
     out = {}
-    for name in ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp"):
+    for name in ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp", "lqr-pressure-pw"):
         c, lp, _ = design_controller(name, LEVER4, p, "brake-mean")
         out[name] = (c, lp)
     return out
@@ -136,7 +136,8 @@ def _round_trip(c, ys, tmp_path):
     return doc
 
 
-@pytest.mark.parametrize("key", ["lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp"])
+@pytest.mark.parametrize("key", ["lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp",
+                                 "lqr-pressure-pw"])
 def test_per_corner_and_washout_round_trip(lever4, tmp_path, key):
     c, lp = lever4[key]
     ys = _recorded(c, _y_op(c, lp))
@@ -144,6 +145,10 @@ def test_per_corner_and_washout_round_trip(lever4, tmp_path, key):
     assert doc["controller"]["input_names"][1:] == ["p_cmd_A", "p_cmd_B", "p_cmd_C", "p_cmd_D"]
     assert doc["units"]["p_cmd_A"] == "Pa"
     assert doc["operating_point"]["v_kmh"] == pytest.approx(20.0)
+    if key.endswith("-pw"):  # washout on the offset-carrying states only
+        assert doc["kind"] == "washout"
+        assert {"omega_A", "p_cyl_A"} <= set(doc["controller"]["unfiltered"])
+        assert not any(n.startswith("alpha") for n in doc["controller"]["unfiltered"])
     if key.endswith("-hp"):
         assert doc["kind"] == "washout" and doc["controller"]["tau"] == 0.05
         assert doc["controller"]["inner"]["kind"] in ("state_feedback", "lqg")
@@ -186,7 +191,8 @@ def test_washout_mat(lever4, tmp_path):
 
 
 @pytest.mark.skipif(CC is None, reason="no C compiler on this system")
-@pytest.mark.parametrize("key", ["lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp"])
+@pytest.mark.parametrize("key", ["lqr-pressure", "lqr-pressure-hp", "lqg-pressure-hp",
+                                 "lqr-pressure-pw"])
 def test_c_header_per_corner_washout(lever4, tmp_path, key):
     c, lp = lever4[key]
     ys = _recorded(c, _y_op(c, lp))

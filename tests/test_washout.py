@@ -79,3 +79,27 @@ def test_washout_of_scheduled_passes_speed_and_follows_its_gains():
                         -inner.gains_at(4.0)[0]))
     assert A.shape == (2, 2) and B.shape == (2, 2)
     assert C.shape == (1, 2) and D.shape == (1, 2)
+
+
+def test_unfiltered_measurements_pass_their_deviation_and_match_the_linear_form():
+    from controllers.washout import offset_free_measurements
+
+    names = offset_free_measurements(["a", "b", "c"], [[1.0, 2.0, 3.0], [1.5, 2.0, 3.0]])
+    assert names == ("b", "c")  # a moves between the two steady states
+    w = Washout(_inner(), y_op=[1.0, 2.0, 3.0], tau=0.02, unfiltered=["b"])
+    rng = np.random.default_rng(2)
+    Y = np.array([1.0, 2.0, 3.0]) + 0.3 + rng.standard_normal((200, 3))
+    out = np.array([w(k * 1e-3, y)[0] for k, y in enumerate(Y)])
+    A, B, C, D = w.lti((np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((1, 0)),
+                        -np.array([[2.0, -1.0, 0.5]])))
+    z, ref = np.zeros(A.shape[0]), []
+    for y in Y:
+        dy = y - Y[0]
+        # b's deviation from the design point, not from its first sample, reaches the law
+        ref.append(10.0 + (C @ z + D @ dy)[0] + 1.0 * (Y[0][1] - 2.0))
+        z = A @ z + B @ dy
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12)
+    with pytest.raises(DesignError, match="not measured"):
+        Washout(_inner(), y_op=[1.0, 2.0, 3.0], unfiltered=["zz"])
+    with pytest.raises(DesignError):
+        offset_free_measurements(["a"], [[1.0]])

@@ -61,6 +61,7 @@ ROWS: tuple[tuple[str, str, bool], ...] = (
     ("design-d3", "design-d3", False),
     ("lqr-pressure", "lqr-pressure", False),
     ("lqr-pressure-hp", "lqr-pressure-hp", False),
+    ("lqr-pressure-pw", "lqr-pressure-pw", False),
     ("lqg-pressure", "lqg-pressure", False),
     ("lqg-pressure-hp", "lqg-pressure-hp", False),
     ("scheduled-pressure", "scheduled-pressure", False),
@@ -73,7 +74,8 @@ ROWS: tuple[tuple[str, str, bool], ...] = (
 )
 """(label, evaluation-harness controller name, one converter per loop)."""
 
-FIXED_GAIN_LINEAR = ("lqr-pressure", "lqr-pressure-hp", "lqg-pressure", "lqg-pressure-hp",
+FIXED_GAIN_LINEAR = ("lqr-pressure", "lqr-pressure-hp", "lqr-pressure-pw", "lqg-pressure",
+                     "lqg-pressure-hp",
                      "robust-pressure", "robust-pressure-hp", "hinf-pressure",
                      "hinf-pressure-hp", "d3+lqr-voltage-hp per loop")
 """Fixed-gain linear controllers (the envelope comparison of RL policies)."""
