@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers.scenarios import FRAME_ENVELOPE, split_scenario_list
+from experiments.provenance import git_commit
 from plant.atomic_io import atomic_write_text, to_jsonable
 
 SCENARIOS = ("frame-brake-ez045", "frame-brake-ez045-high", "frame-brake-ez080",
@@ -278,24 +279,13 @@ def summary(runs: list[dict]) -> dict:
                      "F_B_eq_ratio": m["F_B_eq"] / r["F_B_demand"]})
     return {
         "format": "mtbctl-frame-active-table", "format_version": 1,
-        "commit": _commit(), "written": time.strftime("%Y-%m-%d", time.gmtime()),
+        "commit": git_commit("unknown"), "written": time.strftime("%Y-%m-%d", time.gmtime()),
         "scenarios": [{"name": s, "description": scenario_by_name(s).description,
                        "table_cell": s in SCENARIOS} for s in scen],
         "uncontrolled_vib_rms": {s: next(r["baseline"]["F_B_vib_rms"] for r in ok
                                          if r["scenario"] == s) for s in scen},
         "rows": rows,
     }
-
-
-def _commit() -> str:
-    """Short hash of the checkout's HEAD (``unknown`` outside a git checkout)."""
-    import subprocess
-
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 def main(argv: list[str] | None = None) -> int:

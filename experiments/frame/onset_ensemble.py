@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import subprocess
 import sys
 from pathlib import Path
 
+from experiments.provenance import git_commit
 from plant.atomic_io import atomic_write_json
 from plant.frame.ensemble import MEASURES, onset_ensemble, seed_members
 from plant.frame.model import frame_model
@@ -50,14 +50,6 @@ def _pairs(items: list[str], what: str) -> dict:
         k, v = it.split("=", 1)
         out[k] = _value(v)
     return out
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, check=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown commit"
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -88,7 +80,7 @@ def main(argv: list[str] | None = None) -> None:
             doc = partial.as_dict()
             doc.update(design=args.design, set=args.set, options=args.option, seed=args.seed,
                        method=args.method, h=args.h,
-                       commit=_commit())
+                       commit=git_commit())
             atomic_write_json(args.json, doc)
 
     res = onset_ensemble(m, p, members, cpu_budget_s=args.cpu_budget_s, rtol=args.rtol,
