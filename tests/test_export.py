@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -25,6 +23,7 @@ from controllers.observer import design_lqg
 from controllers.scheduling import design_scheduled
 from controllers.washout import Washout
 from plant.params import BrakeParams
+from tests.c_program import CC, c_outputs
 from tests.cli_run import run_cli
 
 P4 = BrakeParams()
@@ -94,35 +93,15 @@ def test_mat_loads_with_scipy(controllers, tmp_path):
     assert meta["kind"] == "lqg"
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.skipif(CC is None, reason="no C compiler")
 @pytest.mark.parametrize("key", ["lqr", "lqg", "damper", "scheduled", "scheduled-hp"])
 def test_c_header_compiles_and_matches(controllers, tmp_path, key):
     lp, cs = controllers
     c = cs[key]
     export_c(c, tmp_path / "ctl.h", name="ctl")
-    ny, nu = len(c.measurements), len(c.input_names)
-    (tmp_path / "main.c").write_text(f"""#include <stdio.h>
-#include "ctl.h"
-int main(void) {{
-    mtbctl_ctl_state s; double y[{ny}], u[{nu}]; int k, i;
-    mtbctl_ctl_reset(&s);
-    for (k = 0; k < 6; ++k) {{
-        for (i = 0; i < {ny}; ++i) if (scanf("%lf", &y[i]) != 1) return 1;
-        mtbctl_ctl_update(&s, y, u);
-        for (i = 0; i < {nu}; ++i) printf("%.17g ", u[i]);
-        printf("\\n");
-    }}
-    return 0;
-}}
-""")
-    exe = tmp_path / "main"
-    r = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-o",
-                        str(exe), str(tmp_path / "main.c")], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
     ys = _test_vectors(c, lp)
-    out = subprocess.run([str(exe)], input=" ".join(f"{v:.17g}" for y in ys for v in y),
-                         capture_output=True, text=True, check=True).stdout
-    u_c = np.array([[float(v) for v in line.split()] for line in out.strip().splitlines()])
+    u_c = c_outputs(tmp_path / "ctl.h", "mtbctl_ctl", len(c.measurements),
+                    len(c.input_names), ys)
     c.reset()
     u_py = np.array([c(0.0, y) for y in ys])
     np.testing.assert_allclose(u_c, u_py, rtol=1e-12, atol=1e-9)

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import shutil
 import subprocess
 
 import numpy as np
@@ -26,9 +25,9 @@ from controllers.export import (
 )
 from controllers.rl.export import ExportedPolicy
 from controllers.rl.policy import PolicyController
+from tests.c_program import CC, c_outputs
 from tests.cli_run import run_cli
 
-CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 LEVER4 = "four-magnet-lever"
 
 
@@ -99,28 +98,8 @@ def _python_outputs(c, ys) -> np.ndarray:
 
 def _c_outputs(c, ys, tmp_path, name="ctl") -> np.ndarray:
     export_c(c, tmp_path / f"{name}.h", name=name)
-    ny, nu = len(c.measurements), len(c.input_names)
-    (tmp_path / "main.c").write_text(f"""#include <stdio.h>
-#include "{name}.h"
-int main(void) {{
-    mtbctl_{name}_state s; double y[{ny}], u[{nu}]; int k, i;
-    mtbctl_{name}_reset(&s);
-    for (k = 0; k < {len(ys)}; ++k) {{
-        for (i = 0; i < {ny}; ++i) if (scanf("%lf", &y[i]) != 1) return 1;
-        mtbctl_{name}_update(&s, y, u);
-        for (i = 0; i < {nu}; ++i) printf("%.17g ", u[i]);
-        printf("\\n");
-    }}
-    return 0;
-}}
-""")
-    exe = tmp_path / "main"
-    r = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-o", str(exe),
-                        str(tmp_path / "main.c"), "-lm"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    out = subprocess.run([str(exe)], input=" ".join(f"{v:.17g}" for y in ys for v in y),
-                         capture_output=True, text=True, check=True).stdout
-    return np.array([[float(v) for v in line.split()] for line in out.strip().splitlines()])
+    return c_outputs(tmp_path / f"{name}.h", f"mtbctl_{name}", len(c.measurements),
+                     len(c.input_names), ys)
 
 
 def _round_trip(c, ys, tmp_path):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -22,6 +20,7 @@ from controllers.rl.residual import (
 )
 from controllers.washout import Washout
 from plant.errors import ModelError
+from tests.c_program import CC, c_outputs
 
 SHIPPED = Path("controllers/rl/policies/res-lqr-frame-p4/policy.json")
 STATES = ("q_a", "q_b", "qd_a", "qd_b", "phi_1", "p_cyl_A", "p_cyl_B", "u_conv")
@@ -148,7 +147,7 @@ def test_bad_inputs_are_refused(tmp_path):
         ResidualController(pol, ("u_cmd", "p_cmd_A"))
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.skipif(CC is None, reason="no C compiler")
 @pytest.mark.parametrize("which", ["synthetic", "shipped"])
 def test_c_header_compiles_and_matches(tmp_path, which):
     if which == "shipped":
@@ -163,28 +162,7 @@ def test_c_header_compiles_and_matches(tmp_path, which):
         pol = _policy(_theta(7))
         ys = _inputs(pol)
     (tmp_path / "p.h").write_text(pol.c_header("pol"))
-    ny, nu = len(pol.measurements), len(pol.input_names)
-    (tmp_path / "main.c").write_text(f"""#include <stdio.h>
-#include "p.h"
-int main(void) {{
-    pol_state s; double y[{ny}], u[{nu}]; int k, i;
-    pol_reset(&s);
-    for (k = 0; k < {len(ys)}; ++k) {{
-        for (i = 0; i < {ny}; ++i) if (scanf("%lf", &y[i]) != 1) return 1;
-        pol_update(&s, y, u);
-        for (i = 0; i < {nu}; ++i) printf("%.17g ", u[i]);
-        printf("\\n");
-    }}
-    return 0;
-}}
-""")
-    exe = tmp_path / "main"
-    r = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", "-o",
-                        str(exe), str(tmp_path / "main.c")], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    out = subprocess.run([str(exe)], input=" ".join(f"{v:.17g}" for y in ys for v in y),
-                         capture_output=True, text=True, check=True).stdout
-    u_c = np.array([[float(v) for v in line.split()] for line in out.strip().splitlines()])
+    u_c = c_outputs(tmp_path / "p.h", "pol", len(pol.measurements), len(pol.input_names), ys)
     rc = ResidualController(pol)
     u_py = np.array([rc(0.0, y) for y in ys])
     np.testing.assert_allclose(u_c, u_py, rtol=1e-12, atol=1e-6)
